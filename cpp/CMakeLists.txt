@@ -1,0 +1,39 @@
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# One source file per concept; the header of the same name is its public interface.
+set(RTSCERES_SOURCES
+  src/transforms.cpp
+  src/dh.cpp
+  src/camera.cpp
+  src/kinematic_model.cpp
+  src/plane_fit.cpp
+  src/circle_fit.cpp
+  src/line_constellation.cpp
+  src/kabsch.cpp
+)
+
+add_library(rtsceres STATIC ${RTSCERES_SOURCES})
+add_library(rtsceres::rtsceres ALIAS rtsceres)
+target_compile_features(rtsceres PUBLIC cxx_std_17)
+set_target_properties(rtsceres PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_EXTENSIONS OFF)
+target_include_directories(rtsceres PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(rtsceres PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres)
+target_compile_options(rtsceres PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
+
+# Installed C++ package: headers, library and an exported config for find_package(rtsceres).
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT devel)
+install(TARGETS rtsceres EXPORT rtsceresTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT devel
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT devel
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(RTSCERES_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/rtsceres)
+install(EXPORT rtsceresTargets NAMESPACE rtsceres:: DESTINATION ${RTSCERES_CMAKE_DIR} COMPONENT devel)
+configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/rtsceresConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/rtsceresConfig.cmake INSTALL_DESTINATION ${RTSCERES_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/rtsceresConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rtsceresConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/rtsceresConfigVersion.cmake
+  DESTINATION ${RTSCERES_CMAKE_DIR} COMPONENT devel)

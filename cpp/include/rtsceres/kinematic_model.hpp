@@ -1,0 +1,64 @@
+// The forward-kinematics model of a robotic total station (paper eq. 9-12, 74-75, 96):
+// a 6-DOF base transform, a chain of revolute DH joints and named 6-DOF tool transforms.
+#pragma once
+
+#include <cstddef>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "rtsceres/camera.hpp"
+#include "rtsceres/dh.hpp"
+
+namespace rtsceres {
+
+/// M_{B,T}^{(k)}(q) = M_B M_{1,2}(q_1) ... M_{M-1,M}(q_{M-1}) M_T^{(k)} (eq. 9-10).
+/// For an RTS the controls are q = (phi, theta): joint 1 is the horizontal (Hz) axis, joint 2
+/// the vertical (V) axis. Tool frames have z along the EDM ray / camera principal ray; a camera
+/// tool's x, y follow image u, v and its intrinsics sit in `cameras` under the tool's name.
+struct KinematicModel {
+  Eigen::Matrix4d base = Eigen::Matrix4d::Identity();
+  std::vector<DHJoint> joints;
+  std::map<std::string, Eigen::Matrix4d> tools;
+  std::map<std::string, CameraIntrinsics> cameras;
+
+  /// Number of joints, the length of a control vector.
+  std::size_t dof() const { return joints.size(); }
+
+  /// Throws std::invalid_argument unless every transform is rigid and finite, every DH value is
+  /// finite, there is at least one joint and every camera belongs to a tool.
+  void validate() const;
+
+  /// The tool transform M_T of `tool`; throws std::invalid_argument naming the known tools.
+  const Eigen::Matrix4d& tool(const std::string& name) const;
+  /// The intrinsics of camera tool `tool`; throws std::invalid_argument if it has none.
+  const CameraIntrinsics& camera(const std::string& tool) const;
+
+  /// Pose of the last link frame, M_B M_{1,2} ... M_{M-1,M} (eq. 9), at `controls` (length dof()).
+  Eigen::Matrix4d flange_pose(const double* controls) const;
+  /// Pose of `tool` in the reference frame at `controls` (length dof()), eq. 10.
+  Eigen::Matrix4d tool_pose(const std::string& tool, const double* controls) const;
+
+  /// Batched eq. 10 for n control vectors (`controls` is n x dof, row-major); writes n row-major
+  /// 4x4 matrices to `out` (16 n doubles). The constant parts of the chain are composed once; the
+  /// loop does two sincos and a few 3x4 products per joint and allocates nothing.
+  void tool_poses(const std::string& tool, const double* controls, std::size_t n, double* out) const;
+
+  /// Reference-frame points of tool-frame points: out_i = M_{B,T}(q_i) [local_i; 1] (eq. 11).
+  /// `local` and `out` are n x 3 row-major.
+  void tool_points(const std::string& tool, const double* controls, const double* local, std::size_t n,
+                   double* out) const;
+
+  /// F_EDM (eq. 11, 74-76): the point at distance d_i on the z axis of `tool`.
+  void edm_points(const std::string& tool, const double* controls, const double* distance, std::size_t n,
+                  double* out) const;
+
+  /// F_CAM (eq. 12, 96): the point at ray length d_i from the camera centre on the view ray of
+  /// pixel (u_i, v_i) of camera `tool`. `pixels` is n x 2 row-major.
+  void backproject(const std::string& tool, const double* controls, const double* pixels, const double* distance,
+                   std::size_t n, double* out) const;
+};
+
+}  // namespace rtsceres

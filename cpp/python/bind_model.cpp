@@ -1,0 +1,240 @@
+#include <map>
+#include <string>
+#include <vector>
+
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "numpy_convert.hpp"
+#include "rtsceres/errors.hpp"
+#include "rtsceres/kinematic_model.hpp"
+#include "rtsceres/transforms.hpp"
+
+namespace py = pybind11;
+using namespace pybind11::literals;
+using rtsceres::CameraIntrinsics;
+using rtsceres::DHJoint;
+using rtsceres::KinematicModel;
+using namespace rtsceres::python;
+
+namespace {
+
+std::map<std::string, Eigen::Matrix4d> to_tools(const py::dict& tools) {
+  std::map<std::string, Eigen::Matrix4d> out;
+  for (const auto& [key, value] : tools) {
+    const std::string name = py::str(key);
+    out[name] = to_fixed<4, 4>(value, "tool '" + name + "'");
+  }
+  return out;
+}
+
+py::dict from_tools(const std::map<std::string, Eigen::Matrix4d>& tools) {
+  py::dict out;
+  for (const auto& [name, T] : tools) out[py::str(name)] = to_numpy(T);
+  return out;
+}
+
+void require_rts(const KinematicModel& model) {
+  if (model.dof() != 2)
+    throw py::value_error("this call takes (phi, theta) and needs a 2-joint model; this model has " +
+                          std::to_string(model.dof()) + " joints");
+}
+
+/// Interleaves broadcast phi, theta into the n x 2 control layout of the C++ API.
+std::vector<double> interleave(const DoubleArray& phi, const DoubleArray& theta) {
+  std::vector<double> q(2 * static_cast<std::size_t>(phi.size()));
+  for (py::ssize_t i = 0; i < phi.size(); ++i) {
+    q[2 * i] = phi.data()[i];
+    q[2 * i + 1] = theta.data()[i];
+  }
+  return q;
+}
+
+}  // namespace
+
+void bind_model(py::module_& m) {
+  py::class_<DHJoint>(m, "DHJoint",
+                      "A revolute DH joint: gamma = control + gamma_offset, "
+                      "M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.")
+      .def(py::init([](double d, double gamma_offset, double a, double alpha) {
+             return DHJoint{d, gamma_offset, a, alpha};
+           }),
+           "d"_a = 0.0, "gamma_offset"_a = 0.0, "a"_a = 0.0, "alpha"_a = 0.0)
+      .def_readwrite("d", &DHJoint::d)
+      .def_readwrite("gamma_offset", &DHJoint::gamma_offset)
+      .def_readwrite("a", &DHJoint::a)
+      .def_readwrite("alpha", &DHJoint::alpha)
+      .def("link", [](const DHJoint& j, double control) { return to_numpy(rtsceres::dh_link(j, control)); },
+           "control"_a, "The link matrix M_{i,i+1} at this control value (eq. 8).")
+      .def("__repr__", [](const DHJoint& j) {
+        return "DHJoint(d=" + py::repr(py::float_(j.d)).cast<std::string>() +
+               ", gamma_offset=" + py::repr(py::float_(j.gamma_offset)).cast<std::string>() +
+               ", a=" + py::repr(py::float_(j.a)).cast<std::string>() +
+               ", alpha=" + py::repr(py::float_(j.alpha)).cast<std::string>() + ")";
+      });
+
+  py::class_<CameraIntrinsics>(m, "CameraIntrinsics",
+                               "Pinhole intrinsics K = [[fu, skew, cu], [0, fv, cv], [0, 0, 1]] (eq. 63), pixels; "
+                               "pixel centres at integer coordinates; width, height 0 when unknown.")
+      .def(py::init([](double fu, double fv, double cu, double cv, double skew, int width, int height) {
+             CameraIntrinsics c{fu, fv, skew, cu, cv, width, height};
+             c.validate();
+             return c;
+           }),
+           "fu"_a, "fv"_a, "cu"_a, "cv"_a, "skew"_a = 0.0, "width"_a = 0, "height"_a = 0)
+      .def_readwrite("fu", &CameraIntrinsics::fu)
+      .def_readwrite("fv", &CameraIntrinsics::fv)
+      .def_readwrite("skew", &CameraIntrinsics::skew)
+      .def_readwrite("cu", &CameraIntrinsics::cu)
+      .def_readwrite("cv", &CameraIntrinsics::cv)
+      .def_readwrite("width", &CameraIntrinsics::width)
+      .def_readwrite("height", &CameraIntrinsics::height)
+      .def_property_readonly("K", [](const CameraIntrinsics& c) { return to_numpy(c.K()); }, "The 3x3 matrix K.")
+      .def_property_readonly("principal_point", [](const CameraIntrinsics& c) { return to_numpy(Eigen::Vector2d(c.cu, c.cv)); })
+      .def("ray", [](const CameraIntrinsics& c, double u, double v) { return to_numpy(c.ray(u, v)); }, "u"_a, "v"_a,
+           "Unit view-ray direction of pixel (u, v) in the camera frame (eq. 96).")
+      .def("__repr__", [](const CameraIntrinsics& c) {
+        auto f = [](double x) { return py::repr(py::float_(x)).cast<std::string>(); };
+        return "CameraIntrinsics(fu=" + f(c.fu) + ", fv=" + f(c.fv) + ", cu=" + f(c.cu) + ", cv=" + f(c.cv) +
+               ", skew=" + f(c.skew) + ", width=" + std::to_string(c.width) + ", height=" + std::to_string(c.height) +
+               ")";
+      });
+
+  py::class_<KinematicModel>(m, "KinematicModel",
+                             "Base (6 DOF) + revolute DH joints + named tools (6 DOF each) + camera intrinsics: "
+                             "M_BT(phi, theta) = M_B M_12(phi) M_23(theta) M_T (eq. 9-10).")
+      .def(py::init([](py::object base, std::vector<DHJoint> joints, py::dict tools,
+                       std::map<std::string, CameraIntrinsics> cameras) {
+             KinematicModel model;
+             model.base = to_fixed<4, 4>(base, "base");
+             model.joints = std::move(joints);
+             model.tools = to_tools(tools);
+             model.cameras = std::move(cameras);
+             model.validate();
+             return model;
+           }),
+           "base"_a, "joints"_a, "tools"_a, "cameras"_a = std::map<std::string, CameraIntrinsics>{})
+      .def_property(
+          "base", [](const KinematicModel& k) { return to_numpy(k.base); },
+          [](KinematicModel& k, py::object T) {
+            const Eigen::Matrix4d M = to_fixed<4, 4>(T, "base");
+            rtsceres::require_rigid(M, "base");
+            k.base = M;
+          },
+          "Base transform M_B (4x4), the pose of frame 1 in the reference frame.")
+      .def_property(
+          "joints", [](const KinematicModel& k) { return k.joints; },
+          [](KinematicModel& k, std::vector<DHJoint> joints) {
+            KinematicModel trial = k;
+            trial.joints = std::move(joints);
+            trial.validate();
+            k = std::move(trial);
+          },
+          "The DH joints (a copy: assign a whole list to change them).")
+      .def_property(
+          "tools", [](const KinematicModel& k) { return from_tools(k.tools); },
+          [](KinematicModel& k, py::dict tools) {
+            KinematicModel trial = k;
+            trial.tools = to_tools(tools);
+            trial.validate();
+            k = std::move(trial);
+          },
+          "Tool transforms M_T by name (a copy: assign a whole dict, or use set_tool).")
+      .def_property(
+          "cameras", [](const KinematicModel& k) { return k.cameras; },
+          [](KinematicModel& k, std::map<std::string, CameraIntrinsics> cameras) {
+            KinematicModel trial = k;
+            trial.cameras = std::move(cameras);
+            trial.validate();
+            k = std::move(trial);
+          },
+          "Camera intrinsics by tool name (a copy).")
+      .def(
+          "set_tool",
+          [](KinematicModel& k, const std::string& name, py::object T) {
+            const Eigen::Matrix4d M = to_fixed<4, 4>(T, "tool '" + name + "'");
+            rtsceres::require(!name.empty(), "tool names must not be empty");
+            rtsceres::require_rigid(M, "tool '" + name + "'");
+            k.tools[name] = M;
+          },
+          "name"_a, "T"_a, "Add or replace the tool transform `name`.")
+      .def_property_readonly("dof", &KinematicModel::dof, "Number of joints.")
+      .def("copy", [](const KinematicModel& k) { return KinematicModel(k); })
+      .def("__copy__", [](const KinematicModel& k) { return KinematicModel(k); })
+      .def("__deepcopy__", [](const KinematicModel& k, py::dict) { return KinematicModel(k); }, "memo"_a)
+      .def(
+          "tool_pose",
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta) {
+            require_rts(k);
+            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            py::array_t<double> out = empty_array(b.shape, {4, 4});
+            double* o = out.mutable_data();
+            py::gil_scoped_release release;
+            k.tool_poses(tool, q.data(), b.size, o);
+            return out;
+          },
+          "tool"_a, "phi"_a, "theta"_a,
+          "Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together.")
+      .def(
+          "tool_point",
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
+            require_rts(k);
+            DoubleArray p = as_double_array(local, "local");
+            if (p.ndim() < 1 || p.shape(p.ndim() - 1) != 3)
+              throw py::value_error("local must have shape (..., 3), got " + shape_string(p));
+            py::object x = p[py::make_tuple(py::ellipsis(), 0)], y = p[py::make_tuple(py::ellipsis(), 1)],
+                       z = p[py::make_tuple(py::ellipsis(), 2)];
+            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"local[..., 0]", x}, {"local[..., 1]", y},
+                                     {"local[..., 2]", z}});
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            std::vector<double> xyz(3 * b.size);
+            for (std::size_t i = 0; i < b.size; ++i)
+              for (int c = 0; c < 3; ++c) xyz[3 * i + c] = b.arrays[2 + c].data()[i];
+            py::array_t<double> out = empty_array(b.shape, {3});
+            double* o = out.mutable_data();
+            py::gil_scoped_release release;
+            k.tool_points(tool, q.data(), xyz.data(), b.size, o);
+            return out;
+          },
+          "tool"_a, "phi"_a, "theta"_a, "local"_a,
+          "Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).")
+      .def(
+          "edm_point",
+          [](const KinematicModel& k, py::object phi, py::object theta, py::object d, const std::string& tool) {
+            require_rts(k);
+            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"d", d}});
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            py::array_t<double> out = empty_array(b.shape, {3});
+            double* o = out.mutable_data();
+            const double* dist = b.arrays[2].data();
+            py::gil_scoped_release release;
+            k.edm_points(tool, q.data(), dist, b.size, o);
+            return out;
+          },
+          "phi"_a, "theta"_a, "d"_a, "tool"_a = "edm",
+          "F_EDM (eq. 11, 74): the point at distance d (m) on the EDM ray, shape (..., 3).")
+      .def(
+          "backproject",
+          [](const KinematicModel& k, py::object phi, py::object theta, py::object u, py::object v, py::object d,
+             const std::string& tool) {
+            require_rts(k);
+            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"u", u}, {"v", v}, {"d", d}});
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            const std::vector<double> uv = interleave(b.arrays[2], b.arrays[3]);
+            py::array_t<double> out = empty_array(b.shape, {3});
+            double* o = out.mutable_data();
+            const double* dist = b.arrays[4].data();
+            py::gil_scoped_release release;
+            k.backproject(tool, q.data(), uv.data(), dist, b.size, o);
+            return out;
+          },
+          "phi"_a, "theta"_a, "u"_a, "v"_a, "d"_a, "tool"_a = "cam",
+          "F_CAM (eq. 12, 96): the point at ray length d (m) from the camera centre on the view ray of pixel (u, v), "
+          "shape (..., 3).")
+      .def("__repr__", [](const KinematicModel& k) {
+        std::string tools;
+        for (const auto& entry : k.tools) tools += (tools.empty() ? "" : ", ") + entry.first;
+        return "<KinematicModel: " + std::to_string(k.dof()) + " joints, tools: " + tools + ">";
+      });
+}

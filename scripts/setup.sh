@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Installs what rtsceres needs on Debian 12 and builds it into ./.venv.
+# Sourced by scripts/demo.sh and scripts/test.sh; safe to run again (idempotent).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
+
+packages=(g++ cmake make libeigen3-dev libceres-dev libgtest-dev)
+# Debian's own python3 ships venv and the C headers separately.
+python3 -c 'import ensurepip, venv' 2>/dev/null || packages+=(python3-venv)
+python3 - <<'PY' || packages+=(python3-dev)
+import os, sys, sysconfig
+sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))
+PY
+
+echo "==> apt-get install ${packages[*]}"
+as_root env DEBIAN_FRONTEND=noninteractive apt-get update -q
+as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${packages[@]}"
+
+if [ ! -x .venv/bin/python ]; then
+  echo "==> python3 -m venv .venv"
+  python3 -m venv .venv
+fi
+echo "==> pip install .[test]"
+.venv/bin/python -m pip install -q --upgrade pip
+CMAKE_BUILD_PARALLEL_LEVEL="${CMAKE_BUILD_PARALLEL_LEVEL:-$(nproc)}" .venv/bin/python -m pip install -q ".[test]"

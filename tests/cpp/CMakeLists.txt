@@ -1,0 +1,43 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(RTSCERES_GTESTS
+  test_transforms
+  test_kinematic_model
+  test_plane_fit
+  test_circle_fit
+  test_line_constellation
+  test_kabsch
+)
+foreach(name IN LISTS RTSCERES_GTESTS)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE rtsceres::rtsceres GTest::gtest_main)
+  target_compile_options(${name} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endforeach()
+
+# Every installed header must compile on its own: one translation unit per header.
+file(GLOB RTSCERES_PUBLIC_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/cpp/include
+  CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/include/rtsceres/*.hpp)
+set(header_sources "")
+foreach(header IN LISTS RTSCERES_PUBLIC_HEADERS)
+  string(MAKE_C_IDENTIFIER ${header} stem)
+  set(source ${CMAKE_CURRENT_BINARY_DIR}/self_contained/${stem}.cpp)
+  file(WRITE ${source}.in "#include <${header}>\n#include <${header}>  // include guard\n")
+  configure_file(${source}.in ${source} COPYONLY)
+  list(APPEND header_sources ${source})
+endforeach()
+add_library(rtsceres_headers_self_contained OBJECT EXCLUDE_FROM_ALL ${header_sources})
+target_link_libraries(rtsceres_headers_self_contained PRIVATE rtsceres::rtsceres)
+add_test(NAME headers_self_contained
+  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rtsceres_headers_self_contained)
+
+# A downstream CMake project finds the installed package and links rtsceres::rtsceres.
+add_test(NAME consumer_find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DRTSCERES_BUILD_DIR=${CMAKE_BINARY_DIR}
+    -DCONSUMER_SOURCE_DIR=${PROJECT_SOURCE_DIR}/tests/consumer
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer
+    -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+    -P ${PROJECT_SOURCE_DIR}/tests/consumer/run_consumer_test.cmake)
+set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)

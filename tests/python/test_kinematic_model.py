@@ -1,0 +1,142 @@
+"""KinematicModel bindings: eq. 9-12 against a numpy product chain and the spherical model."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import rtsceres
+
+# Chains of five rigid products with ray lengths up to 10 m: a few ulps of 10.
+ROUND_OFF = 1e-13
+
+
+def numpy_chain(model, tool, phi, theta):
+    """Eq. 10 as a plain product of 4x4 matrices built in numpy: the reference."""
+
+    def rz(g):
+        c, s = np.cos(g), np.sin(g)
+        return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+    def link(j, q):
+        tz = np.eye(4)
+        tz[2, 3] = j.d
+        tx = np.eye(4)
+        tx[0, 3] = j.a
+        rx = np.eye(4)
+        rx[1:3, 1:3] = [[np.cos(j.alpha), -np.sin(j.alpha)], [np.sin(j.alpha), np.cos(j.alpha)]]
+        return tz @ rz(q + j.gamma_offset) @ tx @ rx
+
+    j1, j2 = model.joints
+    return model.base @ link(j1, phi) @ link(j2, theta) @ model.tools[tool]
+
+
+def random_rigid(rng, scale):
+    T = np.eye(4)
+    T[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    T[:3, 3] = scale * rng.normal(size=3)
+    return T
+
+
+@pytest.fixture
+def model():
+    rng = np.random.default_rng(1)
+    joints = [rtsceres.DHJoint(*(rng.uniform(-1, 1, 4) * [0.01, 3, 0.01, 3])) for _ in range(2)]
+    return rtsceres.KinematicModel(
+        base=random_rigid(rng, 0.01),
+        joints=joints,
+        tools={"edm": random_rigid(rng, 0.01), "cam": random_rigid(rng, 0.01)},
+        cameras={"cam": rtsceres.CameraIntrinsics(fu=1500.0, fv=1490.0, cu=640.0, cv=480.0, skew=0.3)},
+    )
+
+
+def spherical():
+    pi = np.pi
+    T = rtsceres.Rz(pi) @ rtsceres.Ry(pi / 2) @ rtsceres.Rx(-pi / 2)
+    return rtsceres.KinematicModel(
+        base=rtsceres.Rx(pi),
+        joints=[rtsceres.DHJoint(gamma_offset=-pi / 2, alpha=pi / 2), rtsceres.DHJoint()],
+        tools={"edm": T},
+    )
+
+
+def test_tool_pose_matches_numpy_chain(model):
+    rng = np.random.default_rng(2)
+    phi, theta = rng.uniform(-7, 7, 100), rng.uniform(-7, 7, 100)
+    poses = model.tool_pose("cam", phi, theta)
+    assert poses.shape == (100, 4, 4)
+    for i in range(100):
+        np.testing.assert_allclose(poses[i], numpy_chain(model, "cam", phi[i], theta[i]), atol=ROUND_OFF)
+
+
+def test_spherical_model_is_eq_91():
+    m = spherical()
+    phi, theta = np.meshgrid(np.linspace(0, 2 * np.pi, 13), np.linspace(0, np.pi, 7))
+    R = m.tool_pose("edm", phi, theta)
+    rz = Rotation.from_euler("z", -phi.ravel()[:, None]).as_matrix()
+    rx = Rotation.from_euler("x", -theta.ravel()[:, None]).as_matrix()
+    expected = rz @ rx
+    np.testing.assert_allclose(R[..., :3, :3].reshape(-1, 3, 3), expected, atol=ROUND_OFF)
+    p = m.edm_point(phi, theta, 2.0)
+    ray = np.stack([np.sin(phi) * np.sin(theta), np.cos(phi) * np.sin(theta), np.cos(theta)], axis=-1)
+    np.testing.assert_allclose(p, 2.0 * ray, atol=ROUND_OFF)
+
+
+def test_broadcasting_shapes(model):
+    assert model.edm_point(0.1, 0.2, 1.0).shape == (3,)
+    assert model.tool_pose("edm", 0.1, 0.2).shape == (4, 4)
+    assert model.edm_point(np.zeros((2, 1)), np.zeros(5), 1.0).shape == (2, 5, 3)
+    assert model.backproject(0.1, 0.2, np.arange(4.0), 3.0, [[1.0], [2.0]]).shape == (2, 4, 3)
+    assert model.tool_point("edm", [0.1, 0.2], 0.3, [[0, 0, 1.0]]).shape == (2, 3)
+
+
+def test_points_agree_with_poses(model):
+    rng = np.random.default_rng(3)
+    phi, theta, d = rng.uniform(-3, 3, 50), rng.uniform(0, 3, 50), rng.uniform(0.5, 10, 50)
+    T = model.tool_pose("edm", phi, theta)
+    np.testing.assert_allclose(model.edm_point(phi, theta, d), T[:, :3, 2] * d[:, None] + T[:, :3, 3], atol=ROUND_OFF)
+    local = rng.normal(size=(50, 3))
+    np.testing.assert_allclose(
+        model.tool_point("edm", phi, theta, local), np.einsum("nij,nj->ni", T[:, :3, :3], local) + T[:, :3, 3],
+        atol=ROUND_OFF,
+    )
+    # F_CAM (eq. 96): the ray through pixel (u, v) is K^-1 [u v 1], normalised, of length d.
+    u, v = rng.uniform(0, 1280, 50), rng.uniform(0, 960, 50)
+    K = model.cameras["cam"].K
+    rays = np.linalg.solve(K, np.stack([u, v, np.ones(50)]))
+    rays /= np.linalg.norm(rays, axis=0)
+    Tc = model.tool_pose("cam", phi, theta)
+    expected = np.einsum("nij,jn->ni", Tc[:, :3, :3], rays * d) + Tc[:, :3, 3]
+    np.testing.assert_allclose(model.backproject(phi, theta, u, v, d), expected, atol=ROUND_OFF)
+    # The camera centre is at ray length 0 whatever the pixel.
+    np.testing.assert_allclose(model.backproject(phi, theta, u, v, 0.0), Tc[:, :3, 3], atol=ROUND_OFF)
+
+
+def test_model_properties_validate():
+    m = spherical()
+    with pytest.raises(ValueError, match="not rigid"):
+        m.base = np.diag([1.0, 1.0, 1.0 + 1e-6, 1.0])
+    with pytest.raises(ValueError, match="not rigid"):
+        m.set_tool("edm", np.diag([2.0, 1.0, 1.0, 1.0]))
+    with pytest.raises(ValueError, match="belong to no tool"):
+        m.cameras = {"cam": rtsceres.CameraIntrinsics(fu=1, fv=1, cu=0, cv=0)}
+    with pytest.raises(ValueError, match="positive"):
+        rtsceres.CameraIntrinsics(fu=-1.0, fv=1.0, cu=0, cv=0)
+    with pytest.raises(ValueError, match="at least one joint"):
+        rtsceres.KinematicModel(base=np.eye(4), joints=[], tools={})
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda m: m.edm_point(np.nan, 0.1, 1.0), "phi contains NaN"),
+        (lambda m: m.edm_point(0.1, 0.2, np.inf), "d contains NaN"),
+        (lambda m: m.edm_point([0.1, 0.2], [0.1, 0.2, 0.3], 1.0), "cannot be broadcast"),
+        (lambda m: m.edm_point("north", 0.2, 1.0), "phi must be a number"),
+        (lambda m: m.tool_pose("laser", 0.1, 0.2), "unknown tool 'laser'; this model has tools: edm"),
+        (lambda m: m.backproject(0.1, 0.2, 1.0, 1.0, 1.0, tool="edm"), "no camera intrinsics"),
+        (lambda m: m.tool_point("edm", 0.1, 0.2, [1.0, 2.0]), "shape \\(..., 3\\)"),
+    ],
+)
+def test_bad_inputs_raise_value_error(call, message):
+    with pytest.raises(ValueError, match=message):
+        call(spherical())
