@@ -11,6 +11,7 @@ set(RTSCERES_SOURCES
   src/circle_fit.cpp
   src/line_constellation.cpp
   src/kabsch.cpp
+  src/extraction.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})

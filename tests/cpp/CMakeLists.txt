@@ -8,6 +8,7 @@ set(RTSCERES_GTESTS
   test_circle_fit
   test_line_constellation
   test_kabsch
+  test_extraction
 )
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)
