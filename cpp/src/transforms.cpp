@@ -98,7 +98,9 @@ Eigen::Vector3d rotation_to_euler_zyx(const Eigen::Matrix3d& R) {
   const double alpha = std::atan2(-Ryx(1, 2), Ryx(1, 1));
   const Eigen::Matrix3d Ry_only = Ryx * euler_zyx_to_rotation(-alpha, 0.0, 0.0);
   const double beta = std::atan2(Ry_only(0, 2), Ry_only(0, 0));
-  return {alpha, beta, gamma};
+  // atan2 returns -pi for (-0, -1); report the documented range (-pi, pi].
+  const auto half_open = [](double angle) { return angle == -std::acos(-1.0) ? -angle : angle; };
+  return {half_open(alpha), beta, half_open(gamma)};
 }
 
 Eigen::Matrix4d euler_pose_to_matrix(const EulerPose& pose) {

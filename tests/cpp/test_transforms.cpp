@@ -119,6 +119,14 @@ TEST(EulerZYX, ExactAndNearGimbalLock) {
   }
 }
 
+TEST(EulerZYX, AnglesInHalfOpenRange) {
+  // Exact axis rotations have +0.0 entries where atan2(-0.0, -1) would return -pi.
+  const Eigen::Vector3d e = rotation_to_euler_zyx(Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal());
+  EXPECT_EQ(e(0), kPi);
+  const Eigen::Vector3d g = rotation_to_euler_zyx(Eigen::Vector3d(-1.0, -1.0, 1.0).asDiagonal());
+  EXPECT_EQ(g(2), kPi);
+}
+
 TEST(EulerPose, RoundTrip) {
   EulerPose p;
   p << -1.5020, 1.5646, 3.2103 - 2 * kPi, -0.0003, 0.0, 0.0003;
