@@ -1,11 +1,13 @@
 #include "rtsceres/kinematic_model.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Dense>
 #include <Eigen/StdVector>
 
 #include "rtsceres/errors.hpp"
+#include "sincos.hpp"
 #include "rtsceres/transforms.hpp"
 
 namespace rtsceres {
@@ -35,11 +37,11 @@ class Chain {
 
   std::size_t dof() const { return factors_.size() - 1; }
 
-  /// Top 3 rows of M(q), composed left to right.
-  Affine34 pose(const double* q) const {
+  /// Top 3 rows of M(q), composed left to right, from cs = (cos q_1, sin q_1, cos q_2, ...).
+  Affine34 pose(const double* cs) const {
     Affine34 P = factors_[0];
     for (std::size_t k = 0; k < dof(); ++k) {
-      const double c = std::cos(q[k]), s = std::sin(q[k]);
+      const double c = cs[2 * k], s = cs[2 * k + 1];
       // P <- P Rz(q_k): only columns 0 and 1 change.
       const Eigen::Vector3d x = P.col(0), y = P.col(1);
       P.col(0) = c * x + s * y;
@@ -55,13 +57,13 @@ class Chain {
     return P;
   }
 
-  /// M(q) [x; 1], evaluated right to left as matrix-vector products.
-  Eigen::Vector3d point(const double* q, const Eigen::Vector3d& x) const {
+  /// M(q) [x; 1], evaluated right to left as matrix-vector products; cs as for pose().
+  Eigen::Vector3d point(const double* cs, const Eigen::Vector3d& x) const {
     Eigen::Vector3d v = x;
     for (std::size_t k = dof(); k > 0; --k) {
       const Affine34& C = factors_[k];
       v = C.leftCols<3>() * v + C.col(3);
-      const double c = std::cos(q[k - 1]), s = std::sin(q[k - 1]);
+      const double c = cs[2 * (k - 1)], s = cs[2 * (k - 1) + 1];
       const double vx = c * v.x() - s * v.y();
       v.y() = s * v.x() + c * v.y();
       v.x() = vx;
@@ -71,6 +73,75 @@ class Chain {
 
  private:
   std::vector<Affine34, Eigen::aligned_allocator<Affine34>> factors_;
+};
+
+/// Control vectors in blocks, with the cosines and sines of every control computed for a whole
+/// block at once (vectorised), so that the per-pose work is products only and nothing is allocated
+/// per pose. `body(i, cs)` is called for every pose i with cs = (cos q_i1, sin q_i1, ...).
+template <typename Body>
+void for_each_pose(const double* controls, std::size_t n, std::size_t dof, Body&& body) {
+  constexpr std::size_t kBlock = 256;
+  std::vector<double> angles(kBlock), sines(kBlock * dof), cosines(kBlock * dof), cs(2 * dof);
+  for (std::size_t start = 0; start < n; start += kBlock) {
+    const std::size_t count = std::min(kBlock, n - start);
+    for (std::size_t k = 0; k < dof; ++k) {
+      for (std::size_t i = 0; i < count; ++i) angles[i] = controls[(start + i) * dof + k];
+      detail::sincos_block(angles.data(), count, sines.data() + k * kBlock, cosines.data() + k * kBlock);
+    }
+    for (std::size_t i = 0; i < count; ++i) {
+      for (std::size_t k = 0; k < dof; ++k) {
+        cs[2 * k] = cosines[k * kBlock + i];
+        cs[2 * k + 1] = sines[k * kBlock + i];
+      }
+      body(start + i, cs.data());
+    }
+  }
+}
+
+/// The pose of a two-joint chain as a bilinear form in (cos q_1, sin q_1, 1) x (cos q_2, sin q_2, 1):
+/// with Rz(q) = cos q Z_c + sin q Z_s + Z_1 (Z_c = diag(1, 1, 0, 0), Z_s the 90-degree generator
+/// of the xy block, Z_1 = diag(0, 0, 1, 1)), M(q) = C_0 Rz(q_1) C_1 Rz(q_2) C_2 is
+/// sum_ab u_a v_b W_ab with W_ab = C_0 Z_a C_1 Z_b C_2. Nine 3x4 weights, 108 multiply-adds per
+/// pose over fixed-size arrays, which the compiler vectorises.
+class TwoJointPoses {
+ public:
+  TwoJointPoses(const KinematicModel& model, const Eigen::Matrix4d& tool) {
+    const auto& j = model.joints;
+    const Eigen::Matrix4d C0 = model.base * Tz(j[0].d) * Rz(j[0].gamma_offset);
+    const Eigen::Matrix4d C1 = Tx(j[0].a) * Rx(j[0].alpha) * Tz(j[1].d) * Rz(j[1].gamma_offset);
+    const Eigen::Matrix4d C2 = Tx(j[1].a) * Rx(j[1].alpha) * tool;
+    Eigen::Matrix4d Z[3];
+    Z[0] = Eigen::Vector4d(1, 1, 0, 0).asDiagonal();
+    Z[1] = Eigen::Matrix4d::Zero();
+    Z[1](0, 1) = -1.0;
+    Z[1](1, 0) = 1.0;
+    Z[2] = Eigen::Vector4d(0, 0, 1, 1).asDiagonal();
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) {
+        const Eigen::Matrix4d W = C0 * Z[a] * C1 * Z[b] * C2;
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 4; ++c) weights_[3 * a + b][4 * r + c] = W(r, c);
+      }
+  }
+
+  /// Writes the row-major 4x4 pose for (cos q1, sin q1, cos q2, sin q2) to out[0..16).
+  void pose(double c1, double s1, double c2, double s2, double* out) const {
+    const double u[3] = {c1, s1, 1.0}, v[3] = {c2, s2, 1.0};
+    double w[9];
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) w[3 * a + b] = u[a] * v[b];
+    double acc[12] = {};
+    for (int k = 0; k < 9; ++k)
+      for (int e = 0; e < 12; ++e) acc[e] += w[k] * weights_[k][e];
+    for (int e = 0; e < 12; ++e) out[e] = acc[e];
+    out[12] = 0.0;
+    out[13] = 0.0;
+    out[14] = 0.0;
+    out[15] = 1.0;
+  }
+
+ private:
+  double weights_[9][12];
 };
 
 void require_controls(const double* controls, std::size_t count, std::size_t dof) {
@@ -127,27 +198,41 @@ Eigen::Matrix4d to_matrix(const Affine34& P) {
   return M;
 }
 
+/// cos/sin pairs of one control vector, for the single-pose calls.
+std::vector<double> trig(const double* controls, std::size_t dof) {
+  std::vector<double> cs(2 * dof);
+  for (std::size_t k = 0; k < dof; ++k) {
+    cs[2 * k] = std::cos(controls[k]);
+    cs[2 * k + 1] = std::sin(controls[k]);
+  }
+  return cs;
+}
+
 }  // namespace
 
 Eigen::Matrix4d KinematicModel::flange_pose(const double* controls) const {
   validate();
   require_controls(controls, dof(), dof());
-  return to_matrix(Chain(*this, Eigen::Matrix4d::Identity()).pose(controls));
+  return to_matrix(Chain(*this, Eigen::Matrix4d::Identity()).pose(trig(controls, dof()).data()));
 }
 
 Eigen::Matrix4d KinematicModel::tool_pose(const std::string& name, const double* controls) const {
   validate();
   require_controls(controls, dof(), dof());
-  return to_matrix(Chain(*this, tool(name)).pose(controls));
+  return to_matrix(Chain(*this, tool(name)).pose(trig(controls, dof()).data()));
 }
 
 void KinematicModel::tool_poses(const std::string& name, const double* controls, std::size_t n, double* out) const {
   validate();
   require_controls(controls, n * dof(), dof());
+  if (dof() == 2) {
+    const TwoJointPoses chain(*this, tool(name));
+    for_each_pose(controls, n, 2, [&](std::size_t i, const double* cs) { chain.pose(cs[0], cs[1], cs[2], cs[3], out + 16 * i); });
+    return;
+  }
   const Chain chain(*this, tool(name));
-  const std::size_t J = dof();
-  for (std::size_t i = 0; i < n; ++i) {
-    const Affine34 P = chain.pose(controls + i * J);
+  for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
+    const Affine34 P = chain.pose(cs);
     double* o = out + 16 * i;
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 4; ++c) o[4 * r + c] = P(r, c);
@@ -155,48 +240,50 @@ void KinematicModel::tool_poses(const std::string& name, const double* controls,
     o[13] = 0.0;
     o[14] = 0.0;
     o[15] = 1.0;
-  }
+  });
 }
 
 void KinematicModel::tool_points(const std::string& name, const double* controls, const double* local,
                                  std::size_t n, double* out) const {
   validate();
   require_controls(controls, n * dof(), dof());
+  for (std::size_t i = 0; i < 3 * n; ++i)
+    if (!std::isfinite(local[i]))
+      throw std::invalid_argument("tool-frame point " + std::to_string(i / 3) + " contains NaN or Inf");
   const Chain chain(*this, tool(name));
-  const std::size_t J = dof();
-  for (std::size_t i = 0; i < n; ++i) {
+  for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Eigen::Vector3d x(local[3 * i], local[3 * i + 1], local[3 * i + 2]);
-    if (!x.allFinite()) throw std::invalid_argument("tool-frame point " + std::to_string(i) + " contains NaN or Inf");
-    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(controls + i * J, x);
-  }
+    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, x);
+  });
 }
 
 void KinematicModel::edm_points(const std::string& name, const double* controls, const double* distance,
                                 std::size_t n, double* out) const {
   validate();
   require_controls(controls, n * dof(), dof());
-  const Chain chain(*this, tool(name));
-  const std::size_t J = dof();
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = 0; i < n; ++i)
     if (!std::isfinite(distance[i]))
       throw std::invalid_argument("distance " + std::to_string(i) + " is NaN or Inf; pass metres");
-    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(controls + i * J, Eigen::Vector3d(0.0, 0.0, distance[i]));
-  }
+  const Chain chain(*this, tool(name));
+  for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
+    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, Eigen::Vector3d(0.0, 0.0, distance[i]));
+  });
 }
 
 void KinematicModel::backproject(const std::string& name, const double* controls, const double* pixels,
                                  const double* distance, std::size_t n, double* out) const {
   validate();
   require_controls(controls, n * dof(), dof());
+  for (std::size_t i = 0; i < n; ++i)
+    if (!(std::isfinite(pixels[2 * i]) && std::isfinite(pixels[2 * i + 1]) && std::isfinite(distance[i])))
+      throw std::invalid_argument("pixel or ray length " + std::to_string(i) +
+                                  " is NaN or Inf; pass finite pixels and metres");
   const CameraIntrinsics& intrinsics = camera(name);
   const Chain chain(*this, tool(name));
-  const std::size_t J = dof();
-  for (std::size_t i = 0; i < n; ++i) {
-    const double u = pixels[2 * i], v = pixels[2 * i + 1];
-    if (!(std::isfinite(u) && std::isfinite(v) && std::isfinite(distance[i])))
-      throw std::invalid_argument("pixel or ray length " + std::to_string(i) + " is NaN or Inf; pass finite pixels and metres");
-    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(controls + i * J, distance[i] * intrinsics.ray(u, v));
-  }
+  for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
+    const Eigen::Vector3d local = distance[i] * intrinsics.ray(pixels[2 * i], pixels[2 * i + 1]);
+    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, local);
+  });
 }
 
 }  // namespace rtsceres

@@ -4,6 +4,7 @@ include(GoogleTest)
 set(RTSCERES_GTESTS
   test_transforms
   test_kinematic_model
+  test_sincos
   test_plane_fit
   test_circle_fit
   test_line_constellation
@@ -13,9 +14,12 @@ set(RTSCERES_GTESTS
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE rtsceres::rtsceres GTest::gtest_main)
+  # Internal headers (cpp/src) are tested directly where no public function exposes them.
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
   target_compile_options(${name} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
+# GradientChecker and the cost functions of the refinement need Ceres itself.
 
 # Every installed header must compile on its own: one translation unit per header.
 file(GLOB RTSCERES_PUBLIC_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/cpp/include

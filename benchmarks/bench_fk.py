@@ -1,0 +1,118 @@
+"""Batched forward kinematics: M poses/s for rtsceres and, in the same run, baselines.
+
+Run: .venv/bin/python benchmarks/bench_fk.py [--n 1000000] [--repeats 7]
+
+Contenders, all on the same random 2-joint RTS model and the same N (phi, theta) pairs:
+- rtsceres KinematicModel.tool_pose (C++, one core, constant parts composed once)
+- a vectorised numpy implementation of the same chain (eq. 10 as batched 4x4 products)
+- pinocchio (called per pose), where installed
+Reported: median wall time over repeats, M poses/s, ratio against rtsceres, max deviation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+import rtsceres
+
+
+def random_model(seed: int = 0) -> rtsceres.KinematicModel:
+    rng = np.random.default_rng(seed)
+
+    def rigid(scale):
+        T = np.eye(4)
+        T[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        T[:3, 3] = scale * rng.normal(size=3)
+        return T
+
+    joints = [rtsceres.DHJoint(*(rng.uniform(-1, 1, 4) * [0.01, 3, 0.01, 3])) for _ in range(2)]
+    return rtsceres.KinematicModel(base=rigid(0.01), joints=joints, tools={"edm": rigid(0.01)})
+
+
+def numpy_tool_poses(model: rtsceres.KinematicModel, phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Eq. 10 vectorised over N: M_B @ M_12(phi) @ M_23(theta) @ M_T as (N, 4, 4) products."""
+
+    def links(j, q):
+        g = q + j.gamma_offset
+        c, s, ca, sa = np.cos(g), np.sin(g), np.cos(j.alpha), np.sin(j.alpha)
+        M = np.zeros((q.size, 4, 4))
+        M[:, 0, 0], M[:, 0, 1], M[:, 0, 2], M[:, 0, 3] = c, -s * ca, s * sa, j.a * c
+        M[:, 1, 0], M[:, 1, 1], M[:, 1, 2], M[:, 1, 3] = s, c * ca, -c * sa, j.a * s
+        M[:, 2, 1], M[:, 2, 2], M[:, 2, 3] = sa, ca, j.d
+        M[:, 3, 3] = 1.0
+        return M
+
+    j1, j2 = model.joints
+    return model.base @ links(j1, phi) @ links(j2, theta) @ model.tools["edm"]
+
+
+def pinocchio_tool_poses(model, phi, theta):  # pragma: no cover - optional dependency
+    import pinocchio as pin
+
+    j1, j2 = model.joints
+    pm = pin.Model()
+    # Joint placements: base Tz(d1) Rz(o1) for joint 1 and Tx(a1) Rx(al1) Tz(d2) Rz(o2) for joint 2.
+    p1 = pin.SE3(model.base @ rtsceres.Tz(j1.d) @ rtsceres.Rz(j1.gamma_offset))
+    p2 = pin.SE3(rtsceres.Tx(j1.a) @ rtsceres.Rx(j1.alpha) @ rtsceres.Tz(j2.d) @ rtsceres.Rz(j2.gamma_offset))
+    i1 = pm.addJoint(0, pin.JointModelRZ(), p1, "phi")
+    i2 = pm.addJoint(i1, pin.JointModelRZ(), p2, "theta")
+    tool = pin.SE3(rtsceres.Tx(j2.a) @ rtsceres.Rx(j2.alpha) @ model.tools["edm"])
+    data = pm.createData()
+    out = np.empty((phi.size, 4, 4))
+    for k in range(phi.size):
+        pin.forwardKinematics(pm, data, np.array([phi[k], theta[k]]))
+        out[k] = (data.oMi[i2] * tool).homogeneous
+    return out
+
+
+def median_time(fn, repeats: int) -> tuple[float, np.ndarray]:
+    times, result = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--n", type=int, default=1_000_000)
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args()
+
+    model = random_model()
+    rng = np.random.default_rng(1)
+    phi, theta = rng.uniform(0, 2 * np.pi, args.n), rng.uniform(0, np.pi, args.n)
+    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
+               platform.processor()) if os.path.exists("/proc/cpuinfo") else platform.processor()
+    print(f"machine: {cpu}, {os.cpu_count()} cores; python {platform.python_version()}, numpy {np.__version__}")
+    print(f"N = {args.n} poses, median of {args.repeats} repeats\n")
+
+    t_ref, ref = median_time(lambda: model.tool_pose("edm", phi, theta), args.repeats)
+    rows = [("rtsceres tool_pose (C++)", t_ref, 0.0)]
+    t_np, got = median_time(lambda: numpy_tool_poses(model, phi, theta), max(3, args.repeats // 2))
+    rows.append(("numpy batched 4x4 chain", t_np, float(np.abs(got - ref).max())))
+    try:
+        import pinocchio  # noqa: F401
+
+        m = min(args.n, 100_000)
+        t_pin, got = median_time(lambda: pinocchio_tool_poses(model, phi[:m], theta[:m]), 3)
+        rows.append((f"pinocchio per pose (N = {m})", t_pin * args.n / m, float(np.abs(got - ref[:m]).max())))
+    except ImportError:
+        print("(pinocchio not installed: skipped)")
+
+    print(f"{'contender':32s} {'time [s]':>10s} {'M poses/s':>10s} {'x slower':>9s} {'max |dev|':>10s}")
+    for name, t, dev in rows:
+        print(f"{name:32s} {t:10.4f} {args.n / t / 1e6:10.2f} {t / t_ref:9.1f} {dev:10.1e}")
+    print("\ngoal: >= 25 M poses/s on one core (the (N, 4, 4) output alone is 128 bytes per pose)")
+
+
+if __name__ == "__main__":
+    main()
