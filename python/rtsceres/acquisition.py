@@ -1,0 +1,199 @@
+"""The paper's acquisition protocol (Sec. 3.1.2, 3.1.10-3.1.11, 4) and evaluation grids (Sec. 5).
+
+`record` drives an instrument through the two single-joint sweeps the geometric extraction needs
+and measures, at every position, the EDM at two distances and the camera at three pixels:
+
+* joint-1 sweep (sweep = 1): theta = theta_joint1 (pi/2), phi = 2 pi k / n, k = 0..n-1 — the full
+  circle [0, 2 pi) without its duplicate endpoint 2 pi;
+* joint-2 sweep (sweep = 2): phi = phi_joint2 (0), theta = pi k / (n - 1), k = 0..n-1 — both ends
+  of [0, pi] included (paper Sec. 4: "varying theta from 0 to pi"). The poles are harmless for
+  the extraction: the EDM and camera points do not lie on the trunnion axis, so theta = 0 and
+  theta = pi are two distinct, well-conditioned points of the joint-2 circle. A real instrument
+  cannot look through its own base near theta = pi (Fig. 12); pass ``joint2_range`` to narrow
+  the sweep for hardware;
+* EDM: F_EDM(phi, theta, d) for d in edm_distances (1 m, 2 m; Sec. 3.1.11);
+* camera: F_CAM(phi, theta, u, cam_distance) for u = c, c + (delta, 0), c + (0, delta) with c the
+  principal point the device reports and delta = pixel_offset = 1 px (eq. 67 with u_3 corrected,
+  ray length 1 m; Sec. 3.1.10).
+
+`evaluation_grid` spans the full control space with the critical regions of Sec. 5 (theta near 0
+and theta in [3/4 pi, pi]) excluded by default; `record_grid` measures the same points there.
+
+The instrument (``driver``) needs ``measure_edm(phi, theta, d)``, ``backproject(phi, theta, u, v,
+d)`` that broadcast like numpy and return (..., 3) points, and a ``camera`` with a
+``principal_point``: `rtsceres.VirtualRTS` is one; an adapter around a real instrument's SDK can
+be another.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol, Sequence, Tuple
+
+import numpy as np
+
+from rtsceres.recording import Recording
+
+__all__ = ["Instrument", "record", "evaluation_grid", "record_grid", "DEFAULT_CRITICAL_ZENITH"]
+
+#: Default zenith margin of the critical region (Sec. 5): 5 degrees. Near the zenith Hz is
+#: ill-defined (the spherical model's pole); 5 degrees keeps the first theta row of the default
+#: 30-row grid (6.2 degrees) and drops only the pole row itself.
+DEFAULT_CRITICAL_ZENITH = math.radians(5.0)
+
+
+class Instrument(Protocol):
+    """What `record` needs from an instrument (the device API of Sec. 3.1.2)."""
+
+    camera: object
+
+    def measure_edm(self, phi, theta, d) -> np.ndarray: ...
+
+    def backproject(self, phi, theta, u, v, d) -> np.ndarray: ...
+
+
+def _check_options(edm_distances, cam_distance, pixel_offset):
+    try:
+        ed = np.array(edm_distances, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"edm_distances must be numbers in metres, got {edm_distances!r}") from None
+    if ed.size == 0 or not np.all(np.isfinite(ed)) or np.any(ed <= 0):
+        raise ValueError(f"edm_distances must be one or more finite distances > 0 m, got {ed.tolist()}")
+    if not _finite(cam_distance) or float(cam_distance) <= 0:
+        raise ValueError(f"cam_distance must be a finite ray length > 0 m, got {cam_distance!r}")
+    if not _finite(pixel_offset) or float(pixel_offset) == 0:
+        raise ValueError(f"pixel_offset must be a finite non-zero number of pixels, got {pixel_offset!r}")
+    return ed, float(cam_distance), float(pixel_offset)
+
+
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(float(x))
+    except (TypeError, ValueError):
+        return False
+
+
+def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera) -> Recording:
+    ed, cd, delta = _check_options(edm_distances, cam_distance, pixel_offset)
+    cam = driver.camera if camera is None else camera
+    c = np.asarray(cam.principal_point, dtype=float).reshape(2)
+    pixels = np.array([c, c + [delta, 0.0], c + [0.0, delta]])
+    edm_points = np.asarray(driver.measure_edm(phi[:, None], theta[:, None], ed[None, :]), dtype=float)
+    cam_points = np.asarray(
+        driver.backproject(phi[:, None], theta[:, None], pixels[None, :, 0], pixels[None, :, 1], cd), dtype=float
+    )
+    return Recording(
+        phi=phi,
+        theta=theta,
+        sweep=sweep,
+        edm_distances=ed,
+        edm_points=edm_points.reshape(phi.size, ed.size, 3),
+        pixels=pixels,
+        cam_distance=cd,
+        cam_points=cam_points.reshape(phi.size, 3, 3),
+        camera=cam,
+    )
+
+
+def record(
+    driver: Instrument,
+    n_per_joint: int = 15,
+    *,
+    edm_distances: Sequence[float] = (1.0, 2.0),
+    cam_distance: float = 1.0,
+    pixel_offset: float = 1.0,
+    theta_joint1: float = math.pi / 2,
+    phi_joint2: float = 0.0,
+    joint2_range: Tuple[float, float] = (0.0, math.pi),
+    camera=None,
+) -> Recording:
+    """Run the acquisition protocol of Sec. 3.1.2 / 4 (see the module docstring).
+
+    Returns a `Recording` with 2 n_per_joint positions: first the joint-1 sweep (sweep = 1,
+    theta = theta_joint1, phi = 2 pi k / n), then the joint-2 sweep (sweep = 2, phi = phi_joint2,
+    theta = linspace(*joint2_range, n)). n_per_joint >= 3 (a circle needs three points; the paper
+    uses 15). `camera` overrides the intrinsics taken from ``driver.camera``.
+    """
+    if isinstance(n_per_joint, bool) or not isinstance(n_per_joint, (int, np.integer)) or n_per_joint < 3:
+        raise ValueError(f"n_per_joint must be an integer >= 3 (a circle needs three points), got {n_per_joint!r}")
+    for key, value in (("theta_joint1", theta_joint1), ("phi_joint2", phi_joint2)):
+        if not _finite(value):
+            raise ValueError(f"{key} must be a finite angle in radians, got {value!r}")
+    try:
+        lo, hi = (float(x) for x in joint2_range)
+    except (TypeError, ValueError):
+        raise ValueError(f"joint2_range must be (theta_start, theta_end) in radians, got {joint2_range!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo != hi):
+        raise ValueError(f"joint2_range must be two different finite angles, got {joint2_range!r}")
+    n = int(n_per_joint)
+    phi1 = 2.0 * math.pi * np.arange(n) / n
+    theta2 = np.linspace(lo, hi, n)
+    phi = np.concatenate([phi1, np.full(n, float(phi_joint2))])
+    theta = np.concatenate([np.full(n, float(theta_joint1)), theta2])
+    sweep = np.repeat([1, 2], n)
+    return _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera)
+
+
+def evaluation_grid(
+    n_phi: int = 60,
+    n_theta: int = 30,
+    *,
+    exclude_critical: bool = True,
+    critical_zenith: float = DEFAULT_CRITICAL_ZENITH,
+    critical_nadir: float = 3.0 * math.pi / 4.0,
+) -> Tuple[np.ndarray, np.ndarray]:
+    """(phi, theta), flat arrays over the full control space.
+
+    phi = 2 pi k / n_phi (k = 0..n_phi-1, [0, 2 pi) without the duplicate 2 pi) and
+    theta = linspace(0, pi, n_theta) (both poles included), combined phi-major (phi varies
+    slowest: index = k * n_theta' + j). With exclude_critical (default) the critical regions of
+    Sec. 5 are dropped: theta < critical_zenith (default 5 degrees, the zenith pole where Hz is
+    ill-defined) and theta >= critical_nadir (default 3/4 pi, including the non-measurable region
+    below the instrument, Fig. 12). The default grid has 60 x 30 = 1800 positions, 60 x 21 = 1260
+    after exclusion.
+    """
+    for key, value in (("n_phi", n_phi), ("n_theta", n_theta)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{key} must be a positive integer, got {value!r}")
+    if n_theta < 2:
+        raise ValueError(f"n_theta must be >= 2 to span [0, pi], got {n_theta}")
+    for key, value in (("critical_zenith", critical_zenith), ("critical_nadir", critical_nadir)):
+        if not _finite(value):
+            raise ValueError(f"{key} must be a finite angle in radians, got {value!r}")
+    phi1 = 2.0 * math.pi * np.arange(int(n_phi)) / int(n_phi)
+    theta1 = np.linspace(0.0, math.pi, int(n_theta))
+    if exclude_critical:
+        if not (0.0 <= critical_zenith < critical_nadir):
+            raise ValueError(
+                f"need 0 <= critical_zenith < critical_nadir, got {critical_zenith!r} and {critical_nadir!r}"
+            )
+        theta1 = theta1[(theta1 >= critical_zenith) & (theta1 < critical_nadir)]
+        if theta1.size == 0:
+            raise ValueError(
+                "the critical regions exclude every theta of the grid; use a finer grid or smaller margins"
+            )
+    phi, theta = np.meshgrid(phi1, theta1, indexing="ij")
+    return phi.reshape(-1), theta.reshape(-1)
+
+
+def record_grid(
+    driver: Instrument,
+    phi,
+    theta,
+    *,
+    edm_distances: Sequence[float] = (1.0, 2.0),
+    cam_distance: float = 1.0,
+    pixel_offset: float = 1.0,
+    camera=None,
+) -> Recording:
+    """Measure like `record` (EDM at edm_distances, camera at c, c + (delta, 0), c + (0, delta))
+    at the positions (phi, theta) (broadcast together, flattened); sweep = 0 everywhere."""
+    try:
+        p, t = np.broadcast_arrays(np.asarray(phi, dtype=float), np.asarray(theta, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"phi and theta must be arrays of angles that broadcast together ({exc})") from None
+    p, t = p.reshape(-1).copy(), t.reshape(-1).copy()
+    for key, arr in (("phi", p), ("theta", t)):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{key} contains NaN or Inf")
+    return _measure(driver, p, t, np.zeros(p.size, dtype=np.int64), edm_distances, cam_distance, pixel_offset, camera)

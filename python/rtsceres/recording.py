@@ -1,0 +1,545 @@
+"""`Recording`: what the paper's acquisition protocol measures (Sec. 3.1.2, 3.1.10-3.1.11, 4).
+
+Per control position i = 0..N-1 (angles in rad, lengths in m, pixels in px):
+
+    phi (N,), theta (N,)         the controls
+    sweep (N,) int               1 = joint-1 sweep, 2 = joint-2 sweep, 0 = other (e.g. an evaluation grid)
+    edm_distances (De,)          EDM distances d_j (protocol: 1, 2)
+    edm_points (N, De, 3)        F_EDM(phi_i, theta_i, d_j)            (eq. 11)
+    pixels (Dp, 2)               pixels (u_j, v_j) (protocol: c, c + (1, 0), c + (0, 1); eq. 67
+                                 with the paper's typo u_3 = c + (1, 0) corrected)
+    cam_distance                 ray length of the back-projections (protocol: 1)
+    cam_points (N, Dp, 3)        F_CAM(phi_i, theta_i, u_j, v_j, cam_distance)   (eq. 12, 96)
+    camera                       the rtsceres.CameraIntrinsics the device API reports
+
+Files
+-----
+``save_npz`` / ``load_npz``: one numpy archive with the arrays above (plus ``format_version`` and
+``camera`` = [fu, fv, skew, cu, cv, width, height]); no pickles.
+
+``save_csv`` / ``load_csv``: a long format with one row per measured point, meant also for
+recordings exported from a real instrument's SDK. Example::
+
+    # rtsceres recording, format version: 1
+    # fu: 2600.0
+    # fv: 2600.0
+    # skew: 0.0
+    # cu: 639.5
+    # cv: 479.5
+    # width: 1280
+    # height: 960
+    # positions: 30
+    # edm_distances: 1.0 2.0
+    # pixels: 639.5 479.5 640.5 479.5 639.5 480.5
+    # cam_distance: 1.0
+    position,sweep,phi,theta,tool,u,v,d,x,y,z
+    0,1,0.0,1.5707963267948966,edm,,,1.0,0.0,1.0,6.123233995736766e-17
+    0,1,0.0,1.5707963267948966,edm,,,2.0,0.0,2.0,1.2246467991473532e-16
+    0,1,0.0,1.5707963267948966,cam,639.5,479.5,1.0,...
+
+Header lines start with ``#`` and hold ``key: value`` pairs. Required: the format version line and
+the camera intrinsics fu, fv, skew, cu, cv, width, height (pixels; width/height 0 = unknown).
+Optional (written by ``save_csv``, checked if present, else taken from the rows): ``positions``
+(N, detects truncated files), ``edm_distances``, ``pixels`` (u v pairs) and ``cam_distance``.
+Other ``#`` lines are comments. Then the column line, then the rows:
+
+    position  int, 0..N-1: the control position the row belongs to
+    sweep     int 0, 1 or 2 (the same on all rows of a position)
+    phi,theta control angles, rad (the same on all rows of a position)
+    tool      ``edm`` or ``cam``
+    u,v       pixel of a ``cam`` row (px); empty for ``edm`` rows
+    d         EDM distance (edm) or ray length (cam), m
+    x,y,z     the measured point in the reference frame, m (x East, y North, z Up)
+
+Every position must have the same EDM distances and the same pixels, in the same order (the
+order of the rows), and every cam row the same ray length. Floats are written with ``repr`` (the
+shortest string that round-trips), so save and load are exact. Neither writer overwrites an
+existing file unless ``overwrite=True``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import zipfile
+from typing import Dict, List, Optional, Union
+
+import numpy as np
+
+from rtsceres._core import CameraIntrinsics
+
+__all__ = ["Recording", "CSV_FORMAT_VERSION", "NPZ_FORMAT_VERSION", "CSV_COLUMNS"]
+
+CSV_FORMAT_VERSION = 1
+NPZ_FORMAT_VERSION = 1
+CSV_COLUMNS = ("position", "sweep", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
+_CSV_MAGIC = "rtsceres recording, format version:"
+_CAMERA_KEYS = ("fu", "fv", "skew", "cu", "cv", "width", "height")
+_SWEEPS = (0, 1, 2)
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+def _float_array(value, name: str, ndim: int, last: Optional[int] = None) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"Recording.{name} must be an array of numbers") from exc
+    if arr.ndim != ndim or (last is not None and arr.shape[-1] != last):
+        want = {1: "(n,)", 2: f"(n, {last})", 3: f"(n, m, {last})"}[ndim]
+        raise ValueError(f"Recording.{name} must have shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"Recording.{name} contains NaN or Inf (first at index {tuple(int(i) for i in bad)})")
+    return arr
+
+
+def _copy_camera(c: CameraIntrinsics) -> CameraIntrinsics:
+    return CameraIntrinsics(fu=c.fu, fv=c.fv, cu=c.cu, cv=c.cv, skew=c.skew, width=c.width, height=c.height)
+
+
+def _open_for_writing(path: PathLike, overwrite: bool, binary: bool):
+    mode = ("w" if overwrite else "x") + ("b" if binary else "")
+    try:
+        if binary:
+            return open(path, mode)
+        return open(path, mode, encoding="utf-8", newline="\n")
+    except FileExistsError:
+        raise FileExistsError(f"{os.fspath(path)} exists; pass overwrite=True to replace it") from None
+
+
+@dataclasses.dataclass(eq=False)
+class Recording:
+    """Measurements of the acquisition protocol at N control positions (see the module docstring).
+
+    All arrays are copied to float64 (sweep to int64) and validated: consistent shapes, finite
+    values, sweep values in {0, 1, 2}, cam_distance > 0, a CameraIntrinsics camera.
+    """
+
+    phi: np.ndarray
+    theta: np.ndarray
+    sweep: np.ndarray
+    edm_distances: np.ndarray
+    edm_points: np.ndarray
+    pixels: np.ndarray
+    cam_distance: float
+    cam_points: np.ndarray
+    camera: CameraIntrinsics
+
+    def __post_init__(self):
+        self.phi = _float_array(self.phi, "phi", 1)
+        self.theta = _float_array(self.theta, "theta", 1)
+        n = self.phi.shape[0]
+        if self.theta.shape != (n,):
+            raise ValueError(f"Recording.theta has {self.theta.shape[0]} values but phi has {n}")
+        try:
+            sweep = np.array(self.sweep)
+        except (TypeError, ValueError) as exc:
+            raise ValueError("Recording.sweep must be an array of integers 0, 1, 2") from exc
+        if sweep.shape != (n,):
+            raise ValueError(f"Recording.sweep must have shape ({n},) like phi, got {sweep.shape}")
+        if sweep.size and not (np.issubdtype(sweep.dtype, np.integer) or np.issubdtype(sweep.dtype, np.floating)):
+            raise ValueError(f"Recording.sweep must hold integers 0, 1, 2, got dtype {sweep.dtype}")
+        if sweep.size and not np.all(np.isin(sweep, _SWEEPS)):
+            bad = sweep[~np.isin(sweep, _SWEEPS)][0]
+            raise ValueError(
+                f"Recording.sweep values must be 1 (joint-1 sweep), 2 (joint-2 sweep) or 0 (other), got {bad!r}"
+            )
+        self.sweep = sweep.astype(np.int64)
+        self.edm_distances = _float_array(self.edm_distances, "edm_distances", 1)
+        self.edm_points = _float_array(self.edm_points, "edm_points", 3, 3)
+        de = self.edm_distances.shape[0]
+        if self.edm_points.shape[:2] != (n, de):
+            raise ValueError(
+                f"Recording.edm_points must have shape (N, De, 3) = ({n}, {de}, 3) for {n} positions and "
+                f"{de} EDM distances, got {self.edm_points.shape}"
+            )
+        self.pixels = _float_array(self.pixels, "pixels", 2, 2)
+        self.cam_points = _float_array(self.cam_points, "cam_points", 3, 3)
+        dp = self.pixels.shape[0]
+        if self.cam_points.shape[:2] != (n, dp):
+            raise ValueError(
+                f"Recording.cam_points must have shape (N, Dp, 3) = ({n}, {dp}, 3) for {n} positions and "
+                f"{dp} pixels, got {self.cam_points.shape}"
+            )
+        try:
+            cd = float(self.cam_distance)
+        except (TypeError, ValueError):
+            raise ValueError(f"Recording.cam_distance must be a number, got {self.cam_distance!r}") from None
+        if not math.isfinite(cd) or cd <= 0.0:
+            raise ValueError(f"Recording.cam_distance must be a finite ray length > 0 m, got {cd}")
+        self.cam_distance = cd
+        if not isinstance(self.camera, CameraIntrinsics):
+            raise ValueError(f"Recording.camera must be an rtsceres.CameraIntrinsics, got {type(self.camera).__name__}")
+        self.camera = _copy_camera(self.camera)
+
+    # -- access ----------------------------------------------------------------------------------
+
+    @property
+    def n_positions(self) -> int:
+        """N, the number of control positions."""
+        return int(self.phi.shape[0])
+
+    def __len__(self) -> int:
+        return self.n_positions
+
+    def sweep_indices(self, k: int) -> np.ndarray:
+        """Indices of the positions of sweep k (1: joint 1, 2: joint 2, 0: other)."""
+        if k not in _SWEEPS:
+            raise ValueError(f"sweep must be 1 (joint 1), 2 (joint 2) or 0 (other), got {k!r}")
+        return np.flatnonzero(self.sweep == k)
+
+    def select(self, mask) -> "Recording":
+        """The sub-recording of the positions in `mask` (a boolean mask of length N or indices)."""
+        m = np.asarray(mask)
+        n = self.n_positions
+        if m.dtype == bool:
+            if m.shape != (n,):
+                raise ValueError(f"a boolean mask must have shape ({n},), got {m.shape}")
+            idx = np.flatnonzero(m)
+        elif m.size == 0 or np.issubdtype(m.dtype, np.integer):
+            idx = m.astype(np.int64).reshape(-1)
+            if idx.size and (idx.min() < -n or idx.max() >= n):
+                raise ValueError(f"indices must be in [-{n}, {n}), got range [{idx.min()}, {idx.max()}]")
+        else:
+            raise ValueError(f"mask must be a boolean mask or integer indices, got dtype {m.dtype}")
+        return Recording(
+            phi=self.phi[idx],
+            theta=self.theta[idx],
+            sweep=self.sweep[idx],
+            edm_distances=self.edm_distances,
+            edm_points=self.edm_points[idx],
+            pixels=self.pixels,
+            cam_distance=self.cam_distance,
+            cam_points=self.cam_points[idx],
+            camera=self.camera,
+        )
+
+    def __repr__(self) -> str:
+        counts = ", ".join(f"sweep {k}: {int(np.sum(self.sweep == k))}" for k in _SWEEPS if np.any(self.sweep == k))
+        return (
+            f"Recording({self.n_positions} positions ({counts or 'none'}), "
+            f"edm_distances={self.edm_distances.tolist()}, pixels={self.pixels.tolist()}, "
+            f"cam_distance={self.cam_distance!r}, camera={self.camera!r})"
+        )
+
+    # -- npz -------------------------------------------------------------------------------------
+
+    def save_npz(self, path: PathLike, overwrite: bool = False) -> None:
+        """Write a numpy archive at `path` exactly (the name is used as given; no suffix added)."""
+        c = self.camera
+        with _open_for_writing(path, overwrite, binary=True) as f:
+            np.savez(
+                f,
+                format_version=np.int64(NPZ_FORMAT_VERSION),
+                phi=self.phi,
+                theta=self.theta,
+                sweep=self.sweep,
+                edm_distances=self.edm_distances,
+                edm_points=self.edm_points,
+                pixels=self.pixels,
+                cam_distance=np.float64(self.cam_distance),
+                cam_points=self.cam_points,
+                camera=np.array([c.fu, c.fv, c.skew, c.cu, c.cv, c.width, c.height], dtype=float),
+            )
+
+    @classmethod
+    def load_npz(cls, path: PathLike) -> "Recording":
+        """Read a `save_npz` archive; ValueError names what is missing or malformed."""
+        name = os.fspath(path)
+        try:
+            archive = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+            raise ValueError(f"{name} is not a readable rtsceres .npz recording ({exc})") from None
+        if not isinstance(archive, np.lib.npyio.NpzFile):
+            raise ValueError(f"{name} holds a single numpy array, not an rtsceres .npz recording")
+        try:
+            with archive as z:
+                data = {k: z[k] for k in z.files}
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+            raise ValueError(f"{name}: a field could not be read ({exc}); truncated or malformed archive") from None
+        fields = ("format_version", "phi", "theta", "sweep", "edm_distances", "edm_points", "pixels",
+                  "cam_distance", "cam_points", "camera")
+        missing = [k for k in fields if k not in data]
+        if missing:
+            raise ValueError(f"{name}: missing field(s) {', '.join(missing)}; not an rtsceres .npz recording")
+        version = data["format_version"]
+        if version.shape != () or version.dtype.kind not in "iu" or int(version) != NPZ_FORMAT_VERSION:
+            raise ValueError(
+                f"{name}: format_version {version!r} is not supported (this is version {NPZ_FORMAT_VERSION})"
+            )
+        cam = data["camera"]
+        if cam.shape != (7,) or cam.dtype.kind not in "fiu" or not np.all(np.isfinite(cam)):
+            raise ValueError(f"{name}: field camera must be 7 finite numbers [fu, fv, skew, cu, cv, width, height]")
+        if data["cam_distance"].shape != () or data["cam_distance"].dtype.kind not in "fiu":
+            raise ValueError(f"{name}: field cam_distance must be a scalar")
+        camera = _camera_from_values(dict(zip(_CAMERA_KEYS, cam.tolist())), name)
+        try:
+            return cls(
+                phi=data["phi"],
+                theta=data["theta"],
+                sweep=data["sweep"],
+                edm_distances=data["edm_distances"],
+                edm_points=data["edm_points"],
+                pixels=data["pixels"],
+                cam_distance=float(data["cam_distance"]),
+                cam_points=data["cam_points"],
+                camera=camera,
+            )
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+
+    # -- csv -------------------------------------------------------------------------------------
+
+    def save_csv(self, path: PathLike, overwrite: bool = False) -> None:
+        """Write the long CSV format of the module docstring (exact floats via repr)."""
+        r = repr
+        c = self.camera
+        lines: List[str] = [f"# {_CSV_MAGIC} {CSV_FORMAT_VERSION}"]
+        lines += [f"# {k}: {r(float(getattr(c, k)))}" for k in ("fu", "fv", "skew", "cu", "cv")]
+        lines += [f"# width: {int(c.width)}", f"# height: {int(c.height)}"]
+        lines.append(f"# positions: {self.n_positions}")
+        lines.append("# edm_distances: " + " ".join(r(float(d)) for d in self.edm_distances))
+        lines.append("# pixels: " + " ".join(r(float(x)) for x in self.pixels.reshape(-1)))
+        lines.append(f"# cam_distance: {r(self.cam_distance)}")
+        lines.append(",".join(CSV_COLUMNS))
+        cd = r(self.cam_distance)
+        for i in range(self.n_positions):
+            head = f"{i},{int(self.sweep[i])},{r(float(self.phi[i]))},{r(float(self.theta[i]))}"
+            for j, d in enumerate(self.edm_distances):
+                x, y, z = (r(float(v)) for v in self.edm_points[i, j])
+                lines.append(f"{head},edm,,,{r(float(d))},{x},{y},{z}")
+            for j, (u, v) in enumerate(self.pixels):
+                x, y, z = (r(float(w)) for w in self.cam_points[i, j])
+                lines.append(f"{head},cam,{r(float(u))},{r(float(v))},{cd},{x},{y},{z}")
+        text = "\n".join(lines) + "\n"
+        with _open_for_writing(path, overwrite, binary=False) as f:
+            f.write(text)
+
+    @classmethod
+    def load_csv(cls, path: PathLike) -> "Recording":
+        """Read the long CSV format; ValueError names the offending line and field."""
+        name = os.fspath(path)
+        try:
+            with open(path, "r", encoding="utf-8") as f:
+                text = f.read()
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{name} is not a UTF-8 text file ({exc})") from None
+        return _parse_csv(text, name)
+
+
+# ---------------------------------------------------------------------------------------------
+# CSV parsing
+# ---------------------------------------------------------------------------------------------
+
+
+def _camera_from_values(values: Dict[str, float], where: str) -> CameraIntrinsics:
+    for k in ("width", "height"):
+        if values[k] != int(values[k]) or values[k] < 0:
+            raise ValueError(f"{where}: camera {k} must be a non-negative integer number of pixels, got {values[k]!r}")
+    try:
+        return CameraIntrinsics(
+            fu=values["fu"], fv=values["fv"], cu=values["cu"], cv=values["cv"], skew=values["skew"],
+            width=int(values["width"]), height=int(values["height"]),
+        )
+    except ValueError as exc:
+        raise ValueError(f"{where}: invalid camera intrinsics: {exc}") from None
+
+
+def _parse_float(text: str, where: str, field: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{where}: field {field} = {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{where}: field {field} = {text!r} is not finite")
+    return value
+
+
+def _parse_int(text: str, where: str, field: str) -> int:
+    try:
+        return int(text.strip())
+    except ValueError:
+        raise ValueError(f"{where}: field {field} = {text!r} is not an integer") from None
+
+
+def _parse_csv(text: str, name: str) -> Recording:
+    if not text.strip():
+        raise ValueError(f"{name} is empty; expected an rtsceres recording CSV (see rtsceres.recording)")
+    header: Dict[str, tuple] = {}  # key -> (value text, line number)
+    version_line = None
+    columns_line = None
+    rows = []  # (line number, fields)
+    all_lines = text.splitlines()
+    n_lines = len(all_lines)
+    for lineno, raw in enumerate(all_lines, start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            if columns_line is not None:
+                continue  # comments between rows are allowed
+            body = line[1:].strip()
+            if body.startswith(_CSV_MAGIC):
+                version_line = (body[len(_CSV_MAGIC):].strip(), lineno)
+            elif ":" in body:
+                key, _, value = body.partition(":")
+                key = key.strip()
+                if key in header:
+                    raise ValueError(
+                        f"{name}, line {lineno}: header key {key!r} repeated (first on line {header[key][1]})"
+                    )
+                header[key] = (value.strip(), lineno)
+            continue
+        if columns_line is None:
+            columns = tuple(c.strip() for c in line.split(","))
+            if columns != CSV_COLUMNS:
+                raise ValueError(
+                    f"{name}, line {lineno}: expected the column line {','.join(CSV_COLUMNS)!r}, got {line!r}"
+                )
+            columns_line = lineno
+            continue
+        fields = [c.strip() for c in line.split(",")]
+        if len(fields) != len(CSV_COLUMNS):
+            raise ValueError(
+                f"{name}, line {lineno}: {len(fields)} fields, expected {len(CSV_COLUMNS)} ({','.join(CSV_COLUMNS)}); "
+                "truncated or malformed row"
+            )
+        rows.append((lineno, fields))
+        if lineno == n_lines and not text.endswith("\n"):
+            raise ValueError(
+                f"{name}, line {lineno}: the last row is not terminated by a newline; truncated file? "
+                "(add a final newline if the file is complete)"
+            )
+
+    if version_line is None:
+        raise ValueError(f"{name}: missing the header line '# {_CSV_MAGIC} {CSV_FORMAT_VERSION}'")
+    if version_line[0] != str(CSV_FORMAT_VERSION):
+        raise ValueError(
+            f"{name}, line {version_line[1]}: format version {version_line[0]!r} is not supported "
+            f"(this is version {CSV_FORMAT_VERSION})"
+        )
+    cam_values = {}
+    for k in _CAMERA_KEYS:
+        if k not in header:
+            raise ValueError(
+                f"{name}: missing the camera header line '# {k}: <value>' (need {', '.join(_CAMERA_KEYS)})"
+            )
+        value, lineno = header[k]
+        cam_values[k] = _parse_float(value, f"{name}, line {lineno}", k)
+    camera = _camera_from_values(cam_values, name)
+    if columns_line is None:
+        raise ValueError(f"{name}: missing the column line {','.join(CSV_COLUMNS)!r}; truncated file?")
+
+    def header_floats(key):
+        if key not in header:
+            return None
+        value, lineno = header[key]
+        return [_parse_float(t, f"{name}, line {lineno}", key) for t in value.split()]
+
+    h_edm = header_floats("edm_distances")
+    h_pix = header_floats("pixels")
+    if h_pix is not None and len(h_pix) % 2:
+        raise ValueError(f"{name}, line {header['pixels'][1]}: pixels must be u v pairs, got {len(h_pix)} numbers")
+    h_cd = header_floats("cam_distance")
+    if h_cd is not None and len(h_cd) != 1:
+        raise ValueError(f"{name}, line {header['cam_distance'][1]}: cam_distance must be one number")
+    h_n = None
+    if "positions" in header:
+        value, lineno = header["positions"]
+        h_n = _parse_int(value, f"{name}, line {lineno}", "positions")
+
+    # group rows by position
+    positions: Dict[int, dict] = {}
+    for lineno, f in rows:
+        where = f"{name}, line {lineno}"
+        i = _parse_int(f[0], where, "position")
+        if i < 0:
+            raise ValueError(f"{where}: field position = {i} must be >= 0")
+        sweep = _parse_int(f[1], where, "sweep")
+        if sweep not in _SWEEPS:
+            raise ValueError(f"{where}: field sweep = {sweep} must be 0, 1 or 2")
+        phi = _parse_float(f[2], where, "phi")
+        theta = _parse_float(f[3], where, "theta")
+        tool = f[4]
+        d = _parse_float(f[7], where, "d")
+        xyz = [_parse_float(f[8 + k], where, "xyz"[k]) for k in range(3)]
+        p = positions.setdefault(i, {"sweep": sweep, "phi": phi, "theta": theta, "line": lineno, "edm": [], "cam": []})
+        if (p["sweep"], p["phi"], p["theta"]) != (sweep, phi, theta):
+            raise ValueError(
+                f"{where}: sweep/phi/theta differ from the first row of position {i} (line {p['line']})"
+            )
+        if tool == "edm":
+            if f[5] or f[6]:
+                raise ValueError(f"{where}: fields u, v must be empty on an edm row")
+            p["edm"].append((d, xyz, lineno))
+        elif tool == "cam":
+            u = _parse_float(f[5], where, "u")
+            v = _parse_float(f[6], where, "v")
+            p["cam"].append((u, v, d, xyz, lineno))
+        else:
+            raise ValueError(f"{where}: field tool = {tool!r} must be 'edm' or 'cam'")
+
+    n = len(positions)
+    if h_n is not None and h_n != n:
+        raise ValueError(f"{name}: the header announces {h_n} positions but the file has {n}; truncated file?")
+    if sorted(positions) != list(range(n)):
+        missing = sorted(set(range(max(positions) + 1)) - set(positions)) if positions else []
+        raise ValueError(f"{name}: positions must be numbered 0..{n - 1}; missing {missing[:5]}")
+    if n == 0 and (h_edm is None or h_pix is None or h_cd is None):
+        raise ValueError(
+            f"{name}: no data rows, and the header lacks edm_distances/pixels/cam_distance; empty or truncated file"
+        )
+
+    first = positions[0] if n else None
+    edm_distances = h_edm if h_edm is not None else [e[0] for e in first["edm"]]
+    pixels = (
+        [h_pix[k : k + 2] for k in range(0, len(h_pix), 2)]
+        if h_pix is not None
+        else [[c[0], c[1]] for c in first["cam"]]
+    )
+    if h_cd is not None:
+        cam_distance = h_cd[0]
+    elif first["cam"]:
+        cam_distance = first["cam"][0][2]
+    else:
+        cam_distance = 1.0  # no camera rows anywhere: the value is irrelevant
+
+    phi, theta, sweep = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    edm_points = np.empty((n, len(edm_distances), 3))
+    cam_points = np.empty((n, len(pixels), 3))
+    for i in range(n):
+        p = positions[i]
+        phi[i], theta[i], sweep[i] = p["phi"], p["theta"], p["sweep"]
+        ds = [e[0] for e in p["edm"]]
+        if ds != list(edm_distances):
+            raise ValueError(
+                f"{name}, line {p['line']}: position {i} has EDM distances {ds}, expected {list(edm_distances)} "
+                "(every position needs the same distances in the same order)"
+            )
+        uv = [[c[0], c[1]] for c in p["cam"]]
+        if uv != [list(q) for q in pixels]:
+            raise ValueError(
+                f"{name}, line {p['line']}: position {i} has pixels {uv}, expected {[list(q) for q in pixels]} "
+                "(every position needs the same pixels in the same order)"
+            )
+        for c in p["cam"]:
+            if c[2] != cam_distance:
+                raise ValueError(
+                    f"{name}, line {c[4]}: field d = {c[2]!r} on a cam row differs from the ray length {cam_distance!r}"
+                )
+        for j, e in enumerate(p["edm"]):
+            edm_points[i, j] = e[1]
+        for j, c in enumerate(p["cam"]):
+            cam_points[i, j] = c[3]
+    try:
+        return Recording(
+            phi=phi, theta=theta, sweep=sweep, edm_distances=np.array(edm_distances, dtype=float),
+            edm_points=edm_points, pixels=np.array(pixels, dtype=float).reshape(-1, 2), cam_distance=cam_distance,
+            cam_points=cam_points, camera=camera,
+        )
+    except ValueError as exc:
+        raise ValueError(f"{name}: {exc}") from None
