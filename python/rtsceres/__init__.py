@@ -3,46 +3,101 @@
 The C++ core (``rtsceres._core``) holds the geometric kernel, the Denavit-Hartenberg model,
 the geometric extraction and the Ceres refinement; the virtual instrument, acquisition and
 evaluation live in Python. Units: radians and metres; pixels in images.
+
+Workflow (paper Sec. 3-4)::
+
+    driver = rtsceres.VirtualRTS.preset("plt300")     # or your instrument's API
+    recording = rtsceres.record(driver)                # the paper's acquisition protocol
+    model = rtsceres.extract(recording)                # geometric DH extraction (C++)
+    simple = rtsceres.simplify(model)                  # the spherical model of Sec. 4.1
+    rtsceres.model_errors(model, driver, *rtsceres.evaluation_grid())
 """
 
 from rtsceres._core import (
     RIGID_TOLERANCE,
     CameraIntrinsics,
+    Circle2D,
+    Circle3D,
     DHJoint,
+    ExtractionResult,
     KinematicModel,
+    LineConstellation,
+    PlaneFit,
     Rx,
     Ry,
     Rz,
     Tx,
     Ty,
     Tz,
+    correct_normal_sign,
     dh_link,
     euler_pose_to_matrix,
     euler_zyx_to_rotation,
+    fit_circle_2d,
+    fit_circle_3d,
+    fit_plane,
     is_rigid,
+    kabsch,
+    line_constellation,
     matrix_to_euler_pose,
+    oriented_circle_3d,
     rigid_inverse,
     rotation_to_euler_zyx,
 )
+from rtsceres.acquisition import evaluation_grid, record, record_grid
+from rtsceres.driver import GaussianNoise, VirtualRTS
+from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
+from rtsceres.extraction import extract, extract_features
+from rtsceres.recording import Recording
+from rtsceres.simplify import simplify
+from rtsceres.tables import format_dh_table, format_transform_table
 
 __version__ = "0.1.0"
 
 __all__ = [
     "RIGID_TOLERANCE",
     "CameraIntrinsics",
+    "Circle2D",
+    "Circle3D",
     "DHJoint",
+    "ErrorStats",
+    "ExtractionResult",
+    "GaussianNoise",
     "KinematicModel",
+    "LineConstellation",
+    "PlaneFit",
+    "Recording",
     "Rx",
     "Ry",
     "Rz",
     "Tx",
     "Ty",
     "Tz",
+    "VirtualRTS",
+    "compare",
+    "correct_normal_sign",
     "dh_link",
     "euler_pose_to_matrix",
     "euler_zyx_to_rotation",
+    "evaluation_grid",
+    "extract",
+    "extract_features",
+    "fit_circle_2d",
+    "fit_circle_3d",
+    "fit_plane",
+    "format_comparison",
+    "format_dh_table",
+    "format_transform_table",
     "is_rigid",
+    "kabsch",
+    "line_constellation",
     "matrix_to_euler_pose",
+    "model_error",
+    "model_errors",
+    "oriented_circle_3d",
+    "record",
+    "record_grid",
     "rigid_inverse",
     "rotation_to_euler_zyx",
+    "simplify",
 ]

@@ -12,21 +12,29 @@ import rtsceres
 
 
 def _demo(args: argparse.Namespace) -> int:
-    """The kernel on the simplified model of the paper (eq. 84-91)."""
-    pi = np.pi
-    model = rtsceres.KinematicModel(
-        base=rtsceres.Rx(pi),
-        joints=[rtsceres.DHJoint(gamma_offset=-pi / 2, alpha=pi / 2), rtsceres.DHJoint()],
-        tools={"edm": rtsceres.Rz(pi) @ rtsceres.Ry(pi / 2) @ rtsceres.Rx(-pi / 2)},
-    )
-    phi, theta = np.meshgrid(np.linspace(0, 2 * pi, 60, endpoint=False), np.linspace(0.1, 0.75 * pi, 30))
-    points = model.edm_point(phi, theta, 1.0)
-    spherical = np.stack([np.sin(phi) * np.sin(theta), np.cos(phi) * np.sin(theta), np.cos(theta)], axis=-1)
-    print("rtsceres", rtsceres.__version__, "- simplified RTS model of eq. 84-88")
-    print("tool pose at phi = 0.3, theta = 1.1 (eq. 91: Rz(-phi) Rx(-theta)):")
-    print(np.array2string(model.tool_pose("edm", 0.3, 1.1), precision=6, suppress_small=True))
-    print(f"EDM points on a {phi.size}-pose grid vs spherical coordinates: max error "
-          f"{np.abs(points - spherical).max():.2e} m")
+    """The paper's workflow on a virtual instrument: record, extract, simplify, evaluate."""
+    driver = rtsceres.VirtualRTS.preset(args.preset) if args.seed is None else rtsceres.VirtualRTS.random(args.seed)
+    print(f"rtsceres {rtsceres.__version__} - {driver!r}\n")
+    recording = rtsceres.record(driver, n_per_joint=args.n_per_joint)
+    print(f"recorded {recording.n_positions} control positions by the paper's protocol (Sec. 4): "
+          f"{len(recording.edm_distances)} EDM distances, {len(recording.pixels)} pixels each\n")
+    result = rtsceres.extract_features(recording)
+    model = result.model
+    print(f"joint axes: {result.constellation.relation}, distance {result.constellation.distance:.3g} m\n")
+    print("Table 1 analogue - extracted DH parameters\n")
+    print(rtsceres.format_dh_table(model))
+    print("\nTable 2 analogue - extracted base and tool transforms (eq. 83: R = Rz(gamma) Ry(beta) Rx(alpha))\n")
+    print(rtsceres.format_transform_table(model))
+    simple = rtsceres.simplify(model)
+    print("\nsimplified model (Sec. 4.1)\n")
+    print(rtsceres.format_dh_table(simple))
+    print()
+    print(rtsceres.format_transform_table(simple))
+    phi, theta = rtsceres.evaluation_grid()
+    table = rtsceres.compare(driver, {"DH": model, "simplified": simple}, phi, theta)
+    print(f"\nTable 4 analogue - model error over {phi.size} control positions "
+          "(critical regions excluded; eq. 92/93, mean ± std)\n")
+    print(rtsceres.format_comparison(table))
     return 0
 
 
@@ -34,7 +42,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rtsceres", description=__doc__)
     parser.add_argument("--version", action="version", version=f"rtsceres {rtsceres.__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run the demo workflow")
+    demo = sub.add_parser("demo", help="run the paper's workflow on a virtual instrument")
+    demo.add_argument("--preset", default="plt300", help="virtual instrument preset (ideal, plt300)")
+    demo.add_argument("--seed", type=int, default=None, help="use a random instrument with this seed instead")
+    demo.add_argument("--n-per-joint", type=int, default=15, help="control positions per joint sweep")
     demo.set_defaults(func=_demo)
     return parser
 
