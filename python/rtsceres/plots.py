@@ -1,0 +1,139 @@
+"""Figures of the paper's kind, as PNG files (matplotlib, headless).
+
+- :func:`plot_error_heatmaps`: eq. 92 per control position over (phi, theta), one row per
+  end effector (EDM, camera, compound) and one column per model, like Figs. 10 and 11; a
+  logarithmic colour scale when the errors span more than two decades.
+- :func:`plot_residual_history`: the optimiser's cost per iteration, like Fig. 9a.
+- :func:`plot_model_frames`: the model's coordinate frames in 3D at one pose, like Fig. 8.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from rtsceres.evaluation import TOOLS, point_distances
+
+_TOOL_TITLES = {"edm": "EDM", "cam": "camera", "compound": "compound"}
+# Colour scales switch to logarithmic when max/min of the positive errors exceeds this.
+LOG_SCALE_DYNAMIC_RANGE = 100.0
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _check_output(path: str, overwrite: bool) -> None:
+    if os.path.exists(path) and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+
+
+def error_grid(model, driver, phi: np.ndarray, theta: np.ndarray, tool: str, method: str = "B", **kwargs):
+    """Eq. 92 at every control position of the grid phi x theta: shape (theta.size, phi.size)."""
+    P, T = np.meshgrid(phi, theta)
+    d = point_distances(model, driver, P.ravel(), T.ravel(), tool, method, **kwargs)
+    return d.mean(axis=1).reshape(T.shape)
+
+
+def plot_error_heatmaps(models: Mapping[str, object], driver, path: str, *, phi: Sequence[float] | None = None,
+                        theta: Sequence[float] | None = None, method: str = "B", overwrite: bool = False,
+                        title: str | None = None) -> str:
+    """Heat maps of the model error over the control space (Figs. 10, 11). Returns `path`."""
+    _check_output(path, overwrite)
+    plt = _pyplot()
+    from matplotlib.colors import LogNorm, Normalize
+
+    phi = np.linspace(0, 2 * np.pi, 73) if phi is None else np.asarray(phi, dtype=float)
+    theta = np.linspace(np.radians(5), 0.75 * np.pi, 31) if theta is None else np.asarray(theta, dtype=float)
+    rows = TOOLS + ("compound",)
+    fig, axes = plt.subplots(len(rows), len(models), figsize=(4.2 * len(models) + 1, 2.6 * len(rows)),
+                             squeeze=False, constrained_layout=True)
+    for c, (name, model) in enumerate(models.items()):
+        for r, tool in enumerate(rows):
+            err = error_grid(model, driver, phi, theta, tool, method)
+            positive = err[err > 0]
+            lo = positive.min() if positive.size else 1e-300
+            hi = max(err.max(), lo)
+            norm = LogNorm(lo, hi) if hi / lo > LOG_SCALE_DYNAMIC_RANGE else Normalize(0.0, hi)
+            ax = axes[r, c]
+            mesh = ax.pcolormesh(np.degrees(phi), np.degrees(theta), np.maximum(err, lo), norm=norm,
+                                 cmap="viridis", shading="nearest")
+            ax.set_title(f"{name}: {_TOOL_TITLES[tool]}", fontsize=10)
+            ax.set_xlabel("phi (Hz) [deg]")
+            ax.set_ylabel("theta (V) [deg]")
+            ax.invert_yaxis()
+            fig.colorbar(mesh, ax=ax, label=f"error (method {method}) [m]")
+    fig.suptitle(title or f"model error per control position (eq. 92, method {method})")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_residual_history(costs: Mapping[str, Sequence[float]], path: str, *, overwrite: bool = False,
+                          ylabel: str = "cost 1/2 sum |r|^2 [m^2]") -> str:
+    """Cost per iteration for one or more optimiser runs (Fig. 9a). Returns `path`."""
+    _check_output(path, overwrite)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    for name, values in costs.items():
+        values = np.asarray(values, dtype=float)
+        ax.semilogy(np.arange(values.size), np.maximum(values, 1e-300), marker="o", markersize=3, label=name)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title("residual evolution of the optimisation")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_model_frames(model, path: str, *, phi: float = 0.5, theta: float = 1.2, overwrite: bool = False) -> str:
+    """The reference, DH and tool frames at (phi, theta) in 3D (Fig. 8). Returns `path`.
+
+    The frames of a total station lie within millimetres of each other, so, like the paper's
+    Fig. 3a, they are drawn side by side with their true
+    orientations, each in its own panel over the faint reference axes, titled with its true origin
+    in millimetres; x, y, z are red, green, blue.
+    """
+    _check_output(path, overwrite)
+    plt = _pyplot()
+
+    frames = {"reference C_0": np.eye(4), "frame 1 = M_B": model.base}
+    M = model.base
+    for i, (joint, q) in enumerate(zip(model.joints, (phi, theta))):
+        M = M @ joint.link(q)
+        frames[f"frame {i + 2}"] = M
+    for name in sorted(model.tools):
+        frames[f"tool {name}"] = model.tool_pose(name, phi, theta)
+    n = len(frames)
+    fig = plt.figure(figsize=(2.6 * n, 3.3))
+    for k, (name, T) in enumerate(frames.items()):
+        ax = fig.add_subplot(1, n, k + 1, projection="3d")
+        for axis, colour in zip(range(3), ("tab:red", "tab:green", "tab:blue")):
+            ref = np.eye(3)[axis]
+            ax.plot([0, ref[0]], [0, ref[1]], [0, ref[2]], color=colour, alpha=0.2, linewidth=1)
+            e = T[:3, axis]
+            ax.plot([0, e[0]], [0, e[1]], [0, e[2]], color=colour, linewidth=2.5)
+            ax.text(*(1.12 * e), "xyz"[axis], color=colour, fontsize=8)
+        mm = np.where(np.abs(1e3 * T[:3, 3]) < 5e-3, 0.0, 1e3 * T[:3, 3])  # no "-0.00"
+        ax.set_title(f"{name}\norigin ({mm[0]:.2f}, {mm[1]:.2f}, {mm[2]:.2f}) mm", fontsize=8)
+        ax.set_xlim(-1, 1)
+        ax.set_ylim(-1, 1)
+        ax.set_zlim(-1, 1)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_zticks([])
+        ax.set_box_aspect((1, 1, 1))
+    fig.suptitle(f"model frames at phi = {phi:.3g} rad, theta = {theta:.3g} rad: orientation in the reference "
+                 "frame (faint: x East, y North, z Up), true origin in mm", fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

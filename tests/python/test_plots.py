@@ -1,0 +1,44 @@
+"""Figures are written, refuse to overwrite, and plot what the evaluation computes."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+import rtsceres  # noqa: E402
+from rtsceres.evaluation import point_distances  # noqa: E402
+from rtsceres.plots import error_grid, plot_error_heatmaps, plot_model_frames, plot_residual_history  # noqa: E402
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def plt300():
+    driver = rtsceres.VirtualRTS.preset("plt300")
+    return driver, rtsceres.extract(rtsceres.record(driver))
+
+
+def test_error_grid_is_eq_92_per_position(plt300):
+    driver, model = plt300
+    simple = rtsceres.simplify(model)
+    phi, theta = np.linspace(0, 6, 7), np.linspace(0.2, 2.0, 4)
+    grid = error_grid(simple, driver, phi, theta, "cam", "A")
+    assert grid.shape == (4, 7)
+    d = point_distances(simple, driver, phi[3], theta[2], "cam", "A")
+    assert grid[2, 3] == pytest.approx(d.mean())
+
+
+def test_figures_are_png_and_not_overwritten(plt300, tmp_path):
+    driver, model = plt300
+    paths = [
+        plot_error_heatmaps({"DH": model, "simplified": rtsceres.simplify(model)}, driver, str(tmp_path / "h.png"),
+                            phi=np.linspace(0, 6, 9), theta=np.linspace(0.2, 2, 5)),
+        plot_residual_history({"run": [1.0, 1e-3, 1e-9]}, str(tmp_path / "r.png")),
+        plot_model_frames(model, str(tmp_path / "f.png")),
+    ]
+    for path in paths:
+        with open(path, "rb") as f:
+            assert f.read(8) == PNG_MAGIC
+        with pytest.raises(FileExistsError, match="overwrite=True"):
+            plot_residual_history({"run": [1.0]}, path)
+    plot_residual_history({"run": [1.0]}, paths[1], overwrite=True)
