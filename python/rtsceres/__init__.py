@@ -45,16 +45,28 @@ from rtsceres._core import (
     rotation_to_euler_zyx,
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
+from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
 from rtsceres.driver import GaussianNoise, VirtualRTS
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
+from rtsceres.model_io import from_json, load_model, save_model, to_json
 from rtsceres.recording import Recording
 from rtsceres.simplify import simplify
 from rtsceres.tables import format_dh_table, format_transform_table
+from rtsceres.urdf import save_urdf, to_urdf
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "to_urdf",
+    "save_urdf",
+    "to_json",
+    "save_model",
+    "load_model",
+    "from_json",
+    "save_dh_table",
+    "dh_table_markdown",
+    "dh_table_csv",
     "RIGID_TOLERANCE",
     "CameraIntrinsics",
     "Circle2D",

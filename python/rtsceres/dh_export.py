@@ -1,0 +1,107 @@
+"""DH table export in the layout of the paper's Tables 1 and 2, as CSV or Markdown.
+
+- Table 1 (DH parameters, eq. 2-8): one row per joint, alpha_i, a_i, gamma_i, d_i, with
+  M_{i,i+1} = Tz(d_i) Rz(gamma_i) Tx(a_i) Rx(alpha_i) and gamma_i = control_i + gamma_offset_i
+  (the control is phi for joint 1 and theta for joint 2).
+- Table 2 (base and tool transforms): M_B and every M_T as ZYX Euler angles and a translation
+  (alpha, beta, gamma, t_x, t_y, t_z), R = Rz(gamma) Ry(beta) Rx(alpha) (eq. 83); forward
+  kinematics M_BT = M_B M_12(phi) M_23(theta) M_T (eq. 10).
+
+These are the numbers to type into a DH-based simulator (RoboAnalyzer and the like, Sec. 1 and 6).
+The CSV holds every number at full precision (``repr``: reads back to the same double), so a
+reader can rebuild the model from it to round-off; the Markdown is for reading, rounded to
+`digits` significant digits. The rows come from :mod:`rtsceres.tables` (``dh_rows``,
+``transform_rows``), the Markdown tables from its ``format_dh_table`` / ``format_transform_table``.
+
+CSV layout (two blocks separated by an empty line; the first cell of a title row names the table)::
+
+    Table 1,DH parameters: M_{i,i+1} = Tz(d_i) Rz(gamma_i) Tx(a_i) Rx(alpha_i); gamma_i = control + offset
+    joint,alpha_i [rad],a_i [m],gamma_i control,gamma_i offset [rad],d_i [m]
+    1,1.5707963267948966,0.0,phi,-1.5707963267948966,0.0
+    2,0.0,0.0,theta,0.0,0.0
+
+    Table 2,base and tool transforms: R = Rz(gamma) Ry(beta) Rx(alpha); M_BT = M_B M_12(phi) M_23(theta) M_T
+    transform,alpha [rad],beta [rad],gamma [rad],t_x [m],t_y [m],t_z [m]
+    M_B,3.141592653589793,0.0,0.0,0.0,0.0,0.0
+    M_T(edm),...
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+
+from rtsceres import _core
+from rtsceres.model_io import PathLike, _write_text
+from rtsceres.tables import dh_rows, format_dh_table, format_transform_table, transform_rows
+
+__all__ = ["DH_HEADER", "DH_TITLE", "TRANSFORM_HEADER", "TRANSFORM_TITLE", "dh_table_csv", "dh_table_markdown",
+           "save_dh_table"]
+
+#: Title rows (first cell, second cell) of the two CSV blocks.
+DH_TITLE = ("Table 1", "DH parameters: M_{i,i+1} = Tz(d_i) Rz(gamma_i) Tx(a_i) Rx(alpha_i); "
+                       "gamma_i = control + offset")
+TRANSFORM_TITLE = ("Table 2", "Base and tool transforms: R = Rz(gamma) Ry(beta) Rx(alpha); "
+                              "M_BT = M_B M_12(phi) M_23(theta) M_T")
+#: Header row of Table 1 in the CSV, with units.
+DH_HEADER = ("joint", "alpha_i [rad]", "a_i [m]", "gamma_i control", "gamma_i offset [rad]", "d_i [m]")
+#: Header row of Table 2 in the CSV, with units.
+TRANSFORM_HEADER = ("transform", "alpha [rad]", "beta [rad]", "gamma [rad]", "t_x [m]", "t_y [m]", "t_z [m]")
+
+
+def _full(x: float) -> str:
+    return repr(float(x))
+
+
+def _check(model) -> None:
+    if not isinstance(model, _core.KinematicModel):
+        raise ValueError(f"a DH table needs an rtsceres.KinematicModel, got {type(model).__name__}")
+
+
+def dh_table_csv(model) -> str:
+    """Tables 1 and 2 of `model` as CSV text (layout in the module doc), every number in full
+    precision; rows end with '\\n'."""
+    _check(model)
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(DH_TITLE)
+    writer.writerow(DH_HEADER)
+    for r in dh_rows(model):
+        writer.writerow([r["joint"], _full(r["alpha"]), _full(r["a"]), r["control"], _full(r["gamma_offset"]),
+                         _full(r["d"])])
+    writer.writerow([])
+    writer.writerow(TRANSFORM_TITLE)
+    writer.writerow(TRANSFORM_HEADER)
+    for r in transform_rows(model):
+        writer.writerow([r["transform"]] + [_full(r[k]) for k in ("alpha", "beta", "gamma", "tx", "ty", "tz")])
+    return out.getvalue()
+
+
+def dh_table_markdown(model, *, digits: int = 6) -> str:
+    """Tables 1 and 2 of `model` as Markdown, rounded to `digits` significant digits (the paper
+    prints four decimals); use :func:`dh_table_csv` for full precision."""
+    _check(model)
+    if not isinstance(digits, int) or isinstance(digits, bool) or not 1 <= digits <= 17:
+        raise ValueError(f"digits must be an integer in 1..17, got {digits!r}")
+    return (
+        f"**{DH_TITLE[0]}.** {DH_TITLE[1]} (radians, metres).\n\n"
+        + format_dh_table(model, digits=digits)
+        + f"\n\n**{TRANSFORM_TITLE[0]}.** {TRANSFORM_TITLE[1]} (eq. 83; radians, metres).\n\n"
+        + format_transform_table(model, digits=digits)
+        + "\n"
+    )
+
+
+def save_dh_table(model, path: PathLike, *, overwrite: bool = False) -> None:
+    """Writes the tables to `path`: CSV for a ``.csv`` suffix, Markdown for ``.md``; an existing
+    file is replaced only with ``overwrite=True`` (else FileExistsError)."""
+    suffix = os.path.splitext(os.fspath(path))[1].lower()
+    if suffix == ".csv":
+        text = dh_table_csv(model)
+    elif suffix == ".md":
+        text = dh_table_markdown(model)
+    else:
+        raise ValueError(f"{os.fspath(path)}: choose the format by the suffix, .csv (full precision) or .md "
+                         f"(Markdown), got {suffix or 'no suffix'!r}")
+    _write_text(path, text, overwrite=overwrite, what="DH table")

@@ -1,0 +1,226 @@
+"""URDF export (rtsceres.urdf): two independent URDF consumers reproduce eq. 10 to round-off.
+
+yourdfpy (pure Python, trimesh scene graph) and pinocchio (C++, the urdfdom parser that ROS uses)
+load the exported URDF; the forward kinematics of links `edm` and `cam` at joint values
+(phi, theta) must equal `KinematicModel.tool_pose` for the instrument truths, random instruments
+and extracted models, with angles beyond +-pi inside the +-2 pi limits.
+"""
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+import rtsceres
+from rtsceres.urdf import JOINT_LIMIT, joint_origins, save_urdf, to_urdf
+
+yourdfpy = pytest.importorskip("yourdfpy", reason="pip install yourdfpy (test extra)")
+pin = pytest.importorskip("pinocchio", reason="pip install pin (test extra)")
+
+# Consumer FK vs tool_pose: both compose about five rigid 4x4 products of unit-scale rotations and
+# mm-scale translations; the URDF origins add one composition and an rpy round trip each. A few
+# ulps (~1e-15) are expected; 1e-12 is the brief's bound and still far below any model error.
+FK_TOLERANCE = 1e-12
+N_POSES = 40
+SEEDS = (0, 1, 2, 3, 4)
+
+
+def models():
+    yield "plt300 truth", rtsceres.VirtualRTS.preset("plt300").truth
+    yield "ideal truth", rtsceres.VirtualRTS.preset("ideal").truth
+    for seed in SEEDS:
+        yield f"random{seed} truth", rtsceres.VirtualRTS.random(seed).truth
+    yield "plt300 extracted", rtsceres.extract(rtsceres.record(rtsceres.VirtualRTS.preset("plt300")))
+    for seed in (1, 2):
+        yield f"random{seed} extracted", rtsceres.extract(rtsceres.record(rtsceres.VirtualRTS.random(seed)))
+
+
+MODELS = dict(models())
+
+
+def controls(seed=0):
+    """Random (phi, theta) over the whole +-2 pi joint range (beyond +-pi), plus its corners."""
+    rng = np.random.default_rng(seed)
+    phi = rng.uniform(-JOINT_LIMIT, JOINT_LIMIT, N_POSES)
+    theta = rng.uniform(-JOINT_LIMIT, JOINT_LIMIT, N_POSES)
+    corners = np.array([-JOINT_LIMIT, -math.pi, 0.0, math.pi, JOINT_LIMIT])
+    P, T = np.meshgrid(corners, corners)
+    phi, theta = np.concatenate([phi, P.ravel()]), np.concatenate([theta, T.ravel()])
+    assert np.any(np.abs(phi) > math.pi) and np.any(np.abs(theta) > math.pi)
+    return phi, theta
+
+
+def yourdfpy_poses(text, tmp_path, tools, phi, theta):
+    path = tmp_path / "rts.urdf"
+    path.write_text(text)
+    robot = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
+    assert robot.validate()
+    assert robot.base_link == "reference"
+    assert sorted(robot.actuated_joint_names) == ["phi", "theta"]
+    out = {tool: [] for tool in tools}
+    for p, t in zip(phi, theta):
+        robot.update_cfg({"phi": float(p), "theta": float(t)})
+        for tool in tools:
+            out[tool].append(robot.get_transform(tool, "reference"))
+    return {tool: np.array(v) for tool, v in out.items()}
+
+
+def pinocchio_poses(text, tools, phi, theta):
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    assert model.nq == 2
+    i_phi = model.joints[model.getJointId("phi")].idx_q
+    i_theta = model.joints[model.getJointId("theta")].idx_q
+    np.testing.assert_array_equal(model.lowerPositionLimit, [-JOINT_LIMIT] * 2)
+    np.testing.assert_array_equal(model.upperPositionLimit, [JOINT_LIMIT] * 2)
+    frames = {tool: model.getFrameId(tool, pin.FrameType.BODY) for tool in tools}
+    assert all(f < len(model.frames) for f in frames.values())
+    out = {tool: [] for tool in tools}
+    for p, t in zip(phi, theta):
+        q = np.zeros(model.nq)
+        q[i_phi], q[i_theta] = p, t
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        for tool, f in frames.items():
+            out[tool].append(data.oMf[f].homogeneous.copy())
+    return {tool: np.array(v) for tool, v in out.items()}
+
+
+def check_consumers(model, tmp_path, seed=0):
+    text = to_urdf(model)
+    phi, theta = controls(seed)
+    tools = sorted(model.tools)
+    for consumer, poses in (("yourdfpy", yourdfpy_poses(text, tmp_path, tools, phi, theta)),
+                            ("pinocchio", pinocchio_poses(text, tools, phi, theta))):
+        for tool in tools:
+            expected = model.tool_pose(tool, phi, theta)
+            error = np.abs(poses[tool] - expected).max()
+            assert error <= FK_TOLERANCE, f"{consumer}, link {tool}: FK differs by {error:.3g}"
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_consumers_reproduce_tool_pose(name, tmp_path):
+    check_consumers(MODELS[name], tmp_path, seed=len(name))
+
+
+def gimbal_lock_model(beta, a2=0.0, alpha2=0.0):
+    """plt300 with both tools at beta exactly +-pi/2 (the paper's tools sit near there)."""
+    model = rtsceres.VirtualRTS.preset("plt300").truth.copy()
+    j1, j2 = model.joints
+    model.joints = [j1, rtsceres.DHJoint(d=j2.d, gamma_offset=j2.gamma_offset, a=a2, alpha=alpha2)]
+    model.set_tool("edm", rtsceres.euler_pose_to_matrix([0.3, beta, -0.7, 0.0, 0.0, 0.0]))
+    model.set_tool("cam", rtsceres.euler_pose_to_matrix([-1.2, beta, 2.9, -3e-4, 1e-5, 3e-4]))
+    return model
+
+
+@pytest.mark.parametrize("beta", [math.pi / 2, -math.pi / 2])
+def test_tools_at_the_gimbal_lock(beta, tmp_path):
+    model = gimbal_lock_model(beta)
+    root = ET.fromstring(to_urdf(model))
+    for tool in ("edm", "cam"):
+        # a2 = alpha2 = 0: the mount origin is M_T itself, written at pitch +-pi/2 (to the ulp of
+        # atan2) with the Euler angles of rtsceres.matrix_to_euler_pose
+        rpy = [float(x) for x in root.find(f"joint[@name='{tool}_mount']/origin").get("rpy").split()]
+        assert abs(rpy[1] - beta) <= 2 * np.spacing(math.pi / 2)
+        np.testing.assert_array_equal(rpy, rtsceres.matrix_to_euler_pose(model.tools[tool])[:3])
+        R = rtsceres.euler_zyx_to_rotation(*rpy)
+        np.testing.assert_allclose(R, model.tools[tool][:3, :3], rtol=0, atol=1e-15)
+    check_consumers(model, tmp_path)
+    check_consumers(gimbal_lock_model(beta, a2=2e-3, alpha2=1e-3), tmp_path, seed=1)
+
+
+def test_urdf_structure():
+    model = MODELS["plt300 truth"]
+    root = ET.fromstring(to_urdf(model, name="plt300"))
+    assert root.tag == "robot" and root.get("name") == "plt300"
+    links = [link.get("name") for link in root.findall("link")]
+    assert links == ["reference", "alidade", "telescope", "cam", "edm"]
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    assert list(joints) == ["phi", "theta", "cam_mount", "edm_mount"]
+    chain = {name: (j.get("type"), j.find("parent").get("link"), j.find("child").get("link"))
+             for name, j in joints.items()}
+    assert chain == {"phi": ("revolute", "reference", "alidade"), "theta": ("revolute", "alidade", "telescope"),
+                     "cam_mount": ("fixed", "telescope", "cam"), "edm_mount": ("fixed", "telescope", "edm")}
+    for name in ("phi", "theta"):
+        j = joints[name]
+        assert j.find("axis").get("xyz") == "0 0 1"
+        limit = j.find("limit")
+        assert float(limit.get("lower")) == -2 * math.pi and float(limit.get("upper")) == 2 * math.pi
+        assert float(limit.get("effort")) > 0 and float(limit.get("velocity")) > 0
+    # every link except the root is the child of exactly one joint
+    children = [c[2] for c in chain.values()]
+    assert sorted(children) == sorted(links[1:])
+
+
+def test_origins_are_written_at_full_precision():
+    # Reading the origins back (xyz, rpy -> eq. 83) gives the composed origins to round-off of the
+    # Euler conversion alone: nothing lost to formatting.
+    model = MODELS["random3 truth"]
+    root = ET.fromstring(to_urdf(model))
+    for name, T in joint_origins(model).items():
+        origin = root.find(f"joint[@name='{name}']/origin")
+        xyz = [float(x) for x in origin.get("xyz").split()]
+        rpy = [float(x) for x in origin.get("rpy").split()]
+        np.testing.assert_array_equal(xyz, T[:3, 3])
+        np.testing.assert_array_equal(rpy + xyz, rtsceres.matrix_to_euler_pose(T))
+        np.testing.assert_allclose(rtsceres.euler_pose_to_matrix(rpy + xyz), T, rtol=0, atol=1e-15)
+
+
+def test_origins_compose_to_eq_10():
+    model = MODELS["random0 truth"]
+    o = joint_origins(model)
+    for phi, theta in [(0.3, 1.1), (-5.0, 4.0)]:
+        for tool in model.tools:
+            chain = o["phi"] @ rtsceres.Rz(phi) @ o["theta"] @ rtsceres.Rz(theta) @ o[f"{tool}_mount"]
+            np.testing.assert_allclose(chain, model.tool_pose(tool, phi, theta), rtol=0, atol=FK_TOLERANCE)
+
+
+def test_camera_intrinsics_in_a_comment():
+    text = to_urdf(MODELS["plt300 truth"])
+    assert "fu=2600.0 fv=2600.0 cu=639.5 cv=479.5 skew=0.0 width=1280 height=960" in text
+    pin.buildModelFromXML(text)  # comments are harmless to urdfdom
+
+
+def test_names_are_checked():
+    model = MODELS["plt300 truth"].copy()
+    model.set_tool("telescope", np.eye(4))
+    with pytest.raises(ValueError, match="tool 'telescope' has the same name as the link turned by theta"):
+        to_urdf(model)
+    with pytest.raises(ValueError, match="collides"):
+        to_urdf(MODELS["plt300 truth"], root_link="alidade")
+    with pytest.raises(ValueError, match="name must not be empty"):
+        to_urdf(MODELS["plt300 truth"], name="")
+
+
+def test_odd_tool_names_stay_valid_xml(tmp_path):
+    model = MODELS["plt300 truth"].copy()
+    model.set_tool('ir <cam> & "x"', model.tools["cam"])
+    model.cameras = {**model.cameras, 'ir <cam> & "x"': model.cameras["cam"]}
+    model.set_tool("a--b", np.eye(4))  # "--" is not allowed inside XML comments
+    model.cameras = {**model.cameras, "a--b": model.cameras["cam"]}
+    text = to_urdf(model)
+    ET.fromstring(text)
+    pm = pin.buildModelFromXML(text)
+    assert pm.existFrame('ir <cam> & "x"') and pm.existFrame("a--b")
+
+
+def test_world_root_link(tmp_path):
+    text = to_urdf(MODELS["plt300 truth"], root_link="world")
+    assert ET.fromstring(text).find("joint[@name='phi']/parent").get("link") == "world"
+
+
+def test_needs_two_joints():
+    model = rtsceres.KinematicModel(base=np.eye(4), joints=[rtsceres.DHJoint()], tools={"edm": np.eye(4)})
+    with pytest.raises(ValueError, match="2-joint"):
+        to_urdf(model)
+
+
+def test_save_urdf(tmp_path):
+    path = tmp_path / "rts.urdf"
+    save_urdf(MODELS["plt300 truth"], path)
+    assert path.read_text() == to_urdf(MODELS["plt300 truth"])
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        save_urdf(MODELS["random1 truth"], path)
+    save_urdf(MODELS["random1 truth"], path, overwrite=True, name="r1")
+    assert path.read_text() == to_urdf(MODELS["random1 truth"], name="r1")
