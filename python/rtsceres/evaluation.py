@@ -168,3 +168,30 @@ def format_comparison(table: Mapping[tuple[str, str, str], ErrorStats], title: s
             cells = " | ".join(str(table[(method, tool, n)]) for n in names)
             lines.append(f"| ({method}) | {_TOOL_LABELS[tool]} | {cells} |")
     return "\n".join(lines)
+
+
+def recording_distances(model, recording, tool: str) -> np.ndarray:
+    """|x_meas - x_calc| for every point of a Recording (all distances / pixels), shape (N, K).
+
+    For recordings from a real instrument, where no driver is at hand: EDM points at each
+    recorded distance and camera points at each recorded pixel and ray length.
+    """
+    if tool == "compound":
+        return np.concatenate([recording_distances(model, recording, t) for t in TOOLS], axis=1)
+    if tool not in TOOLS:
+        raise ValueError(f"tool must be 'edm', 'cam' or 'compound', got {tool!r}")
+    phi = np.asarray(recording.phi)[:, None]
+    theta = np.asarray(recording.theta)[:, None]
+    if tool == "edm":
+        calc = model.edm_point(phi, theta, np.asarray(recording.edm_distances)[None, :])
+        meas = np.asarray(recording.edm_points)
+    else:
+        pixels = np.asarray(recording.pixels)
+        calc = model.backproject(phi, theta, pixels[None, :, 0], pixels[None, :, 1], recording.cam_distance)
+        meas = np.asarray(recording.cam_points)
+    return np.linalg.norm(meas - calc, axis=-1)
+
+
+def recording_errors(model, recording) -> dict[str, ErrorStats]:
+    """Eq. 92/93 of a model against every point of a Recording, per tool and compound."""
+    return {t: ErrorStats.of(recording_distances(model, recording, t)) for t in TOOLS + ("compound",)}

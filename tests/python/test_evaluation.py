@@ -68,3 +68,19 @@ def test_bad_arguments():
         model_error(driver.truth, driver, 0.1, 1.0, "edm", "C")
     with pytest.raises(ValueError, match="tool"):
         model_error(driver.truth, driver, 0.1, 1.0, "laser", "A")
+
+
+def test_recording_errors_match_driver_errors():
+    from rtsceres.acquisition import record
+    from rtsceres.evaluation import recording_errors
+
+    driver = VirtualRTS.random(5)
+    rec = record(driver)
+    errors = recording_errors(driver.truth, rec)
+    assert errors["compound"].max < 1e-12
+    model = driver.truth.copy()
+    model.set_tool("edm", model.tools["edm"] @ rtsceres.Tz(3e-4))  # an EDM additive constant
+    errors = recording_errors(model, rec)
+    assert errors["edm"].mean == pytest.approx(3e-4, rel=1e-9)
+    assert errors["cam"].max < 1e-12
+    assert errors["compound"].n == rec.n_positions * (len(rec.edm_distances) + len(rec.pixels))
