@@ -225,9 +225,10 @@ ExtractionResult extract(const ProtocolRecording& recording, const ExtractionOpt
   } else {
     // The common normal of non-parallel lines is along z_1 x z_2, whatever their distance; using
     // it (rather than normalising q_t - q_s, which is round-off for nearly intersecting axes)
-    // keeps x_2 orthogonal to both axes to round-off. Point it from axis 1 to axis 2.
+    // keeps x_2 orthogonal to both axes to round-off. Its sign is that of z_1 x z_2 for skew and
+    // intersecting axes alike, so a_1 is signed (as in the paper's Table 6) and the tables of
+    // an instrument do not flip between alpha_1 = +pi/2 and -pi/2 with the noise of its data.
     x2 = z1.cross(z2).normalized();
-    if (lc.relation == LineRelation::skew && (lc.closest_on_second - lc.closest_on_first).dot(x2) < 0.0) x2 = -x2;
   }
   const Eigen::Vector3d o2 = lc.closest_on_second;
   Eigen::Matrix3d B2;

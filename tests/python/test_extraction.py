@@ -109,3 +109,13 @@ def test_degenerate_sweeps_raise_clear_errors():
         extract(rec.select(rec.sweep == 1))
     with pytest.raises(ValueError, match="camera_axes"):
         extract(rec, camera_axes="sloppy")
+
+
+def test_noisy_data_keep_the_layout_of_table_1():
+    # Noise makes the axes skew by micrometres; the DH table must not flip to alpha_1 = -pi/2.
+    noise = rtsceres.GaussianNoise(angle=5e-6, distance=2e-5, pixel=0.05, seed=4)
+    result = extract_features(record(VirtualRTS.preset("plt300", noise=noise)))
+    assert result.constellation.relation == "skew"
+    j1 = result.model.joints[0]
+    np.testing.assert_allclose([j1.alpha, j1.gamma_offset], [np.pi / 2, -np.pi / 2], atol=1e-3)
+    assert abs(j1.a) < 1e-3
