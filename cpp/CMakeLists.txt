@@ -12,6 +12,7 @@ set(RTSCERES_SOURCES
   src/line_constellation.cpp
   src/kabsch.cpp
   src/extraction.cpp
+  src/aiming.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})

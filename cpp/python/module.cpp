@@ -7,6 +7,7 @@ void bind_transforms(py::module_& m);
 void bind_model(py::module_& m);
 void bind_geometry(py::module_& m);
 void bind_extraction(py::module_& m);
+void bind_aiming(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "C++ core of rtsceres: transforms, DH kinematics, geometric extraction and optimisation.";
@@ -14,4 +15,5 @@ PYBIND11_MODULE(_core, m) {
   bind_model(m);
   bind_geometry(m);
   bind_extraction(m);
+  bind_aiming(m);
 }

@@ -36,8 +36,30 @@ Physical model
   with the alidade, as on a real instrument.) R(k, angle) is Rodrigues' rotation about the unit
   vector k.
 
+Instrument API (simulator in the loop, Sec. 5 and Fig. 13)
+----------------------------------------------------------
+Besides F_EDM / F_CAM the driver behaves like a real instrument's API (GeoCOM-like) on a
+`rtsceres.scene.Scene` of named targets (``scene=`` of the constructors): ``turn_to(phi, theta)``
+sets the pointing (``pointing``), ``face`` and ``change_face()`` the face, ``measure(target)``
+turns to a target (a scene name or a point) in the current face and reports Hz, V and the slope
+distance (`Measurement`), and ``image_points()`` the pixels of the scene's targets seen by the
+camera (`ImagePoints`). `VirtualRTS` aims with its own physical kinematics (Newton on
+A(phi) B(theta) pose0, independent of the C++ model); `ModelRTS` offers the same API on any
+`KinematicModel` (truth, extracted, optimised, simplified) and aims with ``KinematicModel.aim``.
+
+Faces: face I has V = theta in [0, pi), face II in [pi, 2 pi) (``turn_to`` sets the face from
+theta). ``change_face()`` turns to (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon,
+V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same modulo 2 pi); on an imperfect
+instrument that pointing is near, not on, the previous line of sight. ``measure`` aims exactly in
+the current face, so the two faces of one target show the classic two-face signature of the
+instrument's errors: with a collimation error c (the EDM ray tilted by c from the perpendicular to
+the tilting axis towards its -t end: z_EDM . t = -sin c, t = ``tilting_axis``) and a tilting-axis
+error i (t raised by i out of the plane perpendicular to the standing axis a: asin(t . a) = i,
+``nonperpendicularity``), (hz_I - (hz_II - pi)) / 2 = c / sin V + i cot V to first order.
+
 Noise (`GaussianNoise`) perturbs, inside each call, the pointing (phi, theta) by the encoder error,
-the EDM distance and the pixel; `truth` is always noise-free.
+the EDM distance and the pixel; `truth` is always noise-free. ``measure`` aims exactly and reports
+the controls with the encoder error and the distance with the EDM error.
 """
 
 from __future__ import annotations
@@ -45,13 +67,14 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-from typing import Dict, Optional, Tuple
+from typing import Dict, NamedTuple, Optional, Tuple
 
 import numpy as np
 
 from rtsceres._core import CameraIntrinsics, DHJoint, KinematicModel
+from rtsceres.scene import Scene
 
-__all__ = ["GaussianNoise", "VirtualRTS", "PRESETS"]
+__all__ = ["GaussianNoise", "VirtualRTS", "ModelRTS", "Measurement", "ImagePoints", "PRESETS"]
 
 #: Names accepted by `VirtualRTS.preset`.
 PRESETS = ("ideal", "plt300")
@@ -62,6 +85,18 @@ _RIGID_TOLERANCE = 1e-9
 # Below this sine of the angle between the two axes the DH frame x_2 = z_1 x z_2 is undefined;
 # a real RTS has its axes about 90 degrees apart.
 _MIN_AXIS_SINE = 1e-6
+# Physical aiming (VirtualRTS.measure): the same Newton tolerances as the C++ aim
+# (rtsceres/aiming.hpp): stop after a step below 1e-9 rad (the error left is its square), accept a
+# residual (tangent of the pointing error) up to 1e-12 rad = 1e-9 m at 1 km; round-off floor
+# 64 eps (1 + |coordinates| / distance); at most 0.5 rad per step; 30 halvings.
+_AIM_STEP_TOLERANCE = 1e-9
+_AIM_RESIDUAL_TOLERANCE = 1e-12
+_AIM_FLOOR_ULPS = 64.0
+_AIM_MAX_ITERATIONS = 40
+_AIM_MAX_STEP = 0.5
+_AIM_MAX_HALVINGS = 30
+# Targets closer than this (m) to the sphere swept by the tool origins are rejected.
+_AIM_MIN_RANGE = 1e-6
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,11 +305,160 @@ class GaussianNoise:
 
 
 # ---------------------------------------------------------------------------------------------
+# the instrument API shared by the simulators
+# ---------------------------------------------------------------------------------------------
+
+
+class Measurement(NamedTuple):
+    """What an instrument reports after turning to a target (like GeoCOM's distance-and-angle
+    measurement): the controls hz = phi and v = theta (rad, [0, 2 pi), with the encoder error if
+    noise is on), the slope distance (m) from the EDM origin along the ray (with the EDM error),
+    the face (1 or 2) and the target's scene name (None for a bare point).
+    ``measure_edm(hz, v, slope_distance)`` is the target (noise off)."""
+
+    hz: float
+    v: float
+    slope_distance: float
+    face: int
+    target: Optional[str] = None
+
+
+class ImagePoints(NamedTuple):
+    """The scene's targets visible in the camera: their names, pixels (K, 2) (u, v; with pixel
+    noise if on) and ray lengths (K,) from the camera centre, in scene order."""
+
+    names: Tuple[str, ...]
+    uv: np.ndarray
+    distance: np.ndarray
+
+
+def _wrap(x):
+    """Angles in [0, 2 pi)."""
+    r = np.mod(x, 2.0 * math.pi)
+    return np.where(r >= 2.0 * math.pi, 0.0, r)
+
+
+def _scalar_angle(value, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a single angle in radians, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name} is NaN or Inf; pass a finite angle in radians")
+    return x
+
+
+def _targets_array(points) -> np.ndarray:
+    P = _as_array(points, "target")
+    if P.ndim < 1 or P.shape[-1] != 3:
+        raise ValueError(f"target must have shape (3,) or (..., 3) (metres), got {P.shape}")
+    return P.reshape(-1, 3)
+
+
+class _InstrumentAPI:
+    """Pointing state, faces, targets of a scene, measure and image_points: the instrument-like
+    API (see the module docstring). Subclasses provide the noise-free kinematics:
+    ``_aim(points (N, 3), face) -> (phi, theta, distance)`` and
+    ``_project(phi, theta, points (N, 3)) -> (uv (N, 2), distance (N,), visible (N,))``."""
+
+    def _init_instrument(self, scene: Optional[Scene]) -> None:
+        self.scene = Scene() if scene is None else scene
+        self._phi, self._theta, self._face = 0.0, 0.5 * math.pi, 1
+
+    # -- noise ---------------------------------------------------------------------------------
+
+    @property
+    def noise(self) -> Optional[GaussianNoise]:
+        return self._noise
+
+    def reset_noise(self, seed: Optional[int] = None) -> None:
+        """Restart the noise generator from `seed` (default: the noise's own seed)."""
+        if seed is None:
+            seed = self._noise.seed if self._noise is not None else 0
+        self._rng = np.random.default_rng(seed)
+
+    def _pointing_noise(self, phi: np.ndarray, theta: np.ndarray):
+        if self._noise is None or self._noise.angle == 0.0:
+            return phi, theta
+        shape = np.broadcast_shapes(np.shape(phi), np.shape(theta))
+        ephi = self._rng.normal(0.0, self._noise.angle, size=shape)
+        etheta = self._rng.normal(0.0, self._noise.angle, size=shape)
+        return phi + ephi, theta + etheta
+
+    # -- scene and pointing state --------------------------------------------------------------
+
+    @property
+    def scene(self) -> Scene:
+        """The `Scene` of targets (the object itself: targets added to it are measurable)."""
+        return self._scene
+
+    @scene.setter
+    def scene(self, scene: Scene) -> None:
+        if not isinstance(scene, Scene):
+            raise ValueError(f"scene must be an rtsceres.scene.Scene, got {type(scene).__name__}")
+        self._scene = scene
+
+    @property
+    def pointing(self) -> Tuple[float, float]:
+        """The current controls (phi, theta) in [0, 2 pi) (noise-free: where the motors are)."""
+        return self._phi, self._theta
+
+    @property
+    def face(self) -> int:
+        """The current face: 1 (face I) or 2 (face II)."""
+        return self._face
+
+    def turn_to(self, phi, theta) -> None:
+        """Turn to the controls (phi, theta) (rad); the face follows theta: I for theta in [0, pi)
+        (mod 2 pi), II otherwise."""
+        phi = float(_wrap(_scalar_angle(phi, "phi")))
+        theta = float(_wrap(_scalar_angle(theta, "theta")))
+        self._phi, self._theta = phi, theta
+        self._face = 1 if theta < math.pi else 2
+
+    def change_face(self) -> None:
+        """Turn to the other face: (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon, V' = 400 gon - V)."""
+        self._phi = float(_wrap(self._phi + math.pi))
+        self._theta = float(_wrap(2.0 * math.pi - self._theta))
+        self._face = 2 if self._face == 1 else 1
+
+    def measure(self, target) -> Measurement:
+        """Turn to `target` (a scene name or a reference-frame point (3,)) in the current face and
+        measure angles and distance. The pointing state becomes the aimed controls."""
+        name, xyz = self._scene.resolve(target)
+        phi, theta, distance = self._aim(xyz.reshape(1, 3), self._face)
+        self._phi, self._theta = float(phi[0]), float(theta[0])
+        hz, v = self._pointing_noise(phi, theta)
+        if self._noise is not None and self._noise.distance > 0.0:
+            distance = distance + self._rng.normal(0.0, self._noise.distance, size=distance.shape)
+        return Measurement(float(_wrap(hz[0])), float(_wrap(v[0])), float(distance[0]), self._face, name)
+
+    def image_points(self, phi=None, theta=None) -> ImagePoints:
+        """Pixels of the scene's targets visible in the camera at (phi, theta) (default: the current
+        pointing): in front of the camera and inside the image [-0.5, W - 0.5] x [-0.5, H - 0.5].
+        With noise, the pointing (one error pair) and the pixels are perturbed."""
+        if (phi is None) != (theta is None):
+            raise ValueError("pass both phi and theta, or neither for the current pointing")
+        if phi is None:
+            phi, theta = self._phi, self._theta
+        phi, theta = _scalar_angle(phi, "phi"), _scalar_angle(theta, "theta")
+        names, points = self._scene.names, self._scene.coordinates
+        if not names:
+            return ImagePoints((), np.zeros((0, 2)), np.zeros(0))
+        phi_n, theta_n = self._pointing_noise(np.float64(phi), np.float64(theta))
+        uv, distance, visible = self._project(float(phi_n), float(theta_n), points)
+        uv, distance = uv[visible], distance[visible]
+        if self._noise is not None and self._noise.pixel > 0.0:
+            uv = uv + self._rng.normal(0.0, self._noise.pixel, size=uv.shape)
+        return ImagePoints(tuple(n for n, ok in zip(names, visible) if ok), uv, distance)
+
+
+# ---------------------------------------------------------------------------------------------
 # the instrument
 # ---------------------------------------------------------------------------------------------
 
 
-class VirtualRTS:
+class VirtualRTS(_InstrumentAPI):
     """A simulated robotic total station with the device API of Sec. 3.1.2 (see module docstring).
 
     Parameters (keyword-only; metres, radians)
@@ -294,6 +478,8 @@ class VirtualRTS:
         `GaussianNoise` or None (noise-free).
     name:
         a label for `repr` (presets set it).
+    scene:
+        a `rtsceres.scene.Scene` of targets for ``measure`` / ``image_points`` (default: empty).
     """
 
     def __init__(
@@ -308,6 +494,7 @@ class VirtualRTS:
         camera: Optional[CameraIntrinsics] = None,
         noise: Optional[GaussianNoise] = None,
         name: str = "custom",
+        scene: Optional[Scene] = None,
     ):
         self._a = _unit(vertical_axis, "vertical_axis")
         self._pv = _vector(vertical_axis_point, "vertical_axis_point")
@@ -329,11 +516,12 @@ class VirtualRTS:
         self._noise = noise
         self._name = str(name)
         self.reset_noise()
+        self._init_instrument(scene)
 
     # -- constructors ------------------------------------------------------------------------
 
     @classmethod
-    def preset(cls, name: str, *, noise: Optional[GaussianNoise] = None) -> "VirtualRTS":
+    def preset(cls, name: str, *, noise: Optional[GaussianNoise] = None, scene: Optional[Scene] = None) -> "VirtualRTS":
         """A named instrument: one of `PRESETS`.
 
         "ideal": both tools exactly spherical (eq. 90/91): axes z and x through the origin, tool
@@ -357,10 +545,10 @@ class VirtualRTS:
             - intrinsics 1280 x 960 px, fu = fv = 2600 px, no skew, c = (639.5, 479.5).
         """
         if name == "ideal":
-            drv = cls(name="ideal", noise=noise)
+            drv = cls(name="ideal", noise=noise, scene=scene)
         elif name == "plt300":
             R = _rotation_vector([0.0, -0.4e-3, 0.0]) @ _rotation_vector([0.12e-3, 0.0, 0.0])
-            drv = cls(cam_pose0=_pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise)
+            drv = cls(cam_pose0=_pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene)
         else:
             raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")
         return drv
@@ -379,6 +567,7 @@ class VirtualRTS:
         max_skew: float = 0.5,
         max_principal_offset: float = 0.05,
         noise: Optional[GaussianNoise] = None,
+        scene: Optional[Scene] = None,
     ) -> "VirtualRTS":
         """A random but physically plausible instrument, reproducible from `seed`.
 
@@ -467,22 +656,18 @@ class VirtualRTS:
             camera=camera,
             noise=noise,
             name=f"random(seed={seed})",
+            scene=scene,
         )
 
     def with_noise(self, noise: Optional[GaussianNoise]) -> "VirtualRTS":
-        """A copy of this instrument with `noise` (None: noise-free), its generator freshly seeded."""
+        """A copy of this instrument with `noise` (None: noise-free), its generator freshly seeded
+        (with a copy of the scene and the same pointing state)."""
         other = copy.copy(self)
         if noise is not None and not isinstance(noise, GaussianNoise):
             raise ValueError(f"noise must be a GaussianNoise or None, got {type(noise).__name__}")
         other._noise = noise
         other.reset_noise()
         return other
-
-    def reset_noise(self, seed: Optional[int] = None) -> None:
-        """Restart the noise generator from `seed` (default: the noise's own seed)."""
-        if seed is None:
-            seed = self._noise.seed if self._noise is not None else 0
-        self._rng = np.random.default_rng(seed)
 
     # -- physical description ----------------------------------------------------------------
 
@@ -522,10 +707,6 @@ class VirtualRTS:
         return _copy_camera(self._camera)
 
     @property
-    def noise(self) -> Optional[GaussianNoise]:
-        return self._noise
-
-    @property
     def vertical_axis_tilt(self) -> float:
         """Angle (rad) between the standing axis and the reference +z (Up)."""
         return math.atan2(math.hypot(self._a[0], self._a[1]), self._a[2])
@@ -558,14 +739,6 @@ class VirtualRTS:
         A = _rotation_about_line(self._a, self._pv, -phi)
         B = _rotation_about_line(self._t, self._pt, -theta)
         return A @ B @ self._pose0[tool]
-
-    def _pointing_noise(self, phi: np.ndarray, theta: np.ndarray):
-        if self._noise is None or self._noise.angle == 0.0:
-            return phi, theta
-        shape = np.broadcast_shapes(phi.shape, theta.shape)
-        ephi = self._rng.normal(0.0, self._noise.angle, size=shape)
-        etheta = self._rng.normal(0.0, self._noise.angle, size=shape)
-        return phi + ephi, theta + etheta
 
     def measure_edm(self, phi, theta, d) -> np.ndarray:
         """F_EDM (eq. 11): the point at distance d (m) along the EDM ray, in the reference frame.
@@ -604,6 +777,125 @@ class VirtualRTS:
         ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
         T = self._pose("cam", phi_b, theta_b)
         return T[..., :3, 3] + d_b[..., None] * np.einsum("...ij,...j->...i", T[..., :3, :3], ray)
+
+    # -- aiming and imaging with the physical kinematics (for the instrument API) -------------
+
+    def _aim_residual(self, tool: str, P: np.ndarray, phi: np.ndarray, theta: np.ndarray):
+        """Residual f = (x0 . l, y0 . l) / (z0 . l) (the tangents of the pointing error), its
+        Jacobian (N, 2, 2) and z0 . l, with l = B(theta)^-1 A(phi)^-1 p - o0 the target relative
+        to the tool origin o0 in the phi = theta = 0 configuration (axes x0, y0, z0 of pose0):
+        A(phi)^-1 p = p_v + R(a, phi) (p - p_v), d/dphi = a x (A^-1 p - p_v), and likewise for B."""
+        pose0 = self._pose0[tool]
+        o0, E = pose0[:3, 3], pose0[:3, :3]
+        A = _rotation_about_line(self._a, self._pv, phi)  # A(phi)^-1 = rotation by +phi
+        q1 = np.einsum("nij,nj->ni", A[:, :3, :3], P) + A[:, :3, 3]
+        dq1 = np.cross(self._a, q1 - self._pv)
+        B = _rotation_about_line(self._t, self._pt, theta)
+        q2 = np.einsum("nij,nj->ni", B[:, :3, :3], q1) + B[:, :3, 3]
+        g = (q2 - o0) @ E  # (x0 . l, y0 . l, z0 . l)
+        g_phi = np.einsum("nij,nj->ni", B[:, :3, :3], dq1) @ E
+        g_theta = np.cross(self._t, q2 - self._pt) @ E
+        w = g[:, 2]
+        f = g[:, :2] / w[:, None]
+        J = np.empty((len(P), 2, 2))
+        J[:, :, 0] = (g_phi[:, :2] - f * g_phi[:, 2:3]) / w[:, None]
+        J[:, :, 1] = (g_theta[:, :2] - f * g_theta[:, 2:3]) / w[:, None]
+        return f, J, w
+
+    def _aim(self, P: np.ndarray, face: int, tool: str = "edm"):
+        """The controls (phi, theta) (N,) that put the targets P (N, 3) on the ray (z) of `tool`, in
+        `face`, and the ray lengths: the instrument's own inverse kinematics, independent of the
+        C++ model. Spherical start about the trunnion-axis point (phi = atan2(E, N),
+        theta = acos(H / r); face II: (phi + pi, 2 pi - theta)), then damped Newton with the
+        analytic Jacobian of `_aim_residual`, vectorised over the targets."""
+        P = _targets_array(P)
+        n = len(P)
+        # Every tool origin lies within |o0 - p_t| + |p_t - c| of c, the foot of p_t on the standing
+        # axis (A fixes c, B fixes p_t): the instrument's offset radius.
+        centre = self._pv + ((self._pt - self._pv) @ self._a) * self._a
+        radius = max(float(np.linalg.norm(T[:3, 3] - self._pt)) for T in self._pose0.values())
+        radius += float(np.linalg.norm(self._pt - centre))
+        r_centre = np.linalg.norm(P - centre, axis=-1)
+        close = np.flatnonzero(~(r_centre > radius + _AIM_MIN_RANGE))
+        if close.size:
+            i = int(close[0])
+            raise ValueError(
+                f"target {i} at {P[i].tolist()} is {r_centre[i]:.6g} m from the instrument centre, inside its "
+                f"offset radius ({radius:.6g} m): it cannot be aimed at"
+            )
+        rel = P - self._pt
+        r = np.linalg.norm(rel, axis=-1)
+        phi = np.arctan2(rel[:, 0], rel[:, 1])
+        theta = np.arccos(np.clip(rel[:, 2] / r, -1.0, 1.0))
+        if face == 2:
+            phi, theta = phi + math.pi, 2.0 * math.pi - theta
+        scale = np.linalg.norm(P, axis=-1) + float(np.linalg.norm(self._pv))
+        f, J, w = self._aim_residual(tool, P, phi, theta)
+        converged = np.zeros(n, dtype=bool)
+        active = w > 0.0
+        for _ in range(_AIM_MAX_ITERATIONS):
+            idx = np.flatnonzero(active & ~converged)
+            if idx.size == 0:
+                break
+            Ji, fi = J[idx], f[idx]
+            det = Ji[:, 0, 0] * Ji[:, 1, 1] - Ji[:, 0, 1] * Ji[:, 1, 0]
+            det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+            dq = -np.stack(
+                [(Ji[:, 1, 1] * fi[:, 0] - Ji[:, 0, 1] * fi[:, 1]) / det,
+                 (-Ji[:, 1, 0] * fi[:, 0] + Ji[:, 0, 0] * fi[:, 1]) / det], axis=-1)
+            big = np.abs(dq).max(axis=-1)
+            dq *= np.where(big > _AIM_MAX_STEP, _AIM_MAX_STEP / np.maximum(big, 1e-300), 1.0)[:, None]
+            norm = np.linalg.norm(fi, axis=-1)
+            t = np.ones(idx.size)
+            pending = np.ones(idx.size, dtype=bool)
+            for _ in range(_AIM_MAX_HALVINGS + 1):
+                k = np.flatnonzero(pending)
+                if k.size == 0:
+                    break
+                j = idx[k]
+                ft, Jt, wt = self._aim_residual(tool, P[j], phi[j] + t[k] * dq[k, 0], theta[j] + t[k] * dq[k, 1])
+                nt = np.linalg.norm(ft, axis=-1)
+                floor = _AIM_FLOOR_ULPS * np.finfo(float).eps * (1.0 + scale[j] / np.abs(wt))
+                ok = (wt > 0.0) & ((nt < norm[k]) | (nt <= floor))
+                acc = k[ok]
+                ja = idx[acc]
+                phi[ja] += t[acc] * dq[acc, 0]
+                theta[ja] += t[acc] * dq[acc, 1]
+                f[ja], J[ja], w[ja] = ft[ok], Jt[ok], wt[ok]
+                converged[ja] = t[acc] * np.abs(dq[acc]).max(axis=-1) <= _AIM_STEP_TOLERANCE
+                pending[acc] = False
+                t[k[~ok]] *= 0.5
+            active[idx[pending]] = False  # no descent: give up on those
+        floor = _AIM_FLOOR_ULPS * np.finfo(float).eps * (1.0 + scale / np.abs(w))
+        good = converged & (w > 0.0) & (np.linalg.norm(f, axis=-1) <= np.maximum(_AIM_RESIDUAL_TOLERANCE, floor))
+        bad = np.flatnonzero(~good)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(
+                f"target {i} at {P[i].tolist()} cannot be aimed at in face {face}: no controls put it on the "
+                f"{tool} ray (Newton did not converge; it is probably in the critical region near the zenith "
+                "or nadir, where a collimation error leaves a cone of unreachable directions)"
+            )
+        return _wrap(phi), _wrap(theta), w
+
+    def _project(self, phi: float, theta: float, points: np.ndarray):
+        """Pixels (N, 2) (NaN behind the camera), ray lengths (N,) and visibility of points in the
+        camera at (phi, theta), with the instrument's own pose and pinhole K."""
+        T = self._pose("cam", np.asarray(phi, dtype=float), np.asarray(theta, dtype=float))
+        l = (points - T[:3, 3]) @ T[:3, :3]
+        distance = np.linalg.norm(l, axis=-1)
+        front = l[:, 2] > 0.0
+        c = self._camera
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x, y = l[:, 0] / l[:, 2], l[:, 1] / l[:, 2]
+        uv = np.stack([c.fu * x + c.skew * y + c.cu, c.fv * y + c.cv], axis=-1)
+        uv[~front] = np.nan
+        visible = front.copy()
+        if c.width > 0 and c.height > 0:
+            with np.errstate(invalid="ignore"):
+                visible &= (uv[:, 0] >= -0.5) & (uv[:, 0] <= c.width - 0.5)
+                visible &= (uv[:, 1] >= -0.5) & (uv[:, 1] <= c.height - 0.5)
+        return uv, distance, visible
 
     # -- the exact DH model ------------------------------------------------------------------
 
@@ -699,6 +991,7 @@ class VirtualRTS:
         other._pose0 = {k: v.copy() for k, v in self._pose0.items()}
         other._camera = _copy_camera(self._camera)
         other._rng = copy.deepcopy(self._rng)
+        other._scene = self._scene.copy()
         return other
 
     def __deepcopy__(self, memo) -> "VirtualRTS":
@@ -722,3 +1015,113 @@ class VirtualRTS:
             f"{', '.join(tools)}, camera={c.width}x{c.height} px f=({g(c.fu)}, {g(c.fv)}) "
             f"c=({g(c.cu)}, {g(c.cv)}) skew={g(c.skew)}, noise={self._noise!r})"
         )
+
+
+# ---------------------------------------------------------------------------------------------
+# a simulator on any kinematic model
+# ---------------------------------------------------------------------------------------------
+
+
+class ModelRTS(_InstrumentAPI):
+    """A simulated instrument driven by any two-joint `KinematicModel` (the truth, an extracted or
+    optimised model, the simplified spherical model): the device API of Sec. 3.1.2
+    (``measure_edm``, ``backproject``, ``camera``, so `rtsceres.record` accepts it) and the
+    instrument API of `VirtualRTS` (``turn_to``, ``face``, ``change_face``, ``measure``,
+    ``image_points``) on a `rtsceres.scene.Scene`, aiming with ``KinematicModel.aim`` (C++).
+
+    model: the kinematic model (copied); edm_tool / cam_tool: its tool names (the camera tool needs
+    intrinsics for ``backproject`` / ``image_points`` / ``camera``); noise: `GaussianNoise` or
+    None, with the same meaning as for `VirtualRTS`; scene: `Scene` (default empty).
+    """
+
+    def __init__(
+        self,
+        model: KinematicModel,
+        *,
+        scene: Optional[Scene] = None,
+        noise: Optional[GaussianNoise] = None,
+        edm_tool: str = "edm",
+        cam_tool: str = "cam",
+        name: str = "model",
+    ):
+        if not isinstance(model, KinematicModel):
+            raise ValueError(f"model must be an rtsceres.KinematicModel, got {type(model).__name__}")
+        if model.dof != 2:
+            raise ValueError(f"a total station model has 2 joints (phi, theta); this one has {model.dof}")
+        if edm_tool not in model.tools:
+            raise ValueError(f"the model has no tool {edm_tool!r}; it has {', '.join(model.tools) or '(none)'}")
+        if noise is not None and not isinstance(noise, GaussianNoise):
+            raise ValueError(f"noise must be a GaussianNoise or None, got {type(noise).__name__}")
+        self._model = model.copy()
+        self._edm, self._cam = str(edm_tool), str(cam_tool)
+        self._noise = noise
+        self._name = str(name)
+        self.reset_noise()
+        self._init_instrument(scene)
+
+    @property
+    def model(self) -> KinematicModel:
+        """The kinematic model (a copy)."""
+        return self._model.copy()
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def camera(self) -> CameraIntrinsics:
+        """The intrinsics of the camera tool (a copy)."""
+        cameras = self._model.cameras
+        if self._cam not in cameras:
+            raise ValueError(f"the model has no camera intrinsics for tool {self._cam!r}")
+        return _copy_camera(cameras[self._cam])
+
+    def with_noise(self, noise: Optional[GaussianNoise]) -> "ModelRTS":
+        """A copy of this simulator with `noise`, its generator freshly seeded (and a copy of the scene)."""
+        other = ModelRTS(self._model, scene=self._scene.copy(), noise=noise, edm_tool=self._edm,
+                         cam_tool=self._cam, name=self._name)
+        other._phi, other._theta, other._face = self._phi, self._theta, self._face
+        return other
+
+    def measure_edm(self, phi, theta, d) -> np.ndarray:
+        """F_EDM (eq. 11) of the model, with the noise of `GaussianNoise` like `VirtualRTS.measure_edm`."""
+        phi_a, theta_a, d_a = _as_array(phi, "phi"), _as_array(theta, "theta"), _as_array(d, "d")
+        _, _, d_b = _broadcast(phi=phi_a, theta=theta_a, d=d_a)
+        phi_n, theta_n = self._pointing_noise(phi_a, theta_a)
+        phi_b, theta_b = np.broadcast_to(phi_n, d_b.shape), np.broadcast_to(theta_n, d_b.shape)
+        if self._noise is not None and self._noise.distance > 0.0:
+            d_b = d_b + self._rng.normal(0.0, self._noise.distance, size=d_b.shape)
+        return self._model.edm_point(phi_b, theta_b, d_b, tool=self._edm)
+
+    def backproject(self, phi, theta, u, v, d) -> np.ndarray:
+        """F_CAM (eq. 12, 96) of the model, with noise like `VirtualRTS.backproject`."""
+        args = {k: _as_array(x, k) for k, x in dict(phi=phi, theta=theta, u=u, v=v, d=d).items()}
+        _, _, u_b, v_b, d_b = _broadcast(**args)
+        phi_n, theta_n = self._pointing_noise(args["phi"], args["theta"])
+        phi_b, theta_b = np.broadcast_to(phi_n, d_b.shape), np.broadcast_to(theta_n, d_b.shape)
+        if self._noise is not None and self._noise.pixel > 0.0:
+            u_b = u_b + self._rng.normal(0.0, self._noise.pixel, size=u_b.shape)
+            v_b = v_b + self._rng.normal(0.0, self._noise.pixel, size=v_b.shape)
+        return self._model.backproject(phi_b, theta_b, u_b, v_b, d_b, tool=self._cam)
+
+    def _aim(self, P: np.ndarray, face: int):
+        phi, theta, distance = self._model.aim(_targets_array(P), tool=self._edm, face=face)
+        return np.asarray(phi), np.asarray(theta), np.asarray(distance)
+
+    def _project(self, phi: float, theta: float, points: np.ndarray):
+        r = self._model.project(phi, theta, points, tool=self._cam)
+        return np.stack([r.u, r.v], axis=-1), np.asarray(r.distance), np.asarray(r.visible)
+
+    def __copy__(self) -> "ModelRTS":
+        other = ModelRTS.__new__(ModelRTS)
+        other.__dict__.update(self.__dict__)
+        other._model = self._model.copy()
+        other._rng = copy.deepcopy(self._rng)
+        other._scene = self._scene.copy()
+        return other
+
+    def __deepcopy__(self, memo) -> "ModelRTS":
+        return self.__copy__()
+
+    def __repr__(self) -> str:
+        return f"ModelRTS({self._name}: {self._model!r}, {len(self._scene)} targets, noise={self._noise!r})"

@@ -10,6 +10,7 @@ set(RTSCERES_GTESTS
   test_line_constellation
   test_kabsch
   test_extraction
+  test_aiming
 )
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)
