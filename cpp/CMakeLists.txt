@@ -13,6 +13,8 @@ set(RTSCERES_SOURCES
   src/kabsch.cpp
   src/extraction.cpp
   src/aiming.cpp
+  src/optimize.cpp
+  src/optimize_cost.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})

@@ -9,6 +9,7 @@ pybind11_add_module(_core MODULE
   bind_geometry.cpp
   bind_extraction.cpp
   bind_aiming.cpp
+  bind_optimize.cpp
 )
 target_link_libraries(_core PRIVATE rtsceres::rtsceres)
 target_compile_options(_core PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)

@@ -8,6 +8,7 @@ void bind_model(py::module_& m);
 void bind_geometry(py::module_& m);
 void bind_extraction(py::module_& m);
 void bind_aiming(py::module_& m);
+void bind_optimize(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "C++ core of rtsceres: transforms, DH kinematics, geometric extraction and optimisation.";
@@ -16,4 +17,5 @@ PYBIND11_MODULE(_core, m) {
   bind_geometry(m);
   bind_extraction(m);
   bind_aiming(m);
+  bind_optimize(m);
 }

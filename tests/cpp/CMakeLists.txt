@@ -11,6 +11,7 @@ set(RTSCERES_GTESTS
   test_kabsch
   test_extraction
   test_aiming
+  test_optimize
 )
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)
@@ -21,6 +22,7 @@ foreach(name IN LISTS RTSCERES_GTESTS)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
 # GradientChecker and the cost functions of the refinement need Ceres itself.
+target_link_libraries(test_optimize PRIVATE Ceres::ceres)
 
 # Every installed header must compile on its own: one translation unit per header.
 file(GLOB RTSCERES_PUBLIC_HEADERS RELATIVE ${PROJECT_SOURCE_DIR}/cpp/include

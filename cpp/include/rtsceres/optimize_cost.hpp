@@ -1,0 +1,104 @@
+// The residual blocks of the refinement (paper Sec. 4.3, eq. 99): all tool points observed at
+// one control position, as a ceres::CostFunction with analytic or automatic derivatives.
+//
+// Exposed for users who assemble their own ceres::Problem and for the GradientChecker tests;
+// `optimize()` (optimize.hpp) is the normal entry point.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+#include <ceres/cost_function.h>
+
+namespace rtsceres {
+
+/// How a rotation (base, tools) is parametrised.
+///  - kManifold: a chart of SO(3) centred at a fixed R_0, R = R_0 Exp(B omega), omega a 3-vector
+///    (radians) in the body frame, B an orthonormal basis (identity), or a 2-vector spanning the
+///    first two columns of B when the rotation about the third is held (the EDM roll, see
+///    optimize.hpp). Well conditioned everywhere; no bounds apply.
+///  - kEuler: the paper's ZYX Euler angles (alpha, beta, gamma), R = Rz(gamma) Ry(beta) Rx(alpha)
+///    (eq. 83); singular at the gimbal lock beta = +-pi/2.
+enum class Rotations { kManifold, kEuler };
+
+/// Analytic Jacobians (default) or Ceres automatic differentiation of the same residuals.
+enum class Derivatives { kAnalytic, kAutomatic };
+
+/// (tx, ty, tz) in metres.
+constexpr int kTranslationBlockSize = 3;
+/// A DH link Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 8) is two screws: (d, gamma_offset) along and
+/// about z, (a, alpha) along and about the common normal x; one parameter block each (metres,
+/// radians), so a gauge that holds one screw needs no subset manifold.
+constexpr int kScrewBlockSize = 2;
+
+/// Exp of so(3): the rotation by |w| about w / |w| (Rodrigues), exact to round-off also for tiny w.
+Eigen::Matrix3d so3_exp(const Eigen::Vector3d& w);
+/// Right Jacobian of SO(3): Exp(w + dw) = Exp(w) Exp(J_r(w) dw) + O(dw^2).
+Eigen::Matrix3d so3_right_jacobian(const Eigen::Vector3d& w);
+
+/// The chart of a kManifold rotation: R = origin Exp(basis.leftCols(dim) omega).
+struct RotationChart {
+  Eigen::Matrix3d origin = Eigen::Matrix3d::Identity();
+  Eigen::Matrix3d basis = Eigen::Matrix3d::Identity();
+  /// 3, or 2 to hold the rotation about basis.col(2).
+  int dim = 3;
+  /// The rotation at chart coordinates omega (dim values).
+  Eigen::Matrix3d rotation(const double* omega) const;
+};
+
+/// Size of a rotation parameter block: chart.dim for kManifold, 3 (alpha, beta, gamma) for kEuler.
+int rotation_block_size(Rotations rotations, const RotationChart& chart);
+
+/// One tool-frame point observed at the control position of the block.
+struct PointObservation {
+  /// Index of the tool among the tools of this block (0 .. num_tools - 1).
+  int tool = 0;
+  /// The point in tool coordinates (EDM: (0, 0, d); camera: d K^-1 [u v 1] / |K^-1 [u v 1]|).
+  Eigen::Vector3d local = Eigen::Vector3d::Zero();
+  /// The measured point in the reference frame.
+  Eigen::Vector3d measured = Eigen::Vector3d::Zero();
+  /// sqrt of the weight of the point; the residual is sqrt_weight * (model point - measured).
+  double sqrt_weight = 1.0;
+};
+
+/// Everything constant in the residual block of one control position.
+struct PositionBlock {
+  Rotations rotations = Rotations::kManifold;
+  /// Control values q_1 .. q_J (radians); J = number of joints.
+  std::vector<double> controls;
+  /// kManifold only: the chart of the base rotation and of each tool rotation (size num_tools).
+  RotationChart base_chart;
+  std::vector<RotationChart> tool_charts;
+  /// Number of tools referenced by `points` (their parameter blocks follow the joints).
+  int num_tools = 0;
+  std::vector<PointObservation> points;
+};
+
+/// The residual block of one control position (one or more points of one or more tools):
+///
+///   residuals[3 j .. 3 j + 2] = sqrt_weight_j (M_B M_12(q_1) ... M_J(q_J) M_T(tool_j) [local_j; 1]
+///                                              - measured_j),
+///
+/// the chain of eq. 10 applied right to left as matrix-vector products. Parameter blocks, in order:
+///   [0] base rotation (rotation_block_size), [1] base translation (3),
+///   [2 + 2k] joint k+1 (d, gamma_offset), [3 + 2k] joint k+1 (a, alpha), k = 0 .. J-1,
+///   then for each tool t = 0 .. num_tools-1: rotation (rotation_block_size), translation (3).
+/// Every point depends on each parameter through one translation along, or one rotation about, a
+/// known axis, so the analytic Jacobian column of a parameter is n or n x (p - c): a few flops per
+/// parameter and point on top of one pass over the chain per position.
+class PositionCost final : public ceres::CostFunction {
+ public:
+  explicit PositionCost(PositionBlock block);
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
+  const PositionBlock& block() const { return block_; }
+
+ private:
+  const PositionBlock block_;
+};
+
+/// The cost function of a block with the requested derivatives: PositionCost (analytic) or a
+/// ceres::DynamicAutoDiffCostFunction over the same residuals (automatic).
+std::unique_ptr<ceres::CostFunction> make_position_cost(PositionBlock block, Derivatives derivatives);
+
+}  // namespace rtsceres

@@ -1,0 +1,215 @@
+// Bindings of the refinement (paper Sec. 4.3): optimize_points and OptimizeResult.
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <pybind11/functional.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "numpy_convert.hpp"
+#include "rtsceres/optimize.hpp"
+
+namespace py = pybind11;
+using namespace pybind11::literals;
+using namespace rtsceres;
+using namespace rtsceres::python;
+
+namespace {
+
+/// A 1-D float64 array of length n (n = -1: any length), ValueError otherwise.
+DoubleArray vector_arg(py::handle obj, const std::string& name, py::ssize_t n) {
+  DoubleArray a = as_double_array(obj, name);
+  if (a.ndim() != 1 || (n >= 0 && a.shape(0) != n))
+    throw py::value_error(name + " must have shape (" + (n >= 0 ? std::to_string(n) : std::string("N")) + ",), got " +
+                          shape_string(a));
+  return a;
+}
+
+DoubleArray points_arg(py::handle obj, const std::string& name, py::ssize_t n) {
+  DoubleArray a = as_double_array(obj, name);
+  if (a.ndim() != 2 || a.shape(0) != n || a.shape(1) != 3)
+    throw py::value_error(name + " must have shape (" + std::to_string(n) + ", 3), got " + shape_string(a));
+  return a;
+}
+
+std::vector<std::string> tool_arg(py::handle obj, py::ssize_t n) {
+  if (py::isinstance<py::str>(obj)) return std::vector<std::string>(static_cast<std::size_t>(n), obj.cast<std::string>());
+  if (!py::isinstance<py::sequence>(obj) || py::isinstance<py::bytes>(obj))
+    throw py::value_error("tool must be a tool name or a sequence of " + std::to_string(n) + " tool names");
+  const py::sequence seq = py::reinterpret_borrow<py::sequence>(obj);
+  if (static_cast<py::ssize_t>(seq.size()) != n)
+    throw py::value_error("tool must hold one name per point: got " + std::to_string(seq.size()) + " names for " +
+                          std::to_string(n) + " points");
+  std::vector<std::string> names;
+  names.reserve(seq.size());
+  for (std::size_t i = 0; i < seq.size(); ++i) {
+    const py::object item = seq[i];
+    if (!py::isinstance<py::str>(item))
+      throw py::value_error("tool[" + std::to_string(i) + "] must be a str, got " +
+                            py::str(py::type::handle_of(item).attr("__name__")).cast<std::string>());
+    names.push_back(item.cast<std::string>());
+  }
+  return names;
+}
+
+const char* kOptimizeDoc = R"doc(
+Refine `model` against measured points (paper Sec. 4.3, eq. 98-99): bounded Levenberg-Marquardt
+(Ceres) over the base, DH and tool parameters, residual = model point - measured point.
+
+Point i was measured at controls (phi[i], theta[i]) as `measured[i]` (reference frame, m); it is
+the point `local[i]` (m) of tool `tool[i]`: (0, 0, d) for the EDM, d K^-1 [u v 1] / |K^-1 [u v 1]|
+for a camera (the intrinsics stay fixed). Points with equal controls form one residual block.
+
+rotations: "manifold" (R = R_0 Exp(omega): no gimbal lock, unbounded) or "euler" (the paper's ZYX
+    angles, bounded by rotation_bound).
+gauge: "fixed" (the identifiable parameters; standard deviations) or "free" (all 26 of eq. 99).
+derivatives: "analytic" or "automatic".
+loss, loss_scale: "none", "huber" or "cauchy" on each point's squared error, scale in m.
+tool_weights: {tool: weight} multiplying `weights`.
+translation_bound, rotation_bound: the paper's bounds (m, rad) on the free parameters.
+constant: parameters or groups held fixed, e.g. ["tool.cam.translation", "base.tz", "joint1"].
+callback: called as callback(iteration, cost) after every iteration (0 = the start); return
+    False to stop; an exception raised in it aborts the solve and propagates.
+covariance: "qr" (from the QR of the Jacobian) or "ceres" (ceres.Covariance, DENSE_SVD).
+
+The GIL is released while Ceres runs (except inside the callback).
+)doc";
+
+}  // namespace
+
+void bind_optimize(py::module_& m) {
+  m.attr("RANK_TOLERANCE") = kRankTolerance;
+  m.attr("COLLINEAR_TOLERANCE") = kCollinearTolerance;
+
+  py::class_<OptimizeResult>(m, "OptimizeResult", "Result of optimize_points / rtsceres.optimization.optimize.")
+      .def_property_readonly(
+          "model", [](const OptimizeResult& r) { return r.model; }, "The optimised KinematicModel (a copy).")
+      .def_readonly("initial_cost", &OptimizeResult::initial_cost, "1/2 sum of squared residuals at the start.")
+      .def_readonly("final_cost", &OptimizeResult::final_cost, "1/2 sum of squared residuals at the solution.")
+      .def_readonly("iterations", &OptimizeResult::iterations, "Minimizer iterations after the start.")
+      .def_readonly("termination", &OptimizeResult::termination,
+                    "CONVERGENCE, NO_CONVERGENCE, USER_SUCCESS, FAILURE, ...")
+      .def_readonly("message", &OptimizeResult::message, "Ceres's explanation of the termination.")
+      .def_readonly("time_s", &OptimizeResult::time_s, "Wall time of the whole call, s.")
+      .def_readonly("solve_time_s", &OptimizeResult::solve_time_s, "Wall time of ceres::Solve, s.")
+      .def_readonly("rank", &OptimizeResult::rank,
+                    "Numerical rank of the Jacobian at the solution (relative tolerance RANK_TOLERANCE).")
+      .def_readonly("condition", &OptimizeResult::condition,
+                    "Largest / smallest singular value of the Jacobian (solver coordinates; inf if singular).")
+      .def_property_readonly(
+          "singular_values",
+          [](const OptimizeResult& r) {
+            return to_numpy(Eigen::Map<const Eigen::VectorXd>(r.singular_values.data(), r.singular_values.size()));
+          },
+          "Singular values of the Jacobian, decreasing.")
+      .def_readonly("parameter_names", &OptimizeResult::parameter_names,
+                    "Names of `parameters` (eq. 99 order): base.alpha .. base.tz, joint1.d, joint1.gamma_offset, "
+                    "joint1.a, joint1.alpha, ..., tool.<name>.alpha .. tool.<name>.tz.")
+      .def_property_readonly(
+          "parameters", [](const OptimizeResult& r) { return to_numpy(r.parameters); },
+          "The parameters of eq. 99 in table form (rotations as ZYX Euler angles, like the paper's Tables 6-7).")
+      .def_property_readonly(
+          "standard_deviations",
+          [](const OptimizeResult& r) -> py::object {
+            if (r.standard_deviations.size() == 0) return py::none();
+            return to_numpy(r.standard_deviations);
+          },
+          "Standard deviations of `parameters` (0 for held ones), or None (gauge 'free', rank deficient, no "
+          "redundancy; see `notes`).")
+      .def_readonly("held", &OptimizeResult::held, "What was held constant (gauge and `constant`).")
+      .def_readonly("notes", &OptimizeResult::notes, "Remarks, e.g. why there are no standard deviations.")
+      .def_readonly("num_residuals", &OptimizeResult::num_residuals, "3 per point.")
+      .def_readonly("num_parameters", &OptimizeResult::num_parameters, "Free parameters seen by the solver.")
+      .def_readonly("num_positions", &OptimizeResult::num_positions, "Distinct control positions.")
+      .def_readonly("num_points", &OptimizeResult::num_points, "Points with weight > 0.")
+      .def("__repr__", [](const OptimizeResult& r) {
+        char buf[256];
+        std::snprintf(buf, sizeof buf,
+                      "<OptimizeResult %s: %d iterations, cost %.3e -> %.3e, rank %d of %d, condition %.3g, %.3g ms>",
+                      r.termination.c_str(), r.iterations, r.initial_cost, r.final_cost, r.rank, r.num_parameters,
+                      r.condition, 1e3 * r.time_s);
+        return std::string(buf);
+      });
+
+  m.def(
+      "optimize_points",
+      [](const KinematicModel& model, py::object phi, py::object theta, py::object tool, py::object local,
+         py::object measured, py::object weights, const std::string& rotations, const std::string& gauge,
+         const std::string& derivatives, const std::string& loss, double loss_scale,
+         std::map<std::string, double> tool_weights, double translation_bound, double rotation_bound,
+         int max_iterations, double function_tolerance, double gradient_tolerance, double parameter_tolerance,
+         std::vector<std::string> constant, bool verbose, py::object callback, const std::string& covariance,
+         bool compute_covariance, int num_threads) {
+        if (model.dof() != 2)
+          throw py::value_error("optimize_points takes (phi, theta) and needs a 2-joint model; this model has " +
+                                std::to_string(model.dof()) + " joints");
+        const DoubleArray p = vector_arg(phi, "phi", -1);
+        const py::ssize_t n = p.shape(0);
+        if (n == 0) throw py::value_error("no points: phi, theta, tool, local and measured are empty");
+        const DoubleArray t = vector_arg(theta, "theta", n);
+        const DoubleArray x = points_arg(local, "local", n);
+        const DoubleArray y = points_arg(measured, "measured", n);
+        const bool weighted = !weights.is_none();
+        DoubleArray w;
+        if (weighted) w = vector_arg(weights, "weights", n);
+        const std::vector<std::string> names = tool_arg(tool, n);
+
+        OptimizeOptions o;
+        o.rotations = rotations_from_string(rotations);
+        o.gauge = gauge_from_string(gauge);
+        o.derivatives = derivatives_from_string(derivatives);
+        o.loss = loss_from_string(loss);
+        o.covariance = covariance_from_string(covariance);
+        o.loss_scale = loss_scale;
+        o.tool_weights = std::move(tool_weights);
+        o.translation_bound = translation_bound;
+        o.rotation_bound = rotation_bound;
+        o.max_iterations = max_iterations;
+        o.function_tolerance = function_tolerance;
+        o.gradient_tolerance = gradient_tolerance;
+        o.parameter_tolerance = parameter_tolerance;
+        o.constant = std::move(constant);
+        o.verbose = verbose;
+        o.compute_covariance = compute_covariance;
+        o.num_threads = num_threads;
+        if (!callback.is_none()) {
+          if (!PyCallable_Check(callback.ptr())) throw py::value_error("callback must be callable or None");
+          // Runs on the solving thread with the GIL released: take it for the call. A Python
+          // exception becomes error_already_set, which optimize() rethrows after the solve.
+          o.callback = [callback](int iteration, double cost) {
+            py::gil_scoped_acquire gil;
+            const py::object r = callback(iteration, cost);
+            return !(py::isinstance<py::bool_>(r) && !r.cast<bool>());
+          };
+        }
+
+        std::vector<Observation> obs(static_cast<std::size_t>(n));
+        for (py::ssize_t i = 0; i < n; ++i) {
+          Observation& ob = obs[static_cast<std::size_t>(i)];
+          ob.controls = {p.data()[i], t.data()[i]};
+          ob.tool = names[static_cast<std::size_t>(i)];
+          ob.local = Eigen::Map<const Eigen::Vector3d>(x.data() + 3 * i);
+          ob.measured = Eigen::Map<const Eigen::Vector3d>(y.data() + 3 * i);
+          ob.weight = weighted ? w.data()[i] : 1.0;
+        }
+        OptimizeResult result;
+        {
+          py::gil_scoped_release release;
+          result = optimize(model, obs, o);
+        }
+        // The callback (holding a Python reference) is released here, with the GIL held.
+        return result;
+      },
+      kOptimizeDoc, "model"_a, "phi"_a, "theta"_a, "tool"_a, "local"_a, "measured"_a, "weights"_a = py::none(),
+      py::kw_only(), "rotations"_a = "manifold", "gauge"_a = "fixed", "derivatives"_a = "analytic", "loss"_a = "none",
+      "loss_scale"_a = 1e-3, "tool_weights"_a = std::map<std::string, double>{}, "translation_bound"_a = 1e-2,
+      "rotation_bound"_a = 3.14159265358979323846, "max_iterations"_a = 100,
+      "function_tolerance"_a = OptimizeOptions{}.function_tolerance,
+      "gradient_tolerance"_a = OptimizeOptions{}.gradient_tolerance,
+      "parameter_tolerance"_a = OptimizeOptions{}.parameter_tolerance, "constant"_a = std::vector<std::string>{},
+      "verbose"_a = false, "callback"_a = py::none(), "covariance"_a = "qr", "compute_covariance"_a = true,
+      "num_threads"_a = 1);
+}

@@ -1,0 +1,320 @@
+#include "rtsceres/optimize_cost.hpp"
+
+#include <cmath>
+#include <utility>
+
+#include <Eigen/Geometry>
+#include <ceres/dynamic_autodiff_cost_function.h>
+#include <ceres/rotation.h>
+
+#include "rtsceres/errors.hpp"
+
+namespace rtsceres {
+namespace {
+
+using Mat3 = Eigen::Matrix3d;
+using Vec3 = Eigen::Vector3d;
+using RowMajorMap = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+
+// Below this angle the coefficients of Rodrigues' formula and of J_r are evaluated by their Taylor
+// series: the first omitted terms are ~theta^6 / 5040 < 1e-21, while the closed forms lose
+// relative precision ~eps / theta^2 to cancellation there.
+constexpr double kSeriesAngle = 1e-3;
+// Joints a PositionCost handles on the stack; an RTS has 2.
+constexpr int kMaxJoints = 16;
+// Parameters per pass of the automatic differentiation (Jet width).
+constexpr int kAutodiffStride = 16;
+
+Mat3 hat(const Vec3& w) {
+  Mat3 W;
+  W << 0.0, -w.z(), w.y(), w.z(), 0.0, -w.x(), -w.y(), w.x(), 0.0;
+  return W;
+}
+
+/// Coefficients of Rodrigues' formula and of the SO(3) Jacobians:
+/// a = sin(t) / t, b = (1 - cos(t)) / t^2, c = (t - sin(t)) / t^3 for t = |w|.
+void so3_coefficients(double t2, double* a, double* b, double* c) {
+  if (t2 < kSeriesAngle * kSeriesAngle) {
+    *a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0;
+    *b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0;
+    *c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0;
+    return;
+  }
+  const double t = std::sqrt(t2), s = std::sin(t), h = std::sin(0.5 * t);
+  *a = s / t;
+  *b = 2.0 * h * h / t2;
+  *c = (t - s) / (t2 * t);
+}
+
+/// Rotation and parent-frame generator of a rotation parameter block: an increment d of the
+/// block rotates the frame by the parent-frame rotation vector G d, i.e. dR = hat(G d) R.
+void rotation_and_generator(Rotations mode, const RotationChart& chart, const double* p, Mat3* R, Mat3* G) {
+  if (mode == Rotations::kEuler) {
+    const double ca = std::cos(p[0]), sa = std::sin(p[0]);
+    const double cb = std::cos(p[1]), sb = std::sin(p[1]);
+    const double cg = std::cos(p[2]), sg = std::sin(p[2]);
+    // Rz(gamma) Ry(beta) Rx(alpha), eq. 83.
+    *R << cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa,  //
+        sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,    //
+        -sb, cb * sa, cb * ca;
+    // d/dalpha turns about Rz Ry e_x, d/dbeta about Rz e_y, d/dgamma about e_z.
+    if (G) *G << cg * cb, -sg, 0.0, sg * cb, cg, 0.0, -sb, 0.0, 1.0;
+    return;
+  }
+  // R = R_0 Exp(w), w = B omega. d omega turns the body frame by J_r(w) B d omega, i.e. the
+  // parent frame by R J_r(w) B d omega = R_0 J_l(w) B d omega, since Exp(w) J_r(w) = J_l(w).
+  // With dim = 2 only the first two columns of G are meaningful.
+  const Vec3 w = chart.dim == 3 ? Vec3(chart.basis * Eigen::Map<const Vec3>(p))
+                                : Vec3(chart.basis.col(0) * p[0] + chart.basis.col(1) * p[1]);
+  const double t2 = w.squaredNorm();
+  double a, b, c;
+  so3_coefficients(t2, &a, &b, &c);
+  const Mat3 W = hat(w);
+  const Mat3 W2 = w * w.transpose() - t2 * Mat3::Identity();
+  *R = chart.origin * (Mat3::Identity() + a * W + b * W2);
+  if (G) *G = chart.origin * (Mat3::Identity() + b * W + c * W2) * chart.basis;
+}
+
+}  // namespace
+
+Mat3 so3_exp(const Vec3& w) {
+  const double t2 = w.squaredNorm();
+  double a, b, c;
+  so3_coefficients(t2, &a, &b, &c);
+  return Mat3::Identity() + a * hat(w) + b * (w * w.transpose() - t2 * Mat3::Identity());
+}
+
+Mat3 so3_right_jacobian(const Vec3& w) {
+  const double t2 = w.squaredNorm();
+  double a, b, c;
+  so3_coefficients(t2, &a, &b, &c);
+  return Mat3::Identity() - b * hat(w) + c * (w * w.transpose() - t2 * Mat3::Identity());
+}
+
+Mat3 RotationChart::rotation(const double* omega) const {
+  Vec3 w = basis.col(0) * omega[0] + basis.col(1) * omega[1];
+  if (dim == 3) w += basis.col(2) * omega[2];
+  return origin * so3_exp(w);
+}
+
+int rotation_block_size(Rotations rotations, const RotationChart& chart) {
+  return rotations == Rotations::kManifold ? chart.dim : 3;
+}
+
+// -------------------------------------------------------------------------------------------
+// Analytic derivatives
+// -------------------------------------------------------------------------------------------
+
+PositionCost::PositionCost(PositionBlock block) : block_(std::move(block)) {
+  const int J = static_cast<int>(block_.controls.size());
+  if (J < 1 || J > kMaxJoints)
+    throw std::invalid_argument("a position block needs 1 to " + std::to_string(kMaxJoints) + " joints, got " +
+                                std::to_string(J));
+  require(block_.num_tools >= 1, "a position block needs at least one tool");
+  require(!block_.points.empty(), "a position block needs at least one point");
+  const bool manifold = block_.rotations == Rotations::kManifold;
+  if (manifold) {
+    require(static_cast<int>(block_.tool_charts.size()) == block_.num_tools,
+            "a manifold position block needs one rotation chart per tool");
+    require(block_.base_chart.dim == 2 || block_.base_chart.dim == 3, "a rotation chart has dimension 2 or 3");
+    for (const RotationChart& c : block_.tool_charts)
+      require(c.dim == 2 || c.dim == 3, "a rotation chart has dimension 2 or 3");
+  }
+  for (const PointObservation& pt : block_.points)
+    require(pt.tool >= 0 && pt.tool < block_.num_tools, "point tool index out of range");
+  set_num_residuals(3 * static_cast<int>(block_.points.size()));
+  std::vector<int32_t>* sizes = mutable_parameter_block_sizes();
+  sizes->push_back(rotation_block_size(block_.rotations, block_.base_chart));
+  sizes->push_back(kTranslationBlockSize);
+  for (int k = 0; k < 2 * J; ++k) sizes->push_back(kScrewBlockSize);
+  const RotationChart full;
+  for (int t = 0; t < block_.num_tools; ++t) {
+    sizes->push_back(rotation_block_size(block_.rotations, manifold ? block_.tool_charts[t] : full));
+    sizes->push_back(kTranslationBlockSize);
+  }
+}
+
+bool PositionCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
+  const int J = static_cast<int>(block_.controls.size());
+  const int n = static_cast<int>(block_.points.size());
+  const int rows = 3 * n;
+  const RotationChart identity_chart;
+  const std::vector<int32_t>& sizes = parameter_block_sizes();
+
+  // Base.
+  Mat3 R_base, G_base;
+  rotation_and_generator(block_.rotations, block_.rotations == Rotations::kManifold ? block_.base_chart : identity_chart,
+                         parameters[0], &R_base, jacobians ? &G_base : nullptr);
+  const Vec3 t_base = Eigen::Map<const Vec3>(parameters[1]);
+
+  // Forward pass over the joints, world frame: M_{k} = M_{k-1} Tz(d) Rz(q + o) Tx(a) Rx(alpha).
+  // For the Jacobian keep, per joint, the axis z_k and origin of Tz/Rz and the axis x_k and
+  // origin of Tx/Rx (the common normal after the joint rotation).
+  Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxJoints> z_axis(3, J), z_origin(3, J), x_axis(3, J),
+      x_origin(3, J);
+  Mat3 R = R_base;
+  Vec3 t = t_base;
+  for (int k = 0; k < J; ++k) {
+    const double* zs = parameters[2 + 2 * k];  // (d, gamma_offset)
+    const double* xs = parameters[3 + 2 * k];  // (a, alpha)
+    const Vec3 z = R.col(2);
+    const Vec3 oz = t + zs[0] * z;
+    const double g = block_.controls[k] + zs[1];
+    const double cg = std::cos(g), sg = std::sin(g);
+    const Vec3 x = cg * R.col(0) + sg * R.col(1);
+    const Vec3 y = cg * R.col(1) - sg * R.col(0);
+    const Vec3 ox = oz + xs[0] * x;
+    const double ca = std::cos(xs[1]), sa = std::sin(xs[1]);
+    R.col(0) = x;
+    R.col(1) = ca * y + sa * z;
+    R.col(2) = ca * z - sa * y;
+    t = ox;
+    z_axis.col(k) = z;
+    z_origin.col(k) = oz;
+    x_axis.col(k) = x;
+    x_origin.col(k) = ox;
+  }
+  const Mat3& R_flange = R;
+  const Vec3& t_flange = t;
+
+  if (jacobians) {
+    // Tool blocks only see their own points: clear them first.
+    for (int tool = 0; tool < block_.num_tools; ++tool)
+      for (int b = 2 + 2 * J + 2 * tool; b < 4 + 2 * J + 2 * tool; ++b)
+        if (double* jac = jacobians[b]) std::fill(jac, jac + rows * sizes[b], 0.0);
+  }
+
+  for (int tool = 0; tool < block_.num_tools; ++tool) {
+    const int rot_block = 2 + 2 * J + 2 * tool;
+    Mat3 R_tool, G_tool;
+    rotation_and_generator(block_.rotations,
+                           block_.rotations == Rotations::kManifold ? block_.tool_charts[tool] : identity_chart,
+                           parameters[rot_block], &R_tool, jacobians ? &G_tool : nullptr);
+    const Vec3 t_tool = Eigen::Map<const Vec3>(parameters[rot_block + 1]);
+    const Mat3 R_world = R_flange * R_tool;           // tool orientation in the reference frame
+    const Vec3 t_world = t_flange + R_flange * t_tool;  // tool origin in the reference frame
+    Mat3 H_tool;                                      // reference-frame generator of the tool rotation
+    if (jacobians) H_tool = R_flange * G_tool;
+
+    for (int j = 0; j < n; ++j) {
+      const PointObservation& pt = block_.points[j];
+      if (pt.tool != tool) continue;
+      const double s = pt.sqrt_weight;
+      const Vec3 u_tool = R_world * pt.local;  // tool origin -> point
+      const Vec3 p = t_world + u_tool;
+      Eigen::Map<Vec3>(residuals + 3 * j) = s * (p - pt.measured);
+      if (!jacobians) continue;
+
+      // Rows 3j..3j+2 of each block, row-major.
+      auto rows_of = [&](int block, int size) {
+        return Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>>(jacobians[block] + 3 * j * size, 3,
+                                                                                      size);
+      };
+      if (jacobians[0]) {
+        const Vec3 u = p - t_base;
+        auto Jb = rows_of(0, sizes[0]);
+        for (int c = 0; c < sizes[0]; ++c) Jb.col(c) = s * G_base.col(c).cross(u);
+      }
+      if (jacobians[1]) rows_of(1, 3) = s * Mat3::Identity();
+      for (int k = 0; k < J; ++k) {
+        if (jacobians[2 + 2 * k]) {
+          auto Jz = rows_of(2 + 2 * k, 2);
+          const Vec3 z = z_axis.col(k);
+          Jz.col(0) = s * z;                             // d: translation along z_k
+          Jz.col(1) = s * z.cross(p - z_origin.col(k));  // gamma_offset: rotation about z_k
+        }
+        if (jacobians[3 + 2 * k]) {
+          auto Jx = rows_of(3 + 2 * k, 2);
+          const Vec3 x = x_axis.col(k);
+          Jx.col(0) = s * x;                             // a: translation along x_k
+          Jx.col(1) = s * x.cross(p - x_origin.col(k));  // alpha: rotation about x_k
+        }
+      }
+      if (jacobians[rot_block]) {
+        auto Jr = rows_of(rot_block, sizes[rot_block]);
+        for (int c = 0; c < sizes[rot_block]; ++c) Jr.col(c) = s * H_tool.col(c).cross(u_tool);
+      }
+      if (jacobians[rot_block + 1]) rows_of(rot_block + 1, 3) = s * R_flange;
+    }
+  }
+  return true;
+}
+
+// -------------------------------------------------------------------------------------------
+// Automatic derivatives: the same residuals written once for any scalar type
+// -------------------------------------------------------------------------------------------
+
+namespace {
+
+struct PositionResidual {
+  explicit PositionResidual(PositionBlock block) : block_(std::move(block)) {}
+
+  template <typename T>
+  Eigen::Matrix<T, 3, 3> rotation(const RotationChart& chart, const T* p) const {
+    Eigen::Matrix<T, 3, 3> R;
+    if (block_.rotations == Rotations::kEuler) {
+      using std::cos;
+      using std::sin;
+      const T ca = cos(p[0]), sa = sin(p[0]), cb = cos(p[1]), sb = sin(p[1]), cg = cos(p[2]), sg = sin(p[2]);
+      R << cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa,  //
+          sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,    //
+          -sb, cb * sa, cb * ca;
+      return R;
+    }
+    Eigen::Matrix<T, 3, 1> w = chart.basis.col(0).cast<T>() * p[0] + chart.basis.col(1).cast<T>() * p[1];
+    if (chart.dim == 3) w += chart.basis.col(2).cast<T>() * p[2];
+    Eigen::Matrix<T, 3, 3> E;
+    ceres::AngleAxisToRotationMatrix(w.data(), ceres::ColumnMajorAdapter3x3(E.data()));
+    return chart.origin.cast<T>() * E;
+  }
+
+  template <typename T>
+  bool operator()(T const* const* parameters, T* residuals) const {
+    using std::cos;
+    using std::sin;
+    using Vec = Eigen::Matrix<T, 3, 1>;
+    const int J = static_cast<int>(block_.controls.size());
+    const RotationChart identity_chart;
+    const bool manifold = block_.rotations == Rotations::kManifold;
+    const Eigen::Matrix<T, 3, 3> R_base = rotation(manifold ? block_.base_chart : identity_chart, parameters[0]);
+    const Eigen::Map<const Vec> t_base(parameters[1]);
+    for (std::size_t j = 0; j < block_.points.size(); ++j) {
+      const PointObservation& pt = block_.points[j];
+      const int rot_block = 2 + 2 * J + 2 * pt.tool;
+      const Eigen::Matrix<T, 3, 3> R_tool =
+          rotation(manifold ? block_.tool_charts[pt.tool] : identity_chart, parameters[rot_block]);
+      // Eq. 10 right to left: v <- M_T x, then v <- Tz(d) Rz(q + o) Tx(a) Rx(alpha) v per joint.
+      Vec v = R_tool * pt.local.cast<T>() + Eigen::Map<const Vec>(parameters[rot_block + 1]);
+      for (int k = J - 1; k >= 0; --k) {
+        const T* zs = parameters[2 + 2 * k];  // (d, gamma_offset)
+        const T* xs = parameters[3 + 2 * k];  // (a, alpha)
+        const T ca = cos(xs[1]), sa = sin(xs[1]);
+        const T y = ca * v.y() - sa * v.z();
+        const T z = sa * v.y() + ca * v.z();
+        const T x = v.x() + xs[0];
+        const T g = T(block_.controls[k]) + zs[1];
+        const T cg = cos(g), sg = sin(g);
+        v = Vec(cg * x - sg * y, sg * x + cg * y, z + zs[0]);
+      }
+      Eigen::Map<Vec>(residuals + 3 * j) = T(pt.sqrt_weight) * (R_base * v + t_base - pt.measured.cast<T>());
+    }
+    return true;
+  }
+
+  const PositionBlock block_;
+};
+
+}  // namespace
+
+std::unique_ptr<ceres::CostFunction> make_position_cost(PositionBlock block, Derivatives derivatives) {
+  if (derivatives == Derivatives::kAnalytic) return std::make_unique<PositionCost>(std::move(block));
+  // Validate through the analytic class (same rules), then build the autodiff twin.
+  const PositionCost check(block);
+  auto cost = std::make_unique<ceres::DynamicAutoDiffCostFunction<PositionResidual, kAutodiffStride>>(
+      new PositionResidual(std::move(block)));
+  for (const int32_t size : check.parameter_block_sizes()) cost->AddParameterBlock(size);
+  cost->SetNumResiduals(check.num_residuals());
+  return cost;
+}
+
+}  // namespace rtsceres

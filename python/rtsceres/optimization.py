@@ -1,0 +1,166 @@
+"""Refinement of a kinematic model from a `Recording` (paper Sec. 4.3, eq. 98-99).
+
+`optimize(model, recording)` turns the recorded points into observations and calls the Ceres
+solver of the C++ core (`rtsceres._core.optimize_points`): one bounded least-squares problem over
+the base, DH and tool parameters, residual = model point - measured point for every point.
+
+Which points enter the cost is the paper's evaluation method (Sec. 4.2, Table 3):
+
+* method ``"A"``: only points on each tool's z ray: every EDM distance and, for the camera, the
+  principal-point pixel (the rotations about the rays do not enter);
+* method ``"B"`` (default): every recorded point: the shifted camera pixels also constrain the
+  camera's rotation about its principal ray.
+
+Tool-frame points: EDM ``(0, 0, d_j)``; camera ``cam_distance * r(u_j, v_j)`` with
+``r = K^-1 [u, v, 1] / |K^-1 [u, v, 1]|`` from ``recording.camera`` (the intrinsics are fixed, not
+optimised: paper footnote 10). The recording is read by attribute (phi, theta, edm_distances,
+edm_points, pixels, cam_distance, cam_points, camera), so any object with those fields works.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, Iterable, Mapping, Optional
+
+import numpy as np
+
+from rtsceres._core import OptimizeResult, optimize_points
+
+__all__ = ["optimize", "observations_from_recording", "OptimizeResult", "TOOLS", "METHODS"]
+
+#: Tools a recording holds, by the model's tool names.
+TOOLS = ("edm", "cam")
+#: The paper's evaluation methods (Sec. 4.2): A = points on the tool rays only, B = all points.
+METHODS = ("A", "B")
+
+# A pixel whose view ray deviates from the principal ray by less than this (rad) counts as the
+# principal point in method A: the ray of (cu, cv) is (0, 0, 1) to round-off; a pixel one step
+# away deviates by 1/f ~ 1e-4 or more.
+_PRINCIPAL_RAY_TOLERANCE = 1e-12
+
+
+def _field(recording, name: str) -> np.ndarray:
+    try:
+        value = getattr(recording, name)
+    except AttributeError:
+        raise ValueError(f"recording has no field {name!r}; pass an rtsceres.Recording (or an object with its fields)") from None
+    return np.asarray(value, dtype=float)
+
+
+def _camera_rays(camera, pixels: np.ndarray) -> np.ndarray:
+    """Unit view rays (Dp, 3) of `pixels` (Dp, 2): K^-1 [u v 1] normalised (eq. 96)."""
+    return np.array([camera.ray(float(u), float(v)) for u, v in pixels]).reshape(-1, 3)
+
+
+def observations_from_recording(
+    recording,
+    *,
+    tools: Iterable[str] = TOOLS,
+    method: str = "B",
+    tool_weights: Optional[Mapping[str, float]] = None,
+) -> Dict[str, object]:
+    """The observation arrays of `optimize_points` for a recording.
+
+    Returns a dict with ``phi``, ``theta`` (n,), ``tool`` (list of n names), ``local``,
+    ``measured`` (n, 3) and ``weights`` (n,), point by point: for each control position its EDM
+    points (in distance order), then its camera points (in pixel order).
+    """
+    tools = tuple(tools)
+    for t in tools:
+        if t not in TOOLS:
+            raise ValueError(f"tools must be a subset of {TOOLS}, got {t!r}")
+    if not tools:
+        raise ValueError(f"tools is empty; pass some of {TOOLS}")
+    if len(set(tools)) != len(tools):
+        raise ValueError(f"tools lists a tool twice: {tools}")
+    if method not in METHODS:
+        raise ValueError(f"method must be 'A' (points on the tool rays) or 'B' (all points), got {method!r}")
+    weights_by_tool = dict(tool_weights or {})
+    for t, w in weights_by_tool.items():
+        if t not in tools:
+            raise ValueError(f"tool_weights names {t!r}, which is not among tools {tools}")
+        if not (np.isfinite(w) and w >= 0):
+            raise ValueError(f"tool weight of {t!r} must be finite and >= 0, got {w!r}")
+
+    phi = _field(recording, "phi").reshape(-1)
+    theta = _field(recording, "theta").reshape(-1)
+    n = phi.shape[0]
+    if theta.shape != (n,):
+        raise ValueError(f"recording.theta has shape {theta.shape}, phi has ({n},)")
+
+    per_tool = []  # (name, local (D, 3), measured (n, D, 3))
+    if "edm" in tools:
+        d = _field(recording, "edm_distances").reshape(-1)
+        pts = _field(recording, "edm_points")
+        if pts.shape != (n, d.shape[0], 3):
+            raise ValueError(f"recording.edm_points must have shape ({n}, {d.shape[0]}, 3), got {pts.shape}")
+        local = np.zeros((d.shape[0], 3))
+        local[:, 2] = d
+        per_tool.append(("edm", local, pts))
+    if "cam" in tools:
+        pixels = _field(recording, "pixels").reshape(-1, 2)
+        pts = _field(recording, "cam_points")
+        if pts.shape != (n, pixels.shape[0], 3):
+            raise ValueError(f"recording.cam_points must have shape ({n}, {pixels.shape[0]}, 3), got {pts.shape}")
+        camera = getattr(recording, "camera", None)
+        if camera is None or not hasattr(camera, "ray"):
+            raise ValueError("recording.camera must be an rtsceres.CameraIntrinsics")
+        rays = _camera_rays(camera, pixels)
+        keep = np.arange(pixels.shape[0])
+        if method == "A":
+            keep = np.flatnonzero(np.linalg.norm(rays - [0.0, 0.0, 1.0], axis=1) <= _PRINCIPAL_RAY_TOLERANCE)
+            if keep.size == 0:
+                raise ValueError(
+                    "method 'A' uses the camera's principal-point pixel, but recording.pixels does not contain "
+                    f"(cu, cv) = ({camera.cu}, {camera.cv}); record it or use method 'B'"
+                )
+        local = float(_field(recording, "cam_distance")) * rays[keep]
+        per_tool.append(("cam", local, pts[:, keep, :]))
+
+    counts = [local.shape[0] for _, local, _ in per_tool]
+    k = sum(counts)
+    if k == 0:
+        raise ValueError("the recording has no points for the selected tools")
+    measured = np.concatenate([pts for _, _, pts in per_tool], axis=1).reshape(n * k, 3)
+    local = np.tile(np.concatenate([loc for _, loc, _ in per_tool], axis=0), (n, 1))
+    names = [name for name, loc, _ in per_tool for _ in range(loc.shape[0])]
+    point_weights = np.array([float(weights_by_tool.get(name, 1.0)) for name in names])
+    return {
+        "phi": np.repeat(phi, k),
+        "theta": np.repeat(theta, k),
+        "tool": names * n,
+        "local": local,
+        "measured": measured,
+        "weights": np.tile(point_weights, n),
+    }
+
+
+def optimize(
+    model,
+    recording,
+    *,
+    tools: Iterable[str] = TOOLS,
+    method: str = "B",
+    tool_weights: Optional[Mapping[str, float]] = None,
+    **options,
+) -> OptimizeResult:
+    """Refine `model` against `recording` (paper Sec. 4.3).
+
+    tools: which recorded tools enter the cost ("edm", "cam"); the model must have tools of
+        these names.
+    method: "A" (points on the tool rays) or "B" (all recorded points), see the module docstring.
+    tool_weights: weight per tool, e.g. {"cam": 4.0}; default 1.
+    options: passed to `rtsceres._core.optimize_points`: rotations ("manifold" | "euler"),
+        gauge ("fixed" | "free"), derivatives, loss ("none" | "huber" | "cauchy"), loss_scale (m),
+        translation_bound (m), rotation_bound (rad), max_iterations, function_tolerance,
+        gradient_tolerance, parameter_tolerance, constant, verbose, callback, covariance,
+        compute_covariance, num_threads.
+
+    Returns an `OptimizeResult` (``.model`` is the refined model; camera intrinsics unchanged).
+    """
+    obs = observations_from_recording(recording, tools=tools, method=method, tool_weights=tool_weights)
+    if "weights" in options:
+        raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
+                         "rtsceres._core.optimize_points with observations_from_recording(...)")
+    return optimize_points(
+        model, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"], obs["weights"], **options
+    )

@@ -1,0 +1,441 @@
+"""Refinement (paper Sec. 4.3): the optimize_points binding and rtsceres.optimization.optimize."""
+
+import threading
+import types
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import rtsceres
+from rtsceres import _core
+from rtsceres.optimization import observations_from_recording, optimize
+
+PI = np.pi
+# The brief's acceptance bound: model points match the truth to this over a full grid.
+CONVERGED_POINT_ERROR = 1e-9
+# Start perturbation of every parameter, like a geometric extraction's error.
+START_TRANSLATION = 2e-3
+START_ROTATION = 5e-3
+
+
+def rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def ry(b):
+    c, s = np.cos(b), np.sin(b)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rz(g):
+    c, s = np.cos(g), np.sin(g)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+
+def pose(R, t=(0.0, 0.0, 0.0)):
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return T
+
+
+def perturb_pose(T, rng, translation, rotation):
+    P = T.copy()
+    P[:3, :3] = T[:3, :3] @ Rotation.from_rotvec(rng.uniform(-rotation, rotation, 3)).as_matrix()
+    P[:3, 3] += rng.uniform(-translation, translation, 3)
+    return P
+
+
+CAMERA = _core.CameraIntrinsics(fu=1200.0, fv=1190.0, cu=640.0, cv=480.0, width=1280, height=960)
+
+
+def instrument(rng):
+    """The simplified PLT 300 of eq. 84-88 with mm / mrad deviations (tools next to beta = pi/2)."""
+    tool = pose(rz(PI) @ ry(PI / 2) @ rx(-PI / 2))
+    joints = []
+    for d, o, a, al in ((0.0, -PI / 2, 0.0, PI / 2), (0.0, 0.0, 0.0, 0.0)):
+        joints.append(_core.DHJoint(d + rng.uniform(-3e-3, 3e-3), o + rng.uniform(-5e-3, 5e-3),
+                                    a + rng.uniform(-3e-3, 3e-3), al + rng.uniform(-5e-3, 5e-3)))
+    return _core.KinematicModel(
+        base=perturb_pose(pose(rx(PI)), rng, 3e-3, 5e-3),
+        joints=joints,
+        tools={"edm": perturb_pose(tool, rng, 3e-3, 1e-2), "cam": perturb_pose(tool, rng, 3e-3, 1e-2)},
+        cameras={"cam": CAMERA},
+    )
+
+
+def perturb(model, rng):
+    m = model.copy()
+    m.base = perturb_pose(model.base, rng, START_TRANSLATION, START_ROTATION)
+    m.joints = [
+        _core.DHJoint(j.d + rng.uniform(-START_TRANSLATION, START_TRANSLATION),
+                      j.gamma_offset + rng.uniform(-START_ROTATION, START_ROTATION),
+                      j.a + rng.uniform(-START_TRANSLATION, START_TRANSLATION),
+                      j.alpha + rng.uniform(-START_ROTATION, START_ROTATION))
+        for j in model.joints
+    ]
+    m.tools = {k: perturb_pose(T, rng, START_TRANSLATION, START_ROTATION) for k, T in model.tools.items()}
+    return m
+
+
+def two_sweeps(n=15):
+    phi = np.concatenate([2 * PI * np.arange(n) / n, np.zeros(n)])
+    theta = np.concatenate([np.full(n, PI / 2), np.linspace(0, PI, n)])
+    return phi, theta
+
+
+def recording_of(model, phi, theta, noise=0.0, rng=None):
+    """A stand-in for rtsceres.Recording (duck-typed: only the fields optimize reads)."""
+    d = np.array([1.0, 2.0])
+    pixels = np.array([[CAMERA.cu, CAMERA.cv], [CAMERA.cu + 1, CAMERA.cv], [CAMERA.cu, CAMERA.cv + 1]])
+    edm = model.edm_point(phi[:, None], theta[:, None], d[None, :])
+    cam = model.backproject(phi[:, None], theta[:, None], pixels[None, :, 0], pixels[None, :, 1], 1.0)
+    if noise:
+        edm = edm + noise * rng.normal(size=edm.shape)
+        cam = cam + noise * rng.normal(size=cam.shape)
+    return types.SimpleNamespace(phi=phi, theta=theta, sweep=np.repeat([1, 2], len(phi) // 2), edm_distances=d,
+                                 edm_points=edm, pixels=pixels, cam_distance=1.0, cam_points=cam, camera=CAMERA)
+
+
+def grid_error(a, b):
+    """Largest distance of EDM ray points and camera points (five pixels, 1 and 10 m) between
+    two models over a full (phi, theta) grid."""
+    phi, theta = np.meshgrid(2 * PI * np.arange(24) / 24, np.linspace(0, PI, 13), indexing="ij")
+    phi, theta = phi.reshape(-1, 1), theta.reshape(-1, 1)
+    worst = 0.0
+    d = np.array([1.0, 2.0, 10.0])
+    worst = max(worst, np.max(np.linalg.norm(a.edm_point(phi, theta, d) - b.edm_point(phi, theta, d), axis=-1)))
+    u = np.array([CAMERA.cu, 0, 1279, 0, 1279])
+    v = np.array([CAMERA.cv, 0, 0, 959, 959])
+    for dist in (1.0, 10.0):
+        pa = a.backproject(phi, theta, u, v, dist)
+        pb = b.backproject(phi, theta, u, v, dist)
+        worst = max(worst, np.max(np.linalg.norm(pa - pb, axis=-1)))
+    return worst
+
+
+@pytest.fixture
+def case():
+    rng = np.random.default_rng(3)
+    truth = instrument(rng)
+    start = perturb(truth, rng)
+    return truth, start, recording_of(truth, *two_sweeps())
+
+
+def points_of(recording, method="B"):
+    return observations_from_recording(recording, method=method)
+
+
+# ---------------------------------------------------------------------------------------------
+# The binding
+# ---------------------------------------------------------------------------------------------
+
+
+def test_optimize_points_recovers_the_instrument(case):
+    truth, start, rec = case
+    obs = points_of(rec)
+    assert grid_error(start, truth) > 1e-3
+    r = _core.optimize_points(start, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"])
+    assert r.termination == "CONVERGENCE", r.message
+    assert grid_error(r.model, truth) <= CONVERGED_POINT_ERROR
+    assert isinstance(r.model, _core.KinematicModel)
+    assert r.model.cameras["cam"].fu == CAMERA.fu
+    assert r.num_positions == 29 and r.num_points == 150 and r.num_residuals == 450
+    assert r.num_parameters == 19 and r.rank == 19  # 20 identifiable minus the EDM roll
+    assert np.isfinite(r.condition)
+    assert r.parameters.shape == (26,) and len(r.parameter_names) == 26
+    assert r.parameter_names[:3] == ["base.alpha", "base.beta", "base.gamma"]
+    assert r.parameter_names[6:10] == ["joint1.d", "joint1.gamma_offset", "joint1.a", "joint1.alpha"]
+    assert r.parameter_names[-1] == "tool.edm.tz"
+    assert r.standard_deviations.shape == (26,) and np.all(np.isfinite(r.standard_deviations))
+    assert r.singular_values.shape == (19,) and np.all(np.diff(r.singular_values) <= 0)
+    assert r.final_cost < 1e-20 < r.initial_cost
+    assert r.time_s > 0 and r.solve_time_s > 0
+    assert any("joint2" in h for h in r.held)
+    assert "OptimizeResult CONVERGENCE" in repr(r)
+
+
+@pytest.mark.parametrize("rotations", ["manifold", "euler"])
+@pytest.mark.parametrize("gauge", ["fixed", "free"])
+def test_every_mode_converges(case, rotations, gauge):
+    truth, start, rec = case
+    # Euler: wide rotation bounds, since the paper's +-pi bound cuts through the base's alpha ~ pi
+    # (see test_euler_bound_at_pi_pins_the_base_rotation).
+    r = optimize(start, rec, rotations=rotations, gauge=gauge, rotation_bound=2 * PI)
+    assert grid_error(r.model, truth) <= CONVERGED_POINT_ERROR, (rotations, gauge, r)
+    assert r.num_parameters == (19 if gauge == "fixed" else 26)
+    assert r.rank == 19
+    assert (r.standard_deviations is None) == (gauge == "free")
+
+
+def test_euler_near_the_gimbal_lock_is_slower_and_worse_conditioned(case):
+    truth, start, rec = case
+    manifold = optimize(start, rec)
+    euler = optimize(start, rec, rotations="euler", rotation_bound=2 * PI)
+    assert euler.iterations > 2 * manifold.iterations
+    assert euler.condition > 10 * manifold.condition
+
+
+def test_euler_bound_at_pi_pins_the_base_rotation():
+    rng = np.random.default_rng(19)
+    truth = instrument(rng)
+    truth.base = pose(rz(2e-3) @ ry(1e-3) @ rx(PI - 3e-3), truth.base[:3, 3])
+    start = perturb(truth, rng)
+    start.base = pose(rz(2e-3) @ ry(1e-3) @ rx(PI + 2e-3), start.base[:3, 3])  # alpha = -pi + 2 mrad
+    rec = recording_of(truth, *two_sweeps())
+    pinned = optimize(start, rec, rotations="euler")
+    assert pinned.parameters[0] == -PI
+    assert grid_error(pinned.model, truth) > 1e-4
+    assert grid_error(optimize(start, rec).model, truth) <= CONVERGED_POINT_ERROR
+
+
+def test_method_a_uses_the_points_on_the_rays(case):
+    truth, start, rec = case
+    obs = points_of(rec, "A")
+    assert len(obs["tool"]) == 30 * 3 and obs["tool"][:3] == ["edm", "edm", "cam"]
+    np.testing.assert_array_equal(obs["local"][2], [0.0, 0.0, 1.0])
+    r = optimize(start, rec, method="A")
+    assert r.num_parameters == 16 and r.rank == 16  # the camera rotation is held: one point per position
+    assert any("tool.cam.rotation" in h for h in r.held)
+    phi, theta = np.meshgrid(np.linspace(0, 2 * PI, 10), np.linspace(0, PI, 7))
+    for d in (1.0, 7.0):
+        np.testing.assert_allclose(r.model.edm_point(phi, theta, d), truth.edm_point(phi, theta, d), atol=1e-9)
+    np.testing.assert_allclose(r.model.backproject(phi, theta, CAMERA.cu, CAMERA.cv, 1.0),
+                               truth.backproject(phi, theta, CAMERA.cu, CAMERA.cv, 1.0), atol=1e-9)
+
+
+def test_observations_from_recording_layout(case):
+    _, _, rec = case
+    obs = points_of(rec)
+    n = 30 * 5
+    assert obs["phi"].shape == (n,) and obs["local"].shape == (n, 3) and obs["measured"].shape == (n, 3)
+    assert obs["tool"][:5] == ["edm", "edm", "cam", "cam", "cam"]
+    np.testing.assert_array_equal(obs["local"][:2], [[0, 0, 1], [0, 0, 2]])
+    np.testing.assert_allclose(obs["local"][3], CAMERA.ray(CAMERA.cu + 1, CAMERA.cv))
+    np.testing.assert_array_equal(obs["measured"][5], rec.edm_points[1, 0])
+    np.testing.assert_array_equal(obs["measured"][9], rec.cam_points[1, 2])
+    w = observations_from_recording(rec, tools=("edm",), tool_weights={"edm": 2.0})
+    assert set(w["tool"]) == {"edm"} and np.all(w["weights"] == 2.0)
+
+
+def test_optimize_accepts_a_real_recording(case):
+    truth, start, rec = case
+    recording = rtsceres.recording.Recording(
+        phi=rec.phi, theta=rec.theta, sweep=rec.sweep, edm_distances=rec.edm_distances, edm_points=rec.edm_points,
+        pixels=rec.pixels, cam_distance=rec.cam_distance, cam_points=rec.cam_points, camera=rec.camera)
+    r = optimize(start, recording)
+    assert grid_error(r.model, truth) <= CONVERGED_POINT_ERROR
+
+
+def test_single_tool_name_and_weights(case):
+    truth, start, rec = case
+    obs = observations_from_recording(rec, tools=("edm",))
+    r = _core.optimize_points(start, obs["phi"], obs["theta"], "edm", obs["local"], obs["measured"],
+                              np.ones(len(obs["phi"])))
+    assert r.parameter_names[-6:] == [f"tool.edm.{c}" for c in ("alpha", "beta", "gamma", "tx", "ty", "tz")]
+    assert len(r.parameters) == 20
+    np.testing.assert_array_equal(r.model.tools["cam"], start.tools["cam"])  # not observed: unchanged
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad input
+# ---------------------------------------------------------------------------------------------
+
+
+def test_bad_input_raises_value_error(case):
+    _, start, rec = case
+    o = points_of(rec)
+    args = [o["phi"], o["theta"], o["tool"], o["local"], o["measured"]]
+
+    def call(*a, **kw):
+        return _core.optimize_points(start, *a, **kw)
+
+    with pytest.raises(ValueError, match=r"theta must have shape \(150,\)"):
+        call(o["phi"], o["theta"][:-1], *args[2:])
+    with pytest.raises(ValueError, match=r"local must have shape \(150, 3\)"):
+        call(*args[:3], o["local"][:, :2], o["measured"])
+    with pytest.raises(ValueError, match="one name per point"):
+        call(*args[:2], ["edm"] * 3, *args[3:])
+    with pytest.raises(ValueError, match="observation 0: unknown tool 'prism'; this model has tools: cam, edm"):
+        call(*args[:2], "prism", *args[3:])
+    bad = o["measured"].copy()
+    bad[7, 1] = np.nan
+    with pytest.raises(ValueError, match="observation 7: measured point contains NaN"):
+        call(*args[:4], bad)
+    with pytest.raises(ValueError, match=r"weights must have shape \(150,\)"):
+        call(*args, np.ones(3))
+    with pytest.raises(ValueError, match="observation 0: weight must be finite and >= 0"):
+        call(*args, -np.ones(150))
+    with pytest.raises(ValueError, match="rotations must be 'manifold' or 'euler'"):
+        call(*args, rotations="quaternion")
+    with pytest.raises(ValueError, match="gauge must be 'fixed' or 'free'"):
+        call(*args, gauge="minimal")
+    with pytest.raises(ValueError, match="loss must be"):
+        call(*args, loss="l1")
+    with pytest.raises(ValueError, match="translation_bound must be > 0"):
+        call(*args, translation_bound=-1.0)
+    with pytest.raises(ValueError, match="unknown parameter or group 'joint9'"):
+        call(*args, constant=["joint9"])
+    with pytest.raises(ValueError, match="callback must be callable"):
+        call(*args, callback=3)
+    with pytest.raises(ValueError, match="no points"):
+        call(np.zeros(0), np.zeros(0), [], np.zeros((0, 3)), np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="must be a number or an array of numbers"):
+        call("abc", *args[1:])
+    outside = start.copy()
+    outside.joints = [_core.DHJoint(0.0, -PI / 2, 0.02, PI / 2), outside.joints[1]]
+    with pytest.raises(ValueError, match=r"start model: joint1.a = 0.02 m is outside the bound \[-0.01, 0.01\] m"):
+        _core.optimize_points(outside, *args)
+    with pytest.raises(ValueError, match="method must be 'A'"):
+        optimize(start, rec, method="C")
+    with pytest.raises(ValueError, match="tools must be a subset"):
+        optimize(start, rec, tools=("prism",))
+    with pytest.raises(ValueError, match="recording has no field 'cam_points'"):
+        optimize(start, types.SimpleNamespace(**{k: v for k, v in vars(rec).items() if k != "cam_points"}))
+
+
+# ---------------------------------------------------------------------------------------------
+# Callback, logging, GIL
+# ---------------------------------------------------------------------------------------------
+
+
+def test_callback_is_called_every_iteration_with_decreasing_cost(case):
+    _, start, rec = case
+    calls = []
+    r = optimize(start, rec, callback=lambda it, cost: calls.append((it, cost)))
+    assert [c[0] for c in calls] == list(range(r.iterations + 1))
+    costs = [c[1] for c in calls]
+    assert costs[0] == r.initial_cost and costs[-1] == r.final_cost
+    assert all(b <= a for a, b in zip(costs, costs[1:]))
+    stopped = optimize(start, rec, callback=lambda it, cost: it < 1)
+    assert stopped.termination == "USER_SUCCESS" and stopped.iterations == 1
+
+
+class Abort(Exception):
+    pass
+
+
+def test_exception_in_the_callback_propagates(case):
+    _, start, rec = case
+
+    def callback(it, cost):
+        if it == 2:
+            raise Abort(f"stop at {it}")
+
+    with pytest.raises(Abort, match="stop at 2"):
+        optimize(start, rec, callback=callback)
+    # The solver is reusable afterwards.
+    assert optimize(start, rec).termination == "CONVERGENCE"
+
+
+def test_silent_unless_verbose(case, capfd):
+    _, start, rec = case
+    optimize(start, rec)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    optimize(start, rec, verbose=True)
+    out, err = capfd.readouterr()
+    assert "iter" in out and "cost" in out and "Ceres Solver Report" in out
+    assert err == ""
+
+
+def full_grid(truth, n_phi=60, n_theta=34):
+    phi, theta = np.meshgrid(2 * PI * np.arange(n_phi) / n_phi, np.linspace(0.1, 2.3, n_theta), indexing="ij")
+    return recording_of(truth, phi.reshape(-1), theta.reshape(-1))
+
+
+def test_the_gil_is_released_during_the_solve(case):
+    truth, start, _ = case
+    rec = full_grid(truth)  # 2040 positions; automatic derivatives make the solve last
+    ticks = [0]
+    done = threading.Event()
+
+    def spin():
+        while not done.is_set():
+            ticks[0] += 1
+
+    thread = threading.Thread(target=spin)
+    thread.start()
+    try:
+        before = ticks[0]
+        r = optimize(start, rec, derivatives="automatic")
+        during = ticks[0] - before
+    finally:
+        done.set()
+        thread.join()
+    assert r.termination == "CONVERGENCE"
+    assert r.solve_time_s > 0.05
+    # A Python thread counts ~1e7 per second; with the GIL held it would get at most one switch
+    # interval (5 ms) before the call and none during it.
+    assert during > 1e4
+
+
+def test_threads_can_optimize_concurrently_with_identical_results(case):
+    _, start, rec = case
+    serial = optimize(start, rec)
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        results = list(pool.map(lambda _: optimize(start, rec), range(8)))
+    for r in results:
+        np.testing.assert_array_equal(r.parameters, serial.parameters)
+        assert r.iterations == serial.iterations
+
+
+# ---------------------------------------------------------------------------------------------
+# Robust loss and standard deviations
+# ---------------------------------------------------------------------------------------------
+
+
+def test_robust_losses_resist_gross_outliers():
+    rng = np.random.default_rng(10)
+    truth = instrument(rng)
+    start = perturb(truth, rng)
+    rec = recording_of(truth, *two_sweeps(), noise=1e-5, rng=rng)
+    for points in (rec.edm_points, rec.cam_points):  # 5 % of the points 2 cm off
+        flat = points.reshape(-1, 3)
+        bad = rng.choice(len(flat), size=max(1, len(flat) // 20), replace=False)
+        flat[bad] += 0.02 * rng.normal(size=(len(bad), 3))
+
+    def error(model):  # on the protocol's own points, which noisy data determines well
+        obs = points_of(recording_of(truth, *two_sweeps()))
+        pts = [model.tool_point(t, p, q, x) for t, p, q, x in zip(obs["tool"], obs["phi"], obs["theta"], obs["local"])]
+        return np.max(np.linalg.norm(np.array(pts) - obs["measured"], axis=1))
+
+    plain = error(optimize(start, rec).model)
+    huber = error(optimize(start, rec, loss="huber", loss_scale=1e-4).model)
+    cauchy = error(optimize(start, rec, loss="cauchy", loss_scale=1e-4).model)
+    assert plain > 1e-4
+    assert huber < plain / 10 and cauchy < plain / 10
+
+
+def test_standard_deviations_are_consistent_with_the_noise():
+    """(estimate - truth) / std ~ N(0, 1): the noise-free solution from the same start is the
+    truth in the fixed gauge (same held parameters); 12 seeds x 19 free parameters.
+
+    sigma = 1e-6 m keeps the problem linear over a few standard deviations also for the camera's
+    Euler alpha and gamma next to the gimbal lock (their deviations are ~cos(beta)^-1 larger)."""
+    sigma = 1e-6
+    z = []
+    for seed in range(12):
+        rng = np.random.default_rng(100 + seed)
+        truth = instrument(rng)
+        start = perturb(truth, rng)
+        exact = optimize(start, recording_of(truth, *two_sweeps())).parameters
+        r = optimize(start, recording_of(truth, *two_sweeps(), noise=sigma, rng=rng))
+        free = r.standard_deviations > 0
+        # 26 - joint1.d, joint1.gamma_offset - joint2 (4); the EDM's two free rotation directions
+        # show in all three of its Euler angles.
+        assert free.sum() == 20
+        diff = np.remainder(r.parameters - exact + PI, 2 * PI) - PI  # angles modulo 2 pi
+        z.append(diff[free] / r.standard_deviations[free])
+        # The residual variance estimates sigma^2 (3 x 150 residuals, 431 degrees of freedom).
+        s = np.sqrt(2 * r.final_cost / (r.num_residuals - r.num_parameters))
+        assert 0.8 * sigma < s < 1.2 * sigma
+    z = np.concatenate(z)
+    # For N(0, 1): mean(z^2) = 1 +- sqrt(2 / 288) ~ 0.08 (the z of one seed are correlated, so
+    # allow more), |z| beyond 5 has probability ~1e-6 per value.
+    assert 0.6 < np.mean(z**2) < 1.6, np.mean(z**2)
+    assert np.max(np.abs(z)) < 5.0
+    assert abs(np.mean(z)) < 0.3
