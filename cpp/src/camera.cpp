@@ -26,11 +26,14 @@ Eigen::Vector2d CameraIntrinsics::project(const Eigen::Vector3d& point) const {
 }
 
 void CameraIntrinsics::validate() const {
-  require(std::isfinite(fu) && std::isfinite(fv) && std::isfinite(skew) && std::isfinite(cu) && std::isfinite(cv),
-          "camera intrinsics contain NaN or Inf; pass finite fu, fv, skew, cu, cv");
-  require(fu > 0.0 && fv > 0.0, "camera focal lengths fu and fv must be positive pixels, got fu = " +
-                                    std::to_string(fu) + ", fv = " + std::to_string(fv));
-  require(width >= 0 && height >= 0, "camera image width and height must be >= 0 pixels (0 = unknown)");
+  // Called on every batched call: build the messages only on failure.
+  if (!(std::isfinite(fu) && std::isfinite(fv) && std::isfinite(skew) && std::isfinite(cu) && std::isfinite(cv)))
+    throw std::invalid_argument("camera intrinsics contain NaN or Inf; pass finite fu, fv, skew, cu, cv");
+  if (!(fu > 0.0 && fv > 0.0))
+    throw std::invalid_argument("camera focal lengths fu and fv must be positive pixels, got fu = " +
+                                std::to_string(fu) + ", fv = " + std::to_string(fv));
+  if (width < 0 || height < 0)
+    throw std::invalid_argument("camera image width and height must be >= 0 pixels (0 = unknown)");
 }
 
 }  // namespace rtsceres

@@ -154,20 +154,22 @@ void require_controls(const double* controls, std::size_t count, std::size_t dof
 }  // namespace
 
 void KinematicModel::validate() const {
+  // Called on every batched call: the checks are cheap, the messages are built only on failure.
   require(!joints.empty(), "a kinematic model needs at least one joint");
-  require_rigid(base, "base transform");
+  if (!is_rigid(base)) require_rigid(base, "base transform");
   for (std::size_t i = 0; i < joints.size(); ++i) {
     const DHJoint& j = joints[i];
-    require(std::isfinite(j.d) && std::isfinite(j.gamma_offset) && std::isfinite(j.a) && std::isfinite(j.alpha),
-            "DH parameters of joint " + std::to_string(i + 1) + " contain NaN or Inf");
+    if (!(std::isfinite(j.d) && std::isfinite(j.gamma_offset) && std::isfinite(j.a) && std::isfinite(j.alpha)))
+      throw std::invalid_argument("DH parameters of joint " + std::to_string(i + 1) + " contain NaN or Inf");
   }
   for (const auto& [name, T] : tools) {
     require(!name.empty(), "tool names must not be empty");
-    require_rigid(T, "tool transform '" + name + "'");
+    if (!is_rigid(T)) require_rigid(T, "tool transform '" + name + "'");
   }
   for (const auto& [name, intrinsics] : cameras) {
-    require(tools.count(name) == 1, "camera intrinsics '" + name + "' belong to no tool; add a tool named '" + name +
-                                        "' or rename the camera");
+    if (tools.count(name) != 1)
+      throw std::invalid_argument("camera intrinsics '" + name + "' belong to no tool; add a tool named '" + name +
+                                  "' or rename the camera");
     intrinsics.validate();
   }
 }
