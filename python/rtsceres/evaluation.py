@@ -14,7 +14,8 @@ distance, 1 m by default like the paper):
   79-80): camera x from the point one pixel over in u, camera y from one pixel over in v,
   orthogonalised against x; EDM z from F_EDM at d and d + 1, EDM x the measured camera x
   projected onto the plane normal to the EDM ray (eq. 79, with its projection term
-  (x_CAM^T z_EDM) z_EDM), EDM y = z x x. With ``camera_axes="exact"`` (default) the shifted
+  (x_CAM^T z_EDM) z_EDM), EDM y = z x x; the model's EDM axes are built the same way from the
+  model's camera, since the EDM's rotation about its ray is not observable. With ``camera_axes="exact"`` (default) the shifted
   camera points are taken at the ray length that puts them at depth d, so the measured axes are
   exact; ``"paper"`` takes them at ray length d as eq. 68 does, tilting the axes by ~1/(2f).
 - "compound": the points of both tools pooled.
@@ -108,10 +109,22 @@ def measured_points(driver, phi, theta, tool: str, method: str = "A", *, d: floa
 
 
 def model_points(model, phi, theta, tool: str, method: str = "A", *, d: float = 1.0) -> np.ndarray:
-    """The model's points of `tool` at the same tool coordinates, shape (N, K, 3)."""
+    """The model's points of `tool` at the same tool coordinates, shape (N, K, 3).
+
+    The EDM's rotation about its ray is not observable, so for method B the model's EDM x axis
+    is built exactly as the measured one: the model's camera x projected onto the plane normal
+    to the model's EDM ray (eq. 79). A model's own EDM roll therefore never enters the error.
+    """
     _check(method, tool, "exact")
     phi, theta = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(phi, theta))
     local = _local_points(method, d)
+    if tool == "edm" and method == "B" and "cam" in model.tools:
+        T = model.tool_pose("edm", phi, theta)
+        z = T[:, :3, 2]
+        p0 = T[:, :3, 3] + d * z
+        xc = model.tool_pose("cam", phi, theta)[:, :3, 0]
+        x = _unit(xc - np.sum(xc * z, axis=-1, keepdims=True) * z)
+        return np.stack([p0, p0 + x, p0 + np.cross(z, x)], axis=1)
     return model.tool_point(tool, phi[:, None], theta[:, None], local[None, :, :])
 
 

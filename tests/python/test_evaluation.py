@@ -84,3 +84,14 @@ def test_recording_errors_match_driver_errors():
     assert errors["edm"].mean == pytest.approx(3e-4, rel=1e-9)
     assert errors["cam"].max < 1e-12
     assert errors["compound"].n == rec.n_positions * (len(rec.edm_distances) + len(rec.pixels))
+
+
+def test_method_b_ignores_the_unobservable_edm_roll():
+    driver = VirtualRTS.random(6)
+    model = driver.truth.copy()
+    model.set_tool("edm", model.tools["edm"] @ rtsceres.Rz(0.3))  # roll about the EDM ray
+    phi, theta = evaluation_grid(12, 6)
+    assert model_error(model, driver, phi, theta, "edm", "B").max < 1e-11
+    # ... but a rotation of the camera about its ray shows in both tools' method-B axes.
+    model.set_tool("cam", model.tools["cam"] @ rtsceres.Rz(1e-3))
+    assert model_error(model, driver, phi, theta, "edm", "B").mean > 1e-4
