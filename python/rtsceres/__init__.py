@@ -46,11 +46,13 @@ from rtsceres._core import (
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
-from rtsceres.driver import GaussianNoise, VirtualRTS
+from rtsceres.driver import GaussianNoise, ImagePoints, Measurement, ModelRTS, VirtualRTS
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.model_io import from_json, load_model, save_model, to_json
+from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
+from rtsceres.scene import Scene, Target
 from rtsceres.simplify import simplify
 from rtsceres.tables import format_dh_table, format_transform_table
 from rtsceres.urdf import save_urdf, to_urdf
@@ -58,16 +60,6 @@ from rtsceres.urdf import save_urdf, to_urdf
 __version__ = "0.1.0"
 
 __all__ = [
-    "to_urdf",
-    "save_urdf",
-    "to_json",
-    "save_model",
-    "load_model",
-    "from_json",
-    "save_dh_table",
-    "dh_table_markdown",
-    "dh_table_csv",
-    "RIGID_TOLERANCE",
     "CameraIntrinsics",
     "Circle2D",
     "Circle3D",
@@ -75,13 +67,19 @@ __all__ = [
     "ErrorStats",
     "ExtractionResult",
     "GaussianNoise",
+    "ImagePoints",
     "KinematicModel",
     "LineConstellation",
+    "Measurement",
+    "ModelRTS",
     "PlaneFit",
+    "RIGID_TOLERANCE",
     "Recording",
     "Rx",
     "Ry",
     "Rz",
+    "Scene",
+    "Target",
     "Tx",
     "Ty",
     "Tz",
@@ -89,6 +87,8 @@ __all__ = [
     "compare",
     "correct_normal_sign",
     "dh_link",
+    "dh_table_csv",
+    "dh_table_markdown",
     "euler_pose_to_matrix",
     "euler_zyx_to_rotation",
     "evaluation_grid",
@@ -100,16 +100,24 @@ __all__ = [
     "format_comparison",
     "format_dh_table",
     "format_transform_table",
+    "from_json",
     "is_rigid",
     "kabsch",
     "line_constellation",
+    "load_model",
     "matrix_to_euler_pose",
     "model_error",
     "model_errors",
+    "optimize",
     "oriented_circle_3d",
     "record",
     "record_grid",
     "rigid_inverse",
     "rotation_to_euler_zyx",
+    "save_dh_table",
+    "save_model",
+    "save_urdf",
     "simplify",
+    "to_json",
+    "to_urdf",
 ]

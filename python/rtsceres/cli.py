@@ -1,52 +1,304 @@
-"""The ``rtsceres`` command line."""
+"""rtsceres command line: the paper's workflow and its parts.
+
+  rtsceres demo --out DIR            record -> extract -> simplify -> optimise -> evaluate -> export
+  rtsceres record --preset plt300 --out rec.npz
+  rtsceres extract rec.npz --out model.json
+  rtsceres optimize model.json rec.npz --out optimized.json
+  rtsceres evaluate model.json (rec.npz | --preset NAME | --seed N)
+  rtsceres export model.json --urdf rts.urdf --dh dh.csv
+  rtsceres plot model.json --preset plt300 --out errors.png
+  rtsceres show model.json --angle-unit deg
+
+Angles are radians unless --angle-unit says otherwise (rad, deg, gon, mgon, arcsec).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 from typing import Sequence
 
 import numpy as np
 
 import rtsceres
+from rtsceres.units import ANGLE_UNITS, to_radians
 
 
-def _demo(args: argparse.Namespace) -> int:
-    """The paper's workflow on a virtual instrument: record, extract, simplify, evaluate."""
-    driver = rtsceres.VirtualRTS.preset(args.preset) if args.seed is None else rtsceres.VirtualRTS.random(args.seed)
-    print(f"rtsceres {rtsceres.__version__} - {driver!r}\n")
-    recording = rtsceres.record(driver, n_per_joint=args.n_per_joint)
-    print(f"recorded {recording.n_positions} control positions by the paper's protocol (Sec. 4): "
-          f"{len(recording.edm_distances)} EDM distances, {len(recording.pixels)} pixels each\n")
-    result = rtsceres.extract_features(recording)
-    model = result.model
-    print(f"joint axes: {result.constellation.relation}, distance {result.constellation.distance:.3g} m\n")
-    print("Table 1 analogue - extracted DH parameters\n")
-    print(rtsceres.format_dh_table(model))
-    print("\nTable 2 analogue - extracted base and tool transforms (eq. 83: R = Rz(gamma) Ry(beta) Rx(alpha))\n")
-    print(rtsceres.format_transform_table(model))
-    simple = rtsceres.simplify(model)
-    print("\nsimplified model (Sec. 4.1)\n")
-    print(rtsceres.format_dh_table(simple))
-    print()
-    print(rtsceres.format_transform_table(simple))
-    phi, theta = rtsceres.evaluation_grid()
-    table = rtsceres.compare(driver, {"DH": model, "simplified": simple}, phi, theta)
-    print(f"\nTable 4 analogue - model error over {phi.size} control positions "
-          "(critical regions excluded; eq. 92/93, mean ± std)\n")
-    print(rtsceres.format_comparison(table))
+# --------------------------------------------------------------------------- instruments & files
+
+
+def _noise(args) -> "rtsceres.GaussianNoise | None":
+    angle = to_radians(args.noise_angle, args.angle_unit)
+    if angle == 0 and args.noise_distance == 0 and args.noise_pixel == 0:
+        return None
+    return rtsceres.GaussianNoise(angle=angle, distance=args.noise_distance, pixel=args.noise_pixel,
+                                  seed=args.noise_seed)
+
+
+def _instrument(args):
+    """The virtual instrument chosen by --preset, --seed or --instrument FILE."""
+    noise = _noise(args) if hasattr(args, "noise_angle") else None
+    if getattr(args, "instrument", None):
+        with open(args.instrument) as f:
+            try:
+                spec = json.load(f)
+            except json.JSONDecodeError as e:
+                raise ValueError(f"{args.instrument}: not valid JSON ({e})") from None
+        if not isinstance(spec, dict):
+            raise ValueError(f"{args.instrument}: expected a JSON object of VirtualRTS keyword arguments")
+        camera = spec.pop("camera", None)
+        if camera is not None:
+            spec["camera"] = rtsceres.CameraIntrinsics(**camera)
+        try:
+            return rtsceres.VirtualRTS(**spec, noise=noise, name=os.path.basename(args.instrument))
+        except TypeError as e:
+            raise ValueError(f"{args.instrument}: {e}") from None
+    if getattr(args, "seed", None) is not None:
+        driver = rtsceres.VirtualRTS.random(args.seed)
+        return driver.with_noise(noise) if noise else driver
+    return rtsceres.VirtualRTS.preset(args.preset, noise=noise)
+
+
+def _load_recording(path: str):
+    if path.endswith(".npz"):
+        return rtsceres.Recording.load_npz(path)
+    if path.endswith(".csv"):
+        return rtsceres.Recording.load_csv(path)
+    raise ValueError(f"{path}: recordings are .npz or .csv files")
+
+
+def _save_recording(recording, path: str, overwrite: bool) -> None:
+    if path.endswith(".npz"):
+        recording.save_npz(path, overwrite=overwrite)
+    elif path.endswith(".csv"):
+        recording.save_csv(path, overwrite=overwrite)
+    else:
+        raise ValueError(f"{path}: write recordings as .npz or .csv")
+
+
+def _print_errors(errors: dict, label: str) -> None:
+    print(f"{label} (eq. 92/93, metres):")
+    for tool, stats in errors.items():
+        print(f"  {tool:9s} {stats.mean:.4g} ± {stats.std:.4g}  (max {stats.max:.4g}, {stats.n} points)")
+
+
+# --------------------------------------------------------------------------- subcommands
+
+
+def _demo(args) -> int:
+    from rtsceres.report import write_report
+    from rtsceres.workflow import format_table5, run_workflow
+
+    driver = _instrument(args)
+    print(f"rtsceres {rtsceres.__version__}: the paper's workflow on {driver!r}\n")
+    result = run_workflow(driver, n_per_joint=args.n_per_joint, verbose=args.verbose)
+    u = args.angle_unit
+    print(f"recorded {result.recording.n_positions} control positions by the paper's protocol; "
+          f"joint axes {result.extraction.constellation.relation} "
+          f"(distance {result.extraction.constellation.distance:.3g} m)\n")
+    print("Table 1 analogue: DH parameters (geometric extraction)\n")
+    print(rtsceres.format_dh_table(result.geometric, angle_unit=u))
+    print("\nTable 2 analogue: base and tool transforms (geometric extraction)\n")
+    print(rtsceres.format_transform_table(result.geometric, angle_unit=u))
+    print(f"\nTable 4 analogue: model errors over {result.grid[0].size} control positions\n")
+    print(rtsceres.format_comparison(result.table4))
+    print("\nTable 5 analogue: optimised models (method B)\n")
+    print(format_table5(result.table5))
+    print("\nTable 6 analogue: DH parameters after optimisation on the full grid\n")
+    print(rtsceres.format_dh_table(result.optimized_full.model, angle_unit=u))
+    print("\nTable 7 analogue: base and tool transforms after optimisation on the full grid\n")
+    print(rtsceres.format_transform_table(result.optimized_full.model, angle_unit=u))
+    for label, r in (("two sweeps", result.optimized), ("full grid", result.optimized_full)):
+        print(f"\noptimisation on the {label}: {r.iterations} iterations, {r.termination}, "
+              f"{1e3 * r.time_s:.3g} ms, cost {r.initial_cost:.3g} -> {r.final_cost:.3g} m^2, "
+              f"Jacobian rank {r.rank}, condition {r.condition:.3g}")
+    report = write_report(result, args.out, overwrite=args.overwrite)
+    print(f"\nwrote {report} with the model files, URDF, DH tables and figures in {args.out}/")
     return 0
 
 
+def _record(args) -> int:
+    driver = _instrument(args)
+    recording = rtsceres.record(driver, n_per_joint=args.n_per_joint)
+    _save_recording(recording, args.out, args.overwrite)
+    print(f"wrote {recording.n_positions} control positions from {driver!r} to {args.out}")
+    return 0
+
+
+def _extract(args) -> int:
+    recording = _load_recording(args.recording)
+    model = rtsceres.extract(recording, camera_axes=args.camera_axes)
+    errors = rtsceres.evaluation.recording_errors(model, recording)
+    rtsceres.save_model(model, args.out, overwrite=args.overwrite,
+                        provenance={"method": f"geometric extraction (camera axes: {args.camera_axes})",
+                                    "recording": os.path.abspath(args.recording),
+                                    "errors_on_recording": {k: v.__dict__ for k, v in errors.items()}})
+    _print_errors(errors, "errors on the recording")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _optimize(args) -> int:
+    model = rtsceres.load_model(args.model)
+    recording = _load_recording(args.recording)
+
+    def log(iteration, cost):
+        if args.verbose:
+            print(f"  iteration {iteration:3d}  cost {cost:.6e}")
+
+    result = rtsceres.optimize(model, recording, method=args.method, rotations=args.rotations, gauge=args.gauge,
+                               loss=args.loss, loss_scale=args.loss_scale, max_iterations=args.max_iterations,
+                               callback=log)
+    errors = rtsceres.evaluation.recording_errors(result.model, recording)
+    rtsceres.save_model(result.model, args.out, overwrite=args.overwrite,
+                        provenance={"method": "Ceres refinement (Sec. 4.3)", "start": os.path.abspath(args.model),
+                                    "recording": os.path.abspath(args.recording),
+                                    "final_cost": result.final_cost, "iterations": result.iterations,
+                                    "termination": result.termination,
+                                    "errors_on_recording": {k: v.__dict__ for k, v in errors.items()}})
+    print(f"{result.iterations} iterations, {result.termination}, {1e3 * result.time_s:.3g} ms, "
+          f"cost {result.initial_cost:.4g} -> {result.final_cost:.4g} m^2, rank {result.rank}, "
+          f"condition {result.condition:.3g}")
+    _print_errors(errors, "errors on the recording")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _evaluate(args) -> int:
+    model = rtsceres.load_model(args.model)
+    if args.recording:
+        _print_errors(rtsceres.evaluation.recording_errors(model, _load_recording(args.recording)),
+                      f"errors on {args.recording}")
+        return 0
+    driver = _instrument(args)
+    phi, theta = rtsceres.evaluation_grid()
+    for method in rtsceres.evaluation.METHODS:
+        _print_errors(rtsceres.model_errors(model, driver, phi, theta, method),
+                      f"method {method} over {phi.size} control positions of {driver!r}")
+    return 0
+
+
+def _export(args) -> int:
+    model = rtsceres.load_model(args.model)
+    if not (args.urdf or args.dh):
+        raise ValueError("nothing to export: pass --urdf FILE and/or --dh FILE(.csv|.md)")
+    if args.urdf:
+        rtsceres.save_urdf(model, args.urdf, overwrite=args.overwrite)
+        print(f"wrote {args.urdf}")
+    if args.dh:
+        rtsceres.save_dh_table(model, args.dh, overwrite=args.overwrite)
+        print(f"wrote {args.dh}")
+    return 0
+
+
+def _plot(args) -> int:
+    from rtsceres.plots import plot_error_heatmaps
+
+    model = rtsceres.load_model(args.model)
+    driver = _instrument(args)
+    plot_error_heatmaps({os.path.basename(args.model): model}, driver, args.out, method=args.method,
+                        overwrite=args.overwrite)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _show(args) -> int:
+    model = rtsceres.load_model(args.model)
+    print(rtsceres.format_dh_table(model, angle_unit=args.angle_unit))
+    print()
+    print(rtsceres.format_transform_table(model, angle_unit=args.angle_unit))
+    return 0
+
+
+# --------------------------------------------------------------------------- parser
+
+
+def _add_instrument(p, *, required: bool = False) -> None:
+    g = p.add_argument_group("instrument (virtual)")
+    x = g.add_mutually_exclusive_group(required=required)
+    x.add_argument("--preset", default="plt300", help="VirtualRTS preset: ideal, plt300 (default)")
+    x.add_argument("--seed", type=int, help="a random instrument with this seed")
+    x.add_argument("--instrument", help="JSON file of VirtualRTS keyword arguments (axes, tool poses, camera)")
+    g.add_argument("--noise-angle", type=float, default=0.0, help="angle noise std, in --angle-unit")
+    g.add_argument("--noise-distance", type=float, default=0.0, help="EDM distance noise std [m]")
+    g.add_argument("--noise-pixel", type=float, default=0.0, help="pixel noise std [px]")
+    g.add_argument("--noise-seed", type=int, default=0, help="seed of the noise generator")
+
+
+def _add_common(p) -> None:
+    p.add_argument("--angle-unit", choices=ANGLE_UNITS, default="rad", help="unit of angles in and out (rad)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("-v", "--verbose", action="store_true", help="print the optimiser's iteration log")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rtsceres", description=__doc__)
+    parser = argparse.ArgumentParser(prog="rtsceres", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"rtsceres {rtsceres.__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run the paper's workflow on a virtual instrument")
-    demo.add_argument("--preset", default="plt300", help="virtual instrument preset (ideal, plt300)")
-    demo.add_argument("--seed", type=int, default=None, help="use a random instrument with this seed instead")
-    demo.add_argument("--n-per-joint", type=int, default=15, help="control positions per joint sweep")
-    demo.set_defaults(func=_demo)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("demo", help="the whole workflow on a virtual instrument, with a report")
+    p.add_argument("--out", default="rtsceres-demo", help="output directory (default rtsceres-demo)")
+    p.add_argument("--n-per-joint", type=int, default=15, help="control positions per joint sweep (15)")
+    _add_instrument(p)
+    _add_common(p)
+    p.set_defaults(func=_demo)
+
+    p = sub.add_parser("record", help="record the paper's protocol from a virtual instrument")
+    p.add_argument("--out", required=True, help="recording file (.npz or .csv)")
+    p.add_argument("--n-per-joint", type=int, default=15)
+    _add_instrument(p)
+    _add_common(p)
+    p.set_defaults(func=_record)
+
+    p = sub.add_parser("extract", help="geometric extraction of a model from a recording")
+    p.add_argument("recording", help="recording file (.npz or .csv)")
+    p.add_argument("--out", required=True, help="model file (.json)")
+    p.add_argument("--camera-axes", choices=("exact", "paper"), default="exact")
+    _add_common(p)
+    p.set_defaults(func=_extract)
+
+    p = sub.add_parser("optimize", help="Ceres refinement of a model on a recording")
+    p.add_argument("model", help="start model (.json)")
+    p.add_argument("recording", help="recording file (.npz or .csv)")
+    p.add_argument("--out", required=True, help="optimised model file (.json)")
+    p.add_argument("--method", choices=("A", "B"), default="B", help="which points enter the cost")
+    p.add_argument("--rotations", choices=("manifold", "euler"), default="manifold")
+    p.add_argument("--gauge", choices=("fixed", "free"), default="fixed")
+    p.add_argument("--loss", choices=("none", "huber", "cauchy"), default="none")
+    p.add_argument("--loss-scale", type=float, default=1e-3, help="robust loss scale [m]")
+    p.add_argument("--max-iterations", type=int, default=100)
+    _add_common(p)
+    p.set_defaults(func=_optimize)
+
+    p = sub.add_parser("evaluate", help="model errors against a recording or a virtual instrument")
+    p.add_argument("model", help="model file (.json)")
+    p.add_argument("recording", nargs="?", help="recording file; without it, a virtual instrument")
+    _add_instrument(p)
+    _add_common(p)
+    p.set_defaults(func=_evaluate)
+
+    p = sub.add_parser("export", help="URDF and DH tables of a model")
+    p.add_argument("model", help="model file (.json)")
+    p.add_argument("--urdf", help="URDF file to write")
+    p.add_argument("--dh", help="DH table to write (.csv or .md)")
+    _add_common(p)
+    p.set_defaults(func=_export)
+
+    p = sub.add_parser("plot", help="error heat map of a model against a virtual instrument")
+    p.add_argument("model", help="model file (.json)")
+    p.add_argument("--out", required=True, help="PNG file")
+    p.add_argument("--method", choices=("A", "B"), default="B")
+    _add_instrument(p)
+    _add_common(p)
+    p.set_defaults(func=_plot)
+
+    p = sub.add_parser("show", help="print a model's DH, base and tool tables")
+    p.add_argument("model", help="model file (.json)")
+    _add_common(p)
+    p.set_defaults(func=_show)
     return parser
 
 
@@ -54,6 +306,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except ValueError as error:
+    except (ValueError, FileExistsError, FileNotFoundError, OSError) as error:
         print(f"rtsceres: error: {error}", file=sys.stderr)
         return 2

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from rtsceres import _core
+from rtsceres.units import from_radians
 
 CONTROL_NAMES = ("phi", "theta")
 
@@ -46,19 +47,22 @@ def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
-def format_dh_table(model, digits: int = 6) -> str:
-    """Table 1 as Markdown."""
+def format_dh_table(model, digits: int = 6, angle_unit: str = "rad") -> str:
+    """Table 1 as Markdown, angles in `angle_unit` (see rtsceres.units)."""
     rows = []
     for r in dh_rows(model):
-        offset = r["gamma_offset"]
+        offset = from_radians(r["gamma_offset"], angle_unit)
         gamma = r["control"] if offset == 0 else f"{r['control']} {'-' if offset < 0 else '+'} {_fmt(abs(offset), digits)}"
-        rows.append([str(r["joint"]), _fmt(r["alpha"], digits), _fmt(r["a"], digits), gamma, _fmt(r["d"], digits)])
-    return _markdown(["joint", "alpha_i [rad]", "a_i [m]", "gamma_i [rad]", "d_i [m]"], rows)
+        rows.append([str(r["joint"]), _fmt(from_radians(r["alpha"], angle_unit), digits), _fmt(r["a"], digits), gamma,
+                     _fmt(r["d"], digits)])
+    u = angle_unit
+    return _markdown(["joint", f"alpha_i [{u}]", "a_i [m]", f"gamma_i [{u}]", "d_i [m]"], rows)
 
 
-def format_transform_table(model, digits: int = 6) -> str:
-    """Table 2 as Markdown."""
-    rows = [[r["transform"]] + [_fmt(r[k], digits) for k in ("alpha", "beta", "gamma", "tx", "ty", "tz")]
-            for r in transform_rows(model)]
-    return _markdown(["transform", "alpha [rad]", "beta [rad]", "gamma [rad]", "t_x [m]", "t_y [m]", "t_z [m]"],
+def format_transform_table(model, digits: int = 6, angle_unit: str = "rad") -> str:
+    """Table 2 as Markdown, angles in `angle_unit` (see rtsceres.units)."""
+    rows = [[r["transform"]] + [_fmt(from_radians(r[k], angle_unit), digits) for k in ("alpha", "beta", "gamma")]
+            + [_fmt(r[k], digits) for k in ("tx", "ty", "tz")] for r in transform_rows(model)]
+    u = angle_unit
+    return _markdown(["transform", f"alpha [{u}]", f"beta [{u}]", f"gamma [{u}]", "t_x [m]", "t_y [m]", "t_z [m]"],
                      rows)

@@ -1,0 +1,652 @@
+"""
+C++ core of rtsceres: transforms, DH kinematics, geometric extraction and optimisation.
+"""
+from __future__ import annotations
+import collections.abc
+import numpy
+import numpy.typing
+import typing
+__all__: list[str] = ['AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'correct_normal_sign', 'dh_link', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'rigid_inverse', 'rotation_to_euler_zyx']
+class DHJoint:
+    """
+    A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
+    """
+    def __init__(self, d: typing.SupportsFloat | typing.SupportsIndex = 0.0, gamma_offset: typing.SupportsFloat | typing.SupportsIndex = 0.0, a: typing.SupportsFloat | typing.SupportsIndex = 0.0, alpha: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def link(self, control: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        The link matrix M_{i,i+1} at this control value (eq. 8).
+        """
+    @property
+    def a(self) -> float:
+        ...
+    @a.setter
+    def a(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def alpha(self) -> float:
+        ...
+    @alpha.setter
+    def alpha(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def d(self) -> float:
+        ...
+    @d.setter
+    def d(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def gamma_offset(self) -> float:
+        ...
+    @gamma_offset.setter
+    def gamma_offset(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+class CameraIntrinsics:
+    """
+    Pinhole intrinsics K = [[fu, skew, cu], [0, fv, cv], [0, 0, 1]] (eq. 63), pixels; pixel centres at integer coordinates; width, height 0 when unknown.
+    """
+    def __init__(self, fu: typing.SupportsFloat | typing.SupportsIndex, fv: typing.SupportsFloat | typing.SupportsIndex, cu: typing.SupportsFloat | typing.SupportsIndex, cv: typing.SupportsFloat | typing.SupportsIndex, skew: typing.SupportsFloat | typing.SupportsIndex = 0.0, width: typing.SupportsInt | typing.SupportsIndex = 0, height: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def ray(self, u: typing.SupportsFloat | typing.SupportsIndex, v: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Unit view-ray direction of pixel (u, v) in the camera frame (eq. 96).
+        """
+    @property
+    def K(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        The 3x3 matrix K.
+        """
+    @property
+    def cu(self) -> float:
+        ...
+    @cu.setter
+    def cu(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def cv(self) -> float:
+        ...
+    @cv.setter
+    def cv(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def fu(self) -> float:
+        ...
+    @fu.setter
+    def fu(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def fv(self) -> float:
+        ...
+    @fv.setter
+    def fv(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def height(self) -> int:
+        ...
+    @height.setter
+    def height(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def principal_point(self) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+    @property
+    def skew(self) -> float:
+        ...
+    @skew.setter
+    def skew(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def width(self) -> int:
+        ...
+    @width.setter
+    def width(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+class KinematicModel:
+    """
+    Base (6 DOF) + revolute DH joints + named tools (6 DOF each) + camera intrinsics: M_BT(phi, theta) = M_B M_12(phi) M_23(theta) M_T (eq. 9-10).
+    """
+    def __copy__(self) -> KinematicModel:
+        ...
+    def __deepcopy__(self, memo: dict) -> KinematicModel:
+        ...
+    def __init__(self, base: typing.Any, joints: collections.abc.Sequence[DHJoint], tools: dict, cameras: collections.abc.Mapping[str, CameraIntrinsics] = {}) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def aim(self, target: typing.Any, tool: str = 'edm', face: typing.SupportsInt | typing.SupportsIndex = 1, critical_zenith: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> typing.Any:
+        """
+        Control angles that put target(s) on the EDM ray (the z axis of ``tool``): inverse kinematics.
+        
+        target: (3,) or (..., 3) points in the reference frame (m). face: 1 (face I) or 2 (face II).
+        critical_zenith: when > 0 (rad), targets whose solution has zenith angle V < critical_zenith
+        (the critical region of Sec. 5, where phi is ill-conditioned) raise ValueError.
+        
+        Returns AimResult(phi, theta, distance): floats for one target, arrays of shape (...) otherwise;
+        ``edm_point(phi, theta, distance, tool)`` reproduces the target to round-off.
+        
+        Face convention (DESIGN.md): face II of (phi, theta) is (phi + pi, 2 pi - theta) mod 2 pi
+        (Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same pointing mod 2 pi);
+        on an imperfect model the face II solution is the second branch of the equations, near that map.
+        Ranges: phi in [0, 2 pi), theta in [0, 2 pi), with theta in (0, pi) for face I and (pi, 2 pi) for
+        face II, except within the pole bands (a few collimation/index errors from the zenith or nadir),
+        where the face is the branch of the solution that contains the horizontal face-I telescope
+        (phi, theta) = (0, pi/2), continued over the sphere, and theta may lie just across 0 or pi.
+        
+        Method: closed-form start from the rotation-only problem (two circles on the unit sphere, the two
+        intersections are the faces; exact for the spherical model, phi = atan2(E, N), theta = acos(H / r)),
+        then Newton with analytic Jacobians on x_T . (p - o) = 0, y_T . (p - o) = 0 (scaled by
+        1 / z_T . (p - o)), requiring z_T . (p - o) > 0, to round-off.
+        
+        Raises ValueError for a target inside the instrument's offset radius, one no control angles reach
+        (near the zenith with a collimation error), one in the critical region (critical_zenith), on
+        non-convergence, for NaN/Inf and wrong shapes: never a silent NaN.
+        """
+    def aim_pixel(self, target: typing.Any, u: typing.Any = None, v: typing.Any = None, face: typing.SupportsInt | typing.SupportsIndex = 1, tool: str = 'cam', critical_zenith: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> typing.Any:
+        """
+        Control angles that bring target(s) onto pixel (u, v) of camera ``tool``.
+        
+        target: (3,) or (..., 3) reference-frame points (m); u, v: pixels, broadcast with the targets'
+        leading shape; each defaults to the principal point (cu, cv). The view ray is K^-1 [u v 1]
+        (eq. 96); otherwise as ``aim`` (same faces, ranges, options and errors). Returns
+        AimResult(phi, theta, distance) with ``backproject(phi, theta, u, v, distance, tool)`` == target.
+        """
+    def backproject(self, phi: typing.Any, theta: typing.Any, u: typing.Any, v: typing.Any, d: typing.Any, tool: str = 'cam') -> numpy.typing.NDArray[numpy.float64]:
+        """
+        F_CAM (eq. 12, 96): the point at ray length d (m) from the camera centre on the view ray of pixel (u, v), shape (..., 3).
+        """
+    def copy(self) -> KinematicModel:
+        ...
+    def edm_point(self, phi: typing.Any, theta: typing.Any, d: typing.Any, tool: str = 'edm') -> numpy.typing.NDArray[numpy.float64]:
+        """
+        F_EDM (eq. 11, 74): the point at distance d (m) on the EDM ray, shape (..., 3).
+        """
+    def project(self, phi: typing.Any, theta: typing.Any, points: typing.Any, tool: str = 'cam') -> typing.Any:
+        """
+        Pixels of 3D points seen by camera ``tool`` at control pose(s) (phi, theta): the inverse of
+        ``backproject``.
+        
+        phi, theta and points (..., 3) broadcast together. Returns Projection(u, v, distance, depth,
+        in_front, visible), arrays of the broadcast shape (Python scalars for one point):
+        - u, v: pixel coordinates K (l / l_z) of the point l in the camera frame; NaN exactly where
+          in_front is False (behind the camera or in its centre plane), never projected through the
+          camera centre;
+        - distance: |l|, the ray length from the camera centre, so that
+          backproject(phi, theta, u, v, distance) == point;
+        - depth: l_z (m), along the principal ray;
+        - in_front: l_z > 0;
+        - visible: in front and inside the image [-0.5, W - 0.5] x [-0.5, H - 0.5] (pixel centres at
+          integers) when the camera's width and height are known, otherwise equal to in_front.
+        """
+    def set_tool(self, name: str, T: typing.Any) -> None:
+        """
+        Add or replace the tool transform `name`.
+        """
+    def tool_point(self, tool: str, phi: typing.Any, theta: typing.Any, local: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).
+        """
+    def tool_pose(self, tool: str, phi: typing.Any, theta: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together.
+        """
+    @property
+    def base(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Base transform M_B (4x4), the pose of frame 1 in the reference frame.
+        """
+    @base.setter
+    def base(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def cameras(self) -> dict[str, CameraIntrinsics]:
+        """
+        Camera intrinsics by tool name (a copy).
+        """
+    @cameras.setter
+    def cameras(self, arg1: collections.abc.Mapping[str, CameraIntrinsics]) -> None:
+        ...
+    @property
+    def dof(self) -> int:
+        """
+        Number of joints.
+        """
+    @property
+    def joints(self) -> list[DHJoint]:
+        """
+        The DH joints (a copy: assign a whole list to change them).
+        """
+    @joints.setter
+    def joints(self, arg1: collections.abc.Sequence[DHJoint]) -> None:
+        ...
+    @property
+    def tools(self) -> dict:
+        """
+        Tool transforms M_T by name (a copy: assign a whole dict, or use set_tool).
+        """
+    @tools.setter
+    def tools(self, arg1: dict) -> None:
+        ...
+class PlaneFit:
+    """
+    Least-squares plane (eq. 13-21): centroid x̄ (eq. 14), unit normal n = b3, proper rotation basis B = [b1 b2 b3] (eq. 20-21; columns), normalisation k (eq. 19) and the RMS point-to-plane distance.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def basis(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        B = [b1 b2 b3] as columns, det B = +1, b3 = normal (eq. 20-21), shape (3, 3).
+        """
+    @property
+    def centroid(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Centre of mass x̄ (eq. 14), shape (3,).
+        """
+    @property
+    def normal(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Unit normal n = b3, up to sign (eq. 13, 21), shape (3,).
+        """
+    @property
+    def rms_distance(self) -> float:
+        """
+        RMS distance of the points to the plane.
+        """
+    @property
+    def scale(self) -> float:
+        """
+        k = max |a_ij| of the centred points (eq. 19).
+        """
+class Circle2D:
+    """
+    Circle (u - c1)^2 + (v - c2)^2 = r^2 in the plane (eq. 22).
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def center(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Centre [c1, c2], shape (2,).
+        """
+    @property
+    def radius(self) -> float:
+        """
+        Radius r.
+        """
+class Circle3D:
+    """
+    Circular feature {c, r} (eq. 30) with the unit normal of its plane and the RMS 3D distance of the fitted points to the circle.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def center(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Centre c = B [c1, c2, 0]^T + x̄ (eq. 30), shape (3,).
+        """
+    @property
+    def normal(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Unit normal of the circle plane, shape (3,).
+        """
+    @property
+    def radius(self) -> float:
+        """
+        Radius r (eq. 30).
+        """
+    @property
+    def rms_residual(self) -> float:
+        """
+        RMS 3D distance of the points to the circle (large for a non-circular trajectory).
+        """
+class LineConstellation:
+    """
+    Constellation of L0(s) = q0 + s d0 and L1(t) = q1 + t d1 (eq. 33-42): relation, closest-point parameters s, t, closest points and distance.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def closest_on_first(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        q_s = L0(s) (eq. 42), shape (3,).
+        """
+    @property
+    def closest_on_second(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        q_t = L1(t) (eq. 42), shape (3,).
+        """
+    @property
+    def distance(self) -> float:
+        """
+        Minimum distance |q_s - q_t| of the lines.
+        """
+    @property
+    def relation(self) -> str:
+        """
+        'skew', 'intersecting', 'parallel' or 'identical'.
+        """
+    @property
+    def s(self) -> float:
+        """
+        Parameter of the closest point on L0 (eq. 41).
+        """
+    @property
+    def t(self) -> float:
+        """
+        Parameter of the closest point on L1 (eq. 41).
+        """
+class ExtractionResult:
+    """
+    An extracted KinematicModel with the circle features and the line constellation it was built from (Sec. 3.1).
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def circle1(self) -> Circle3D:
+        """
+        Joint-1 circle feature (eq. 30-32).
+        """
+    @property
+    def circle2(self) -> Circle3D:
+        """
+        Joint-2 circle feature (eq. 30-32).
+        """
+    @property
+    def constellation(self) -> LineConstellation:
+        """
+        Constellation of the two joint axes (eq. 33-42).
+        """
+    @property
+    def model(self) -> KinematicModel:
+        ...
+class AimResult(tuple):
+    """
+    Result of KinematicModel.aim / aim_pixel: control angles phi, theta (rad) and the ray length distance (m).
+    """
+    __match_args__: typing.ClassVar[tuple] = ('phi', 'theta', 'distance')
+    __slots__: typing.ClassVar[tuple] = tuple()
+    _field_defaults: typing.ClassVar[dict] = {}
+    _fields: typing.ClassVar[tuple] = ('phi', 'theta', 'distance')
+    @staticmethod
+    def __new__(_cls, phi, theta, distance):
+        """
+        Create new instance of AimResult(phi, theta, distance)
+        """
+    @classmethod
+    def _make(cls, iterable):
+        """
+        Make a new AimResult object from a sequence or iterable
+        """
+    def __getnewargs__(self):
+        """
+        Return self as a plain tuple.  Used by copy and pickle.
+        """
+    def __repr__(self):
+        """
+        Return a nicely formatted representation string
+        """
+    def _asdict(self):
+        """
+        Return a new dict which maps field names to their values.
+        """
+    def _replace(self, **kwds):
+        """
+        Return a new AimResult object replacing specified fields with new values
+        """
+class Projection(tuple):
+    """
+    Result of KinematicModel.project: pixels u, v (NaN where not in_front), ray length distance (m), depth along the principal ray (m), in_front and visible flags.
+    """
+    __match_args__: typing.ClassVar[tuple] = ('u', 'v', 'distance', 'depth', 'in_front', 'visible')
+    __slots__: typing.ClassVar[tuple] = tuple()
+    _field_defaults: typing.ClassVar[dict] = {}
+    _fields: typing.ClassVar[tuple] = ('u', 'v', 'distance', 'depth', 'in_front', 'visible')
+    @staticmethod
+    def __new__(_cls, u, v, distance, depth, in_front, visible):
+        """
+        Create new instance of Projection(u, v, distance, depth, in_front, visible)
+        """
+    @classmethod
+    def _make(cls, iterable):
+        """
+        Make a new Projection object from a sequence or iterable
+        """
+    def __getnewargs__(self):
+        """
+        Return self as a plain tuple.  Used by copy and pickle.
+        """
+    def __repr__(self):
+        """
+        Return a nicely formatted representation string
+        """
+    def _asdict(self):
+        """
+        Return a new dict which maps field names to their values.
+        """
+    def _replace(self, **kwds):
+        """
+        Return a new Projection object replacing specified fields with new values
+        """
+class OptimizeResult:
+    """
+    Result of optimize_points / rtsceres.optimization.optimize.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def condition(self) -> float:
+        """
+        Largest / smallest singular value of the Jacobian (solver coordinates; inf if singular).
+        """
+    @property
+    def final_cost(self) -> float:
+        """
+        1/2 sum of squared residuals at the solution.
+        """
+    @property
+    def held(self) -> list[str]:
+        """
+        What was held constant (gauge and `constant`).
+        """
+    @property
+    def initial_cost(self) -> float:
+        """
+        1/2 sum of squared residuals at the start.
+        """
+    @property
+    def iterations(self) -> int:
+        """
+        Minimizer iterations after the start.
+        """
+    @property
+    def message(self) -> str:
+        """
+        Ceres's explanation of the termination.
+        """
+    @property
+    def model(self) -> KinematicModel:
+        """
+        The optimised KinematicModel (a copy).
+        """
+    @property
+    def notes(self) -> list[str]:
+        """
+        Remarks, e.g. why there are no standard deviations.
+        """
+    @property
+    def num_parameters(self) -> int:
+        """
+        Free parameters seen by the solver.
+        """
+    @property
+    def num_points(self) -> int:
+        """
+        Points with weight > 0.
+        """
+    @property
+    def num_positions(self) -> int:
+        """
+        Distinct control positions.
+        """
+    @property
+    def num_residuals(self) -> int:
+        """
+        3 per point.
+        """
+    @property
+    def parameter_names(self) -> list[str]:
+        """
+        Names of `parameters` (eq. 99 order): base.alpha .. base.tz, joint1.d, joint1.gamma_offset, joint1.a, joint1.alpha, ..., tool.<name>.alpha .. tool.<name>.tz.
+        """
+    @property
+    def parameters(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        The parameters of eq. 99 in table form (rotations as ZYX Euler angles, like the paper's Tables 6-7).
+        """
+    @property
+    def rank(self) -> int:
+        """
+        Numerical rank of the Jacobian at the solution (relative tolerance RANK_TOLERANCE).
+        """
+    @property
+    def singular_values(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Singular values of the Jacobian, decreasing.
+        """
+    @property
+    def solve_time_s(self) -> float:
+        """
+        Wall time of ceres::Solve, s.
+        """
+    @property
+    def standard_deviations(self) -> typing.Any:
+        """
+        Standard deviations of `parameters` (0 for held ones), or None (gauge 'free', rank deficient, no redundancy; see `notes`).
+        """
+    @property
+    def termination(self) -> str:
+        """
+        CONVERGENCE, NO_CONVERGENCE, USER_SUCCESS, FAILURE, ...
+        """
+    @property
+    def time_s(self) -> float:
+        """
+        Wall time of the whole call, s.
+        """
+def Rx(alpha: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Rotation about x (eq. 5), 4x4.
+    """
+def Ry(beta: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Rotation about y (eq. 89), 4x4.
+    """
+def Rz(gamma: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Rotation about z (eq. 7), 4x4.
+    """
+def Tx(a: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Translation by a along x (eq. 4), 4x4.
+    """
+def Ty(b: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Translation by b along y, 4x4.
+    """
+def Tz(d: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Translation by d along z (eq. 6), 4x4.
+    """
+def correct_normal_sign(normal: typing.Any, center: typing.Any, x1: typing.Any, x2: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    sign(((x1 - c) x (x2 - c))^T n) n (eq. 31-32): the normal about which the rotation from x1 to x2 is positive. x1, x2 at increasing control values less than pi apart (footnote 6); ValueError if they are coincident, opposite or at the centre.
+    """
+def dh_link(d: typing.SupportsFloat | typing.SupportsIndex, gamma: typing.SupportsFloat | typing.SupportsIndex, a: typing.SupportsFloat | typing.SupportsIndex, alpha: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    DH link matrix Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 8), 4x4.
+    """
+def euler_pose_to_matrix(pose: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    4x4 rigid transform of (alpha, beta, gamma, tx, ty, tz) as in Tables 2 and 7.
+    """
+def euler_zyx_to_rotation(alpha: typing.SupportsFloat | typing.SupportsIndex, beta: typing.SupportsFloat | typing.SupportsIndex, gamma: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    R = Rz(gamma) Ry(beta) Rx(alpha) (eq. 83), 3x3.
+    """
+def extract_protocol(joint1_controls: typing.Any, joint1_edm: typing.Any, joint1_cam: typing.Any, joint2_controls: typing.Any, joint2_edm: typing.Any, joint2_cam: typing.Any, edm_distances: collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], pixels: typing.Any, cam_distance: typing.SupportsFloat | typing.SupportsIndex, camera: CameraIntrinsics, camera_axes: str = 'exact', edm_tool: str = 'edm', cam_tool: str = 'cam') -> ExtractionResult:
+    """
+    Geometric extraction of Sec. 3.1 from the two joint sweeps. controls (N, 2) as (phi, theta) in recording order; EDM points (N, De, 3) at edm_distances; camera points (N, Dp, 3) at pixels (Dp, 2) and ray length cam_distance. camera_axes 'exact' uses the intrinsics (exact to round-off), 'paper' the fixed ray length of eq. 68-72 (camera axes tilted by ~1/(2f) rad).
+    """
+def fit_circle_2d(points: typing.Any) -> Circle2D:
+    """
+    Algebraic circle fit to points of shape (N, 2), N >= 3: the linear system eq. 23-26 solved by SVD / pseudo-inverse (eq. 27-29), on centred and normalised points; r from eq. 30. ValueError for coincident or collinear points.
+    """
+def fit_circle_3d(points: typing.Any) -> Circle3D:
+    """
+    Circular feature of points of shape (N, 3), N >= 3: plane fit (eq. 13-20), projection with P_c = [b1^T; b2^T] (eq. 21), 2D circle fit (eq. 22-29), c = B [c1, c2, 0]^T + x̄ (eq. 30). The normal's sign is arbitrary; see oriented_circle_3d.
+    """
+def fit_plane(points: typing.Any) -> PlaneFit:
+    """
+    Least-squares plane through points of shape (N, 3), N >= 3, by SVD of the centred points normalised by k = max |a_ij| (eq. 13-21); basis B = U diag(1, 1, det U) is a proper rotation with b3 = normal. ValueError for coincident or collinear points.
+    """
+def is_rigid(T: typing.Any, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> bool:
+    """
+    True if T is a homogeneous rigid transform [R t; 0 1] with R a proper rotation.
+    """
+def kabsch(a: typing.Any, b: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Rigid 4x4 transform [R t; 0 1] minimising sum |R a_i + t - b_i|^2 for corresponding rows of a and b, shape (N, 3), N >= 3 (eq. 51-60): H = sum (a_i - ā)(b_i - b̄)^T = U S V^T, R = V diag(1, 1, det(V U^T)) U^T (always det R = +1), t = b̄ - R ā.
+    """
+def line_constellation(q0: typing.Any, d0: typing.Any, q1: typing.Any, d1: typing.Any, angle_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-09, distance_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> LineConstellation:
+    """
+    Closest points and relation of L0(s) = q0 + s d0 and L1(t) = q1 + t d1 (eq. 33-42); directions need not be unit. Parallel if the sine of the angle <= angle_tolerance (then s = 0 and t = d1.(q0 - q1) / |d1|^2, eq. 41); intersecting / identical if the distance <= distance_tolerance (metres).
+    """
+def matrix_to_euler_pose(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    (alpha, beta, gamma, tx, ty, tz) of a rigid 4x4 transform, as in Tables 2 and 7.
+    """
+def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, rotations: str = 'manifold', gauge: str = 'fixed', derivatives: str = 'analytic', loss: str = 'none', loss_scale: typing.SupportsFloat | typing.SupportsIndex = 0.001, tool_weights: collections.abc.Mapping[str, typing.SupportsFloat | typing.SupportsIndex] = {}, translation_bound: typing.SupportsFloat | typing.SupportsIndex = 0.01, rotation_bound: typing.SupportsFloat | typing.SupportsIndex = 3.141592653589793, max_iterations: typing.SupportsInt | typing.SupportsIndex = 100, function_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, gradient_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-14, parameter_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, constant: collections.abc.Sequence[str] = [], verbose: bool = False, callback: typing.Any = None, covariance: str = 'qr', compute_covariance: bool = True, num_threads: typing.SupportsInt | typing.SupportsIndex = 1) -> OptimizeResult:
+    """
+    Refine `model` against measured points (paper Sec. 4.3, eq. 98-99): bounded Levenberg-Marquardt
+    (Ceres) over the base, DH and tool parameters, residual = model point - measured point.
+    
+    Point i was measured at controls (phi[i], theta[i]) as `measured[i]` (reference frame, m); it is
+    the point `local[i]` (m) of tool `tool[i]`: (0, 0, d) for the EDM, d K^-1 [u v 1] / |K^-1 [u v 1]|
+    for a camera (the intrinsics stay fixed). Points with equal controls form one residual block.
+    
+    rotations: "manifold" (R = R_0 Exp(omega): no gimbal lock, unbounded) or "euler" (the paper's ZYX
+        angles, bounded by rotation_bound).
+    gauge: "fixed" (the identifiable parameters; standard deviations) or "free" (all 26 of eq. 99).
+    derivatives: "analytic" or "automatic".
+    loss, loss_scale: "none", "huber" or "cauchy" on each point's squared error, scale in m.
+    tool_weights: {tool: weight} multiplying `weights`.
+    translation_bound, rotation_bound: the paper's bounds (m, rad) on the free parameters.
+    constant: parameters or groups held fixed, e.g. ["tool.cam.translation", "base.tz", "joint1"].
+    callback: called as callback(iteration, cost) after every iteration (0 = the start); return
+        False to stop; an exception raised in it aborts the solve and propagates.
+    covariance: "qr" (from the QR of the Jacobian) or "ceres" (ceres.Covariance, DENSE_SVD).
+    
+    The GIL is released while Ceres runs (except inside the callback).
+    """
+def oriented_circle_3d(points: typing.Any) -> Circle3D:
+    """
+    fit_circle_3d with the normal sign-corrected by eq. 31-32 using the first two points, which must be recorded at increasing control values less than pi apart (footnote 6): the rotation from point 0 to point 1 is then positive about the normal.
+    """
+def rigid_inverse(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Inverse [R^T, -R^T t; 0 1] of a rigid transform (exact to round-off).
+    """
+def rotation_to_euler_zyx(R: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    ZYX Euler angles (alpha, beta, gamma) of a rotation (eq. 83), beta in [-pi/2, pi/2]; at the gimbal lock beta = +-pi/2 gamma = 0 is chosen and the angles still reproduce R.
+    """
+COLLINEAR_TOLERANCE: float = 1e-09
+LINE_ANGLE_TOLERANCE: float = 1e-09
+LINE_DISTANCE_TOLERANCE: float = 1e-09
+MAX_CIRCLE_RESIDUAL_RATIO: float = 0.05
+RANK_TOLERANCE: float = 1e-10
+RIGID_TOLERANCE: float = 1e-09

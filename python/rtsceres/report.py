@@ -1,0 +1,120 @@
+"""What a user takes away from the workflow: model files, URDF, DH tables, figures and a
+Markdown report with the analogues of the paper's Tables 1, 2, 4, 5, 6 and 7."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict
+
+from rtsceres.dh_export import save_dh_table
+from rtsceres.evaluation import format_comparison
+from rtsceres.model_io import save_model
+from rtsceres.plots import plot_error_heatmaps, plot_model_frames, plot_residual_history
+from rtsceres.tables import format_dh_table, format_transform_table
+from rtsceres.urdf import save_urdf
+from rtsceres.workflow import WorkflowResult, format_table5
+
+OUTPUT_FILES = (
+    "report.md",
+    "model_geometric.json",
+    "model_simplified.json",
+    "model_optimized.json",
+    "rts.urdf",
+    "dh_table.csv",
+    "dh_table.md",
+    "fig8_frames.png",
+    "fig9a_residuals.png",
+    "fig10_errors_simplified_dh.png",
+    "fig11_errors_optimized.png",
+)
+
+
+def _prepare(out_dir: str, overwrite: bool) -> None:
+    os.makedirs(out_dir, exist_ok=True)
+    existing = [f for f in OUTPUT_FILES if os.path.exists(os.path.join(out_dir, f))]
+    if existing and not overwrite:
+        raise FileExistsError(
+            f"{out_dir} already holds {', '.join(existing)}; pass --overwrite (overwrite=True) or another directory"
+        )
+
+
+def _optimizer_summary(result) -> str:
+    rows = [
+        ("iterations", result.iterations), ("termination", result.termination),
+        ("time [s]", f"{result.time_s:.4g}"), ("initial cost [m^2]", f"{result.initial_cost:.4g}"),
+        ("final cost [m^2]", f"{result.final_cost:.4g}"), ("Jacobian rank", result.rank),
+        ("condition number", f"{result.condition:.4g}"),
+    ]
+    return "\n".join(["| quantity | value |", "| :--- | ---: |"] + [f"| {k} | {v} |" for k, v in rows])
+
+
+def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = False, title: str = "") -> str:
+    """Writes every output file to `out_dir` and returns the path of report.md."""
+    _prepare(out_dir, overwrite)
+    path = lambda name: os.path.join(out_dir, name)  # noqa: E731
+    phi, theta = result.grid
+    table4 = result.table4
+    provenance = {"driver": repr(result.driver), "recording_positions": result.recording.n_positions}
+    save_model(result.geometric, path("model_geometric.json"), overwrite=True,
+               provenance={**provenance, "method": "geometric extraction (Sec. 3.1)"})
+    save_model(result.simplified, path("model_simplified.json"), overwrite=True,
+               provenance={**provenance, "method": "simplified model (Sec. 4.1)"})
+    opt = result.optimized_full
+    save_model(opt.model, path("model_optimized.json"), overwrite=True,
+               provenance={**provenance, "method": "Ceres refinement on the full grid (Sec. 4.3, 5)",
+                           "final_cost": opt.final_cost, "iterations": opt.iterations,
+                           "errors": {k: asdict(v) for k, v in result.table5["optimized,full"].items()}})
+    save_urdf(opt.model, path("rts.urdf"), overwrite=True)
+    save_dh_table(opt.model, path("dh_table.csv"), overwrite=True)
+    save_dh_table(opt.model, path("dh_table.md"), overwrite=True)
+    plot_model_frames(opt.model, path("fig8_frames.png"), overwrite=True)
+    plot_residual_history(result.costs, path("fig9a_residuals.png"), overwrite=True)
+    truth = result.driver.with_noise(None) if hasattr(result.driver, "with_noise") else result.driver
+    plot_error_heatmaps({"simplified": result.simplified, "DH (geometric)": result.geometric}, truth,
+                        path("fig10_errors_simplified_dh.png"), overwrite=True)
+    plot_error_heatmaps({"optimized, two sweeps": result.optimized.model, "optimized, full grid": opt.model},
+                        truth, path("fig11_errors_optimized.png"), overwrite=True)
+
+    parts = [
+        f"# {title or 'rtsceres report'}",
+        "",
+        f"Instrument: `{result.driver!r}`.",
+        "",
+        f"Recording: {result.recording.n_positions} control positions by the paper's protocol (Sec. 4); "
+        f"evaluation grid: {phi.size} control positions with the critical regions of Sec. 5 excluded. "
+        "Errors are eq. 92/93 (mean ± unbiased std) in metres, against the instrument without noise; "
+        "angles in radians, lengths in metres.",
+        "",
+        "## Table 1 analogue: DH parameters of the geometric extraction",
+        "", format_dh_table(result.geometric), "",
+        "## Table 2 analogue: base and tool transforms of the geometric extraction",
+        "", format_transform_table(result.geometric), "",
+        "Simplified model (Sec. 4.1):", "", format_dh_table(result.simplified), "",
+        format_transform_table(result.simplified), "",
+        "## Table 4 analogue: geometric (DH) and simplified model errors",
+        "", format_comparison(table4), "",
+        "![Fig. 10 analogue](fig10_errors_simplified_dh.png)", "",
+        "## Table 5 analogue: errors of the optimised models (method B)",
+        "",
+        "e_optimized: optimised on the two sweeps, evaluated on them; e_optimized,cross: the same model on "
+        "the full grid; e_optimized,full: optimised and evaluated on the full grid.",
+        "", format_table5(result.table5), "",
+        "![Fig. 11 analogue](fig11_errors_optimized.png)", "",
+        "## Table 6 analogue: DH parameters after optimisation (full grid)",
+        "", format_dh_table(opt.model), "",
+        "## Table 7 analogue: base and tool transforms after optimisation (full grid)",
+        "", format_transform_table(opt.model), "",
+        "## Optimisation",
+        "", "Two sweeps:", "", _optimizer_summary(result.optimized), "",
+        "Full grid:", "", _optimizer_summary(opt), "",
+        "![Fig. 9a analogue](fig9a_residuals.png)", "",
+        "## Model frames", "", "![Fig. 8 analogue](fig8_frames.png)", "",
+        "## Files", "",
+        "- `model_optimized.json`, `model_geometric.json`, `model_simplified.json`: model files (docs/model-file.md)",
+        "- `rts.urdf`: the optimised model for robot simulators (joint values are phi and theta)",
+        "- `dh_table.csv`, `dh_table.md`: the optimised model's DH table (Tables 1 and 2 layout)",
+        "",
+    ]
+    with open(path("report.md"), "w") as f:
+        f.write("\n".join(parts))
+    return path("report.md")

@@ -1,0 +1,91 @@
+"""The whole workflow of the paper on an instrument, as one call (the demo and the report use it).
+
+record (Sec. 3.1.2, 4) -> extract (Sec. 3.1) -> simplify (Sec. 4.1) -> optimise on the two
+sweeps and on a full grid (Sec. 4.3) -> evaluate (Sec. 4.2, 5): Tables 1, 2, 4, 5, 6, 7.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from rtsceres.acquisition import evaluation_grid, record, record_grid
+from rtsceres.evaluation import METHODS, TOOLS, ErrorStats, compare, model_errors
+from rtsceres.extraction import extract_features
+from rtsceres.optimization import optimize
+from rtsceres.simplify import simplify
+
+
+@dataclass
+class WorkflowResult:
+    """Everything the workflow produced; errors are against the instrument without its noise."""
+
+    driver: object
+    recording: object
+    grid_recording: object
+    extraction: object
+    simplified: object
+    optimized: object  # optimisation result on the two sweeps (reduced control set)
+    optimized_full: object  # optimisation result on the full grid
+    grid: tuple
+    sweeps: tuple
+    costs: dict = field(default_factory=dict)
+    table4: dict = field(default_factory=dict)
+    table5: dict = field(default_factory=dict)
+
+    @property
+    def geometric(self):
+        return self.extraction.model
+
+
+def _cost_logger(store: list, verbose: bool, label: str) -> Callable[[int, float], None]:
+    def callback(iteration: int, cost: float) -> None:
+        store.append(cost)
+        if verbose:
+            print(f"  [{label}] iteration {iteration:3d}  cost {cost:.6e}")
+
+    return callback
+
+
+def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30), method: str = "B",
+                 verbose: bool = False, optimize_options: Optional[dict] = None) -> WorkflowResult:
+    """Runs the paper's workflow on `driver` (a VirtualRTS or anything with its device API)."""
+    options = dict(optimize_options or {})
+    recording = record(driver, n_per_joint=n_per_joint)
+    extraction = extract_features(recording)
+    geometric = extraction.model
+    simplified = simplify(geometric)
+    phi, theta = evaluation_grid(*grid_shape)
+    grid_recording = record_grid(driver, phi, theta)
+    costs = {"two sweeps": [], "full grid": []}
+    reduced = optimize(geometric, recording, method=method,
+                       callback=_cost_logger(costs["two sweeps"], verbose, "two sweeps"), **options)
+    full = optimize(geometric, grid_recording, method=method,
+                    callback=_cost_logger(costs["full grid"], verbose, "full grid"), **options)
+    truth = driver.with_noise(None) if hasattr(driver, "with_noise") else driver
+    table4 = compare(truth, {"DH": geometric, "simplified": simplified}, phi, theta)
+    sweeps = (np.asarray(recording.phi), np.asarray(recording.theta))
+    table5 = {
+        "optimized": model_errors(reduced.model, truth, *sweeps, method),
+        "optimized,cross": model_errors(reduced.model, truth, phi, theta, method),
+        "optimized,full": model_errors(full.model, truth, phi, theta, method),
+    }
+    return WorkflowResult(driver=driver, recording=recording, grid_recording=grid_recording, extraction=extraction,
+                          simplified=simplified, optimized=reduced, optimized_full=full, grid=(phi, theta),
+                          sweeps=sweeps, costs=costs, table4=table4, table5=table5)
+
+
+def format_table5(table5: dict, method: str = "B") -> str:
+    """Table 5 layout: end effector x (e_optimized, e_optimized,cross, e_optimized,full)."""
+    cols = list(table5)
+    lines = [f"| end effector | " + " | ".join(f"e_{c} [m]" for c in cols) + " |",
+             "| :--- | " + " | ".join("---:" for _ in cols) + " |"]
+    for tool in TOOLS + ("compound",):
+        label = {"edm": "EDM", "cam": "camera", "compound": "compound"}[tool]
+        lines.append(f"| {label} | " + " | ".join(str(table5[c][tool]) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+__all__ = ["WorkflowResult", "run_workflow", "format_table5", "ErrorStats", "METHODS"]
