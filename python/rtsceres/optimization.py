@@ -23,6 +23,7 @@ from typing import Dict, Iterable, Mapping, Optional
 
 import numpy as np
 
+from rtsceres import _core
 from rtsceres._core import OptimizeResult, optimize_points
 
 __all__ = ["optimize", "observations_from_recording", "OptimizeResult", "TOOLS", "METHODS"]
@@ -134,6 +135,25 @@ def observations_from_recording(
     }
 
 
+def _d1_into_base(model):
+    """The same model with d_1 moved into the base: M_B Tz(d_1) = (M_B Tz(d_1)) Tz(0).
+
+    The fixed gauge holds d_1 (it duplicates the base translation along z_1), and only free
+    parameters are bounded; left at the start's value, d_1 would shift where the bounded base
+    translation has to be, and a start with a few millimetres of d_1 could put the instrument's
+    true base outside the paper's +-1 cm. With d_1 = 0 the base carries the whole offset along
+    z_1, which is what the bound is meant to limit. Forward kinematics are unchanged.
+    """
+    joints = model.joints
+    if joints[0].d == 0.0:
+        return model
+    moved = model.copy()
+    moved.base = model.base @ _core.Tz(joints[0].d)
+    joints[0].d = 0.0
+    moved.joints = joints
+    return moved
+
+
 def optimize(
     model,
     recording,
@@ -158,6 +178,8 @@ def optimize(
     Returns an `OptimizeResult` (``.model`` is the refined model; camera intrinsics unchanged).
     """
     obs = observations_from_recording(recording, tools=tools, method=method, tool_weights=tool_weights)
+    if options.get("gauge", "fixed") == "fixed":
+        model = _d1_into_base(model)
     if "weights" in options:
         raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
                          "rtsceres._core.optimize_points with observations_from_recording(...)")
