@@ -61,7 +61,9 @@ def plot_error_heatmaps(models: Mapping[str, object], driver, path: str, *, phi:
             positive = err[err > 0]
             lo = positive.min() if positive.size else 1e-300
             hi = max(err.max(), lo)
-            norm = LogNorm(lo, hi) if hi / lo > LOG_SCALE_DYNAMIC_RANGE else Normalize(0.0, hi)
+            # Linear from the smallest to the largest error otherwise, so that structure on top of a
+            # constant offset stays visible (the colour bar gives the absolute values).
+            norm = LogNorm(lo, hi) if hi / lo > LOG_SCALE_DYNAMIC_RANGE else Normalize(err.min(), hi)
             ax = axes[r, c]
             mesh = ax.pcolormesh(np.degrees(phi), np.degrees(theta), np.maximum(err, lo), norm=norm,
                                  cmap="viridis", shading="nearest")
@@ -85,6 +87,9 @@ def plot_residual_history(costs: Mapping[str, Sequence[float]], path: str, *, ov
     for name, values in costs.items():
         values = np.asarray(values, dtype=float)
         ax.semilogy(np.arange(values.size), np.maximum(values, 1e-300), marker="o", markersize=3, label=name)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("iteration")
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)
