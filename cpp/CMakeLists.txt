@@ -7,6 +7,7 @@ set(RTSCERES_SOURCES
   src/dh.cpp
   src/camera.cpp
   src/kinematic_model.cpp
+  src/spherical_model.cpp
   src/plane_fit.cpp
   src/circle_fit.cpp
   src/line_constellation.cpp

@@ -8,6 +8,7 @@
 #include "numpy_convert.hpp"
 #include "rtsceres/errors.hpp"
 #include "rtsceres/kinematic_model.hpp"
+#include "rtsceres/spherical_model.hpp"
 #include "rtsceres/transforms.hpp"
 
 namespace py = pybind11;
@@ -158,6 +159,11 @@ void bind_model(py::module_& m) {
             k.tools[name] = M;
           },
           "name"_a, "T"_a, "Add or replace the tool transform `name`.")
+      .def_static(
+          "spherical",
+          [](const CameraIntrinsics& camera) { return rtsceres::spherical_model(camera); },
+          "camera"_a = CameraIntrinsics{2600.0, 2600.0, 0.0, 639.5, 479.5, 1280, 960},
+          "The simplified model of eq. 84-88, M_BT = Rz(-phi) Rx(-theta) (eq. 91), tools 'edm' and 'cam'.")
       .def_property_readonly("dof", &KinematicModel::dof, "Number of joints.")
       .def("copy", [](const KinematicModel& k) { return KinematicModel(k); })
       .def("__copy__", [](const KinematicModel& k) { return KinematicModel(k); })

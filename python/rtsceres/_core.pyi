@@ -109,6 +109,11 @@ class KinematicModel:
     """
     Base (6 DOF) + revolute DH joints + named tools (6 DOF each) + camera intrinsics: M_BT(phi, theta) = M_B M_12(phi) M_23(theta) M_T (eq. 9-10).
     """
+    @staticmethod
+    def spherical(camera: CameraIntrinsics = ...) -> KinematicModel:
+        """
+        The simplified model of eq. 84-88, M_BT = Rz(-phi) Rx(-theta) (eq. 91), tools 'edm' and 'cam'.
+        """
     def __copy__(self) -> KinematicModel:
         ...
     def __deepcopy__(self, memo: dict) -> KinematicModel:

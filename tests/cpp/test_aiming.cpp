@@ -15,6 +15,7 @@
 
 #include "rtsceres/aiming.hpp"
 #include "rtsceres/kinematic_model.hpp"
+#include "rtsceres/spherical_model.hpp"
 #include "rtsceres/transforms.hpp"
 
 namespace {
@@ -37,16 +38,8 @@ constexpr double kPixelRoundTrip = 1e-9;
 // ~eps / h = 2e-10 (residuals are O(1)).
 constexpr double kJacobianTolerance = 1e-7;
 
-/// The simplified model of eq. 84-88: M = Rz(-phi) Rx(-theta) for both tools.
-KinematicModel spherical_model() {
-  KinematicModel m;
-  m.base = Rx(kPi);
-  m.joints = {{0.0, -kPi / 2, 0.0, kPi / 2}, {0.0, 0.0, 0.0, 0.0}};
-  m.tools["edm"] = Rz(kPi) * Ry(kPi / 2) * Rx(-kPi / 2);
-  m.tools["cam"] = m.tools["edm"];
-  m.cameras["cam"] = CameraIntrinsics{2600.0, 2590.0, 0.3, 639.5, 479.5, 1280, 960};
-  return m;
-}
+/// The simplified model of eq. 84-88 with this test's camera.
+KinematicModel spherical_model() { return rtsceres::spherical_model(CameraIntrinsics{2600.0, 2590.0, 0.3, 639.5, 479.5, 1280, 960}); }
 
 Eigen::Matrix4d small_rigid(std::mt19937& rng, double max_angle, double max_offset) {
   std::normal_distribution<double> n(0.0, 1.0);

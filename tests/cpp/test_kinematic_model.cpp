@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "rtsceres/kinematic_model.hpp"
+#include "rtsceres/spherical_model.hpp"
 #include "rtsceres/transforms.hpp"
 
 namespace {
@@ -14,16 +15,8 @@ const double kPi = std::acos(-1.0);
 // A chain of 4-5 rigid products with translations of ~1e-2 m and ray lengths up to 10 m.
 constexpr double kRoundOff = 1e-13;
 
-/// The simplified model of eq. 84-88.
-KinematicModel spherical_model() {
-  KinematicModel m;
-  m.base = Rx(kPi);
-  m.joints = {{0.0, -kPi / 2, 0.0, kPi / 2}, {0.0, 0.0, 0.0, 0.0}};
-  m.tools["edm"] = Rz(kPi) * Ry(kPi / 2) * Rx(-kPi / 2);
-  m.tools["cam"] = m.tools["edm"];
-  m.cameras["cam"] = CameraIntrinsics{1200.0, 1190.0, 0.5, 640.0, 480.0, 1280, 960};
-  return m;
-}
+/// The simplified model of eq. 84-88 with this test's camera.
+KinematicModel spherical_model() { return rtsceres::spherical_model(CameraIntrinsics{1200.0, 1190.0, 0.5, 640.0, 480.0, 1280, 960}); }
 
 Eigen::Matrix4d random_rigid(std::mt19937& rng, double scale) {
   std::normal_distribution<double> n(0.0, 1.0);

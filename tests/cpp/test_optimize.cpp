@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "rtsceres/kinematic_model.hpp"
+#include "rtsceres/spherical_model.hpp"
 #include "rtsceres/optimize.hpp"
 #include "rtsceres/optimize_cost.hpp"
 #include "rtsceres/transforms.hpp"
@@ -36,16 +37,8 @@ constexpr double kStartRotation = 5e-3;
 // Rotation matrices from closed forms: a few ulps per entry.
 constexpr double kSo3RoundOff = 4e-15;
 
-/// The simplified PLT 300 of eq. 84-88.
-KinematicModel spherical_model() {
-  KinematicModel m;
-  m.base = Rx(kPi);
-  m.joints = {{0.0, -kPi / 2, 0.0, kPi / 2}, {0.0, 0.0, 0.0, 0.0}};
-  m.tools["edm"] = Rz(kPi) * Ry(kPi / 2) * Rx(-kPi / 2);
-  m.tools["cam"] = m.tools["edm"];
-  m.cameras["cam"] = CameraIntrinsics{1200.0, 1190.0, 0.0, 640.0, 480.0, 1280, 960};
-  return m;
-}
+/// The simplified model of eq. 84-88 with this test's camera.
+KinematicModel spherical_model() { return rtsceres::spherical_model(CameraIntrinsics{1200.0, 1190.0, 0.0, 640.0, 480.0, 1280, 960}); }
 
 Mat3 small_rotation(std::mt19937& rng, double angle) {
   std::uniform_real_distribution<double> u(-angle, angle);

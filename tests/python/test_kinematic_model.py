@@ -140,3 +140,15 @@ def test_model_properties_validate():
 def test_bad_inputs_raise_value_error(call, message):
     with pytest.raises(ValueError, match=message):
         call(spherical())
+
+
+def test_library_spherical_model_is_eq_91():
+    m = rtsceres.KinematicModel.spherical()
+    assert sorted(m.tools) == ["cam", "edm"] and m.cameras["cam"].fu == 2600.0
+    phi, theta = np.meshgrid(np.linspace(-3, 9, 9), np.linspace(0, np.pi, 5))
+    expected = (Rotation.from_euler("z", -phi.ravel()[:, None]).as_matrix()
+                @ Rotation.from_euler("x", -theta.ravel()[:, None]).as_matrix())
+    for tool in ("edm", "cam"):
+        T = m.tool_pose(tool, phi.ravel(), theta.ravel())
+        np.testing.assert_allclose(T[:, :3, :3], expected, atol=ROUND_OFF)
+        np.testing.assert_allclose(T[:, :3, 3], 0.0, atol=ROUND_OFF)
