@@ -114,6 +114,10 @@ def _demo(args) -> int:
         print(f"\noptimisation on the {label}: {r.iterations} iterations, {r.termination}, "
               f"{1e3 * r.time_s:.3g} ms, cost {r.initial_cost:.3g} -> {r.final_cost:.3g} m^2, "
               f"Jacobian rank {r.rank}, condition {r.condition:.3g}")
+    if getattr(driver, "noise", None) is None:
+        print("\n(noise-free data: the geometric model is already exact to round-off, so the refinement has "
+              "nothing left to do; add e.g. --noise-angle 1 --angle-unit arcsec --noise-distance 2e-5 "
+              "--noise-pixel 0.05 to see it at work)")
     report = write_report(result, args.out, overwrite=args.overwrite)
     print(f"\nwrote {report} with the model files, URDF, DH tables and figures in {args.out}/")
     return 0
