@@ -3,7 +3,9 @@
 Run: .venv/bin/python benchmarks/bench_fk.py [--n 1000000] [--repeats 7]
 
 Contenders, all on the same random 2-joint RTS model and the same N (phi, theta) pairs:
-- rtsceres KinematicModel.tool_pose (C++, one core, constant parts composed once)
+- rtsceres KinematicModel.tool_pose (C++, one core, constant parts composed once), with a fresh
+  output array and writing into a reused one (out=): a fresh (N, 4, 4) array costs the first
+  touch of 128 bytes per pose, which on this kind of machine is about as much as the kinematics
 - a vectorised numpy implementation of the same chain (eq. 10 as batched 4x4 products)
 - pinocchio (called per pose), where installed
 Reported: median wall time over repeats, M poses/s, ratio against rtsceres, max deviation.
@@ -97,6 +99,9 @@ def main() -> None:
 
     t_ref, ref = median_time(lambda: model.tool_pose("edm", phi, theta), args.repeats)
     rows = [("rtsceres tool_pose (C++)", t_ref, 0.0)]
+    buffer = np.empty((args.n, 4, 4))
+    t_out, got = median_time(lambda: model.tool_pose("edm", phi, theta, out=buffer), args.repeats)
+    rows.append(("rtsceres tool_pose(out=buffer)", t_out, float(np.abs(got - ref).max())))
     t_np, got = median_time(lambda: numpy_tool_poses(model, phi, theta), max(3, args.repeats // 2))
     rows.append(("numpy batched 4x4 chain", t_np, float(np.abs(got - ref).max())))
     try:

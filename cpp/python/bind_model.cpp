@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <map>
 #include <string>
 #include <vector>
@@ -170,18 +171,36 @@ void bind_model(py::module_& m) {
       .def("__deepcopy__", [](const KinematicModel& k, py::dict) { return KinematicModel(k); }, "memo"_a)
       .def(
           "tool_pose",
-          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta) {
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
             const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
-            py::array_t<double> out = empty_array(b.shape, {4, 4});
+            std::vector<py::ssize_t> shape = b.shape;
+            shape.push_back(4);
+            shape.push_back(4);
+            py::array_t<double> out;
+            if (out_arg.is_none()) {
+              out = py::array_t<double>(shape);
+            } else {
+              // A caller's buffer: repeated batches then skip allocating (and first touching) the
+              // 128 bytes per pose that dominate the call (benchmarks/bench_fk.py).
+              if (!py::isinstance<py::array_t<double>>(out_arg))
+                throw py::value_error("out must be a float64 numpy array");
+              out = py::reinterpret_borrow<py::array_t<double>>(out_arg);
+              const bool same_shape = out.ndim() == static_cast<py::ssize_t>(shape.size()) &&
+                                      std::equal(shape.begin(), shape.end(), out.shape());
+              if (!same_shape || !(out.flags() & py::array::c_style) || !out.writeable())
+                throw py::value_error("out must be a writeable, C-contiguous float64 array of shape " +
+                                      shape_string(py::array_t<double>(shape)) + ", got " + shape_string(out));
+            }
             double* o = out.mutable_data();
             py::gil_scoped_release release;
             k.tool_poses(tool, q.data(), b.size, o);
             return out;
           },
-          "tool"_a, "phi"_a, "theta"_a,
-          "Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together.")
+          "tool"_a, "phi"_a, "theta"_a, "out"_a = py::none(),
+          "Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together; "
+          "`out` (optional) is a float64 array of that shape to write them to.")
       .def(
           "tool_point",
           [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {

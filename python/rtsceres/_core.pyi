@@ -194,9 +194,9 @@ class KinematicModel:
         """
         Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).
         """
-    def tool_pose(self, tool: str, phi: typing.Any, theta: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    def tool_pose(self, tool: str, phi: typing.Any, theta: typing.Any, out: typing.Any = None) -> numpy.typing.NDArray[numpy.float64]:
         """
-        Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together.
+        Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together; `out` (optional) is a float64 array of that shape to write them to.
         """
     @property
     def base(self) -> numpy.typing.NDArray[numpy.float64]:

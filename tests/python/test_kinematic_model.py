@@ -152,3 +152,17 @@ def test_library_spherical_model_is_eq_91():
         T = m.tool_pose(tool, phi.ravel(), theta.ravel())
         np.testing.assert_allclose(T[:, :3, :3], expected, atol=ROUND_OFF)
         np.testing.assert_allclose(T[:, :3, 3], 0.0, atol=ROUND_OFF)
+
+
+def test_tool_pose_into_a_callers_buffer(model):
+    phi, theta = np.linspace(0, 6, 7), np.linspace(0, 3, 7)
+    out = np.full((7, 4, 4), np.nan)
+    result = model.tool_pose("edm", phi, theta, out=out)
+    assert result is out or np.shares_memory(result, out)
+    np.testing.assert_array_equal(out, model.tool_pose("edm", phi, theta))
+    with pytest.raises(ValueError, match="shape \\(7, 4, 4\\)"):
+        model.tool_pose("edm", phi, theta, out=np.empty((6, 4, 4)))
+    with pytest.raises(ValueError, match="float64"):
+        model.tool_pose("edm", phi, theta, out=np.empty((7, 4, 4), dtype=np.float32))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        model.tool_pose("edm", phi, theta, out=np.empty((4, 4, 7)).transpose(2, 0, 1))
