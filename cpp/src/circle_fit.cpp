@@ -39,7 +39,9 @@ Circle2D fit_circle_2d(const Eigen::Ref<const Eigen::Matrix2Xd>& points) {
   const Eigen::VectorXd rhs = p.colwise().squaredNorm().transpose();
 
   // eq. 27-29: SVD and pseudo-inverse.
-  const Eigen::JacobiSVD<Eigen::MatrixX3d> svd(design, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  // Thin U needs a dynamic column count (Eigen asserts it; release builds would silently misuse
+  // a fixed-size V), hence MatrixXd; V is the full 3 x 3 either way.
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(design), Eigen::ComputeThinU | Eigen::ComputeFullV);
   const Eigen::Vector3d& sv = svd.singularValues();
   require(sv(2) > kCircleCollinearTolerance * sv(0),
           "fit_circle_2d: points are collinear (or fewer than 3 are distinct), no circle passes "
