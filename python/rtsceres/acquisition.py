@@ -19,6 +19,19 @@ and measures, at every position, the EDM at two distances and the camera at thre
 `evaluation_grid` spans the full control space with the critical regions of Sec. 5 (theta near 0
 and theta in [3/4 pi, pi]) excluded by default; `record_grid` measures the same points there.
 
+Faces (Sec. 5 "Faces"): ``record(driver, faces=(1, 2))`` adds, after the face-I positions, the
+face-II positions of both sweeps, (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon,
+V_II = 400 gon - V_I), flagged ``face = 2`` in the Recording and keeping their sweep label. The
+geometric extraction needs the face-I sweeps (``recording.face_one()``: each sweep must hold the
+other control fixed); the refinement (`rtsceres.optimize`) uses every position of both faces,
+which is what separates collimation and tilting-axis effects from the rest of the model.
+
+Zoom levels: ``record(driver, zoom=k)`` records the camera points with zoom level k
+(``driver.backproject(..., zoom=k)``, intrinsics ``driver.zoom_camera(k)``); the Recording notes
+the level (``recording.zoom``). `rtsceres.zoom.record_zooms` records every level.
+
+Angles are checked to lie within two turns (|angle| <= 4 pi): larger values are degrees.
+
 The instrument (``driver``) needs ``measure_edm(phi, theta, d)``, ``backproject(phi, theta, u, v,
 d)`` that broadcast like numpy and return (..., 3) points, and a ``camera`` with a
 ``principal_point``: `rtsceres.VirtualRTS` is one; an adapter around a real instrument's SDK can
@@ -28,13 +41,16 @@ be another.
 from __future__ import annotations
 
 import math
-from typing import Protocol, Sequence, Tuple
+from typing import Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
-from rtsceres.recording import Recording
+from rtsceres.recording import FACES, Recording
 
 __all__ = ["Instrument", "record", "evaluation_grid", "record_grid", "DEFAULT_CRITICAL_ZENITH"]
+
+# Angles beyond two turns are degrees or gon passed as radians.
+_MAX_ANGLE = 4.0 * math.pi
 
 #: Default zenith margin of the critical region (Sec. 5): 5 degrees. Near the zenith Hz is
 #: ill-defined (the spherical model's pole); 5 degrees keeps the first theta row of the default
@@ -73,15 +89,72 @@ def _finite(x) -> bool:
         return False
 
 
-def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera) -> Recording:
+def _angle(value, key: str) -> float:
+    if isinstance(value, bool) or not _finite(value):
+        raise ValueError(f"{key} must be a finite angle in radians, got {value!r}")
+    x = float(value)
+    if abs(x) > _MAX_ANGLE:
+        raise ValueError(
+            f"{key} = {x!r} rad is more than two turns (4 pi): degrees passed as radians? use "
+            f"rtsceres.units.to_radians({x!r}, 'deg')"
+        )
+    return x
+
+
+def _check_driver(driver) -> None:
+    for method in ("measure_edm", "backproject"):
+        if not callable(getattr(driver, method, None)):
+            raise ValueError(
+                f"driver must offer the device API of Sec. 3.1.2 (measure_edm, backproject, camera); "
+                f"{type(driver).__name__} has no {method}()"
+            )
+
+
+def _zoom_options(driver, zoom, camera):
+    """(backproject keyword arguments, intrinsics, the zoom level to note in the Recording)."""
+    if zoom is None:
+        cam = getattr(driver, "camera", None) if camera is None else camera
+        levels = getattr(driver, "zoom_levels", 1)
+        noted = int(driver.zoom) if isinstance(levels, int) and levels > 1 else None
+        return {}, cam, noted
+    if isinstance(zoom, bool) or not isinstance(zoom, (int, np.integer)) or zoom < 1:
+        raise ValueError(f"zoom must be None or an integer zoom level >= 1, got {zoom!r}")
+    if not callable(getattr(driver, "zoom_camera", None)):
+        raise ValueError(f"zoom={zoom}: the driver {type(driver).__name__} has no zoom levels (no zoom_camera())")
+    cam = driver.zoom_camera(int(zoom)) if camera is None else camera
+    return {"zoom": int(zoom)}, cam, int(zoom)
+
+
+def _check_faces(faces) -> tuple:
+    try:
+        out = tuple(faces)
+    except TypeError:
+        raise ValueError(f"faces must be a sequence of 1 (face I) and/or 2 (face II), got {faces!r}") from None
+    if not out or any(isinstance(f, bool) or f not in FACES for f in out) or len(set(out)) != len(out):
+        raise ValueError(f"faces must be (1,), (2,), (1, 2) or (2, 1) (face I, face II), got {faces!r}")
+    return tuple(int(f) for f in out)
+
+
+def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera, face=None,
+             zoom=None) -> Recording:
+    _check_driver(driver)
     ed, cd, delta = _check_options(edm_distances, cam_distance, pixel_offset)
-    cam = driver.camera if camera is None else camera
+    extra, cam, noted_zoom = _zoom_options(driver, zoom, camera)
+    if cam is None or not hasattr(cam, "principal_point"):
+        raise ValueError("the driver reports no camera (with a principal_point); pass camera=CameraIntrinsics(...)")
     c = np.asarray(cam.principal_point, dtype=float).reshape(2)
     pixels = np.array([c, c + [delta, 0.0], c + [0.0, delta]])
     edm_points = np.asarray(driver.measure_edm(phi[:, None], theta[:, None], ed[None, :]), dtype=float)
     cam_points = np.asarray(
-        driver.backproject(phi[:, None], theta[:, None], pixels[None, :, 0], pixels[None, :, 1], cd), dtype=float
+        driver.backproject(phi[:, None], theta[:, None], pixels[None, :, 0], pixels[None, :, 1], cd, **extra),
+        dtype=float,
     )
+    for label, points, k in (("measure_edm", edm_points, ed.size), ("backproject", cam_points, 3)):
+        if points.size != phi.size * k * 3:
+            raise ValueError(
+                f"driver.{label} returned {points.shape} for {phi.size} positions x {k}; it must broadcast like "
+                "numpy and return (..., 3) points"
+            )
     return Recording(
         phi=phi,
         theta=theta,
@@ -92,6 +165,8 @@ def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offse
         cam_distance=cd,
         cam_points=cam_points.reshape(phi.size, 3, 3),
         camera=cam,
+        face=face,
+        zoom=noted_zoom,
     )
 
 
@@ -106,32 +181,56 @@ def record(
     phi_joint2: float = 0.0,
     joint2_range: Tuple[float, float] = (0.0, math.pi),
     camera=None,
+    faces: Sequence[int] = (1,),
+    zoom: Optional[int] = None,
 ) -> Recording:
     """Run the acquisition protocol of Sec. 3.1.2 / 4 (see the module docstring).
 
-    Returns a `Recording` with 2 n_per_joint positions: first the joint-1 sweep (sweep = 1,
-    theta = theta_joint1, phi = 2 pi k / n), then the joint-2 sweep (sweep = 2, phi = phi_joint2,
-    theta = linspace(*joint2_range, n)). n_per_joint >= 3 (a circle needs three points; the paper
-    uses 15). `camera` overrides the intrinsics taken from ``driver.camera``.
+    Returns a `Recording` with 2 n_per_joint positions per face: first the joint-1 sweep
+    (sweep = 1, theta = theta_joint1, phi = 2 pi k / n), then the joint-2 sweep (sweep = 2,
+    phi = phi_joint2, theta = linspace(*joint2_range, n)). n_per_joint >= 3 (a circle needs three
+    points; the paper uses 15). `camera` overrides the intrinsics taken from ``driver.camera``.
+    faces: (1,) (default, the paper's protocol), (1, 2) to add the face-II positions of both sweeps
+    ((phi + pi, 2 pi - theta) mod 2 pi, flagged face = 2, in the order given), or (2,).
+    zoom: the zoom level for the camera points (None: the driver's current one).
     """
     if isinstance(n_per_joint, bool) or not isinstance(n_per_joint, (int, np.integer)) or n_per_joint < 3:
         raise ValueError(f"n_per_joint must be an integer >= 3 (a circle needs three points), got {n_per_joint!r}")
-    for key, value in (("theta_joint1", theta_joint1), ("phi_joint2", phi_joint2)):
-        if not _finite(value):
-            raise ValueError(f"{key} must be a finite angle in radians, got {value!r}")
+    theta_joint1 = _angle(theta_joint1, "theta_joint1")
+    phi_joint2 = _angle(phi_joint2, "phi_joint2")
     try:
         lo, hi = (float(x) for x in joint2_range)
     except (TypeError, ValueError):
         raise ValueError(f"joint2_range must be (theta_start, theta_end) in radians, got {joint2_range!r}") from None
     if not (math.isfinite(lo) and math.isfinite(hi) and lo != hi):
         raise ValueError(f"joint2_range must be two different finite angles, got {joint2_range!r}")
+    lo, hi = _angle(lo, "joint2_range[0]"), _angle(hi, "joint2_range[1]")
+    faces = _check_faces(faces)
     n = int(n_per_joint)
     phi1 = 2.0 * math.pi * np.arange(n) / n
     theta2 = np.linspace(lo, hi, n)
-    phi = np.concatenate([phi1, np.full(n, float(phi_joint2))])
-    theta = np.concatenate([np.full(n, float(theta_joint1)), theta2])
-    sweep = np.repeat([1, 2], n)
-    return _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera)
+    phi_f1 = np.concatenate([phi1, np.full(n, phi_joint2)])
+    theta_f1 = np.concatenate([np.full(n, theta_joint1), theta2])
+    phi_parts, theta_parts = [], []
+    for f in faces:
+        if f == 1:
+            phi_parts.append(phi_f1)
+            theta_parts.append(theta_f1)
+        else:
+            phi_parts.append(_wrap(phi_f1 + math.pi))
+            theta_parts.append(_wrap(2.0 * math.pi - theta_f1))
+    phi = np.concatenate(phi_parts)
+    theta = np.concatenate(theta_parts)
+    sweep = np.tile(np.repeat([1, 2], n), len(faces))
+    face = np.repeat(faces, 2 * n)
+    return _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera, face=face,
+                    zoom=zoom)
+
+
+def _wrap(x: np.ndarray) -> np.ndarray:
+    """Angles in [0, 2 pi)."""
+    r = np.mod(x, 2.0 * math.pi)
+    return np.where(r >= 2.0 * math.pi, 0.0, r)
 
 
 def evaluation_grid(
@@ -158,8 +257,7 @@ def evaluation_grid(
     if n_theta < 2:
         raise ValueError(f"n_theta must be >= 2 to span [0, pi], got {n_theta}")
     for key, value in (("critical_zenith", critical_zenith), ("critical_nadir", critical_nadir)):
-        if not _finite(value):
-            raise ValueError(f"{key} must be a finite angle in radians, got {value!r}")
+        _angle(value, key)
     phi1 = 2.0 * math.pi * np.arange(int(n_phi)) / int(n_phi)
     theta1 = np.linspace(0.0, math.pi, int(n_theta))
     if exclude_critical:
@@ -185,9 +283,11 @@ def record_grid(
     cam_distance: float = 1.0,
     pixel_offset: float = 1.0,
     camera=None,
+    zoom: Optional[int] = None,
 ) -> Recording:
     """Measure like `record` (EDM at edm_distances, camera at c, c + (delta, 0), c + (0, delta))
-    at the positions (phi, theta) (broadcast together, flattened); sweep = 0 everywhere."""
+    at the positions (phi, theta) (broadcast together, flattened); sweep = 0 everywhere; face 1
+    for theta in [0, pi] (mod 2 pi), else 2; zoom as for `record`."""
     try:
         p, t = np.broadcast_arrays(np.asarray(phi, dtype=float), np.asarray(theta, dtype=float))
     except (TypeError, ValueError) as exc:
@@ -196,4 +296,11 @@ def record_grid(
     for key, arr in (("phi", p), ("theta", t)):
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{key} contains NaN or Inf")
-    return _measure(driver, p, t, np.zeros(p.size, dtype=np.int64), edm_distances, cam_distance, pixel_offset, camera)
+        if arr.size and float(np.max(np.abs(arr))) > _MAX_ANGLE:
+            raise ValueError(
+                f"{key} has an angle of {float(np.max(np.abs(arr))):.6g} rad, more than two turns (4 pi): degrees "
+                "passed as radians? convert with rtsceres.units.to_radians(x, 'deg')"
+            )
+    face = np.where(_wrap(t) <= math.pi, 1, 2)
+    return _measure(driver, p, t, np.zeros(p.size, dtype=np.int64), edm_distances, cam_distance, pixel_offset, camera,
+                    face=face, zoom=zoom)

@@ -48,8 +48,8 @@ A(phi) B(theta) pose0, independent of the C++ model); `ModelRTS` offers the same
 `KinematicModel` (truth, extracted, optimised, simplified) and aims with ``KinematicModel.aim``.
 
 Faces: face I has V = theta in [0, pi), face II in [pi, 2 pi) (``turn_to`` sets the face from
-theta). ``change_face()`` turns to (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon,
-V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same modulo 2 pi); on an imperfect
+theta; `face_of`). ``change_face()`` turns to `other_face`: (phi + pi, 2 pi - theta) mod 2 pi
+(Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same modulo 2 pi); on an imperfect
 instrument that pointing is near, not on, the previous line of sight. ``measure`` aims exactly in
 the current face, so the two faces of one target show the classic two-face signature of the
 instrument's errors: with a collimation error c (the EDM ray tilted by c from the perpendicular to
@@ -57,9 +57,42 @@ the tilting axis towards its -t end: z_EDM . t = -sin c, t = ``tilting_axis``) a
 error i (t raised by i out of the plane perpendicular to the standing axis a: asin(t . a) = i,
 ``nonperpendicularity``), (hz_I - (hz_II - pi)) / 2 = c / sin V + i cot V to first order.
 
-Noise (`GaussianNoise`) perturbs, inside each call, the pointing (phi, theta) by the encoder error,
-the EDM distance and the pixel; `truth` is always noise-free. ``measure`` aims exactly and reports
-the controls with the encoder error and the distance with the EDM error.
+The classic instrument errors (surveying terms)
+-----------------------------------------------
+Instead of axes and poses an instrument can be described by the errors a surveyor calibrates
+(constructor keywords, radians and metres; definitions, formulas and signs in
+`rtsceres.instrument_errors`): ``collimation`` c, ``tilt_axis`` i, ``vertical_index``,
+``vertical_axis_tilt`` (the compensator's residual) with ``vertical_axis_tilt_direction``,
+``edm_constant``, ``eccentricity`` (of the line of sight), ``axis_offset`` (of the tilting axis),
+``camera_offset`` and ``camera_rotation`` (relative to the telescope). Signs: readings = truth +
+error, i.e. Hz_I = Hz + c / sin V + i cot V (c > 0: the line of sight points left of the
+perpendicular to the tilting axis in face I; i > 0: the right end of the tilting axis is high),
+V_read = V + vertical_index, d_read = d + edm_constant. They are translated, in closed form,
+into the physical description above, and ``driver.instrument`` (an `InstrumentErrors`) reads
+them back from it; ``VirtualRTS.preset("survey")`` is a 1" instrument with typical values.
+
+Noise
+-----
+`GaussianNoise` (angles, EDM, pixels) or the richer `NoiseModel` (angles in arc seconds or mgon,
+EDM a mm + b ppm, pixels, isotropic coordinate noise, the API's output quantisation, gross errors
+at a given rate; "survey" = `NoiseModel.survey()`) perturbs, inside each call, the pointing
+(phi, theta) by the encoder error, the EDM distance and the pixel, then the returned points; all
+from one seeded numpy Generator (`reset_noise`). `truth` is always noise-free. ``measure`` aims
+exactly and reports the controls with the encoder error and the distance with the EDM error
+(rounded to the quanta, with gross distance errors).
+
+Zoom levels
+-----------
+``zooms=[(intrinsics, pose), ...]`` gives the camera several zoom levels (the paper's device has
+seven), each with its own intrinsics and camera pose; the tools "cam@zoom1" .. "cam@zoomK" of
+`truth` and `pose` (zoom 1 is also "cam"), ``backproject(..., zoom=k)``, a settable current
+``zoom`` that ``camera``, ``backproject`` and ``image_points`` use, ``zoom_camera(k)``. See
+`rtsceres.zoom` for recording, extraction and refinement per zoom.
+
+Input checks: control angles beyond two turns (|angle| > 4 pi) are rejected as degrees or gon
+passed as radians; instrument errors above 0.1 rad or a few cm as arc seconds or millimetres
+passed as radians or metres. Arguments are copied, never modified (only the `Scene` is shared
+on purpose: targets added to it become measurable).
 """
 
 from __future__ import annotations
@@ -67,17 +100,34 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import types
 from typing import Dict, NamedTuple, Optional, Tuple
 
 import numpy as np
 
 from rtsceres._core import CameraIntrinsics, DHJoint, KinematicModel
+from rtsceres.instrument_errors import InstrumentErrors, errors_from_geometry
 from rtsceres.scene import Scene
 
-__all__ = ["GaussianNoise", "VirtualRTS", "ModelRTS", "Measurement", "ImagePoints", "PRESETS"]
+__all__ = [
+    "GaussianNoise",
+    "NoiseModel",
+    "VirtualRTS",
+    "ModelRTS",
+    "Measurement",
+    "ImagePoints",
+    "CameraMount",
+    "PRESETS",
+    "SURVEY_ERRORS",
+    "MAX_CONTROL_ANGLE",
+    "other_face",
+    "face_of",
+    "survey_zooms",
+    "zoom_tool",
+]
 
 #: Names accepted by `VirtualRTS.preset`.
-PRESETS = ("ideal", "plt300")
+PRESETS = ("ideal", "plt300", "survey")
 
 # Tolerance for user-supplied rigid transforms: the same value as rtsceres.RIGID_TOLERANCE
 # (orthonormality of R, last row [0 0 0 1]).
@@ -261,6 +311,206 @@ def _default_camera() -> CameraIntrinsics:
 
 
 # ---------------------------------------------------------------------------------------------
+# angles, instrument errors, zoom levels, faces
+# ---------------------------------------------------------------------------------------------
+
+#: Control angles beyond +-4 pi rad (two turns) are rejected: they are surely degrees or gon
+#: passed as radians (the API accepts any angle within two turns and wraps it).
+MAX_CONTROL_ANGLE = 4.0 * math.pi
+_MAX_ANGLE = MAX_CONTROL_ANGLE
+# Instrument errors are small; an angle above this (rad, 5.7 degrees) is arc seconds, mgon or
+# degrees passed as radians, a length above _MAX_ERROR_LENGTH (m) millimetres passed as metres.
+_MAX_ERROR_ANGLE = 0.1
+_MAX_ERROR_LENGTH = {"edm_constant": 0.1, "eccentricity": 0.05, "axis_offset": 0.05, "camera_offset": 0.2}
+#: The most zoom levels an instrument may have.
+_MAX_ZOOMS = 64
+
+
+def _angles(value, name: str) -> np.ndarray:
+    """_as_array for control angles, rejecting |angle| > 4 pi (degrees passed as radians)."""
+    arr = _as_array(value, name)
+    if arr.size:
+        big = float(np.max(np.abs(arr)))
+        if big > _MAX_ANGLE:
+            raise ValueError(
+                f"{name} has an angle of {big:.6g} rad, more than two turns (4 pi): degrees or gon passed as "
+                f"radians? convert with rtsceres.units.to_radians(value, 'deg')"
+            )
+    return arr
+
+
+def _error_angle(value, name: str, limit: float = _MAX_ERROR_ANGLE) -> float:
+    if value is None:
+        return 0.0
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be an angle in radians, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an angle in radians, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name} is NaN or Inf; pass a finite angle in radians")
+    if abs(x) > limit:
+        raise ValueError(
+            f"{name} = {x!r} rad is implausibly large for an instrument error (|{name}| <= {limit} rad): arc "
+            f"seconds or mgon passed as radians? use rtsceres.units.to_radians({x!r}, 'arcsec')"
+        )
+    return x
+
+
+def _error_length(value, name: str) -> float:
+    if value is None:
+        return 0.0
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be a length in metres, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a length in metres, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name} is NaN or Inf; pass a finite length in metres")
+    limit = _MAX_ERROR_LENGTH[name]
+    if abs(x) > limit:
+        raise ValueError(
+            f"{name} = {x!r} m is implausibly large for an instrument error (<= {limit} m): "
+            f"millimetres passed as metres? {x!r} mm is {x * 1e-3!r} m"
+        )
+    return x
+
+
+def _error_lengths(value, name: str, n: int, angle: bool = False) -> np.ndarray:
+    if value is None:
+        return np.zeros(n)
+    try:
+        v = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {n} numbers, got {value!r}") from None
+    if v.shape != (n,):
+        raise ValueError(f"{name} must be {n} numbers, got {v.size}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} contains NaN or Inf: {v.tolist()}")
+    for x in v:
+        _error_angle(x, name) if angle else _error_length(x, name)
+    return v
+
+
+def _east_perpendicular(a: np.ndarray) -> np.ndarray:
+    """East made perpendicular to the standing axis a (North if a lies along East)."""
+    e = np.array([1.0, 0.0, 0.0]) - a[0] * a
+    if np.linalg.norm(e) < 1e-6:
+        e = np.array([0.0, 1.0, 0.0]) - a[1] * a
+    return e / np.linalg.norm(e)
+
+
+def _common_normal_foot(a: np.ndarray, pa: np.ndarray, t: np.ndarray, pt: np.ndarray) -> np.ndarray:
+    """The foot, on the line (pt, t), of the common normal with the line (pa, a); unit directions."""
+    b = float(a @ t)
+    r = pa - pt
+    d, e = float(a @ r), float(t @ r)
+    return pt + (e - b * d) / (1.0 - b * b) * t
+
+
+def _telescope_frame(t: np.ndarray, z: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """[x_T, y_T, z | C]: x_T = t made perpendicular to the line of sight z, y_T = z x x_T."""
+    z = z / np.linalg.norm(z)
+    x = t - (t @ z) * z
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, centre
+    return T
+
+
+class CameraMount(NamedTuple):
+    """A camera pose relative to a frame: offset (3 values, m) and rotation (rotation vector, 3
+    values, rad) in that frame's axes; None means zero. relative_to = "telescope": the telescope
+    frame [x_T, y_T, z | C] (`rtsceres.instrument_errors`; offset = right, down, forward);
+    "camera": the zoom-1 camera frame (for the other zoom levels: how the camera moves as it zooms)."""
+
+    offset: Optional[Tuple[float, float, float]] = None
+    rotation: Optional[Tuple[float, float, float]] = None
+    relative_to: str = "telescope"
+
+
+def zoom_tool(level: int) -> str:
+    """The tool name of zoom `level` in models and model files: "cam@zoom1", "cam@zoom2", ..."""
+    if isinstance(level, bool) or not isinstance(level, (int, np.integer)) or level < 1:
+        raise ValueError(f"a zoom level is an integer >= 1, got {level!r}")
+    return f"cam@zoom{int(level)}"
+
+
+_ARCSEC_RAD = math.pi / 648_000.0
+
+#: The classic errors of the "survey" preset (radians, metres; see `VirtualRTS.preset`), read-only.
+SURVEY_ERRORS = types.MappingProxyType(dict(
+    collimation=12.0 * _ARCSEC_RAD,
+    tilt_axis=-21.0 * _ARCSEC_RAD,
+    vertical_index=17.0 * _ARCSEC_RAD,
+    vertical_axis_tilt=1.5 * _ARCSEC_RAD,
+    vertical_axis_tilt_direction=math.radians(63.0),
+    edm_constant=2.4e-3,
+    eccentricity=(0.3e-3, -0.2e-3),
+    axis_offset=0.1e-3,
+    camera_offset=(0.3e-3, -0.3e-3, 0.0),
+    camera_rotation=(25.0 * _ARCSEC_RAD, -80.0 * _ARCSEC_RAD, 40.0 * _ARCSEC_RAD),
+))
+
+# Zoom levels of the survey preset: principal-point shift (px), the camera mount's change from
+# zoom 1 (rotation vector in arc seconds, forward shift of the projection centre in mm). A zoom
+# lens moves its projection centre and wobbles its principal ray as it zooms; the values are
+# plausible, not measured.
+_SURVEY_ZOOM_TABLE = (
+    ((0.0, 0.0), (0.0, 0.0, 0.0), 0.0),
+    ((1.3, -0.8), (4.0, -6.0, 10.0), 1.1),
+    ((2.1, -1.9), (9.0, -11.0, 18.0), 2.3),
+    ((3.4, -2.2), (13.0, -19.0, 31.0), 3.4),
+    ((4.0, -3.6), (20.0, -24.0, 40.0), 4.2),
+    ((5.2, -4.1), (26.0, -33.0, 52.0), 5.0),
+    ((6.5, -5.0), (31.0, -40.0, 66.0), 5.6),
+)
+
+
+def survey_zooms(levels: int = 7):
+    """The zoom levels of the "survey" preset: [(CameraIntrinsics, CameraMount or None), ...].
+
+    1280 x 960 px at every level; focal length 2600 px * 30^((k - 1) / 6) (1x to 30x over seven
+    levels: 2600 px to 78000 px); the principal point and the camera pose relative to zoom 1's
+    camera (`CameraMount` with relative_to="camera": the projection centre moves forward by up to
+    5.6 mm, the principal ray turns by up to ~85") change with the zoom as in
+    `_SURVEY_ZOOM_TABLE`. Zoom 1 is (the default camera, None): the instrument's own camera.
+    """
+    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not 1 <= levels <= 7:
+        raise ValueError(f"levels must be an integer 1 .. 7 (zoom levels of the survey preset), got {levels!r}")
+    out = []
+    for k in range(int(levels)):
+        (du, dv), rot, forward = _SURVEY_ZOOM_TABLE[k]
+        c = _default_camera()
+        f = c.fu * 30.0 ** (k / 6.0)
+        intr = CameraIntrinsics(fu=f, fv=f, cu=c.cu + du, cv=c.cv + dv, skew=0.0, width=c.width, height=c.height)
+        if k == 0:
+            out.append((intr, None))
+        else:
+            mount = CameraMount(offset=(0.0, 0.0, forward * 1e-3),
+                                rotation=tuple(float(x) * _ARCSEC_RAD for x in rot), relative_to="camera")
+            out.append((intr, mount))
+    return out
+
+
+def other_face(phi, theta):
+    """The controls of the same line of sight in the other face: ((phi + pi) mod 2 pi,
+    (2 pi - theta) mod 2 pi), Hz + 200 gon and V' = 400 gon - V (Sec. 5 "Faces"; the paper's
+    phi - pi, -theta is the same modulo 2 pi). Exact for an ideal instrument; on a real one the
+    line of sight differs by twice the collimation and index effects. Numpy broadcasting."""
+    p, t = _broadcast(phi=_angles(phi, "phi"), theta=_angles(theta, "theta"))
+    return _wrap(p + math.pi), _wrap(2.0 * math.pi - t)
+
+
+def face_of(theta):
+    """The face of zenith angles theta: 1 for theta in [0, pi) (mod 2 pi), 2 otherwise."""
+    t = _wrap(_angles(theta, "theta"))
+    return np.where(t < math.pi, 1, 2)
+
+
+# ---------------------------------------------------------------------------------------------
 # noise
 # ---------------------------------------------------------------------------------------------
 
@@ -294,6 +544,16 @@ class GaussianNoise:
                 raise ValueError(f"GaussianNoise.{name} must be a number, got {value!r}") from None
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"GaussianNoise.{name} must be a finite standard deviation >= 0, got {value}")
+            if name == "angle" and value > _MAX_ANGLE_STD:
+                raise ValueError(
+                    f"GaussianNoise.angle = {value} rad is implausibly large (> {_MAX_ANGLE_STD} rad): arc seconds, "
+                    "mgon or degrees passed as radians? convert with rtsceres.units.to_radians(x, 'arcsec')"
+                )
+            if name == "distance" and value > _MAX_LENGTH_NOISE:
+                raise ValueError(
+                    f"GaussianNoise.distance = {value} m is implausibly large (> {_MAX_LENGTH_NOISE} m): "
+                    "millimetres passed as metres?"
+                )
             object.__setattr__(self, name, value)
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"GaussianNoise.seed must be a non-negative integer, got {self.seed!r}")
@@ -302,6 +562,218 @@ class GaussianNoise:
     @property
     def is_zero(self) -> bool:
         return self.angle == 0.0 and self.distance == 0.0 and self.pixel == 0.0
+
+
+# A standard deviation of an angle above this (rad, 5.7 degrees) is not the noise of a surveying
+# instrument but, almost surely, arc seconds, mgon or degrees passed as radians.
+_MAX_ANGLE_STD = 0.1
+# Lengths (m) above this are millimetres passed as metres (std, quantum, gross-error size).
+_MAX_LENGTH_NOISE = 1.0
+
+
+def _noise_number(value, name: str, *, limit: Optional[float] = None, hint: str = "") -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"NoiseModel.{name} must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"NoiseModel.{name} must be a number, got {value!r}") from None
+    if not math.isfinite(x) or x < 0.0:
+        raise ValueError(f"NoiseModel.{name} must be finite and >= 0, got {x}")
+    if limit is not None and x > limit:
+        raise ValueError(f"NoiseModel.{name} = {x} is implausibly large (> {limit}){hint}")
+    return x
+
+
+def _one_of(name: str, values: Dict[str, Optional[float]], scale: Dict[str, float], **limits) -> float:
+    given = {k: v for k, v in values.items() if v is not None}
+    if len(given) > 1:
+        raise ValueError(f"NoiseModel: pass only one of {', '.join(given)} (they are the same {name} in other units)")
+    if not given:
+        return 0.0
+    key, value = next(iter(given.items()))
+    x = _noise_number(value, key) * scale[key]
+    if "limit" in limits and x > limits["limit"]:
+        raise ValueError(
+            f"NoiseModel.{key} = {value} is {x:.3g} in SI units, implausibly large (> {limits['limit']}): "
+            f"{limits.get('hint', '')}"
+        )
+    return x
+
+
+_ARCSEC = math.pi / 648_000.0
+_MGON = math.pi / 200_000.0
+
+
+class NoiseModel:
+    """Measurement noise and data defects of a simulated instrument, from a seeded numpy Generator.
+
+    Keyword-only; every quantity is stored in radians / metres / pixels, and the unit keywords
+    convert explicitly (pass at most one spelling of each quantity):
+
+    angle, angle_arcsec, angle_mgon:
+        standard deviation of the encoder error added to phi and to theta (independently), one
+        pair per pointing (as `GaussianNoise.angle`).
+    distance, distance_mm; distance_ppm:
+        EDM noise "a + b ppm": the standard deviation of the error added to an EDM distance d is
+        a + b 1e-6 |d| (a = distance in m, b = distance_ppm).
+    pixel:
+        standard deviation (px) of the error added to u and to v of `backproject` and
+        `image_points`.
+    coordinate, coordinate_mm:
+        isotropic Gaussian error (std per coordinate, m) added to every returned point (the noise
+        model the least-squares refinement assumes; useful for statistical tests).
+    quantum, quantum_mm:
+        output quantisation of the API: returned coordinates (and `measure`'s slope distance)
+        are rounded to multiples of quantum (e.g. 1e-4 m = 0.1 mm). 0: none.
+    angle_quantum, angle_quantum_arcsec, angle_quantum_mgon:
+        rounding of the angles `measure` reports (display resolution). 0: none.
+    outlier_rate, outlier_size, outlier_size_mm:
+        gross errors: each returned point is, with probability outlier_rate, displaced by
+        outlier_size (m) in a uniformly random direction (`measure`: the slope distance by
+        +-outlier_size).
+    seed:
+        seed of the numpy Generator; a driver reproduces its measurements exactly from it
+        (`reset_noise`).
+
+    Order inside one call: pointing error, distance / pixel error, the instrument's kinematics,
+    coordinate error, gross errors, quantisation. A `GaussianNoise` is the special case
+    ``NoiseModel(angle=g.angle, distance=g.distance, pixel=g.pixel, seed=g.seed)`` and draws the
+    same random numbers (`NoiseModel.coerce`).
+    """
+
+    __slots__ = ("angle", "distance", "distance_ppm", "pixel", "coordinate", "quantum", "angle_quantum",
+                 "outlier_rate", "outlier_size", "seed")
+
+    def __init__(
+        self,
+        *,
+        angle: Optional[float] = None,
+        angle_arcsec: Optional[float] = None,
+        angle_mgon: Optional[float] = None,
+        distance: Optional[float] = None,
+        distance_mm: Optional[float] = None,
+        distance_ppm: float = 0.0,
+        pixel: float = 0.0,
+        coordinate: Optional[float] = None,
+        coordinate_mm: Optional[float] = None,
+        quantum: Optional[float] = None,
+        quantum_mm: Optional[float] = None,
+        angle_quantum: Optional[float] = None,
+        angle_quantum_arcsec: Optional[float] = None,
+        angle_quantum_mgon: Optional[float] = None,
+        outlier_rate: float = 0.0,
+        outlier_size: Optional[float] = None,
+        outlier_size_mm: Optional[float] = None,
+        seed: int = 0,
+    ):
+        angle_hint = "did you pass arc seconds, mgon or degrees as radians? use angle_arcsec= or angle_mgon="
+        length_hint = "did you pass millimetres as metres? use the *_mm keyword"
+        s = object.__setattr__
+        s(self, "angle", _one_of("angle", dict(angle=angle, angle_arcsec=angle_arcsec, angle_mgon=angle_mgon),
+                                 dict(angle=1.0, angle_arcsec=_ARCSEC, angle_mgon=_MGON),
+                                 limit=_MAX_ANGLE_STD, hint=angle_hint))
+        s(self, "distance", _one_of("distance", dict(distance=distance, distance_mm=distance_mm),
+                                    dict(distance=1.0, distance_mm=1e-3), limit=_MAX_LENGTH_NOISE, hint=length_hint))
+        s(self, "distance_ppm", _noise_number(distance_ppm, "distance_ppm", limit=1e4, hint=" (parts per million)"))
+        s(self, "pixel", _noise_number(pixel, "pixel", limit=1e4, hint=" pixels"))
+        s(self, "coordinate", _one_of("coordinate", dict(coordinate=coordinate, coordinate_mm=coordinate_mm),
+                                      dict(coordinate=1.0, coordinate_mm=1e-3), limit=_MAX_LENGTH_NOISE,
+                                      hint=length_hint))
+        s(self, "quantum", _one_of("quantum", dict(quantum=quantum, quantum_mm=quantum_mm),
+                                   dict(quantum=1.0, quantum_mm=1e-3), limit=_MAX_LENGTH_NOISE, hint=length_hint))
+        s(self, "angle_quantum", _one_of(
+            "angle_quantum",
+            dict(angle_quantum=angle_quantum, angle_quantum_arcsec=angle_quantum_arcsec,
+                 angle_quantum_mgon=angle_quantum_mgon),
+            dict(angle_quantum=1.0, angle_quantum_arcsec=_ARCSEC, angle_quantum_mgon=_MGON),
+            limit=_MAX_ANGLE_STD, hint=angle_hint))
+        rate = _noise_number(outlier_rate, "outlier_rate")
+        if rate > 1.0:
+            raise ValueError(f"NoiseModel.outlier_rate is a probability in [0, 1], got {rate} (5 % is 0.05)")
+        s(self, "outlier_rate", rate)
+        s(self, "outlier_size", _one_of("outlier_size", dict(outlier_size=outlier_size, outlier_size_mm=outlier_size_mm),
+                                        dict(outlier_size=1.0, outlier_size_mm=1e-3), limit=100.0,
+                                        hint=length_hint))
+        if rate > 0.0 and self.outlier_size == 0.0:
+            raise ValueError("NoiseModel: outlier_rate > 0 needs the size of the gross errors, outlier_size (m) "
+                             "or outlier_size_mm")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"NoiseModel.seed must be a non-negative integer, got {seed!r}")
+        s(self, "seed", int(seed))
+
+    def __setattr__(self, name, value):
+        raise AttributeError("NoiseModel is immutable; use NoiseModel.replace(...)")
+
+    def _values(self) -> tuple:
+        return tuple(getattr(self, k) for k in self.__slots__)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, NoiseModel) and self._values() == other._values()
+
+    def __hash__(self) -> int:
+        return hash(self._values())
+
+    def __repr__(self) -> str:
+        parts = []
+        if self.angle:
+            parts.append(f"angle={self.angle / _ARCSEC:.4g}\"")
+        if self.distance or self.distance_ppm:
+            parts.append(f"distance={self.distance * 1e3:.4g} mm + {self.distance_ppm:.4g} ppm")
+        if self.pixel:
+            parts.append(f"pixel={self.pixel:.4g} px")
+        if self.coordinate:
+            parts.append(f"coordinate={self.coordinate * 1e3:.4g} mm")
+        if self.quantum:
+            parts.append(f"quantum={self.quantum * 1e3:.4g} mm")
+        if self.angle_quantum:
+            parts.append(f"angle_quantum={self.angle_quantum / _ARCSEC:.4g}\"")
+        if self.outlier_rate:
+            parts.append(f"outliers={self.outlier_rate:.4g} x {self.outlier_size * 1e3:.4g} mm")
+        parts.append(f"seed={self.seed}")
+        return f"NoiseModel({', '.join(parts)})"
+
+    def replace(self, **changes) -> "NoiseModel":
+        """A copy with some quantities changed (SI keywords or the unit spellings)."""
+        current = {k: getattr(self, k) for k in self.__slots__}
+        groups = {
+            "angle": ("angle_arcsec", "angle_mgon"), "distance": ("distance_mm",),
+            "coordinate": ("coordinate_mm",), "quantum": ("quantum_mm",),
+            "angle_quantum": ("angle_quantum_arcsec", "angle_quantum_mgon"), "outlier_size": ("outlier_size_mm",),
+        }
+        for key, spellings in groups.items():
+            if any(s in changes for s in spellings):
+                current.pop(key)
+        current.update(changes)
+        return NoiseModel(**current)
+
+    @property
+    def is_zero(self) -> bool:
+        """True if the model changes nothing (no noise, no quantisation, no outliers)."""
+        return all(getattr(self, k) == 0.0 for k in self.__slots__ if k != "seed")
+
+    @classmethod
+    def survey(cls, seed: int = 0) -> "NoiseModel":
+        """The noise of a 1" total station (ISO 17123-3 class): angles 1" (0.31 mgon) per reading,
+        EDM 1 mm + 1.5 ppm, target centring in the image 0.1 px, coordinates output at 0.1 mm,
+        angles displayed at 0.1"; no gross errors."""
+        return cls(angle_arcsec=1.0, distance_mm=1.0, distance_ppm=1.5, pixel=0.1, quantum_mm=0.1,
+                   angle_quantum_arcsec=0.1, seed=seed)
+
+    @classmethod
+    def coerce(cls, noise) -> Optional["NoiseModel"]:
+        """None, a NoiseModel, a GaussianNoise (converted, same random draws) or the name "survey"."""
+        if noise is None or isinstance(noise, NoiseModel):
+            return noise
+        if isinstance(noise, GaussianNoise):
+            return cls(angle=noise.angle, distance=noise.distance, pixel=noise.pixel, seed=noise.seed)
+        if isinstance(noise, str):
+            if noise == "survey":
+                return cls.survey()
+            raise ValueError(f"unknown noise preset {noise!r}; the only named noise is 'survey'")
+        raise ValueError(
+            f"noise must be a GaussianNoise, a NoiseModel, 'survey' or None, got {type(noise).__name__}"
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -345,6 +817,11 @@ def _scalar_angle(value, name: str) -> float:
         raise ValueError(f"{name} must be a single angle in radians, got {value!r}") from None
     if not math.isfinite(x):
         raise ValueError(f"{name} is NaN or Inf; pass a finite angle in radians")
+    if abs(x) > _MAX_ANGLE:
+        raise ValueError(
+            f"{name} = {x!r} rad is more than two turns (4 pi): degrees or gon passed as radians? convert with "
+            "rtsceres.units.to_radians(value, 'deg')"
+        )
     return x
 
 
@@ -368,22 +845,82 @@ class _InstrumentAPI:
     # -- noise ---------------------------------------------------------------------------------
 
     @property
-    def noise(self) -> Optional[GaussianNoise]:
+    def noise(self):
+        """The noise as given (a `GaussianNoise`, a `NoiseModel` or None)."""
         return self._noise
+
+    def _set_noise(self, noise) -> None:
+        self._noise_model = NoiseModel.coerce(noise)
+        self._noise = self._noise_model if isinstance(noise, str) else noise
 
     def reset_noise(self, seed: Optional[int] = None) -> None:
         """Restart the noise generator from `seed` (default: the noise's own seed)."""
         if seed is None:
-            seed = self._noise.seed if self._noise is not None else 0
+            seed = self._noise_model.seed if self._noise_model is not None else 0
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
         self._rng = np.random.default_rng(seed)
 
     def _pointing_noise(self, phi: np.ndarray, theta: np.ndarray):
-        if self._noise is None or self._noise.angle == 0.0:
+        nm = self._noise_model
+        if nm is None or nm.angle == 0.0:
             return phi, theta
         shape = np.broadcast_shapes(np.shape(phi), np.shape(theta))
-        ephi = self._rng.normal(0.0, self._noise.angle, size=shape)
-        etheta = self._rng.normal(0.0, self._noise.angle, size=shape)
+        ephi = self._rng.normal(0.0, nm.angle, size=shape)
+        etheta = self._rng.normal(0.0, nm.angle, size=shape)
         return phi + ephi, theta + etheta
+
+    def _distance_noise(self, d: np.ndarray) -> np.ndarray:
+        """d + the EDM error (a + b ppm)."""
+        nm = self._noise_model
+        if nm is None or (nm.distance == 0.0 and nm.distance_ppm == 0.0):
+            return d
+        if nm.distance_ppm == 0.0:
+            return d + self._rng.normal(0.0, nm.distance, size=d.shape)
+        std = nm.distance + 1e-6 * nm.distance_ppm * np.abs(d)
+        return d + std * self._rng.standard_normal(size=d.shape)
+
+    def _pixel_noise(self, u: np.ndarray, v: np.ndarray):
+        nm = self._noise_model
+        if nm is None or nm.pixel == 0.0:
+            return u, v
+        u = u + self._rng.normal(0.0, nm.pixel, size=u.shape)
+        v = v + self._rng.normal(0.0, nm.pixel, size=v.shape)
+        return u, v
+
+    def _output_noise(self, points: np.ndarray) -> np.ndarray:
+        """Coordinate noise, gross errors and quantisation of returned points (..., 3)."""
+        nm = self._noise_model
+        if nm is None:
+            return points
+        if nm.coordinate > 0.0:
+            points = points + self._rng.normal(0.0, nm.coordinate, size=points.shape)
+        if nm.outlier_rate > 0.0:
+            hit = self._rng.random(size=points.shape[:-1]) < nm.outlier_rate
+            direction = self._rng.normal(size=points.shape)
+            direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-300)
+            points = points + np.where(hit[..., None], nm.outlier_size * direction, 0.0)
+        if nm.quantum > 0.0:
+            points = np.round(points / nm.quantum) * nm.quantum
+        return points
+
+    def _measurement_noise(self, hz: np.ndarray, v: np.ndarray, distance: np.ndarray):
+        """The readings `measure` reports: encoder error on the angles, EDM error, gross errors on
+        the distance, rounding (angle_quantum, quantum)."""
+        hz, v = self._pointing_noise(hz, v)
+        distance = self._distance_noise(distance)
+        nm = self._noise_model
+        if nm is not None:
+            if nm.outlier_rate > 0.0:
+                hit = self._rng.random(size=distance.shape) < nm.outlier_rate
+                sign = np.where(self._rng.random(size=distance.shape) < 0.5, -1.0, 1.0)
+                distance = distance + np.where(hit, sign * nm.outlier_size, 0.0)
+            if nm.angle_quantum > 0.0:
+                hz = np.round(np.asarray(_wrap(hz)) / nm.angle_quantum) * nm.angle_quantum
+                v = np.round(np.asarray(_wrap(v)) / nm.angle_quantum) * nm.angle_quantum
+            if nm.quantum > 0.0:
+                distance = np.round(distance / nm.quantum) * nm.quantum
+        return hz, v, distance
 
     # -- scene and pointing state --------------------------------------------------------------
 
@@ -428,9 +965,7 @@ class _InstrumentAPI:
         name, xyz = self._scene.resolve(target)
         phi, theta, distance = self._aim(xyz.reshape(1, 3), self._face)
         self._phi, self._theta = float(phi[0]), float(theta[0])
-        hz, v = self._pointing_noise(phi, theta)
-        if self._noise is not None and self._noise.distance > 0.0:
-            distance = distance + self._rng.normal(0.0, self._noise.distance, size=distance.shape)
+        hz, v, distance = self._measurement_noise(phi, theta, distance)
         return Measurement(float(_wrap(hz[0])), float(_wrap(v[0])), float(distance[0]), self._face, name)
 
     def image_points(self, phi=None, theta=None) -> ImagePoints:
@@ -448,8 +983,9 @@ class _InstrumentAPI:
         phi_n, theta_n = self._pointing_noise(np.float64(phi), np.float64(theta))
         uv, distance, visible = self._project(float(phi_n), float(theta_n), points)
         uv, distance = uv[visible], distance[visible]
-        if self._noise is not None and self._noise.pixel > 0.0:
-            uv = uv + self._rng.normal(0.0, self._noise.pixel, size=uv.shape)
+        nm = self._noise_model
+        if nm is not None and nm.pixel > 0.0:
+            uv = uv + self._rng.normal(0.0, nm.pixel, size=uv.shape)
         return ImagePoints(tuple(n for n, ok in zip(names, visible) if ok), uv, distance)
 
 
@@ -463,19 +999,47 @@ class VirtualRTS(_InstrumentAPI):
 
     Parameters (keyword-only; metres, radians)
     ----------
+    The instrument is built in the order standing axis -> tilting axis -> instrument centre ->
+    line of sight (EDM) -> camera. Each step is given either physically or by the classic
+    instrument errors (definitions and signs: `rtsceres.instrument_errors`); within one step the two
+    spellings exclude each other (ValueError), across steps they combine (e.g. a physical
+    `vertical_axis` with a `tilt_axis` error). Everything not given is ideal.
+
     vertical_axis, vertical_axis_point:
-        direction (normalised here; about +z) and a point of the standing axis.
+        direction (normalised here; about +z) and a point of the standing axis (default: +z
+        through the origin). Or, instead of the direction: ``vertical_axis_tilt`` (rad, >= 0, the
+        compensator's residual tilt from the plumb line) towards the azimuth
+        ``vertical_axis_tilt_direction`` (rad, clockwise from North).
     tilting_axis, tilting_axis_point:
-        direction (normalised; about +x) and a point of the trunnion axis at phi = 0.
-    edm_pose0, cam_pose0:
-        4x4 rigid poses of the EDM and camera frames at phi = theta = 0 (default identity). Only
-        the EDM's origin and ray (z) are observable; its x axis is set to the camera x projected
-        onto the plane normal to the ray (the paper's convention, eq. 79), whatever roll
-        `edm_pose0` has.
+        direction (normalised; about +x) and a point of the trunnion axis at phi = 0. Or
+        ``tilt_axis`` (rad): the tilting-axis error i (East made perpendicular to the standing
+        axis, its right end raised by i), and ``axis_offset`` (m): the trunnion axis passes
+        axis_offset in front of the standing axis (the instrument centre is then
+        vertical_axis_point + axis_offset n, n = a x t / |a x t|).
+    edm_pose0:
+        4x4 rigid pose of the EDM frame at phi = theta = 0. Or: ``collimation`` c (rad),
+        ``vertical_index`` (rad), ``edm_constant`` (m, d_read - d_true), ``eccentricity``
+        (2 values, m: right, down in the telescope frame). Only the EDM's origin and ray (z) are
+        observable; its x axis is the camera x projected onto the plane normal to the ray (the
+        paper's convention, eq. 79), whatever roll is given.
+    cam_pose0:
+        4x4 rigid pose of the camera frame at phi = theta = 0. Or ``camera_offset`` (3 values, m)
+        and ``camera_rotation`` (rotation vector, 3 values, rad) relative to the telescope frame
+        [x_T, y_T, z | C] (module docstring of `rtsceres.instrument_errors`). Default: the
+        camera coaxial with the line of sight at the instrument centre (the identity for the
+        ideal instrument).
     camera:
         `rtsceres.CameraIntrinsics` (default: 1280 x 960 px, f = 2600 px, centred).
+    zooms:
+        optional zoom levels [(intrinsics, pose), ...], zoom 1 first (the paper's device has
+        seven; Sec. 5 "Optical Zoom Levels"). pose is a 4x4 camera pose at phi = theta = 0, a
+        `CameraMount` (offset and rotation relative to the telescope frame) or None (the camera
+        pose above). Zoom 1 is the "cam" tool; with zooms the camera tools "cam@zoom1" ...
+        "cam@zoomK" also exist (`truth`, `pose`, ``backproject(..., zoom=k)``). Excludes `camera`
+        (zoom 1's intrinsics are zooms[0][0]) and, if zooms[0] has a pose, cam_pose0 and the
+        camera errors.
     noise:
-        `GaussianNoise` or None (noise-free).
+        `GaussianNoise`, `NoiseModel`, "survey" (`NoiseModel.survey()`) or None (noise-free).
     name:
         a label for `repr` (presets set it).
     scene:
@@ -485,44 +1049,178 @@ class VirtualRTS(_InstrumentAPI):
     def __init__(
         self,
         *,
-        vertical_axis=(0.0, 0.0, 1.0),
-        vertical_axis_point=(0.0, 0.0, 0.0),
-        tilting_axis=(1.0, 0.0, 0.0),
-        tilting_axis_point=(0.0, 0.0, 0.0),
+        vertical_axis=None,
+        vertical_axis_point=None,
+        tilting_axis=None,
+        tilting_axis_point=None,
         edm_pose0=None,
         cam_pose0=None,
         camera: Optional[CameraIntrinsics] = None,
-        noise: Optional[GaussianNoise] = None,
+        noise=None,
         name: str = "custom",
         scene: Optional[Scene] = None,
+        collimation: Optional[float] = None,
+        tilt_axis: Optional[float] = None,
+        vertical_index: Optional[float] = None,
+        vertical_axis_tilt: Optional[float] = None,
+        vertical_axis_tilt_direction: Optional[float] = None,
+        edm_constant: Optional[float] = None,
+        eccentricity=None,
+        axis_offset: Optional[float] = None,
+        camera_offset=None,
+        camera_rotation=None,
+        zooms=None,
     ):
-        self._a = _unit(vertical_axis, "vertical_axis")
-        self._pv = _vector(vertical_axis_point, "vertical_axis_point")
-        self._t = _unit(tilting_axis, "tilting_axis")
-        self._pt = _vector(tilting_axis_point, "tilting_axis_point")
+        def conflict(physical, errors):
+            raise ValueError(
+                f"pass either {physical} or {' / '.join(errors)}: both describe the same part of the instrument"
+            )
+
+        # 1. standing axis
+        if vertical_axis is not None:
+            if vertical_axis_tilt is not None or vertical_axis_tilt_direction is not None:
+                conflict("vertical_axis", ["vertical_axis_tilt", "vertical_axis_tilt_direction"])
+            self._a = _unit(vertical_axis, "vertical_axis")
+        else:
+            tau = _error_angle(vertical_axis_tilt, "vertical_axis_tilt")
+            if tau < 0.0:
+                raise ValueError(
+                    f"vertical_axis_tilt is a magnitude >= 0 (rad), got {tau}; give the lean's azimuth in "
+                    "vertical_axis_tilt_direction"
+                )
+            psi = _error_angle(vertical_axis_tilt_direction, "vertical_axis_tilt_direction", limit=_MAX_ANGLE)
+            self._a = np.array([math.sin(tau) * math.sin(psi), math.sin(tau) * math.cos(psi), math.cos(tau)])
+        self._pv = _vector((0.0, 0.0, 0.0) if vertical_axis_point is None else vertical_axis_point,
+                           "vertical_axis_point")
+        a = self._a
+        # 2. tilting axis
+        if tilting_axis is not None:
+            if tilt_axis is not None:
+                conflict("tilting_axis", ["tilt_axis"])
+            self._t = _unit(tilting_axis, "tilting_axis")
+        else:
+            i = _error_angle(tilt_axis, "tilt_axis")
+            self._t = math.cos(i) * _east_perpendicular(a) + math.sin(i) * a
         if np.linalg.norm(np.cross(self._a, self._t)) < _MIN_AXIS_SINE:
             raise ValueError(
                 "tilting_axis is parallel to vertical_axis; an RTS needs two axes about 90 degrees apart"
             )
-        cam0 = _rigid(cam_pose0, "cam_pose0")
-        self._pose0 = {"edm": _edm_frame_from_camera(_rigid(edm_pose0, "edm_pose0"), cam0), "cam": cam0}
-        if camera is None:
-            camera = _default_camera()
-        if not isinstance(camera, CameraIntrinsics):
-            raise ValueError(f"camera must be an rtsceres.CameraIntrinsics, got {type(camera).__name__}")
-        self._camera = _copy_camera(camera)
-        if noise is not None and not isinstance(noise, GaussianNoise):
-            raise ValueError(f"noise must be a GaussianNoise or None, got {type(noise).__name__}")
-        self._noise = noise
+        t = self._t
+        # 3. instrument centre on the tilting axis
+        if tilting_axis_point is not None:
+            if axis_offset is not None:
+                conflict("tilting_axis_point", ["axis_offset"])
+            self._pt = _vector(tilting_axis_point, "tilting_axis_point")
+        else:
+            n = np.cross(a, t)
+            self._pt = self._pv + _error_length(axis_offset, "axis_offset") * n / np.linalg.norm(n)
+        centre = _common_normal_foot(a, self._pv, t, self._pt)
+        # 4. line of sight (EDM)
+        edm_errors = dict(collimation=collimation, vertical_index=vertical_index, edm_constant=edm_constant,
+                          eccentricity=eccentricity)
+        if edm_pose0 is not None:
+            if any(v is not None for v in edm_errors.values()):
+                conflict("edm_pose0", [k for k, v in edm_errors.items() if v is not None])
+            edm0 = _rigid(edm_pose0, "edm_pose0")
+        else:
+            c = _error_angle(collimation, "collimation")
+            index = _error_angle(vertical_index, "vertical_index")
+            k = _error_length(edm_constant, "edm_constant")
+            ecc = _error_lengths(eccentricity, "eccentricity", 2)
+            u = a - (a @ t) * t
+            u /= np.linalg.norm(u)
+            zi = math.cos(index) * u + math.sin(index) * np.cross(t, u)
+            z = math.cos(c) * zi - math.sin(c) * t
+            tel = _telescope_frame(t, z, centre)
+            edm0 = tel.copy()
+            edm0[:3, 3] = centre + ecc[0] * tel[:3, 0] + ecc[1] * tel[:3, 1] - k * z
+        if np.linalg.norm(np.cross(edm0[:3, 2], t)) < _MIN_AXIS_SINE:
+            raise ValueError("the EDM ray lies along the tilting axis; the telescope could not sight anything")
+        self._telescope = _telescope_frame(t, edm0[:3, 2], centre)
+        # 5. camera(s)
+        mount_given = camera_offset is not None or camera_rotation is not None
+        if cam_pose0 is not None:
+            if mount_given:
+                conflict("cam_pose0", ["camera_offset", "camera_rotation"])
+            cam0 = _rigid(cam_pose0, "cam_pose0")
+        else:
+            cam0 = self._mount(CameraMount(camera_offset, camera_rotation))
+        if zooms is not None:
+            if camera is not None:
+                raise ValueError("pass the intrinsics of zoom 1 as zooms[0], not also as camera")
+            levels = self._zoom_levels(zooms, cam0, explicit=cam_pose0 is not None or mount_given)
+            cam0 = levels[0][1]
+        else:
+            if camera is None:
+                camera = _default_camera()
+            if not isinstance(camera, CameraIntrinsics):
+                raise ValueError(f"camera must be an rtsceres.CameraIntrinsics, got {type(camera).__name__}")
+            levels = [(_copy_camera(camera), cam0)]
+        self._cameras = [c for c, _ in levels]
+        self._pose0 = {"edm": _edm_frame_from_camera(edm0, cam0), "cam": cam0}
+        if zooms is not None:
+            for level, (_, pose) in enumerate(levels, start=1):
+                self._pose0[zoom_tool(level)] = pose
+        self._zoom = 1
+        self._set_noise(noise)
         self._name = str(name)
         self.reset_noise()
         self._init_instrument(scene)
 
+    def _mount(self, mount: "CameraMount", camera0: Optional[np.ndarray] = None) -> np.ndarray:
+        """The camera pose at phi = theta = 0 of a mount (relative to the telescope frame, or to
+        the zoom-1 camera `camera0`)."""
+        offset = _error_lengths(mount.offset, "camera_offset", 3)
+        rotation = _error_lengths(mount.rotation, "camera_rotation", 3, angle=True)
+        if mount.relative_to == "telescope":
+            frame = self._telescope
+        elif mount.relative_to == "camera" and camera0 is not None:
+            frame = camera0
+        elif mount.relative_to == "camera":
+            raise ValueError("a CameraMount relative to the camera is only meaningful for the zoom levels 2 ..")
+        else:
+            raise ValueError(f"CameraMount.relative_to must be 'telescope' or 'camera', got {mount.relative_to!r}")
+        return frame @ _pose(_rotation_vector(rotation), offset)
+
+    def _zoom_levels(self, zooms, cam0: np.ndarray, explicit: bool):
+        try:
+            entries = list(zooms)
+        except TypeError:
+            raise ValueError("zooms must be a list of (CameraIntrinsics, pose) pairs, zoom 1 first") from None
+        if not entries:
+            raise ValueError("zooms is empty; pass at least one (CameraIntrinsics, pose) pair or None")
+        if len(entries) > _MAX_ZOOMS:
+            raise ValueError(f"zooms has {len(entries)} levels; at most {_MAX_ZOOMS} are supported")
+        out = []
+        for k, entry in enumerate(entries, start=1):
+            if isinstance(entry, CameraIntrinsics):
+                entry = (entry, None)
+            try:
+                intr, pose = entry
+            except (TypeError, ValueError):
+                raise ValueError(f"zooms[{k - 1}] must be a pair (CameraIntrinsics, pose or None), got {entry!r}") from None
+            if not isinstance(intr, CameraIntrinsics):
+                raise ValueError(f"zooms[{k - 1}][0] must be an rtsceres.CameraIntrinsics, got {type(intr).__name__}")
+            if pose is None:
+                T = cam0
+            elif isinstance(pose, CameraMount):
+                T = self._mount(pose, None if k == 1 else out[0][1])
+            else:
+                T = _rigid(pose, f"zooms[{k - 1}] pose")
+            if k == 1 and pose is not None and explicit:
+                raise ValueError("zoom 1's camera pose is given twice (zooms[0] and cam_pose0 / camera_offset / "
+                                 "camera_rotation); give it once")
+            out.append((_copy_camera(intr), T.copy()))
+        return out
+
     # -- constructors ------------------------------------------------------------------------
 
     @classmethod
-    def preset(cls, name: str, *, noise: Optional[GaussianNoise] = None, scene: Optional[Scene] = None) -> "VirtualRTS":
-        """A named instrument: one of `PRESETS`.
+    def preset(cls, name: str, *, noise=None, scene: Optional[Scene] = None, zooms=None) -> "VirtualRTS":
+        """A named instrument: one of `PRESETS`, noise-free unless `noise` is given, with one
+        camera unless `zooms` is given: an integer k (1 .. 7) for the first k zoom levels of
+        `survey_zooms` (the paper's device has seven; zoom 1 is the preset's own camera), or a list
+        as for the constructor.
 
         "ideal": both tools exactly spherical (eq. 90/91): axes z and x through the origin, tool
             poses identity; camera 1280 x 960 px, f = 2600 px, c = (639.5, 479.5).
@@ -543,12 +1241,25 @@ class VirtualRTS(_InstrumentAPI):
               plane normal to the EDM ray is exactly the spherical model's x, so the simplified
               model's method-B EDM error is round-off, as in Table 4 (3.8e-17 m);
             - intrinsics 1280 x 960 px, fu = fv = 2600 px, no skew, c = (639.5, 479.5).
+        "survey": a 1" total station with the classic errors at typical magnitudes (`SURVEY_ERRORS`,
+            in the units of a calibration certificate): collimation 12", tilting-axis error -21",
+            vertical index 17", a residual standing-axis tilt of 1.5" towards azimuth 63 deg, EDM
+            constant +2.4 mm, line-of-sight eccentricity (0.3, -0.2) mm, tilting-axis offset 0.1 mm, a
+            coaxial camera 0.3 mm right and 0.3 mm above the line of sight, rotated by
+            (25", -80", 40") (rotation vector). With ``zooms=7`` the seven zoom levels of
+            `survey_zooms` (f = 2600 px to 78000 px, each with its own principal point and camera
+            mount). Noise: e.g. ``noise="survey"`` (`NoiseModel.survey`).
         """
+        if zooms is not None and not isinstance(zooms, (list, tuple)):
+            zooms = survey_zooms(zooms)
         if name == "ideal":
-            drv = cls(name="ideal", noise=noise, scene=scene)
+            drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms)
         elif name == "plt300":
             R = _rotation_vector([0.0, -0.4e-3, 0.0]) @ _rotation_vector([0.12e-3, 0.0, 0.0])
-            drv = cls(cam_pose0=_pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene)
+            drv = cls(cam_pose0=_pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene,
+                      zooms=zooms)
+        elif name == "survey":
+            drv = cls(**SURVEY_ERRORS, name="survey", noise=noise, scene=scene, zooms=zooms)
         else:
             raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")
         return drv
@@ -659,13 +1370,12 @@ class VirtualRTS(_InstrumentAPI):
             scene=scene,
         )
 
-    def with_noise(self, noise: Optional[GaussianNoise]) -> "VirtualRTS":
-        """A copy of this instrument with `noise` (None: noise-free), its generator freshly seeded
-        (with a copy of the scene and the same pointing state)."""
+    def with_noise(self, noise) -> "VirtualRTS":
+        """A copy of this instrument with `noise` (`GaussianNoise`, `NoiseModel`, "survey" or None:
+        noise-free), its generator freshly seeded (with a copy of the scene and the same pointing
+        state and zoom)."""
         other = copy.copy(self)
-        if noise is not None and not isinstance(noise, GaussianNoise):
-            raise ValueError(f"noise must be a GaussianNoise or None, got {type(noise).__name__}")
-        other._noise = noise
+        other._set_noise(noise)
         other.reset_noise()
         return other
 
@@ -699,12 +1409,62 @@ class VirtualRTS(_InstrumentAPI):
 
     @property
     def cam_pose0(self) -> np.ndarray:
+        """The camera pose of zoom 1 at phi = theta = 0 (the "cam" tool)."""
         return self._pose0["cam"].copy()
 
     @property
+    def telescope_pose0(self) -> np.ndarray:
+        """The telescope frame [x_T, y_T, z | C] at phi = theta = 0 (`rtsceres.instrument_errors`)."""
+        return self._telescope.copy()
+
+    @property
+    def tools(self) -> Tuple[str, ...]:
+        """The tool names of `pose` and `truth`: "edm", "cam" and, with zoom levels, "cam@zoom1" ..."""
+        return tuple(self._pose0)
+
+    @property
     def camera(self) -> CameraIntrinsics:
-        """The intrinsics the device API reports (a copy): K, principal_point, width, height."""
-        return _copy_camera(self._camera)
+        """The intrinsics the device API reports for the current zoom (a copy): K,
+        principal_point, width, height."""
+        return _copy_camera(self._cameras[self._zoom - 1])
+
+    @property
+    def zoom_levels(self) -> int:
+        """Number of zoom levels (1 without `zooms`)."""
+        return len(self._cameras)
+
+    @property
+    def zoom(self) -> int:
+        """The current zoom level, 1 .. zoom_levels (settable, like a real instrument's API):
+        `camera`, `backproject` and `image_points` use it."""
+        return self._zoom
+
+    @zoom.setter
+    def zoom(self, level: int) -> None:
+        self._zoom = self._check_zoom(level)
+
+    def _check_zoom(self, level) -> int:
+        if isinstance(level, bool) or not isinstance(level, (int, np.integer)):
+            raise ValueError(f"zoom must be an integer level 1 .. {self.zoom_levels}, got {level!r}")
+        if not 1 <= int(level) <= self.zoom_levels:
+            raise ValueError(f"zoom level {level} does not exist; this instrument has levels 1 .. {self.zoom_levels}")
+        return int(level)
+
+    def zoom_camera(self, level: int) -> CameraIntrinsics:
+        """The intrinsics of zoom `level` (a copy)."""
+        return _copy_camera(self._cameras[self._check_zoom(level) - 1])
+
+    def _camera_tool(self, level: int) -> str:
+        return "cam" if level == 1 else zoom_tool(level)
+
+    @property
+    def instrument(self) -> "InstrumentErrors":
+        """The classic instrument errors of this instrument (collimation, tilt_axis,
+        vertical_index, vertical_axis_tilt, vertical_axis_tilt_direction, edm_constant,
+        eccentricity, axis_offset, camera_offset, camera_rotation, ...; radians and metres),
+        computed from its physical description with the definitions of `rtsceres.instrument_errors`.
+        For an instrument built from these keywords they are the configured values (to round-off)."""
+        return errors_from_geometry(self._a, self._pv, self._t, self._pt, self._pose0["edm"], self._pose0["cam"])
 
     @property
     def vertical_axis_tilt(self) -> float:
@@ -713,26 +1473,29 @@ class VirtualRTS(_InstrumentAPI):
 
     @property
     def nonperpendicularity(self) -> float:
-        """asin(t . a) (rad): the trunnion axis' deviation from perpendicular to the standing axis."""
+        """asin(t . a) (rad): the trunnion axis' deviation from perpendicular to the standing axis
+        (the tilting-axis error ``instrument.tilt_axis``)."""
         return math.asin(max(-1.0, min(1.0, float(self._t @ self._a))))
 
     @property
     def axis_offset(self) -> float:
-        """Length (m) of the common normal of the two axes (0 if they intersect)."""
+        """Length (m) of the common normal of the two axes (0 if they intersect); the signed value is
+        ``instrument.axis_offset``."""
         n = np.cross(self._a, self._t)
         return abs(float((self._pt - self._pv) @ n)) / float(np.linalg.norm(n))
 
     # -- the instrument's kinematics (its own implementation) --------------------------------
 
     def pose(self, tool: str, phi, theta) -> np.ndarray:
-        """True pose A(phi) B(theta) pose0 of tool "edm" or "cam", shape (..., 4, 4). Noise-free.
+        """True pose A(phi) B(theta) pose0 of a tool ("edm", "cam", or "cam@zoomk"), shape
+        (..., 4, 4). Noise-free.
 
         Not part of the device API of Sec. 3.1.2 (a real instrument does not report it); for tests
         and visualisation.
         """
         if tool not in self._pose0:
-            raise ValueError(f"unknown tool {tool!r}; the instrument has 'edm' and 'cam'")
-        phi, theta = _broadcast(phi=phi, theta=theta)
+            raise ValueError(f"unknown tool {tool!r}; the instrument has {', '.join(map(repr, self._pose0))}")
+        phi, theta = _broadcast(phi=_angles(phi, "phi"), theta=_angles(theta, "theta"))
         return self._pose(tool, phi, theta)
 
     def _pose(self, tool: str, phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
@@ -744,39 +1507,41 @@ class VirtualRTS(_InstrumentAPI):
         """F_EDM (eq. 11): the point at distance d (m) along the EDM ray, in the reference frame.
 
         phi, theta, d broadcast like numpy; scalars give shape (3,), arrays (..., 3). With noise,
-        the pointing and the distance are perturbed (see `GaussianNoise`).
+        the pointing and the distance are perturbed, then the returned point (coordinate noise,
+        gross errors, quantisation; see `NoiseModel`).
         """
-        phi_a, theta_a, d_a = _as_array(phi, "phi"), _as_array(theta, "theta"), _as_array(d, "d")
+        phi_a, theta_a, d_a = _angles(phi, "phi"), _angles(theta, "theta"), _as_array(d, "d")
         _, _, d_b = _broadcast(phi=phi_a, theta=theta_a, d=d_a)  # validates, gives the full shape
         phi_n, theta_n = self._pointing_noise(phi_a, theta_a)  # one error pair per pointing
         phi_b, theta_b = np.broadcast_to(phi_n, d_b.shape), np.broadcast_to(theta_n, d_b.shape)
-        if self._noise is not None and self._noise.distance > 0.0:
-            d_b = d_b + self._rng.normal(0.0, self._noise.distance, size=d_b.shape)
+        d_b = self._distance_noise(d_b)
         T = self._pose("edm", phi_b, theta_b)
-        return T[..., :3, 3] + d_b[..., None] * T[..., :3, 2]
+        return self._output_noise(T[..., :3, 3] + d_b[..., None] * T[..., :3, 2])
 
-    def backproject(self, phi, theta, u, v, d) -> np.ndarray:
+    def backproject(self, phi, theta, u, v, d, zoom: Optional[int] = None) -> np.ndarray:
         """F_CAM (eq. 12, 96): the point at ray length d (m) from the camera centre on the view ray
-        of pixel (u, v), in the reference frame.
+        of pixel (u, v), in the reference frame, for the camera of zoom level `zoom` (default: the
+        current `zoom`).
 
         The camera-frame direction is K^-1 [u, v, 1] normalised. All arguments broadcast; scalars
-        give shape (3,), arrays (..., 3). With noise, the pointing and the pixel are perturbed.
+        give shape (3,), arrays (..., 3). With noise, the pointing and the pixel are perturbed,
+        then the returned point.
         """
+        level = self._zoom if zoom is None else self._check_zoom(zoom)
         args = {k: _as_array(x, k) for k, x in dict(phi=phi, theta=theta, u=u, v=v, d=d).items()}
+        _angles(args["phi"], "phi"), _angles(args["theta"], "theta")
         _, _, u_b, v_b, d_b = _broadcast(**args)
         phi_n, theta_n = self._pointing_noise(args["phi"], args["theta"])  # one error pair per pointing
         phi_b, theta_b = np.broadcast_to(phi_n, d_b.shape), np.broadcast_to(theta_n, d_b.shape)
-        if self._noise is not None and self._noise.pixel > 0.0:
-            u_b = u_b + self._rng.normal(0.0, self._noise.pixel, size=u_b.shape)
-            v_b = v_b + self._rng.normal(0.0, self._noise.pixel, size=v_b.shape)
-        c = self._camera
+        u_b, v_b = self._pixel_noise(u_b, v_b)
+        c = self._cameras[level - 1]
         # K^-1 [u v 1]: K is upper triangular, so y first, then x.
         y = (v_b - c.cv) / c.fv
         x = (u_b - c.cu - c.skew * y) / c.fu
         ray = np.stack([x, y, np.ones_like(x)], axis=-1)
         ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
-        T = self._pose("cam", phi_b, theta_b)
-        return T[..., :3, 3] + d_b[..., None] * np.einsum("...ij,...j->...i", T[..., :3, :3], ray)
+        T = self._pose(self._camera_tool(level), phi_b, theta_b)
+        return self._output_noise(T[..., :3, 3] + d_b[..., None] * np.einsum("...ij,...j->...i", T[..., :3, :3], ray))
 
     # -- aiming and imaging with the physical kinematics (for the instrument API) -------------
 
@@ -881,11 +1646,11 @@ class VirtualRTS(_InstrumentAPI):
     def _project(self, phi: float, theta: float, points: np.ndarray):
         """Pixels (N, 2) (NaN behind the camera), ray lengths (N,) and visibility of points in the
         camera at (phi, theta), with the instrument's own pose and pinhole K."""
-        T = self._pose("cam", np.asarray(phi, dtype=float), np.asarray(theta, dtype=float))
+        T = self._pose(self._camera_tool(self._zoom), np.asarray(phi, dtype=float), np.asarray(theta, dtype=float))
         l = (points - T[:3, 3]) @ T[:3, :3]
         distance = np.linalg.norm(l, axis=-1)
         front = l[:, 2] > 0.0
-        c = self._camera
+        c = self._cameras[self._zoom - 1]
         with np.errstate(divide="ignore", invalid="ignore"):
             x, y = l[:, 0] / l[:, 2], l[:, 1] / l[:, 2]
         uv = np.stack([c.fu * x + c.skew * y + c.cu, c.fv * y + c.cv], axis=-1)
@@ -964,7 +1729,8 @@ class VirtualRTS(_InstrumentAPI):
     def truth(self) -> KinematicModel:
         """The exact `rtsceres.KinematicModel` of this instrument (noise-free), derived in closed
         form from the physical axes (see `dh_frames` for the derivation). Tools "edm" and "cam",
-        cameras {"cam": intrinsics}."""
+        cameras {"cam": intrinsics}; with zoom levels also the tools and cameras "cam@zoom1" ..
+        "cam@zoomK" (zoom 1 = "cam")."""
         f = self.dh_frames()
         base, q1, q2 = f["base"], f["q1"], f["q2"]
         x1, y1, z1 = base[:3, 0], base[:3, 1], base[:3, 2]
@@ -979,7 +1745,10 @@ class VirtualRTS(_InstrumentAPI):
         flange0 = base @ _dh_link(j1.d, j1.gamma_offset, j1.a, j1.alpha) @ _dh_link(0.0, 0.0, 0.0, 0.0)
         inv = _rigid_inverse(flange0)
         tools = {k: inv @ T for k, T in self._pose0.items()}
-        return KinematicModel(base=base, joints=[j1, j2], tools=tools, cameras={"cam": _copy_camera(self._camera)})
+        cameras = {"cam": _copy_camera(self._cameras[0])}
+        if len(self._pose0) > 2:
+            cameras.update({zoom_tool(k): _copy_camera(c) for k, c in enumerate(self._cameras, start=1)})
+        return KinematicModel(base=base, joints=[j1, j2], tools=tools, cameras=cameras)
 
     # -- misc ----------------------------------------------------------------------------------
 
@@ -989,7 +1758,8 @@ class VirtualRTS(_InstrumentAPI):
         other = VirtualRTS.__new__(VirtualRTS)
         other.__dict__.update(self.__dict__)
         other._pose0 = {k: v.copy() for k, v in self._pose0.items()}
-        other._camera = _copy_camera(self._camera)
+        other._cameras = [_copy_camera(c) for c in self._cameras]
+        other._telescope = self._telescope.copy()
         other._rng = copy.deepcopy(self._rng)
         other._scene = self._scene.copy()
         return other
@@ -1008,12 +1778,13 @@ class VirtualRTS(_InstrumentAPI):
                 f"{k}_offset={g(float(np.linalg.norm(T[:3, 3] - self._pt)))} m, "
                 f"{k}_rotation={g(_rotation_angle(T[:3, :3]))} rad"
             )
-        c = self._camera
+        c = self._cameras[0]
+        zooms = f", zoom levels={len(self._cameras)} (current {self._zoom})" if len(self._cameras) > 1 else ""
         return (
             f"VirtualRTS({self._name}: vertical_axis_tilt={g(self.vertical_axis_tilt)} rad, "
             f"nonperpendicularity={g(self.nonperpendicularity)} rad, axis_offset={g(self.axis_offset)} m, "
             f"{', '.join(tools)}, camera={c.width}x{c.height} px f=({g(c.fu)}, {g(c.fv)}) "
-            f"c=({g(c.cu)}, {g(c.cv)}) skew={g(c.skew)}, noise={self._noise!r})"
+            f"c=({g(c.cu)}, {g(c.cv)}) skew={g(c.skew)}{zooms}, noise={self._noise!r})"
         )
 
 
@@ -1030,8 +1801,9 @@ class ModelRTS(_InstrumentAPI):
     ``image_points``) on a `rtsceres.scene.Scene`, aiming with ``KinematicModel.aim`` (C++).
 
     model: the kinematic model (copied); edm_tool / cam_tool: its tool names (the camera tool needs
-    intrinsics for ``backproject`` / ``image_points`` / ``camera``); noise: `GaussianNoise` or
-    None, with the same meaning as for `VirtualRTS`; scene: `Scene` (default empty).
+    intrinsics for ``backproject`` / ``image_points`` / ``camera``; "cam@zoom3" selects a zoom
+    level of a model with zoom tools); noise: `GaussianNoise`, `NoiseModel`, "survey" or None, with
+    the same meaning as for `VirtualRTS`; scene: `Scene` (default empty).
     """
 
     def __init__(
@@ -1039,7 +1811,7 @@ class ModelRTS(_InstrumentAPI):
         model: KinematicModel,
         *,
         scene: Optional[Scene] = None,
-        noise: Optional[GaussianNoise] = None,
+        noise=None,
         edm_tool: str = "edm",
         cam_tool: str = "cam",
         name: str = "model",
@@ -1050,11 +1822,9 @@ class ModelRTS(_InstrumentAPI):
             raise ValueError(f"a total station model has 2 joints (phi, theta); this one has {model.dof}")
         if edm_tool not in model.tools:
             raise ValueError(f"the model has no tool {edm_tool!r}; it has {', '.join(model.tools) or '(none)'}")
-        if noise is not None and not isinstance(noise, GaussianNoise):
-            raise ValueError(f"noise must be a GaussianNoise or None, got {type(noise).__name__}")
         self._model = model.copy()
         self._edm, self._cam = str(edm_tool), str(cam_tool)
-        self._noise = noise
+        self._set_noise(noise)
         self._name = str(name)
         self.reset_noise()
         self._init_instrument(scene)
@@ -1076,7 +1846,7 @@ class ModelRTS(_InstrumentAPI):
             raise ValueError(f"the model has no camera intrinsics for tool {self._cam!r}")
         return _copy_camera(cameras[self._cam])
 
-    def with_noise(self, noise: Optional[GaussianNoise]) -> "ModelRTS":
+    def with_noise(self, noise) -> "ModelRTS":
         """A copy of this simulator with `noise`, its generator freshly seeded (and a copy of the scene)."""
         other = ModelRTS(self._model, scene=self._scene.copy(), noise=noise, edm_tool=self._edm,
                          cam_tool=self._cam, name=self._name)
@@ -1084,25 +1854,42 @@ class ModelRTS(_InstrumentAPI):
         return other
 
     def measure_edm(self, phi, theta, d) -> np.ndarray:
-        """F_EDM (eq. 11) of the model, with the noise of `GaussianNoise` like `VirtualRTS.measure_edm`."""
-        phi_a, theta_a, d_a = _as_array(phi, "phi"), _as_array(theta, "theta"), _as_array(d, "d")
+        """F_EDM (eq. 11) of the model, with noise like `VirtualRTS.measure_edm`."""
+        phi_a, theta_a, d_a = _angles(phi, "phi"), _angles(theta, "theta"), _as_array(d, "d")
         _, _, d_b = _broadcast(phi=phi_a, theta=theta_a, d=d_a)
         phi_n, theta_n = self._pointing_noise(phi_a, theta_a)
         phi_b, theta_b = np.broadcast_to(phi_n, d_b.shape), np.broadcast_to(theta_n, d_b.shape)
-        if self._noise is not None and self._noise.distance > 0.0:
-            d_b = d_b + self._rng.normal(0.0, self._noise.distance, size=d_b.shape)
-        return self._model.edm_point(phi_b, theta_b, d_b, tool=self._edm)
+        d_b = self._distance_noise(d_b)
+        return self._output_noise(self._model.edm_point(phi_b, theta_b, d_b, tool=self._edm))
 
-    def backproject(self, phi, theta, u, v, d) -> np.ndarray:
-        """F_CAM (eq. 12, 96) of the model, with noise like `VirtualRTS.backproject`."""
+    def backproject(self, phi, theta, u, v, d, zoom: Optional[int] = None) -> np.ndarray:
+        """F_CAM (eq. 12, 96) of the model, with noise like `VirtualRTS.backproject`. zoom=k uses the
+        model's tool "cam@zoomk" (zoom 1 of a model without zoom tools: "cam") instead of cam_tool."""
+        tool = self._cam if zoom is None else self._zoom_tool(zoom)
         args = {k: _as_array(x, k) for k, x in dict(phi=phi, theta=theta, u=u, v=v, d=d).items()}
+        _angles(args["phi"], "phi"), _angles(args["theta"], "theta")
         _, _, u_b, v_b, d_b = _broadcast(**args)
         phi_n, theta_n = self._pointing_noise(args["phi"], args["theta"])
         phi_b, theta_b = np.broadcast_to(phi_n, d_b.shape), np.broadcast_to(theta_n, d_b.shape)
-        if self._noise is not None and self._noise.pixel > 0.0:
-            u_b = u_b + self._rng.normal(0.0, self._noise.pixel, size=u_b.shape)
-            v_b = v_b + self._rng.normal(0.0, self._noise.pixel, size=v_b.shape)
-        return self._model.backproject(phi_b, theta_b, u_b, v_b, d_b, tool=self._cam)
+        u_b, v_b = self._pixel_noise(u_b, v_b)
+        return self._output_noise(self._model.backproject(phi_b, theta_b, u_b, v_b, d_b, tool=tool))
+
+    def _zoom_tool(self, zoom) -> str:
+        if isinstance(zoom, bool) or not isinstance(zoom, (int, np.integer)) or zoom < 1:
+            raise ValueError(f"zoom must be an integer level >= 1, got {zoom!r}")
+        name = zoom_tool(int(zoom))
+        if name in self._model.tools:
+            return name
+        if zoom == 1:
+            return self._cam
+        raise ValueError(f"the model has no tool {name!r} for zoom level {zoom}; it has {', '.join(self._model.tools)}")
+
+    def zoom_camera(self, level: int) -> CameraIntrinsics:
+        """The intrinsics of zoom `level` (tool "cam@zoomk", or cam_tool for level 1 without zoom tools)."""
+        tool = self._zoom_tool(level)
+        if tool not in self._model.cameras:
+            raise ValueError(f"the model has no camera intrinsics for tool {tool!r}")
+        return _copy_camera(self._model.cameras[tool])
 
     def _aim(self, P: np.ndarray, face: int):
         phi, theta, distance = self._model.aim(_targets_array(P), tool=self._edm, face=face)

@@ -11,11 +11,20 @@ Per control position i = 0..N-1 (angles in rad, lengths in m, pixels in px):
     cam_distance                 ray length of the back-projections (protocol: 1)
     cam_points (N, Dp, 3)        F_CAM(phi_i, theta_i, u_j, v_j, cam_distance)   (eq. 12, 96)
     camera                       the rtsceres.CameraIntrinsics the device API reports
+    face (N,) int                1 = face I, 2 = face II (default all 1; `record(..., faces=(1, 2))`
+                                 adds the face-II positions (phi + pi, 2 pi - theta) of both sweeps,
+                                 keeping their sweep label)
+    zoom                         the zoom level the camera points were recorded at (int >= 1), or
+                                 None (an instrument without zoom levels)
+
+Angles must lie within two turns (|phi|, |theta| <= 4 pi): larger values are degrees or gon.
 
 Files
 -----
 ``save_npz`` / ``load_npz``: one numpy archive with the arrays above (plus ``format_version`` and
-``camera`` = [fu, fv, skew, cu, cv, width, height]); no pickles.
+``camera`` = [fu, fv, skew, cu, cv, width, height]); no pickles. Format version 2 adds ``face``
+and ``zoom`` (0 = None); a recording with only face-I positions and no zoom is written as version 1,
+which older readers understand, and version-1 archives load with face = 1, zoom = None.
 
 ``save_csv`` / ``load_csv``: a long format with one row per measured point, meant also for
 recordings exported from a real instrument's SDK. Example::
@@ -36,6 +45,11 @@ recordings exported from a real instrument's SDK. Example::
     0,1,0.0,1.5707963267948966,edm,,,1.0,0.0,1.0,6.123233995736766e-17
     0,1,0.0,1.5707963267948966,edm,,,2.0,0.0,2.0,1.2246467991473532e-16
     0,1,0.0,1.5707963267948966,cam,639.5,479.5,1.0,...
+
+Format version 2 (written when a position is in face II or a zoom level is set) has the column
+line ``position,sweep,face,phi,theta,tool,u,v,d,x,y,z`` (face = 1 or 2, the same on all rows of a
+position) and an optional header line ``# zoom: k``; version-1 files (no face column) load with
+face = 1.
 
 Header lines start with ``#`` and hold ``key: value`` pairs. Required: the format version line and
 the camera intrinsics fu, fv, skew, cu, cv, width, height (pixels; width/height 0 = unknown).
@@ -69,14 +83,24 @@ import numpy as np
 
 from rtsceres._core import CameraIntrinsics
 
-__all__ = ["Recording", "CSV_FORMAT_VERSION", "NPZ_FORMAT_VERSION", "CSV_COLUMNS"]
+__all__ = ["Recording", "CSV_FORMAT_VERSION", "NPZ_FORMAT_VERSION", "CSV_COLUMNS", "CSV_COLUMNS_V2", "FACES"]
 
-CSV_FORMAT_VERSION = 1
-NPZ_FORMAT_VERSION = 1
+#: The newest formats (older versions are read too, and written when they hold the data).
+CSV_FORMAT_VERSION = 2
+NPZ_FORMAT_VERSION = 2
+_CSV_VERSIONS = (1, 2)
+_NPZ_VERSIONS = (1, 2)
+#: Column line of CSV format version 1 (face-I recordings).
 CSV_COLUMNS = ("position", "sweep", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
+#: Column line of CSV format version 2 (with the face of each position).
+CSV_COLUMNS_V2 = ("position", "sweep", "face", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
 _CSV_MAGIC = "rtsceres recording, format version:"
 _CAMERA_KEYS = ("fu", "fv", "skew", "cu", "cv", "width", "height")
 _SWEEPS = (0, 1, 2)
+#: Face labels: 1 = face I, 2 = face II.
+FACES = (1, 2)
+# Control angles beyond two turns are degrees or gon passed as radians.
+_MAX_ANGLE = 4.0 * math.pi
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -93,6 +117,24 @@ def _float_array(value, name: str, ndim: int, last: Optional[int] = None) -> np.
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(f"Recording.{name} contains NaN or Inf (first at index {tuple(int(i) for i in bad)})")
     return arr
+
+
+def _int_labels(value, name: str, n: int, allowed, meaning: str, default: int) -> np.ndarray:
+    """An (n,) int64 array of labels from `allowed` (None: all `default`)."""
+    if value is None:
+        return np.full(n, default, dtype=np.int64)
+    try:
+        arr = np.array(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"Recording.{name} must be an array of integers {meaning}") from exc
+    if arr.shape != (n,):
+        raise ValueError(f"Recording.{name} must have shape ({n},) like phi, got {arr.shape}")
+    if arr.size and not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise ValueError(f"Recording.{name} must hold integers {meaning}, got dtype {arr.dtype}")
+    if arr.size and not np.all(np.isin(arr, allowed)):
+        bad = arr[~np.isin(arr, allowed)][0]
+        raise ValueError(f"Recording.{name} values must be {meaning}, got {bad!r}")
+    return arr.astype(np.int64)
 
 
 def _copy_camera(c: CameraIntrinsics) -> CameraIntrinsics:
@@ -113,8 +155,9 @@ def _open_for_writing(path: PathLike, overwrite: bool, binary: bool):
 class Recording:
     """Measurements of the acquisition protocol at N control positions (see the module docstring).
 
-    All arrays are copied to float64 (sweep to int64) and validated: consistent shapes, finite
-    values, sweep values in {0, 1, 2}, cam_distance > 0, a CameraIntrinsics camera.
+    All arrays are copied to float64 (sweep and face to int64) and validated: consistent shapes,
+    finite values, angles within two turns, sweep values in {0, 1, 2}, face values in {1, 2},
+    cam_distance > 0, a CameraIntrinsics camera, zoom None or an integer >= 1.
     """
 
     phi: np.ndarray
@@ -126,10 +169,19 @@ class Recording:
     cam_distance: float
     cam_points: np.ndarray
     camera: CameraIntrinsics
+    face: Optional[np.ndarray] = None
+    zoom: Optional[int] = None
 
     def __post_init__(self):
         self.phi = _float_array(self.phi, "phi", 1)
         self.theta = _float_array(self.theta, "theta", 1)
+        for key in ("phi", "theta"):
+            arr = getattr(self, key)
+            if arr.size and float(np.max(np.abs(arr))) > _MAX_ANGLE:
+                raise ValueError(
+                    f"Recording.{key} has an angle of {float(np.max(np.abs(arr))):.6g} rad, more than two turns "
+                    "(4 pi): degrees or gon passed as radians? convert with rtsceres.units.to_radians(x, 'deg')"
+                )
         n = self.phi.shape[0]
         if self.theta.shape != (n,):
             raise ValueError(f"Recording.theta has {self.theta.shape[0]} values but phi has {n}")
@@ -147,6 +199,11 @@ class Recording:
                 f"Recording.sweep values must be 1 (joint-1 sweep), 2 (joint-2 sweep) or 0 (other), got {bad!r}"
             )
         self.sweep = sweep.astype(np.int64)
+        self.face = _int_labels(self.face, "face", n, FACES, "1 (face I) or 2 (face II)", default=1)
+        if self.zoom is not None:
+            if isinstance(self.zoom, bool) or not isinstance(self.zoom, (int, np.integer)) or self.zoom < 1:
+                raise ValueError(f"Recording.zoom must be None or an integer zoom level >= 1, got {self.zoom!r}")
+            self.zoom = int(self.zoom)
         self.edm_distances = _float_array(self.edm_distances, "edm_distances", 1)
         self.edm_points = _float_array(self.edm_points, "edm_points", 3, 3)
         de = self.edm_distances.shape[0]
@@ -184,11 +241,28 @@ class Recording:
     def __len__(self) -> int:
         return self.n_positions
 
-    def sweep_indices(self, k: int) -> np.ndarray:
-        """Indices of the positions of sweep k (1: joint 1, 2: joint 2, 0: other)."""
+    def sweep_indices(self, k: int, face: Optional[int] = None) -> np.ndarray:
+        """Indices of the positions of sweep k (1: joint 1, 2: joint 2, 0: other), of one face
+        (1, 2) or of both (None)."""
         if k not in _SWEEPS:
             raise ValueError(f"sweep must be 1 (joint 1), 2 (joint 2) or 0 (other), got {k!r}")
-        return np.flatnonzero(self.sweep == k)
+        mask = self.sweep == k
+        if face is not None:
+            if face not in FACES:
+                raise ValueError(f"face must be 1, 2 or None, got {face!r}")
+            mask &= self.face == face
+        return np.flatnonzero(mask)
+
+    @property
+    def faces(self) -> tuple:
+        """The faces present, e.g. (1,) or (1, 2)."""
+        return tuple(int(f) for f in np.unique(self.face))
+
+    def face_one(self) -> "Recording":
+        """The face-I positions: what the geometric extraction (`rtsceres.extract`) needs, since
+        each of its sweeps must hold the other control fixed. The refinement
+        (`rtsceres.optimize`) takes the whole recording, both faces."""
+        return self.select(self.face == 1)
 
     def select(self, mask) -> "Recording":
         """The sub-recording of the positions in `mask` (a boolean mask of length N or indices)."""
@@ -214,12 +288,17 @@ class Recording:
             cam_distance=self.cam_distance,
             cam_points=self.cam_points[idx],
             camera=self.camera,
+            face=self.face[idx],
+            zoom=self.zoom,
         )
 
     def __repr__(self) -> str:
         counts = ", ".join(f"sweep {k}: {int(np.sum(self.sweep == k))}" for k in _SWEEPS if np.any(self.sweep == k))
+        if np.any(self.face == 2):
+            counts += f"; face II: {int(np.sum(self.face == 2))}"
+        zoom = f", zoom={self.zoom}" if self.zoom is not None else ""
         return (
-            f"Recording({self.n_positions} positions ({counts or 'none'}), "
+            f"Recording({self.n_positions} positions ({counts or 'none'}){zoom}, "
             f"edm_distances={self.edm_distances.tolist()}, pixels={self.pixels.tolist()}, "
             f"cam_distance={self.cam_distance!r}, camera={self.camera!r})"
         )
@@ -229,10 +308,14 @@ class Recording:
     def save_npz(self, path: PathLike, overwrite: bool = False) -> None:
         """Write a numpy archive at `path` exactly (the name is used as given; no suffix added)."""
         c = self.camera
+        extra = {}
+        if self._needs_version_2():
+            extra = dict(face=self.face, zoom=np.int64(0 if self.zoom is None else self.zoom))
         with _open_for_writing(path, overwrite, binary=True) as f:
             np.savez(
                 f,
-                format_version=np.int64(NPZ_FORMAT_VERSION),
+                format_version=np.int64(2 if extra else 1),
+                **extra,
                 phi=self.phi,
                 theta=self.theta,
                 sweep=self.sweep,
@@ -267,10 +350,22 @@ class Recording:
         if missing:
             raise ValueError(f"{name}: missing field(s) {', '.join(missing)}; not an rtsceres .npz recording")
         version = data["format_version"]
-        if version.shape != () or version.dtype.kind not in "iu" or int(version) != NPZ_FORMAT_VERSION:
+        if version.shape != () or version.dtype.kind not in "iu" or int(version) not in _NPZ_VERSIONS:
             raise ValueError(
-                f"{name}: format_version {version!r} is not supported (this is version {NPZ_FORMAT_VERSION})"
+                f"{name}: format_version {version.tolist()!r} is not supported (this reader knows versions "
+                f"{', '.join(map(str, _NPZ_VERSIONS))})"
             )
+        face, zoom = None, None
+        if int(version) >= 2:
+            missing = [k for k in ("face", "zoom") if k not in data]
+            if missing:
+                raise ValueError(f"{name}: format version 2 needs the field(s) {', '.join(missing)}")
+            if data["face"].dtype.kind not in "iu":
+                raise ValueError(f"{name}: field face must hold integers 1, 2, got dtype {data['face'].dtype}")
+            z = data["zoom"]
+            if z.shape != () or z.dtype.kind not in "iu" or int(z) < 0:
+                raise ValueError(f"{name}: field zoom must be an integer scalar >= 0 (0 = no zoom level)")
+            face, zoom = data["face"], (int(z) or None)
         cam = data["camera"]
         if cam.shape != (7,) or cam.dtype.kind not in "fiu" or not np.all(np.isfinite(cam)):
             raise ValueError(f"{name}: field camera must be 7 finite numbers [fu, fv, skew, cu, cv, width, height]")
@@ -288,9 +383,14 @@ class Recording:
                 cam_distance=float(data["cam_distance"]),
                 cam_points=data["cam_points"],
                 camera=camera,
+                face=face,
+                zoom=zoom,
             )
         except ValueError as exc:
             raise ValueError(f"{name}: {exc}") from None
+
+    def _needs_version_2(self) -> bool:
+        return bool(np.any(self.face != 1)) or self.zoom is not None
 
     # -- csv -------------------------------------------------------------------------------------
 
@@ -298,17 +398,21 @@ class Recording:
         """Write the long CSV format of the module docstring (exact floats via repr)."""
         r = repr
         c = self.camera
-        lines: List[str] = [f"# {_CSV_MAGIC} {CSV_FORMAT_VERSION}"]
+        v2 = self._needs_version_2()
+        lines: List[str] = [f"# {_CSV_MAGIC} {2 if v2 else 1}"]
         lines += [f"# {k}: {r(float(getattr(c, k)))}" for k in ("fu", "fv", "skew", "cu", "cv")]
         lines += [f"# width: {int(c.width)}", f"# height: {int(c.height)}"]
         lines.append(f"# positions: {self.n_positions}")
         lines.append("# edm_distances: " + " ".join(r(float(d)) for d in self.edm_distances))
         lines.append("# pixels: " + " ".join(r(float(x)) for x in self.pixels.reshape(-1)))
         lines.append(f"# cam_distance: {r(self.cam_distance)}")
-        lines.append(",".join(CSV_COLUMNS))
+        if self.zoom is not None:
+            lines.append(f"# zoom: {self.zoom}")
+        lines.append(",".join(CSV_COLUMNS_V2 if v2 else CSV_COLUMNS))
         cd = r(self.cam_distance)
         for i in range(self.n_positions):
-            head = f"{i},{int(self.sweep[i])},{r(float(self.phi[i]))},{r(float(self.theta[i]))}"
+            face = f",{int(self.face[i])}" if v2 else ""
+            head = f"{i},{int(self.sweep[i])}{face},{r(float(self.phi[i]))},{r(float(self.theta[i]))}"
             for j, d in enumerate(self.edm_distances):
                 x, y, z = (r(float(v)) for v in self.edm_points[i, j])
                 lines.append(f"{head},edm,,,{r(float(d))},{x},{y},{z}")
@@ -328,6 +432,8 @@ class Recording:
                 text = f.read()
         except UnicodeDecodeError as exc:
             raise ValueError(f"{name} is not a UTF-8 text file ({exc})") from None
+        except IsADirectoryError:
+            raise ValueError(f"{name} is a directory, not a recording CSV file") from None
         return _parse_csv(text, name)
 
 
@@ -396,16 +502,19 @@ def _parse_csv(text: str, name: str) -> Recording:
             continue
         if columns_line is None:
             columns = tuple(c.strip() for c in line.split(","))
-            if columns != CSV_COLUMNS:
+            version = version_line[0] if version_line is not None else None
+            expected = {"1": [CSV_COLUMNS], "2": [CSV_COLUMNS_V2]}.get(version, [CSV_COLUMNS, CSV_COLUMNS_V2])
+            if columns not in expected:
                 raise ValueError(
-                    f"{name}, line {lineno}: expected the column line {','.join(CSV_COLUMNS)!r}, got {line!r}"
+                    f"{name}, line {lineno}: expected the column line "
+                    f"{' or '.join(repr(','.join(c)) for c in expected)}, got {line!r}"
                 )
             columns_line = lineno
             continue
         fields = [c.strip() for c in line.split(",")]
-        if len(fields) != len(CSV_COLUMNS):
+        if len(fields) != len(columns):
             raise ValueError(
-                f"{name}, line {lineno}: {len(fields)} fields, expected {len(CSV_COLUMNS)} ({','.join(CSV_COLUMNS)}); "
+                f"{name}, line {lineno}: {len(fields)} fields, expected {len(columns)} ({','.join(columns)}); "
                 "truncated or malformed row"
             )
         rows.append((lineno, fields))
@@ -417,10 +526,10 @@ def _parse_csv(text: str, name: str) -> Recording:
 
     if version_line is None:
         raise ValueError(f"{name}: missing the header line '# {_CSV_MAGIC} {CSV_FORMAT_VERSION}'")
-    if version_line[0] != str(CSV_FORMAT_VERSION):
+    if version_line[0] not in {str(v) for v in _CSV_VERSIONS}:
         raise ValueError(
             f"{name}, line {version_line[1]}: format version {version_line[0]!r} is not supported "
-            f"(this is version {CSV_FORMAT_VERSION})"
+            f"(this reader knows versions {', '.join(map(str, _CSV_VERSIONS))})"
         )
     cam_values = {}
     for k in _CAMERA_KEYS:
@@ -453,32 +562,44 @@ def _parse_csv(text: str, name: str) -> Recording:
         h_n = _parse_int(value, f"{name}, line {lineno}", "positions")
 
     # group rows by position
+    col = {c: k for k, c in enumerate(columns)} if columns_line is not None else {}
+    has_face = "face" in col
     positions: Dict[int, dict] = {}
     for lineno, f in rows:
         where = f"{name}, line {lineno}"
-        i = _parse_int(f[0], where, "position")
+
+        def field(key):
+            return f[col[key]]
+
+        i = _parse_int(field("position"), where, "position")
         if i < 0:
             raise ValueError(f"{where}: field position = {i} must be >= 0")
-        sweep = _parse_int(f[1], where, "sweep")
+        sweep = _parse_int(field("sweep"), where, "sweep")
         if sweep not in _SWEEPS:
             raise ValueError(f"{where}: field sweep = {sweep} must be 0, 1 or 2")
-        phi = _parse_float(f[2], where, "phi")
-        theta = _parse_float(f[3], where, "theta")
-        tool = f[4]
-        d = _parse_float(f[7], where, "d")
-        xyz = [_parse_float(f[8 + k], where, "xyz"[k]) for k in range(3)]
-        p = positions.setdefault(i, {"sweep": sweep, "phi": phi, "theta": theta, "line": lineno, "edm": [], "cam": []})
-        if (p["sweep"], p["phi"], p["theta"]) != (sweep, phi, theta):
-            raise ValueError(
-                f"{where}: sweep/phi/theta differ from the first row of position {i} (line {p['line']})"
-            )
+        face = 1
+        if has_face:
+            face = _parse_int(field("face"), where, "face")
+            if face not in FACES:
+                raise ValueError(f"{where}: field face = {face} must be 1 (face I) or 2 (face II)")
+        phi = _parse_float(field("phi"), where, "phi")
+        theta = _parse_float(field("theta"), where, "theta")
+        tool = field("tool")
+        d = _parse_float(field("d"), where, "d")
+        xyz = [_parse_float(field(k), where, k) for k in "xyz"]
+        p = positions.setdefault(
+            i, {"sweep": sweep, "face": face, "phi": phi, "theta": theta, "line": lineno, "edm": [], "cam": []}
+        )
+        if (p["sweep"], p["face"], p["phi"], p["theta"]) != (sweep, face, phi, theta):
+            what = "sweep/face/phi/theta" if has_face else "sweep/phi/theta"
+            raise ValueError(f"{where}: {what} differ from the first row of position {i} (line {p['line']})")
         if tool == "edm":
-            if f[5] or f[6]:
+            if field("u") or field("v"):
                 raise ValueError(f"{where}: fields u, v must be empty on an edm row")
             p["edm"].append((d, xyz, lineno))
         elif tool == "cam":
-            u = _parse_float(f[5], where, "u")
-            v = _parse_float(f[6], where, "v")
+            u = _parse_float(field("u"), where, "u")
+            v = _parse_float(field("v"), where, "v")
             p["cam"].append((u, v, d, xyz, lineno))
         else:
             raise ValueError(f"{where}: field tool = {tool!r} must be 'edm' or 'cam'")
@@ -508,12 +629,19 @@ def _parse_csv(text: str, name: str) -> Recording:
     else:
         cam_distance = 1.0  # no camera rows anywhere: the value is irrelevant
 
+    zoom = None
+    if "zoom" in header:
+        value, lineno = header["zoom"]
+        zoom = _parse_int(value, f"{name}, line {lineno}", "zoom")
+        if zoom < 1:
+            raise ValueError(f"{name}, line {lineno}: zoom = {zoom} must be a zoom level >= 1")
     phi, theta, sweep = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+    face = np.ones(n, dtype=np.int64)
     edm_points = np.empty((n, len(edm_distances), 3))
     cam_points = np.empty((n, len(pixels), 3))
     for i in range(n):
         p = positions[i]
-        phi[i], theta[i], sweep[i] = p["phi"], p["theta"], p["sweep"]
+        phi[i], theta[i], sweep[i], face[i] = p["phi"], p["theta"], p["sweep"], p["face"]
         ds = [e[0] for e in p["edm"]]
         if ds != list(edm_distances):
             raise ValueError(
@@ -539,7 +667,7 @@ def _parse_csv(text: str, name: str) -> Recording:
         return Recording(
             phi=phi, theta=theta, sweep=sweep, edm_distances=np.array(edm_distances, dtype=float),
             edm_points=edm_points, pixels=np.array(pixels, dtype=float).reshape(-1, 2), cam_distance=cam_distance,
-            cam_points=cam_points, camera=camera,
+            cam_points=cam_points, camera=camera, face=face, zoom=zoom,
         )
     except ValueError as exc:
         raise ValueError(f"{name}: {exc}") from None

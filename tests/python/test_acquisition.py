@@ -159,3 +159,29 @@ def test_record_grid():
         record_grid(drv, np.zeros(3), np.zeros(4))
     with pytest.raises(ValueError, match="theta contains NaN"):
         record_grid(drv, 0.0, float("nan"))
+
+
+def test_record_rejects_degrees_and_non_instruments():
+    drv = VirtualRTS.preset("ideal")
+    for kw in (dict(theta_joint1=90.0), dict(phi_joint2=-360.0), dict(joint2_range=(0.0, 180.0))):
+        with pytest.raises(ValueError, match="two turns"):
+            record(drv, **kw)
+    with pytest.raises(ValueError, match="two turns"):
+        record_grid(drv, np.array([0.0, 350.0]), 1.0)
+    with pytest.raises(ValueError, match="two turns"):
+        evaluation_grid(critical_nadir=135.0)
+    with pytest.raises(ValueError, match="device API.*no measure_edm"):
+        record(object())
+
+    class Broken(TruthInstrument):  # returns one point whatever the shape of the input
+        def measure_edm(self, phi, theta, d):
+            return np.zeros(3)
+
+    with pytest.raises(ValueError, match="must broadcast like numpy"):
+        record(Broken(drv.truth, drv.camera))
+
+
+def test_record_grid_labels_faces_by_theta():
+    drv = VirtualRTS.preset("ideal")
+    rec = record_grid(drv, [0.0, 1.0, 2.0, 3.0], [0.5, pi, 4.0, -1.0])
+    np.testing.assert_array_equal(rec.face, [1, 1, 2, 2])

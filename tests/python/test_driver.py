@@ -451,3 +451,84 @@ def test_repr_and_properties():
     # properties are copies
     drv.edm_pose0[0, 3] = 1.0
     assert drv.edm_pose0[0, 3] == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# surveying keywords, the survey preset and hardening
+# --------------------------------------------------------------------------------------------
+
+ARCSEC = pi / 648000
+
+
+def test_error_keywords_build_the_ideal_instrument_by_default():
+    ideal, zero = VirtualRTS.preset("ideal"), VirtualRTS(collimation=0.0, tilt_axis=0.0, edm_constant=0.0)
+    for tool in ("edm", "cam"):
+        np.testing.assert_array_equal(zero.pose(tool, 0.3, 1.2), ideal.pose(tool, 0.3, 1.2))
+    np.testing.assert_array_equal(ideal.telescope_pose0, np.eye(4))
+    e = ideal.instrument
+    assert e.collimation == e.tilt_axis == e.vertical_index == e.edm_constant == 0.0
+
+
+def test_survey_preset():
+    drv = VirtualRTS.preset("survey")
+    e = drv.instrument
+    assert e.collimation == pytest.approx(12 * ARCSEC, abs=1e-15)
+    assert e.vertical_axis_tilt_direction == pytest.approx(math.radians(63.0), abs=1e-9)
+    assert drv.zoom_levels == 1 and VirtualRTS.preset("survey", zooms=7).zoom_levels == 7
+    assert drv.noise is None and VirtualRTS.preset("survey", noise="survey").noise.angle == pytest.approx(ARCSEC)
+    # the truth stays inside the paper's +-1 cm translation bounds
+    model = drv.truth
+    translations = np.concatenate([model.base[:3, 3], [model.joints[0].d, model.joints[0].a],
+                                   model.tools["edm"][:3, 3], model.tools["cam"][:3, 3]])
+    assert np.max(np.abs(translations)) <= 1e-2
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [
+        (dict(vertical_axis=(0, 0, 1), vertical_axis_tilt=1e-5), "either vertical_axis or vertical_axis_tilt"),
+        (dict(tilting_axis=(1, 0, 0), tilt_axis=1e-5), "either tilting_axis or tilt_axis"),
+        (dict(tilting_axis_point=(0, 0, 0), axis_offset=1e-4), "either tilting_axis_point or axis_offset"),
+        (dict(edm_pose0=np.eye(4), collimation=1e-5), "either edm_pose0 or collimation"),
+        (dict(cam_pose0=np.eye(4), camera_rotation=(0, 0, 1e-4)), "either cam_pose0 or camera_offset"),
+        (dict(collimation=12.0), "arc seconds .* passed as radians"),  # 12" given as 12 rad
+        (dict(vertical_index=0.5), "implausibly large"),
+        (dict(edm_constant=2.4), "millimetres passed as metres"),  # 2.4 mm given as 2.4 m
+        (dict(eccentricity=(0.3, 0.0)), "millimetres"),
+        (dict(eccentricity=(1e-4,)), "eccentricity must be 2 numbers"),
+        (dict(camera_offset=(0.0, float("nan"), 0.0)), "NaN"),
+        (dict(vertical_axis_tilt=-1e-5), "magnitude >= 0"),
+        (dict(vertical_axis_tilt_direction=400.0), "implausibly large"),
+        (dict(collimation="12\""), "angle in radians"),
+    ],
+)
+def test_error_keywords_are_validated(kw, message):
+    with pytest.raises(ValueError, match=message):
+        VirtualRTS(**kw)
+
+
+def test_angles_in_degrees_are_rejected():
+    drv = VirtualRTS.preset("survey")
+    for call in (lambda: drv.measure_edm(90.0 * 2, 45.0, 1.0), lambda: drv.backproject(0.0, 100.0, 0, 0, 1.0),
+                 lambda: drv.pose("edm", 360.0, 0.0), lambda: drv.turn_to(180.0, 90.0),
+                 lambda: drv.image_points(0.0, 95.0), lambda: rtsceres.driver.other_face(200.0, 1.0)):
+        with pytest.raises(ValueError, match="two turns.*degrees"):
+            call()
+    # two turns are fine (the API wraps angles)
+    drv.measure_edm(4 * pi - 1e-9, -4 * pi + 1e-9, 1.0)
+
+
+def test_inputs_are_not_modified():
+    pose = np.eye(4)
+    pose[:3, 3] = [1e-3, 0.0, 0.0]
+    axis = np.array([0.0, 0.0, 2.0])
+    phi = np.array([0.1, 0.2])
+    before = (pose.copy(), axis.copy(), phi.copy())
+    drv = VirtualRTS(cam_pose0=pose, vertical_axis=axis)
+    drv.measure_edm(phi, 1.0, 2.0)
+    drv.backproject(phi, 1.0, 3.0, 4.0, 2.0)
+    rtsceres.driver.other_face(phi, 1.0)
+    for a, b in zip((pose, axis, phi), before):
+        np.testing.assert_array_equal(a, b)
+    drv.cam_pose0[0, 3] = 5.0  # properties are copies
+    assert drv.cam_pose0[0, 3] == 1e-3

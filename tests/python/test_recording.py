@@ -264,3 +264,60 @@ def test_malformed_csv_names_the_line_or_field(rec, tmp_path):
     binary.write_bytes(b"\xff\xfe\x00\x01")
     with pytest.raises(ValueError, match="UTF-8"):
         Recording.load_csv(binary)
+
+
+def test_face_zoom_and_angle_validation():
+    make(face=[1, 2, 2, 1], zoom=3)  # valid
+    for kw, message in [
+        (dict(face=[1, 2, 3, 1]), "face values must be 1 \\(face I\\) or 2"),
+        (dict(face=[1, 2]), "face must have shape \\(4,\\)"),
+        (dict(zoom=0), "zoom must be None or an integer"),
+        (dict(zoom=1.5), "zoom must be None or an integer"),
+        (dict(phi=[0.0, 0.0, 0.0, 90.0]), "more than two turns"),
+        (dict(theta=[0.0, 0.0, -400.0, 0.0]), "degrees or gon"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            make(**kw)
+    r = make(face=[1, 2, 2, 1])
+    assert r.faces == (1, 2) and r.face_one().n_positions == 2
+    np.testing.assert_array_equal(r.select([1, 3]).face, [2, 1])
+    assert make().faces == (1,)
+
+
+def test_version_2_files_are_checked(rec, tmp_path):
+    two = Recording(**{**{f: getattr(rec, f) for f in ("phi", "theta", "sweep", "edm_distances", "edm_points",
+                                                        "pixels", "cam_distance", "cam_points", "camera")},
+                       "face": np.where(np.arange(rec.n_positions) < 6, 1, 2), "zoom": 2})
+    good = tmp_path / "two.npz"
+    two.save_npz(good)
+    back = Recording.load_npz(good)
+    np.testing.assert_array_equal(back.face, two.face)
+    assert back.zoom == 2
+    with np.load(good) as z:
+        fields = {k: z[k] for k in z.files}
+    without = dict(fields)
+    del without["face"]
+    np.savez(tmp_path / "noface.npz", **without)
+    with pytest.raises(ValueError, match="format version 2 needs the field\\(s\\) face"):
+        Recording.load_npz(tmp_path / "noface.npz")
+    future = dict(fields, format_version=np.int64(9))
+    np.savez(tmp_path / "future.npz", **future)
+    with pytest.raises(ValueError, match="format_version 9 is not supported.*versions 1, 2"):
+        Recording.load_npz(tmp_path / "future.npz")
+    # CSV: a position whose rows disagree on the face, and a v1 header with a v2 column line
+    two.save_csv(tmp_path / "two.csv")
+    text = (tmp_path / "two.csv").read_text()
+    lines = text.splitlines()
+    first = next(k for k, line in enumerate(lines) if line.startswith("0,"))
+    fields_csv = lines[first + 1].split(",")
+    fields_csv[2] = "2"
+    lines[first + 1] = ",".join(fields_csv)
+    (tmp_path / "mixed.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match="sweep/face/phi/theta differ"):
+        Recording.load_csv(tmp_path / "mixed.csv")
+    (tmp_path / "v1.csv").write_text(text.replace("format version: 2", "format version: 1"))
+    with pytest.raises(ValueError, match="expected the column line 'position,sweep,phi"):
+        Recording.load_csv(tmp_path / "v1.csv")
+    assert Recording.load_csv(tmp_path / "two.csv").zoom == 2
+    with pytest.raises(ValueError, match="directory"):
+        Recording.load_csv(tmp_path)
