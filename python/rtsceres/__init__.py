@@ -46,9 +46,20 @@ from rtsceres._core import (
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
-from rtsceres.driver import GaussianNoise, ImagePoints, Measurement, ModelRTS, VirtualRTS
+from rtsceres.driver import (
+    CameraMount,
+    GaussianNoise,
+    ImagePoints,
+    Measurement,
+    ModelRTS,
+    NoiseModel,
+    VirtualRTS,
+    face_of,
+    other_face,
+)
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
+from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.model_io import from_json, load_model, save_model, to_json
 from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
@@ -56,11 +67,13 @@ from rtsceres.scene import Scene, Target
 from rtsceres.simplify import simplify
 from rtsceres.tables import format_dh_table, format_transform_table
 from rtsceres.urdf import save_urdf, to_urdf
+from rtsceres import zoom  # noqa: E402  (zoom levels: record_zooms, extract_zooms, ...)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CameraIntrinsics",
+    "CameraMount",
     "Circle2D",
     "Circle3D",
     "DHJoint",
@@ -68,10 +81,12 @@ __all__ = [
     "ExtractionResult",
     "GaussianNoise",
     "ImagePoints",
+    "InstrumentErrors",
     "KinematicModel",
     "LineConstellation",
     "Measurement",
     "ModelRTS",
+    "NoiseModel",
     "PlaneFit",
     "RIGID_TOLERANCE",
     "Recording",
@@ -94,13 +109,16 @@ __all__ = [
     "evaluation_grid",
     "extract",
     "extract_features",
+    "face_of",
     "fit_circle_2d",
     "fit_circle_3d",
     "fit_plane",
     "format_comparison",
     "format_dh_table",
+    "format_instrument_errors",
     "format_transform_table",
     "from_json",
+    "instrument_errors",
     "is_rigid",
     "kabsch",
     "line_constellation",
@@ -110,6 +128,7 @@ __all__ = [
     "model_errors",
     "optimize",
     "oriented_circle_3d",
+    "other_face",
     "record",
     "record_grid",
     "rigid_inverse",
@@ -120,4 +139,5 @@ __all__ = [
     "simplify",
     "to_json",
     "to_urdf",
+    "zoom",
 ]

@@ -12,7 +12,9 @@ from rtsceres import _core
 
 
 def _sweep(recording, joint: int):
-    mask = np.asarray(recording.sweep) == joint
+    # The protocol's sweeps are face I; face-II positions of a two-face recording serve the
+    # refinement, not the geometric construction.
+    mask = (np.asarray(recording.sweep) == joint) & (np.asarray(getattr(recording, "face", 1)) == 1)
     if not mask.any():
         raise ValueError(
             f"the recording has no joint-{joint} sweep (no positions with sweep == {joint}); "

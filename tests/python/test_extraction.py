@@ -119,3 +119,10 @@ def test_noisy_data_keep_the_layout_of_table_1():
     j1 = result.model.joints[0]
     np.testing.assert_allclose([j1.alpha, j1.gamma_offset], [np.pi / 2, -np.pi / 2], atol=1e-3)
     assert abs(j1.a) < 1e-3
+
+
+def test_two_face_recordings_extract_from_face_one():
+    driver = VirtualRTS.preset("survey")
+    both = record(driver, faces=(1, 2))
+    model = extract(both)
+    assert max_point_error(model, driver, *evaluation_grid(12, 6)) <= EXACT
