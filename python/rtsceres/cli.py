@@ -110,6 +110,8 @@ def _demo(args) -> int:
     print(rtsceres.format_dh_table(result.optimized_full.model, angle_unit=u))
     print("\nTable 7 analogue: base and tool transforms after optimisation on the full grid\n")
     print(rtsceres.format_transform_table(result.optimized_full.model, angle_unit=u))
+    print("\ninstrument errors of the optimised model, in surveying terms\n")
+    print(rtsceres.format_instrument_errors(rtsceres.instrument_errors(result.optimized_full.model)))
     for label, r in (("two sweeps", result.optimized), ("full grid", result.optimized_full)):
         print(f"\noptimisation on the {label}: {r.iterations} iterations, {r.termination}, "
               f"{1e3 * r.time_s:.3g} ms, cost {r.initial_cost:.3g} -> {r.final_cost:.3g} m^2, "

@@ -8,6 +8,7 @@ from dataclasses import asdict
 
 from rtsceres.dh_export import save_dh_table
 from rtsceres.evaluation import format_comparison
+from rtsceres.instrument_errors import format_instrument_errors, instrument_errors
 from rtsceres.model_io import save_model
 from rtsceres.plots import plot_error_heatmaps, plot_model_frames, plot_residual_history
 from rtsceres.tables import format_dh_table, format_transform_table
@@ -104,6 +105,8 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         "", format_dh_table(opt.model), "",
         "## Table 7 analogue: base and tool transforms after optimisation (full grid)",
         "", format_transform_table(opt.model), "",
+        "## Instrument errors in surveying terms (optimised model)",
+        "", format_instrument_errors(instrument_errors(opt.model)), "",
         "## Optimisation",
         "", "Two sweeps:", "", _optimizer_summary(result.optimized), "",
         "Full grid:", "", _optimizer_summary(opt), "",

@@ -43,7 +43,9 @@ def test_demo_writes_the_report(tmp_path, capsys):
     assert code == 0
     for table in ("Table 1", "Table 2", "Table 4", "Table 5", "Table 6", "Table 7"):
         assert table in out
+    assert "collimation error c" in out
     report = (out_dir / "report.md").read_text()
+    assert "## Instrument errors in surveying terms" in report
     assert "![Fig. 10 analogue](fig10_errors_simplified_dh.png)" in report
     model = json.loads((out_dir / "model_optimized.json").read_text())
     assert model["format"] == "rtsceres-model"
