@@ -87,6 +87,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from rtsceres import _core
+
 from rtsceres.units import from_radians
 
 __all__ = [
@@ -262,14 +264,9 @@ def errors_from_geometry(
     if float(np.linalg.norm(cross)) < _MIN_AXIS_SINE:
         raise ValueError("the tilting axis is parallel to the standing axis: not a total station")
     n = cross / np.linalg.norm(cross)
-    # feet of the common normal: q1 = pa + s a, C = pt + w t (unit directions)
-    b = float(a @ t)
-    r = pa - pt
-    d, e = float(a @ r), float(t @ r)
-    den = 1.0 - b * b
-    s = (b * e - d) / den
-    w = (e - b * d) / den
-    q1, C = pa + s * a, pt + w * t
+    # feet of the common normal q1 (standing axis) and C (tilting axis), eq. 33-42
+    feet = _core.line_constellation(q0=pa, d0=a, q1=pt, d1=t)
+    q1, C = feet.closest_on_first, feet.closest_on_second
     axis_offset = float((C - q1) @ n)
 
     # line of sight: collimation and vertical index
