@@ -185,20 +185,8 @@ class Recording:
         n = self.phi.shape[0]
         if self.theta.shape != (n,):
             raise ValueError(f"Recording.theta has {self.theta.shape[0]} values but phi has {n}")
-        try:
-            sweep = np.array(self.sweep)
-        except (TypeError, ValueError) as exc:
-            raise ValueError("Recording.sweep must be an array of integers 0, 1, 2") from exc
-        if sweep.shape != (n,):
-            raise ValueError(f"Recording.sweep must have shape ({n},) like phi, got {sweep.shape}")
-        if sweep.size and not (np.issubdtype(sweep.dtype, np.integer) or np.issubdtype(sweep.dtype, np.floating)):
-            raise ValueError(f"Recording.sweep must hold integers 0, 1, 2, got dtype {sweep.dtype}")
-        if sweep.size and not np.all(np.isin(sweep, _SWEEPS)):
-            bad = sweep[~np.isin(sweep, _SWEEPS)][0]
-            raise ValueError(
-                f"Recording.sweep values must be 1 (joint-1 sweep), 2 (joint-2 sweep) or 0 (other), got {bad!r}"
-            )
-        self.sweep = sweep.astype(np.int64)
+        self.sweep = _int_labels(self.sweep, "sweep", n, _SWEEPS,
+                                 "1 (joint-1 sweep), 2 (joint-2 sweep) or 0 (other)", default=0)
         self.face = _int_labels(self.face, "face", n, FACES, "1 (face I) or 2 (face II)", default=1)
         if self.zoom is not None:
             if isinstance(self.zoom, bool) or not isinstance(self.zoom, (int, np.integer)) or self.zoom < 1:
