@@ -3,9 +3,11 @@
 Run: .venv/bin/python benchmarks/bench_fk.py [--n 1000000] [--repeats 7]
 
 Contenders, all on the same random 2-joint RTS model and the same N (phi, theta) pairs:
-- rtsceres KinematicModel.tool_pose (C++, one core, constant parts composed once), with a fresh
-  output array and writing into a reused one (out=): a fresh (N, 4, 4) array costs the first
-  touch of 128 bytes per pose, which on this kind of machine is about as much as the kinematics
+- rtsceres KinematicModel.tool_pose (C++, one core, constant parts composed once), with the
+  kernel variant chosen for this CPU and with each other variant it runs (set_pose_kernel), each
+  with a fresh output array and writing into a reused one (out=)
+- the memory floor: numpy allocating and filling an (N, 4, 4) array, and filling a reused one.
+  A fresh array costs the OS zeroing 128 bytes per pose on first touch, which no kernel avoids
 - a vectorised numpy implementation of the same chain (eq. 10 as batched 4x4 products)
 - pinocchio (called per pose), where installed
 Reported: median wall time over repeats, M poses/s, ratio against rtsceres, max deviation.
@@ -97,11 +99,26 @@ def main() -> None:
     print(f"machine: {cpu}, {os.cpu_count()} cores; python {platform.python_version()}, numpy {np.__version__}")
     print(f"N = {args.n} poses, median of {args.repeats} repeats\n")
 
+    best = rtsceres.pose_kernel()
+    print(f"pose kernels: {', '.join(rtsceres.available_pose_kernels())} (automatic choice: {best})\n")
     t_ref, ref = median_time(lambda: model.tool_pose("edm", phi, theta), args.repeats)
-    rows = [("rtsceres tool_pose (C++)", t_ref, 0.0)]
+    rows = [(f"rtsceres tool_pose [{best}]", t_ref, 0.0)]
     buffer = np.empty((args.n, 4, 4))
     t_out, got = median_time(lambda: model.tool_pose("edm", phi, theta, out=buffer), args.repeats)
-    rows.append(("rtsceres tool_pose(out=buffer)", t_out, float(np.abs(got - ref).max())))
+    rows.append((f"rtsceres tool_pose(out=) [{best}]", t_out, float(np.abs(got - ref).max())))
+    try:
+        for kernel in reversed(rtsceres.available_pose_kernels()[:-1]):
+            rtsceres.set_pose_kernel(kernel)
+            t, got = median_time(lambda: model.tool_pose("edm", phi, theta), args.repeats)
+            rows.append((f"rtsceres tool_pose [{kernel}]", t, float(np.abs(got - ref).max())))
+            t, got = median_time(lambda: model.tool_pose("edm", phi, theta, out=buffer), args.repeats)
+            rows.append((f"rtsceres tool_pose(out=) [{kernel}]", t, float(np.abs(got - ref).max())))
+    finally:
+        rtsceres.set_pose_kernel("auto")
+    t_fill, _ = median_time(lambda: np.empty((args.n, 4, 4)).fill(1.0), args.repeats)
+    rows.append(("floor: np.empty + fill", t_fill, float("nan")))
+    t_fill, _ = median_time(lambda: buffer.fill(1.0), args.repeats)
+    rows.append(("floor: fill a reused buffer", t_fill, float("nan")))
     t_np, got = median_time(lambda: numpy_tool_poses(model, phi, theta), max(3, args.repeats // 2))
     rows.append(("numpy batched 4x4 chain", t_np, float(np.abs(got - ref).max())))
     try:
@@ -113,9 +130,10 @@ def main() -> None:
     except ImportError:
         print("(pinocchio not installed: skipped)")
 
-    print(f"{'contender':32s} {'time [s]':>10s} {'M poses/s':>10s} {'x slower':>9s} {'max |dev|':>10s}")
+    print(f"{'contender':36s} {'time [s]':>10s} {'M poses/s':>10s} {'x slower':>9s} {'max |dev|':>10s}")
     for name, t, dev in rows:
-        print(f"{name:32s} {t:10.4f} {args.n / t / 1e6:10.2f} {t / t_ref:9.1f} {dev:10.1e}")
+        deviation = "-" if np.isnan(dev) else f"{dev:.1e}"
+        print(f"{name:36s} {t:10.4f} {args.n / t / 1e6:10.2f} {t / t_ref:9.1f} {deviation:>10s}")
     print("\ngoal: >= 25 M poses/s on one core (the (N, 4, 4) output alone is 128 bytes per pose)")
 
 

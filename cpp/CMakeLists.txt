@@ -7,6 +7,8 @@ set(RTSCERES_SOURCES
   src/dh.cpp
   src/camera.cpp
   src/kinematic_model.cpp
+  src/pose_kernel.cpp
+  src/two_joint_kernel_generic.cpp
   src/spherical_model.cpp
   src/plane_fit.cpp
   src/circle_fit.cpp
@@ -20,6 +22,16 @@ set(RTSCERES_SOURCES
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})
 add_library(rtsceres::rtsceres ALIAS rtsceres)
+
+# Instruction-set variants of the two-joint pose kernel, each compiled for its ISA and called
+# only on CPUs that run it (pose_kernel.cpp asks the CPU at run time), so the library stays
+# portable to any x86-64 while using AVX2 / AVX-512 where present.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$")
+  target_sources(rtsceres PRIVATE src/two_joint_kernel_avx2.cpp src/two_joint_kernel_avx512.cpp)
+  set_source_files_properties(src/two_joint_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+  set_source_files_properties(src/two_joint_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
+  target_compile_definitions(rtsceres PRIVATE RTSCERES_X86_KERNELS=1)
+endif()
 target_compile_features(rtsceres PUBLIC cxx_std_17)
 set_target_properties(rtsceres PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_EXTENSIONS OFF)
 target_include_directories(rtsceres PUBLIC

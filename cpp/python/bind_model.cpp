@@ -9,6 +9,7 @@
 #include "numpy_convert.hpp"
 #include "rtsceres/errors.hpp"
 #include "rtsceres/kinematic_model.hpp"
+#include "rtsceres/pose_kernel.hpp"
 #include "rtsceres/spherical_model.hpp"
 #include "rtsceres/transforms.hpp"
 
@@ -17,6 +18,7 @@ using namespace pybind11::literals;
 using rtsceres::CameraIntrinsics;
 using rtsceres::DHJoint;
 using rtsceres::KinematicModel;
+using rtsceres::PoseStores;
 using namespace rtsceres::python;
 
 namespace {
@@ -174,13 +176,16 @@ void bind_model(py::module_& m) {
           [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
-            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
             std::vector<py::ssize_t> shape = b.shape;
             shape.push_back(4);
             shape.push_back(4);
             py::array_t<double> out;
+            // A fresh array's pages are zeroed by the OS on first touch and then sit in cache:
+            // ordinary stores there beat streaming ones, which pay off for a reused buffer.
+            PoseStores stores = PoseStores::automatic;
             if (out_arg.is_none()) {
               out = py::array_t<double>(shape);
+              stores = PoseStores::cached;
             } else {
               // A caller's buffer: repeated batches then skip allocating (and first touching) the
               // 128 bytes per pose that dominate the call (benchmarks/bench_fk.py).
@@ -194,8 +199,10 @@ void bind_model(py::module_& m) {
                                       shape_string(py::array_t<double>(shape)) + ", got " + shape_string(out));
             }
             double* o = out.mutable_data();
+            const double* q1 = b.arrays[0].data();
+            const double* q2 = b.arrays[1].data();
             py::gil_scoped_release release;
-            k.tool_poses(tool, q.data(), b.size, o);
+            k.tool_poses(tool, q1, q2, b.size, o, stores);
             return out;
           },
           "tool"_a, "phi"_a, "theta"_a, "out"_a = py::none(),
@@ -262,4 +269,12 @@ void bind_model(py::module_& m) {
         for (const auto& entry : k.tools) tools += (tools.empty() ? "" : ", ") + entry.first;
         return "<KinematicModel: " + std::to_string(k.dof()) + " joints, tools: " + tools + ">";
       });
+
+  m.def("available_pose_kernels", &rtsceres::available_pose_kernels,
+        "Instruction-set variants of the batched tool_pose kernel this build has and this CPU runs, worst to best "
+        "(from 'generic', 'avx2', 'avx512').");
+  m.def("pose_kernel", &rtsceres::pose_kernel, "The variant tool_pose uses now (the best available by default).");
+  m.def("set_pose_kernel", &rtsceres::set_pose_kernel, "name"_a,
+        "Selects the tool_pose kernel variant by name, or 'auto' for the best available; process-wide. For "
+        "comparisons and benchmarks: every variant computes the same poses to round-off.");
 }

@@ -7,8 +7,9 @@
 #include <Eigen/StdVector>
 
 #include "rtsceres/errors.hpp"
-#include "sincos.hpp"
 #include "rtsceres/transforms.hpp"
+#include "sincos.hpp"
+#include "two_joint_kernel.hpp"
 
 namespace rtsceres {
 namespace {
@@ -98,57 +99,55 @@ void for_each_pose(const double* controls, std::size_t n, std::size_t dof, Body&
   }
 }
 
-/// The pose of a two-joint chain as a bilinear form in (cos q_1, sin q_1, 1) x (cos q_2, sin q_2, 1):
-/// with Rz(q) = cos q Z_c + sin q Z_s + Z_1 (Z_c = diag(1, 1, 0, 0), Z_s the 90-degree generator
-/// of the xy block, Z_1 = diag(0, 0, 1, 1)), M(q) = C_0 Rz(q_1) C_1 Rz(q_2) C_2 is
-/// sum_ab u_a v_b W_ab with W_ab = C_0 Z_a C_1 Z_b C_2. Nine 3x4 weights, 108 multiply-adds per
-/// pose over fixed-size arrays, which the compiler vectorises.
-class TwoJointPoses {
- public:
-  TwoJointPoses(const KinematicModel& model, const Eigen::Matrix4d& tool) {
-    const auto& j = model.joints;
-    const Eigen::Matrix4d C0 = model.base * Tz(j[0].d) * Rz(j[0].gamma_offset);
-    const Eigen::Matrix4d C1 = Tx(j[0].a) * Rx(j[0].alpha) * Tz(j[1].d) * Rz(j[1].gamma_offset);
-    const Eigen::Matrix4d C2 = Tx(j[1].a) * Rx(j[1].alpha) * tool;
-    Eigen::Matrix4d Z[3];
-    Z[0] = Eigen::Vector4d(1, 1, 0, 0).asDiagonal();
-    Z[1] = Eigen::Matrix4d::Zero();
-    Z[1](0, 1) = -1.0;
-    Z[1](1, 0) = 1.0;
-    Z[2] = Eigen::Vector4d(0, 0, 1, 1).asDiagonal();
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) {
-        const Eigen::Matrix4d W = C0 * Z[a] * C1 * Z[b] * C2;
-        for (int r = 0; r < 3; ++r)
-          for (int c = 0; c < 4; ++c) weights_[3 * a + b][4 * r + c] = W(r, c);
-      }
-  }
+/// The weights of the two-joint pose kernel (two_joint_kernel.hpp): with
+/// Rz(q) = cos q Z_c + sin q Z_s + Z_1 (Z_c = diag(1, 1, 0, 0), Z_s the 90-degree generator of the
+/// xy block, Z_1 = diag(0, 0, 1, 1)), M(q) = C_0 Rz(q_1) C_1 Rz(q_2) C_2 is
+/// sum_ab u_a v_b W_ab, u = (cos q_1, sin q_1, 1), v = (cos q_2, sin q_2, 1),
+/// W_ab = C_0 Z_a C_1 Z_b C_2: 108 multiply-adds per pose instead of two 4x4 products per joint.
+detail::TwoJointWeights two_joint_weights(const KinematicModel& model, const Eigen::Matrix4d& tool) {
+  const auto& j = model.joints;
+  const Eigen::Matrix4d C0 = model.base * Tz(j[0].d) * Rz(j[0].gamma_offset);
+  const Eigen::Matrix4d C1 = Tx(j[0].a) * Rx(j[0].alpha) * Tz(j[1].d) * Rz(j[1].gamma_offset);
+  const Eigen::Matrix4d C2 = Tx(j[1].a) * Rx(j[1].alpha) * tool;
+  Eigen::Matrix4d Z[3];
+  Z[0] = Eigen::Vector4d(1, 1, 0, 0).asDiagonal();
+  Z[1] = Eigen::Matrix4d::Zero();
+  Z[1](0, 1) = -1.0;
+  Z[1](1, 0) = 1.0;
+  Z[2] = Eigen::Vector4d(0, 0, 1, 1).asDiagonal();
+  detail::TwoJointWeights weights{};
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) {
+      const Eigen::Matrix4d W = C0 * Z[a] * C1 * Z[b] * C2;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) weights.w[3 * a + b][4 * r + c] = W(r, c);
+    }
+  return weights;
+}
 
-  /// Writes the row-major 4x4 pose for (cos q1, sin q1, cos q2, sin q2) to out[0..16).
-  void pose(double c1, double s1, double c2, double s2, double* out) const {
-    const double u[3] = {c1, s1, 1.0}, v[3] = {c2, s2, 1.0};
-    double w[9];
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 3; ++b) w[3 * a + b] = u[a] * v[b];
-    double acc[12] = {};
-    for (int k = 0; k < 9; ++k)
-      for (int e = 0; e < 12; ++e) acc[e] += w[k] * weights_[k][e];
-    for (int e = 0; e < 12; ++e) out[e] = acc[e];
-    out[12] = 0.0;
-    out[13] = 0.0;
-    out[14] = 0.0;
-    out[15] = 1.0;
-  }
+bool streams(PoseStores stores, std::size_t n) {
+  return stores == PoseStores::streaming ||
+         (stores == PoseStores::automatic && n > kStreamingThresholdBytes / (16 * sizeof(double)));
+}
 
- private:
-  double weights_[9][12];
-};
+[[noreturn]] void throw_bad_control(std::size_t pose, int joint) {
+  throw std::invalid_argument("control angle " + std::to_string(joint) + " of pose " + std::to_string(pose) +
+                              " is NaN or Inf; pass finite angles in radians");
+}
 
 void require_controls(const double* controls, std::size_t count, std::size_t dof) {
   for (std::size_t i = 0; i < count; ++i)
     if (!std::isfinite(controls[i]))
-      throw std::invalid_argument("control angle " + std::to_string(i % dof + 1) + " of pose " + std::to_string(i / dof) +
-                                  " is NaN or Inf; pass finite angles in radians");
+      throw_bad_control(i / dof, static_cast<int>(i % dof) + 1);
+}
+
+/// The two-joint kernel on pose i = (q1[i * stride], q2[i * stride]); the model is validated.
+void two_joint_poses(const KinematicModel& model, const std::string& tool, const double* q1, const double* q2,
+                     std::size_t stride, std::size_t n, double* out, PoseStores stores) {
+  const detail::TwoJointWeights weights = two_joint_weights(model, model.tool(tool));
+  const detail::TwoJointBatch batch{q1, q2, stride, n, out, streams(stores, n)};
+  const std::size_t done = detail::selected_two_joint_kernel()(weights, batch);
+  if (done != n) throw_bad_control(done, std::isfinite(q1[done * stride]) ? 2 : 1);
 }
 
 }  // namespace
@@ -224,14 +223,14 @@ Eigen::Matrix4d KinematicModel::tool_pose(const std::string& name, const double*
   return to_matrix(Chain(*this, tool(name)).pose(trig(controls, dof()).data()));
 }
 
-void KinematicModel::tool_poses(const std::string& name, const double* controls, std::size_t n, double* out) const {
+void KinematicModel::tool_poses(const std::string& name, const double* controls, std::size_t n, double* out,
+                                PoseStores stores) const {
   validate();
-  require_controls(controls, n * dof(), dof());
   if (dof() == 2) {
-    const TwoJointPoses chain(*this, tool(name));
-    for_each_pose(controls, n, 2, [&](std::size_t i, const double* cs) { chain.pose(cs[0], cs[1], cs[2], cs[3], out + 16 * i); });
+    two_joint_poses(*this, name, controls, controls + 1, 2, n, out, stores);  // checks the controls
     return;
   }
+  require_controls(controls, n * dof(), dof());
   const Chain chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Affine34 P = chain.pose(cs);
@@ -243,6 +242,14 @@ void KinematicModel::tool_poses(const std::string& name, const double* controls,
     o[14] = 0.0;
     o[15] = 1.0;
   });
+}
+
+void KinematicModel::tool_poses(const std::string& name, const double* q1, const double* q2, std::size_t n,
+                                double* out, PoseStores stores) const {
+  validate();
+  require(dof() == 2, "tool_poses with one array per joint needs a 2-joint model; this model has " +
+                          std::to_string(dof()) + " joints");
+  two_joint_poses(*this, name, q1, q2, 1, n, out, stores);
 }
 
 void KinematicModel::tool_points(const std::string& name, const double* controls, const double* local,

@@ -1,5 +1,11 @@
 // Sine and cosine of many angles at once, written so the compiler vectorises the loop
 // (glibc's sin/cos are scalar calls). Internal to the batched kinematics.
+//
+// Internal linkage on purpose: the pose kernels include this header in translation units
+// compiled for different instruction sets (pose_kernel_*.cpp). An inline function with external
+// linkage would be merged by the linker into one copy, possibly an AVX-512 one, which then runs
+// on every CPU; a static function stays in the translation unit and instruction set it was
+// compiled for.
 #pragma once
 
 #include <cmath>
@@ -14,7 +20,7 @@ constexpr double kFastSinCosMaxAbs = 1e5;
 /// s[i] = sin(x[i]), c[i] = cos(x[i]) for |x[i]| <= kFastSinCosMaxAbs, to within 2 ulp of the
 /// correctly rounded values (checked against libm in the tests). Cody-Waite reduction by pi/2
 /// with a three-part constant, then the minimax polynomials of Cephes on [-pi/4, pi/4].
-inline void sincos_block(const double* x, std::size_t n, double* s, double* c) {
+static inline void sincos_block(const double* x, std::size_t n, double* s, double* c) {
   constexpr double kTwoOverPi = 0.63661977236758134308;
   // pi/2 = kP1 + kP2 + kP3, kP1 and kP2 with trailing zero bits so j * kP1, j * kP2 are exact.
   constexpr double kP1 = 1.5707963109016418457031250;
@@ -47,7 +53,7 @@ inline void sincos_block(const double* x, std::size_t n, double* s, double* c) {
     c[i] = ((q + 1) & 2) ? -cv : cv;
   }
   for (std::size_t i = 0; i < n; ++i) {
-    if (!(std::abs(x[i]) <= kFastSinCosMaxAbs)) {
+    if (!(x[i] <= kFastSinCosMaxAbs && x[i] >= -kFastSinCosMaxAbs)) {  // also NaN; no std::abs (see above)
       s[i] = std::sin(x[i]);
       c[i] = std::cos(x[i]);
     }

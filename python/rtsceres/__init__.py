@@ -29,6 +29,7 @@ from rtsceres._core import (
     Tx,
     Ty,
     Tz,
+    available_pose_kernels,
     correct_normal_sign,
     dh_link,
     euler_pose_to_matrix,
@@ -41,8 +42,10 @@ from rtsceres._core import (
     line_constellation,
     matrix_to_euler_pose,
     oriented_circle_3d,
+    pose_kernel,
     rigid_inverse,
     rotation_to_euler_zyx,
+    set_pose_kernel,
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
@@ -99,6 +102,7 @@ __all__ = [
     "Ty",
     "Tz",
     "VirtualRTS",
+    "available_pose_kernels",
     "compare",
     "correct_normal_sign",
     "dh_link",
@@ -129,6 +133,7 @@ __all__ = [
     "optimize",
     "oriented_circle_3d",
     "other_face",
+    "pose_kernel",
     "record",
     "record_grid",
     "rigid_inverse",
@@ -136,6 +141,7 @@ __all__ = [
     "save_dh_table",
     "save_model",
     "save_urdf",
+    "set_pose_kernel",
     "simplify",
     "to_json",
     "to_urdf",

@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'correct_normal_sign', 'dh_link', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'rigid_inverse', 'rotation_to_euler_zyx']
+__all__: list[str] = ['AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel']
 class DHJoint:
     """
     A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
@@ -566,6 +566,10 @@ def Tz(d: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[n
     """
     Translation by d along z (eq. 6), 4x4.
     """
+def available_pose_kernels() -> list[str]:
+    """
+    Instruction-set variants of the batched tool_pose kernel this build has and this CPU runs, worst to best (from 'generic', 'avx2', 'avx512').
+    """
 def correct_normal_sign(normal: typing.Any, center: typing.Any, x1: typing.Any, x2: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
     sign(((x1 - c) x (x2 - c))^T n) n (eq. 31-32): the normal about which the rotation from x1 to x2 is positive. x1, x2 at increasing control values less than pi apart (footnote 6); ValueError if they are coincident, opposite or at the centre.
@@ -641,6 +645,10 @@ def oriented_circle_3d(points: typing.Any) -> Circle3D:
     """
     fit_circle_3d with the normal sign-corrected by eq. 31-32 using the first two points, which must be recorded at increasing control values less than pi apart (footnote 6): the rotation from point 0 to point 1 is then positive about the normal.
     """
+def pose_kernel() -> str:
+    """
+    The variant tool_pose uses now (the best available by default).
+    """
 def rigid_inverse(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
     Inverse [R^T, -R^T t; 0 1] of a rigid transform (exact to round-off).
@@ -648,6 +656,10 @@ def rigid_inverse(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
 def rotation_to_euler_zyx(R: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
     ZYX Euler angles (alpha, beta, gamma) of a rotation (eq. 83), beta in [-pi/2, pi/2]; at the gimbal lock beta = +-pi/2 gamma = 0 is chosen and the angles still reproduce R.
+    """
+def set_pose_kernel(name: str) -> None:
+    """
+    Selects the tool_pose kernel variant by name, or 'auto' for the best available; process-wide. For comparisons and benchmarks: every variant computes the same poses to round-off.
     """
 COLLINEAR_TOLERANCE: float = 1e-09
 LINE_ANGLE_TOLERANCE: float = 1e-09

@@ -4,6 +4,7 @@ include(GoogleTest)
 set(RTSCERES_GTESTS
   test_transforms
   test_kinematic_model
+  test_pose_kernel
   test_sincos
   test_plane_fit
   test_circle_fit

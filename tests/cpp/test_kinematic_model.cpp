@@ -7,10 +7,13 @@
 #include "rtsceres/kinematic_model.hpp"
 #include "rtsceres/spherical_model.hpp"
 #include "rtsceres/transforms.hpp"
+#include "random_models.hpp"
 
 namespace {
 
 using namespace rtsceres;
+using rtsceres::testing::naive_pose;
+using rtsceres::testing::random_model;
 const double kPi = std::acos(-1.0);
 // A chain of 4-5 rigid products with translations of ~1e-2 m and ray lengths up to 10 m.
 constexpr double kRoundOff = 1e-13;
@@ -18,36 +21,6 @@ constexpr double kRoundOff = 1e-13;
 /// The simplified model of eq. 84-88 with this test's camera.
 KinematicModel spherical_model() { return rtsceres::spherical_model(CameraIntrinsics{1200.0, 1190.0, 0.5, 640.0, 480.0, 1280, 960}); }
 
-Eigen::Matrix4d random_rigid(std::mt19937& rng, double scale) {
-  std::normal_distribution<double> n(0.0, 1.0);
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-  T.topLeftCorner<3, 3>() = Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized().toRotationMatrix();
-  T.topRightCorner<3, 1>() << scale * n(rng), scale * n(rng), scale * n(rng);
-  return T;
-}
-
-KinematicModel random_model(std::mt19937& rng) {
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  KinematicModel m;
-  m.base = random_rigid(rng, 0.01);
-  m.joints = {{0.01 * u(rng), 3 * u(rng), 0.01 * u(rng), 3 * u(rng)},
-              {0.01 * u(rng), 3 * u(rng), 0.01 * u(rng), 3 * u(rng)}};
-  m.tools["edm"] = random_rigid(rng, 0.01);
-  m.tools["cam"] = random_rigid(rng, 0.01);
-  m.cameras["cam"] = CameraIntrinsics{900.0 + 100 * u(rng), 900.0 + 100 * u(rng), u(rng), 320.0, 240.0, 640, 480};
-  return m;
-}
-
-/// Eq. 10 written out as a plain product of 4x4 factors: the reference implementation.
-Eigen::Matrix4d naive_pose(const KinematicModel& m, const std::string& tool, double phi, double theta) {
-  const double q[2] = {phi, theta};
-  Eigen::Matrix4d M = m.base;
-  for (int k = 0; k < 2; ++k) {
-    const DHJoint& j = m.joints[k];
-    M = M * Tz(j.d) * Rz(q[k] + j.gamma_offset) * Tx(j.a) * Rx(j.alpha);
-  }
-  return M * m.tools.at(tool);
-}
 
 TEST(KinematicModel, SphericalModelIsEq91) {
   const KinematicModel m = spherical_model();

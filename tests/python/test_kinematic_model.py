@@ -166,3 +166,49 @@ def test_tool_pose_into_a_callers_buffer(model):
         model.tool_pose("edm", phi, theta, out=np.empty((7, 4, 4), dtype=np.float32))
     with pytest.raises(ValueError, match="C-contiguous"):
         model.tool_pose("edm", phi, theta, out=np.empty((4, 4, 7)).transpose(2, 0, 1))
+
+
+@pytest.fixture(params=rtsceres.available_pose_kernels())
+def pose_kernel(request):
+    """Each kernel variant this CPU runs, restoring the automatic choice afterwards."""
+    rtsceres.set_pose_kernel(request.param)
+    yield request.param
+    rtsceres.set_pose_kernel("auto")
+
+
+def test_every_pose_kernel_matches_numpy_chain(model, pose_kernel):
+    assert rtsceres.pose_kernel() == pose_kernel
+    rng = np.random.default_rng(11)
+    # 70 000 poses: 9 MB of output, beyond the streaming threshold of a reused buffer.
+    n = 70_000
+    phi, theta = rng.uniform(-7, 7, n), rng.uniform(-7, 7, n)
+    fresh = model.tool_pose("cam", phi, theta)
+    # An output that starts 8 bytes past an allocation: the streaming stores peel to alignment.
+    out = np.frombuffer(bytearray(8 + 16 * n * 8), offset=8, count=16 * n).reshape(n, 4, 4)
+    model.tool_pose("cam", phi, theta, out=out)
+    np.testing.assert_array_equal(out, fresh)  # same arithmetic, other stores
+    for i in rng.choice(n, 200, replace=False):
+        np.testing.assert_allclose(fresh[i], numpy_chain(model, "cam", phi[i], theta[i]), rtol=0, atol=ROUND_OFF)
+    np.testing.assert_array_equal(fresh[:, 3], np.broadcast_to([0.0, 0.0, 0.0, 1.0], (n, 4)))
+    assert not np.signbit(fresh[:, 3]).any()
+
+
+def test_pose_kernels_agree_to_round_off(model):
+    rng = np.random.default_rng(12)
+    phi, theta = rng.uniform(-7, 7, 5000), rng.uniform(-7, 7, 5000)
+    poses = {}
+    try:
+        for name in rtsceres.available_pose_kernels():
+            rtsceres.set_pose_kernel(name)
+            poses[name] = model.tool_pose("edm", phi, theta)
+    finally:
+        rtsceres.set_pose_kernel("auto")
+    for name, p in poses.items():
+        np.testing.assert_allclose(p, poses["generic"], rtol=0, atol=ROUND_OFF, err_msg=name)
+
+
+def test_set_pose_kernel_rejects_unknown_names():
+    best = rtsceres.pose_kernel()
+    with pytest.raises(ValueError, match="pose kernel 'neon9' is unknown.*choose one of: auto, generic"):
+        rtsceres.set_pose_kernel("neon9")
+    assert rtsceres.pose_kernel() == best == rtsceres.available_pose_kernels()[-1]

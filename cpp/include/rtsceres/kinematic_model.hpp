@@ -11,6 +11,7 @@
 
 #include "rtsceres/camera.hpp"
 #include "rtsceres/dh.hpp"
+#include "rtsceres/pose_kernel.hpp"
 
 namespace rtsceres {
 
@@ -42,9 +43,16 @@ struct KinematicModel {
   Eigen::Matrix4d tool_pose(const std::string& tool, const double* controls) const;
 
   /// Batched eq. 10 for n control vectors (`controls` is n x dof, row-major); writes n row-major
-  /// 4x4 matrices to `out` (16 n doubles). The constant parts of the chain are composed once; the
-  /// loop does two sincos and a few 3x4 products per joint and allocates nothing.
-  void tool_poses(const std::string& tool, const double* controls, std::size_t n, double* out) const;
+  /// 4x4 matrices to `out` (16 n doubles). The constant parts of the chain are composed once and
+  /// nothing is allocated per pose; two-joint models (an RTS) run a vectorised kernel chosen for
+  /// the CPU (pose_kernel.hpp), `stores` says how it writes `out`. A non-finite control throws
+  /// std::invalid_argument; `out` may then be partly written.
+  void tool_poses(const std::string& tool, const double* controls, std::size_t n, double* out,
+                  PoseStores stores = PoseStores::automatic) const;
+  /// The same for a two-joint model with the controls in one array per joint: pose i at
+  /// (q1[i], q2[i]), e.g. separate phi and theta arrays, which then need no interleaving.
+  void tool_poses(const std::string& tool, const double* q1, const double* q2, std::size_t n, double* out,
+                  PoseStores stores = PoseStores::automatic) const;
 
   /// Reference-frame points of tool-frame points: out_i = M_{B,T}(q_i) [local_i; 1] (eq. 11).
   /// `local` and `out` are n x 3 row-major.

@@ -1,0 +1,81 @@
+#include "rtsceres/pose_kernel.hpp"
+
+#include <atomic>
+#include <stdexcept>
+
+#include "two_joint_kernel.hpp"
+
+namespace rtsceres {
+namespace {
+
+struct Variant {
+  const char* name;
+  detail::TwoJointKernel kernel;
+  bool (*runs_here)();
+};
+
+bool always() { return true; }
+#if defined(RTSCERES_X86_KERNELS)
+// __builtin_cpu_supports also checks that the OS saves the wider registers (XCR0).
+bool has_avx2_fma() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
+bool has_avx512f() { return __builtin_cpu_supports("avx512f"); }
+#endif
+
+/// Worst to best.
+constexpr Variant kVariants[] = {
+    {"generic", &detail::two_joint_poses_generic, &always},
+#if defined(RTSCERES_X86_KERNELS)
+    {"avx2", &detail::two_joint_poses_avx2, &has_avx2_fma},
+    {"avx512", &detail::two_joint_poses_avx512, &has_avx512f},
+#endif
+};
+
+const Variant* best_variant() {
+  const Variant* best = &kVariants[0];
+  for (const Variant& v : kVariants)
+    if (v.runs_here()) best = &v;
+  return best;
+}
+
+/// nullptr: "auto". Atomic so that a benchmark may switch while other threads compute poses.
+std::atomic<const Variant*> g_chosen{nullptr};
+
+const Variant& active() {
+  const Variant* chosen = g_chosen.load(std::memory_order_relaxed);
+  if (chosen) return *chosen;
+  static const Variant* const best = best_variant();  // the CPU does not change
+  return *best;
+}
+
+}  // namespace
+
+std::vector<std::string> available_pose_kernels() {
+  std::vector<std::string> names;
+  for (const Variant& v : kVariants)
+    if (v.runs_here()) names.emplace_back(v.name);
+  return names;
+}
+
+std::string pose_kernel() { return active().name; }
+
+void set_pose_kernel(const std::string& name) {
+  if (name == "auto") {
+    g_chosen.store(nullptr);
+    return;
+  }
+  for (const Variant& v : kVariants)
+    if (name == v.name && v.runs_here()) {
+      g_chosen.store(&v);
+      return;
+    }
+  std::string names;
+  for (const std::string& n : available_pose_kernels()) names += ", " + n;
+  throw std::invalid_argument("pose kernel '" + name + "' is unknown or not supported by this CPU; choose one of: auto" +
+                              names);
+}
+
+namespace detail {
+TwoJointKernel selected_two_joint_kernel() { return active().kernel; }
+}  // namespace detail
+
+}  // namespace rtsceres
