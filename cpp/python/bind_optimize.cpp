@@ -85,8 +85,13 @@ void bind_optimize(py::module_& m) {
   m.attr("COLLINEAR_TOLERANCE") = kCollinearTolerance;
 
   py::class_<OptimizeResult>(m, "OptimizeResult", "Result of optimize_points / rtsceres.optimization.optimize.")
-      .def_property_readonly(
-          "model", [](const OptimizeResult& r) { return r.model; }, "The optimised KinematicModel (a copy).")
+      .def_property(
+          "model", [](const OptimizeResult& r) { return r.model; },
+          [](OptimizeResult& r, const KinematicModel& model) {
+            model.validate();
+            r.model = model;
+          },
+          "The optimised KinematicModel (a copy; assign a whole model to replace it, e.g. to alias a tool).")
       .def_readonly("initial_cost", &OptimizeResult::initial_cost, "1/2 sum of squared residuals at the start.")
       .def_readonly("final_cost", &OptimizeResult::final_cost, "1/2 sum of squared residuals at the solution.")
       .def_readonly("iterations", &OptimizeResult::iterations, "Minimizer iterations after the start.")

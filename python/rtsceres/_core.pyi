@@ -475,8 +475,11 @@ class OptimizeResult:
     @property
     def model(self) -> KinematicModel:
         """
-        The optimised KinematicModel (a copy).
+        The optimised KinematicModel (a copy; assign a whole model to replace it, e.g. to alias a tool).
         """
+    @model.setter
+    def model(self, arg1: KinematicModel) -> None:
+        ...
     @property
     def notes(self) -> list[str]:
         """

@@ -155,8 +155,9 @@ def extract_zooms(recordings: Recordings, *, camera_axes: str = "exact", edm_too
 def optimize_zooms(model, recordings: Recordings, *, method: str = "B", **options):
     """Refine the chain, the EDM and every zoom's camera tool together (`rtsceres.optimize` with
     one camera tool per level): the EDM points of every recording and the camera points of zoom k
-    as tool "cam@zoomk". Returns the `OptimizeResult`; in its model the tool "cam" keeps its start
-    value (it has no observations of its own): use "cam@zoom1". options: as `rtsceres.optimize`."""
+    as tool "cam@zoomk". Returns the `OptimizeResult`; in its model the tool "cam", zoom 1's tool
+    under its plain name (as extract_zooms makes it), is the refined "cam@zoom1" when zoom 1 is
+    among the recordings. options: as `rtsceres.optimize`."""
     levels = _as_levels(recordings)
     for k in levels:
         if zoom_tool(k) not in model.tools:
@@ -173,4 +174,10 @@ def optimize_zooms(model, recordings: Recordings, *, method: str = "B", **option
         raise ValueError("optimize_zooms weighs whole tools: pass tool_weights={...}")
     result = _core.optimize_points(model, joined["phi"], joined["theta"], tools, joined["local"], joined["measured"],
                                    joined["weights"], **options)
+    zoom1 = zoom_tool(1)
+    if 1 in levels and "cam" in model.tools:
+        # "cam" has no observations of its own: without this it would keep its start value.
+        refined = result.model
+        refined.set_tool("cam", refined.tools[zoom1])
+        result.model = refined
     return result

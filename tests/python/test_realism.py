@@ -238,6 +238,20 @@ def zoom_driver():
     return VirtualRTS.preset("survey", zooms=7)
 
 
+def test_optimize_zooms_refines_the_plain_cam_tool_as_zoom_1(zoom_driver):
+    noisy = zoom_driver.with_noise(NoiseModel(angle_arcsec=1.0, distance_mm=1.0, pixel=0.3, seed=4))
+    recs = zoom_mod.record_zooms(noisy, levels=[1, 3], pixel_offset=400)
+    model = zoom_mod.extract_zooms(recs)
+    refined = zoom_mod.optimize_zooms(model, recs).model
+    # With noise the refinement moves zoom 1's camera; the plain "cam" follows it.
+    assert np.abs(refined.tools["cam@zoom1"] - model.tools["cam@zoom1"]).max() > 1e-9
+    np.testing.assert_array_equal(refined.tools["cam"], refined.tools["cam@zoom1"])
+    assert refined.cameras["cam"].fu == refined.cameras["cam@zoom1"].fu
+    # without zoom 1 there is nothing to alias: "cam" keeps its start value
+    only3 = zoom_mod.optimize_zooms(model, {3: recs[3]}).model
+    np.testing.assert_array_equal(only3.tools["cam"], model.tools["cam"])
+
+
 def test_zoom_levels_of_the_driver(zoom_driver):
     drv = zoom_driver.with_noise(None)
     assert drv.zoom_levels == 7 and drv.zoom == 1
