@@ -16,9 +16,16 @@ struct Variant {
 
 bool always() { return true; }
 #if defined(RTSCERES_X86_KERNELS)
-// __builtin_cpu_supports also checks that the OS saves the wider registers (XCR0).
-bool has_avx2_fma() { return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"); }
-bool has_avx512f() { return __builtin_cpu_supports("avx512f"); }
+// __builtin_cpu_supports also checks that the OS saves the wider registers (XCR0);
+// __builtin_cpu_init is idempotent and needed only before libgcc's constructors have run.
+bool has_avx2_fma() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+bool has_avx512f() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("avx512f");
+}
 #endif
 
 /// Worst to best.
