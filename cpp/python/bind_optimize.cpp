@@ -74,6 +74,10 @@ constant: parameters or groups held fixed, e.g. ["tool.cam.translation", "base.t
 callback: called as callback(iteration, cost) after every iteration (0 = the start); return
     False to stop; an exception raised in it aborts the solve and propagates.
 covariance: "qr" (from the QR of the Jacobian) or "ceres" (ceres.Covariance, DENSE_SVD).
+position_covariances: generalised least squares, a list with one (3k, 3k) covariance (m^2) per
+    control position (in order of first appearance among the points of positive weight, its k
+    points in order): the position's residuals are whitened by it and the standard deviations
+    are the a-priori ones. rtsceres.position_covariances builds them from a NoiseModel.
 
 The GIL is released while Ceres runs (except inside the callback).
 )doc";
@@ -130,6 +134,9 @@ void bind_optimize(py::module_& m) {
       .def_readonly("num_parameters", &OptimizeResult::num_parameters, "Free parameters seen by the solver.")
       .def_readonly("num_positions", &OptimizeResult::num_positions, "Distinct control positions.")
       .def_readonly("num_points", &OptimizeResult::num_points, "Points with weight > 0.")
+      .def_readonly("variance_factor", &OptimizeResult::variance_factor,
+                    "2 final_cost / (num_residuals - num_parameters): the estimated variance of a residual; ~1 when "
+                    "position_covariances describe the noise (less where directions without noise are floored).")
       .def("__repr__", [](const OptimizeResult& r) {
         char buf[256];
         std::snprintf(buf, sizeof buf,
@@ -147,7 +154,7 @@ void bind_optimize(py::module_& m) {
          std::map<std::string, double> tool_weights, double translation_bound, double rotation_bound,
          int max_iterations, double function_tolerance, double gradient_tolerance, double parameter_tolerance,
          std::vector<std::string> constant, bool verbose, py::object callback, const std::string& covariance,
-         bool compute_covariance, int num_threads) {
+         bool compute_covariance, int num_threads, py::object position_covariances) {
         if (model.dof() != 2)
           throw py::value_error("optimize_points takes (phi, theta) and needs a 2-joint model; this model has " +
                                 std::to_string(model.dof()) + " joints");
@@ -180,6 +187,19 @@ void bind_optimize(py::module_& m) {
         o.verbose = verbose;
         o.compute_covariance = compute_covariance;
         o.num_threads = num_threads;
+        if (!position_covariances.is_none()) {
+          if (py::isinstance<py::str>(position_covariances) || !py::isinstance<py::sequence>(position_covariances))
+            throw py::value_error("position_covariances must be a list of (3k, 3k) arrays, one per control position");
+          for (const py::handle item : py::reinterpret_borrow<py::sequence>(position_covariances)) {
+            const DoubleArray C = as_double_array(py::reinterpret_borrow<py::object>(item), "position covariance");
+            if (C.ndim() != 2 || C.shape(0) != C.shape(1))
+              throw py::value_error("each position covariance must be a square (3k, 3k) array, got shape " +
+                                    shape_string(C));
+            o.position_covariances.push_back(
+                Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+                    C.data(), C.shape(0), C.shape(1)));
+          }
+        }
         if (!callback.is_none()) {
           if (!PyCallable_Check(callback.ptr())) throw py::value_error("callback must be callable or None");
           // Runs on the solving thread with the GIL released: take it for the call. A Python
@@ -216,5 +236,5 @@ void bind_optimize(py::module_& m) {
       "gradient_tolerance"_a = OptimizeOptions{}.gradient_tolerance,
       "parameter_tolerance"_a = OptimizeOptions{}.parameter_tolerance, "constant"_a = std::vector<std::string>{},
       "verbose"_a = false, "callback"_a = py::none(), "covariance"_a = "qr", "compute_covariance"_a = true,
-      "num_threads"_a = 1);
+      "num_threads"_a = 1, "position_covariances"_a = py::none());
 }

@@ -34,6 +34,10 @@ constexpr double kInitialTrustRegionRadius = 1e10;
 // Rows of the Jacobian per re-triangularisation in the QR at the solution: [R; 256 rows] of
 // ~20 columns is ~45 KB, cache-resident.
 constexpr int kQrChunkRows = 256;
+/// A position covariance is accepted as symmetric up to this fraction of its largest entry: a
+/// few roundings of the products it is assembled from (J Sigma J^T), far below any asymmetry
+/// that would be a mistake.
+constexpr double kCovarianceSymmetryTolerance = 1e-12;
 
 /// glog is initialised once, silently: Ceres logs nothing unless `verbose` asks for the
 /// per-iteration table (which goes to stdout). A host that initialised glog itself keeps its
@@ -447,6 +451,35 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     it->second.push_back(i);
   }
 
+  // ---- generalised least squares: whitening L^-1 of each position's covariance -----------------
+  std::vector<Eigen::MatrixXd> whitening;
+  if (!options.position_covariances.empty()) {
+    require(options.loss == Loss::kNone,
+            "position_covariances need loss='none': a robust loss acts on single points, the covariance on a "
+            "whole position");
+    const std::size_t P = position_order.size();
+    require(options.position_covariances.size() == P,
+            "position_covariances has " + std::to_string(options.position_covariances.size()) +
+                " matrices, but the observations of positive weight have " + std::to_string(P) + " control positions");
+    whitening.reserve(P);
+    for (std::size_t p = 0; p < P; ++p) {
+      const Eigen::MatrixXd& C = options.position_covariances[p];
+      const Eigen::Index m = 3 * static_cast<Eigen::Index>(position_order[p]->size());
+      const std::string which = "position_covariances[" + std::to_string(p) + "]";
+      require(C.rows() == m && C.cols() == m, which + " must be " + std::to_string(m) + " x " + std::to_string(m) +
+                                                  " (3 per point of that position), got " + std::to_string(C.rows()) +
+                                                  " x " + std::to_string(C.cols()));
+      require(C.allFinite(), which + " contains NaN or Inf");
+      // Symmetric to round-off of its largest entry (it is usually assembled from products).
+      require((C - C.transpose()).cwiseAbs().maxCoeff() <= kCovarianceSymmetryTolerance * C.cwiseAbs().maxCoeff(),
+              which + " is not symmetric");
+      const Eigen::LLT<Eigen::MatrixXd> llt(C);
+      require(llt.info() == Eigen::Success,
+              which + " is not positive definite; give every direction some noise (e.g. an isotropic floor)");
+      whitening.push_back(llt.matrixL().solve(Eigen::MatrixXd::Identity(m, m)));
+    }
+  }
+
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -462,7 +495,8 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   // The residual blocks again, for the Jacobian at the solution: cost function and the indices
   // (into `blocks`) of its parameter blocks.
   std::vector<std::pair<const ceres::CostFunction*, std::vector<int>>> residual_blocks;
-  auto add_block = [&](const std::vector<double>& controls, const std::vector<std::size_t>& members) {
+  auto add_block = [&](const std::vector<double>& controls, const std::vector<std::size_t>& members,
+                       const Eigen::MatrixXd* sqrt_information) {
     PositionBlock pb;
     pb.rotations = mode;
     pb.controls = controls;
@@ -487,15 +521,17 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     std::vector<double*> params(index.size());
     for (std::size_t k = 0; k < index.size(); ++k) params[k] = blocks[index[k]].values.data();
     std::unique_ptr<ceres::CostFunction> cost = make_position_cost(std::move(pb), options.derivatives);
+    if (sqrt_information) cost = whiten(std::move(cost), *sqrt_information);
     residual_blocks.emplace_back(cost.get(), std::move(index));
     problem.AddResidualBlock(cost.release(), loss.get(), params);
   };
-  for (const auto* members : position_order) {
-    const std::vector<double>& controls = observations[members->front()].controls;
+  for (std::size_t p = 0; p < position_order.size(); ++p) {
+    const std::vector<std::size_t>& members = *position_order[p];
+    const std::vector<double>& controls = observations[members.front()].controls;
     if (loss)
-      for (std::size_t i : *members) add_block(controls, {i});
+      for (std::size_t i : members) add_block(controls, {i}, nullptr);
     else
-      add_block(controls, *members);
+      add_block(controls, members, whitening.empty() ? nullptr : &whitening[p]);
   }
 
   // ---- held components and bounds ---------------------------------------------------------------
@@ -686,6 +722,7 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
 
   // ---- standard deviations (fixed gauge) ------------------------------------------------------------
   const int dof_residual = result.num_residuals - num_parameters;
+  if (dof_residual > 0) result.variance_factor = 2.0 * summary.final_cost / dof_residual;
   if (options.gauge == Gauge::kFree) {
     result.notes.push_back("no standard deviations with gauge='free': 6 of the 26 parameters are not identifiable");
   } else if (!options.compute_covariance) {
@@ -698,7 +735,8 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     result.notes.push_back("no standard deviations: " + std::to_string(result.num_residuals) + " residuals for " +
                            std::to_string(num_parameters) + " parameters leave no redundancy");
   } else {
-    const double variance = 2.0 * summary.final_cost / dof_residual;
+    // The noise is known with position covariances (a-priori), estimated from the fit otherwise.
+    const double variance = whitening.empty() ? result.variance_factor : 1.0;
     // Covariance block of a free parameter block, in its Ceres coordinates (zeros where held).
     std::function<Eigen::MatrixXd(std::size_t)> block_covariance;
     std::unique_ptr<ceres::Covariance> covariance;

@@ -317,4 +317,56 @@ std::unique_ptr<ceres::CostFunction> make_position_cost(PositionBlock block, Der
   return cost;
 }
 
+namespace {
+
+class WhitenedCost final : public ceres::CostFunction {
+ public:
+  WhitenedCost(std::unique_ptr<ceres::CostFunction> inner, Eigen::MatrixXd sqrt_information)
+      : inner_(std::move(inner)), S_(std::move(sqrt_information)) {
+    set_num_residuals(inner_->num_residuals());
+    *mutable_parameter_block_sizes() = inner_->parameter_block_sizes();
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    const int m = num_residuals();
+    const std::vector<int32_t>& sizes = parameter_block_sizes();
+    // Per call, not per object: Ceres may evaluate one block from several threads.
+    Eigen::VectorXd r(m);
+    std::vector<RowMajor> J;
+    std::vector<double*> jac;
+    if (jacobians) {
+      J.resize(sizes.size());
+      jac.assign(sizes.size(), nullptr);
+      for (std::size_t k = 0; k < sizes.size(); ++k)
+        if (jacobians[k]) {
+          J[k].resize(m, sizes[k]);
+          jac[k] = J[k].data();
+        }
+    }
+    if (!inner_->Evaluate(parameters, r.data(), jacobians ? jac.data() : nullptr)) return false;
+    Eigen::Map<Eigen::VectorXd>(residuals, m).noalias() = S_ * r;
+    if (jacobians)
+      for (std::size_t k = 0; k < sizes.size(); ++k)
+        if (jacobians[k]) Eigen::Map<RowMajor>(jacobians[k], m, sizes[k]).noalias() = S_ * J[k];
+    return true;
+  }
+
+ private:
+  const std::unique_ptr<ceres::CostFunction> inner_;
+  const Eigen::MatrixXd S_;
+};
+
+}  // namespace
+
+std::unique_ptr<ceres::CostFunction> whiten(std::unique_ptr<ceres::CostFunction> cost, Eigen::MatrixXd sqrt_information) {
+  require(cost != nullptr, "whiten needs a cost function");
+  const int m = cost->num_residuals();
+  require(sqrt_information.rows() == m && sqrt_information.cols() == m,
+          "the whitening matrix must be " + std::to_string(m) + " x " + std::to_string(m) + " (the residuals), got " +
+              std::to_string(sqrt_information.rows()) + " x " + std::to_string(sqrt_information.cols()));
+  require(sqrt_information.allFinite(), "the whitening matrix contains NaN or Inf");
+  return std::make_unique<WhitenedCost>(std::move(cost), std::move(sqrt_information));
+}
+
 }  // namespace rtsceres

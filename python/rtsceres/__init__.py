@@ -63,6 +63,7 @@ from rtsceres.driver import (
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
+from rtsceres.measurement_covariance import position_covariances
 from rtsceres.model_io import from_json, load_model, save_model, to_json
 from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
@@ -134,6 +135,7 @@ __all__ = [
     "oriented_circle_3d",
     "other_face",
     "pose_kernel",
+    "position_covariances",
     "record",
     "record_grid",
     "rigid_inverse",

@@ -545,6 +545,11 @@ class OptimizeResult:
         """
         Wall time of the whole call, s.
         """
+    @property
+    def variance_factor(self) -> float:
+        """
+        2 final_cost / (num_residuals - num_parameters): the estimated variance of a residual; ~1 when position_covariances describe the noise (less where directions without noise are floored).
+        """
 def Rx(alpha: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
     """
     Rotation about x (eq. 5), 4x4.
@@ -621,7 +626,7 @@ def matrix_to_euler_pose(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
     (alpha, beta, gamma, tx, ty, tz) of a rigid 4x4 transform, as in Tables 2 and 7.
     """
-def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, rotations: str = 'manifold', gauge: str = 'fixed', derivatives: str = 'analytic', loss: str = 'none', loss_scale: typing.SupportsFloat | typing.SupportsIndex = 0.001, tool_weights: collections.abc.Mapping[str, typing.SupportsFloat | typing.SupportsIndex] = {}, translation_bound: typing.SupportsFloat | typing.SupportsIndex = 0.01, rotation_bound: typing.SupportsFloat | typing.SupportsIndex = 3.141592653589793, max_iterations: typing.SupportsInt | typing.SupportsIndex = 100, function_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, gradient_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-14, parameter_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, constant: collections.abc.Sequence[str] = [], verbose: bool = False, callback: typing.Any = None, covariance: str = 'qr', compute_covariance: bool = True, num_threads: typing.SupportsInt | typing.SupportsIndex = 1) -> OptimizeResult:
+def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, rotations: str = 'manifold', gauge: str = 'fixed', derivatives: str = 'analytic', loss: str = 'none', loss_scale: typing.SupportsFloat | typing.SupportsIndex = 0.001, tool_weights: collections.abc.Mapping[str, typing.SupportsFloat | typing.SupportsIndex] = {}, translation_bound: typing.SupportsFloat | typing.SupportsIndex = 0.01, rotation_bound: typing.SupportsFloat | typing.SupportsIndex = 3.141592653589793, max_iterations: typing.SupportsInt | typing.SupportsIndex = 100, function_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, gradient_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-14, parameter_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, constant: collections.abc.Sequence[str] = [], verbose: bool = False, callback: typing.Any = None, covariance: str = 'qr', compute_covariance: bool = True, num_threads: typing.SupportsInt | typing.SupportsIndex = 1, position_covariances: typing.Any = None) -> OptimizeResult:
     """
     Refine `model` against measured points (paper Sec. 4.3, eq. 98-99): bounded Levenberg-Marquardt
     (Ceres) over the base, DH and tool parameters, residual = model point - measured point.
@@ -641,6 +646,10 @@ def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, t
     callback: called as callback(iteration, cost) after every iteration (0 = the start); return
         False to stop; an exception raised in it aborts the solve and propagates.
     covariance: "qr" (from the QR of the Jacobian) or "ceres" (ceres.Covariance, DENSE_SVD).
+    position_covariances: generalised least squares, a list with one (3k, 3k) covariance (m^2) per
+        control position (in order of first appearance among the points of positive weight, its k
+        points in order): the position's residuals are whitened by it and the standard deviations
+        are the a-priori ones. rtsceres.position_covariances builds them from a NoiseModel.
     
     The GIL is released while Ceres runs (except inside the callback).
     """

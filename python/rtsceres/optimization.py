@@ -25,6 +25,7 @@ import numpy as np
 
 from rtsceres import _core
 from rtsceres._core import OptimizeResult, optimize_points
+from rtsceres.measurement_covariance import position_covariances
 
 __all__ = ["optimize", "observations_from_recording", "OptimizeResult", "TOOLS", "METHODS"]
 
@@ -62,8 +63,9 @@ def observations_from_recording(
     """The observation arrays of `optimize_points` for a recording.
 
     Returns a dict with ``phi``, ``theta`` (n,), ``tool`` (list of n names), ``local``,
-    ``measured`` (n, 3) and ``weights`` (n,), point by point: for each control position its EDM
-    points (in distance order), then its camera points (in pixel order).
+    ``measured`` (n, 3), ``weights`` (n,) and ``row`` (n,), point by point: for each control
+    position its EDM points (in distance order), then its camera points (in pixel order);
+    ``row`` is the recording row (one pointing of the instrument) the point comes from.
     """
     tools = tuple(tools)
     for t in tools:
@@ -132,6 +134,7 @@ def observations_from_recording(
         "local": local,
         "measured": measured,
         "weights": np.tile(point_weights, n),
+        "row": np.repeat(np.arange(n), k),
     }
 
 
@@ -161,6 +164,7 @@ def optimize(
     tools: Iterable[str] = TOOLS,
     method: str = "B",
     tool_weights: Optional[Mapping[str, float]] = None,
+    noise=None,
     **options,
 ) -> OptimizeResult:
     """Refine `model` against `recording` (paper Sec. 4.3).
@@ -169,11 +173,19 @@ def optimize(
         these names.
     method: "A" (points on the tool rays) or "B" (all recorded points), see the module docstring.
     tool_weights: weight per tool, e.g. {"cam": 4.0}; default 1.
+    noise: the instrument's noise (a `NoiseModel`, `GaussianNoise` or "survey"), for generalised
+        least squares: each position's points are weighed by their covariance under that noise
+        (`rtsceres.measurement_covariance`: shared pointing errors, EDM noise along the ray,
+        pixel noise across it) and the standard deviations are the a-priori ones; then
+        ``result.variance_factor`` near 1 (or below, see `SINGULARITY_FLOOR`) confirms the noise
+        model. Give the noise's ``coordinate`` term for what the instrument model leaves out
+        (target centring, refraction): without it some directions count as noise-free.
+        Default: ordinary least squares, every point isotropic and independent.
     options: passed to `rtsceres._core.optimize_points`: rotations ("manifold" | "euler"),
         gauge ("fixed" | "free"), derivatives, loss ("none" | "huber" | "cauchy"), loss_scale (m),
         translation_bound (m), rotation_bound (rad), max_iterations, function_tolerance,
         gradient_tolerance, parameter_tolerance, constant, verbose, callback, covariance,
-        compute_covariance, num_threads.
+        compute_covariance, num_threads, position_covariances.
 
     Returns an `OptimizeResult` (``.model`` is the refined model; camera intrinsics unchanged).
     """
@@ -183,6 +195,10 @@ def optimize(
     if "weights" in options:
         raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
                          "rtsceres._core.optimize_points with observations_from_recording(...)")
+    if noise is not None:
+        if "position_covariances" in options:
+            raise ValueError("pass either noise= or position_covariances=, not both")
+        options["position_covariances"] = position_covariances(model, obs, noise)
     return optimize_points(
         model, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"], obs["weights"], **options
     )

@@ -319,6 +319,48 @@ TEST(PositionCost, AutomaticJacobiansPassGradientCheckerAndMatchAnalytic) {
     }
 }
 
+TEST(WhitenedCost, IsTheMatrixTimesResidualsAndJacobiansAndPassesGradientChecker) {
+  std::mt19937 rng(14);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (int trial = 0; trial < 4; ++trial) {
+    const BlockFixture f = random_block(rng, Rotations::kManifold, 2, 4);
+    const int m = 12;
+    Eigen::MatrixXd S(m, m);
+    for (int i = 0; i < m; ++i)
+      for (int k = 0; k < m; ++k) S(i, k) = n(rng);
+    const auto inner = make_position_cost(f.block, Derivatives::kAnalytic);
+    const auto white = whiten(make_position_cost(f.block, Derivatives::kAnalytic), S);
+    expect_gradients_match(*white, f, "whitened, trial " + std::to_string(trial));
+    const auto sizes = inner->parameter_block_sizes();
+    ASSERT_EQ(sizes, white->parameter_block_sizes());
+    ASSERT_EQ(white->num_residuals(), m);
+    Eigen::VectorXd ra(m), rb(m);
+    using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    std::vector<RowMajor> ja, jb;
+    std::vector<double*> pa, pb;
+    for (int s : sizes) {
+      ja.emplace_back(m, s);
+      jb.emplace_back(m, s);
+    }
+    for (std::size_t b = 0; b < sizes.size(); ++b) {
+      pa.push_back(ja[b].data());
+      pb.push_back(b % 2 ? nullptr : jb[b].data());  // Ceres may ask for some Jacobians only
+    }
+    const std::vector<const double*> p = f.pointers();
+    ASSERT_TRUE(inner->Evaluate(p.data(), ra.data(), pa.data()));
+    ASSERT_TRUE(white->Evaluate(p.data(), rb.data(), pb.data()));
+    EXPECT_LT((rb - S * ra).cwiseAbs().maxCoeff(), kJacobianRoundOff);
+    for (std::size_t b = 0; b < sizes.size(); b += 2)
+      EXPECT_LT((jb[b] - S * ja[b]).cwiseAbs().maxCoeff(), kJacobianRoundOff) << b;
+    ASSERT_TRUE(white->Evaluate(p.data(), rb.data(), nullptr));
+    EXPECT_LT((rb - S * ra).cwiseAbs().maxCoeff(), kJacobianRoundOff);
+  }
+  std::mt19937 rng2(15);
+  const BlockFixture f = random_block(rng2, Rotations::kManifold, 1, 2);
+  EXPECT_THROW(whiten(make_position_cost(f.block, Derivatives::kAnalytic), Eigen::MatrixXd::Identity(5, 5)),
+               std::invalid_argument);
+}
+
 TEST(PositionCost, ResidualsAreTheForwardKinematics) {
   std::mt19937 rng(13);
   const KinematicModel truth = instrument(rng);

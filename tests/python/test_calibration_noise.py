@@ -60,12 +60,13 @@ def table(model):
     ])
 
 
-def normalised_errors(noise_for_seed, faces, n_seeds=N_SEEDS):
-    """z = (estimate - truth) / reported std, (n_seeds, len(COMPARED))."""
+def normalised_errors(noise_for_seed, faces, n_seeds=N_SEEDS, gls=False):
+    """z = (estimate - truth) / reported std, (n_seeds, len(COMPARED)); gls: optimize with noise=."""
     zs = []
     for seed in range(n_seeds):
-        rec = rtsceres.record(TRUTH_DRIVER.with_noise(noise_for_seed(seed)), pixel_offset=PIXEL_OFFSET, faces=faces)
-        result = rtsceres.optimize(rtsceres.extract(rec.face_one()), rec)
+        noise = noise_for_seed(seed)
+        rec = rtsceres.record(TRUTH_DRIVER.with_noise(noise), pixel_offset=PIXEL_OFFSET, faces=faces)
+        result = rtsceres.optimize(rtsceres.extract(rec.face_one()), rec, noise=noise if gls else None)
         assert result.termination == "CONVERGENCE"
         names = list(result.parameter_names)
         idx = [names.index(n) for n in COMPARED]
@@ -103,6 +104,21 @@ def test_instrument_noise_gives_conservative_or_fair_deviations():
     z = normalised_errors(lambda s: NoiseModel(angle_arcsec=1.0, distance=20e-6, pixel=0.05, seed=s), (1,),
                           n_seeds=100)
     assert np.all(np.mean(z ** 2, axis=0) < 3.0), dict(zip(COMPARED, np.mean(z ** 2, axis=0).round(3)))
+
+
+@pytest.mark.parametrize("faces", [(1,), (1, 2)], ids=["face I", "both faces"])
+def test_generalised_least_squares_gives_consistent_deviations_under_instrument_noise(faces):
+    # The same instrument noise, plus 2 um of isotropic noise (target centring) so that no
+    # direction is noise-free: with the noise model given (optimize(noise=...)), every compared
+    # parameter's mean z^2 must pass the chi-square test that ordinary least squares fails here
+    # (measured OLS: 0.01-1.3; GLS: 0.7-1.1 over 100 seeds).
+    n_seeds = 100
+    noise = dict(angle_arcsec=1.0, distance=20e-6, pixel=0.05, coordinate=2e-6)
+    z = normalised_errors(lambda s: NoiseModel(**noise, seed=s), faces, n_seeds=n_seeds, gls=True)
+    lo, hi = stats.chi2.ppf([FAMILY_ALPHA / len(COMPARED) / 2, 1 - FAMILY_ALPHA / len(COMPARED) / 2], n_seeds)
+    chi2 = np.sum(z ** 2, axis=0)
+    bad = [(n, round(c / n_seeds, 3)) for n, c in zip(COMPARED, chi2) if not lo <= c <= hi]
+    assert not bad, f"mean z^2 outside [{lo / n_seeds:.3f}, {hi / n_seeds:.3f}]: {bad}"
 
 
 # --------------------------------------------------------------------------------------------

@@ -95,6 +95,16 @@ struct OptimizeOptions {
   CovarianceAlgorithm covariance = CovarianceAlgorithm::kQr;
   /// Threads for Ceres's residual and Jacobian evaluation.
   int num_threads = 1;
+  /// Generalised least squares: the covariance Sigma_p (m^2) of the measured points of each
+  /// control position p, one matrix per position in the order in which the positions first
+  /// appear among the observations of positive weight, 3k x 3k for its k such points in
+  /// observation order. The position's residuals (model - measured, times sqrt(weight)) are
+  /// whitened by L^-1, Sigma_p = L L^T, so correlated and anisotropic errors (a pointing error
+  /// shared by a position's points, EDM noise along the ray, pixel noise across it) weigh as
+  /// they should, and the standard deviations are the a-priori ones, (J^T Sigma^-1 J)^-1, not
+  /// rescaled by the residual variance. Each Sigma_p must be symmetric positive definite. Needs
+  /// loss kNone (a robust loss acts on single points). Empty (default): ordinary least squares.
+  std::vector<Eigen::MatrixXd> position_covariances;
 };
 
 struct OptimizeResult {
@@ -127,7 +137,8 @@ struct OptimizeResult {
   /// Standard deviations of `parameters` (same order): sqrt of the diagonal of the covariance
   /// (J^T J)^-1 (see CovarianceAlgorithm) times the residual variance 2 final_cost /
   /// (num_residuals - num_parameters), propagated to the Euler angles for kManifold; 0 for held
-  /// parameters. With a robust loss this is the usual reweighted approximation.
+  /// parameters. With a robust loss this is the usual reweighted approximation. With
+  /// position_covariances J is the whitened Jacobian and the factor is 1 (the noise is known).
   /// Empty for kFree, or if the Jacobian is rank deficient or num_residuals <= num_parameters.
   /// Near the gimbal lock the Euler alpha and gamma of a rotation are ill-determined, and their
   /// deviations large, whatever the parametrisation; exactly at it they are infinite.
@@ -141,6 +152,10 @@ struct OptimizeResult {
   int num_parameters = 0;  ///< free parameters (tangent dimensions) seen by the solver
   int num_positions = 0;   ///< distinct control positions
   int num_points = 0;      ///< points with weight > 0
+  /// 2 final_cost / (num_residuals - num_parameters) (0 without redundancy): the estimated
+  /// variance of a residual. With position_covariances that describe the noise it is ~1, less
+  /// where some directions have (almost) no noise: their whitened residuals are ~0.
+  double variance_factor = 0.0;
 };
 
 /// Refine `start` against `observations` (paper Sec. 4.3): minimise

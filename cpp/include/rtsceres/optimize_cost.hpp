@@ -101,4 +101,10 @@ class PositionCost final : public ceres::CostFunction {
 /// ceres::DynamicAutoDiffCostFunction over the same residuals (automatic).
 std::unique_ptr<ceres::CostFunction> make_position_cost(PositionBlock block, Derivatives derivatives);
 
+/// `cost` with its residuals and Jacobians premultiplied by `sqrt_information` (m x m, m the
+/// number of residuals of `cost`): r' = S r, J' = S J. With S = L^-1 for a measurement covariance
+/// Sigma = L L^T of the residuals, 1/2 |r'|^2 = 1/2 r^T Sigma^-1 r: generalised least squares.
+/// Throws std::invalid_argument if S is not m x m or not finite.
+std::unique_ptr<ceres::CostFunction> whiten(std::unique_ptr<ceres::CostFunction> cost, Eigen::MatrixXd sqrt_information);
+
 }  // namespace rtsceres
