@@ -154,9 +154,12 @@ def _optimize(args) -> int:
         if args.verbose:
             print(f"  iteration {iteration:3d}  cost {cost:.6e}")
 
+    sigmas = dict(angle=to_radians(args.sigma_angle, args.angle_unit), distance=args.sigma_distance,
+                  distance_ppm=args.sigma_ppm, pixel=args.sigma_pixel, coordinate=args.sigma_coordinate)
+    noise = rtsceres.NoiseModel(**sigmas) if any(v != 0.0 for v in sigmas.values()) else None
     result = rtsceres.optimize(model, recording, method=args.method, rotations=args.rotations, gauge=args.gauge,
                                loss=args.loss, loss_scale=args.loss_scale, max_iterations=args.max_iterations,
-                               callback=log)
+                               callback=log, noise=noise)
     errors = rtsceres.evaluation.recording_errors(result.model, recording)
     rtsceres.save_model(result.model, args.out, overwrite=args.overwrite,
                         provenance={"method": "Ceres refinement (Sec. 4.3)", "start": os.path.abspath(args.model),
@@ -167,6 +170,9 @@ def _optimize(args) -> int:
     print(f"{result.iterations} iterations, {result.termination}, {1e3 * result.time_s:.3g} ms, "
           f"cost {result.initial_cost:.4g} -> {result.final_cost:.4g} m^2, rank {result.rank}, "
           f"condition {result.condition:.3g}")
+    if noise is not None:
+        print(f"generalised least squares for {noise}: variance factor {result.variance_factor:.3g} "
+              "(~1 when the noise model fits the data, below 1 where directions are noise-free)")
     _print_errors(errors, "errors on the recording")
     print(f"wrote {args.out}")
     return 0
@@ -276,6 +282,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loss", choices=("none", "huber", "cauchy"), default="none")
     p.add_argument("--loss-scale", type=float, default=1e-3, help="robust loss scale [m]")
     p.add_argument("--max-iterations", type=int, default=100)
+    g = p.add_argument_group("the instrument's noise, for generalised least squares (default: ordinary)")
+    g.add_argument("--sigma-angle", type=float, default=0.0, help="pointing std per axis, in --angle-unit")
+    g.add_argument("--sigma-distance", type=float, default=0.0, help="EDM std, constant part [m]")
+    g.add_argument("--sigma-ppm", type=float, default=0.0, help="EDM std, part proportional to distance [ppm]")
+    g.add_argument("--sigma-pixel", type=float, default=0.0, help="pixel std [px]")
+    g.add_argument("--sigma-coordinate", type=float, default=0.0,
+                   help="isotropic std of every point [m]: what the instrument model leaves out")
     _add_common(p)
     p.set_defaults(func=_optimize)
 

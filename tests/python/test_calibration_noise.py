@@ -101,6 +101,7 @@ def test_instrument_noise_gives_conservative_or_fair_deviations():
     # ray, pixels) is not the iid isotropic point noise the covariance assumes, so the reported
     # deviations are approximate: measured mean z^2 of 0.01-1.3 over these parameters (the tool
     # translations are over-estimated most). Guard: never optimistic by more than sqrt(3) in std.
+    # Giving the noise (generalised least squares, below) makes them consistent.
     z = normalised_errors(lambda s: NoiseModel(angle_arcsec=1.0, distance=20e-6, pixel=0.05, seed=s), (1,),
                           n_seeds=100)
     assert np.all(np.mean(z ** 2, axis=0) < 3.0), dict(zip(COMPARED, np.mean(z ** 2, axis=0).round(3)))

@@ -37,6 +37,19 @@ def test_record_extract_optimize_evaluate_export_show(tmp_path, capsys):
     assert code == 0 and "alpha_i [deg]" in out and "| 1 | 90" in out
 
 
+def test_optimize_with_the_instruments_noise(tmp_path, capsys):
+    rec, model, refined = tmp_path / "rec.npz", tmp_path / "model.json", tmp_path / "refined.json"
+    assert run(capsys, "record", "--seed", "4", "--out", str(rec), "--noise-angle", "1", "--angle-unit", "arcsec",
+               "--noise-distance", "2e-5", "--noise-pixel", "0.05")[0] == 0
+    assert run(capsys, "extract", str(rec), "--out", str(model))[0] == 0
+    code, out, _ = run(capsys, "optimize", str(model), str(rec), "--out", str(refined), "--angle-unit", "arcsec",
+                       "--sigma-angle", "1", "--sigma-distance", "2e-5", "--sigma-pixel", "0.05",
+                       "--sigma-coordinate", "1e-6")
+    assert code == 0 and "generalised least squares" in out
+    factor = float(out.split("variance factor ")[1].split()[0])
+    assert 0.3 < factor < 1.5  # the noise recorded is the noise given (floor-free: coordinate > 0)
+
+
 def test_demo_writes_the_report(tmp_path, capsys):
     out_dir = tmp_path / "demo"
     code, out, _ = run(capsys, "demo", "--out", str(out_dir), "--n-per-joint", "8")
