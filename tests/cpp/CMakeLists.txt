@@ -41,6 +41,14 @@ target_link_libraries(rtsceres_headers_self_contained PRIVATE rtsceres::rtsceres
 add_test(NAME headers_self_contained
   COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target rtsceres_headers_self_contained)
 
+# The AVX2 / AVX-512 variants of the pose kernel leak no code into other callers (see the script).
+get_target_property(rtsceres_definitions rtsceres COMPILE_DEFINITIONS)
+if("RTSCERES_X86_KERNELS=1" IN_LIST rtsceres_definitions)
+  add_test(NAME isa_variants_export_only_their_entry
+    COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIBRARY=$<TARGET_FILE:rtsceres>
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/check_isa_isolation.cmake)
+endif()
+
 # A downstream CMake project finds the installed package and links rtsceres::rtsceres.
 add_test(NAME consumer_find_package
   COMMAND ${CMAKE_COMMAND}

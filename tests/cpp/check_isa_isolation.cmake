@@ -1,0 +1,46 @@
+# The instruction-set variants of the pose kernel (cpp/src/two_joint_kernel_avx*.cpp) may define
+# one external symbol each: their entry point. Anything else with external linkage (an inline
+# function or template instance emitted as a weak/COMDAT symbol) compiled for AVX2 or AVX-512
+# could be chosen by the linker for every caller, which would then crash on CPUs without those
+# instructions. Called by ctest (isa_variants_export_only_their_entry) with NM and LIBRARY.
+execute_process(COMMAND ${NM} --defined-only ${LIBRARY} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "${NM} failed on ${LIBRARY}: ${err}")
+endif()
+string(REPLACE "\n" ";" lines "${out}")
+set(member "")
+set(found "")
+set(bad "")
+foreach(line IN LISTS lines)
+  if(line MATCHES "^([^ ]+\\.o(bj)?):$")
+    set(member "${CMAKE_MATCH_1}")
+    continue()
+  endif()
+  if(NOT member MATCHES "two_joint_kernel_(avx2|avx512)")
+    continue()
+  endif()
+  set(isa "${CMAKE_MATCH_1}")
+  list(APPEND found "${isa}")
+  # "<address> <type> <name>": lower-case types are local, except the GNU unique 'u' and the
+  # weak 'v' / 'w'.
+  if(line MATCHES "^[0-9a-fA-F]* *([A-Za-z]) (.+)$")
+    set(type "${CMAKE_MATCH_1}")
+    set(name "${CMAKE_MATCH_2}")
+    # DW.ref.__gxx_personality_v0: the exception-handling personality pointer, data that is the
+    # same in every translation unit.
+    if(type MATCHES "^[A-Zuvw]$" AND NOT name MATCHES "two_joint_poses_${isa}" AND NOT name MATCHES "^DW\\.ref\\.")
+      list(APPEND bad "${member}: ${type} ${name}")
+    endif()
+  endif()
+endforeach()
+list(REMOVE_DUPLICATES found)
+foreach(isa avx2 avx512)
+  if(NOT isa IN_LIST found)
+    message(FATAL_ERROR "no two_joint_kernel_${isa} object in ${LIBRARY}; was it renamed?")
+  endif()
+endforeach()
+if(bad)
+  list(JOIN bad "\n  " text)
+  message(FATAL_ERROR "ISA variants define external symbols besides their entry point:\n  ${text}")
+endif()
+message(STATUS "two_joint_kernel_avx2 / avx512 export only their entry points")
