@@ -144,19 +144,28 @@ def position_covariances(model, observations: Mapping[str, object], noise) -> Li
     point_cov += isotropic * np.eye(3)
 
     positions: Dict[tuple, List[int]] = {}
-    for i in range(n):
-        if weights[i] > 0.0:
-            positions.setdefault((phi[i], theta[i]), []).append(i)
-    covariances = []
-    for members in positions.values():
-        k = len(members)
-        C = np.zeros((3 * k, 3 * k))
-        for a, i in enumerate(members):
-            C[3 * a:3 * a + 3, 3 * a:3 * a + 3] = point_cov[i]
-        for group in dict.fromkeys((rows[i], tools[i]) for i in members):  # one pointing error pair each
-            part = [a for a, i in enumerate(members) if (rows[i], tools[i]) == group]
-            G = np.concatenate([pointing[members[a]] for a in part], axis=0)  # (3 m, 2)
-            sel = np.concatenate([np.arange(3 * a, 3 * a + 3) for a in part])
-            C[np.ix_(sel, sel)] += nm.angle ** 2 * (G @ G.T)
-        covariances.append(0.5 * (C + C.T))
+    for i in np.flatnonzero(weights > 0.0):
+        positions.setdefault((phi[i], theta[i]), []).append(int(i))
+    # Positions of the same layout (which of their points share a pointing) are assembled together.
+    layouts: Dict[tuple, List[int]] = {}
+    members_of = list(positions.values())
+    for p, members in enumerate(members_of):
+        labels: Dict[tuple, int] = {}
+        layout = tuple(labels.setdefault((rows[i], tools[i]), len(labels)) for i in members)
+        layouts.setdefault(layout, []).append(p)
+    covariances: List[np.ndarray] = [None] * len(members_of)  # type: ignore[list-item]
+    for layout, which in layouts.items():
+        idx = np.array([members_of[p] for p in which])  # (P, k)
+        k = idx.shape[1]
+        C = np.zeros((len(which), k, 3, k, 3))
+        C[:, np.arange(k), :, np.arange(k), :] = np.swapaxes(point_cov[idx], 0, 1)  # the diagonal blocks
+        G = pointing[idx]  # (P, k, 3, 2)
+        label = np.array(layout)
+        # One pointing error pair per group: sigma_a^2 G_a G_b^T between points a, b of a group.
+        same = (label[:, None] == label[None, :]).astype(float)  # (k, k)
+        C += nm.angle ** 2 * np.einsum("ab,paic,pbjc->paibj", same, G, G)
+        C = C.reshape(len(which), 3 * k, 3 * k)
+        C = 0.5 * (C + np.swapaxes(C, 1, 2))
+        for p, Cp in zip(which, C):
+            covariances[p] = Cp
     return covariances
