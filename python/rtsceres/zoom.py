@@ -32,6 +32,7 @@ from rtsceres import _core
 from rtsceres.acquisition import record
 from rtsceres.driver import CameraMount, survey_zooms, zoom_tool
 from rtsceres.extraction import extract
+from rtsceres.measurement_covariance import position_covariances
 from rtsceres.optimization import observations_from_recording
 from rtsceres.recording import Recording
 
@@ -152,26 +153,34 @@ def extract_zooms(recordings: Recordings, *, camera_axes: str = "exact", edm_too
     return model
 
 
-def optimize_zooms(model, recordings: Recordings, *, method: str = "B", **options):
+def optimize_zooms(model, recordings: Recordings, *, method: str = "B", noise=None, **options):
     """Refine the chain, the EDM and every zoom's camera tool together (`rtsceres.optimize` with
     one camera tool per level): the EDM points of every recording and the camera points of zoom k
     as tool "cam@zoomk". Returns the `OptimizeResult`; in its model the tool "cam", zoom 1's tool
     under its plain name (as extract_zooms makes it), is the refined "cam@zoom1" when zoom 1 is
-    among the recordings. options: as `rtsceres.optimize`."""
+    among the recordings. noise: the instrument's noise for generalised least squares, as in
+    `rtsceres.optimize`. options: as `rtsceres.optimize`."""
     levels = _as_levels(recordings)
     for k in levels:
         if zoom_tool(k) not in model.tools:
             raise ValueError(f"the model has no tool {zoom_tool(k)!r}; extract it with extract_zooms first")
-    parts = []
+    parts, rows = [], 0
     for k, rec in levels.items():
         obs = observations_from_recording(rec, method=method)
         obs["tool"] = [zoom_tool(k) if t == "cam" else t for t in obs["tool"]]
+        n_rows = int(obs["row"].max()) + 1
+        obs["row"] = obs["row"] + rows  # every recording's rows are pointings of their own
+        rows += n_rows
         parts.append(obs)
     joined = {key: np.concatenate([np.asarray(p[key]) for p in parts]) for key in ("phi", "theta", "local", "measured",
-                                                                                  "weights")}
+                                                                                  "weights", "row")}
     tools = [t for p in parts for t in p["tool"]]
     if "weights" in options:
         raise ValueError("optimize_zooms weighs whole tools: pass tool_weights={...}")
+    if noise is not None:
+        if "position_covariances" in options:
+            raise ValueError("pass either noise= or position_covariances=, not both")
+        options["position_covariances"] = position_covariances(model, dict(joined, tool=tools), noise)
     result = _core.optimize_points(model, joined["phi"], joined["theta"], tools, joined["local"], joined["measured"],
                                    joined["weights"], **options)
     zoom1 = zoom_tool(1)

@@ -247,6 +247,11 @@ def test_optimize_zooms_refines_the_plain_cam_tool_as_zoom_1(zoom_driver):
     assert np.abs(refined.tools["cam@zoom1"] - model.tools["cam@zoom1"]).max() > 1e-9
     np.testing.assert_array_equal(refined.tools["cam"], refined.tools["cam@zoom1"])
     assert refined.cameras["cam"].fu == refined.cameras["cam@zoom1"].fu
+    # with the noise given (generalised least squares), the same convergence; the zoom levels'
+    # recordings share their controls, so each position holds several recordings' rows
+    gls = zoom_mod.optimize_zooms(model, recs, noise=noisy.noise)
+    assert gls.termination == "CONVERGENCE" and 0.3 < gls.variance_factor < 1.5
+    np.testing.assert_array_equal(gls.model.tools["cam"], gls.model.tools["cam@zoom1"])
     # without zoom 1 there is nothing to alias: "cam" keeps its start value
     only3 = zoom_mod.optimize_zooms(model, {3: recs[3]}).model
     np.testing.assert_array_equal(only3.tools["cam"], model.tools["cam"])
