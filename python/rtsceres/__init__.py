@@ -69,7 +69,7 @@ from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
 from rtsceres.scene import Scene, Target
 from rtsceres.simplify import simplify
-from rtsceres.tables import format_dh_table, format_transform_table
+from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
 from rtsceres.urdf import save_urdf, to_urdf
 from rtsceres import zoom  # noqa: E402  (zoom levels: record_zooms, extract_zooms, ...)
 
@@ -122,6 +122,7 @@ __all__ = [
     "format_dh_table",
     "format_instrument_errors",
     "format_transform_table",
+    "format_uncertainty_table",
     "from_json",
     "instrument_errors",
     "is_rigid",

@@ -110,6 +110,11 @@ def _demo(args) -> int:
     print(rtsceres.format_dh_table(result.optimized_full.model, angle_unit=u))
     print("\nTable 7 analogue: base and tool transforms after optimisation on the full grid\n")
     print(rtsceres.format_transform_table(result.optimized_full.model, angle_unit=u))
+    if result.optimized_gls is not None:
+        print("\nparameter uncertainty on the full grid: ordinary vs generalised least squares (the instrument's "
+              f"noise model; variance factor {result.optimized_gls.variance_factor:.3g})\n")
+        print(rtsceres.format_uncertainty_table({"OLS": result.optimized_full, "GLS": result.optimized_gls},
+                                                getattr(driver, "truth", None), angle_unit=u))
     print("\ninstrument errors of the optimised model, in surveying terms\n")
     print(rtsceres.format_instrument_errors(rtsceres.instrument_errors(result.optimized_full.model)))
     for label, r in (("two sweeps", result.optimized), ("full grid", result.optimized_full)):

@@ -11,7 +11,7 @@ from rtsceres.evaluation import format_comparison
 from rtsceres.instrument_errors import format_instrument_errors, instrument_errors
 from rtsceres.model_io import save_model
 from rtsceres.plots import plot_error_heatmaps, plot_model_frames, plot_residual_history
-from rtsceres.tables import format_dh_table, format_transform_table
+from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
 from rtsceres.urdf import save_urdf
 from rtsceres.workflow import WorkflowResult, format_table5
 
@@ -47,6 +47,23 @@ def _optimizer_summary(result) -> str:
         ("condition number", f"{result.condition:.4g}"),
     ]
     return "\n".join(["| quantity | value |", "| :--- | ---: |"] + [f"| {k} | {v} |" for k, v in rows])
+
+
+def _uncertainty_section(result) -> list:
+    """Parameter deviations of the full-grid refinement, ordinary and generalised least squares."""
+    if result.optimized_gls is None:
+        return []
+    truth = getattr(result.driver, "truth", None)
+    table = format_uncertainty_table({"OLS": result.optimized_full, "GLS": result.optimized_gls}, truth)
+    return [
+        "## Parameter uncertainty (full grid)", "",
+        "OLS: ordinary least squares, the paper's cost; its deviations assume independent isotropic point "
+        "errors. GLS: the same points weighed by the instrument's noise model (`optimize(noise=...)`: "
+        "pointing errors shared by a measurement's points, EDM noise along the ray, pixel noise across it); "
+        f"variance factor {result.optimized_gls.variance_factor:.3g}. |error| / std above 3 means a "
+        "deviation that is too small.", "",
+        table, "",
+    ]
 
 
 def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = False, title: str = "") -> str:
@@ -105,6 +122,7 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         "", format_dh_table(opt.model), "",
         "## Table 7 analogue: base and tool transforms after optimisation (full grid)",
         "", format_transform_table(opt.model), "",
+        *_uncertainty_section(result),
         "## Instrument errors in surveying terms (optimised model)",
         "", format_instrument_errors(instrument_errors(opt.model)), "",
         "## Optimisation",

@@ -9,9 +9,10 @@ Radians and metres.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from rtsceres import _core
+from rtsceres.parameters import ANGLE_COMPONENTS, in_gauge_of, parameter_errors, parameter_values
 from rtsceres.units import from_radians
 
 CONTROL_NAMES = ("phi", "theta")
@@ -66,3 +67,53 @@ def format_transform_table(model, digits: int = 6, angle_unit: str = "rad") -> s
     u = angle_unit
     return _markdown(["transform", f"alpha [{u}]", f"beta [{u}]", f"gamma [{u}]", "t_x [m]", "t_y [m]", "t_z [m]"],
                      rows)
+
+
+def format_uncertainty_table(results: Mapping[str, object], truth=None, digits: int = 3,
+                             angle_unit: str = "rad") -> str:
+    """The free parameters of refinements of one model (``{label: OptimizeResult}``, same
+    parameters) as value and standard deviation per refinement; with `truth` (e.g. a virtual
+    instrument's ``.truth``) also its value in each refinement's gauge and |error| / std, which
+    should rarely exceed 3 when the deviations are right. A tool whose rotation about its ray is
+    held (the EDM: not observable) has Euler angles that mix the held roll in, so they are not
+    compared ("n/a"). Angles in `angle_unit`, lengths in m."""
+    labels = list(results)
+    if not labels:
+        raise ValueError("results is empty; pass {label: OptimizeResult}")
+    first = results[labels[0]]
+    names = list(first.parameter_names)
+    for label in labels[1:]:
+        if list(results[label].parameter_names) != names:
+            raise ValueError(f"result {label!r} has other parameters than {labels[0]!r}")
+    free = [i for i, s in enumerate(first.standard_deviations if first.standard_deviations is not None else [])
+            if s > 0]
+    if not free:
+        raise ValueError(f"result {labels[0]!r} has no standard deviations (gauge 'free', or not computed)")
+    errors = {label: parameter_errors(results[label], truth) for label in labels} if truth is not None else {}
+    # "tool.edm.rotation about its local axis ..." in OptimizeResult.held: a partly held rotation.
+    partly_held = {h.split(".rotation about")[0] for h in first.held if ".rotation about" in h}
+    if truth is not None:
+        reference = parameter_values(in_gauge_of(truth, first.model), names)
+
+    def value(i: int, x: float) -> float:
+        return from_radians(x, angle_unit) if names[i].rpartition(".")[2] in ANGLE_COMPONENTS else x
+
+    header = ["parameter"] + (["truth"] if truth is not None else [])
+    for label in labels:
+        header += [f"{label}", f"std ({label})"] + ([f"|error| / std ({label})"] if truth is not None else [])
+    rows = []
+    for i in free:
+        unit = angle_unit if names[i].rpartition(".")[2] in ANGLE_COMPONENTS else "m"
+        row = [f"{names[i]} [{unit}]"] + ([_fmt(value(i, reference[i]), digits + 4)] if truth is not None else [])
+        for label in labels:
+            r = results[label]
+            std = float(r.standard_deviations[i]) if r.standard_deviations is not None else 0.0
+            row += [_fmt(value(i, float(r.parameters[i])), digits + 4), _fmt(value(i, std), digits) if std > 0 else "-"]
+            if truth is not None:
+                head, _, component = names[i].rpartition(".")
+                if head in partly_held and component in ANGLE_COMPONENTS:
+                    row.append("n/a")
+                else:
+                    row.append(f"{abs(errors[label][i]) / std:.2f}" if std > 0 else "-")
+        rows.append(row)
+    return _markdown(header, rows)

@@ -34,6 +34,8 @@ class WorkflowResult:
     costs: dict = field(default_factory=dict)
     table4: dict = field(default_factory=dict)
     table5: dict = field(default_factory=dict)
+    # With a noisy instrument: the full-grid refinement weighed by the instrument's noise (GLS).
+    optimized_gls: Optional[object] = None
 
     @property
     def geometric(self):
@@ -64,6 +66,10 @@ def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30),
                        callback=_cost_logger(costs["two sweeps"], verbose, "two sweeps"), **options)
     full = optimize(geometric, grid_recording, method=method,
                     callback=_cost_logger(costs["full grid"], verbose, "full grid"), **options)
+    noise = getattr(driver, "noise", None)
+    gls = None
+    if noise is not None and options.get("loss", "none") == "none":
+        gls = optimize(geometric, grid_recording, method=method, noise=noise, **options)
     truth = driver.with_noise(None) if hasattr(driver, "with_noise") else driver
     table4 = compare(truth, {"DH": geometric, "simplified": simplified}, phi, theta)
     sweeps = (np.asarray(recording.phi), np.asarray(recording.theta))
@@ -74,7 +80,7 @@ def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30),
     }
     return WorkflowResult(driver=driver, recording=recording, grid_recording=grid_recording, extraction=extraction,
                           simplified=simplified, optimized=reduced, optimized_full=full, grid=(phi, theta),
-                          sweeps=sweeps, costs=costs, table4=table4, table5=table5)
+                          sweeps=sweeps, costs=costs, table4=table4, table5=table5, optimized_gls=gls)
 
 
 def format_table5(table5: dict, method: str = "B") -> str:

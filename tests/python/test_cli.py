@@ -68,6 +68,18 @@ def test_demo_writes_the_report(tmp_path, capsys):
     assert run(capsys, "demo", "--out", str(out_dir), "--n-per-joint", "8", "--overwrite")[0] == 0
 
 
+def test_noisy_demo_reports_the_parameter_uncertainty(tmp_path, capsys):
+    out_dir = tmp_path / "noisy"
+    code, out, _ = run(capsys, "demo", "--out", str(out_dir), "--n-per-joint", "8", "--noise-angle", "1",
+                       "--angle-unit", "arcsec", "--noise-distance", "2e-5", "--noise-pixel", "0.05")
+    assert code == 0 and "ordinary vs generalised least squares" in out
+    report = (out_dir / "report.md").read_text()
+    assert "## Parameter uncertainty (full grid)" in report and "|error| / std (GLS)" in report
+    # noise-free: nothing to weigh, no such section
+    code, out, _ = run(capsys, "demo", "--out", str(tmp_path / "clean"), "--n-per-joint", "8")
+    assert code == 0 and "Parameter uncertainty" not in (tmp_path / "clean" / "report.md").read_text()
+
+
 def test_errors_exit_non_zero_with_a_message(tmp_path, capsys):
     code, _, err = run(capsys, "extract", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "m.json"))
     assert code == 2 and "missing.csv" in err
