@@ -173,7 +173,8 @@ def _optimize(args) -> int:
                                     "termination": result.termination,
                                     "errors_on_recording": {k: v.__dict__ for k, v in errors.items()}})
     print(f"{result.iterations} iterations, {result.termination}, {1e3 * result.time_s:.3g} ms, "
-          f"cost {result.initial_cost:.4g} -> {result.final_cost:.4g} m^2, rank {result.rank}, "
+          f"cost {result.initial_cost:.4g} -> {result.final_cost:.4g}{' (whitened)' if noise else ' m^2'}, "
+          f"rank {result.rank}, "
           f"condition {result.condition:.3g}")
     if noise is not None:
         print(f"generalised least squares for {noise}: variance factor {result.variance_factor:.3g} "
