@@ -123,6 +123,8 @@ def position_covariances(model, observations: Mapping[str, object], noise) -> Li
     if not (theta.shape == (n,) and len(tools) == n and local.shape == (n, 3) and weights.shape == (n,)
             and rows.shape == (n,)):
         raise ValueError("observations: phi, theta, tool, local, weights and row must have one entry per point")
+    if n == 0:
+        raise ValueError("observations are empty; there are no points to build covariances for")
 
     pointing = np.zeros((n, 3, 2))
     point_cov = np.zeros((n, 3, 3))

@@ -152,6 +152,9 @@ def test_bad_position_covariances_are_refused(setting):
         rtsceres._core.optimize_points(*args, position_covariances="survey")
     with pytest.raises(ValueError, match="noise is None"):
         rtsceres.position_covariances(model, obs, None)
+    empty = {key: np.asarray(value)[:0] for key, value in obs.items()}
+    with pytest.raises(ValueError, match="observations are empty"):
+        rtsceres.position_covariances(model, empty, NoiseModel(**NOISE))
     with pytest.raises(ValueError, match="no noise that reaches"):
         rtsceres.position_covariances(model, obs, NoiseModel())
     with pytest.raises(ValueError, match="either noise= or position_covariances="):
