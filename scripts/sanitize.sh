@@ -45,11 +45,13 @@ main() {
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1${UBSAN_OPTIONS:+:${UBSAN_OPTIONS}}"
 
   echo "==> configure ${build_dir} (RelWithDebInfo at -O1, ASan + UBSan)"
-  # -O1 -g without NDEBUG: the assertions of Eigen and of the library stay on in this build.
+  # -O1 without NDEBUG: the assertions of Eigen and of the library stay on in this build.
+  # -g1 (line tables) is all the sanitizers' stack traces need; full -g makes the Eigen/Ceres
+  # template-heavy tests compile 1.5x slower and their objects 3x larger.
   cmake -S . -B "${build_dir}" \
     -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCMAKE_CXX_FLAGS="${CXXFLAGS}" \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
     -DCMAKE_EXE_LINKER_FLAGS="${LDFLAGS}" \
     -DCMAKE_SHARED_LINKER_FLAGS="${LDFLAGS}" \
     -DRTSCERES_BUILD_TESTS=ON \
@@ -60,7 +62,9 @@ main() {
 
   echo "==> ctest (sanitized)"
   # Sanitized code runs several times slower: a generous per-test timeout.
-  ctest --test-dir "${build_dir}" --output-on-failure --parallel "${jobs}" --timeout 1800
+  # headers_self_contained only compiles (the plain ctest run has it); nothing there to sanitize.
+  ctest --test-dir "${build_dir}" --output-on-failure --parallel "${jobs}" --timeout 1800 \
+    --exclude-regex '^headers_self_contained$'
 }
 
 main "$@"
