@@ -3,7 +3,7 @@ seeds (chi-square), and robust losses against gross errors.
 
 Comparisons are made where the parameters are identifiable:
 - parameters: the solver holds d_1 and gamma_offset_1 at their start values (gauge "fixed"); the
-  truth is re-expressed in that gauge before comparing, M_B' = M_B Tz(d_1 - d_1') Rz(g_1 - g_1')
+  truth is re-expressed in that gauge before comparing (rtsceres.parameters), M_B' = M_B Tz(d_1 - d_1') Rz(g_1 - g_1')
   (Tz and Rz about z_1 commute with the joint rotation, so the model is the same). The EDM's
   rotation about its ray is unobservable (held at the start) and the EDM rotation's Euler angles
   are therefore not compared; every other free parameter is.
@@ -23,6 +23,7 @@ from scipy import stats
 import rtsceres
 from rtsceres.driver import NoiseModel, VirtualRTS
 from rtsceres.evaluation import model_points
+from rtsceres.parameters import parameter_errors
 
 # Free parameters compared (rtsceres.optimize, gauge "fixed", manifold rotations).
 COMPARED = [f"base.{k}" for k in ("alpha", "beta", "gamma", "tx", "ty", "tz")] + ["joint1.a", "joint1.alpha"] + [
@@ -41,25 +42,6 @@ TRUTH_DRIVER = VirtualRTS.preset("survey")
 TRUTH = TRUTH_DRIVER.truth
 
 
-def truth_in_gauge_of(est):
-    """The truth with the estimate's held d_1 and gamma_offset_1 (the same kinematics)."""
-    t = TRUTH.copy()
-    jt, je = TRUTH.joints[0], est.joints[0]
-    t.base = TRUTH.base @ rtsceres.Tz(jt.d - je.d) @ rtsceres.Rz(jt.gamma_offset - je.gamma_offset)
-    t.joints = [rtsceres.DHJoint(d=je.d, gamma_offset=je.gamma_offset, a=jt.a, alpha=jt.alpha), TRUTH.joints[1]]
-    return t
-
-
-def table(model):
-    """Parameters in the layout of OptimizeResult.parameter_names (tools cam, edm)."""
-    j1, j2 = model.joints
-    return np.concatenate([
-        rtsceres.matrix_to_euler_pose(model.base), [j1.d, j1.gamma_offset, j1.a, j1.alpha],
-        [j2.d, j2.gamma_offset, j2.a, j2.alpha], rtsceres.matrix_to_euler_pose(model.tools["cam"]),
-        rtsceres.matrix_to_euler_pose(model.tools["edm"]),
-    ])
-
-
 def normalised_errors(noise_for_seed, faces, n_seeds=N_SEEDS, gls=False):
     """z = (estimate - truth) / reported std, (n_seeds, len(COMPARED)); gls: optimize with noise=."""
     zs = []
@@ -70,8 +52,7 @@ def normalised_errors(noise_for_seed, faces, n_seeds=N_SEEDS, gls=False):
         assert result.termination == "CONVERGENCE"
         names = list(result.parameter_names)
         idx = [names.index(n) for n in COMPARED]
-        diff = np.asarray(result.parameters) - table(truth_in_gauge_of(result.model))
-        diff = np.remainder(diff + math.pi, 2 * math.pi) - math.pi  # Euler angles near +-pi (base.alpha)
+        diff = parameter_errors(result, TRUTH)  # in the estimate's gauge, angles wrapped (base.alpha ~ pi)
         std = np.asarray(result.standard_deviations)
         assert np.all(std[idx] > 0)
         zs.append(diff[idx] / std[idx])
