@@ -157,6 +157,16 @@ def _d1_into_base(model):
     return moved
 
 
+def with_noise_covariances(options: Dict[str, object], model, observations, noise) -> Dict[str, object]:
+    """`options` for optimize_points with the ``position_covariances`` of `noise` (generalised
+    least squares) when it is given; unchanged for noise None."""
+    if noise is None:
+        return options
+    if "position_covariances" in options:
+        raise ValueError("pass either noise= or position_covariances=, not both")
+    return {**options, "position_covariances": position_covariances(model, observations, noise)}
+
+
 def optimize(
     model,
     recording,
@@ -195,10 +205,7 @@ def optimize(
     if "weights" in options:
         raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
                          "rtsceres._core.optimize_points with observations_from_recording(...)")
-    if noise is not None:
-        if "position_covariances" in options:
-            raise ValueError("pass either noise= or position_covariances=, not both")
-        options["position_covariances"] = position_covariances(model, obs, noise)
+    options = with_noise_covariances(options, model, obs, noise)
     return optimize_points(
         model, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"], obs["weights"], **options
     )

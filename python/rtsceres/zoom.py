@@ -32,8 +32,7 @@ from rtsceres import _core
 from rtsceres.acquisition import record
 from rtsceres.driver import CameraMount, survey_zooms, zoom_tool
 from rtsceres.extraction import extract
-from rtsceres.measurement_covariance import position_covariances
-from rtsceres.optimization import observations_from_recording
+from rtsceres.optimization import observations_from_recording, with_noise_covariances
 from rtsceres.recording import Recording
 
 __all__ = [
@@ -177,10 +176,7 @@ def optimize_zooms(model, recordings: Recordings, *, method: str = "B", noise=No
     tools = [t for p in parts for t in p["tool"]]
     if "weights" in options:
         raise ValueError("optimize_zooms weighs whole tools: pass tool_weights={...}")
-    if noise is not None:
-        if "position_covariances" in options:
-            raise ValueError("pass either noise= or position_covariances=, not both")
-        options["position_covariances"] = position_covariances(model, dict(joined, tool=tools), noise)
+    options = with_noise_covariances(options, model, dict(joined, tool=tools), noise)
     result = _core.optimize_points(model, joined["phi"], joined["theta"], tools, joined["local"], joined["measured"],
                                    joined["weights"], **options)
     zoom1 = zoom_tool(1)
