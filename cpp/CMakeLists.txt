@@ -6,6 +6,8 @@ set(RTSCERES_SOURCES
   src/transforms.cpp
   src/dh.cpp
   src/camera.cpp
+  src/lens_distortion.cpp
+  src/sensor_corrections.cpp
   src/kinematic_model.cpp
   src/pose_kernel.cpp
   src/two_joint_kernel_generic.cpp

@@ -77,7 +77,9 @@ critical_zenith: when > 0 (rad), targets whose solution has zenith angle V < cri
 (the critical region of Sec. 5, where phi is ill-conditioned) raise ValueError.
 
 Returns AimResult(phi, theta, distance): floats for one target, arrays of shape (...) otherwise;
-``edm_point(phi, theta, distance, tool)`` reproduces the target to round-off.
+``edm_point(phi, theta, distance, tool)`` reproduces the target to round-off. With encoder and
+EDM errors in the model, phi, theta and distance are the readings the instrument shows when it
+points there (reading = true + error(true)); the ranges below are those of the true angles.
 
 Face convention (DESIGN.md): face II of (phi, theta) is (phi + pi, 2 pi - theta) mod 2 pi
 (Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same pointing mod 2 pi);
@@ -101,9 +103,11 @@ const char* kAimPixelDoc = R"doc(
 Control angles that bring target(s) onto pixel (u, v) of camera ``tool``.
 
 target: (3,) or (..., 3) reference-frame points (m); u, v: pixels, broadcast with the targets'
-leading shape; each defaults to the principal point (cu, cv). The view ray is K^-1 [u v 1]
-(eq. 96); otherwise as ``aim`` (same faces, ranges, options and errors). Returns
-AimResult(phi, theta, distance) with ``backproject(phi, theta, u, v, distance, tool)`` == target.
+leading shape; each defaults to the principal point (cu, cv). The view ray is that of
+``CameraIntrinsics.ray`` (K^-1 [u v 1], eq. 96, with the lens distortion removed); otherwise as
+``aim`` (same faces, ranges, options and errors; phi, theta are control readings, distance is
+the geometric ray length). Returns AimResult(phi, theta, distance) with
+``backproject(phi, theta, u, v, distance, tool)`` == target.
 )doc";
 
 const char* kProjectDoc = R"doc(
@@ -112,7 +116,8 @@ Pixels of 3D points seen by camera ``tool`` at control pose(s) (phi, theta): the
 
 phi, theta and points (..., 3) broadcast together. Returns Projection(u, v, distance, depth,
 in_front, visible), arrays of the broadcast shape (Python scalars for one point):
-- u, v: pixel coordinates K (l / l_z) of the point l in the camera frame; NaN exactly where
+- u, v: pixel coordinates K [distort(l_x / l_z, l_y / l_z), 1] of the point l in the camera
+  frame (OpenCV's projection; phi, theta are control readings); NaN exactly where
   in_front is False (behind the camera or in its centre plane), never projected through the
   camera centre;
 - distance: |l|, the ray length from the camera centre, so that

@@ -5,6 +5,7 @@
 #include <limits>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <Eigen/Dense>
 
@@ -382,7 +383,24 @@ void throw_failure(const Outcome& o, const InverseChain& ch, const std::string& 
 Eigen::Vector3d pixel_ray(const CameraIntrinsics& camera, double u, double v, std::size_t index) {
   if (!(std::isfinite(u) && std::isfinite(v)))
     throw std::invalid_argument("pixel " + std::to_string(index) + " contains NaN or Inf; pass finite pixel coordinates");
-  return camera.ray(u, v);
+  try {
+    return camera.ray(u, v);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument("pixel " + std::to_string(index) + " (" + format_number(u) + ", " + format_number(v) +
+                                "): " + e.what());
+  }
+}
+
+/// The solver works with the true control angles of the geometry; the caller gets the readings
+/// the instrument shows there (reading = true + encoder error) and, for the EDM ray, the distance
+/// reading (true + EDM error), so that F_EDM(aim(p)) = p with the corrections applied.
+AimSolution readings(const KinematicModel& model, AimSolution s, bool edm_distance) {
+  if (model.has_encoder_errors()) {
+    s.phi = wrap_two_pi(model.encoders[0].reading(s.phi));
+    s.theta = wrap_two_pi(model.encoders[1].reading(s.theta));
+  }
+  if (edm_distance) s.distance = model.edm.reading(s.distance);
+  return s;
 }
 
 }  // namespace
@@ -396,12 +414,14 @@ AimSolution aim_ray(const KinematicModel& model, const std::string& tool, const 
   const RayFrame rf = make_ray(ch, ray.normalized());
   const Outcome o = solve(ch, rf, target, options);
   throw_failure(o, ch, tool, target, 0, options);
-  return o.solution;
+  return readings(model, o.solution, false);
 }
 
 AimSolution aim(const KinematicModel& model, const std::string& tool, const Eigen::Vector3d& target,
                 const AimOptions& options) {
-  return aim_ray(model, tool, Eigen::Vector3d::UnitZ(), target, options);
+  AimSolution s;
+  aim(model, tool, target.data(), 1, options, &s.phi, &s.theta, &s.distance);
+  return s;
 }
 
 void aim(const KinematicModel& model, const std::string& tool, const double* targets, std::size_t n,
@@ -414,9 +434,10 @@ void aim(const KinematicModel& model, const std::string& tool, const double* tar
     check_target(p, i);
     const Outcome o = solve(ch, rf, p, options);
     if (o.status != Status::kOk) throw_failure(o, ch, tool, p, i, options);
-    phi[i] = o.solution.phi;
-    theta[i] = o.solution.theta;
-    distance[i] = o.solution.distance;
+    const AimSolution s = readings(model, o.solution, true);
+    phi[i] = s.phi;
+    theta[i] = s.theta;
+    distance[i] = s.distance;
   }
 }
 
@@ -438,9 +459,10 @@ void aim_pixel(const KinematicModel& model, const std::string& tool, const doubl
     const RayFrame rf = make_ray(ch, pixel_ray(camera, pixels[2 * i], pixels[2 * i + 1], i));
     const Outcome o = solve(ch, rf, p, options);
     if (o.status != Status::kOk) throw_failure(o, ch, tool, p, i, options);
-    phi[i] = o.solution.phi;
-    theta[i] = o.solution.theta;
-    distance[i] = o.solution.distance;
+    const AimSolution s = readings(model, o.solution, false);
+    phi[i] = s.phi;
+    theta[i] = s.theta;
+    distance[i] = s.distance;
   }
 }
 
@@ -452,10 +474,18 @@ void aim_residual(const KinematicModel& model, const std::string& tool, const Ei
   require(std::isfinite(phi) && std::isfinite(theta), "phi and theta must be finite (rad)");
   const InverseChain ch(model, tool);
   const RayFrame rf = make_ray(ch, ray.normalized());
-  const Evaluation e = evaluate(ch, rf, ch.A0 * target + ch.b0, Angle{phi, std::cos(phi), std::sin(phi)},
-                                Angle{theta, std::cos(theta), std::sin(theta)}, true);
+  const double q[2] = {phi, theta};
+  double psi[2];
+  model.true_controls(q, 1, psi);
+  const Evaluation e = evaluate(ch, rf, ch.A0 * target + ch.b0, Angle{psi[0], std::cos(psi[0]), std::sin(psi[0])},
+                                Angle{psi[1], std::cos(psi[1]), std::sin(psi[1])}, true);
   if (f) *f = e.f;
-  if (J) *J = e.J;
+  if (J) {
+    *J = e.J;
+    // d psi / d q = 1 / (1 + e'(psi)) for readings q = psi + e(psi).
+    if (model.has_encoder_errors())
+      for (int k = 0; k < 2; ++k) J->col(k) /= 1.0 + model.encoders[k].slope(psi[k]);
+  }
   if (depth) *depth = e.w;
 }
 
@@ -469,6 +499,12 @@ void project(const KinematicModel& model, const std::string& tool, const double*
                                   " contain NaN or Inf; pass finite angles in radians");
     if (!(std::isfinite(points[3 * i]) && std::isfinite(points[3 * i + 1]) && std::isfinite(points[3 * i + 2])))
       throw std::invalid_argument("point " + std::to_string(i) + " contains NaN or Inf; pass finite coordinates in metres");
+  }
+  std::vector<double> buffer;
+  if (model.has_encoder_errors()) {
+    buffer.resize(2 * n);
+    model.true_controls(controls, n, buffer.data());
+    controls = buffer.data();
   }
   const bool bounded = cam.width > 0 && cam.height > 0;
   const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -491,8 +527,8 @@ void project(const KinematicModel& model, const std::string& tool, const double*
       distance[i] = l.norm();
       in_front[i] = l.z() > 0.0;
       if (in_front[i]) {
-        const double x = l.x() / l.z(), y = l.y() / l.z();
-        const double u = cam.fu * x + cam.skew * y + cam.cu, v = cam.fv * y + cam.cv;
+        const Eigen::Vector2d uv = cam.project(l);
+        const double u = uv.x(), v = uv.y();
         pixels[2 * i] = u;
         pixels[2 * i + 1] = v;
         visible[i] = !bounded || (u >= -0.5 && u <= cam.width - 0.5 && v >= -0.5 && v <= cam.height - 0.5);

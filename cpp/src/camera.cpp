@@ -13,16 +13,22 @@ Eigen::Matrix3d CameraIntrinsics::K() const {
   return k;
 }
 
-Eigen::Vector3d CameraIntrinsics::ray(double u, double v) const {
+Eigen::Vector2d CameraIntrinsics::normalized(double u, double v) const {
   // K^-1 [u v 1]: y = (v - cv) / fv, x = (u - cu - skew y) / fu; triangular, so exact to round-off.
   const double y = (v - cv) / fv;
-  const double x = (u - cu - skew * y) / fu;
-  return Eigen::Vector3d(x, y, 1.0).normalized();
+  return {(u - cu - skew * y) / fu, y};
+}
+
+Eigen::Vector3d CameraIntrinsics::ray(double u, double v) const {
+  const Eigen::Vector2d x_d = normalized(u, v);
+  const Eigen::Vector2d x = distortion.is_zero() ? x_d : distortion.undistort(x_d);
+  return Eigen::Vector3d(x.x(), x.y(), 1.0).normalized();
 }
 
 Eigen::Vector2d CameraIntrinsics::project(const Eigen::Vector3d& point) const {
-  const double x = point.x() / point.z(), y = point.y() / point.z();
-  return {fu * x + skew * y + cu, fv * y + cv};
+  Eigen::Vector2d x(point.x() / point.z(), point.y() / point.z());
+  if (!distortion.is_zero()) x = distortion.distort(x);
+  return {fu * x.x() + skew * x.y() + cu, fv * x.y() + cv};
 }
 
 void CameraIntrinsics::validate() const {
@@ -34,6 +40,7 @@ void CameraIntrinsics::validate() const {
                                 std::to_string(fu) + ", fv = " + std::to_string(fv));
   if (width < 0 || height < 0)
     throw std::invalid_argument("camera image width and height must be >= 0 pixels (0 = unknown)");
+  distortion.validate();
 }
 
 }  // namespace rtsceres

@@ -141,6 +141,16 @@ void require_controls(const double* controls, std::size_t count, std::size_t dof
       throw_bad_control(i / dof, static_cast<int>(i % dof) + 1);
 }
 
+/// `controls` (n x dof readings, finite) as true angles: the pointer itself without encoder
+/// errors, else `buffer` filled with them.
+const double* true_angles(const KinematicModel& model, const double* controls, std::size_t n,
+                          std::vector<double>& buffer) {
+  if (!model.has_encoder_errors()) return controls;
+  buffer.resize(n * model.dof());
+  model.true_controls(controls, n, buffer.data());
+  return buffer.data();
+}
+
 /// The two-joint kernel on pose i = (q1[i * stride], q2[i * stride]); the model is validated.
 void two_joint_poses(const KinematicModel& model, const std::string& tool, const double* q1, const double* q2,
                      std::size_t stride, std::size_t n, double* out, PoseStores stores) {
@@ -171,6 +181,32 @@ void KinematicModel::validate() const {
                                   "' or rename the camera");
     intrinsics.validate();
   }
+  if (!encoders.empty()) {
+    if (encoders.size() != joints.size())
+      throw std::invalid_argument("the model has " + std::to_string(joints.size()) + " joints but " +
+                                  std::to_string(encoders.size()) +
+                                  " encoder errors; give one per joint (or none)");
+    for (std::size_t i = 0; i < encoders.size(); ++i) encoders[i].validate("joint " + std::to_string(i + 1));
+  }
+  edm.validate();
+}
+
+bool KinematicModel::has_encoder_errors() const {
+  for (const auto& e : encoders)
+    if (!e.is_zero()) return true;
+  return false;
+}
+
+void KinematicModel::true_controls(const double* readings, std::size_t n, double* out) const {
+  const std::size_t J = dof();
+  for (std::size_t i = 0; i < n * J; ++i)
+    out[i] = encoders.empty() ? readings[i] : encoders[i % J].true_angle(readings[i]);
+}
+
+void KinematicModel::control_readings(const double* true_angles, std::size_t n, double* out) const {
+  const std::size_t J = dof();
+  for (std::size_t i = 0; i < n * J; ++i)
+    out[i] = encoders.empty() ? true_angles[i] : encoders[i % J].reading(true_angles[i]);
 }
 
 const Eigen::Matrix4d& KinematicModel::tool(const std::string& name) const {
@@ -214,18 +250,27 @@ std::vector<double> trig(const double* controls, std::size_t dof) {
 Eigen::Matrix4d KinematicModel::flange_pose(const double* controls) const {
   validate();
   require_controls(controls, dof(), dof());
+  std::vector<double> buffer;
+  controls = true_angles(*this, controls, 1, buffer);
   return to_matrix(Chain(*this, Eigen::Matrix4d::Identity()).pose(trig(controls, dof()).data()));
 }
 
 Eigen::Matrix4d KinematicModel::tool_pose(const std::string& name, const double* controls) const {
   validate();
   require_controls(controls, dof(), dof());
+  std::vector<double> buffer;
+  controls = true_angles(*this, controls, 1, buffer);
   return to_matrix(Chain(*this, tool(name)).pose(trig(controls, dof()).data()));
 }
 
 void KinematicModel::tool_poses(const std::string& name, const double* controls, std::size_t n, double* out,
                                 PoseStores stores) const {
   validate();
+  std::vector<double> buffer;
+  if (has_encoder_errors()) {
+    require_controls(controls, n * dof(), dof());
+    controls = true_angles(*this, controls, n, buffer);
+  }
   if (dof() == 2) {
     two_joint_poses(*this, name, controls, controls + 1, 2, n, out, stores);  // checks the controls
     return;
@@ -249,6 +294,17 @@ void KinematicModel::tool_poses(const std::string& name, const double* q1, const
   validate();
   require(dof() == 2, "tool_poses with one array per joint needs a 2-joint model; this model has " +
                           std::to_string(dof()) + " joints");
+  if (has_encoder_errors()) {
+    std::vector<double> buffer(2 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+      buffer[2 * i] = q1[i];
+      buffer[2 * i + 1] = q2[i];
+    }
+    require_controls(buffer.data(), 2 * n, 2);
+    true_controls(buffer.data(), n, buffer.data());
+    two_joint_poses(*this, name, buffer.data(), buffer.data() + 1, 2, n, out, stores);
+    return;
+  }
   two_joint_poses(*this, name, q1, q2, 1, n, out, stores);
 }
 
@@ -259,6 +315,8 @@ void KinematicModel::tool_points(const std::string& name, const double* controls
   for (std::size_t i = 0; i < 3 * n; ++i)
     if (!std::isfinite(local[i]))
       throw std::invalid_argument("tool-frame point " + std::to_string(i / 3) + " contains NaN or Inf");
+  std::vector<double> buffer;
+  controls = true_angles(*this, controls, n, buffer);
   const Chain chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Eigen::Vector3d x(local[3 * i], local[3 * i + 1], local[3 * i + 2]);
@@ -273,9 +331,13 @@ void KinematicModel::edm_points(const std::string& name, const double* controls,
   for (std::size_t i = 0; i < n; ++i)
     if (!std::isfinite(distance[i]))
       throw std::invalid_argument("distance " + std::to_string(i) + " is NaN or Inf; pass metres");
+  std::vector<double> buffer;
+  controls = true_angles(*this, controls, n, buffer);
   const Chain chain(*this, tool(name));
+  const bool exact = edm.is_zero();
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
-    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, Eigen::Vector3d(0.0, 0.0, distance[i]));
+    const double d = exact ? distance[i] : edm.true_distance(distance[i]);
+    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, Eigen::Vector3d(0.0, 0.0, d));
   });
 }
 
@@ -288,6 +350,8 @@ void KinematicModel::backproject(const std::string& name, const double* controls
       throw std::invalid_argument("pixel or ray length " + std::to_string(i) +
                                   " is NaN or Inf; pass finite pixels and metres");
   const CameraIntrinsics& intrinsics = camera(name);
+  std::vector<double> buffer;
+  controls = true_angles(*this, controls, n, buffer);
   const Chain chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Eigen::Vector3d local = distance[i] * intrinsics.ray(pixels[2 * i], pixels[2 * i + 1]);

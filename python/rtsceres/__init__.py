@@ -19,6 +19,9 @@ from rtsceres._core import (
     Circle2D,
     Circle3D,
     DHJoint,
+    EdmError,
+    EncoderError,
+    EncoderHarmonic,
     ExtractionResult,
     KinematicModel,
     LineConstellation,
@@ -48,6 +51,7 @@ from rtsceres._core import (
     set_pose_kernel,
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
+from rtsceres.camera_export import camera_info_yaml, opencv_camera, save_camera_info
 from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
 from rtsceres.driver import (
     CameraMount,
@@ -81,6 +85,9 @@ __all__ = [
     "Circle2D",
     "Circle3D",
     "DHJoint",
+    "EdmError",
+    "EncoderError",
+    "EncoderHarmonic",
     "ErrorStats",
     "ExtractionResult",
     "GaussianNoise",
@@ -104,6 +111,7 @@ __all__ = [
     "Tz",
     "VirtualRTS",
     "available_pose_kernels",
+    "camera_info_yaml",
     "compare",
     "correct_normal_sign",
     "dh_link",
@@ -133,6 +141,7 @@ __all__ = [
     "model_error",
     "model_errors",
     "optimize",
+    "opencv_camera",
     "oriented_circle_3d",
     "other_face",
     "pose_kernel",
@@ -141,6 +150,7 @@ __all__ = [
     "record_grid",
     "rigid_inverse",
     "rotation_to_euler_zyx",
+    "save_camera_info",
     "save_dh_table",
     "save_model",
     "save_urdf",

@@ -300,7 +300,7 @@ def _broadcast(**named) -> Tuple[np.ndarray, ...]:
 
 def _copy_camera(c: CameraIntrinsics) -> CameraIntrinsics:
     return CameraIntrinsics(
-        fu=c.fu, fv=c.fv, cu=c.cu, cv=c.cv, skew=c.skew, width=c.width, height=c.height
+        fu=c.fu, fv=c.fv, cu=c.cu, cv=c.cv, skew=c.skew, width=c.width, height=c.height, distortion=c.distortion
     )
 
 

@@ -2,15 +2,21 @@
 
 A model file is one JSON object (schema and a complete example: ``docs/model-file.md``)::
 
-    {"format": "rtsceres-model", "version": 1, "generator": "rtsceres 0.1.0",
+    {"format": "rtsceres-model", "version": 2, "generator": "rtsceres 0.1.0",
      "units": {"angle": "rad", "length": "m", "image": "px"},
      "conventions": {...},                  # the strings of CONVENTIONS, checked on reading
      "joints": [{"control": "phi", "d": ..., "gamma_offset": ..., "a": ..., "alpha": ...}, ...],
      "base": {"euler": {"alpha": ..., "beta": ..., "gamma": ..., "tx": ..., "ty": ..., "tz": ...},
               "matrix": [[...], [...], [...], [...]]},
      "tools": {"cam": {"euler": ..., "matrix": ...}, "edm": {...}},
-     "cameras": {"cam": {"fu": ..., "fv": ..., "cu": ..., "cv": ..., "skew": ..., "width": ..., "height": ...}},
+     "cameras": {"cam": {"fu": ..., "fv": ..., "cu": ..., "cv": ..., "skew": ..., "width": ..., "height": ...,
+                         "distortion": {"k1": ..., "k2": ..., "p1": ..., "p2": ..., "k3": ...}}},
+     "encoders": [{"control": "phi", "harmonics": [{"harmonic": 1, "cos": ..., "sin": ...}, ...]}, ...],
+     "edm": {"scale_ppm": ..., "cyclic_wavelength": ..., "cyclic_cos": ..., "cyclic_sin": ...},
      "provenance": {...} or null}
+
+Version 2 added the lens distortion, the encoder and the EDM errors; version 1 files (a rigid
+pinhole model without them) still load, as models whose errors are zero.
 
 - DH joints (Table 1 layout, eq. 2-8): M_{i,i+1} = Tz(d_i) Rz(control_i + gamma_offset_i) Tx(a_i) Rx(alpha_i).
 - Base and tools (Table 2 layout): the 4x4 ``matrix`` (row-major) is authoritative; ``euler`` is the
@@ -40,7 +46,9 @@ from rtsceres.tables import CONTROL_NAMES, dh_rows
 __all__ = [
     "CONVENTIONS",
     "EULER_AGREEMENT_TOLERANCE",
+    "CONVENTIONS_V1",
     "FORMAT",
+    "READABLE_VERSIONS",
     "UNITS",
     "VERSION",
     "from_json",
@@ -51,8 +59,10 @@ __all__ = [
 
 #: The value of the file's "format" field.
 FORMAT = "rtsceres-model"
-#: The schema version this module writes and reads.
-VERSION = 1
+#: The schema version this module writes.
+VERSION = 2
+#: The schema versions this module reads: 1 (no lens distortion, encoder or EDM errors) and 2.
+READABLE_VERSIONS = (1, 2)
 #: The units of every number in the file (the package's internal units: README, DESIGN.md).
 UNITS = {"angle": "rad", "length": "m", "image": "px"}
 #: The conventions the numbers follow, written into the file and required when reading (compared
@@ -63,8 +73,15 @@ CONVENTIONS = {
     "euler": "R = Rz(gamma) Ry(beta) Rx(alpha)",
     "matrix": "4x4 homogeneous [R t; 0 0 0 1], row-major",
     "camera": "K = [[fu, skew, cu], [0, fv, cv], [0, 0, 1]], pixel centres at integer coordinates",
+    "distortion": "OpenCV: x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2), "
+                  "y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y, (x, y) = (X / Z, Y / Z), "
+                  "pixel = K [x_d, y_d, 1]",
+    "sensor_errors": "reading = true + error(true); encoder: error(psi) = sum_h cos_h cos(h psi) + sin_h sin(h psi), "
+                     "psi = control without gamma_offset; EDM: error(d) = scale_ppm 1e-6 d "
+                     "+ cyclic_cos cos(2 pi d / cyclic_wavelength) + cyclic_sin sin(2 pi d / cyclic_wavelength)",
 }
-
+#: The conventions of version 1 files: the first five of CONVENTIONS.
+CONVENTIONS_V1 = {k: CONVENTIONS[k] for k in ("dh", "forward_kinematics", "euler", "matrix", "camera")}
 #: Largest accepted disagreement between a transform's "euler" values and its "matrix":
 #: max |R(euler) - R(matrix)| over the 3x3 entries (about the angle between the two rotations, in
 #: radians) and max |t(euler) - t(matrix)| / max(1, |t|) (metres, relative beyond 1 m).
@@ -80,8 +97,13 @@ _EULER_KEYS = ("alpha", "beta", "gamma", "tx", "ty", "tz")
 _JOINT_KEYS = ("control", "d", "gamma_offset", "a", "alpha")
 _CAMERA_FLOAT_KEYS = ("fu", "fv", "cu", "cv", "skew")
 _CAMERA_INT_KEYS = ("width", "height")
-_TOP_LEVEL_KEYS = ("format", "version", "generator", "units", "conventions", "joints", "base", "tools",
-                   "cameras", "provenance")
+_DISTORTION_KEYS = ("k1", "k2", "p1", "p2", "k3")  # OpenCV's order
+_ENCODER_KEYS = ("control", "harmonics")
+_HARMONIC_KEYS = ("harmonic", "cos", "sin")
+_EDM_KEYS = ("scale_ppm", "cyclic_wavelength", "cyclic_cos", "cyclic_sin")
+_TOP_LEVEL_KEYS_V1 = ("format", "version", "generator", "units", "conventions", "joints", "base", "tools",
+                      "cameras", "provenance")
+_TOP_LEVEL_KEYS = _TOP_LEVEL_KEYS_V1 + ("encoders", "edm")
 _REQUIRED_TOP_LEVEL_KEYS = ("format", "version", "units", "conventions", "joints", "base", "tools")
 # A JSON line holding a flat object or list is kept on one line up to this many characters
 # (matrix rows, Euler poses, joints, cameras): readable, and still diff-friendly.
@@ -169,7 +191,20 @@ def _transform(T) -> dict:
 
 def _camera(c) -> dict:
     return {"fu": float(c.fu), "fv": float(c.fv), "cu": float(c.cu), "cv": float(c.cv), "skew": float(c.skew),
-            "width": int(c.width), "height": int(c.height)}
+            "width": int(c.width), "height": int(c.height),
+            "distortion": {k: float(x) for k, x in zip(_DISTORTION_KEYS, c.distortion)}}
+
+
+def _encoders(model) -> list:
+    return [{"control": r["control"],
+             "harmonics": [{"harmonic": int(h.harmonic), "cos": float(h.cos_coefficient), "sin": float(h.sin_coefficient)}
+                           for h in e.harmonics]}
+            for r, e in zip(dh_rows(model), model.encoders)]
+
+
+def _edm(e) -> dict:
+    return {"scale_ppm": float(e.scale_ppm), "cyclic_wavelength": float(e.cyclic_wavelength),
+            "cyclic_cos": float(e.cyclic_cos), "cyclic_sin": float(e.cyclic_sin)}
 
 
 def to_json(model, *, provenance: Optional[dict] = None) -> str:
@@ -200,6 +235,8 @@ def to_json(model, *, provenance: Optional[dict] = None) -> str:
         "base": _transform(model.base),
         "tools": {name: _transform(T) for name, T in sorted(model.tools.items())},
         "cameras": {name: _camera(c) for name, c in sorted(model.cameras.items())},
+        "encoders": _encoders(model),
+        "edm": _edm(model.edm),
         "provenance": None if provenance is None else _plain(provenance, "provenance"),
     }
     return _dumps(document, 0) + "\n"
@@ -352,15 +389,57 @@ def _read_joints(value) -> list:
     return joints
 
 
-def _read_camera(value, path: str):
-    keys = _CAMERA_FLOAT_KEYS + _CAMERA_INT_KEYS
+def _read_camera(value, path: str, version: int):
+    keys = _CAMERA_FLOAT_KEYS + _CAMERA_INT_KEYS + (("distortion",) if version >= 2 else ())
     _object(value, path, keys=keys, required=("fu", "fv", "cu", "cv"))
     floats = {k: _number(value[k], f"{path}.{k}") for k in _CAMERA_FLOAT_KEYS if k in value}
     ints = {k: _integer(value[k], f"{path}.{k}") for k in _CAMERA_INT_KEYS if k in value}
+    if "distortion" in value:
+        dist = _object(value["distortion"], f"{path}.distortion", keys=_DISTORTION_KEYS, required=())
+        floats["distortion"] = [_number(dist[k], f"{path}.distortion.{k}") if k in dist else 0.0
+                                for k in _DISTORTION_KEYS]
     try:
         return _core.CameraIntrinsics(**floats, **ints)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
+
+
+def _read_encoders(value, n_joints: int) -> list:
+    if not isinstance(value, list) or len(value) not in (0, n_joints):
+        raise ValueError(f"encoders: expected a list of one encoder per joint ({n_joints}) or an empty list, got "
+                         f"{_describe(value)}")
+    encoders = []
+    for i, entry in enumerate(value):
+        path = f"encoders[{i}]"
+        _object(entry, path, keys=_ENCODER_KEYS, required=_ENCODER_KEYS)
+        expected = CONTROL_NAMES[i] if i < len(CONTROL_NAMES) else f"q{i + 1}"
+        control = _string(entry["control"], f"{path}.control")
+        if control != expected:
+            raise ValueError(f"{path}.control: encoder {i + 1} reads {expected!r}, got {control!r} "
+                             "(encoders are listed in chain order, as the joints)")
+        harmonics_value = entry["harmonics"]
+        if not isinstance(harmonics_value, list):
+            raise ValueError(f"{path}.harmonics: expected a list of harmonics, got {_describe(harmonics_value)}")
+        harmonics = []
+        for j, h in enumerate(harmonics_value):
+            hp = f"{path}.harmonics[{j}]"
+            _object(h, hp, keys=_HARMONIC_KEYS, required=_HARMONIC_KEYS)
+            harmonics.append(_core.EncoderHarmonic(_integer(h["harmonic"], f"{hp}.harmonic"),
+                                                   _number(h["cos"], f"{hp}.cos"), _number(h["sin"], f"{hp}.sin")))
+        try:
+            encoders.append(_core.EncoderError(harmonics))
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+    return encoders
+
+
+def _read_edm(value):
+    _object(value, "edm", keys=_EDM_KEYS, required=())
+    numbers = {k: _number(value[k], f"edm.{k}") for k in _EDM_KEYS if k in value}
+    try:
+        return _core.EdmError(**numbers)
+    except ValueError as exc:
+        raise ValueError(f"edm: {exc}") from None
 
 
 def _read_document(document) -> Tuple[Any, Optional[dict]]:
@@ -374,12 +453,14 @@ def _read_document(document) -> Tuple[Any, Optional[dict]]:
     version = document.get("version")
     if "version" not in document:
         raise ValueError(f"version: missing (expected {VERSION})")
+    readable = " or ".join(str(v) for v in READABLE_VERSIONS)
     if isinstance(version, bool) or not isinstance(version, int):
-        raise ValueError(f"version: expected the integer {VERSION}, got {version!r}")
-    if version != VERSION:
+        raise ValueError(f"version: expected the integer {readable}, got {version!r}")
+    if version not in READABLE_VERSIONS:
         hint = " (written by a newer rtsceres? upgrade)" if version > VERSION else ""
-        raise ValueError(f"version: this rtsceres reads version {VERSION} model files, got version {version}{hint}")
-    _object(document, root, keys=_TOP_LEVEL_KEYS, required=_REQUIRED_TOP_LEVEL_KEYS)
+        raise ValueError(f"version: this rtsceres reads version {readable} model files, got version {version}{hint}")
+    _object(document, root, keys=_TOP_LEVEL_KEYS if version >= 2 else _TOP_LEVEL_KEYS_V1,
+            required=_REQUIRED_TOP_LEVEL_KEYS)
     if "generator" in document:
         _string(document["generator"], "generator")
 
@@ -388,9 +469,10 @@ def _read_document(document) -> Tuple[Any, Optional[dict]]:
         if units[key] != unit:
             raise ValueError(f"units.{key}: this reader takes {unit!r} only, got {units[key]!r}; convert the "
                              f"file's numbers to {unit} (rtsceres uses radians, metres and pixels throughout)")
-    conventions = _object(document["conventions"], "conventions", keys=tuple(CONVENTIONS),
-                          required=tuple(CONVENTIONS))
-    for key, text in CONVENTIONS.items():
+    expected_conventions = CONVENTIONS if version >= 2 else CONVENTIONS_V1
+    conventions = _object(document["conventions"], "conventions", keys=tuple(expected_conventions),
+                          required=tuple(expected_conventions))
+    for key, text in expected_conventions.items():
         given = _string(conventions[key], f"conventions.{key}")
         if _normalised(given) != _normalised(text):
             raise ValueError(f"conventions.{key}: this reader understands only {text!r}, got {given!r}; "
@@ -414,12 +496,15 @@ def _read_document(document) -> Tuple[Any, Optional[dict]]:
         if name not in tools:
             raise ValueError(f"cameras.{name}: there is no tool {name!r} (tools: {', '.join(tools) or 'none'}); "
                              "camera intrinsics belong to a tool of the same name")
-        cameras[name] = _read_camera(entry, f"cameras.{name}")
+        cameras[name] = _read_camera(entry, f"cameras.{name}", version)
+    encoders = _read_encoders(document.get("encoders", []), len(joints))
+    edm = _read_edm(document["edm"]) if "edm" in document else _core.EdmError()
     provenance = document.get("provenance")
     if provenance is not None and not isinstance(provenance, dict):
         raise ValueError(f"provenance: expected an object or null, got {_describe(provenance)}")
     try:
-        model = _core.KinematicModel(base=base, joints=joints, tools=tools, cameras=cameras)
+        model = _core.KinematicModel(base=base, joints=joints, tools=tools, cameras=cameras, encoders=encoders,
+                                     edm=edm)
     except ValueError as exc:
         raise ValueError(f"model file: {exc}") from None
     return model, provenance

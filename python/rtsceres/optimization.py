@@ -13,7 +13,11 @@ Which points enter the cost is the paper's evaluation method (Sec. 4.2, Table 3)
 
 Tool-frame points: EDM ``(0, 0, d_j)``; camera ``cam_distance * r(u_j, v_j)`` with
 ``r = K^-1 [u, v, 1] / |K^-1 [u, v, 1]|`` from ``recording.camera`` (the intrinsics are fixed, not
-optimised: paper footnote 10). The recording is read by attribute (phi, theta, edm_distances,
+optimised: paper footnote 10; the recording's camera includes its lens distortion, which the rays
+remove). The model's encoder and EDM errors are held fixed: the recorded control angles and EDM
+distances are readings, turned into the true angles and distances of the start model before the
+fit (``KinematicModel.true_controls``, ``EdmError.true_distance``), so that the refined model,
+which keeps those errors, reproduces the readings. The recording is read by attribute (phi, theta, edm_distances,
 edm_points, pixels, cam_distance, cam_points, camera), so any object with those fields works.
 """
 
@@ -157,6 +161,20 @@ def _d1_into_base(model):
     return moved
 
 
+def _true_values(model, obs: Dict[str, object]) -> Dict[str, object]:
+    """`obs` with control readings and EDM distance readings replaced by the true values of
+    `model`'s encoder and EDM errors (unchanged for a model without them)."""
+    out = dict(obs)
+    if any(not e.is_zero for e in model.encoders):
+        out["phi"], out["theta"] = (np.asarray(x, dtype=float) for x in model.true_controls(obs["phi"], obs["theta"]))
+    if not model.edm.is_zero:
+        local = np.array(obs["local"], dtype=float)
+        edm = np.array([t == "edm" for t in obs["tool"]])
+        local[edm, 2] = model.edm.true_distance(local[edm, 2])
+        out["local"] = local
+    return out
+
+
 def with_noise_covariances(options: Dict[str, object], model, observations, noise) -> Dict[str, object]:
     """`options` for optimize_points with the ``position_covariances`` of `noise` (generalised
     least squares) when it is given; unchanged for noise None."""
@@ -205,6 +223,7 @@ def optimize(
     if "weights" in options:
         raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
                          "rtsceres._core.optimize_points with observations_from_recording(...)")
+    obs = _true_values(model, obs)
     options = with_noise_covariances(options, model, obs, noise)
     return optimize_points(
         model, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"], obs["weights"], **options

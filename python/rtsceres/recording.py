@@ -138,7 +138,16 @@ def _int_labels(value, name: str, n: int, allowed, meaning: str, default: int) -
 
 
 def _copy_camera(c: CameraIntrinsics) -> CameraIntrinsics:
-    return CameraIntrinsics(fu=c.fu, fv=c.fv, cu=c.cu, cv=c.cv, skew=c.skew, width=c.width, height=c.height)
+    return CameraIntrinsics(fu=c.fu, fv=c.fv, cu=c.cu, cv=c.cv, skew=c.skew, width=c.width, height=c.height,
+                            distortion=c.distortion)
+
+
+def _require_pinhole(c: CameraIntrinsics, what: str) -> None:
+    """The file formats hold a pinhole camera: refuse to drop a lens distortion silently."""
+    if np.any(np.asarray(c.distortion) != 0.0):
+        raise ValueError(f"{what}: the recording's camera has lens distortion {tuple(c.distortion)}, which this file "
+                         "format cannot hold; save the model (rtsceres.save_model keeps the distortion) or the "
+                         "camera (rtsceres.save_camera_info) beside it")
 
 
 def _open_for_writing(path: PathLike, overwrite: bool, binary: bool):
@@ -296,6 +305,7 @@ class Recording:
     def save_npz(self, path: PathLike, overwrite: bool = False) -> None:
         """Write a numpy archive at `path` exactly (the name is used as given; no suffix added)."""
         c = self.camera
+        _require_pinhole(c, "save_npz")
         extra = {}
         if self._needs_version_2():
             extra = dict(face=self.face, zoom=np.int64(0 if self.zoom is None else self.zoom))
@@ -384,6 +394,7 @@ class Recording:
 
     def save_csv(self, path: PathLike, overwrite: bool = False) -> None:
         """Write the long CSV format of the module docstring (exact floats via repr)."""
+        _require_pinhole(self.camera, "save_csv")
         r = repr
         c = self.camera
         v2 = self._needs_version_2()

@@ -37,6 +37,15 @@ def assert_identical(a, b):
         np.testing.assert_array_equal(bits([ca.fu, ca.fv, ca.cu, ca.cv, ca.skew]),
                                       bits([cb.fu, cb.fv, cb.cu, cb.cv, cb.skew]))
         assert (ca.width, ca.height) == (cb.width, cb.height)
+        np.testing.assert_array_equal(bits(ca.distortion), bits(cb.distortion))
+    assert len(a.encoders) == len(b.encoders)
+    for ea, eb in zip(a.encoders, b.encoders):
+        assert [h.harmonic for h in ea.harmonics] == [h.harmonic for h in eb.harmonics]
+        np.testing.assert_array_equal(bits([[h.cos_coefficient, h.sin_coefficient] for h in ea.harmonics]),
+                                      bits([[h.cos_coefficient, h.sin_coefficient] for h in eb.harmonics]))
+    np.testing.assert_array_equal(
+        bits([a.edm.scale_ppm, a.edm.cyclic_wavelength, a.edm.cyclic_cos, a.edm.cyclic_sin]),
+        bits([b.edm.scale_ppm, b.edm.cyclic_wavelength, b.edm.cyclic_cos, b.edm.cyclic_sin]))
 
 
 def special_model():
@@ -58,8 +67,23 @@ def special_model():
     )
 
 
+def sensor_model():
+    """A model with lens distortion, encoder and EDM errors (numbers a careless writer loses too)."""
+    model = rtsceres.VirtualRTS.preset("plt300").truth
+    cameras = model.cameras
+    cameras["cam"].distortion = [-0.21, 0.0731, 1.3e-4, -0.0, -1e-17]
+    model.cameras = cameras
+    model.encoders = [
+        rtsceres.EncoderError([rtsceres.EncoderHarmonic(1, 3e-5, -2e-5), rtsceres.EncoderHarmonic(2, 0.0, 1e-6)]),
+        rtsceres.EncoderError([rtsceres.EncoderHarmonic(7, -0.0, math.pi * 1e-6)]),
+    ]
+    model.edm = rtsceres.EdmError(scale_ppm=-12.5, cyclic_wavelength=1.5, cyclic_cos=3e-4, cyclic_sin=-1e-17)
+    return model
+
+
 def models():
     yield "plt300", rtsceres.VirtualRTS.preset("plt300").truth
+    yield "sensor errors", sensor_model()
     yield "ideal", rtsceres.VirtualRTS.preset("ideal").truth
     for seed in SEEDS:
         yield f"random{seed}", rtsceres.VirtualRTS.random(seed).truth
@@ -112,7 +136,7 @@ def test_special_values_survive_save_and_load(tmp_path):
 
 def test_file_states_format_units_and_conventions(text):
     document = json.loads(text)  # plain JSON, readable by any reader
-    assert document["format"] == "rtsceres-model" and document["version"] == 1
+    assert document["format"] == "rtsceres-model" and document["version"] == 2
     assert document["units"] == {"angle": "rad", "length": "m", "image": "px"}
     assert document["conventions"]["dh"] == "M = Tz(d) Rz(control + gamma_offset) Tx(a) Rx(alpha)"
     assert document["conventions"]["euler"] == "R = Rz(gamma) Ry(beta) Rx(alpha)"
@@ -285,9 +309,9 @@ def _swap_joints(doc):
 MALFORMED = [
     ("wrong format", _set(["format"], "urdf"), r"^format: expected 'rtsceres-model', got 'urdf'"),
     ("no format", _delete(["format"]), r"^format: missing"),
-    ("newer version", _set(["version"], 2), r"^version: this rtsceres reads version 1 model files, got version 2"),
-    ("string version", _set(["version"], "1"), r"^version: expected the integer 1, got '1'"),
-    ("bool version", _set(["version"], True), r"^version: expected the integer 1, got True"),
+    ("newer version", _set(["version"], 3), r"^version: this rtsceres reads version 1 or 2 model files, got version 3"),
+    ("string version", _set(["version"], "1"), r"^version: expected the integer 1 or 2, got '1'"),
+    ("bool version", _set(["version"], True), r"^version: expected the integer 1 or 2, got True"),
     ("degrees", _set(["units", "angle"], "deg"), r"^units\.angle: this reader takes 'rad' only, got 'deg'"),
     ("millimetres", _set(["units", "length"], "mm"), r"^units\.length: this reader takes 'm' only"),
     ("no units", _delete(["units"]), r"^units: missing"),
@@ -353,6 +377,70 @@ def test_non_finite_numbers(text, literal):
 def test_whitespace_in_conventions_is_ignored(text):
     loose = edited(text, _set(["conventions", "euler"], "  R = Rz(gamma)  Ry(beta) Rx(alpha) "))
     assert_identical(from_json(loose), MODELS["plt300"])
+
+
+def _as_version_1(doc):
+    """The document as version 1 wrote it: no distortion, encoders, EDM or their conventions."""
+    doc["version"] = 1
+    for key in ("encoders", "edm"):
+        doc.pop(key)
+    for key in ("distortion", "sensor_errors"):
+        doc["conventions"].pop(key)
+    for camera in doc["cameras"].values():
+        camera.pop("distortion")
+
+
+def test_version_1_files_still_load(text):
+    old = edited(text, _as_version_1)
+    model = from_json(old)
+    assert_identical(model, MODELS["plt300"])
+    assert model.encoders == [] and model.edm.is_zero
+    np.testing.assert_array_equal(model.cameras["cam"].distortion, np.zeros(5))
+
+
+def test_version_1_files_cannot_carry_version_2_fields(text):
+    def with_distortion(doc):
+        _as_version_1(doc)
+        doc["cameras"]["cam"]["distortion"] = {"k1": -0.1}
+
+    with pytest.raises(ValueError, match=r"^cameras\.cam: unknown field 'distortion'"):
+        from_json(edited(text, with_distortion))
+
+    def with_edm(doc):
+        _as_version_1(doc)
+        doc["edm"] = {"scale_ppm": 3.0}
+
+    with pytest.raises(ValueError, match=r"^model file: unknown field 'edm'"):
+        from_json(edited(text, with_edm))
+
+
+def test_sensor_errors_are_written_in_opencv_order():
+    document = json.loads(to_json(MODELS["sensor errors"]))
+    assert list(document["cameras"]["cam"]["distortion"]) == ["k1", "k2", "p1", "p2", "k3"]
+    assert document["cameras"]["cam"]["distortion"]["k1"] == -0.21
+    assert [e["control"] for e in document["encoders"]] == ["phi", "theta"]
+    assert document["encoders"][1]["harmonics"] == [{"harmonic": 7, "cos": -0.0, "sin": math.pi * 1e-6}]
+    assert document["edm"]["scale_ppm"] == -12.5
+
+
+SENSOR_MALFORMED = [
+    ("distortion unknown key", _set(["cameras", "cam", "distortion", "k4"], 0.1),
+     r"^cameras\.cam\.distortion: unknown field 'k4'"),
+    ("distortion not a number", _set(["cameras", "cam", "distortion", "k1"], "0"),
+     r"^cameras\.cam\.distortion\.k1: expected a number"),
+    ("one encoder of two", lambda d: d["encoders"].pop(), r"^encoders: expected a list of one encoder per joint"),
+    ("encoders swapped", lambda d: d["encoders"].reverse(), r"^encoders\[0\]\.control: encoder 1 reads 'phi'"),
+    ("harmonic 0", _set(["encoders", 0, "harmonics", 0, "harmonic"], 0), r"^encoders\[0\]: .*harmonics must be >= 1"),
+    ("huge harmonic", _set(["encoders", 0, "harmonics", 0, "cos"], 1.0), r"^encoders\[0\]: .*too large"),
+    ("edm without wavelength", _set(["edm", "cyclic_wavelength"], 0.0), r"^edm: EDM cyclic_wavelength must be > 0"),
+    ("edm unknown key", _set(["edm", "scale"], 1.0), r"^edm: unknown field 'scale'"),
+]
+
+
+@pytest.mark.parametrize("case, edit, message", SENSOR_MALFORMED, ids=[m[0] for m in SENSOR_MALFORMED])
+def test_malformed_sensor_errors_name_the_field(case, edit, message):
+    with pytest.raises(ValueError, match=message):
+        from_json(edited(to_json(MODELS["sensor errors"]), edit))
 
 
 def test_to_json_needs_a_model():

@@ -69,7 +69,10 @@ struct AimSolution {
 AimSolution aim_ray(const KinematicModel& model, const std::string& tool, const Eigen::Vector3d& ray,
                     const Eigen::Vector3d& target, const AimOptions& options = {});
 
-/// aim_ray along the EDM ray (the z axis of `tool`): F_EDM(aim(target)) == target (eq. 11).
+/// aim_ray along the EDM ray (the z axis of `tool`): F_EDM(aim(target)) == target (eq. 11). The
+/// solver finds the true control angles; aim, aim_ray and aim_pixel return the control readings
+/// there (encoder errors applied forward), and aim's distance is the EDM distance reading
+/// (aim_ray's and aim_pixel's: the geometric ray length).
 AimSolution aim(const KinematicModel& model, const std::string& tool, const Eigen::Vector3d& target,
                 const AimOptions& options = {});
 
@@ -98,7 +101,7 @@ void aim_residual(const KinematicModel& model, const std::string& tool, const Ei
 
 /// Projection of reference-frame points into camera `tool` at control poses (the inverse of
 /// backproject). Inputs: `controls` n x 2 (phi, theta), `points` n x 3. Outputs (n each):
-/// `pixels` n x 2: (u, v) = K (l / l_z) for points in front (l = the point in the camera frame),
+/// `pixels` n x 2: (u, v) = K [distort(l_x / l_z, l_y / l_z), 1] for points in front (l = the point in the camera frame),
 /// NaN for points not in front; `distance`: |l|, the ray length with
 /// backproject(phi, theta, u, v, distance) == point; `depth`: l_z (m, along the principal ray);
 /// `in_front`: l_z > 0; `visible`: in front and inside [-0.5, W - 0.5] x [-0.5, H - 0.5]

@@ -12,25 +12,43 @@
 #include "rtsceres/camera.hpp"
 #include "rtsceres/dh.hpp"
 #include "rtsceres/pose_kernel.hpp"
+#include "rtsceres/sensor_corrections.hpp"
 
 namespace rtsceres {
 
 /// M_{B,T}^{(k)}(q) = M_B M_{1,2}(q_1) ... M_{M-1,M}(q_{M-1}) M_T^{(k)} (eq. 9-10).
 /// For an RTS the controls are q = (phi, theta): joint 1 is the horizontal (Hz) axis, joint 2
 /// the vertical (V) axis. Tool frames have z along the EDM ray / camera principal ray; a camera
-/// tool's x, y follow image u, v and its intrinsics sit in `cameras` under the tool's name.
+/// tool's x, y follow image u, v and its intrinsics (with lens distortion) sit in `cameras` under
+/// the tool's name. Controls and EDM distances are readings: every call below turns them into
+/// the true angles and distances of the geometry first (sensor_corrections.hpp), so that with
+/// encoder and EDM errors F_EDM, F_CAM and the poses are those of the instrument that reported
+/// the readings.
 struct KinematicModel {
   Eigen::Matrix4d base = Eigen::Matrix4d::Identity();
   std::vector<DHJoint> joints;
   std::map<std::string, Eigen::Matrix4d> tools;
   std::map<std::string, CameraIntrinsics> cameras;
+  /// Reading errors of the angle encoders: empty (none), or one per joint.
+  std::vector<EncoderError> encoders;
+  /// Reading error of the EDM (edm_points takes distance readings; aim returns them).
+  EdmError edm;
 
   /// Number of joints, the length of a control vector.
   std::size_t dof() const { return joints.size(); }
 
   /// Throws std::invalid_argument unless every transform is rigid and finite, every DH value is
-  /// finite, there is at least one joint and every camera belongs to a tool.
+  /// finite, there is at least one joint, every camera belongs to a tool and the encoder (none or
+  /// one per joint) and EDM errors are valid.
   void validate() const;
+
+  /// True if some encoder error is not zero.
+  bool has_encoder_errors() const;
+  /// The true control angles psi of control readings q (n x dof, row-major; may alias `out`):
+  /// psi_k = EncoderError::true_angle(q_k) per joint; a copy without encoder errors.
+  void true_controls(const double* readings, std::size_t n, double* out) const;
+  /// The readings q_k = psi_k + e_k(psi_k) of true control angles (n x dof; may alias `out`).
+  void control_readings(const double* true_angles, std::size_t n, double* out) const;
 
   /// The tool transform M_T of `tool`; throws std::invalid_argument naming the known tools.
   const Eigen::Matrix4d& tool(const std::string& name) const;
