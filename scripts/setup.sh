@@ -7,6 +7,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
 packages=(g++ cmake make libeigen3-dev libceres-dev libgtest-dev)
+# URDF consumers the tests load the exported file with: urdfdom's check_urdf and Orocos KDL
+# (PyKDL imports only in Debian's own python3).
+packages+=(liburdfdom-tools python3-pykdl)
 # Debian's own python3 ships venv and the C headers separately.
 python3 -c 'import ensurepip, venv' 2>/dev/null || packages+=(python3-venv)
 python3 - <<'PY' || packages+=(python3-dev)

@@ -62,6 +62,7 @@ from rtsceres.driver import (
 )
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
+from rtsceres.instrument_body import InstrumentBody
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
 from rtsceres.model_io import from_json, load_model, save_model, to_json
@@ -85,6 +86,7 @@ __all__ = [
     "ExtractionResult",
     "GaussianNoise",
     "ImagePoints",
+    "InstrumentBody",
     "InstrumentErrors",
     "KinematicModel",
     "LineConstellation",

@@ -203,7 +203,8 @@ def _export(args) -> int:
     if not (args.urdf or args.dh):
         raise ValueError("nothing to export: pass --urdf FILE and/or --dh FILE(.csv|.md)")
     if args.urdf:
-        rtsceres.save_urdf(model, args.urdf, overwrite=args.overwrite)
+        rtsceres.save_urdf(model, args.urdf, overwrite=args.overwrite,
+                           body=None if args.kinematics_only else rtsceres.InstrumentBody())
         print(f"wrote {args.urdf}")
     if args.dh:
         rtsceres.save_dh_table(model, args.dh, overwrite=args.overwrite)
@@ -308,6 +309,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="URDF and DH tables of a model")
     p.add_argument("model", help="model file (.json)")
     p.add_argument("--urdf", help="URDF file to write")
+    p.add_argument("--kinematics-only", action="store_true",
+                   help="URDF without the nominal masses, inertias and shapes of a 5 kg instrument")
     p.add_argument("--dh", help="DH table to write (.csv or .md)")
     _add_common(p)
     p.set_defaults(func=_export)

@@ -19,23 +19,36 @@ the gimbal lock beta = +-pi/2, where the paper's tool rotations sit). Numbers ar
 ``repr``, so nothing is lost beyond the round-off of composing the origins.
 
 Joint limits: URDF revolute joints need <limit>; an RTS turns endlessly about both axes, so the
-limits are a wide +-2 pi (JOINT_LIMIT) for every joint; effort and velocity are nominal values
-(kinematics only, no <inertial> elements: add them for a dynamics simulator). Camera intrinsics
-go into an XML comment next to the camera link, which every parser ignores.
+limits are a wide +-2 pi (JOINT_LIMIT) for every joint; effort and velocity are nominal values.
+Camera intrinsics go into an XML comment next to the camera link, which every parser ignores.
+
+Bodies (``body=InstrumentBody()``, the default): every link gets an <inertial> and primitive
+<visual> and <collision> shapes of a 5 kg instrument (tribrach on the root link, alidade with its
+standards, telescope tube, a marker rod along each tool's ray; `rtsceres.instrument_body`), so
+that physics engines accept the file and viewers show the instrument. ``body=None`` writes the
+kinematics alone. The inertial frames are the link frames (rpy 0) with the full inertia tensor.
+
+MuJoCo (``mujoco=True``, the default) reads the URDF directly but fuses links on fixed joints into
+their parents, which would drop the tool frames; a ``<mujoco><compiler fusestatic="false"/>
+</mujoco>`` element keeps them. Other parsers ignore the element (urdfdom, yourdfpy, pinocchio,
+ROS tools).
 """
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from typing import Dict
+from typing import Dict, Optional
 
 import numpy as np
 
 from rtsceres import _core
+from rtsceres.instrument_body import MATERIALS, InstrumentBody, LinkBody, link_bodies
 from rtsceres.model_io import PathLike, _write_text
 
-__all__ = ["JOINT_EFFORT", "JOINT_LIMIT", "JOINT_VELOCITY", "save_urdf", "to_urdf"]
+__all__ = ["JOINT_EFFORT", "JOINT_LIMIT", "JOINT_VELOCITY", "joint_origins", "save_urdf", "to_urdf"]
+
+_DEFAULT_BODY = InstrumentBody()
 
 #: Lower and upper limit of both revolute joints: -JOINT_LIMIT .. +JOINT_LIMIT rad. Wide enough for
 #: both faces (Sec. 5: phi - pi, -theta) and for angles beyond +-pi; a URDF revolute joint must be
@@ -69,6 +82,35 @@ def _origin(parent: ET.Element, T: np.ndarray) -> None:
                   rpy=" ".join(map(_float, (alpha, beta, gamma))))
 
 
+def _geometry(parent: ET.Element, part) -> None:
+    geometry = ET.SubElement(parent, "geometry")
+    if part.shape == "box":
+        ET.SubElement(geometry, "box", size=" ".join(map(_float, part.size)))
+    elif part.shape == "cylinder":
+        ET.SubElement(geometry, "cylinder", radius=_float(part.size[0]), length=_float(part.size[1]))
+    else:
+        ET.SubElement(geometry, "sphere", radius=_float(part.size[0]))
+
+
+def _body(link: ET.Element, body: LinkBody) -> None:
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "origin", xyz=" ".join(map(_float, body.com)), rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=_float(body.mass))
+    I = body.inertia
+    ET.SubElement(inertial, "inertia", ixx=_float(I[0, 0]), ixy=_float(I[0, 1]), ixz=_float(I[0, 2]),
+                  iyy=_float(I[1, 1]), iyz=_float(I[1, 2]), izz=_float(I[2, 2]))
+    for part in body.parts:
+        visual = ET.SubElement(link, "visual", name=part.name)
+        _origin(visual, part.pose)
+        _geometry(visual, part)
+        ET.SubElement(visual, "material", name=part.material)
+    for part in body.parts:
+        if part.collision:
+            collision = ET.SubElement(link, "collision", name=part.name)
+            _origin(collision, part.pose)
+            _geometry(collision, part)
+
+
 def joint_origins(model) -> Dict[str, np.ndarray]:
     """The 4x4 origins of the URDF joints: {"phi": ..., "theta": ..., "<tool>_mount": ...} (see module doc)."""
     if model.dof != 2:
@@ -98,17 +140,25 @@ def _check_names(model, name: str, root: str) -> None:
                              f"(links: {', '.join(taken)}, then one per tool)")
 
 
-def to_urdf(model, *, name: str = "rts", root_link: str = "reference") -> str:
+def to_urdf(model, *, name: str = "rts", root_link: str = "reference",
+            body: Optional[InstrumentBody] = _DEFAULT_BODY, mujoco: bool = True) -> str:
     """URDF (XML text) of a two-joint RTS model: root link `root_link` (the reference frame C_0),
     revolute joints ``phi`` and ``theta`` whose joint values are the controls, and one fixed joint
     ``<tool>_mount`` to a link named after each tool (``edm``, ``cam``). See the module doc for the
     origins; the pose of link ``edm`` at joint values (phi, theta) equals
     ``model.tool_pose("edm", phi, theta)`` (eq. 10) to round-off.
+
+    body: the masses and shapes of the parts (`InstrumentBody`, default a 5 kg instrument), or
+    None for the kinematics alone. mujoco: add the element that keeps MuJoCo from fusing the
+    tool links into the telescope.
     """
     if not isinstance(model, _core.KinematicModel):
         raise ValueError(f"to_urdf needs an rtsceres.KinematicModel, got {type(model).__name__}")
     origins = joint_origins(model)
     _check_names(model, name, root_link)
+    if not isinstance(mujoco, bool):
+        raise ValueError(f"mujoco must be True or False, got {mujoco!r}")
+    bodies = link_bodies(origins, sorted(model.tools), body, root_link) if body is not None else {}
 
     robot = ET.Element("robot", name=name)
     robot.append(_comment(
@@ -116,9 +166,24 @@ def to_urdf(model, *, name: str = "rts", root_link: str = "reference") -> str:
         "M_{i,i+1} = Tz(d) Rz(control + gamma_offset) Tx(a) Rx(alpha). Metres and radians; "
         "rpy = (alpha, beta, gamma) of R = Rz(gamma) Ry(beta) Rx(alpha). Joint limits +-2 pi are nominal "
         "(the instrument turns endlessly); effort and velocity limits are placeholders. "))
-    ET.SubElement(robot, "link", name=root_link)
-    for link in _LINKS:
-        ET.SubElement(robot, "link", name=link)
+    if mujoco:
+        ET.SubElement(ET.SubElement(robot, "mujoco"), "compiler", fusestatic="false")
+    if bodies:
+        robot.append(_comment(
+            f" Nominal body of a {_float(body.total_mass)} kg total station (tribrach, alidade with standards, "
+            "telescope; a 1 g marker per tool frame): inertial values and primitives are plausible, not measured. "))
+        for material in sorted({p.material for b in bodies.values() for p in b.parts}):
+            rgba = MATERIALS[material]
+            ET.SubElement(ET.SubElement(robot, "material", name=material), "color", rgba=" ".join(map(_float, rgba)))
+
+    def link(link_name: str) -> None:
+        element = ET.SubElement(robot, "link", name=link_name)
+        if link_name in bodies:
+            _body(element, bodies[link_name])
+
+    link(root_link)
+    for name_ in _LINKS:
+        link(name_)
     for tool in sorted(model.tools):
         if tool in model.cameras:
             c = model.cameras[tool]
@@ -127,7 +192,7 @@ def to_urdf(model, *, name: str = "rts", root_link: str = "reference") -> str:
                 f"integer coordinates, z = principal ray, x and y along image u and v: fu={_float(c.fu)} "
                 f"fv={_float(c.fv)} cu={_float(c.cu)} cv={_float(c.cv)} skew={_float(c.skew)} "
                 f"width={int(c.width)} height={int(c.height)} "))
-        ET.SubElement(robot, "link", name=tool)
+        link(tool)
 
     parents = (root_link,) + _LINKS[:1]
     for control, parent, child in zip(_CONTROLS, parents, _LINKS):
@@ -149,8 +214,9 @@ def to_urdf(model, *, name: str = "rts", root_link: str = "reference") -> str:
 
 
 def save_urdf(model, path: PathLike, *, overwrite: bool = False, name: str = "rts",
-              root_link: str = "reference") -> None:
+              root_link: str = "reference", body: Optional[InstrumentBody] = _DEFAULT_BODY,
+              mujoco: bool = True) -> None:
     """Writes :func:`to_urdf` to `path`; an existing file is replaced only with ``overwrite=True``
     (else FileExistsError)."""
-    text = to_urdf(model, name=name, root_link=root_link)
+    text = to_urdf(model, name=name, root_link=root_link, body=body, mujoco=mujoco)
     _write_text(path, text, overwrite=overwrite, what="URDF")

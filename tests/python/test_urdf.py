@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import rtsceres
+from rtsceres.instrument_body import InstrumentBody
 from rtsceres.urdf import JOINT_LIMIT, joint_origins, save_urdf, to_urdf
 
 yourdfpy = pytest.importorskip("yourdfpy", reason="pip install yourdfpy (test extra)")
@@ -87,8 +88,8 @@ def pinocchio_poses(text, tools, phi, theta):
     return {tool: np.array(v) for tool, v in out.items()}
 
 
-def check_consumers(model, tmp_path, seed=0):
-    text = to_urdf(model)
+def check_consumers(model, tmp_path, seed=0, **options):
+    text = to_urdf(model, **options)
     phi, theta = controls(seed)
     tools = sorted(model.tools)
     for consumer, poses in (("yourdfpy", yourdfpy_poses(text, tmp_path, tools, phi, theta)),
@@ -224,3 +225,60 @@ def test_save_urdf(tmp_path):
         save_urdf(MODELS["random1 truth"], path)
     save_urdf(MODELS["random1 truth"], path, overwrite=True, name="r1")
     assert path.read_text() == to_urdf(MODELS["random1 truth"], name="r1")
+
+
+def test_every_link_has_a_physical_inertial():
+    """Every link: positive mass, a symmetric positive-definite inertia that satisfies the triangle
+    inequality of principal moments (a physical solid), collision shapes on the parts."""
+    root = ET.fromstring(to_urdf(MODELS["plt300 truth"]))
+    total = 0.0
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        assert inertial is not None, link.get("name")
+        mass = float(inertial.find("mass").get("value"))
+        i = {k: float(v) for k, v in inertial.find("inertia").attrib.items()}
+        I = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]])
+        moments = np.linalg.eigvalsh(I)
+        assert mass > 0 and moments[0] > 0, link.get("name")
+        assert moments[2] <= moments[0] + moments[1], link.get("name")
+        assert link.find("visual") is not None
+        total += mass
+    assert total == pytest.approx(5.0 + 2e-3, abs=1e-12)  # documented 5 kg plus 1 g per tool frame
+    names = {link.get("name"): link for link in root.findall("link")}
+    assert [c.get("name") for c in names["alidade"].findall("collision")] == ["housing", "standard_left",
+                                                                             "standard_right"]
+    assert names["edm"].find("collision") is None  # the markers are drawn, not solid
+    assert root.find("mujoco/compiler").get("fusestatic") == "false"
+
+
+def test_body_none_writes_the_kinematics_alone():
+    text = to_urdf(MODELS["plt300 truth"], body=None, mujoco=False)
+    root = ET.fromstring(text)
+    for tag in ("link/inertial", "link/visual", "link/collision", "material", "mujoco"):
+        assert root.find(tag) is None, tag
+    pin.buildModelFromXML(text)
+
+
+def test_instrument_body_is_validated():
+    with pytest.raises(ValueError, match="telescope_mass must be positive"):
+        InstrumentBody(telescope_mass=0.0)
+    with pytest.raises(ValueError, match="housing_size must be positive"):
+        InstrumentBody(housing_size=(0.2, -0.1, 0.05))
+    with pytest.raises(ValueError, match="cut the telescope tube"):
+        InstrumentBody(standard_spacing=0.04)
+    with pytest.raises(ValueError, match="hits the housing"):
+        InstrumentBody(telescope_length=0.3)
+    with pytest.raises(ValueError, match="taller than the tilting-axis height"):
+        InstrumentBody(tilting_axis_height=0.09)
+    with pytest.raises(ValueError, match="body must be an rtsceres.InstrumentBody"):
+        to_urdf(MODELS["plt300 truth"], body={"telescope_mass": 1.0})
+
+
+def test_a_heavier_telescope(tmp_path):
+    body = InstrumentBody(telescope_mass=1.5, telescope_length=0.15)
+    root = ET.fromstring(to_urdf(MODELS["plt300 truth"], body=body))
+    telescope = root.find("link[@name='telescope']")
+    assert float(telescope.find("inertial/mass").get("value")) == 1.5
+    assert telescope.find("collision/geometry/cylinder").get("length") == "0.15"
+    check_consumers(MODELS["plt300 truth"], tmp_path, body=body)
+    check_consumers(MODELS["plt300 truth"], tmp_path, body=None)
