@@ -236,7 +236,7 @@ def main():
     args = parser.parse_args()
 
     from rtsceres.acquisition import evaluation_grid, record, record_grid
-    from rtsceres.driver import VirtualRTS
+    from rtsceres import VirtualRTS
 
     driver = VirtualRTS.preset("plt300")
     truth = driver.truth

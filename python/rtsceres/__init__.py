@@ -49,28 +49,22 @@ from rtsceres._core import (
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
-from rtsceres.driver import (
-    CameraMount,
-    GaussianNoise,
-    ImagePoints,
-    Measurement,
-    ModelRTS,
-    NoiseModel,
-    VirtualRTS,
-    face_of,
-    other_face,
-)
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
+from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
+from rtsceres.model_rts import ModelRTS
 from rtsceres.model_io import from_json, load_model, save_model, to_json
+from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
 from rtsceres.scene import Scene, Target
 from rtsceres.simplify import simplify
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
 from rtsceres.urdf import save_urdf, to_urdf
+from rtsceres.virtual_kinematics import CameraMount
+from rtsceres.virtual_rts import VirtualRTS
 from rtsceres import zoom  # noqa: E402  (zoom levels: record_zooms, extract_zooms, ...)
 
 __version__ = "0.1.0"

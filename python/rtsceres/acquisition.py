@@ -45,12 +45,10 @@ from typing import Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
+from rtsceres._validation import MAX_CONTROL_ANGLE, wrap
 from rtsceres.recording import FACES, Recording
 
 __all__ = ["Instrument", "record", "evaluation_grid", "record_grid", "DEFAULT_CRITICAL_ZENITH"]
-
-# Angles beyond two turns are degrees or gon passed as radians.
-_MAX_ANGLE = 4.0 * math.pi
 
 #: Default zenith margin of the critical region (Sec. 5): 5 degrees. Near the zenith Hz is
 #: ill-defined (the spherical model's pole); 5 degrees keeps the first theta row of the default
@@ -93,7 +91,7 @@ def _angle(value, key: str) -> float:
     if isinstance(value, bool) or not _finite(value):
         raise ValueError(f"{key} must be a finite angle in radians, got {value!r}")
     x = float(value)
-    if abs(x) > _MAX_ANGLE:
+    if abs(x) > MAX_CONTROL_ANGLE:
         raise ValueError(
             f"{key} = {x!r} rad is more than two turns (4 pi): degrees passed as radians? use "
             f"rtsceres.units.to_radians({x!r}, 'deg')"
@@ -217,20 +215,14 @@ def record(
             phi_parts.append(phi_f1)
             theta_parts.append(theta_f1)
         else:
-            phi_parts.append(_wrap(phi_f1 + math.pi))
-            theta_parts.append(_wrap(2.0 * math.pi - theta_f1))
+            phi_parts.append(wrap(phi_f1 + math.pi))
+            theta_parts.append(wrap(2.0 * math.pi - theta_f1))
     phi = np.concatenate(phi_parts)
     theta = np.concatenate(theta_parts)
     sweep = np.tile(np.repeat([1, 2], n), len(faces))
     face = np.repeat(faces, 2 * n)
     return _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera, face=face,
                     zoom=zoom)
-
-
-def _wrap(x: np.ndarray) -> np.ndarray:
-    """Angles in [0, 2 pi)."""
-    r = np.mod(x, 2.0 * math.pi)
-    return np.where(r >= 2.0 * math.pi, 0.0, r)
 
 
 def evaluation_grid(
@@ -296,11 +288,11 @@ def record_grid(
     for key, arr in (("phi", p), ("theta", t)):
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{key} contains NaN or Inf")
-        if arr.size and float(np.max(np.abs(arr))) > _MAX_ANGLE:
+        if arr.size and float(np.max(np.abs(arr))) > MAX_CONTROL_ANGLE:
             raise ValueError(
                 f"{key} has an angle of {float(np.max(np.abs(arr))):.6g} rad, more than two turns (4 pi): degrees "
                 "passed as radians? convert with rtsceres.units.to_radians(x, 'deg')"
             )
-    face = np.where(_wrap(t) <= math.pi, 1, 2)
+    face = np.where(wrap(t) <= math.pi, 1, 2)
     return _measure(driver, p, t, np.zeros(p.size, dtype=np.int64), edm_distances, cam_distance, pixel_offset, camera,
                     face=face, zoom=zoom)

@@ -43,7 +43,7 @@ from typing import Dict, List, Mapping, Sequence
 import numpy as np
 
 from rtsceres import _core
-from rtsceres.driver import NoiseModel
+from rtsceres.noise import NoiseModel
 
 __all__ = ["position_covariances", "point_control_derivatives", "tool_frame_covariances", "SINGULARITY_FLOOR"]
 

@@ -53,7 +53,7 @@ __all__ = [
 FORMAT = "rtsceres-model"
 #: The schema version this module writes and reads.
 VERSION = 1
-#: The units of every number in the file (the package's internal units: README, DESIGN.md).
+#: The units of every number in the file (the package's internal units: README "Conventions").
 UNITS = {"angle": "rad", "length": "m", "image": "px"}
 #: The conventions the numbers follow, written into the file and required when reading (compared
 #: with runs of white space collapsed).

@@ -82,6 +82,7 @@ from typing import Dict, List, Optional, Union
 import numpy as np
 
 from rtsceres._core import CameraIntrinsics
+from rtsceres._validation import MAX_CONTROL_ANGLE
 
 __all__ = ["Recording", "CSV_FORMAT_VERSION", "NPZ_FORMAT_VERSION", "CSV_COLUMNS", "CSV_COLUMNS_V2", "FACES"]
 
@@ -99,8 +100,6 @@ _CAMERA_KEYS = ("fu", "fv", "skew", "cu", "cv", "width", "height")
 _SWEEPS = (0, 1, 2)
 #: Face labels: 1 = face I, 2 = face II.
 FACES = (1, 2)
-# Control angles beyond two turns are degrees or gon passed as radians.
-_MAX_ANGLE = 4.0 * math.pi
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -177,7 +176,7 @@ class Recording:
         self.theta = _float_array(self.theta, "theta", 1)
         for key in ("phi", "theta"):
             arr = getattr(self, key)
-            if arr.size and float(np.max(np.abs(arr))) > _MAX_ANGLE:
+            if arr.size and float(np.max(np.abs(arr))) > MAX_CONTROL_ANGLE:
                 raise ValueError(
                     f"Recording.{key} has an angle of {float(np.max(np.abs(arr))):.6g} rad, more than two turns "
                     "(4 pi): degrees or gon passed as radians? convert with rtsceres.units.to_radians(x, 'deg')"

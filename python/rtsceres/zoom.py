@@ -30,10 +30,12 @@ import numpy as np
 
 from rtsceres import _core
 from rtsceres.acquisition import record
-from rtsceres.driver import CameraMount, survey_zooms, zoom_tool
 from rtsceres.extraction import extract
+from rtsceres.instrument import zoom_tool
 from rtsceres.optimization import observations_from_recording, with_noise_covariances
 from rtsceres.recording import Recording
+from rtsceres.virtual_kinematics import CameraMount
+from rtsceres.virtual_presets import survey_zooms
 
 __all__ = [
     "CameraMount",

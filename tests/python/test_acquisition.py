@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rtsceres.acquisition import DEFAULT_CRITICAL_ZENITH, evaluation_grid, record, record_grid
-from rtsceres.driver import GaussianNoise, VirtualRTS
+from rtsceres import GaussianNoise, VirtualRTS
 from rtsceres.recording import Recording
 
 pi = np.pi

@@ -21,7 +21,7 @@ import pytest
 from scipy import stats
 
 import rtsceres
-from rtsceres.driver import NoiseModel, VirtualRTS
+from rtsceres import NoiseModel, VirtualRTS
 from rtsceres.evaluation import model_points
 from rtsceres.parameters import parameter_errors
 

@@ -5,7 +5,7 @@ import pytest
 
 import rtsceres
 from rtsceres.acquisition import evaluation_grid
-from rtsceres.driver import VirtualRTS
+from rtsceres import VirtualRTS
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, point_distances
 
 

@@ -5,10 +5,11 @@ import pytest
 
 import rtsceres
 from rtsceres.acquisition import evaluation_grid, record
-from rtsceres.driver import VirtualRTS
+from rtsceres import VirtualRTS
 from rtsceres.extraction import extract, extract_features
 
-# DESIGN.md: noise-free extraction reproduces the driver to 1e-9 m or better (paper: 8e-4 m).
+# docs/design.md "Exactness": noise-free extraction reproduces the instrument to 1e-9 m or better
+# (paper: 8e-4 m).
 EXACT = 1e-9
 N_RANDOM = 100
 

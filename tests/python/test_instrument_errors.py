@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import rtsceres
-from rtsceres.driver import SURVEY_ERRORS, VirtualRTS
+from rtsceres import VirtualRTS
+from rtsceres.virtual_presets import SURVEY_ERRORS
 from rtsceres.instrument_errors import (
     ANGLE_FIELDS,
     InstrumentErrors,
@@ -20,7 +21,7 @@ from rtsceres.units import to_radians
 ARCSEC = to_radians(1.0, "arcsec")
 # The issue's requirement: noise-free, the configured values read back to 0.01" or better.
 READBACK_ANGLE = 0.01 * ARCSEC  # 4.8e-8 rad
-# Lengths: DESIGN.md's exactness of a noise-free extraction (1e-9 m).
+# Lengths: the exactness of a noise-free extraction (1e-9 m, docs/design.md "Exactness").
 READBACK_LENGTH = 1e-9
 # Construction and read-back are closed-form inverses of each other: a few ulps of 1 (angles)
 # and of the ~1e-3 m lengths.

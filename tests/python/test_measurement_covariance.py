@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rtsceres
-from rtsceres.driver import NoiseModel, VirtualRTS
+from rtsceres import NoiseModel, VirtualRTS
 from rtsceres.measurement_covariance import tool_frame_covariances, point_control_derivatives
 from rtsceres.optimization import observations_from_recording
 

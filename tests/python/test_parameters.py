@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import rtsceres
-from rtsceres.driver import NoiseModel, VirtualRTS
+from rtsceres import NoiseModel, VirtualRTS
 from rtsceres.parameters import in_gauge_of, parameter_errors, parameter_values
 
 # Euler angles and translations of products of a few rigid transforms: round-off of O(1) terms.

@@ -10,13 +10,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import rtsceres
-from rtsceres.driver import VirtualRTS
+from rtsceres import VirtualRTS
 from rtsceres.evaluation import recording_distances
 from rtsceres.instrument_errors import instrument_errors
 from rtsceres.units import to_radians
 
 ARCSEC = to_radians(1.0, "arcsec")
-# DESIGN.md: noise-free, the pipeline reproduces the driver to 1e-9 m or better.
+# docs/design.md "Exactness": noise-free, the pipeline reproduces the instrument to 1e-9 m or better.
 EXACT = 1e-9
 # The issue: instrument errors read back to 0.01" (angles); lengths to EXACT.
 READBACK_ANGLE = 0.01 * ARCSEC
@@ -114,7 +114,7 @@ def test_optimize_from_threads_is_bit_identical_to_serial_calls():
     drivers = [VirtualRTS.preset("survey"), VirtualRTS.random(1), VirtualRTS.random(2)]
     jobs = []
     for k, drv in enumerate(drivers):
-        rec = rtsceres.record(drv.with_noise(rtsceres.driver.NoiseModel(coordinate=2e-5, seed=k)), pixel_offset=400.0)
+        rec = rtsceres.record(drv.with_noise(rtsceres.NoiseModel(coordinate=2e-5, seed=k)), pixel_offset=400.0)
         jobs.append((rtsceres.extract(rec), rec))
     serial = [rtsceres.optimize(m, r) for m, r in jobs]
     results = [None] * (4 * len(jobs))

@@ -10,7 +10,8 @@ import pytest
 import rtsceres
 from rtsceres import zoom as zoom_mod
 from rtsceres.acquisition import record
-from rtsceres.driver import GaussianNoise, ModelRTS, NoiseModel, VirtualRTS, face_of, other_face, zoom_tool
+from rtsceres import GaussianNoise, ModelRTS, NoiseModel, VirtualRTS, face_of, other_face
+from rtsceres.zoom import zoom_tool
 from rtsceres.evaluation import recording_distances
 from rtsceres.recording import CSV_COLUMNS, CSV_COLUMNS_V2, Recording
 from rtsceres.units import to_radians
@@ -18,7 +19,7 @@ from rtsceres.units import to_radians
 pi = math.pi
 ARCSEC = to_radians(1.0, "arcsec")
 MGON = to_radians(1.0, "mgon")
-# DESIGN.md: a noise-free extraction reproduces the driver to 1e-9 m or better.
+# docs/design.md "Exactness": a noise-free extraction reproduces the instrument to 1e-9 m or better.
 EXACT = 1e-9
 # Rigid products on ~1 m coordinates: a few ulps of 1.
 ROUND_OFF = 1e-14

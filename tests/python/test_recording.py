@@ -5,7 +5,7 @@ import pytest
 
 import rtsceres
 from rtsceres.acquisition import record, record_grid
-from rtsceres.driver import GaussianNoise, VirtualRTS
+from rtsceres import GaussianNoise, VirtualRTS
 from rtsceres.recording import CSV_COLUMNS, Recording
 
 

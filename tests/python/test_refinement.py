@@ -5,7 +5,7 @@ import pytest
 
 import rtsceres
 
-# DESIGN.md: noise-free, the refined model reproduces the instrument to 1e-9 m or better.
+# docs/design.md "Exactness": noise-free, the refined model reproduces the instrument to 1e-9 m or better.
 EXACT = 1e-9
 N_RANDOM = 100
 PERTURB_LENGTH, PERTURB_ANGLE = 2e-3, 5e-3  # the start perturbation, per parameter

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import rtsceres
-from rtsceres.driver import ImagePoints, Measurement, ModelRTS, VirtualRTS
+from rtsceres import ImagePoints, Measurement, ModelRTS, VirtualRTS
 from rtsceres.scene import TARGET_KINDS, Scene, Target, UnknownTargetError
 
 pi = math.pi

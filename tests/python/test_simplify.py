@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 import rtsceres
 from rtsceres.acquisition import evaluation_grid, record
-from rtsceres.driver import VirtualRTS
+from rtsceres import VirtualRTS
 from rtsceres.evaluation import model_error
 from rtsceres.extraction import extract
 from rtsceres.simplify import AXIS_ROTATIONS, nearest_axis_rotation, round_to_half_pi, simplify

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import rtsceres
-from rtsceres.driver import PRESETS, GaussianNoise, VirtualRTS
+from rtsceres import GaussianNoise, VirtualRTS
+from rtsceres.virtual_presets import PRESETS
 
 pi = np.pi
 
@@ -144,7 +145,7 @@ def test_truth_dh_frames_follow_the_convention():
         model, f = drv.truth, drv.dh_frames()
         j1, j2 = model.joints
         # frame 2 from the DH chain equals frame 2 built directly from the axes (origin moves by
-        # d1 z1 + a1 x2, DESIGN.md's note on eq. 49)
+        # d1 z1 + a1 x2, docs/design.md "The paper's typos", eq. 49)
         np.testing.assert_allclose(model.base @ j1.link(0.0), f["frame2"], atol=ROUND_OFF, rtol=0)
         z1, x2 = model.base[:3, 2], f["frame2"][:3, 0]
         np.testing.assert_allclose(z1, -drv.vertical_axis, atol=ROUND_OFF)
@@ -511,7 +512,7 @@ def test_angles_in_degrees_are_rejected():
     drv = VirtualRTS.preset("survey")
     for call in (lambda: drv.measure_edm(90.0 * 2, 45.0, 1.0), lambda: drv.backproject(0.0, 100.0, 0, 0, 1.0),
                  lambda: drv.pose("edm", 360.0, 0.0), lambda: drv.turn_to(180.0, 90.0),
-                 lambda: drv.image_points(0.0, 95.0), lambda: rtsceres.driver.other_face(200.0, 1.0)):
+                 lambda: drv.image_points(0.0, 95.0), lambda: rtsceres.other_face(200.0, 1.0)):
         with pytest.raises(ValueError, match="two turns.*degrees"):
             call()
     # two turns are fine (the API wraps angles)
@@ -527,7 +528,7 @@ def test_inputs_are_not_modified():
     drv = VirtualRTS(cam_pose0=pose, vertical_axis=axis)
     drv.measure_edm(phi, 1.0, 2.0)
     drv.backproject(phi, 1.0, 3.0, 4.0, 2.0)
-    rtsceres.driver.other_face(phi, 1.0)
+    rtsceres.other_face(phi, 1.0)
     for a, b in zip((pose, axis, phi), before):
         np.testing.assert_array_equal(a, b)
     drv.cam_pose0[0, 3] = 5.0  # properties are copies

@@ -1,0 +1,46 @@
+"""The refinement path (extraction, optimisation, measurement covariances, model files) must not
+load the simulator: refining a model of a real instrument needs none of it."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import rtsceres
+
+PACKAGE_DIR = Path(rtsceres.__file__).parent
+
+# The modules that simulate an instrument.
+SIMULATOR = ("rtsceres.virtual_rts", "rtsceres.virtual_kinematics", "rtsceres.virtual_presets",
+             "rtsceres.model_rts", "rtsceres.instrument")
+REFINEMENT = ("rtsceres.extraction", "rtsceres.optimization", "rtsceres.measurement_covariance",
+              "rtsceres.model_io")
+
+# Runs in a fresh interpreter: the package is registered without executing its __init__ (which
+# imports everything for the user's convenience), so only what the imported modules themselves
+# import gets loaded. Prints the rtsceres modules loaded.
+PROBE = """
+import importlib, sys, types
+package = types.ModuleType("rtsceres")
+package.__path__ = [{path!r}]
+sys.modules["rtsceres"] = package
+for name in {modules!r}:
+    importlib.import_module(name)
+print(" ".join(sorted(m for m in sys.modules if m.startswith("rtsceres."))))
+"""
+
+
+def loaded_by(modules):
+    code = PROBE.format(path=str(PACKAGE_DIR), modules=tuple(modules))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return set(out.stdout.split())
+
+
+def test_the_refinement_path_does_not_load_the_simulator():
+    loaded = loaded_by(REFINEMENT)
+    assert set(REFINEMENT) <= loaded
+    assert not loaded & set(SIMULATOR), sorted(loaded & set(SIMULATOR))
+
+
+def test_the_probe_sees_the_simulator_when_it_is_imported():
+    # the same probe on a module that does use the simulator: the check above can fail
+    assert set(SIMULATOR) <= loaded_by(["rtsceres.virtual_rts", "rtsceres.model_rts"])
