@@ -48,7 +48,8 @@ from rtsceres._core import (
     set_pose_kernel,
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
-from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
+from rtsceres.dh_export import dh_table_csv, dh_table_markdown, pure_dh_table_csv, pure_dh_table_markdown, save_dh_table
+from rtsceres.dh_rows import transform_to_dh_rows
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
@@ -137,6 +138,8 @@ __all__ = [
     "record_grid",
     "rigid_inverse",
     "rotation_to_euler_zyx",
+    "pure_dh_table_csv",
+    "pure_dh_table_markdown",
     "save_dh_table",
     "save_model",
     "save_urdf",
@@ -144,5 +147,6 @@ __all__ = [
     "simplify",
     "to_json",
     "to_urdf",
+    "transform_to_dh_rows",
     "zoom",
 ]

@@ -207,7 +207,7 @@ def _export(args) -> int:
                            body=None if args.kinematics_only else rtsceres.InstrumentBody())
         print(f"wrote {args.urdf}")
     if args.dh:
-        rtsceres.save_dh_table(model, args.dh, overwrite=args.overwrite)
+        rtsceres.save_dh_table(model, args.dh, overwrite=args.overwrite, pure=args.pure)
         print(f"wrote {args.dh}")
     return 0
 
@@ -312,6 +312,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kinematics-only", action="store_true",
                    help="URDF without the nominal masses, inertias and shapes of a 5 kg instrument")
     p.add_argument("--dh", help="DH table to write (.csv or .md)")
+    p.add_argument("--pure", action="store_true",
+                   help="with --dh: the whole model as DH rows, base and tools as fixed rows")
     _add_common(p)
     p.set_defaults(func=_export)
 

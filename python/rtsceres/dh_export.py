@@ -24,6 +24,22 @@ CSV layout (two blocks separated by an empty line; the first cell of a title row
     transform,alpha [rad],beta [rad],gamma [rad],t_x [m],t_y [m],t_z [m]
     M_B,3.141592653589793,0.0,0.0,0.0,0.0,0.0
     M_T(edm),...
+
+Pure DH table (:func:`pure_dh_table_csv`, ``save_dh_table(..., pure=True)``): for simulators
+without base and tool transforms, the whole model as DH rows alone (the paper's "Simulation of
+Complete Model"). The base and every tool become fixed rows (`rtsceres.dh_rows`: none for an
+identity, one when the transform is a DH link, two in general); the chain to a tool is the rows of
+part ``base``, then ``joints``, then that tool's, in that order::
+
+    Table 1 (pure DH),... the chain to tool X: the rows of part base, joints and X in this order ...
+    part,row,alpha_i [rad],a_i [m],gamma_i control,gamma_i offset [rad],d_i [m]
+    base,1,3.141592653589793,0.0,fixed,0.0,0.0
+    joints,1,1.5707963267948966,0.0,phi,-1.5707963267948966,0.0
+    joints,2,0.0,0.0,theta,0.0,0.0
+    edm,1,...,fixed,...
+    edm,2,...,fixed,...
+
+A fixed row's gamma is its offset alone (its joint stays at 0).
 """
 
 from __future__ import annotations
@@ -33,10 +49,12 @@ import io
 import os
 
 from rtsceres import _core
+from rtsceres.dh_rows import transform_to_dh_rows
 from rtsceres.model_io import PathLike, _write_text
 from rtsceres.tables import dh_rows, format_dh_table, format_transform_table, transform_rows
 
-__all__ = ["DH_HEADER", "DH_TITLE", "TRANSFORM_HEADER", "TRANSFORM_TITLE", "dh_table_csv", "dh_table_markdown",
+__all__ = ["DH_HEADER", "DH_TITLE", "PURE_DH_HEADER", "PURE_DH_TITLE", "TRANSFORM_HEADER", "TRANSFORM_TITLE",
+           "dh_table_csv", "dh_table_markdown", "pure_dh_rows", "pure_dh_table_csv", "pure_dh_table_markdown",
            "save_dh_table"]
 
 #: Title rows (first cell, second cell) of the two CSV blocks.
@@ -46,6 +64,14 @@ TRANSFORM_TITLE = ("Table 2", "Base and tool transforms: R = Rz(gamma) Ry(beta) 
                               "M_BT = M_B M_12(phi) M_23(theta) M_T")
 #: Header row of Table 1 in the CSV, with units.
 DH_HEADER = ("joint", "alpha_i [rad]", "a_i [m]", "gamma_i control", "gamma_i offset [rad]", "d_i [m]")
+#: Title row of the pure DH table.
+PURE_DH_TITLE = ("Table 1 (pure DH)", "the whole model as DH rows M = Tz(d_i) Rz(gamma_i) Tx(a_i) Rx(alpha_i); "
+                                      "the chain to tool X: the rows of part base, joints and X in this order; "
+                                      "fixed rows: gamma_i = offset")
+#: Header row of the pure DH table, with units.
+PURE_DH_HEADER = ("part", "row", "alpha_i [rad]", "a_i [m]", "gamma_i control", "gamma_i offset [rad]", "d_i [m]")
+#: The control of a fixed row.
+FIXED = "fixed"
 #: Header row of Table 2 in the CSV, with units.
 TRANSFORM_HEADER = ("transform", "alpha [rad]", "beta [rad]", "gamma [rad]", "t_x [m]", "t_y [m]", "t_z [m]")
 
@@ -93,14 +119,83 @@ def dh_table_markdown(model, *, digits: int = 6) -> str:
     )
 
 
-def save_dh_table(model, path: PathLike, *, overwrite: bool = False) -> None:
-    """Writes the tables to `path`: CSV for a ``.csv`` suffix, Markdown for ``.md``; an existing
-    file is replaced only with ``overwrite=True`` (else FileExistsError)."""
+def pure_dh_rows(model) -> list[dict]:
+    """The pure DH table: dicts with part ("base", "joints" or a tool's name), row (1, 2, ...
+    within the part), control ("phi", "theta" or "fixed"), alpha, a, gamma_offset, d. The chain
+    to tool X is the rows of parts base, joints and X in this order; its product of
+    Tz(d) Rz(control + gamma_offset) Tx(a) Rx(alpha) (control 0 for fixed rows) is
+    ``model.tool_pose(X, phi, theta)`` (eq. 10) to round-off."""
+    _check(model)
+    rows = []
+
+    def add(part, joints, controls):
+        for k, (j, control) in enumerate(zip(joints, controls)):
+            rows.append({"part": part, "row": k + 1, "control": control, "alpha": j.alpha, "a": j.a,
+                         "gamma_offset": j.gamma_offset, "d": j.d})
+
+    base = transform_to_dh_rows(model.base)
+    add("base", base, [FIXED] * len(base))
+    add("joints", model.joints, [r["control"] for r in dh_rows(model)])
+    for name, T in sorted(model.tools.items()):
+        tool = transform_to_dh_rows(T)
+        add(name, tool, [FIXED] * len(tool))
+    return rows
+
+
+def pure_dh_table_csv(model) -> str:
+    """The pure DH table (:func:`pure_dh_rows`) as CSV text at full precision (module doc)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(PURE_DH_TITLE)
+    writer.writerow(PURE_DH_HEADER)
+    for r in pure_dh_rows(model):
+        writer.writerow([r["part"], r["row"], _full(r["alpha"]), _full(r["a"]), r["control"],
+                         _full(r["gamma_offset"]), _full(r["d"])])
+    return out.getvalue()
+
+
+def _short(x: float, digits: int) -> str:
+    return f"{x:.{digits}g}" if abs(x) >= 1e-300 else "0"
+
+
+def pure_dh_table_markdown(model, *, digits: int = 6) -> str:
+    """The pure DH table as Markdown, rounded to `digits` significant digits, with the number of
+    rows each transform needed."""
+    if not isinstance(digits, int) or isinstance(digits, bool) or not 1 <= digits <= 17:
+        raise ValueError(f"digits must be an integer in 1..17, got {digits!r}")
+    rows = pure_dh_rows(model)
+    lines = ["| part | row | alpha_i [rad] | a_i [m] | gamma_i [rad] | d_i [m] |",
+             "| :--- | :--- | :--- | :--- | :--- | :--- |"]
+    for r in rows:
+        offset = r["gamma_offset"]
+        if r["control"] == FIXED:
+            gamma = _short(offset, digits)
+        elif offset == 0:
+            gamma = r["control"]
+        else:
+            gamma = f"{r['control']} {'-' if offset < 0 else '+'} {_short(abs(offset), digits)}"
+        lines.append(f"| {r['part']} | {r['row']} | {_short(r['alpha'], digits)} | {_short(r['a'], digits)} | "
+                     f"{gamma} | {_short(r['d'], digits)} |")
+    counts = {}
+    for r in rows:
+        counts[r["part"]] = counts.get(r["part"], 0) + 1
+    parts = ["base"] + sorted(model.tools)
+    summary = ", ".join(f"{p} {counts.get(p, 0)}" for p in parts)
+    return (f"**{PURE_DH_TITLE[0]}.** The whole model as DH rows M = Tz(d_i) Rz(gamma_i) Tx(a_i) Rx(alpha_i) "
+            "(radians, metres): the chain to a tool is the rows of part base, joints and that tool, in this order; "
+            f"fixed rows keep their joint at 0. Fixed rows per transform (0: identity, 1: a DH link, 2: in "
+            f"general): {summary}.\n\n" + "\n".join(lines) + "\n")
+
+
+def save_dh_table(model, path: PathLike, *, overwrite: bool = False, pure: bool = False) -> None:
+    """Writes the tables to `path`: CSV for a ``.csv`` suffix, Markdown for ``.md``; with
+    ``pure=True`` the pure DH table (base and tools as fixed rows) instead of Tables 1 and 2. An
+    existing file is replaced only with ``overwrite=True`` (else FileExistsError)."""
     suffix = os.path.splitext(os.fspath(path))[1].lower()
     if suffix == ".csv":
-        text = dh_table_csv(model)
+        text = pure_dh_table_csv(model) if pure else dh_table_csv(model)
     elif suffix == ".md":
-        text = dh_table_markdown(model)
+        text = pure_dh_table_markdown(model) if pure else dh_table_markdown(model)
     else:
         raise ValueError(f"{os.fspath(path)}: choose the format by the suffix, .csv (full precision) or .md "
                          f"(Markdown), got {suffix or 'no suffix'!r}")

@@ -23,6 +23,8 @@ OUTPUT_FILES = (
     "rts.urdf",
     "dh_table.csv",
     "dh_table.md",
+    "dh_table_pure.csv",
+    "dh_table_pure.md",
     "fig8_frames.png",
     "fig9a_residuals.png",
     "fig10_errors_simplified_dh.png",
@@ -85,6 +87,8 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
     save_urdf(opt.model, path("rts.urdf"), overwrite=True)
     save_dh_table(opt.model, path("dh_table.csv"), overwrite=True)
     save_dh_table(opt.model, path("dh_table.md"), overwrite=True)
+    save_dh_table(opt.model, path("dh_table_pure.csv"), overwrite=True, pure=True)
+    save_dh_table(opt.model, path("dh_table_pure.md"), overwrite=True, pure=True)
     plot_model_frames(opt.model, path("fig8_frames.png"), overwrite=True)
     plot_residual_history(result.costs, path("fig9a_residuals.png"), overwrite=True)
     truth = result.driver.with_noise(None) if hasattr(result.driver, "with_noise") else result.driver
@@ -134,6 +138,8 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         "- `model_optimized.json`, `model_geometric.json`, `model_simplified.json`: model files (docs/model-file.md)",
         "- `rts.urdf`: the optimised model for robot simulators (joint values are phi and theta)",
         "- `dh_table.csv`, `dh_table.md`: the optimised model's DH table (Tables 1 and 2 layout)",
+        "- `dh_table_pure.csv`, `dh_table_pure.md`: the same model as DH rows alone, base and tools as fixed rows "
+        "(for simulators without base and tool transforms)",
         "",
     ]
     with open(path("report.md"), "w") as f:

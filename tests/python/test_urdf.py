@@ -282,3 +282,15 @@ def test_a_heavier_telescope(tmp_path):
     assert telescope.find("collision/geometry/cylinder").get("length") == "0.15"
     check_consumers(MODELS["plt300 truth"], tmp_path, body=body)
     check_consumers(MODELS["plt300 truth"], tmp_path, body=None)
+
+
+def test_cli_export_kinematics_only(tmp_path):
+    from rtsceres.cli import main
+
+    model = MODELS["plt300 truth"]
+    rtsceres.save_model(model, tmp_path / "m.json")
+    assert main(["export", str(tmp_path / "m.json"), "--urdf", str(tmp_path / "k.urdf"), "--kinematics-only"]) == 0
+    assert main(["export", str(tmp_path / "m.json"), "--urdf", str(tmp_path / "b.urdf")]) == 0
+    loaded = rtsceres.load_model(tmp_path / "m.json")
+    assert (tmp_path / "k.urdf").read_text() == to_urdf(loaded, body=None)
+    assert (tmp_path / "b.urdf").read_text() == to_urdf(loaded)
