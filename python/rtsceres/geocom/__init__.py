@@ -1,0 +1,15 @@
+"""GeoCOM: serve any rtsceres instrument to GeoCOM clients, and drive GeoCOM instruments.
+
+* `GeoComServer` serves one simulated instrument (`rtsceres.VirtualRTS`, `rtsceres.ModelRTS` or a
+  `rtsceres.KinematicModel`) over TCP or a serial pseudo-terminal, speaking Leica's GeoCOM ASCII
+  RPC protocol (`rtsceres.geocom.wire`; semantics in `rtsceres.geocom.instrument`).
+* `GeoComRTS` drives any GeoCOM instrument (real or served) through geocompy, with the device API
+  `rtsceres.record` uses (`rtsceres.geocom.driver`).
+"""
+
+from rtsceres.geocom.codes import ReturnCode
+from rtsceres.geocom.instrument import ServedInstrument
+from rtsceres.geocom.server import GeoComServer
+from rtsceres.geocom.wire import crc16_arc
+
+__all__ = ["GeoComServer", "ReturnCode", "ServedInstrument", "crc16_arc"]

@@ -1,0 +1,28 @@
+"""GeoCOM return codes the served instrument uses (names and numbers of Leica's GeoCOM reference
+manuals; geocompy's ``GeoComCode`` has the full list).
+
+A reply carries two codes: RC_COM, the communication layer's (0 ok; the request could not be
+decoded, the procedure is unknown, the checksum is wrong) and RC, the procedure's own result.
+Values are valid when RC is OK, and for the warnings that say so (TMC_ANGLE_OK: angles valid, no
+distance).
+"""
+
+from __future__ import annotations
+
+import enum
+
+__all__ = ["ReturnCode"]
+
+
+class ReturnCode(enum.IntEnum):
+    OK = 0
+    IVPARAM = 2  # a parameter out of range or of the wrong type / count
+    NOT_IMPL = 5
+    NA = 27  # not available on this instrument (no camera, no motor, ...)
+    TMC_ANGLE_OK = 1285  # angles valid, no distance
+    TMC_DIST_ERROR = 1292  # no distance: nothing reflected the beam, or no distance measured
+    COM_CANT_DECODE_REQ = 3080  # RC_COM: the request line is not GeoCOM
+    COM_PROC_UNAVAIL = 3081  # RC_COM: this instrument has no such procedure
+    COM_SRVR_RX_CHECKSUM_ERROR = 3101  # RC_COM: the request's CRC does not match
+    AUT_NO_TARGET = 8710  # ATR / search found no prism
+    CAM_NOT_READY = 13824

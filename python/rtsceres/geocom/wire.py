@@ -1,0 +1,206 @@
+"""The GeoCOM ASCII wire format: request parsing, reply formatting, CRC-16/ARC.
+
+Request::
+
+    [<LF>]%R1Q,<RPC>[,<TrId>[,<CRC>]]:[<P0>][,<P1>...]<CR><LF>
+
+Reply::
+
+    %R1P,<RC_COM>,<TrId>[,<CRC>]:<RC>[,<P0>,...]<CR><LF>
+
+* TrId: the request's transaction id is echoed; 0 when the request had none.
+* CRC: CRC-16/ARC (reflected polynomial 0xA001, initial value 0), in decimal, over the message
+  without its ``,<CRC>`` field (and without the line end). A request that carries one is verified
+  (a mismatch: RC_COM COM_SRVR_RX_CHECKSUM_ERROR) and answered with one.
+* Values: doubles in fixed-point notation with ``precision`` digits after the decimal point
+  (``COM_SetDoublePrecision``, default 15: 5e-16 absolute round-off, enough for an exact loop);
+  requests may also use exponent notation. Integers in decimal (requests also ``0x..``), booleans
+  1/0, strings in double quotes with backslash escapes, bytes as two hex digits in single quotes
+  (``'0C'``).
+
+A line that is not a request raises `WireError` with the RC_COM and TrId of the error reply; a
+parameter of the wrong type or count raises `ParamError` (the procedure answers IVPARAM).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import List, NamedTuple, Optional, Sequence
+
+from rtsceres.geocom.codes import ReturnCode
+
+__all__ = [
+    "Byte",
+    "MAX_LINE",
+    "ParamError",
+    "Request",
+    "WireError",
+    "crc16_arc",
+    "format_reply",
+    "parse_params",
+    "parse_request",
+]
+
+#: Longest request line accepted (bytes, without the line end). The longest real request (a
+#: string parameter of 255 characters plus a few numbers) is far below; longer lines are answered
+#: with COM_CANT_DECODE_REQ and discarded up to the next line end.
+MAX_LINE = 1024
+#: Longest string parameter (characters): file names and instrument names.
+MAX_STRING = 255
+
+_HEADER = re.compile(r"%R1Q,(\d{1,5})(?:,(\d{1,5})(?:,(\d{1,5}))?)?:")
+_FLOAT = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d{1,3})?")
+_INT = re.compile(r"[+-]?\d{1,19}|0[xX][0-9a-fA-F]{1,16}")
+_BYTE = re.compile(r"'([0-9a-fA-F]{2})'")
+
+
+class Byte(int):
+    """A GeoCOM byte value, sent as two hex digits in single quotes."""
+
+
+class WireError(Exception):
+    """A line that is not a GeoCOM request: answered with RC_COM = comcode and TrId = trid."""
+
+    def __init__(self, comcode: int, trid: int, message: str):
+        super().__init__(message)
+        self.comcode, self.trid = int(comcode), int(trid)
+
+
+class ParamError(ValueError):
+    """A parameter of the wrong type, count or range: the procedure answers IVPARAM."""
+
+
+class Request(NamedTuple):
+    rpc: int
+    trid: int
+    crc: bool  # the request carried a (valid) CRC: answer with one
+    params: str  # the raw parameter text after the colon
+
+
+def crc16_arc(data: bytes) -> int:
+    """CRC-16/ARC: reflected polynomial 0xA001, initial value 0, no final xor (check value of
+    b"123456789": 0xBB3D)."""
+    crc = 0
+    for byte in data:
+        crc ^= byte
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+    return crc
+
+
+def parse_request(line: bytes) -> Request:
+    """Parse one request line (without CR LF; leading LF / CR already stripped)."""
+    try:
+        text = line.decode("ascii")
+    except UnicodeDecodeError:
+        raise WireError(ReturnCode.COM_CANT_DECODE_REQ, 0, "not ASCII") from None
+    m = _HEADER.match(text)
+    if m is None or not text.isprintable():
+        raise WireError(ReturnCode.COM_CANT_DECODE_REQ, 0, f"not a GeoCOM request: {text[:40]!r}")
+    rpc, trid, crc = int(m.group(1)), int(m.group(2) or 0), m.group(3)
+    if rpc > 65535 or trid > 65535:
+        raise WireError(ReturnCode.COM_CANT_DECODE_REQ, 0, "RPC or TrId out of range")
+    params = text[m.end():]
+    if crc is not None:
+        body = f"%R1Q,{m.group(1)}" + (f",{m.group(2)}" if m.group(2) is not None else "") + ":" + params
+        if int(crc) != crc16_arc(body.encode("ascii")):
+            raise WireError(ReturnCode.COM_SRVR_RX_CHECKSUM_ERROR, trid, "CRC mismatch")
+    return Request(rpc, trid, crc is not None, params)
+
+
+def _split(params: str) -> List[str]:
+    """Split at commas outside double-quoted strings (backslash escapes inside them)."""
+    if params == "":
+        return []
+    out, start, quoted, escaped = [], 0, False, False
+    for k, ch in enumerate(params):
+        if escaped:
+            escaped = False
+        elif quoted and ch == "\\":
+            escaped = True
+        elif ch == '"':
+            quoted = not quoted
+        elif ch == "," and not quoted:
+            out.append(params[start:k])
+            start = k + 1
+    if quoted:
+        raise ParamError("unterminated string")
+    out.append(params[start:])
+    return out
+
+
+def _parse_value(token: str, kind: str):
+    token = token.strip()
+    if kind == "f":
+        if _FLOAT.fullmatch(token) is None:
+            raise ParamError(f"not a number: {token[:30]!r}")
+        value = float(token)
+        if not math.isfinite(value):
+            raise ParamError(f"not a finite number: {token[:30]!r}")
+        return value
+    if kind in "ib":
+        if _INT.fullmatch(token) is None:
+            raise ParamError(f"not an integer: {token[:30]!r}")
+        value = int(token, 16) if token[:2] in ("0x", "0X") else int(token)
+        if kind == "b" and value not in (0, 1):
+            raise ParamError(f"not a boolean (0 or 1): {token[:30]!r}")
+        return bool(value) if kind == "b" else value
+    if kind == "s":
+        if len(token) < 2 or token[0] != '"' or token[-1] != '"':
+            raise ParamError(f"not a string in double quotes: {token[:30]!r}")
+        body, out, k = token[1:-1], [], 0
+        while k < len(body):
+            if body[k] == "\\" and k + 1 < len(body):
+                k += 1
+            elif body[k] in '"\\':
+                raise ParamError("unescaped quote or backslash in a string")
+            out.append(body[k])
+            k += 1
+        if len(out) > MAX_STRING:
+            raise ParamError(f"string longer than {MAX_STRING} characters")
+        return "".join(out)
+    if kind == "B":
+        m = _BYTE.fullmatch(token)
+        if m is None:
+            raise ParamError(f"not a byte ('HH'): {token[:30]!r}")
+        return Byte(int(m.group(1), 16))
+    raise AssertionError(kind)
+
+
+def parse_params(params: str, signature: str) -> list:
+    """The parameter values of a request, one type letter per parameter in `signature`: f double,
+    i integer, b boolean, s string, B byte. ParamError for a wrong count or type."""
+    tokens = _split(params)
+    if len(tokens) != len(signature):
+        raise ParamError(f"{len(tokens)} parameters, expected {len(signature)}")
+    return [_parse_value(t, k) for t, k in zip(tokens, signature)]
+
+
+def _format_value(value, precision: int) -> str:
+    if isinstance(value, Byte):
+        return f"'{int(value):02X}'"
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"a GeoCOM reply cannot carry {value}")
+        return f"{value:.{precision}f}"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    raise TypeError(f"cannot send {type(value).__name__} over GeoCOM")
+
+
+def format_reply(comcode: int, trid: int, rc: int, values: Sequence = (), *, precision: int = 15,
+                 crc: bool = False) -> bytes:
+    """One reply line, with CR LF."""
+    tail = ":" + ",".join([str(int(rc))] + [_format_value(v, precision) for v in values])
+    if crc:
+        checksum = crc16_arc(f"%R1P,{int(comcode)},{int(trid)}{tail}".encode("ascii"))
+        head = f"%R1P,{int(comcode)},{int(trid)},{checksum}"
+    else:
+        head = f"%R1P,{int(comcode)},{int(trid)}"
+    return (head + tail + "\r\n").encode("ascii")
+

@@ -1,0 +1,28 @@
+"""The README's GeoCOM snippets run as written (against the server, with geocompy)."""
+
+import pathlib
+import re
+
+import pytest
+
+pytest.importorskip("geocompy")
+
+README = pathlib.Path(__file__).resolve().parents[2] / "README.md"
+
+
+def _python_blocks(section: str):
+    text = README.read_text()
+    start = text.index(f"## {section}")
+    end = text.find("\n## ", start + 3)
+    return re.findall(r"```python\n(.*?)```", text[start:end], re.S)
+
+
+def test_drive_the_simulator_snippet_runs(capsys):
+    (code,) = _python_blocks("Drive the simulator from your own software")
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    hz, v, d = (float(x) for x in re.fullmatch(r"Hz (\S+) V (\S+) rad, (\S+) m\n", out).groups())
+    # P1 at (3, 40, 1.5): about 40.14 m away, towards atan2(3, 40) in azimuth (the survey preset's
+    # errors move it by arc seconds)
+    assert abs(d - (3.0**2 + 40.0**2 + 1.5**2) ** 0.5) < 5e-3
+    assert abs(hz - 0.0748) < 1e-3 and abs(v - 1.5333) < 1e-3
