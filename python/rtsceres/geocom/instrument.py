@@ -144,7 +144,7 @@ class _Reply(Exception):
 
 def _served_model(instrument) -> Tuple[KinematicModel, str, str, Scene, object, str]:
     """(model, edm tool, cam tool, scene, noise, name) of a VirtualRTS, ModelRTS or KinematicModel."""
-    from rtsceres.driver import ModelRTS, NoiseModel, VirtualRTS  # the simulators (import late: no cycle)
+    from rtsceres import ModelRTS, NoiseModel, VirtualRTS  # the simulators (import late: no cycle)
 
     if isinstance(instrument, KinematicModel):
         if instrument.dof != 2:
