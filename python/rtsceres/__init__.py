@@ -52,6 +52,7 @@ from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
+from rtsceres.instrument_body import InstrumentBody
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
 from rtsceres.model_rts import ModelRTS
@@ -79,6 +80,7 @@ __all__ = [
     "ExtractionResult",
     "GaussianNoise",
     "ImagePoints",
+    "InstrumentBody",
     "InstrumentErrors",
     "KinematicModel",
     "LineConstellation",
