@@ -1,6 +1,7 @@
 """rtsceres command line: the paper's workflow and its parts.
 
   rtsceres demo --out DIR            record -> extract -> simplify -> optimise -> evaluate -> export
+                                     (a 1" instrument with its noise; --noise none: exact data)
   rtsceres record --preset plt300 --out rec.npz
   rtsceres extract rec.npz --out model.json
   rtsceres optimize model.json rec.npz --out optimized.json
@@ -24,15 +25,21 @@ import numpy as np
 
 import rtsceres
 from rtsceres.units import ANGLE_UNITS, to_radians
+from rtsceres.virtual_presets import PRESETS
 
 
 # --------------------------------------------------------------------------- instruments & files
 
 
-def _noise(args) -> "rtsceres.GaussianNoise | None":
+def _noise(args) -> "rtsceres.GaussianNoise | rtsceres.NoiseModel | None":
+    """--noise-angle/-distance/-pixel (Gaussian), else the named --noise (the command's default)."""
     angle = to_radians(args.noise_angle, args.angle_unit)
     if angle == 0 and args.noise_distance == 0 and args.noise_pixel == 0:
-        return None
+        name = args.noise or args.default_noise
+        return rtsceres.NoiseModel.survey(seed=args.noise_seed) if name == "survey" else None
+    if args.noise is not None:
+        raise ValueError(f"--noise {args.noise} and --noise-angle/--noise-distance/--noise-pixel exclude each other; "
+                         "pass one of them")
     return rtsceres.GaussianNoise(angle=angle, distance=args.noise_distance, pixel=args.noise_pixel,
                                   seed=args.noise_seed)
 
@@ -88,14 +95,16 @@ def _print_errors(errors: dict, label: str) -> None:
 
 
 def _demo(args) -> int:
-    from rtsceres.report import write_report
+    from rtsceres.report import exactness_line, write_report
     from rtsceres.workflow import format_table5, run_workflow
 
     driver = _instrument(args)
-    print(f"rtsceres {rtsceres.__version__}: the paper's workflow on {driver!r}\n")
+    print(f"rtsceres {rtsceres.__version__}: the paper's workflow on {driver!r}\n"
+          f"noise: {getattr(driver, 'noise', None) or 'none (exact data)'}\n")
     result = run_workflow(driver, n_per_joint=args.n_per_joint, verbose=args.verbose)
     u = args.angle_unit
-    print(f"recorded {result.recording.n_positions} control positions by the paper's protocol; "
+    print(f"recorded {result.recording.n_positions} control positions by the paper's protocol "
+          f"(camera points {result.pixel_offset:g} px apart); "
           f"joint axes {result.extraction.constellation.relation} "
           f"(distance {result.extraction.constellation.distance:.3g} m)\n")
     print("Table 1 analogue: DH parameters (geometric extraction)\n")
@@ -104,6 +113,8 @@ def _demo(args) -> int:
     print(rtsceres.format_transform_table(result.geometric, angle_unit=u))
     print(f"\nTable 4 analogue: model errors over {result.grid[0].size} control positions\n")
     print(rtsceres.format_comparison(result.table4))
+    if result.noise_free is not None:
+        print(f"\n{exactness_line(result)}")
     print("\nTable 5 analogue: optimised models (method B)\n")
     print(format_table5(result.table5))
     print("\nTable 6 analogue: DH parameters after optimisation on the full grid\n")
@@ -115,16 +126,18 @@ def _demo(args) -> int:
               f"noise model; variance factor {result.optimized_gls.variance_factor:.3g})\n")
         print(rtsceres.format_uncertainty_table({"OLS": result.optimized_full, "GLS": result.optimized_gls},
                                                 getattr(driver, "truth", None), angle_unit=u))
-    print("\ninstrument errors of the optimised model, in surveying terms\n")
-    print(rtsceres.format_instrument_errors(rtsceres.instrument_errors(result.optimized_full.model)))
+    truth = getattr(driver, "truth", None)
+    print("\ninstrument errors of the optimised model, in surveying terms"
+          + (" (difference: from the instrument's own)\n" if truth is not None else "\n"))
+    print(rtsceres.format_instrument_errors(rtsceres.instrument_errors(result.optimized_full.model),
+                                            reference=rtsceres.instrument_errors(truth) if truth is not None else None))
     for label, r in (("two sweeps", result.optimized), ("full grid", result.optimized_full)):
         print(f"\noptimisation on the {label}: {r.iterations} iterations, {r.termination}, "
               f"{1e3 * r.time_s:.3g} ms, cost {r.initial_cost:.3g} -> {r.final_cost:.3g} m^2, "
               f"Jacobian rank {r.rank}, condition {r.condition:.3g}")
     if getattr(driver, "noise", None) is None:
         print("\n(noise-free data: the geometric model is already exact to round-off, so the refinement has "
-              "nothing left to do; add e.g. --noise-angle 1 --angle-unit arcsec --noise-distance 2e-5 "
-              "--noise-pixel 0.05 to see it at work)")
+              "nothing left to do; without --noise none the demo shows it at work on a noisy instrument)")
     report = write_report(result, args.out, overwrite=args.overwrite)
     print(f"\nwrote {report} with the model files, URDF, DH tables and figures in {args.out}/")
     return 0
@@ -234,16 +247,20 @@ def _show(args) -> int:
 # --------------------------------------------------------------------------- parser
 
 
-def _add_instrument(p, *, required: bool = False) -> None:
+def _add_instrument(p, *, required: bool = False, preset: str = "plt300", noise: str = "none") -> None:
     g = p.add_argument_group("instrument (virtual)")
     x = g.add_mutually_exclusive_group(required=required)
-    x.add_argument("--preset", default="plt300", help="VirtualRTS preset: ideal, plt300 (default)")
+    x.add_argument("--preset", default=preset, choices=PRESETS,
+                   help=f"VirtualRTS preset: {', '.join(PRESETS)} (default {preset})")
     x.add_argument("--seed", type=int, help="a random instrument with this seed")
     x.add_argument("--instrument", help="JSON file of VirtualRTS keyword arguments (axes, tool poses, camera)")
     g.add_argument("--noise-angle", type=float, default=0.0, help="angle noise std, in --angle-unit")
     g.add_argument("--noise-distance", type=float, default=0.0, help="EDM distance noise std [m]")
     g.add_argument("--noise-pixel", type=float, default=0.0, help="pixel noise std [px]")
+    g.add_argument("--noise", choices=("survey", "none"),
+                   help=f"named noise: survey (a 1\" instrument, NoiseModel.survey) or none (default {noise})")
     g.add_argument("--noise-seed", type=int, default=0, help="seed of the noise generator")
+    p.set_defaults(default_noise=noise)
 
 
 def _add_common(p) -> None:
@@ -261,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the whole workflow on a virtual instrument, with a report")
     p.add_argument("--out", default="rtsceres-demo", help="output directory (default rtsceres-demo)")
     p.add_argument("--n-per-joint", type=int, default=15, help="control positions per joint sweep (15)")
-    _add_instrument(p)
+    _add_instrument(p, preset="survey", noise="survey")
     _add_common(p)
     p.set_defaults(func=_demo)
 

@@ -96,6 +96,7 @@ __all__ = [
     "instrument_errors",
     "errors_from_geometry",
     "format_instrument_errors",
+    "TILT_DIRECTION_MIN_ARCSEC",
     "ANGLE_FIELDS",
     "LENGTH_FIELDS",
 ]
@@ -375,10 +376,18 @@ def _fmt(values, scale: float, digits: int) -> str:
     return ", ".join(f"{v:+.{digits}f}" for v in vals)
 
 
+#: The tilt direction is printed as "n/a" for a standing-axis tilt below this (arc seconds): half
+#: the last digit the table prints the tilt with (0.001"), so exactly where the tilt itself reads
+#: 0.000". The direction of a tilt that small is the direction of round-off or noise (a noise-free
+#: extraction of an untilted instrument leaves ~1e-16 rad pointing anywhere); 0.0005" moves the
+#: top of the axis by 2.4 nm per metre, far below what compensators (0.1"-0.5") resolve.
+TILT_DIRECTION_MIN_ARCSEC = 0.0005
+
+
 def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", reference: Optional[InstrumentErrors] = None) -> str:
     """A Markdown table of the errors: angles in arc seconds and mgon, lengths in mm (the tilt
-    direction in degrees). With `reference` (e.g. the driver's configured values) a column of
-    differences is added."""
+    direction in degrees; "n/a" for a tilt below `TILT_DIRECTION_MIN_ARCSEC`). With `reference`
+    (e.g. the driver's configured values) a column of differences is added."""
     if not isinstance(errors, InstrumentErrors):
         raise ValueError(f"format_instrument_errors needs an InstrumentErrors, got {type(errors).__name__}")
     if reference is not None and not isinstance(reference, InstrumentErrors):
@@ -391,8 +400,12 @@ def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", refer
     for name, label in _LABELS.items():
         value = getattr(errors, name)
         if name == "vertical_axis_tilt_direction":
-            cells = [f"{math.degrees(value):.3f} deg", f"{from_radians(value, 'gon'):.4f} gon"]
-            extra = f"{math.degrees(float(diff[name])):+.3f} deg" if diff else ""
+            tilted = abs(errors.vertical_axis_tilt) * arcsec >= TILT_DIRECTION_MIN_ARCSEC
+            cells = ([f"{math.degrees(value):.3f} deg", f"{from_radians(value, 'gon'):.4f} gon"] if tilted
+                     else ["n/a", "n/a"])
+            both = tilted and (reference is None
+                               or abs(reference.vertical_axis_tilt) * arcsec >= TILT_DIRECTION_MIN_ARCSEC)
+            extra = (f"{math.degrees(float(diff[name])):+.3f} deg" if both else "n/a") if diff else ""
         elif name in ANGLE_FIELDS or name == "camera_rotation":
             cells = [f"{_fmt(value, arcsec, 3)} \"", f"{_fmt(value, mgon, 4)} mgon"]
             extra = f"{_fmt(diff[name], arcsec, 4)} \"" if diff else ""

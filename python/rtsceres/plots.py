@@ -2,13 +2,16 @@
 
 - :func:`plot_error_heatmaps`: eq. 92 per control position over (phi, theta), one row per
   end effector (EDM, camera, compound) and one column per model, like Figs. 10 and 11; a
-  logarithmic colour scale when the errors span more than two decades.
+  logarithmic colour scale when the errors span more than two decades. Colour bars in plain
+  numbers of mm (errors of a millimetre and more) or um, never with an offset or a common
+  exponent, so that every tick reads as an error.
 - :func:`plot_residual_history`: the optimiser's cost per iteration, like Fig. 9a.
 - :func:`plot_model_frames`: the model's coordinate frames in 3D at one pose, like Fig. 8.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from typing import Mapping, Sequence
 
@@ -35,6 +38,25 @@ def _check_output(path: str, overwrite: bool) -> None:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
 
 
+def error_unit(largest: float):
+    """(scale, unit) for errors up to `largest` metres: mm from 1 mm on, um below."""
+    return (1e3, "mm") if largest >= 1e-3 else (1e6, "um")
+
+
+#: A map whose errors vary by less than this fraction of their largest value is drawn as constant
+#: (one colour, scale from 0): such a variation is round-off (a noise-free simplified camera:
+#: 850.187 um +- 1e-7 um), below what any instrument shows, and its ticks could only repeat the
+#: same number.
+CONSTANT_RELATIVE_RANGE = 1e-6
+
+
+def _plain(lo: float, hi: float):
+    """Tick labels as plain numbers with the digits that resolve lo..hi: 850.15, 2.275, 1e-07;
+    no offset, no shared exponent."""
+    digits = 3 if hi <= 0 or hi - lo <= 0 else min(12, max(3, math.ceil(math.log10(hi / (hi - lo))) + 2))
+    return lambda value, _position=None: f"{value:.{digits}g}"
+
+
 def error_grid(model, driver, phi: np.ndarray, theta: np.ndarray, tool: str, method: str = "B", **kwargs):
     """Eq. 92 at every control position of the grid phi x theta: shape (theta.size, phi.size)."""
     P, T = np.meshgrid(phi, theta)
@@ -48,7 +70,18 @@ def plot_error_heatmaps(models: Mapping[str, object], driver, path: str, *, phi:
     """Heat maps of the model error over the control space (Figs. 10, 11). Returns `path`."""
     _check_output(path, overwrite)
     plt = _pyplot()
+    fig = error_heatmap_figure(models, driver, phi=phi, theta=theta, method=method, title=title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def error_heatmap_figure(models: Mapping[str, object], driver, *, phi: Sequence[float] | None = None,
+                         theta: Sequence[float] | None = None, method: str = "B", title: str | None = None):
+    """The matplotlib Figure of :func:`plot_error_heatmaps` (close it with pyplot.close)."""
+    plt = _pyplot()
     from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.ticker import FuncFormatter, NullFormatter
 
     phi = np.linspace(0, 2 * np.pi, 73) if phi is None else np.asarray(phi, dtype=float)
     theta = np.linspace(np.radians(5), 0.75 * np.pi, 31) if theta is None else np.asarray(theta, dtype=float)
@@ -58,24 +91,34 @@ def plot_error_heatmaps(models: Mapping[str, object], driver, path: str, *, phi:
     for c, (name, model) in enumerate(models.items()):
         for r, tool in enumerate(rows):
             err = error_grid(model, driver, phi, theta, tool, method)
+            scale, unit = error_unit(float(err.max()))
+            err = err * scale
             positive = err[err > 0]
             lo = positive.min() if positive.size else 1e-300
             hi = max(err.max(), lo)
             # Linear from the smallest to the largest error otherwise, so that structure on top of a
             # constant offset stays visible (the colour bar gives the absolute values).
-            norm = LogNorm(lo, hi) if hi / lo > LOG_SCALE_DYNAMIC_RANGE else Normalize(err.min(), hi)
+            constant = hi - err.min() <= CONSTANT_RELATIVE_RANGE * hi
+            if constant:
+                norm = Normalize(0.0, hi)
+            elif hi / lo > LOG_SCALE_DYNAMIC_RANGE:
+                norm = LogNorm(lo, hi)
+            else:
+                norm = Normalize(err.min(), hi)
             ax = axes[r, c]
             mesh = ax.pcolormesh(np.degrees(phi), np.degrees(theta), np.maximum(err, lo), norm=norm,
                                  cmap="viridis", shading="nearest")
-            ax.set_title(f"{name}: {_TOOL_TITLES[tool]}", fontsize=10)
+            ax.set_title(f"{name}: {_TOOL_TITLES[tool]}" + (f" (constant {hi:.6g} {unit})" if constant else ""),
+                         fontsize=10)
             ax.set_xlabel("phi (Hz) [deg]")
             ax.set_ylabel("theta (V) [deg]")
             ax.invert_yaxis()
-            fig.colorbar(mesh, ax=ax, label=f"error (method {method}) [m]")
+            bar = fig.colorbar(mesh, ax=ax, label=f"error (method {method}) [{unit}]")
+            bar.ax.yaxis.set_major_formatter(FuncFormatter(_plain(*((0.0, hi) if constant else (err.min(), hi)))))
+            if isinstance(norm, LogNorm):
+                bar.ax.yaxis.set_minor_formatter(NullFormatter())
     fig.suptitle(title or f"model error per control position (eq. 92, method {method})")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def plot_residual_history(costs: Mapping[str, Sequence[float]], path: str, *, overwrite: bool = False,

@@ -68,6 +68,29 @@ def _uncertainty_section(result) -> list:
     ]
 
 
+def exactness_line(result: WorkflowResult) -> str:
+    """One line: how exactly the geometric extraction reproduces the instrument without noise."""
+    e = result.noise_free
+    return (f"Noise-free check: the geometric extraction from the same instrument without noise reproduces it to "
+            f"{e.mean:.2g} m (method B, compound, mean; max {e.max:.2g} m over the grid): exact to round-off.")
+
+
+def _story(result: WorkflowResult) -> list:
+    """What Tables 4 and 5 show, in numbers, for a noisy instrument (the paper's Sec. 4.1-4.3)."""
+    if getattr(result.driver, "noise", None) is None:
+        return ["Noise-free data: the geometric model is already exact to round-off, and the refinement has "
+                "nothing left to do (`rtsceres demo` without `--noise none` shows a noisy instrument).", ""]
+    dh = result.table4[("B", "compound", "DH")].mean
+    simplified = result.table4[("B", "compound", "simplified")].mean
+    reduced = result.table5["optimized"]["compound"].mean
+    full = result.table5["optimized,full"]["compound"].mean
+    return [f"With noise the story of the paper's Sec. 4: the simplified spherical model misses the instrument's "
+            f"errors ({simplified:.2g} m, method B, compound), the geometric extraction, greedy and from the two "
+            f"sweeps, carries their noise into the model ({dh:.2g} m), and the refinement of all parameters at "
+            f"once reduces the error {dh / reduced:.2g} times on the two sweeps ({reduced:.2g} m) and "
+            f"{dh / full:.2g} times on the full grid ({full:.2g} m).", ""]
+
+
 def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = False, title: str = "") -> str:
     """Writes every output file to `out_dir` and returns the path of report.md."""
     _prepare(out_dir, overwrite)
@@ -97,12 +120,17 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
     plot_error_heatmaps({"optimized, two sweeps": result.optimized.model, "optimized, full grid": opt.model},
                         truth, path("fig11_errors_optimized.png"), overwrite=True)
 
+    truth_model = getattr(result.driver, "truth", None)
     parts = [
         f"# {title or 'rtsceres report'}",
         "",
         f"Instrument: `{result.driver!r}`.",
         "",
-        f"Recording: {result.recording.n_positions} control positions by the paper's protocol (Sec. 4); "
+        f"Noise: `{getattr(result.driver, 'noise', None) or 'none (exact data)'}` (seeded: the report reproduces "
+        "exactly).",
+        "",
+        f"Recording: {result.recording.n_positions} control positions by the paper's protocol (Sec. 4), camera "
+        f"points {result.pixel_offset:g} px apart; "
         f"evaluation grid: {phi.size} control positions with the critical regions of Sec. 5 excluded. "
         "Errors are eq. 92/93 (mean ± unbiased std) in metres, against the instrument without noise; "
         "angles in radians, lengths in metres.",
@@ -115,12 +143,14 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         format_transform_table(result.simplified), "",
         "## Table 4 analogue: geometric (DH) and simplified model errors",
         "", format_comparison(table4), "",
+        *([exactness_line(result), ""] if result.noise_free is not None else []),
         "![Fig. 10 analogue](fig10_errors_simplified_dh.png)", "",
         "## Table 5 analogue: errors of the optimised models (method B)",
         "",
         "e_optimized: optimised on the two sweeps, evaluated on them; e_optimized,cross: the same model on "
         "the full grid; e_optimized,full: optimised and evaluated on the full grid.",
         "", format_table5(result.table5), "",
+        *_story(result),
         "![Fig. 11 analogue](fig11_errors_optimized.png)", "",
         "## Table 6 analogue: DH parameters after optimisation (full grid)",
         "", format_dh_table(opt.model), "",
@@ -128,7 +158,9 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         "", format_transform_table(opt.model), "",
         *_uncertainty_section(result),
         "## Instrument errors in surveying terms (optimised model)",
-        "", format_instrument_errors(instrument_errors(opt.model)), "",
+        "", *(["Difference: from the instrument's own errors.", ""] if truth_model is not None else []),
+        format_instrument_errors(instrument_errors(opt.model),
+                                 reference=instrument_errors(truth_model) if truth_model is not None else None), "",
         "## Optimisation",
         "", "Two sweeps:", "", _optimizer_summary(result.optimized), "",
         "Full grid:", "", _optimizer_summary(opt), "",

@@ -2,6 +2,13 @@
 
 record (Sec. 3.1.2, 4) -> extract (Sec. 3.1) -> simplify (Sec. 4.1) -> optimise on the two
 sweeps and on a full grid (Sec. 4.3) -> evaluate (Sec. 4.2, 5): Tables 1, 2, 4, 5, 6, 7.
+
+Noisy instruments: the protocol's camera points one pixel apart give the camera's rotation about
+its axis from a 1 px baseline, so 0.1 px of pixel noise turns it by ~0.1 rad and every method-B
+error by centimetres. With noise the camera points are taken NOISY_PIXEL_OFFSET pixels apart
+(the protocol otherwise unchanged), as a user of a real instrument would. A noise-free copy of the
+instrument runs record and extract once more: the exactness of the geometric extraction, one
+number (`WorkflowResult.noise_free`).
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ import numpy as np
 
 from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.evaluation import METHODS, TOOLS, ErrorStats, compare, model_errors
-from rtsceres.extraction import extract_features
+from rtsceres.extraction import extract, extract_features
 from rtsceres.optimization import optimize
 from rtsceres.simplify import simplify
 
@@ -36,6 +43,10 @@ class WorkflowResult:
     table5: dict = field(default_factory=dict)
     # With a noisy instrument: the full-grid refinement weighed by the instrument's noise (GLS).
     optimized_gls: Optional[object] = None
+    # The geometric extraction from the same instrument without noise, method B, compound errors
+    # over the grid (round-off); None for an instrument that cannot be made noise-free.
+    noise_free: Optional[ErrorStats] = None
+    pixel_offset: float = 1.0  # the camera points' pixel shift of the recordings (px)
 
     @property
     def geometric(self):
@@ -51,26 +62,40 @@ def _cost_logger(store: list, verbose: bool, label: str) -> Callable[[int, float
     return callback
 
 
+#: Pixel shift of the camera points when the instrument is noisy (px): a 400 px baseline turns
+#: 0.1 px of noise into 0.25 mrad of camera rotation instead of 0.1 rad (module doc).
+NOISY_PIXEL_OFFSET = 400.0
+
+
 def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30), method: str = "B",
-                 verbose: bool = False, optimize_options: Optional[dict] = None) -> WorkflowResult:
-    """Runs the paper's workflow on `driver` (a VirtualRTS or anything with its device API)."""
+                 verbose: bool = False, optimize_options: Optional[dict] = None,
+                 pixel_offset: Optional[float] = None) -> WorkflowResult:
+    """Runs the paper's workflow on `driver` (a VirtualRTS or anything with its device API).
+    pixel_offset: the camera points' shift (px); default 1 (the paper) for a noise-free
+    instrument, NOISY_PIXEL_OFFSET with noise."""
     options = dict(optimize_options or {})
-    recording = record(driver, n_per_joint=n_per_joint)
+    noise = getattr(driver, "noise", None)
+    if pixel_offset is None:
+        pixel_offset = 1.0 if noise is None else NOISY_PIXEL_OFFSET
+    recording = record(driver, n_per_joint=n_per_joint, pixel_offset=pixel_offset)
     extraction = extract_features(recording)
     geometric = extraction.model
     simplified = simplify(geometric)
     phi, theta = evaluation_grid(*grid_shape)
-    grid_recording = record_grid(driver, phi, theta)
+    grid_recording = record_grid(driver, phi, theta, pixel_offset=pixel_offset)
     costs = {"two sweeps": [], "full grid": []}
     reduced = optimize(geometric, recording, method=method,
                        callback=_cost_logger(costs["two sweeps"], verbose, "two sweeps"), **options)
     full = optimize(geometric, grid_recording, method=method,
                     callback=_cost_logger(costs["full grid"], verbose, "full grid"), **options)
-    noise = getattr(driver, "noise", None)
     gls = None
     if noise is not None and options.get("loss", "none") == "none":
         gls = optimize(geometric, grid_recording, method=method, noise=noise, **options)
     truth = driver.with_noise(None) if hasattr(driver, "with_noise") else driver
+    noise_free = None
+    if hasattr(driver, "with_noise"):
+        exact = extract(record(truth, n_per_joint=n_per_joint))
+        noise_free = model_errors(exact, truth, phi, theta, "B")["compound"]
     table4 = compare(truth, {"DH": geometric, "simplified": simplified}, phi, theta)
     sweeps = (np.asarray(recording.phi), np.asarray(recording.theta))
     table5 = {
@@ -80,7 +105,8 @@ def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30),
     }
     return WorkflowResult(driver=driver, recording=recording, grid_recording=grid_recording, extraction=extraction,
                           simplified=simplified, optimized=reduced, optimized_full=full, grid=(phi, theta),
-                          sweeps=sweeps, costs=costs, table4=table4, table5=table5, optimized_gls=gls)
+                          sweeps=sweeps, costs=costs, table4=table4, table5=table5, optimized_gls=gls,
+                          noise_free=noise_free, pixel_offset=float(pixel_offset))
 
 
 def format_table5(table5: dict, method: str = "B") -> str:
@@ -94,4 +120,4 @@ def format_table5(table5: dict, method: str = "B") -> str:
     return "\n".join(lines)
 
 
-__all__ = ["WorkflowResult", "run_workflow", "format_table5", "ErrorStats", "METHODS"]
+__all__ = ["NOISY_PIXEL_OFFSET", "WorkflowResult", "run_workflow", "format_table5", "ErrorStats", "METHODS"]

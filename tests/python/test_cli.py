@@ -76,7 +76,7 @@ def test_noisy_demo_reports_the_parameter_uncertainty(tmp_path, capsys):
     report = (out_dir / "report.md").read_text()
     assert "## Parameter uncertainty (full grid)" in report and "|error| / std (GLS)" in report
     # noise-free: nothing to weigh, no such section
-    code, out, _ = run(capsys, "demo", "--out", str(tmp_path / "clean"), "--n-per-joint", "8")
+    code, out, _ = run(capsys, "demo", "--out", str(tmp_path / "clean"), "--n-per-joint", "8", "--noise", "none")
     assert code == 0 and "Parameter uncertainty" not in (tmp_path / "clean" / "report.md").read_text()
 
 

@@ -1,6 +1,7 @@
 """instrument_errors: the classic errors of a total station from a model, their sign conventions
 (checked against two-face measurements of the driver), read-back on truth and extracted models."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -229,3 +230,31 @@ def test_validation():
     with pytest.raises(ValueError, match="NaN"):
         InstrumentErrors(collimation=float("nan"))
     assert set(ANGLE_FIELDS) <= set(InstrumentErrors().as_dict())
+
+
+def test_tilt_direction_is_na_for_a_tilt_the_table_prints_as_zero():
+    """An untilted instrument's extracted tilt is round-off pointing anywhere (it read 315 deg):
+    the table prints n/a exactly where the tilt itself reads 0.000"; above, the direction."""
+    from rtsceres.instrument_errors import TILT_DIRECTION_MIN_ARCSEC
+
+    def row(text, label="vertical-axis tilt direction (azimuth)"):
+        return next(line for line in text.splitlines() if line.startswith(f"| {label} |"))
+
+    flat = rtsceres.instrument_errors(rtsceres.extract(rtsceres.record(rtsceres.VirtualRTS.preset("plt300"))))
+    text = rtsceres.format_instrument_errors(flat)
+    assert row(text) == "| vertical-axis tilt direction (azimuth) | n/a | n/a |"
+    assert "+0.000 \"" in row(text, "vertical-axis tilt")
+    arcsec = math.pi / 648000.0
+    for tilt, shown in ((0.9 * TILT_DIRECTION_MIN_ARCSEC, False), (1.5 * TILT_DIRECTION_MIN_ARCSEC, True),
+                        (1.5, True)):
+        errors = dataclasses.replace(flat, vertical_axis_tilt=tilt * arcsec,
+                                     vertical_axis_tilt_direction=math.radians(63.0))
+        line = row(rtsceres.format_instrument_errors(errors))
+        assert ("63.000 deg" in line) == shown and ("n/a" in line) != shown, line
+        # the tilt column shows 0.000" exactly when the direction is n/a
+        assert (row(rtsceres.format_instrument_errors(errors), "vertical-axis tilt").split("|")[2].strip()
+                == "+0.000 \"") != shown
+    survey = rtsceres.instrument_errors(rtsceres.VirtualRTS.preset("survey").truth)
+    with_reference = rtsceres.format_instrument_errors(survey, reference=flat)
+    assert row(with_reference).endswith("| n/a |")
+    assert "63.000 deg" in row(with_reference)
