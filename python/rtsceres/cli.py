@@ -216,9 +216,9 @@ def _plot(args) -> int:
 
     model = rtsceres.load_model(args.model)
     driver = _instrument(args)
-    plot_error_heatmaps({os.path.basename(args.model): model}, driver, args.out, method=args.method,
-                        overwrite=args.overwrite)
-    print(f"wrote {args.out}")
+    written = plot_error_heatmaps({os.path.basename(args.model): model}, driver, args.out, method=args.method,
+                                  overwrite=args.overwrite)
+    print(f"wrote {written}")
     return 0
 
 

@@ -34,7 +34,7 @@ from typing import Any, List, Optional, Tuple, Union
 
 import numpy as np
 
-from rtsceres import _core
+from rtsceres import _core, atomic_files
 from rtsceres.tables import CONTROL_NAMES, dh_rows
 
 __all__ = [
@@ -206,13 +206,8 @@ def to_json(model, *, provenance: Optional[dict] = None) -> str:
 
 
 def _write_text(path: PathLike, text: str, *, overwrite: bool, what: str) -> None:
-    """Writes `text` to `path` (UTF-8, '\\n' line ends); FileExistsError unless `overwrite`."""
-    try:
-        with open(path, "w" if overwrite else "x", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-    except FileExistsError:
-        raise FileExistsError(f"{os.fspath(path)} already exists; pass overwrite=True to replace it with the "
-                              f"{what}") from None
+    """Writes `text` to `path` atomically (UTF-8, '\\n' line ends); FileExistsError unless `overwrite`."""
+    atomic_files.write_text(path, text, overwrite=overwrite, what=what)
 
 
 def save_model(model, path: PathLike, *, overwrite: bool = False, provenance: Optional[dict] = None) -> None:

@@ -14,6 +14,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from rtsceres.atomic_files import check_new, figure_path, save_figure
 from rtsceres.evaluation import TOOLS, point_distances
 
 _TOOL_TITLES = {"edm": "EDM", "cam": "camera", "compound": "compound"}
@@ -31,8 +32,7 @@ def _pyplot():
 
 
 def _check_output(path: str, overwrite: bool) -> None:
-    if os.path.exists(path) and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    check_new(figure_path(path), overwrite, "figure")  # the path matplotlib writes, before any work
 
 
 def error_grid(model, driver, phi: np.ndarray, theta: np.ndarray, tool: str, method: str = "B", **kwargs):
@@ -73,7 +73,7 @@ def plot_error_heatmaps(models: Mapping[str, object], driver, path: str, *, phi:
             ax.invert_yaxis()
             fig.colorbar(mesh, ax=ax, label=f"error (method {method}) [m]")
     fig.suptitle(title or f"model error per control position (eq. 92, method {method})")
-    fig.savefig(path, dpi=110)
+    path = save_figure(fig, path, overwrite=overwrite, dpi=110)
     plt.close(fig)
     return path
 
@@ -95,7 +95,7 @@ def plot_residual_history(costs: Mapping[str, Sequence[float]], path: str, *, ov
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     ax.set_title("residual evolution of the optimisation")
-    fig.savefig(path, dpi=110)
+    path = save_figure(fig, path, overwrite=overwrite, dpi=110)
     plt.close(fig)
     return path
 
@@ -139,6 +139,6 @@ def plot_model_frames(model, path: str, *, phi: float = 0.5, theta: float = 1.2,
         ax.set_box_aspect((1, 1, 1))
     fig.suptitle(f"model frames at phi = {phi:.3g} rad, theta = {theta:.3g} rad: orientation in the reference "
                  "frame (faint: x East, y North, z Up), true origin in mm", fontsize=9)
-    fig.savefig(path, dpi=110)
+    path = save_figure(fig, path, overwrite=overwrite, dpi=110)
     plt.close(fig)
     return path

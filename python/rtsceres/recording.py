@@ -81,6 +81,7 @@ from typing import Dict, List, Optional, Union
 
 import numpy as np
 
+from rtsceres import atomic_files
 from rtsceres._core import CameraIntrinsics
 
 __all__ = ["Recording", "CSV_FORMAT_VERSION", "NPZ_FORMAT_VERSION", "CSV_COLUMNS", "CSV_COLUMNS_V2", "FACES"]
@@ -142,13 +143,8 @@ def _copy_camera(c: CameraIntrinsics) -> CameraIntrinsics:
 
 
 def _open_for_writing(path: PathLike, overwrite: bool, binary: bool):
-    mode = ("w" if overwrite else "x") + ("b" if binary else "")
-    try:
-        if binary:
-            return open(path, mode)
-        return open(path, mode, encoding="utf-8", newline="\n")
-    except FileExistsError:
-        raise FileExistsError(f"{os.fspath(path)} exists; pass overwrite=True to replace it") from None
+    """The recording's file, written atomically (see rtsceres.atomic_files)."""
+    return atomic_files.atomic_open(path, overwrite=overwrite, binary=binary, what="recording")
 
 
 @dataclasses.dataclass(eq=False)

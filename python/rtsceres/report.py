@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import asdict
 
+from rtsceres.atomic_files import atomic_directory, write_text
 from rtsceres.dh_export import save_dh_table
 from rtsceres.evaluation import format_comparison
 from rtsceres.instrument_errors import format_instrument_errors, instrument_errors
@@ -28,15 +29,6 @@ OUTPUT_FILES = (
     "fig10_errors_simplified_dh.png",
     "fig11_errors_optimized.png",
 )
-
-
-def _prepare(out_dir: str, overwrite: bool) -> None:
-    os.makedirs(out_dir, exist_ok=True)
-    existing = [f for f in OUTPUT_FILES if os.path.exists(os.path.join(out_dir, f))]
-    if existing and not overwrite:
-        raise FileExistsError(
-            f"{out_dir} already holds {', '.join(existing)}; pass --overwrite (overwrite=True) or another directory"
-        )
 
 
 def _optimizer_summary(result) -> str:
@@ -67,8 +59,17 @@ def _uncertainty_section(result) -> list:
 
 
 def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = False, title: str = "") -> str:
-    """Writes every output file to `out_dir` and returns the path of report.md."""
-    _prepare(out_dir, overwrite)
+    """Writes every output file to `out_dir` and returns the path of report.md.
+
+    All of them or none: they are built in a temporary directory beside `out_dir` and swapped in
+    together (rtsceres.atomic_files.atomic_directory), so a failure midway leaves the old files whole.
+    """
+    with atomic_directory(out_dir, OUTPUT_FILES, overwrite=overwrite, what="report") as staging:
+        _write_files(result, staging, title)
+    return os.path.join(out_dir, "report.md")
+
+
+def _write_files(result: WorkflowResult, out_dir: str, title: str) -> None:
     path = lambda name: os.path.join(out_dir, name)  # noqa: E731
     phi, theta = result.grid
     table4 = result.table4
@@ -136,6 +137,4 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         "- `dh_table.csv`, `dh_table.md`: the optimised model's DH table (Tables 1 and 2 layout)",
         "",
     ]
-    with open(path("report.md"), "w") as f:
-        f.write("\n".join(parts))
-    return path("report.md")
+    write_text(path("report.md"), "\n".join(parts), overwrite=True)
