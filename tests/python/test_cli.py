@@ -87,8 +87,9 @@ def test_errors_exit_non_zero_with_a_message(tmp_path, capsys):
     bad.write_text("not a recording\n")
     code, _, err = run(capsys, "extract", str(bad), "--out", str(tmp_path / "m.json"))
     assert code == 2 and err.startswith("rtsceres: error:")
-    code, _, err = run(capsys, "record", "--preset", "nonexistent", "--out", str(tmp_path / "r.npz"))
-    assert code == 2 and "plt300" in err
+    with pytest.raises(SystemExit) as exit_info:  # refused while parsing, with the presets listed
+        run(capsys, "record", "--preset", "nonexistent", "--out", str(tmp_path / "r.npz"))
+    assert exit_info.value.code == 2 and "'plt300'" in capsys.readouterr().err
     rec = tmp_path / "r.npz"
     assert run(capsys, "record", "--out", str(rec))[0] == 0
     code, _, err = run(capsys, "record", "--out", str(rec))
