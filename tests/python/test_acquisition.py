@@ -8,12 +8,9 @@ import pytest
 from rtsceres.acquisition import DEFAULT_CRITICAL_ZENITH, evaluation_grid, record, record_grid
 from rtsceres import GaussianNoise, VirtualRTS
 from rtsceres.recording import Recording
+from conftest import ROUND_OFF, TRUTH_TOL
 
 pi = np.pi
-# Spherical coordinates at d <= 2 m vs the driver's rotation chain: a few ulps of 2.
-ROUND_OFF = 1e-14
-# truth (C++ DH chain) vs driver at d <= 2 m.
-TRUTH_TOL = 1e-12
 
 
 def test_record_follows_the_protocol():

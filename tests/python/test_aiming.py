@@ -13,6 +13,7 @@ import pytest
 import rtsceres
 from rtsceres import ModelRTS, VirtualRTS
 from rtsceres.scene import Scene
+from conftest import EXACT
 
 pi = math.pi
 
@@ -28,9 +29,10 @@ PIXEL_ROUND_TRIP = 1e-9
 # amplifies by 1 / sin V <= 20 for V in [0.05, pi - 0.05].
 CLOSED_FORM = 1e-14
 # Driver (numpy, lines and Rodrigues) vs a model of it (C++ DH chain), in the measured point:
-# the truth reproduces the driver to ~1e-13 m at 100 m (test_virtual_rts.TRUTH_TOL) and an extraction
-# from noise-free data to ~1e-12 m; aiming adds round-off only. The brief's bound is 1e-9 m.
-MEASURED_POINT_TOL = 1e-9
+# the truth reproduces the driver to ~1e-13 m at 100 m (conftest.TRUTH_TOL) and an extraction
+# from noise-free data to ~1e-12 m; aiming adds round-off only; EXACT (1e-9 m) is the
+# pipeline's bound.
+MEASURED_POINT_TOL = EXACT
 # Driver's physical projection vs the truth model's project: the two constructions agree to
 # ~1e-15 rad, times f <= 4000 px.
 PIXEL_MODEL_TOL = 1e-8

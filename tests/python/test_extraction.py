@@ -7,10 +7,8 @@ import rtsceres
 from rtsceres.acquisition import evaluation_grid, record
 from rtsceres import VirtualRTS
 from rtsceres.extraction import extract, extract_features
+from conftest import EXACT
 
-# docs/design.md "Exactness": noise-free extraction reproduces the instrument to 1e-9 m or better
-# (paper: 8e-4 m).
-EXACT = 1e-9
 N_RANDOM = 100
 
 

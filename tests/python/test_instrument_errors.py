@@ -16,16 +16,13 @@ from rtsceres.instrument_errors import (
     format_instrument_errors,
     instrument_errors,
 )
-from rtsceres.units import to_radians
+from conftest import ARCSEC, EXACT, ROUND_OFF
 
-ARCSEC = to_radians(1.0, "arcsec")
-# The issue's requirement: noise-free, the configured values read back to 0.01" or better.
+# Noise-free, the configured values read back to 0.01" or better: far below any instrument's
+# calibration (1" class), far above the closed forms' round-off.
 READBACK_ANGLE = 0.01 * ARCSEC  # 4.8e-8 rad
-# Lengths: the exactness of a noise-free extraction (1e-9 m, docs/design.md "Exactness").
-READBACK_LENGTH = 1e-9
-# Construction and read-back are closed-form inverses of each other: a few ulps of 1 (angles)
-# and of the ~1e-3 m lengths.
-ROUND_OFF = 1e-14
+# Lengths: the exactness of a noise-free extraction.
+READBACK_LENGTH = EXACT
 # The tilt direction of a tilt tau is determined to ~eps / tau (1.5": 7e-6 rad -> 3e-11 rad).
 DIRECTION_OF_SMALL_TILT = 1e-9
 
@@ -79,7 +76,7 @@ def test_survey_preset_reads_back_to_a_hundredth_of_an_arc_second():
         # the derived camera quantities agree with the driver's too
         for name in ("camera_collimation", "camera_vertical_index"):
             assert abs(getattr(got, name) - getattr(drv.instrument, name)) <= READBACK_ANGLE
-    # magnitudes of a 1" instrument (the issue): c, i of 5-30", index 10-30", EDM constant a few mm
+    # magnitudes of a 1" instrument: c, i of 5-30", index 10-30", EDM constant a few mm
     e = drv.instrument
     assert 5 <= abs(e.collimation) / ARCSEC <= 30 and 5 <= abs(e.tilt_axis) / ARCSEC <= 30
     assert 10 <= abs(e.vertical_index) / ARCSEC <= 30 and 1e-3 <= abs(e.edm_constant) <= 5e-3

@@ -1,5 +1,5 @@
 """Property-based tests over random instruments (hypothesis, derandomized): the whole pipeline
-record -> extract -> optimize reproduces the driver, and reads back its instrument errors; and
+record -> extract -> optimize reproduces the instrument, and reads back its instrument errors; and
 optimize gives bit-identical results from concurrent Python threads."""
 
 import math
@@ -13,13 +13,14 @@ import rtsceres
 from rtsceres import VirtualRTS
 from rtsceres.evaluation import recording_distances
 from rtsceres.instrument_errors import instrument_errors
-from rtsceres.units import to_radians
+from conftest import ARCSEC, EXACT, perturb
 
-ARCSEC = to_radians(1.0, "arcsec")
-# docs/design.md "Exactness": noise-free, the pipeline reproduces the instrument to 1e-9 m or better.
-EXACT = 1e-9
-# The issue: instrument errors read back to 0.01" (angles); lengths to EXACT.
+# Noise-free, the configured instrument errors read back to 0.01" (angles): far below any
+# instrument's calibration (1" class) and far above the round-off of the closed forms (~1e-15
+# rad); lengths to EXACT.
 READBACK_ANGLE = 0.01 * ARCSEC
+# The refinement's start: base and tools off by up to 1e-4 rad per angle and 0.1 mm per coordinate.
+START_OFFSET = 1e-4
 # 30 examples each keep the suite fast (each runs in ~10-30 ms); derandomized, so CI is stable.
 PROPERTY = settings(max_examples=30, derandomize=True, deadline=None, database=None,
                     suppress_health_check=[HealthCheck.too_slow])
@@ -54,23 +55,6 @@ def grid_error(model, driver):
     return recording_distances(model, rtsceres.record_grid(driver, *GRID), "compound").max()
 
 
-def perturbed(model, rng):
-    """The model with its base and tools moved by up to ~1e-4 rad and 0.1 mm (a start that is off)."""
-    out = model.copy()
-
-    def jiggle(T):
-        R = rtsceres.euler_zyx_to_rotation(*rng.uniform(-1e-4, 1e-4, 3))
-        M = np.eye(4)
-        M[:3, :3] = R
-        M[:3, 3] = rng.uniform(-1e-4, 1e-4, 3)
-        return T @ M
-
-    out.base = jiggle(model.base)
-    for name, T in model.tools.items():
-        out.set_tool(name, jiggle(T))
-    return out
-
-
 def compare_errors(got, expected):
     for name, value in expected.as_dict().items():
         g, e = np.asarray(getattr(got, name)), np.asarray(value)
@@ -91,7 +75,7 @@ def test_pipeline_reproduces_instruments_built_from_their_errors(errors, seed, f
     extracted = rtsceres.extract(rec.face_one())
     assert grid_error(extracted, drv) <= EXACT
     compare_errors(instrument_errors(extracted), drv.instrument)
-    result = rtsceres.optimize(perturbed(extracted, np.random.default_rng(seed)), rec)
+    result = rtsceres.optimize(perturb(extracted, np.random.default_rng(seed), length=START_OFFSET, angle=START_OFFSET, joints=False), rec)
     assert result.termination in ("CONVERGENCE", "USER_SUCCESS")
     assert grid_error(result.model, drv) <= EXACT
     compare_errors(instrument_errors(result.model), drv.instrument)

@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import rtsceres
+from conftest import ROUND_OFF
 
-ROUND_OFF = 1e-14  # a few ulps of unit-size matrix entries
 angles = st.floats(-np.pi, np.pi, allow_nan=False)
 
 

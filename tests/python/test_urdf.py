@@ -20,7 +20,7 @@ pin = pytest.importorskip("pinocchio", reason="pip install pin (test extra)")
 
 # Consumer FK vs tool_pose: both compose about five rigid 4x4 products of unit-scale rotations and
 # mm-scale translations; the URDF origins add one composition and an rpy round trip each. A few
-# ulps (~1e-15) are expected; 1e-12 is the brief's bound and still far below any model error.
+# ulps (~1e-15) are expected; 1e-12 is still far below any model error.
 FK_TOLERANCE = 1e-12
 N_POSES = 40
 SEEDS = (0, 1, 2, 3, 4)

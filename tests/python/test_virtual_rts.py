@@ -8,16 +8,12 @@ import pytest
 import rtsceres
 from rtsceres import GaussianNoise, VirtualRTS
 from rtsceres.virtual_presets import PRESETS
+from conftest import ROUND_OFF, TRUTH_TOL
 
 pi = np.pi
 
-# A handful of rigid products on coordinates up to ~1 m: a few ulps of 1.
-ROUND_OFF = 1e-14
-# Same, for ray lengths up to 100 m: a few ulps of 100.
+# ROUND_OFF for ray lengths up to 100 m: a few ulps of 100.
 ROUND_OFF_100M = 1e-12
-# truth (C++ DH chain) vs driver (numpy lines-and-Rodrigues) at d <= 100 m: two independent
-# 64-bit constructions, each a few ulps of 100 m (measured worst case 1.1e-13 m).
-TRUTH_TOL = 1e-12
 N_RANDOM = 100
 
 
@@ -302,78 +298,6 @@ def test_random_accepts_larger_bounds():
         VirtualRTS.random(0, max_tilt=-1.0)
     with pytest.raises(ValueError, match="focal_range"):
         VirtualRTS.random(0, focal_range=(100.0, 50.0))
-
-
-# --------------------------------------------------------------------------------------------
-# noise
-# --------------------------------------------------------------------------------------------
-
-N_SAMPLES = 20000
-# The sample std of n normal draws has a relative standard error of 1/sqrt(2 n) = 0.5 % for
-# n = 20000; 4 % is 8 standard errors (plus the curvature of the spherical mapping, ~1e-6).
-STD_RTOL = 0.04
-
-
-def test_noise_has_the_requested_std():
-    noise = GaussianNoise(angle=2e-4, distance=3e-3, pixel=0.7, seed=11)
-    drv = VirtualRTS.preset("ideal", noise=noise)
-    # theta = pi/2, phi = 0: x = sin(dphi) cos(dtheta), z = -sin(dtheta) for d = 1 (+ distance noise)
-    p = drv.measure_edm(np.zeros(N_SAMPLES), pi / 2, 1.0)
-    dist = np.linalg.norm(p, axis=-1)
-    dphi = np.arctan2(p[:, 0], p[:, 1])
-    dtheta = np.arccos(p[:, 2] / dist) - pi / 2
-    for sample, std in ((dphi, noise.angle), (dtheta, noise.angle), (dist - 1.0, noise.distance)):
-        assert abs(np.mean(sample)) < 5 * std / math.sqrt(N_SAMPLES)
-        assert abs(np.std(sample, ddof=1) / std - 1) < STD_RTOL
-    # pixel noise: at phi = theta = 0 the camera frame is the reference frame; project back
-    pix = drv.with_noise(GaussianNoise(pixel=0.7, seed=3))
-    c = pix.camera
-    q = pix.backproject(0.0, 0.0, np.full(N_SAMPLES, c.cu), c.cv, 1.0)
-    u = c.fu * q[:, 0] / q[:, 2] + c.skew * q[:, 1] / q[:, 2] + c.cu
-    v = c.fv * q[:, 1] / q[:, 2] + c.cv
-    for sample in (u - c.cu, v - c.cv):
-        assert abs(np.std(sample, ddof=1) / 0.7 - 1) < STD_RTOL
-    # angle and distance noise are independent of each other
-    assert abs(np.corrcoef(dphi, dtheta)[0, 1]) < 5 / math.sqrt(N_SAMPLES)
-
-
-def test_noise_is_reproducible():
-    noise = GaussianNoise(angle=1e-4, distance=1e-3, pixel=0.5, seed=42)
-    phi, theta = np.linspace(0, 6, 50), np.linspace(0.2, 2.0, 50)
-    a = VirtualRTS.random(1, noise=noise)
-    b = VirtualRTS.random(1).with_noise(noise)
-    for drv in (a, b):
-        drv.reset_noise()
-    ea, eb = a.measure_edm(phi, theta, 2.0), b.measure_edm(phi, theta, 2.0)
-    np.testing.assert_array_equal(ea, eb)
-    np.testing.assert_array_equal(
-        a.backproject(phi, theta, 10.0, 20.0, 1.0), b.backproject(phi, theta, 10.0, 20.0, 1.0)
-    )
-    a.reset_noise()
-    np.testing.assert_array_equal(a.measure_edm(phi, theta, 2.0), ea)
-    c = VirtualRTS.random(1, noise=GaussianNoise(angle=1e-4, distance=1e-3, pixel=0.5, seed=43))
-    assert not np.array_equal(c.measure_edm(phi, theta, 2.0), ea)
-    # noise-free driver: exact and repeatable; with_noise leaves the original untouched
-    clean = VirtualRTS.random(1)
-    np.testing.assert_array_equal(clean.measure_edm(phi, theta, 2.0), clean.measure_edm(phi, theta, 2.0))
-    np.testing.assert_allclose(
-        clean.measure_edm(phi, theta, 2.0), clean.truth.edm_point(phi, theta, 2.0), atol=TRUTH_TOL
-    )
-    assert clean.noise is None and b.noise == noise
-
-
-def test_pointing_noise_is_shared_by_the_distances_of_one_pointing():
-    drv = VirtualRTS.preset("ideal", noise=GaussianNoise(angle=1e-3, seed=0))
-    p = drv.measure_edm(np.zeros((100, 1)), np.full((100, 1), pi / 2), [1.0, 2.0])
-    assert p.shape == (100, 2, 3)
-    np.testing.assert_allclose(p[:, 1], 2 * p[:, 0], atol=ROUND_OFF)  # same ray, ideal EDM at the origin
-    assert np.std(p[:, 0, 0]) > 1e-4  # but the rays differ between pointings
-
-
-def test_gaussian_noise_validation():
-    for kw in (dict(angle=-1.0), dict(distance=float("nan")), dict(pixel="x"), dict(seed=-1), dict(seed=1.5)):
-        with pytest.raises(ValueError):
-            GaussianNoise(**kw)
 
 
 # --------------------------------------------------------------------------------------------

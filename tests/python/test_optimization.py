@@ -1,4 +1,5 @@
-"""Refinement (paper Sec. 4.3): the optimize_points binding and rtsceres.optimization.optimize."""
+"""Refinement (paper Sec. 4.3): the optimize_points binding and rtsceres.optimization.optimize, on
+synthetic models and on the virtual instrument."""
 
 import threading
 import types
@@ -11,10 +12,12 @@ from scipy.spatial.transform import Rotation
 import rtsceres
 from rtsceres import _core
 from rtsceres.optimization import observations_from_recording, optimize
+from conftest import EXACT, perturb
 
 PI = np.pi
-# The brief's acceptance bound: model points match the truth to this over a full grid.
-CONVERGED_POINT_ERROR = 1e-9
+# Noise-free, the refined model's points match the truth to EXACT over a full grid
+# (docs/design.md "Exactness").
+CONVERGED_POINT_ERROR = EXACT
 # Start perturbation of every parameter, like a geometric extraction's error.
 START_TRANSLATION = 2e-3
 START_ROTATION = 5e-3
@@ -67,20 +70,6 @@ def instrument(rng):
     )
 
 
-def perturb(model, rng):
-    m = model.copy()
-    m.base = perturb_pose(model.base, rng, START_TRANSLATION, START_ROTATION)
-    m.joints = [
-        _core.DHJoint(j.d + rng.uniform(-START_TRANSLATION, START_TRANSLATION),
-                      j.gamma_offset + rng.uniform(-START_ROTATION, START_ROTATION),
-                      j.a + rng.uniform(-START_TRANSLATION, START_TRANSLATION),
-                      j.alpha + rng.uniform(-START_ROTATION, START_ROTATION))
-        for j in model.joints
-    ]
-    m.tools = {k: perturb_pose(T, rng, START_TRANSLATION, START_ROTATION) for k, T in model.tools.items()}
-    return m
-
-
 def two_sweeps(n=15):
     phi = np.concatenate([2 * PI * np.arange(n) / n, np.zeros(n)])
     theta = np.concatenate([np.full(n, PI / 2), np.linspace(0, PI, n)])
@@ -121,7 +110,7 @@ def grid_error(a, b):
 def case():
     rng = np.random.default_rng(3)
     truth = instrument(rng)
-    start = perturb(truth, rng)
+    start = perturb(truth, rng, length=START_TRANSLATION, angle=START_ROTATION)
     return truth, start, recording_of(truth, *two_sweeps())
 
 
@@ -183,7 +172,7 @@ def test_euler_bound_at_pi_pins_the_base_rotation():
     rng = np.random.default_rng(19)
     truth = instrument(rng)
     truth.base = pose(rz(2e-3) @ ry(1e-3) @ rx(PI - 3e-3), truth.base[:3, 3])
-    start = perturb(truth, rng)
+    start = perturb(truth, rng, length=START_TRANSLATION, angle=START_ROTATION)
     start.base = pose(rz(2e-3) @ ry(1e-3) @ rx(PI + 2e-3), start.base[:3, 3])  # alpha = -pi + 2 mrad
     rec = recording_of(truth, *two_sweeps())
     pinned = optimize(start, rec, rotations="euler")
@@ -391,7 +380,7 @@ def test_threads_can_optimize_concurrently_with_identical_results(case):
 def test_robust_losses_resist_gross_outliers():
     rng = np.random.default_rng(10)
     truth = instrument(rng)
-    start = perturb(truth, rng)
+    start = perturb(truth, rng, length=START_TRANSLATION, angle=START_ROTATION)
     rec = recording_of(truth, *two_sweeps(), noise=1e-5, rng=rng)
     for points in (rec.edm_points, rec.cam_points):  # 5 % of the points 2 cm off
         flat = points.reshape(-1, 3)
@@ -421,7 +410,7 @@ def test_standard_deviations_are_consistent_with_the_noise():
     for seed in range(12):
         rng = np.random.default_rng(100 + seed)
         truth = instrument(rng)
-        start = perturb(truth, rng)
+        start = perturb(truth, rng, length=START_TRANSLATION, angle=START_ROTATION)
         exact = optimize(start, recording_of(truth, *two_sweeps())).parameters
         r = optimize(start, recording_of(truth, *two_sweeps(), noise=sigma, rng=rng))
         free = r.standard_deviations > 0
@@ -439,3 +428,74 @@ def test_standard_deviations_are_consistent_with_the_noise():
     assert 0.6 < np.mean(z**2) < 1.6, np.mean(z**2)
     assert np.max(np.abs(z)) < 5.0
     assert abs(np.mean(z)) < 0.3
+
+
+# --------------------------------------------------------------------------------------------
+# on the virtual instrument: exact from simplified and perturbed starts on presets and random
+# instruments, at the noise floor with noise
+# --------------------------------------------------------------------------------------------
+
+N_RANDOM = 100
+
+
+def worst_error(model, driver, grid):
+    return max(rtsceres.model_errors(model, driver, *grid, method)["compound"].max for method in ("A", "B"))
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return rtsceres.evaluation_grid(36, 18)
+
+
+def check_instrument(driver, rng, grid):
+    recording = rtsceres.record(driver)
+    geometric = rtsceres.extract(recording)
+    worst = 0.0
+    for start in (rtsceres.simplify(geometric), perturb(geometric, rng, length=START_TRANSLATION, angle=START_ROTATION)):
+        result = rtsceres.optimize(start, recording)
+        worst = max(worst, worst_error(result.model, driver, grid))
+    return worst
+
+
+@pytest.mark.parametrize("preset", ["ideal", "plt300"])
+def test_presets_converge_from_simplified_and_perturbed_starts(preset, grid):
+    assert check_instrument(rtsceres.VirtualRTS.preset(preset), np.random.default_rng(1), grid) <= EXACT
+
+
+def test_random_instruments_converge_from_simplified_and_perturbed_starts(grid):
+    rng = np.random.default_rng(2)
+    worst = max(check_instrument(rtsceres.VirtualRTS.random(seed), rng, grid) for seed in range(N_RANDOM))
+    assert worst <= EXACT, f"worst point error {worst:.3g} m over {N_RANDOM} instruments"
+
+
+def test_with_noise_the_refined_model_is_at_the_noise_floor(grid):
+    # Per point: 5e-6 rad of pointing noise is 5e-6 m at 1 m; the EDM adds 2e-5 m along the ray.
+    noise = rtsceres.GaussianNoise(angle=5e-6, distance=2e-5, pixel=0.05, seed=3)
+    driver = rtsceres.VirtualRTS.random(0, noise=noise)
+    clean = driver.with_noise(None)
+    phi, theta = rtsceres.evaluation_grid()
+    geometric = rtsceres.extract(rtsceres.record(driver))
+    refined = rtsceres.optimize(geometric, rtsceres.record_grid(driver, phi, theta)).model
+    for method, noise_floor in (("A", noise.angle * 1.0), ("B", None)):
+        e_geo = rtsceres.model_errors(geometric, clean, *grid, method)["compound"].mean
+        e_opt = rtsceres.model_errors(refined, clean, *grid, method)["compound"].mean
+        assert e_opt < e_geo / 5, (method, e_geo, e_opt)
+        if noise_floor is not None:
+            # 1260 positions average the noise down: below one measurement's noise.
+            assert e_opt < noise_floor
+
+
+def test_held_d1_does_not_push_the_base_out_of_its_bound(grid):
+    # The fixed gauge holds d_1; a start with d_1 = 8 mm must not force the bounded base
+    # translation along z_1 beyond the paper's 1 cm when the instrument itself is within it.
+    driver = rtsceres.VirtualRTS.random(19)
+    recording = rtsceres.record(driver)
+    start = rtsceres.extract(recording)
+    joints = start.joints
+    shift = 8e-3 - joints[0].d
+    joints[0].d = 8e-3
+    start.joints = joints
+    start.base = start.base @ rtsceres.Tz(-shift)  # the same instrument, another gauge
+    result = rtsceres.optimize(start, recording)
+    assert result.model.joints[0].d == 0.0
+    assert worst_error(result.model, driver, grid) <= EXACT

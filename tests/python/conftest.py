@@ -1,0 +1,51 @@
+"""Shared tolerances and helpers of the Python tests (``from conftest import EXACT, perturb``). Each tolerance is justified here once;
+a test file that needs a different bound defines its own, with its own justification."""
+
+import numpy as np
+
+import rtsceres
+from rtsceres.units import to_radians
+
+#: Noise-free, extraction and refinement reproduce the instrument to 1e-9 m or better over the
+#: whole control space, at distances up to 100 m (docs/design.md "Exactness"; the paper reports
+#: 8e-4 m). Measured worst cases are ~6e-11 m, so a lost digit anywhere fails.
+EXACT = 1e-9
+
+#: A handful of rigid products and closed-form inverses on coordinates up to ~2 m: a few ulps
+#: (eps = 2.2e-16) of 2.
+ROUND_OFF = 1e-14
+
+#: The truth (C++ DH chain) against the virtual instrument (numpy lines and Rodrigues) at
+#: d <= 100 m: two independent 64-bit constructions, each a few ulps of 100 m (measured worst case
+#: 1.1e-13 m).
+TRUTH_TOL = 1e-12
+
+ARCSEC = to_radians(1.0, "arcsec")
+MGON = to_radians(1.0, "mgon")
+
+#: Draws for a sample standard deviation: its relative standard error is 1 / sqrt(2 n) = 0.5 %
+#: for n = 20000, so STD_RTOL = 4 % is 8 standard errors.
+N_SAMPLES = 20000
+STD_RTOL = 0.04
+
+
+def perturb(model, rng, *, length, angle, joints=True):
+    """A copy of `model` with the base and every tool moved by a rigid transform of up to `angle`
+    rad per ZYX Euler angle and `length` m per coordinate (in their own frames), and with
+    joints=True every DH parameter of every joint by up to `length` / `angle`: the start of a
+    refinement that is off like a geometric extraction's error."""
+
+    def small_pose():
+        return rtsceres.euler_pose_to_matrix(np.concatenate([rng.uniform(-angle, angle, 3),
+                                                             rng.uniform(-length, length, 3)]))
+
+    model_joints = model.joints
+    if joints:
+        model_joints = [rtsceres.DHJoint(d=j.d + rng.uniform(-length, length),
+                                         gamma_offset=j.gamma_offset + rng.uniform(-angle, angle),
+                                         a=j.a + rng.uniform(-length, length),
+                                         alpha=j.alpha + rng.uniform(-angle, angle)) for j in model.joints]
+    return rtsceres.KinematicModel(base=model.base @ small_pose(), joints=model_joints,
+                                   tools={k: T @ small_pose() for k, T in model.tools.items()},
+                                   cameras=model.cameras)
+
