@@ -52,6 +52,7 @@ from rtsceres.dh_export import dh_table_csv, dh_table_markdown, pure_dh_table_cs
 from rtsceres.dh_rows import transform_to_dh_rows
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
+from rtsceres.geocom import GeoComRTS, GeoComServer
 from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
 from rtsceres.instrument_body import InstrumentBody
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
@@ -80,6 +81,8 @@ __all__ = [
     "ErrorStats",
     "ExtractionResult",
     "GaussianNoise",
+    "GeoComRTS",
+    "GeoComServer",
     "ImagePoints",
     "InstrumentBody",
     "InstrumentErrors",

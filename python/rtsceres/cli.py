@@ -8,6 +8,8 @@
   rtsceres export model.json --urdf rts.urdf --dh dh.csv
   rtsceres plot model.json --preset plt300 --out errors.png
   rtsceres show model.json --angle-unit deg
+  rtsceres serve --preset survey --tcp 127.0.0.1:1212   a simulator behind GeoCOM
+  rtsceres record --geocom tcp://HOST:PORT --out rec.csv [--resume]
 
 Angles are radians unless --angle-unit says otherwise (rad, deg, gon, mgon, arcsec).
 """
@@ -18,11 +20,13 @@ import argparse
 import json
 import os
 import sys
+import types
 from typing import Sequence
 
 import numpy as np
 
 import rtsceres
+from rtsceres.geocom.cli import add_record_options, add_serve_parser
 from rtsceres.units import ANGLE_UNITS, to_radians
 
 
@@ -131,6 +135,9 @@ def _demo(args) -> int:
 
 
 def _record(args) -> int:
+    if args.geocom:  # a real (or served) instrument, written as it goes
+        from rtsceres.geocom.cli import record_from_instrument
+        return record_from_instrument(args)
     driver = _instrument(args)
     recording = rtsceres.record(driver, n_per_joint=args.n_per_joint)
     _save_recording(recording, args.out, args.overwrite)
@@ -265,11 +272,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_demo)
 
-    p = sub.add_parser("record", help="record the paper's protocol from a virtual instrument")
+    p = sub.add_parser("record", help="record the paper's protocol from a virtual or a GeoCOM instrument")
     p.add_argument("--out", required=True, help="recording file (.npz or .csv)")
     p.add_argument("--n-per-joint", type=int, default=15)
     _add_instrument(p)
     _add_common(p)
+    add_record_options(p)
     p.set_defaults(func=_record)
 
     p = sub.add_parser("extract", help="geometric extraction of a model from a recording")
@@ -329,6 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="model file (.json)")
     _add_common(p)
     p.set_defaults(func=_show)
+    add_serve_parser(sub, _add_instrument, _add_common, types.SimpleNamespace(instrument=_instrument, noise=_noise))
     return parser
 
 

@@ -26,3 +26,17 @@ def test_drive_the_simulator_snippet_runs(capsys):
     # errors move it by arc seconds)
     assert abs(d - (3.0**2 + 40.0**2 + 1.5**2) ** 0.5) < 5e-3
     assert abs(hz - 0.0748) < 1e-3 and abs(v - 1.5333) < 1e-3
+
+
+def test_record_from_your_instrument_snippet_runs(capsys, tmp_path, monkeypatch):
+    (code,) = _python_blocks("Record from your instrument")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    assert capsys.readouterr().out == "30 positions, 2 joints\n"
+    assert rtsceres_positions(tmp_path / "rec.csv") == 30
+
+
+def rtsceres_positions(path):
+    import rtsceres
+
+    return rtsceres.Recording.load_csv(path).n_positions

@@ -102,7 +102,7 @@ from rtsceres.geocom.codes import ReturnCode as RC
 from rtsceres.geocom.wire import Byte, ParamError, WireError, format_reply, parse_params, parse_request
 from rtsceres.scene import Scene
 
-__all__ = ["ServedInstrument", "BEAM_RADIUS", "ATR_HALF_FIELD", "PIXEL_SIZE", "RPC_NAMES"]
+__all__ = ["ServedInstrument", "BEAM_RADIUS", "ATR_HALF_FIELD", "PIXEL_SIZE"]
 
 #: A target within this distance (m) of the EDM ray reflects it: half the 63 mm aperture of a
 #: round prism (the beam itself is narrower).
@@ -842,6 +842,3 @@ class ServedInstrument:
 
 #: Longest instrument name sent.
 MAX_NAME = 64
-
-#: RPC number -> name of every procedure a fully equipped served instrument offers.
-RPC_NAMES = {k: v[0] for k, v in ServedInstrument(KinematicModel.spherical())._table.items()}

@@ -1,0 +1,304 @@
+"""`GeoComRTS`: the device and instrument API of rtsceres on any GeoCOM instrument, via geocompy.
+
+Connect with an address: ``GeoComRTS("tcp://192.168.0.1:1212")`` (a TS/MS over Wi-Fi or a
+GeoCOM server) or ``GeoComRTS("serial:/dev/ttyUSB0", speed=115200)`` (cable, Bluetooth serial,
+``rtsceres serve --serial``). geocompy (``pip install rtsceres[geocom]``) does the protocol.
+
+Controls: geocompy sends commanded angles with 6 decimals and motors stop within a tolerance, so
+the controls of a position are the Hz, V the instrument *reports* after positioning
+(``position(phi, theta) -> (hz, v)``), never the commanded ones. `record_geocom` records those.
+
+EDM points: F_EDM(phi, theta, d) is the instrument's own reduction, not the spherical formula on
+its angles. On connecting (``setup=True``) the driver sets the station to the origin and both
+heights to zero; a point is then ``TMC_SetHandDist(d)`` + ``TMC_GetCoordinate`` at the position.
+Why: the spherical formula E = d sin V sin Hz ... is the ideal instrument; an instrument that
+corrects its angles (collimation, tilting axis, compensator) or whose EDM ray is eccentric
+reduces its measurements with its own calibration, and the coordinate RPC is where that reduction
+is visible. On the rtsceres server the coordinate is the model's true EDM ray, so the loop is
+exact. (The orientation is left alone: it turns readings and coordinates together, so the model
+is recorded in the oriented frame, consistently.)
+
+Camera: back-projection from the camera RPCs, in full double precision (the driver keeps the
+instrument's default of 15 decimals): interior orientation (principal point [px], focal length
+[m], pixel size [m/px]: fu = fv = f / pixel size, no skew), image size from
+``CAM_AF_GetChipWindowSize``, and the exterior orientation at the position: centre C relative to
+the instrument centre and yaw, pitch, roll with R = Rz(yaw) Ry(pitch) Rx(roll), the columns of R
+the camera axes (x along u, y along v, z the principal ray) in the station frame (E, N, H). The
+point at ray length d on pixel (u, v): C + d R normalize([(u - cu) / fu, (v - cv) / fu, 1]).
+This is the exterior-orientation convention of the rtsceres server; a Leica instrument's own
+convention for CAM_OVC_ReadExterOrient is not published: check it on your instrument (record a
+few back-projections of targets with known coordinates) before trusting camera recordings.
+
+Instruments without motors, ATR or camera get a clear `GeoComError` on the first request that
+needs them (``capabilities`` tells in advance).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+
+from rtsceres._core import CameraIntrinsics, euler_zyx_to_rotation
+from rtsceres.instrument import ImagePoints, Measurement
+
+__all__ = ["GeoComRTS", "GeoComError", "parse_address"]
+
+_TWO_PI = 2.0 * math.pi
+
+
+class GeoComError(RuntimeError):
+    """A GeoCOM request failed: the RPC's name, its return code and what to do."""
+
+
+def parse_address(address: str) -> Tuple[str, object]:
+    """("tcp", (host, port)) or ("serial", path) of "tcp://HOST:PORT" / "serial:PATH"."""
+    if not isinstance(address, str):
+        raise ValueError(f"a GeoCOM address is a string tcp://HOST:PORT or serial:PATH, got {address!r}")
+    if address.startswith("tcp://"):
+        host, sep, port = address[6:].rpartition(":")
+        if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ValueError(f"{address!r}: expected tcp://HOST:PORT with a port 1 .. 65535")
+        return "tcp", (host.strip("[]"), int(port))
+    if address.startswith("serial:") and len(address) > 7:
+        return "serial", address[7:]
+    raise ValueError(f"{address!r}: a GeoCOM address is tcp://HOST:PORT or serial:PATH (e.g. serial:/dev/ttyUSB0)")
+
+
+class GeoComRTS:
+    """A GeoCOM instrument behind the rtsceres driver API (see the module docstring).
+
+    address: "tcp://HOST:PORT" or "serial:PATH"; speed: baud rate of a serial line; timeout: s per
+    request; checksum: CRC on every request (geocompy's ``checksum=True``); setup: station at the
+    origin and heights zero (needed for `measure_edm`); logger: passed to geocompy.
+    """
+
+    def __init__(self, address: str, *, speed: int = 115200, timeout: int = 15, checksum: bool = False,
+                 setup: bool = True, logger=None):
+        try:
+            from geocompy.communication import open_serial, open_socket
+            from geocompy.geo import GeoCom
+        except ImportError:  # pragma: no cover - the optional dependency
+            raise ImportError("GeoComRTS needs geocompy and pyserial: pip install rtsceres[geocom]") from None
+        kind, where = parse_address(address)
+        self.address = address
+        if kind == "tcp":
+            self._conn = open_socket(where[0], where[1], "tcp", timeout=timeout)
+        else:
+            self._conn = open_serial(where, speed=speed, timeout=timeout)
+        try:
+            self._tps = GeoCom(self._conn, checksum=checksum, logger=logger)
+            self._tps.precision = 15
+            self._check(self._tps.com.set_double_precision(15), "set the double precision to 15 decimals")
+            self.name = self._tps.csv.get_instrument_name().params or "unknown"
+            config = self._tps.csv.get_instrument_configuration()
+            flags = str(config.params[1]) if config.params else ""
+            self.capabilities = {"motorized": "MOTORIZED" in flags, "atr": "ATR" in flags}
+            if setup:
+                from geocompy.data import Coordinate
+
+                self._check(self._tps.tmc.set_station(Coordinate(0.0, 0.0, 0.0), 0.0), "set the station")
+                self._check(self._tps.tmc.set_target_height(0.0), "set the target height")
+        except BaseException:
+            self._conn.close()
+            raise
+        self._camera: Optional[CameraIntrinsics] = None
+        self._pointing: Optional[Tuple[float, float]] = None
+
+    # -- plumbing --------------------------------------------------------------------------------
+
+    @property
+    def geocom(self):
+        """The geocompy ``GeoCom`` object, for everything else the instrument offers."""
+        return self._tps
+
+    def _check(self, response, what: str, hint: str = ""):
+        code = response.error
+        if code.value != 0:
+            name = getattr(code, "name", str(code))
+            if name in ("COM_PROC_UNAVAIL", "NA"):
+                hint = hint or "the instrument does not offer it"
+            raise GeoComError(f"{self.name}: could not {what}: {response.rpcname} answered {name} ({code.value})"
+                              + (f"; {hint}" if hint else ""))
+        return response.params
+
+    def _need(self, capability: str, what: str) -> None:
+        if not self.capabilities.get(capability, False):
+            raise GeoComError(
+                f"{self.name} reports no {'motors' if capability == 'motorized' else 'ATR'}: cannot {what}. "
+                + ("Record from a motorised total station (or turn it by hand and use readings())."
+                   if capability == "motorized" else "Aim by hand, or use an instrument with ATR.")
+            )
+
+    def close(self) -> None:
+        self._conn.close()
+
+    def __enter__(self) -> "GeoComRTS":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"GeoComRTS({self.name} at {self.address})"
+
+    # -- angles and positioning ----------------------------------------------------------------
+
+    def readings(self) -> Tuple[float, float]:
+        """The instrument's Hz, V now (rad)."""
+        hz, v = self._check(self._tps.tmc.get_angle(), "read the angles")
+        return float(hz), float(v)
+
+    def position(self, phi: float, theta: float, *, atr: bool = False) -> Tuple[float, float]:
+        """Turn to (phi, theta) and return the Hz, V the instrument reports there: the controls."""
+        self._need("motorized", "turn the telescope")
+        if atr:
+            self._need("atr", "position with ATR")
+        for name, x in (("phi", phi), ("theta", theta)):
+            if not math.isfinite(float(x)) or abs(float(x)) > 4 * math.pi:
+                raise ValueError(f"{name} = {x!r}: a finite angle in radians within two turns")
+        phi, theta = float(phi) % _TWO_PI, float(theta) % _TWO_PI
+        self._check(self._tps.aut.turn_to(phi, theta, atrmode="TARGET" if atr else "POSITION"),
+                    f"turn to Hz {phi:.6f}, V {theta:.6f} rad",
+                    "no prism in the ATR field" if atr else "")
+        self._pointing = self.readings()
+        return self._pointing
+
+    def turn_to(self, phi, theta) -> None:
+        """Turn to (phi, theta) (rad); ``pointing`` holds the reported controls."""
+        self.position(phi, theta)
+
+    @property
+    def pointing(self) -> Tuple[float, float]:
+        """The controls (Hz, V) the instrument reported after the last positioning."""
+        if self._pointing is None:
+            self._pointing = self.readings()
+        return self._pointing
+
+    @property
+    def face(self) -> int:
+        """1 (face I) or 2 (face II), as the instrument reports it."""
+        return 1 if self._check(self._tps.tmc.get_face(), "read the face").value == 0 else 2
+
+    def change_face(self) -> None:
+        self._need("motorized", "change the face")
+        self._check(self._tps.aut.change_face(), "change the face")
+        self._pointing = self.readings()
+
+    # -- measurements ----------------------------------------------------------------------------
+
+    def measure(self, target=None, *, atr: bool = False) -> Measurement:
+        """Measure angles and distance where the telescope points (a real instrument knows no scene
+        names: aim first, or pass atr=True to let the ATR find the prism near the line of sight).
+        `target` is a label noted in the result."""
+        if atr:
+            self._need("atr", "aim with ATR")
+            self._check(self._tps.aut.fine_adjust(0.02, 0.02), "aim with ATR", "no prism in the ATR field")
+        self._check(self._tps.tmc.do_measurement(), "measure the distance")
+        hz, v, d = self._check(self._tps.tmc.get_simple_measurement(), "measure the distance",
+                               "no target in the beam")
+        self._pointing = (float(hz), float(v))
+        return Measurement(float(hz), float(v), float(d), 1 if float(v) < math.pi else 2, target)
+
+    def edm_point(self, d: float) -> np.ndarray:
+        """F_EDM at the current position and distance d (m): hand distance + coordinate RPC."""
+        if not (math.isfinite(float(d)) and float(d) >= 0.0):
+            raise ValueError(f"d = {d!r}: a distance in metres >= 0")
+        self._check(self._tps.tmc.set_manual_distance(float(d), 0.0), f"set the hand distance {d} m")
+        params = self._check(self._tps.tmc.get_coordinate(), "read the coordinate")
+        c = params[0]
+        return np.array([c.x, c.y, c.z])
+
+    def measure_edm(self, phi, theta, d) -> np.ndarray:
+        """F_EDM (eq. 11) at the positions (phi, theta) (broadcast with d, like the simulators).
+        Each distinct position is visited once; the point is at the *reported* controls, within
+        the client's rounding (1e-6 rad) of the requested ones: record with `record_geocom`,
+        which stores the reported controls."""
+        phi_b, theta_b, d_b = np.broadcast_arrays(np.asarray(phi, float), np.asarray(theta, float),
+                                                  np.asarray(d, float))
+        out = np.empty(d_b.shape + (3,))
+        for idx in np.ndindex(d_b.shape):
+            key = (float(phi_b[idx]), float(theta_b[idx]))
+            if getattr(self, "_commanded", None) != key:
+                self.position(*key)
+                self._commanded = key
+            out[idx] = self.edm_point(float(d_b[idx]))
+        return out
+
+    # -- camera ----------------------------------------------------------------------------------
+
+    @property
+    def camera(self) -> CameraIntrinsics:
+        """The camera intrinsics from the interior orientation and the image size (cached)."""
+        if self._camera is None:
+            cu, cv, f, pixel = self._check(self._tps.cam.get_overview_interior_orientation(),
+                                           "read the camera's interior orientation",
+                                           "an instrument without an (imaging) camera licence")
+            if not (pixel > 0.0 and f > 0.0):
+                raise GeoComError(f"{self.name}: interior orientation with focal length {f} m, pixel size {pixel} m")
+            width, height = self._check(self._tps.cam.get_sensor_size(), "read the image size")
+            fu = f / pixel
+            self._camera = CameraIntrinsics(fu=fu, fv=fu, cu=cu, cv=cv, skew=0.0, width=int(width),
+                                            height=int(height))
+        return self._camera
+
+    def camera_pose(self) -> Tuple[np.ndarray, np.ndarray]:
+        """(centre C (3,), rotation R (3, 3)) of the camera now, from the exterior orientation."""
+        c, yaw, pitch, roll = self._check(self._tps.cam.get_overview_exterior_orientation(),
+                                          "read the camera's exterior orientation")
+        return np.array([c.x, c.y, c.z]), np.asarray(euler_zyx_to_rotation(float(roll), float(pitch), float(yaw)))
+
+    def _rays(self, u, v) -> np.ndarray:
+        cam = self.camera
+        x = (np.asarray(u, float) - cam.cu) / cam.fu
+        y = (np.asarray(v, float) - cam.cv) / cam.fv
+        ray = np.stack(np.broadcast_arrays(x, y, np.ones_like(x)), axis=-1)
+        return ray / np.linalg.norm(ray, axis=-1, keepdims=True)
+
+    def camera_points(self, u, v, d) -> np.ndarray:
+        """F_CAM at the current position: pixels (u, v), ray lengths d, broadcast; (..., 3)."""
+        C, R = self.camera_pose()
+        u_b, v_b, d_b = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float), np.asarray(d, float))
+        return C + d_b[..., None] * (self._rays(u_b, v_b) @ R.T)
+
+    def backproject(self, phi, theta, u, v, d) -> np.ndarray:
+        """F_CAM (eq. 12) at the positions (phi, theta), broadcast with u, v, d (see measure_edm
+        on the controls)."""
+        p, t, u_b, v_b, d_b = np.broadcast_arrays(*(np.asarray(x, float) for x in (phi, theta, u, v, d)))
+        out = np.empty(d_b.shape + (3,))
+        for idx in np.ndindex(d_b.shape):
+            key = (float(p[idx]), float(t[idx]))
+            if getattr(self, "_commanded", None) != key:
+                self.position(*key)
+                self._commanded = key
+            out[idx] = self.camera_points(u_b[idx], v_b[idx], d_b[idx])
+        return out
+
+    def image_points(self, points, names=None) -> ImagePoints:
+        """Pixels of known points (N, 3) (station frame) in the camera now: the inverse of
+        back-projection through the reported orientation. Points behind the camera or outside
+        the image are left out. (A real instrument does not find targets in its images for you.)"""
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        names = tuple(names) if names is not None else tuple(str(k) for k in range(len(P)))
+        cam = self.camera
+        C, R = self.camera_pose()
+        local = (P - C) @ R
+        front = local[:, 2] > 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.stack([cam.fu * local[:, 0] / local[:, 2] + cam.cu, cam.fv * local[:, 1] / local[:, 2] + cam.cv], -1)
+        ok = front & (uv[:, 0] >= -0.5) & (uv[:, 0] <= cam.width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] <= cam.height - 0.5)
+        return ImagePoints(tuple(n for n, k in zip(names, ok) if k), uv[ok], np.linalg.norm(P - C, axis=1)[ok])
+
+    @property
+    def zoom(self) -> int:
+        """The camera's zoom factor (1, 2, 4 or 8)."""
+        return int(self._check(self._tps.cam.get_zoom(), "read the zoom").value)
+
+    @zoom.setter
+    def zoom(self, factor: int) -> None:
+        names = {1: "X1", 2: "X2", 4: "X4", 8: "X8"}
+        if factor not in names:
+            raise ValueError(f"zoom factor {factor!r}: GeoCOM cameras zoom 1, 2, 4 or 8")
+        self._check(self._tps.cam.set_zoom(names[factor]), f"set the zoom to {factor}")
+        self._camera = None

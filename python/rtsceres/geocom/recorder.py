@@ -1,0 +1,206 @@
+"""Recording from a GeoCOM instrument, position by position, into a CSV that survives interruption.
+
+`record_geocom` runs the protocol of `rtsceres.record` (the same positions: `protocol_positions`)
+on a `GeoComRTS`, but measures one position at a time and stores, for each, the controls the
+instrument *reports* after positioning. `RecordingWriter` appends every completed position to the
+CSV (format version 2 of `rtsceres.recording`, without the optional ``positions`` header line)
+and flushes it to disk before the next one, so a recording interrupted by a pulled cable, Ctrl-C
+or SIGKILL keeps every completed position; a half-written position at the end is dropped by
+``resume=True``, which then continues with the next position of the same protocol (the header
+must match: same distances, pixels, camera). The finished file loads with
+`rtsceres.Recording.load_csv`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from typing import Callable, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from rtsceres.recording import CSV_COLUMNS_V2, Recording
+
+__all__ = ["RecordingWriter", "protocol_positions", "record_geocom", "completed_positions"]
+
+_MAGIC = "# rtsceres recording, format version: 2"
+
+
+def protocol_positions(n_per_joint: int = 15, faces: Sequence[int] = (1,), theta_joint1: float = math.pi / 2,
+                       phi_joint2: float = 0.0, joint2_range: Tuple[float, float] = (0.0, math.pi)):
+    """(phi, theta, sweep, face) arrays of `rtsceres.record`'s protocol: the joint-1 sweep
+    (theta_joint1, phi = 2 pi k / n), the joint-2 sweep (phi_joint2, theta over joint2_range),
+    per face in the order given, face II at (phi + pi, 2 pi - theta) mod 2 pi."""
+    if isinstance(n_per_joint, bool) or not isinstance(n_per_joint, int) or n_per_joint < 3:
+        raise ValueError(f"n_per_joint must be an integer >= 3 (a circle needs three points), got {n_per_joint!r}")
+    faces = tuple(faces)
+    if not faces or any(f not in (1, 2) for f in faces) or len(set(faces)) != len(faces):
+        raise ValueError(f"faces must be (1,), (2,), (1, 2) or (2, 1), got {faces!r}")
+    n = n_per_joint
+    phi1 = np.concatenate([2.0 * math.pi * np.arange(n) / n, np.full(n, phi_joint2)])
+    theta1 = np.concatenate([np.full(n, theta_joint1), np.linspace(joint2_range[0], joint2_range[1], n)])
+    phi, theta = [], []
+    for f in faces:
+        phi.append(phi1 if f == 1 else np.mod(phi1 + math.pi, 2.0 * math.pi))
+        theta.append(theta1 if f == 1 else np.mod(2.0 * math.pi - theta1, 2.0 * math.pi))
+    sweep = np.tile(np.repeat([1, 2], n), len(faces))
+    return np.concatenate(phi), np.concatenate(theta), sweep, np.repeat(faces, 2 * n)
+
+
+def _header(camera, edm_distances, pixels, cam_distance, zoom) -> List[str]:
+    r = repr
+    lines = [_MAGIC]
+    lines += [f"# {k}: {r(float(getattr(camera, k)))}" for k in ("fu", "fv", "skew", "cu", "cv")]
+    lines += [f"# width: {int(camera.width)}", f"# height: {int(camera.height)}"]
+    lines.append("# edm_distances: " + " ".join(r(float(d)) for d in edm_distances))
+    lines.append("# pixels: " + " ".join(r(float(x)) for x in np.asarray(pixels, float).reshape(-1)))
+    lines.append(f"# cam_distance: {r(float(cam_distance))}")
+    if zoom is not None:
+        lines.append(f"# zoom: {int(zoom)}")
+    lines.append(",".join(CSV_COLUMNS_V2))
+    return [line + "\n" for line in lines]
+
+
+def completed_positions(path, rows_per_position: int) -> Tuple[List[str], int, int]:
+    """(header lines, byte length of the header plus the completed positions, number of completed
+    positions) of a CSV written by `RecordingWriter`; a trailing partial position (or half line)
+    is not counted."""
+    with open(path, "rb") as f:
+        data = f.read()
+    lines = data.splitlines(keepends=True)
+    header, offset, k = [], 0, 0
+    while k < len(lines) and not lines[k].startswith(b"position,"):
+        header.append(lines[k].decode("utf-8"))
+        offset += len(lines[k])
+        k += 1
+    if k == len(lines):
+        raise ValueError(f"{path}: no column line; not a recording started by rtsceres record --geocom")
+    header.append(lines[k].decode("utf-8"))
+    offset += len(lines[k])
+    k += 1
+    complete, rows, pending, expected = 0, 0, 0, 0
+    for line in lines[k:]:
+        if not line.endswith(b"\n"):
+            break  # a half line
+        fields = line.split(b",")
+        if len(fields) != len(CSV_COLUMNS_V2) or fields[0] != str(complete).encode():
+            break
+        rows += 1
+        pending += len(line)
+        if rows == rows_per_position:
+            complete, rows, expected = complete + 1, 0, expected + pending
+            pending = 0
+    return header, offset + expected, complete
+
+
+class RecordingWriter:
+    """Appends positions to a recording CSV, each flushed to disk when complete.
+
+    New file: refuses to replace an existing one unless overwrite=True. resume=True: continues an
+    existing file whose header matches, after truncating a partial last position; ``done`` is the
+    number of positions already there.
+    """
+
+    def __init__(self, path, camera, edm_distances, pixels, cam_distance, *, zoom=None, resume: bool = False,
+                 overwrite: bool = False):
+        self.path = os.fspath(path)
+        self._rows = len(edm_distances) + len(pixels)
+        self._edm_distances = [float(d) for d in edm_distances]
+        self._pixels = np.asarray(pixels, float).reshape(-1, 2)
+        self._cam_distance = float(cam_distance)
+        header = _header(camera, edm_distances, pixels, cam_distance, zoom)
+        if resume and os.path.exists(self.path):
+            old_header, keep, self.done = completed_positions(self.path, self._rows)
+            if old_header != header:
+                raise ValueError(
+                    f"{self.path}: its header (camera, EDM distances, pixels, ray length) differs from this "
+                    "recording's; resume with the same options and instrument, or write a new file"
+                )
+            self._file = open(self.path, "r+b")
+            self._file.truncate(keep)
+            self._file.seek(keep)
+        else:
+            if os.path.exists(self.path) and not overwrite and not resume:
+                raise FileExistsError(f"{self.path} exists; pass --resume to continue it or --overwrite to replace it")
+            self._file = open(self.path, "wb")
+            self._file.write("".join(header).encode("utf-8"))
+            self._sync()
+            self.done = 0
+
+    def _sync(self) -> None:
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def append(self, sweep: int, face: int, phi: float, theta: float, edm_points, cam_points) -> None:
+        r = repr
+        i = self.done
+        head = f"{i},{int(sweep)},{int(face)},{r(float(phi))},{r(float(theta))}"
+        rows = []
+        for d, p in zip(self._edm_distances, np.asarray(edm_points, float).reshape(-1, 3)):
+            rows.append(f"{head},edm,,,{r(d)},{r(float(p[0]))},{r(float(p[1]))},{r(float(p[2]))}\n")
+        for (u, v), p in zip(self._pixels, np.asarray(cam_points, float).reshape(-1, 3)):
+            rows.append(f"{head},cam,{r(float(u))},{r(float(v))},{r(self._cam_distance)},"
+                        f"{r(float(p[0]))},{r(float(p[1]))},{r(float(p[2]))}\n")
+        if len(rows) != self._rows:
+            raise ValueError(f"a position needs {self._rows} points, got {len(rows)}")
+        self._file.write("".join(rows).encode("utf-8"))
+        self._sync()
+        self.done += 1
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> "RecordingWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _progress_printer(stream=None) -> Callable[[int, int, float], None]:
+    stream = sys.stderr if stream is None else stream
+
+    def show(done: int, total: int, elapsed: float, fresh: int) -> None:
+        width = 30
+        filled = int(width * done / max(total, 1))
+        left = elapsed / fresh * (total - done) if fresh else float("nan")
+        eta = f"{left:.0f} s left" if math.isfinite(left) else "estimating"
+        stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} positions, {eta}   ")
+        if done == total:
+            stream.write("\n")
+        stream.flush()
+
+    return show
+
+
+def record_geocom(driver, out, n_per_joint: int = 15, *, edm_distances: Sequence[float] = (1.0, 2.0),
+                  cam_distance: float = 1.0, pixel_offset: float = 1.0, faces: Sequence[int] = (1,),
+                  resume: bool = False, overwrite: bool = False, progress=True) -> Recording:
+    """Record the protocol of `rtsceres.record` from `driver` (a `GeoComRTS`, or anything with
+    ``position``, ``edm_point``, ``camera_points`` and ``camera``) into the CSV `out`, position by
+    position (see the module docstring). progress: True (a bar with the time left on stderr),
+    False, or a callable (done, total, elapsed s, positions measured in this run). Returns the
+    finished `Recording`."""
+    phi, theta, sweep, face = protocol_positions(n_per_joint, faces)
+    camera = driver.camera
+    ed = [float(d) for d in edm_distances]
+    if not ed or any(not (math.isfinite(d) and d > 0) for d in ed):
+        raise ValueError(f"edm_distances must be distances > 0 m, got {edm_distances!r}")
+    c = np.array(camera.principal_point, dtype=float).reshape(2)
+    pixels = np.array([c, c + [pixel_offset, 0.0], c + [0.0, pixel_offset]])
+    show = _progress_printer() if progress is True else (progress or None)
+    start = time.monotonic()
+    with RecordingWriter(out, camera, ed, pixels, cam_distance, resume=resume, overwrite=overwrite) as writer:
+        first = writer.done
+        if first > len(phi):
+            raise ValueError(f"{out} holds {first} positions, more than the {len(phi)} of this protocol")
+        for i in range(first, len(phi)):
+            hz, v = driver.position(phi[i], theta[i])
+            edm = np.array([driver.edm_point(d) for d in ed])
+            cam = driver.camera_points(pixels[:, 0], pixels[:, 1], cam_distance)
+            writer.append(int(sweep[i]), int(face[i]), hz, v, edm, cam)
+            if show:
+                show(i + 1, len(phi), time.monotonic() - start, i + 1 - first)
+    return Recording.load_csv(out)

@@ -1,0 +1,91 @@
+"""rtsceres serve and rtsceres record --geocom as processes: a recording killed with SIGKILL keeps
+its completed positions and --resume finishes it."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import rtsceres
+from rtsceres.geocom.recorder import completed_positions
+
+pytest.importorskip("geocompy")
+
+PYTHONPATH = os.path.join(os.path.dirname(__file__), "..", "..", "python")
+# Points at the reported controls: 15 decimals on the wire, DH model against physical kinematics.
+POINT_TOLERANCE = 1e-12
+N_PER_JOINT = 150  # 300 positions: long enough (~2 s) to be killed in the middle
+DEADLINE = 30.0  # s: every wait below is bounded
+
+
+def _run(*args, **kwargs):
+    env = dict(os.environ, PYTHONPATH=PYTHONPATH)
+    return subprocess.Popen([sys.executable, "-m", "rtsceres", *args], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+@pytest.fixture()
+def served(tmp_path):
+    scene = tmp_path / "scene.json"
+    scene.write_text(json.dumps([{"name": "P1", "xyz": [3.0, 40.0, 1.5]}]))
+    server = _run("serve", "--preset", "plt300", "--scene", str(scene), "--tcp", "127.0.0.1:0")
+    try:
+        line = server.stdout.readline()
+        assert line.startswith("serving plt300 at tcp://127.0.0.1:"), (line, server.stderr.read())
+        yield line.split()[3]
+    finally:
+        server.send_signal(signal.SIGINT)
+        out, err = server.communicate(timeout=DEADLINE)
+        assert server.returncode == 0, err
+        assert "stopped after" in out
+
+
+def test_killed_recording_keeps_positions_and_resumes(served, tmp_path):
+    out = tmp_path / "rec.csv"
+    rows = 2 + 3  # two EDM distances, three pixels
+    recorder = _run("record", "--geocom", served, "--out", str(out), "--n-per-joint", str(N_PER_JOINT))
+    start = time.monotonic()
+    done = 0
+    while done < 20:
+        assert time.monotonic() - start < DEADLINE and recorder.poll() is None, recorder.stderr.read()
+        if out.exists():
+            try:
+                done = completed_positions(out, rows)[2]
+            except ValueError:  # the header is not there yet
+                pass
+        time.sleep(0.01)
+    recorder.kill()  # SIGKILL: no clean-up
+    recorder.wait(DEADLINE)
+    kept = completed_positions(out, rows)[2]
+    assert 20 <= kept < 2 * N_PER_JOINT
+    # again without --resume: refused, the file untouched
+    again = _run("record", "--geocom", served, "--out", str(out), "--n-per-joint", str(N_PER_JOINT))
+    _, err = again.communicate(timeout=DEADLINE)
+    assert again.returncode == 2 and "--resume" in err
+    resumed = _run("record", "--geocom", served, "--out", str(out), "--n-per-joint", str(N_PER_JOINT), "--resume")
+    stdout, stderr = resumed.communicate(timeout=DEADLINE)
+    assert resumed.returncode == 0, stderr
+    assert "positions" in stderr and "s left" in stderr  # the progress bar with its estimate
+    recording = rtsceres.Recording.load_csv(out)
+    assert recording.n_positions == 2 * N_PER_JOINT
+    rts = rtsceres.VirtualRTS.preset("plt300")
+    np.testing.assert_allclose(recording.edm_points,
+                               rts.measure_edm(recording.phi[:, None], recording.theta[:, None],
+                                               recording.edm_distances[None, :]), rtol=0, atol=POINT_TOLERANCE)
+    direct = rtsceres.record(rts, n_per_joint=N_PER_JOINT)
+    assert np.max(np.abs(recording.phi - direct.phi)) <= 0.5e-6 + 1e-15
+    np.testing.assert_array_equal(recording.sweep, direct.sweep)
+
+
+def test_record_refuses_npz_and_reports_unreachable_instruments(tmp_path):
+    bad = _run("record", "--geocom", "tcp://127.0.0.1:9", "--out", str(tmp_path / "r.npz"))
+    _, err = bad.communicate(timeout=DEADLINE)
+    assert bad.returncode == 2 and ".csv" in err
+    bad = _run("record", "--geocom", "udp://x", "--out", str(tmp_path / "r.csv"))
+    _, err = bad.communicate(timeout=DEADLINE)
+    assert bad.returncode == 2 and "tcp://HOST:PORT or serial:PATH" in err
