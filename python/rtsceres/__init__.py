@@ -52,29 +52,26 @@ from rtsceres._core import (
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.camera_export import camera_info_yaml, opencv_camera, save_camera_info
-from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
-from rtsceres.driver import (
-    CameraMount,
-    GaussianNoise,
-    ImagePoints,
-    Measurement,
-    ModelRTS,
-    NoiseModel,
-    VirtualRTS,
-    face_of,
-    other_face,
-)
+from rtsceres.dh_export import dh_table_csv, dh_table_markdown, pure_dh_table_csv, pure_dh_table_markdown, save_dh_table
+from rtsceres.dh_rows import transform_to_dh_rows
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
+from rtsceres.geocom import GeoComRTS, GeoComServer
+from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
+from rtsceres.instrument_body import InstrumentBody
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
+from rtsceres.model_rts import ModelRTS
 from rtsceres.model_io import from_json, load_model, save_model, to_json
+from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
 from rtsceres.scene import Scene, Target
 from rtsceres.simplify import simplify
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
 from rtsceres.urdf import save_urdf, to_urdf
+from rtsceres.virtual_kinematics import CameraMount
+from rtsceres.virtual_rts import VirtualRTS
 from rtsceres import zoom  # noqa: E402  (zoom levels: record_zooms, extract_zooms, ...)
 
 __version__ = "0.1.0"
@@ -91,7 +88,10 @@ __all__ = [
     "ErrorStats",
     "ExtractionResult",
     "GaussianNoise",
+    "GeoComRTS",
+    "GeoComServer",
     "ImagePoints",
+    "InstrumentBody",
     "InstrumentErrors",
     "KinematicModel",
     "LineConstellation",
@@ -150,6 +150,8 @@ __all__ = [
     "record_grid",
     "rigid_inverse",
     "rotation_to_euler_zyx",
+    "pure_dh_table_csv",
+    "pure_dh_table_markdown",
     "save_camera_info",
     "save_dh_table",
     "save_model",
@@ -158,5 +160,6 @@ __all__ = [
     "simplify",
     "to_json",
     "to_urdf",
+    "transform_to_dh_rows",
     "zoom",
 ]

@@ -45,12 +45,10 @@ from typing import Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
+from rtsceres._validation import MAX_CONTROL_ANGLE, wrap
 from rtsceres.recording import FACES, Recording
 
-__all__ = ["Instrument", "record", "evaluation_grid", "record_grid", "DEFAULT_CRITICAL_ZENITH"]
-
-# Angles beyond two turns are degrees or gon passed as radians.
-_MAX_ANGLE = 4.0 * math.pi
+__all__ = ["Instrument", "record", "evaluation_grid", "record_grid", "image_grid_pixels", "DEFAULT_CRITICAL_ZENITH"]
 
 #: Default zenith margin of the critical region (Sec. 5): 5 degrees. Near the zenith Hz is
 #: ill-defined (the spherical model's pole); 5 degrees keeps the first theta row of the default
@@ -93,7 +91,7 @@ def _angle(value, key: str) -> float:
     if isinstance(value, bool) or not _finite(value):
         raise ValueError(f"{key} must be a finite angle in radians, got {value!r}")
     x = float(value)
-    if abs(x) > _MAX_ANGLE:
+    if abs(x) > MAX_CONTROL_ANGLE:
         raise ValueError(
             f"{key} = {x!r} rad is more than two turns (4 pi): degrees passed as radians? use "
             f"rtsceres.units.to_radians({x!r}, 'deg')"
@@ -135,8 +133,23 @@ def _check_faces(faces) -> tuple:
     return tuple(int(f) for f in out)
 
 
+def image_grid_pixels(camera, image_grid) -> np.ndarray:
+    """The (nu nv, 2) pixel centres of an nu x nv grid over the whole image of `camera`, corners
+    included: u = linspace(0, W - 1, nu), v = linspace(0, H - 1, nv), u varying fastest."""
+    try:
+        nu, nv = image_grid
+    except (TypeError, ValueError):
+        raise ValueError(f"image_grid must be (nu, nv), two integers >= 2, got {image_grid!r}") from None
+    if not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 2 for n in (nu, nv)):
+        raise ValueError(f"image_grid must be (nu, nv), two integers >= 2 (corners included), got {image_grid!r}")
+    if not (camera.width > 0 and camera.height > 0):
+        raise ValueError("image_grid needs the camera's image size; its width and height are 0 (unknown)")
+    u, v = np.meshgrid(np.linspace(0.0, camera.width - 1.0, int(nu)), np.linspace(0.0, camera.height - 1.0, int(nv)))
+    return np.stack([u.ravel(), v.ravel()], axis=1)
+
+
 def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera, face=None,
-             zoom=None) -> Recording:
+             zoom=None, image_grid=None) -> Recording:
     _check_driver(driver)
     ed, cd, delta = _check_options(edm_distances, cam_distance, pixel_offset)
     extra, cam, noted_zoom = _zoom_options(driver, zoom, camera)
@@ -144,12 +157,14 @@ def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offse
         raise ValueError("the driver reports no camera (with a principal_point); pass camera=CameraIntrinsics(...)")
     c = np.asarray(cam.principal_point, dtype=float).reshape(2)
     pixels = np.array([c, c + [delta, 0.0], c + [0.0, delta]])
+    if image_grid is not None:
+        pixels = np.concatenate([pixels, image_grid_pixels(cam, image_grid)])
     edm_points = np.asarray(driver.measure_edm(phi[:, None], theta[:, None], ed[None, :]), dtype=float)
     cam_points = np.asarray(
         driver.backproject(phi[:, None], theta[:, None], pixels[None, :, 0], pixels[None, :, 1], cd, **extra),
         dtype=float,
     )
-    for label, points, k in (("measure_edm", edm_points, ed.size), ("backproject", cam_points, 3)):
+    for label, points, k in (("measure_edm", edm_points, ed.size), ("backproject", cam_points, len(pixels))):
         if points.size != phi.size * k * 3:
             raise ValueError(
                 f"driver.{label} returned {points.shape} for {phi.size} positions x {k}; it must broadcast like "
@@ -163,7 +178,7 @@ def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offse
         edm_points=edm_points.reshape(phi.size, ed.size, 3),
         pixels=pixels,
         cam_distance=cd,
-        cam_points=cam_points.reshape(phi.size, 3, 3),
+        cam_points=cam_points.reshape(phi.size, len(pixels), 3),
         camera=cam,
         face=face,
         zoom=noted_zoom,
@@ -183,6 +198,7 @@ def record(
     camera=None,
     faces: Sequence[int] = (1,),
     zoom: Optional[int] = None,
+    image_grid: Optional[Tuple[int, int]] = None,
 ) -> Recording:
     """Run the acquisition protocol of Sec. 3.1.2 / 4 (see the module docstring).
 
@@ -193,6 +209,10 @@ def record(
     faces: (1,) (default, the paper's protocol), (1, 2) to add the face-II positions of both sweeps
     ((phi + pi, 2 pi - theta) mod 2 pi, flagged face = 2, in the order given), or (2,).
     zoom: the zoom level for the camera points (None: the driver's current one).
+    image_grid: (nu, nv) to record, after the paper's three pixels, an nu x nv grid of pixels
+        over the whole image, corners included (`image_grid_pixels`): the paper's pixels near the
+        principal point cannot see lens distortion. Denser protocols for the encoders' harmonics
+        and the EDM's cyclic error: more positions (n_per_joint) and more edm_distances.
     """
     if isinstance(n_per_joint, bool) or not isinstance(n_per_joint, (int, np.integer)) or n_per_joint < 3:
         raise ValueError(f"n_per_joint must be an integer >= 3 (a circle needs three points), got {n_per_joint!r}")
@@ -217,20 +237,14 @@ def record(
             phi_parts.append(phi_f1)
             theta_parts.append(theta_f1)
         else:
-            phi_parts.append(_wrap(phi_f1 + math.pi))
-            theta_parts.append(_wrap(2.0 * math.pi - theta_f1))
+            phi_parts.append(wrap(phi_f1 + math.pi))
+            theta_parts.append(wrap(2.0 * math.pi - theta_f1))
     phi = np.concatenate(phi_parts)
     theta = np.concatenate(theta_parts)
     sweep = np.tile(np.repeat([1, 2], n), len(faces))
     face = np.repeat(faces, 2 * n)
     return _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offset, camera, face=face,
-                    zoom=zoom)
-
-
-def _wrap(x: np.ndarray) -> np.ndarray:
-    """Angles in [0, 2 pi)."""
-    r = np.mod(x, 2.0 * math.pi)
-    return np.where(r >= 2.0 * math.pi, 0.0, r)
+                    zoom=zoom, image_grid=image_grid)
 
 
 def evaluation_grid(
@@ -284,10 +298,12 @@ def record_grid(
     pixel_offset: float = 1.0,
     camera=None,
     zoom: Optional[int] = None,
+    image_grid: Optional[Tuple[int, int]] = None,
 ) -> Recording:
-    """Measure like `record` (EDM at edm_distances, camera at c, c + (delta, 0), c + (0, delta))
-    at the positions (phi, theta) (broadcast together, flattened); sweep = 0 everywhere; face 1
-    for theta in [0, pi] (mod 2 pi), else 2; zoom as for `record`."""
+    """Measure like `record` (EDM at edm_distances, camera at c, c + (delta, 0), c + (0, delta),
+    and with image_grid=(nu, nv) a pixel grid over the whole image) at the positions (phi, theta)
+    (broadcast together, flattened); sweep = 0 everywhere; face 1 for theta in [0, pi]
+    (mod 2 pi), else 2; zoom as for `record`."""
     try:
         p, t = np.broadcast_arrays(np.asarray(phi, dtype=float), np.asarray(theta, dtype=float))
     except (TypeError, ValueError) as exc:
@@ -296,11 +312,11 @@ def record_grid(
     for key, arr in (("phi", p), ("theta", t)):
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{key} contains NaN or Inf")
-        if arr.size and float(np.max(np.abs(arr))) > _MAX_ANGLE:
+        if arr.size and float(np.max(np.abs(arr))) > MAX_CONTROL_ANGLE:
             raise ValueError(
                 f"{key} has an angle of {float(np.max(np.abs(arr))):.6g} rad, more than two turns (4 pi): degrees "
                 "passed as radians? convert with rtsceres.units.to_radians(x, 'deg')"
             )
-    face = np.where(_wrap(t) <= math.pi, 1, 2)
+    face = np.where(wrap(t) <= math.pi, 1, 2)
     return _measure(driver, p, t, np.zeros(p.size, dtype=np.int64), edm_distances, cam_distance, pixel_offset, camera,
-                    face=face, zoom=zoom)
+                    face=face, zoom=zoom, image_grid=image_grid)

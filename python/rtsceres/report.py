@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import asdict
 
+from rtsceres.atomic_files import atomic_directory, write_text
 from rtsceres.dh_export import save_dh_table
 from rtsceres.evaluation import format_comparison
 from rtsceres.instrument_errors import format_instrument_errors, instrument_errors
@@ -23,20 +24,13 @@ OUTPUT_FILES = (
     "rts.urdf",
     "dh_table.csv",
     "dh_table.md",
+    "dh_table_pure.csv",
+    "dh_table_pure.md",
     "fig8_frames.png",
     "fig9a_residuals.png",
     "fig10_errors_simplified_dh.png",
     "fig11_errors_optimized.png",
 )
-
-
-def _prepare(out_dir: str, overwrite: bool) -> None:
-    os.makedirs(out_dir, exist_ok=True)
-    existing = [f for f in OUTPUT_FILES if os.path.exists(os.path.join(out_dir, f))]
-    if existing and not overwrite:
-        raise FileExistsError(
-            f"{out_dir} already holds {', '.join(existing)}; pass --overwrite (overwrite=True) or another directory"
-        )
 
 
 def _optimizer_summary(result) -> str:
@@ -66,9 +60,41 @@ def _uncertainty_section(result) -> list:
     ]
 
 
+def exactness_line(result: WorkflowResult) -> str:
+    """One line: how exactly the geometric extraction reproduces the instrument without noise."""
+    e = result.noise_free
+    return (f"Noise-free check: the geometric extraction from the same instrument without noise reproduces it to "
+            f"{e.mean:.2g} m (method B, compound, mean; max {e.max:.2g} m over the grid): exact to round-off.")
+
+
+def _story(result: WorkflowResult) -> list:
+    """What Tables 4 and 5 show, in numbers, for a noisy instrument (the paper's Sec. 4.1-4.3)."""
+    if getattr(result.driver, "noise", None) is None:
+        return ["Noise-free data: the geometric model is already exact to round-off, and the refinement has "
+                "nothing left to do (`rtsceres demo` without `--noise none` shows a noisy instrument).", ""]
+    dh = result.table4[("B", "compound", "DH")].mean
+    simplified = result.table4[("B", "compound", "simplified")].mean
+    reduced = result.table5["optimized"]["compound"].mean
+    full = result.table5["optimized,full"]["compound"].mean
+    return [f"With noise the story of the paper's Sec. 4: the simplified spherical model misses the instrument's "
+            f"errors ({simplified:.2g} m, method B, compound), the geometric extraction, greedy and from the two "
+            f"sweeps, carries their noise into the model ({dh:.2g} m), and the refinement of all parameters at "
+            f"once reduces the error {dh / reduced:.2g} times on the two sweeps ({reduced:.2g} m) and "
+            f"{dh / full:.2g} times on the full grid ({full:.2g} m).", ""]
+
+
 def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = False, title: str = "") -> str:
-    """Writes every output file to `out_dir` and returns the path of report.md."""
-    _prepare(out_dir, overwrite)
+    """Writes every output file to `out_dir` and returns the path of report.md.
+
+    All of them or none: they are built in a temporary directory beside `out_dir` and swapped in
+    together (rtsceres.atomic_files.atomic_directory), so a failure midway leaves the old files whole.
+    """
+    with atomic_directory(out_dir, OUTPUT_FILES, overwrite=overwrite, what="report") as staging:
+        _write_files(result, staging, title)
+    return os.path.join(out_dir, "report.md")
+
+
+def _write_files(result: WorkflowResult, out_dir: str, title: str) -> None:
     path = lambda name: os.path.join(out_dir, name)  # noqa: E731
     phi, theta = result.grid
     table4 = result.table4
@@ -85,6 +111,8 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
     save_urdf(opt.model, path("rts.urdf"), overwrite=True)
     save_dh_table(opt.model, path("dh_table.csv"), overwrite=True)
     save_dh_table(opt.model, path("dh_table.md"), overwrite=True)
+    save_dh_table(opt.model, path("dh_table_pure.csv"), overwrite=True, pure=True)
+    save_dh_table(opt.model, path("dh_table_pure.md"), overwrite=True, pure=True)
     plot_model_frames(opt.model, path("fig8_frames.png"), overwrite=True)
     plot_residual_history(result.costs, path("fig9a_residuals.png"), overwrite=True)
     truth = result.driver.with_noise(None) if hasattr(result.driver, "with_noise") else result.driver
@@ -93,12 +121,17 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
     plot_error_heatmaps({"optimized, two sweeps": result.optimized.model, "optimized, full grid": opt.model},
                         truth, path("fig11_errors_optimized.png"), overwrite=True)
 
+    truth_model = getattr(result.driver, "truth", None)
     parts = [
         f"# {title or 'rtsceres report'}",
         "",
         f"Instrument: `{result.driver!r}`.",
         "",
-        f"Recording: {result.recording.n_positions} control positions by the paper's protocol (Sec. 4); "
+        f"Noise: `{getattr(result.driver, 'noise', None) or 'none (exact data)'}` (seeded: the report reproduces "
+        "exactly).",
+        "",
+        f"Recording: {result.recording.n_positions} control positions by the paper's protocol (Sec. 4), camera "
+        f"points {result.pixel_offset:g} px apart; "
         f"evaluation grid: {phi.size} control positions with the critical regions of Sec. 5 excluded. "
         "Errors are eq. 92/93 (mean ± unbiased std) in metres, against the instrument without noise; "
         "angles in radians, lengths in metres.",
@@ -111,12 +144,14 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         format_transform_table(result.simplified), "",
         "## Table 4 analogue: geometric (DH) and simplified model errors",
         "", format_comparison(table4), "",
+        *([exactness_line(result), ""] if result.noise_free is not None else []),
         "![Fig. 10 analogue](fig10_errors_simplified_dh.png)", "",
         "## Table 5 analogue: errors of the optimised models (method B)",
         "",
         "e_optimized: optimised on the two sweeps, evaluated on them; e_optimized,cross: the same model on "
         "the full grid; e_optimized,full: optimised and evaluated on the full grid.",
         "", format_table5(result.table5), "",
+        *_story(result),
         "![Fig. 11 analogue](fig11_errors_optimized.png)", "",
         "## Table 6 analogue: DH parameters after optimisation (full grid)",
         "", format_dh_table(opt.model), "",
@@ -124,7 +159,9 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         "", format_transform_table(opt.model), "",
         *_uncertainty_section(result),
         "## Instrument errors in surveying terms (optimised model)",
-        "", format_instrument_errors(instrument_errors(opt.model)), "",
+        "", *(["Difference: from the instrument's own errors.", ""] if truth_model is not None else []),
+        format_instrument_errors(instrument_errors(opt.model),
+                                 reference=instrument_errors(truth_model) if truth_model is not None else None), "",
         "## Optimisation",
         "", "Two sweeps:", "", _optimizer_summary(result.optimized), "",
         "Full grid:", "", _optimizer_summary(opt), "",
@@ -134,8 +171,8 @@ def write_report(result: WorkflowResult, out_dir: str, *, overwrite: bool = Fals
         "- `model_optimized.json`, `model_geometric.json`, `model_simplified.json`: model files (docs/model-file.md)",
         "- `rts.urdf`: the optimised model for robot simulators (joint values are phi and theta)",
         "- `dh_table.csv`, `dh_table.md`: the optimised model's DH table (Tables 1 and 2 layout)",
+        "- `dh_table_pure.csv`, `dh_table_pure.md`: the same model as DH rows alone, base and tools as fixed rows "
+        "(for simulators without base and tool transforms)",
         "",
     ]
-    with open(path("report.md"), "w") as f:
-        f.write("\n".join(parts))
-    return path("report.md")
+    write_text(path("report.md"), "\n".join(parts), overwrite=True)

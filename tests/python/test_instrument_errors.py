@@ -1,13 +1,15 @@
 """instrument_errors: the classic errors of a total station from a model, their sign conventions
 (checked against two-face measurements of the driver), read-back on truth and extracted models."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 import rtsceres
-from rtsceres.driver import SURVEY_ERRORS, VirtualRTS
+from rtsceres import VirtualRTS
+from rtsceres.virtual_presets import SURVEY_ERRORS
 from rtsceres.instrument_errors import (
     ANGLE_FIELDS,
     InstrumentErrors,
@@ -15,16 +17,13 @@ from rtsceres.instrument_errors import (
     format_instrument_errors,
     instrument_errors,
 )
-from rtsceres.units import to_radians
+from conftest import ARCSEC, EXACT, ROUND_OFF
 
-ARCSEC = to_radians(1.0, "arcsec")
-# The issue's requirement: noise-free, the configured values read back to 0.01" or better.
+# Noise-free, the configured values read back to 0.01" or better: far below any instrument's
+# calibration (1" class), far above the closed forms' round-off.
 READBACK_ANGLE = 0.01 * ARCSEC  # 4.8e-8 rad
-# Lengths: DESIGN.md's exactness of a noise-free extraction (1e-9 m).
-READBACK_LENGTH = 1e-9
-# Construction and read-back are closed-form inverses of each other: a few ulps of 1 (angles)
-# and of the ~1e-3 m lengths.
-ROUND_OFF = 1e-14
+# Lengths: the exactness of a noise-free extraction.
+READBACK_LENGTH = EXACT
 # The tilt direction of a tilt tau is determined to ~eps / tau (1.5": 7e-6 rad -> 3e-11 rad).
 DIRECTION_OF_SMALL_TILT = 1e-9
 
@@ -78,7 +77,7 @@ def test_survey_preset_reads_back_to_a_hundredth_of_an_arc_second():
         # the derived camera quantities agree with the driver's too
         for name in ("camera_collimation", "camera_vertical_index"):
             assert abs(getattr(got, name) - getattr(drv.instrument, name)) <= READBACK_ANGLE
-    # magnitudes of a 1" instrument (the issue): c, i of 5-30", index 10-30", EDM constant a few mm
+    # magnitudes of a 1" instrument: c, i of 5-30", index 10-30", EDM constant a few mm
     e = drv.instrument
     assert 5 <= abs(e.collimation) / ARCSEC <= 30 and 5 <= abs(e.tilt_axis) / ARCSEC <= 30
     assert 10 <= abs(e.vertical_index) / ARCSEC <= 30 and 1e-3 <= abs(e.edm_constant) <= 5e-3
@@ -228,3 +227,31 @@ def test_validation():
     with pytest.raises(ValueError, match="NaN"):
         InstrumentErrors(collimation=float("nan"))
     assert set(ANGLE_FIELDS) <= set(InstrumentErrors().as_dict())
+
+
+def test_tilt_direction_is_na_for_a_tilt_the_table_prints_as_zero():
+    """An untilted instrument's extracted tilt is round-off pointing anywhere (it read 315 deg):
+    the table prints n/a exactly where the tilt itself reads 0.000"; above, the direction."""
+    from rtsceres.instrument_errors import TILT_DIRECTION_MIN_ARCSEC
+
+    def row(text, label="vertical-axis tilt direction (azimuth)"):
+        return next(line for line in text.splitlines() if line.startswith(f"| {label} |"))
+
+    flat = rtsceres.instrument_errors(rtsceres.extract(rtsceres.record(rtsceres.VirtualRTS.preset("plt300"))))
+    text = rtsceres.format_instrument_errors(flat)
+    assert row(text) == "| vertical-axis tilt direction (azimuth) | n/a | n/a |"
+    assert "+0.000 \"" in row(text, "vertical-axis tilt")
+    arcsec = math.pi / 648000.0
+    for tilt, shown in ((0.9 * TILT_DIRECTION_MIN_ARCSEC, False), (1.5 * TILT_DIRECTION_MIN_ARCSEC, True),
+                        (1.5, True)):
+        errors = dataclasses.replace(flat, vertical_axis_tilt=tilt * arcsec,
+                                     vertical_axis_tilt_direction=math.radians(63.0))
+        line = row(rtsceres.format_instrument_errors(errors))
+        assert ("63.000 deg" in line) == shown and ("n/a" in line) != shown, line
+        # the tilt column shows 0.000" exactly when the direction is n/a
+        assert (row(rtsceres.format_instrument_errors(errors), "vertical-axis tilt").split("|")[2].strip()
+                == "+0.000 \"") != shown
+    survey = rtsceres.instrument_errors(rtsceres.VirtualRTS.preset("survey").truth)
+    with_reference = rtsceres.format_instrument_errors(survey, reference=flat)
+    assert row(with_reference).endswith("| n/a |")
+    assert "63.000 deg" in row(with_reference)
