@@ -37,11 +37,32 @@ def _noise(args) -> "rtsceres.GaussianNoise | None":
                                   seed=args.noise_seed)
 
 
+def _camera_from_spec(camera, where: str):
+    """CameraIntrinsics of the "camera" object of an --instrument file, every field checked by name."""
+    floats, ints = ("fu", "fv", "cu", "cv", "skew"), ("width", "height")
+    if not isinstance(camera, dict):
+        raise ValueError(f"{where}: camera must be an object of {', '.join(floats + ints)}")
+    for key, value in camera.items():
+        if key in floats:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{where}: camera.{key} must be a number, got {value!r}")
+        elif key in ints:
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 2**31 - 1:
+                raise ValueError(f"{where}: camera.{key} must be an integer number of pixels in 0..{2**31 - 1}, "
+                                 f"got {value!r}")
+        else:
+            raise ValueError(f"{where}: camera.{key} is not a camera field ({', '.join(floats + ints)})")
+    try:
+        return rtsceres.CameraIntrinsics(**camera)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{where}: camera: {e}") from None
+
+
 def _instrument(args):
     """The virtual instrument chosen by --preset, --seed or --instrument FILE."""
     noise = _noise(args) if hasattr(args, "noise_angle") else None
     if getattr(args, "instrument", None):
-        with open(args.instrument) as f:
+        with open(args.instrument, encoding="utf-8-sig") as f:
             try:
                 spec = json.load(f)
             except json.JSONDecodeError as e:
@@ -50,7 +71,7 @@ def _instrument(args):
             raise ValueError(f"{args.instrument}: expected a JSON object of VirtualRTS keyword arguments")
         camera = spec.pop("camera", None)
         if camera is not None:
-            spec["camera"] = rtsceres.CameraIntrinsics(**camera)
+            spec["camera"] = _camera_from_spec(camera, args.instrument)
         try:
             return rtsceres.VirtualRTS(**spec, noise=noise, name=os.path.basename(args.instrument))
         except TypeError as e:
@@ -164,7 +185,7 @@ def _optimize(args) -> int:
     noise = rtsceres.NoiseModel(**sigmas) if any(v != 0.0 for v in sigmas.values()) else None
     result = rtsceres.optimize(model, recording, method=args.method, rotations=args.rotations, gauge=args.gauge,
                                loss=args.loss, loss_scale=args.loss_scale, max_iterations=args.max_iterations,
-                               callback=log, noise=noise)
+                               callback=log, noise=noise, **_bounds(args))
     errors = rtsceres.evaluation.recording_errors(result.model, recording)
     rtsceres.save_model(result.model, args.out, overwrite=args.overwrite,
                         provenance={"method": "Ceres refinement (Sec. 4.3)", "start": os.path.abspath(args.model),
@@ -182,6 +203,18 @@ def _optimize(args) -> int:
     _print_errors(errors, "errors on the recording")
     print(f"wrote {args.out}")
     return 0
+
+
+def _bounds(args) -> dict:
+    """The refinement's parameter bounds given on the command line (the API's defaults otherwise)."""
+    bounds = {}
+    if args.translation_bound is not None:
+        bounds["translation_bound"] = args.translation_bound
+    if args.rotation_bound is not None:
+        bounds["rotation_bound"] = to_radians(args.rotation_bound, args.angle_unit)
+    if args.constant:
+        bounds["constant"] = args.constant
+    return bounds
 
 
 def _evaluate(args) -> int:
@@ -252,22 +285,51 @@ def _add_common(p) -> None:
     p.add_argument("-v", "--verbose", action="store_true", help="print the optimiser's iteration log")
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line, like every other error of the CLI (exit 2)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _int_in(lo: int, hi: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} is not in {lo}..{hi}")
+        return value
+    return parse
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value > 0 and np.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number > 0")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rtsceres", description=__doc__,
+    parser = _Parser(prog="rtsceres", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"rtsceres {rtsceres.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("demo", help="the whole workflow on a virtual instrument, with a report")
     p.add_argument("--out", default="rtsceres-demo", help="output directory (default rtsceres-demo)")
-    p.add_argument("--n-per-joint", type=int, default=15, help="control positions per joint sweep (15)")
+    p.add_argument("--n-per-joint", type=_int_in(3, 10_000), default=15, help="control positions per joint sweep (15)")
     _add_instrument(p)
     _add_common(p)
     p.set_defaults(func=_demo)
 
     p = sub.add_parser("record", help="record the paper's protocol from a virtual instrument")
     p.add_argument("--out", required=True, help="recording file (.npz or .csv)")
-    p.add_argument("--n-per-joint", type=int, default=15)
+    p.add_argument("--n-per-joint", type=_int_in(3, 10_000), default=15)
     _add_instrument(p)
     _add_common(p)
     p.set_defaults(func=_record)
@@ -288,7 +350,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gauge", choices=("fixed", "free"), default="fixed")
     p.add_argument("--loss", choices=("none", "huber", "cauchy"), default="none")
     p.add_argument("--loss-scale", type=float, default=1e-3, help="robust loss scale [m]")
-    p.add_argument("--max-iterations", type=int, default=100)
+    p.add_argument("--max-iterations", type=_int_in(0, 1_000_000), default=100)
+    p.add_argument("--translation-bound", type=_positive_float,
+                   help="every translation parameter stays within +-this [m] (default: the API's 0.01; widen it "
+                        "for an instrument with larger offsets)")
+    p.add_argument("--rotation-bound", type=_positive_float,
+                   help="every rotation parameter stays within +-this, in --angle-unit (default: the API's)")
+    p.add_argument("--constant", action="append", metavar="PARAMETER",
+                   help="hold a parameter or group fixed, e.g. base.tz or tool.cam.translation (repeatable)")
     g = p.add_argument_group("the instrument's noise, for generalised least squares (default: ordinary)")
     g.add_argument("--sigma-angle", type=float, default=0.0, help="pointing std per axis, in --angle-unit")
     g.add_argument("--sigma-distance", type=float, default=0.0, help="EDM std, constant part [m]")
@@ -336,6 +405,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ValueError, FileExistsError, FileNotFoundError, OSError) as error:
+    except (ValueError, TypeError, FileExistsError, FileNotFoundError, OSError) as error:
         print(f"rtsceres: error: {error}", file=sys.stderr)
         return 2

@@ -51,7 +51,7 @@ import os
 from rtsceres import _core
 from rtsceres.dh_rows import transform_to_dh_rows
 from rtsceres.model_io import PathLike, _write_text
-from rtsceres.tables import dh_rows, format_dh_table, format_transform_table, transform_rows
+from rtsceres.tables import dh_rows, format_dh_table, format_transform_table, markdown_cell, transform_rows
 
 __all__ = ["DH_HEADER", "DH_TITLE", "PURE_DH_HEADER", "PURE_DH_TITLE", "TRANSFORM_HEADER", "TRANSFORM_TITLE",
            "dh_table_csv", "dh_table_markdown", "pure_dh_rows", "pure_dh_table_csv", "pure_dh_table_markdown",
@@ -174,7 +174,7 @@ def pure_dh_table_markdown(model, *, digits: int = 6) -> str:
             gamma = r["control"]
         else:
             gamma = f"{r['control']} {'-' if offset < 0 else '+'} {_short(abs(offset), digits)}"
-        lines.append(f"| {r['part']} | {r['row']} | {_short(r['alpha'], digits)} | {_short(r['a'], digits)} | "
+        lines.append(f"| {markdown_cell(r['part'])} | {r['row']} | {_short(r['alpha'], digits)} | {_short(r['a'], digits)} | "
                      f"{gamma} | {_short(r['d'], digits)} |")
     counts = {}
     for r in rows:

@@ -10,6 +10,11 @@ import numpy as np
 
 from rtsceres import _core
 
+#: Smallest span of a sweep's angle (rad): an arc of span s at radius r rises s^2 r / 8 from its
+#: chord, and the circle's centre is known only to (point error) / (s^2 / 8); below 0.01 rad
+#: (0.57 deg) a micrometre of error in the points moves the centre by 8 cm at 1 m.
+MIN_SWEEP_SPAN = 0.01
+
 
 def _sweep(recording, joint: int):
     # The protocol's sweeps are face I; face-II positions of a two-face recording serve the
@@ -20,8 +25,20 @@ def _sweep(recording, joint: int):
             f"the recording has no joint-{joint} sweep (no positions with sweep == {joint}); "
             "record it with rtsceres.record(driver)"
         )
-    controls = np.stack([np.asarray(recording.phi)[mask], np.asarray(recording.theta)[mask]], axis=-1)
-    return controls, np.asarray(recording.edm_points)[mask], np.asarray(recording.cam_points)[mask]
+    index = np.flatnonzero(mask)
+    swept = np.asarray(recording.phi if joint == 1 else recording.theta)[index]
+    # The construction reads the sign of the joint axis from increasing angles: an instrument may
+    # sweep either way, so the positions are taken in increasing order of the swept angle.
+    index = index[np.argsort(swept, kind="stable")]
+    swept = np.sort(swept, kind="stable")
+    span = float(swept[-1] - swept[0]) if swept.size else 0.0
+    if swept.size >= 2 and span < MIN_SWEEP_SPAN:
+        raise ValueError(
+            f"the joint-{joint} sweep turns {'phi' if joint == 1 else 'theta'} over only {span:.3g} rad: its circle is "
+            f"not determined by the data (a span below {MIN_SWEEP_SPAN} rad); sweep over a wide range, the "
+            "protocol's full turn (joint 1) and half turn (joint 2)")
+    controls = np.stack([np.asarray(recording.phi)[index], np.asarray(recording.theta)[index]], axis=-1)
+    return controls, np.asarray(recording.edm_points)[index], np.asarray(recording.cam_points)[index]
 
 
 def extract_features(recording, *, camera_axes: str = "exact", edm_tool: str = "edm", cam_tool: str = "cam"):

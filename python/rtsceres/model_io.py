@@ -35,6 +35,7 @@ from typing import Any, List, Optional, Tuple, Union
 import numpy as np
 
 from rtsceres import _core, atomic_files
+from rtsceres.names import check_name
 from rtsceres.tables import CONTROL_NAMES, dh_rows
 
 __all__ = [
@@ -400,6 +401,10 @@ def _read_document(document) -> Tuple[Any, Optional[dict]]:
     for name, entry in tools_value.items():
         if not name:
             raise ValueError("tools: a tool name is empty; name every tool (e.g. 'edm', 'cam')")
+        try:
+            check_name(name)
+        except ValueError as exc:
+            raise ValueError(f"tools: {exc}") from None
         tools[name] = _read_transform(entry, f"tools.{name}")
     cameras_value = document.get("cameras", {})
     if not isinstance(cameras_value, dict):
@@ -447,7 +452,7 @@ def from_json(text: str, *, with_provenance: bool = False):
 
 def load_model(path: PathLike, *, with_provenance: bool = False):
     """:func:`from_json` of the file at `path` (FileNotFoundError if there is none)."""
-    with open(path, encoding="utf-8") as f:
+    with open(path, encoding="utf-8-sig") as f:  # -sig: editors on Windows may start the file with a BOM
         text = f.read()
     try:
         return from_json(text, with_provenance=with_provenance)

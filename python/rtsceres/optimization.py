@@ -195,7 +195,9 @@ def optimize(
         gauge ("fixed" | "free"), derivatives, loss ("none" | "huber" | "cauchy"), loss_scale (m),
         translation_bound (m), rotation_bound (rad), max_iterations, function_tolerance,
         gradient_tolerance, parameter_tolerance, constant, verbose, callback, covariance,
-        compute_covariance, num_threads, position_covariances.
+        compute_covariance, num_threads, position_covariances; and undetermined ("refuse":
+        ValueError when the data cannot determine every free parameter, see `require_determined`;
+        "accept").
 
     Returns an `OptimizeResult` (``.model`` is the refined model; camera intrinsics unchanged).
     """
@@ -205,7 +207,43 @@ def optimize(
     if "weights" in options:
         raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
                          "rtsceres._core.optimize_points with observations_from_recording(...)")
+    undetermined = options.pop("undetermined", "refuse")
+    check_int_options(options)
     options = with_noise_covariances(options, model, obs, noise)
-    return optimize_points(
+    result = optimize_points(
         model, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"], obs["weights"], **options
     )
+    return require_determined(result, options.get("gauge", "fixed"), undetermined)
+
+
+#: Integer options of the C++ solver (C++ ints) and their meaningful ranges.
+INT_OPTIONS = {"max_iterations": (0, 1_000_000), "num_threads": (1, 1024)}
+
+
+def check_int_options(options: Mapping[str, object]) -> None:
+    """ValueError/TypeError naming an integer option that is not an integer in its range (the
+    binding would otherwise answer with its whole signature)."""
+    for key, (lo, hi) in INT_OPTIONS.items():
+        if key not in options:
+            continue
+        value = options[key]
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise TypeError(f"{key} must be an integer, got {type(value).__name__} {value!r}")
+        if not lo <= value <= hi:
+            raise ValueError(f"{key} must be in {lo}..{hi}, got {value}")
+
+
+def require_determined(result: OptimizeResult, gauge: str, undetermined: str = "refuse") -> OptimizeResult:
+    """`result`, unless the data left some of the free parameters undetermined (Jacobian rank
+    below their number in the fixed gauge): then the solver was free to move those directions
+    anywhere and its "convergence" says nothing about them, so ValueError, unless
+    ``undetermined="accept"``. (In the free gauge a rank deficit is the gauge itself.)"""
+    if undetermined not in ("refuse", "accept"):
+        raise ValueError(f"undetermined must be 'refuse' or 'accept', got {undetermined!r}")
+    if gauge == "fixed" and undetermined == "refuse" and result.rank < result.num_parameters:
+        raise ValueError(
+            f"the data determine only {result.rank} of the {result.num_parameters} free parameters (Jacobian rank "
+            f"{result.rank}, condition {result.condition:.3g}, {result.num_positions} control positions): the refined "
+            "model would be arbitrary in the other directions. Record both sweeps (rtsceres.record) or a grid, or "
+            "hold parameters fixed with constant=[...]; undetermined='accept' returns the result anyway")
+    return result

@@ -97,6 +97,12 @@ CSV_COLUMNS = ("position", "sweep", "phi", "theta", "tool", "u", "v", "d", "x", 
 #: Column line of CSV format version 2 (with the face of each position).
 CSV_COLUMNS_V2 = ("position", "sweep", "face", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
 _CSV_MAGIC = "rtsceres recording, format version:"
+#: Camera width and height are C++ ints: larger values are refused as they are read.
+MAX_IMAGE_SIZE = 2**31 - 1
+#: Deflate expands its input at most ~1032-fold: the members of an .npz cannot honestly hold more.
+NPZ_MAX_EXPANSION = 1100
+# Integer fields longer than this are refused unparsed (int() of n digits costs O(n^2)).
+_MAX_INT_DIGITS = 20
 _CAMERA_KEYS = ("fu", "fv", "skew", "cu", "cv", "width", "height")
 _SWEEPS = (0, 1, 2)
 #: Face labels: 1 = face I, 2 = face II.
@@ -188,6 +194,12 @@ class Recording:
                 raise ValueError(f"Recording.zoom must be None or an integer zoom level >= 1, got {self.zoom!r}")
             self.zoom = int(self.zoom)
         self.edm_distances = _float_array(self.edm_distances, "edm_distances", 1)
+        # the rules record() holds its own recordings to, so that a file cannot bring in less
+        if np.any(self.edm_distances <= 0.0):
+            raise ValueError(f"Recording.edm_distances must be distances > 0 m (an EDM measures forward), got "
+                             f"{self.edm_distances.tolist()}")
+        if np.unique(self.edm_distances).size != self.edm_distances.size:
+            raise ValueError(f"Recording.edm_distances must be distinct, got {self.edm_distances.tolist()}")
         self.edm_points = _float_array(self.edm_points, "edm_points", 3, 3)
         de = self.edm_distances.shape[0]
         if self.edm_points.shape[:2] != (n, de):
@@ -323,6 +335,14 @@ class Recording:
         if not isinstance(archive, np.lib.npyio.NpzFile):
             raise ValueError(f"{name} holds a single numpy array, not an rtsceres .npz recording")
         try:
+            _check_npz_members(archive.zip, name)
+        except (zipfile.BadZipFile, EOFError, OSError) as exc:
+            archive.close()
+            raise ValueError(f"{name}: a field could not be read ({exc}); truncated or malformed archive") from None
+        except ValueError:
+            archive.close()
+            raise
+        try:
             with archive as z:
                 data = {k: z[k] for k in z.files}
         except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
@@ -411,13 +431,45 @@ class Recording:
         """Read the long CSV format; ValueError names the offending line and field."""
         name = os.fspath(path)
         try:
-            with open(path, "r", encoding="utf-8") as f:
+            # utf-8-sig: spreadsheets start their CSV files with a byte-order mark
+            with open(path, "r", encoding="utf-8-sig") as f:
                 text = f.read()
         except UnicodeDecodeError as exc:
             raise ValueError(f"{name} is not a UTF-8 text file ({exc})") from None
         except IsADirectoryError:
             raise ValueError(f"{name} is a directory, not a recording CSV file") from None
         return _parse_csv(text, name)
+
+
+def _check_npz_members(archive: zipfile.ZipFile, name: str) -> None:
+    """Refuses an archive whose members declare more data than the file can hold, before any is
+    loaded (numpy allocates a member's declared shape first): every member's declared array
+    must fit in its stored size, and the stored sizes together in what deflate can expand the
+    file to. So the memory and time of loading are bounded by the file's size."""
+    budget = NPZ_MAX_EXPANSION * max(os.path.getsize(archive.filename), 1) if archive.filename else None
+    total = 0
+    for info in archive.infolist():
+        total += info.file_size
+        if budget is not None and total > budget:
+            raise ValueError(f"{name}: the archive's members claim {total} bytes, more than a file of its size can "
+                             "hold; damaged or malicious archive")
+        if not info.filename.endswith(".npy"):
+            continue
+        field = info.filename[:-4]
+        with archive.open(info) as member:
+            try:
+                version = np.lib.format.read_magic(member)
+                header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                          else np.lib.format.read_array_header_2_0)(member)
+            except ValueError as exc:
+                raise ValueError(f"{name}: field {field} has no readable numpy header ({exc})") from None
+        shape, _, dtype = header
+        if dtype.hasobject:
+            raise ValueError(f"{name}: field {field} holds Python objects; an rtsceres recording holds numbers")
+        declared = math.prod(shape) * dtype.itemsize
+        if declared > info.file_size:
+            raise ValueError(f"{name}: field {field} declares shape {shape} ({declared} bytes) but stores "
+                             f"{info.file_size} bytes; truncated or malformed archive")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -427,8 +479,9 @@ class Recording:
 
 def _camera_from_values(values: Dict[str, float], where: str) -> CameraIntrinsics:
     for k in ("width", "height"):
-        if values[k] != int(values[k]) or values[k] < 0:
-            raise ValueError(f"{where}: camera {k} must be a non-negative integer number of pixels, got {values[k]!r}")
+        if values[k] != int(values[k]) or not 0 <= values[k] <= MAX_IMAGE_SIZE:
+            raise ValueError(f"{where}: camera {k} must be an integer number of pixels in 0..{MAX_IMAGE_SIZE}, "
+                             f"got {values[k]!r}")
     try:
         return CameraIntrinsics(
             fu=values["fu"], fv=values["fv"], cu=values["cu"], cv=values["cv"], skew=values["skew"],
@@ -449,10 +502,21 @@ def _parse_float(text: str, where: str, field: str) -> float:
 
 
 def _parse_int(text: str, where: str, field: str) -> int:
+    text = text.strip()
+    if len(text) > _MAX_INT_DIGITS:  # int() of a long digit string costs time quadratic in its length
+        raise ValueError(f"{where}: field {field} = {text[:20]!r}... is not an integer of at most {_MAX_INT_DIGITS} digits")
     try:
-        return int(text.strip())
+        return int(text)
     except ValueError:
         raise ValueError(f"{where}: field {field} = {text!r} is not an integer") from None
+
+
+def _unquoted(cell: str) -> str:
+    """A CSV cell without surrounding white space and the double quotes a spreadsheet may add."""
+    cell = cell.strip()
+    if len(cell) >= 2 and cell[0] == cell[-1] == '"':
+        cell = cell[1:-1].strip()
+    return cell
 
 
 def _parse_csv(text: str, name: str) -> Recording:
@@ -466,6 +530,11 @@ def _parse_csv(text: str, name: str) -> Recording:
     n_lines = len(all_lines)
     for lineno, raw in enumerate(all_lines, start=1):
         line = raw.strip()
+        if line.startswith('"#'):
+            line = _unquoted(line.rstrip(","))  # a spreadsheet quotes a cell holding a comma
+        if line.startswith("#") or not line.strip(","):
+            # a spreadsheet pads every line with empty cells to the width of the table
+            line = line.rstrip(",").strip()
         if not line:
             continue
         if line.startswith("#"):
@@ -494,7 +563,7 @@ def _parse_csv(text: str, name: str) -> Recording:
                 )
             columns_line = lineno
             continue
-        fields = [c.strip() for c in line.split(",")]
+        fields = [_unquoted(c) for c in line.split(",")]
         if len(fields) != len(columns):
             raise ValueError(
                 f"{name}, line {lineno}: {len(fields)} fields, expected {len(columns)} ({','.join(columns)}); "
@@ -557,6 +626,12 @@ def _parse_csv(text: str, name: str) -> Recording:
         i = _parse_int(field("position"), where, "position")
         if i < 0:
             raise ValueError(f"{where}: field position = {i} must be >= 0")
+        # every position has a row, so an index beyond the row count (or the announced count) is
+        # an error found here, before any work in proportion to the index
+        limit = h_n if h_n is not None else len(rows)
+        if i >= limit:
+            source = f"the header's {h_n} positions" if h_n is not None else f"the file's {len(rows)} data rows"
+            raise ValueError(f"{where}: field position = {i} is beyond {source}; positions are numbered 0..N-1")
         sweep = _parse_int(field("sweep"), where, "sweep")
         if sweep not in _SWEEPS:
             raise ValueError(f"{where}: field sweep = {sweep} must be 0, 1 or 2")
@@ -591,7 +666,7 @@ def _parse_csv(text: str, name: str) -> Recording:
     if h_n is not None and h_n != n:
         raise ValueError(f"{name}: the header announces {h_n} positions but the file has {n}; truncated file?")
     if sorted(positions) != list(range(n)):
-        missing = sorted(set(range(max(positions) + 1)) - set(positions)) if positions else []
+        missing = [k for k in range(n) if k not in positions][:5]  # bounded by the row count
         raise ValueError(f"{name}: positions must be numbered 0..{n - 1}; missing {missing[:5]}")
     if n == 0 and (h_edm is None or h_pix is None or h_cd is None):
         raise ValueError(

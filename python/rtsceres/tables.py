@@ -42,9 +42,14 @@ def _fmt(x: float, digits: int) -> str:
     return f"{x:.{digits}g}" if abs(x) >= 1e-300 else "0"
 
 
+def markdown_cell(text: str) -> str:
+    """`text` as one Markdown table cell: a '|' would end the cell, so it is escaped."""
+    return str(text).replace("\\", "\\\\").replace("|", "\\|")
+
+
 def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(":---" for _ in header) + " |"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    lines += ["| " + " | ".join(markdown_cell(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
 
 

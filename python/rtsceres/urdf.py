@@ -45,6 +45,7 @@ import numpy as np
 from rtsceres import _core
 from rtsceres.instrument_body import MATERIALS, InstrumentBody, LinkBody, link_bodies
 from rtsceres.model_io import PathLike, _write_text
+from rtsceres.names import check_name
 
 __all__ = ["JOINT_EFFORT", "JOINT_LIMIT", "JOINT_VELOCITY", "joint_origins", "save_urdf", "to_urdf"]
 
@@ -127,6 +128,10 @@ def joint_origins(model) -> Dict[str, np.ndarray]:
 
 
 def _check_names(model, name: str, root: str) -> None:
+    check_name(name, "robot name")
+    check_name(root, "root link name")
+    for tool in model.tools:
+        check_name(tool)  # XML cannot carry control characters, not even escaped
     if not name:
         raise ValueError("the robot name must not be empty")
     if not root:

@@ -32,7 +32,8 @@ from rtsceres import _core
 from rtsceres.acquisition import record
 from rtsceres.extraction import extract
 from rtsceres.instrument import zoom_tool
-from rtsceres.optimization import observations_from_recording, with_noise_covariances
+from rtsceres.optimization import (check_int_options, observations_from_recording, require_determined,
+                                   with_noise_covariances)
 from rtsceres.recording import Recording
 from rtsceres.virtual_kinematics import CameraMount
 from rtsceres.virtual_presets import survey_zooms
@@ -178,9 +179,12 @@ def optimize_zooms(model, recordings: Recordings, *, method: str = "B", noise=No
     tools = [t for p in parts for t in p["tool"]]
     if "weights" in options:
         raise ValueError("optimize_zooms weighs whole tools: pass tool_weights={...}")
+    undetermined = options.pop("undetermined", "refuse")
+    check_int_options(options)
     options = with_noise_covariances(options, model, dict(joined, tool=tools), noise)
     result = _core.optimize_points(model, joined["phi"], joined["theta"], tools, joined["local"], joined["measured"],
                                    joined["weights"], **options)
+    require_determined(result, options.get("gauge", "fixed"), undetermined)
     zoom1 = zoom_tool(1)
     if 1 in levels and "cam" in model.tools:
         # "cam" has no observations of its own: without this it would keep its start value.
