@@ -153,7 +153,8 @@ def _demo(args) -> int:
 
 def _record(args) -> int:
     driver = _instrument(args)
-    recording = rtsceres.record(driver, n_per_joint=args.n_per_joint)
+    recording = rtsceres.record(driver, n_per_joint=args.n_per_joint, faces=tuple(int(f) for f in args.faces.split(",")),
+                                pixel_offset=args.pixel_offset)
     _save_recording(recording, args.out, args.overwrite)
     print(f"wrote {recording.n_positions} control positions from {driver!r} to {args.out}")
     return 0
@@ -330,6 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("record", help="record the paper's protocol from a virtual instrument")
     p.add_argument("--out", required=True, help="recording file (.npz or .csv)")
     p.add_argument("--n-per-joint", type=_int_in(3, 10_000), default=15)
+    p.add_argument("--faces", choices=("1", "2", "1,2"), default="1", help="faces to record (1; 1,2: both)")
+    p.add_argument("--pixel-offset", type=_positive_float, default=1.0,
+                   help="shift of the camera's second and third pixels [px] (1; larger with pixel noise)")
     _add_instrument(p)
     _add_common(p)
     p.set_defaults(func=_record)

@@ -36,6 +36,7 @@ import numpy as np
 
 from rtsceres import _core, atomic_files
 from rtsceres.names import check_name
+from rtsceres.recording import MAX_IMAGE_SIZE
 from rtsceres.tables import CONTROL_NAMES, dh_rows
 
 __all__ = [
@@ -353,6 +354,9 @@ def _read_camera(value, path: str):
     _object(value, path, keys=keys, required=("fu", "fv", "cu", "cv"))
     floats = {k: _number(value[k], f"{path}.{k}") for k in _CAMERA_FLOAT_KEYS if k in value}
     ints = {k: _integer(value[k], f"{path}.{k}") for k in _CAMERA_INT_KEYS if k in value}
+    for k, v in ints.items():
+        if not 0 <= v <= MAX_IMAGE_SIZE:
+            raise ValueError(f"{path}.{k}: expected a number of pixels in 0..{MAX_IMAGE_SIZE}, got {v}")
     try:
         return _core.CameraIntrinsics(**floats, **ints)
     except (ValueError, TypeError) as exc:

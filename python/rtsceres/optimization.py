@@ -19,6 +19,8 @@ edm_points, pixels, cam_distance, cam_points, camera), so any object with those 
 
 from __future__ import annotations
 
+import difflib
+import re
 from typing import Dict, Iterable, Mapping, Optional
 
 import numpy as np
@@ -216,6 +218,15 @@ def optimize(
     return require_determined(result, options.get("gauge", "fixed"), undetermined)
 
 
+def _solver_options() -> tuple:
+    """The keyword options of `_core.optimize_points`, read from its signature line."""
+    signature = (_core.optimize_points.__doc__ or "").splitlines()[0]
+    return tuple(re.findall(r"(\w+):", signature.split("*,", 1)[1])) if "*," in signature else ()
+
+
+#: Keyword options the solver takes (besides this module's own).
+SOLVER_OPTIONS = _solver_options()
+
 #: Integer options of the C++ solver (C++ ints) and their meaningful ranges.
 INT_OPTIONS = {"max_iterations": (0, 1_000_000), "num_threads": (1, 1024)}
 
@@ -223,6 +234,11 @@ INT_OPTIONS = {"max_iterations": (0, 1_000_000), "num_threads": (1, 1024)}
 def check_int_options(options: Mapping[str, object]) -> None:
     """ValueError/TypeError naming an integer option that is not an integer in its range (the
     binding would otherwise answer with its whole signature)."""
+    unknown = [k for k in options if k not in SOLVER_OPTIONS]
+    if unknown and SOLVER_OPTIONS:
+        close = difflib.get_close_matches(unknown[0], SOLVER_OPTIONS, n=1)
+        hint = f"did you mean {close[0]!r}?" if close else f"known: {', '.join(SOLVER_OPTIONS)}"
+        raise TypeError(f"optimize got an unknown option {unknown[0]!r}; {hint}")
     for key, (lo, hi) in INT_OPTIONS.items():
         if key not in options:
             continue

@@ -530,11 +530,13 @@ def _parse_csv(text: str, name: str) -> Recording:
     n_lines = len(all_lines)
     for lineno, raw in enumerate(all_lines, start=1):
         line = raw.strip()
-        if line.startswith('"#'):
-            line = _unquoted(line.rstrip(","))  # a spreadsheet quotes a cell holding a comma
-        if line.startswith("#") or not line.strip(","):
-            # a spreadsheet pads every line with empty cells to the width of the table
-            line = line.rstrip(",").strip()
+        if line.startswith(("#", '"#')) or not line.strip(","):
+            # A spreadsheet splits a header line at its commas, pads every line with empty cells
+            # to the width of the table and may quote text cells: join the cells back.
+            cells = [_unquoted(c) for c in line.split(",")]
+            while cells and not cells[-1]:
+                cells.pop()
+            line = ", ".join(cells)
         if not line:
             continue
         if line.startswith("#"):
@@ -553,7 +555,7 @@ def _parse_csv(text: str, name: str) -> Recording:
                 header[key] = (value.strip(), lineno)
             continue
         if columns_line is None:
-            columns = tuple(c.strip() for c in line.split(","))
+            columns = tuple(_unquoted(c) for c in line.split(","))
             version = version_line[0] if version_line is not None else None
             expected = {"1": [CSV_COLUMNS], "2": [CSV_COLUMNS_V2]}.get(version, [CSV_COLUMNS, CSV_COLUMNS_V2])
             if columns not in expected:
