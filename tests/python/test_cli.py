@@ -76,7 +76,7 @@ def test_noisy_demo_reports_the_parameter_uncertainty(tmp_path, capsys):
     report = (out_dir / "report.md").read_text()
     assert "## Parameter uncertainty (full grid)" in report and "|error| / std (GLS)" in report
     # noise-free: nothing to weigh, no such section
-    code, out, _ = run(capsys, "demo", "--out", str(tmp_path / "clean"), "--n-per-joint", "8")
+    code, out, _ = run(capsys, "demo", "--out", str(tmp_path / "clean"), "--n-per-joint", "8", "--noise", "none")
     assert code == 0 and "Parameter uncertainty" not in (tmp_path / "clean" / "report.md").read_text()
 
 
@@ -87,8 +87,9 @@ def test_errors_exit_non_zero_with_a_message(tmp_path, capsys):
     bad.write_text("not a recording\n")
     code, _, err = run(capsys, "extract", str(bad), "--out", str(tmp_path / "m.json"))
     assert code == 2 and err.startswith("rtsceres: error:")
-    code, _, err = run(capsys, "record", "--preset", "nonexistent", "--out", str(tmp_path / "r.npz"))
-    assert code == 2 and "plt300" in err
+    with pytest.raises(SystemExit) as exit_info:  # refused while parsing, with the presets listed
+        run(capsys, "record", "--preset", "nonexistent", "--out", str(tmp_path / "r.npz"))
+    assert exit_info.value.code == 2 and "'plt300'" in capsys.readouterr().err
     rec = tmp_path / "r.npz"
     assert run(capsys, "record", "--out", str(rec))[0] == 0
     code, _, err = run(capsys, "record", "--out", str(rec))
