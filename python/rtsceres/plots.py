@@ -5,6 +5,8 @@
   logarithmic colour scale when the errors span more than two decades.
 - :func:`plot_residual_history`: the optimiser's cost per iteration, like Fig. 9a.
 - :func:`plot_model_frames`: the model's coordinate frames in 3D at one pose, like Fig. 8.
+- :func:`plot_tracking`: a tracking run (`rtsceres.tracking.TrackingStream`): the prism's path
+  and the measured points, the pointing over time, the tracking error and the lock state.
 """
 
 from __future__ import annotations
@@ -139,6 +141,52 @@ def plot_model_frames(model, path: str, *, phi: float = 0.5, theta: float = 1.2,
         ax.set_box_aspect((1, 1, 1))
     fig.suptitle(f"model frames at phi = {phi:.3g} rad, theta = {theta:.3g} rad: orientation in the reference "
                  "frame (faint: x East, y North, z Up), true origin in mm", fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_tracking(stream, path: str, *, overwrite: bool = False, title: str | None = None) -> str:
+    """A tracking run: the target's path seen from above with the measured points, Hz and V of
+    the target and of the axes over time, and the tracking error (the prism's angle from the line
+    of sight) with the samples not locked shaded. Returns `path`."""
+    _check_output(path, overwrite)
+    plt = _pyplot()
+    from rtsceres.tracking import LOCKED, LOST, PREDICTING
+
+    t = stream.t - (stream.t[0] if len(stream) else 0.0)
+    fig = plt.figure(figsize=(12.0, 7.0), constrained_layout=True)
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.4))
+    ax_path = fig.add_subplot(grid[:, 0])
+    ax_path.plot(stream.target_xyz[:, 0], stream.target_xyz[:, 1], color="0.6", linewidth=1.5, label="prism (truth)")
+    ax_path.plot(stream.point[:, 0], stream.point[:, 1], ".", markersize=2, color="tab:blue", label="measured (locked)")
+    ax_path.plot([0.0], [0.0], "k^", label="instrument")
+    ax_path.set_xlabel("x East [m]")
+    ax_path.set_ylabel("y North [m]")
+    ax_path.set_aspect("equal", adjustable="datalim")
+    ax_path.legend(fontsize=8)
+    ax_path.set_title("path seen from above", fontsize=10)
+
+    ax_angles = fig.add_subplot(grid[0, 1])
+    for name, target, axis, colour in (("Hz", stream.target_phi, stream.axis_phi, "tab:blue"),
+                                       ("V", stream.target_theta, stream.axis_theta, "tab:orange")):
+        ax_angles.plot(t, np.degrees(np.unwrap(target)), color=colour, linewidth=2.5, alpha=0.35, label=f"{name} target")
+        ax_angles.plot(t, np.degrees(np.unwrap(axis)), color=colour, linewidth=1.0, label=f"{name} axis")
+    ax_angles.set_ylabel("angle [deg]")
+    ax_angles.legend(fontsize=8, ncol=2)
+    ax_angles.set_title("pointing", fontsize=10)
+
+    ax_err = fig.add_subplot(grid[1, 1], sharex=ax_angles)
+    ax_err.plot(t, np.degrees(stream.offset) * 3600.0, color="k", linewidth=1.0, label="tracking error")
+    ymax = max(float(np.degrees(stream.offset.max()) * 3600.0) if len(stream) else 1.0, 1e-6)
+    for state, colour, label in ((PREDICTING, "tab:orange", "predicting"), (LOST, "tab:red", "lost")):
+        ax_err.fill_between(t, 0.0, ymax, where=stream.state == state, color=colour, alpha=0.2, step="mid", label=label)
+    locked_share = float(np.mean(stream.state == LOCKED)) if len(stream) else 0.0
+    ax_err.set_xlabel("time [s]")
+    ax_err.set_ylabel("error [arcsec]")
+    ax_err.legend(fontsize=8)
+    ax_err.set_title(f"tracking error ({100.0 * locked_share:.1f} % of samples locked)", fontsize=10)
+    fig.suptitle(title or f"tracking of {stream.target!r}: {len(stream)} samples")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -7,6 +7,12 @@ point is the prism centre with the prism constant already applied) or ``"reflect
 surface point). The simulators measure both the same way; the kind is carried along for the
 application (e.g. to pick the EDM mode of a real instrument's API).
 
+Moving targets: ``xyz`` may also be a trajectory, positions as a function of the simulator's time
+t (s): a callable ``xyz(t) -> (3,)`` (it may also accept an array of N times and return (N, 3),
+which is faster for long runs), or a sampled trajectory ``(t, xyz)`` with increasing times (M,)
+and positions (M, 3), interpolated linearly and held at its first and last sample outside them.
+``target.at(t)`` is the position at time(s) t; ``target.xyz`` is the position at t = 0.
+
 Example::
 
     scene = Scene()
@@ -20,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Iterable, Iterator, Optional, Tuple, Union
+from typing import Callable, Iterable, Iterator, Optional, Tuple, Union
 
 import numpy as np
 
@@ -51,27 +57,99 @@ def _point(value, what: str) -> np.ndarray:
     return p
 
 
+def _sampled(value, what: str):
+    """(t (M,), xyz (M, 3)) of a sampled trajectory, validated and read-only."""
+    try:
+        t, xyz = np.array(value[0], dtype=float), np.array(value[1], dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: a sampled trajectory is (t (M,), xyz (M, 3)) of numbers") from None
+    if t.ndim != 1 or xyz.shape != (t.size, 3) or t.size < 1:
+        raise ValueError(f"{what}: a sampled trajectory needs times (M,) and positions (M, 3), got {t.shape} and {xyz.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(xyz))):
+        raise ValueError(f"{what}: the sampled trajectory contains NaN or Inf")
+    if np.any(np.diff(t) <= 0.0):
+        raise ValueError(f"{what}: the trajectory's times must increase strictly")
+    t.setflags(write=False)
+    xyz.setflags(write=False)
+    return t, xyz
+
+
+def _is_sampled(value) -> bool:
+    return isinstance(value, (tuple, list)) and len(value) == 2 and np.ndim(value[1]) == 2
+
+
 @dataclasses.dataclass(frozen=True)
 class Target:
-    """One named target: ``xyz`` (read-only (3,) array, reference frame, m) and ``kind``."""
+    """One named target: ``xyz`` (read-only (3,) array, reference frame, m; for a moving target
+    its position at t = 0), ``kind``, and for a moving target its ``trajectory`` (the callable or
+    the (t, xyz) samples). ``at(t)`` gives the position at any time(s)."""
 
     name: str
-    xyz: np.ndarray
+    xyz: Union[np.ndarray, Callable, Tuple]
     kind: str = "prism"
+    trajectory: Union[None, Callable, Tuple[np.ndarray, np.ndarray]] = dataclasses.field(default=None, init=False)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"a target name must be a non-empty string, got {self.name!r}")
-        object.__setattr__(self, "xyz", _point(self.xyz, f"target {self.name!r}"))
+        what = f"target {self.name!r}"
+        if callable(self.xyz):
+            object.__setattr__(self, "trajectory", self.xyz)
+            object.__setattr__(self, "xyz", self._call(0.0))
+        elif _is_sampled(self.xyz):
+            samples = _sampled(self.xyz, what)
+            object.__setattr__(self, "trajectory", samples)
+            object.__setattr__(self, "xyz", _point(self._interpolate(np.float64(0.0)), what))
+        else:
+            object.__setattr__(self, "xyz", _point(self.xyz, what))
         if self.kind not in TARGET_KINDS:
             raise ValueError(
                 f"target {self.name!r}: kind must be one of {', '.join(map(repr, TARGET_KINDS))}, got {self.kind!r}"
             )
 
+    @property
+    def moving(self) -> bool:
+        return self.trajectory is not None
+
+    def _call(self, t: float) -> np.ndarray:
+        try:
+            value = self.trajectory(t)
+        except Exception as exc:  # the user's function: say whose it is
+            raise ValueError(f"the trajectory of target {self.name!r} failed at t = {t!r} s: {exc}") from exc
+        return _point(value, f"target {self.name!r} at t = {t!r} s")
+
+    def _interpolate(self, t: np.ndarray) -> np.ndarray:
+        ts, xyz = self.trajectory
+        return np.stack([np.interp(t, ts, xyz[:, i]) for i in range(3)], axis=-1)
+
+    def at(self, t) -> np.ndarray:
+        """The position (m) at time `t` (s): (3,) for a number, (N, 3) for N times."""
+        t_arr = np.asarray(t, dtype=float)
+        if t_arr.ndim > 1 or not np.all(np.isfinite(t_arr)):
+            raise ValueError(f"t must be a finite time or a 1-d array of times (s), got shape {t_arr.shape}")
+        if self.trajectory is None:
+            return self.xyz.copy() if t_arr.ndim == 0 else np.tile(self.xyz, (t_arr.size, 1))
+        if not callable(self.trajectory):
+            return self._interpolate(t_arr)
+        if t_arr.ndim == 0:
+            return self._call(float(t_arr))
+        try:  # a vectorised trajectory answers all times at once
+            batch = np.asarray(self.trajectory(t_arr), dtype=float)
+            if batch.shape == (t_arr.size, 3) and np.all(np.isfinite(batch)):
+                return batch
+        except Exception:  # noqa: BLE001 - not vectorised: fall back to one call per time
+            pass
+        return np.array([self._call(x) for x in t_arr.tolist()]).reshape(t_arr.size, 3)
+
     def __eq__(self, other) -> bool:
         if not isinstance(other, Target):
             return NotImplemented
-        return self.name == other.name and self.kind == other.kind and bool(np.array_equal(self.xyz, other.xyz))
+        if self.name != other.name or self.kind != other.kind or not np.array_equal(self.xyz, other.xyz):
+            return False
+        a, b = self.trajectory, other.trajectory
+        if a is None or b is None or callable(a) or callable(b):
+            return a is b
+        return bool(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]))
 
     def __hash__(self) -> int:
         return hash((self.name, self.kind, tuple(self.xyz.tolist())))
@@ -93,7 +171,8 @@ class Scene:
     # -- building -----------------------------------------------------------------------------
 
     def add(self, name: str, xyz, kind: str = "prism") -> Target:
-        """Add target `name` at `xyz` (m, reference frame); names are unique."""
+        """Add target `name` at `xyz` (m, reference frame), or on a trajectory (a callable of t or
+        samples (t, xyz), module docstring); names are unique."""
         return self._insert(Target(name, xyz, kind))
 
     def _insert(self, target: Target) -> Target:
@@ -176,13 +255,19 @@ class Scene:
     def kinds(self) -> Tuple[str, ...]:
         return tuple(t.kind for t in self._targets.values())
 
-    def resolve(self, target) -> Tuple[Optional[str], np.ndarray]:
-        """(name, xyz) of a target name in this scene, or (None, xyz) of a 3-vector point."""
+    def coordinates_at(self, t: float) -> np.ndarray:
+        """(N, 3) positions of the targets at time `t` (s), moving ones where their trajectories are."""
+        if not self._targets:
+            return np.zeros((0, 3))
+        return np.array([x.at(float(t)) if x.moving else x.xyz for x in self._targets.values()])
+
+    def resolve(self, target, t: float = 0.0) -> Tuple[Optional[str], np.ndarray]:
+        """(name, xyz at time `t`) of a target name in this scene or a `Target`, or (None, xyz) of a
+        3-vector point."""
         if isinstance(target, str):
-            t = self[target]
-            return t.name, t.xyz
+            target = self[target]
         if isinstance(target, Target):
-            return target.name, target.xyz
+            return target.name, (target.at(float(t)) if target.moving else target.xyz)
         return None, _point(target, "target")
 
     # -- misc ---------------------------------------------------------------------------------

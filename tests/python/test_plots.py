@@ -42,3 +42,18 @@ def test_figures_are_png_and_not_overwritten(plt300, tmp_path):
         with pytest.raises(FileExistsError, match="overwrite=True"):
             plot_residual_history({"run": [1.0]}, path)
     plot_residual_history({"run": [1.0]}, paths[1], overwrite=True)
+
+
+def test_tracking_plot_is_png_and_not_overwritten(tmp_path):
+    from rtsceres.plots import plot_tracking
+    from rtsceres.tracking import LockOn, track
+
+    scene = rtsceres.Scene()
+    scene.add("prism", lambda t: np.array([50.0 * np.sin(0.5 * t), 50.0 * np.cos(0.5 * t), 1.0]))
+    stream = track(rtsceres.VirtualRTS.preset("ideal", scene=scene), "prism", 3.0, 10.0, lock=LockOn(prediction_time=0.5))
+    assert not stream.locked.all()  # 0.5 rad/s outruns the lock mode: the plot shades the loss
+    path = plot_tracking(stream, str(tmp_path / "track.png"))
+    with open(path, "rb") as f:
+        assert f.read(8) == PNG_MAGIC
+    with pytest.raises(FileExistsError):
+        plot_tracking(stream, path)
