@@ -48,12 +48,15 @@ from rtsceres._core import (
     set_pose_kernel,
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
+from rtsceres.axis_dynamics import AxisDynamics
+from rtsceres.clock import RealTimeClock, VirtualClock
 from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
+from rtsceres.measurement_timing import EDM_MODES, EDMMode, MeasurementTiming
 from rtsceres.model_rts import ModelRTS
 from rtsceres.model_io import from_json, load_model, save_model, to_json
 from rtsceres.noise import GaussianNoise, NoiseModel
@@ -62,6 +65,7 @@ from rtsceres.recording import Recording
 from rtsceres.scene import Scene, Target
 from rtsceres.simplify import simplify
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
+from rtsceres.tracking import LockOn, TrackingStream, track
 from rtsceres.urdf import save_urdf, to_urdf
 from rtsceres.virtual_kinematics import CameraMount
 from rtsceres.virtual_rts import VirtualRTS
@@ -70,6 +74,15 @@ from rtsceres import zoom  # noqa: E402  (zoom levels: record_zooms, extract_zoo
 __version__ = "0.1.0"
 
 __all__ = [
+    "AxisDynamics",
+    "EDMMode",
+    "EDM_MODES",
+    "LockOn",
+    "MeasurementTiming",
+    "RealTimeClock",
+    "TrackingStream",
+    "VirtualClock",
+    "track",
     "CameraIntrinsics",
     "CameraMount",
     "Circle2D",

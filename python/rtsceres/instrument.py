@@ -11,6 +11,14 @@ target (a scene name or a point) in the current face and reports Hz, V and the s
 (`Measurement`), and ``image_points()`` the pixels of the scene's targets seen by the camera
 (`ImagePoints`).
 
+Time (`rtsceres.instrument_time`): every instrument has a clock, ``time`` (s). With axis
+``dynamics`` ``turn_to``, ``change_face`` and ``measure`` take the seconds the motors need
+(``turn_to`` returns them), ``pointing`` is where the axes are at ``time`` (also while they
+move), and ``set_velocity`` / ``stop`` / ``wait`` drive the axes at commanded speeds; with
+``timing`` a distance measurement takes its EDM mode's duration and ``image_points`` waits for the
+camera's next frame. Measurements and images carry their time stamp. Without either, everything
+is instantaneous as on a static simulator (the clock moves only by ``wait`` and tracking).
+
 Faces: face I has V = theta in [0, pi), face II in [pi, 2 pi) (``turn_to`` sets the face from
 theta; `face_of`). ``change_face()`` turns to `other_face`: (phi + pi, 2 pi - theta) mod 2 pi
 (Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same modulo 2 pi); on an
@@ -39,6 +47,7 @@ import numpy as np
 
 from rtsceres._core import CameraIntrinsics
 from rtsceres._validation import angles, as_array, broadcast, is_integer, scalar_angle, wrap
+from rtsceres.instrument_time import InstrumentTime
 from rtsceres.noise import NoiseModel
 from rtsceres.scene import Scene
 
@@ -49,7 +58,8 @@ class Measurement(NamedTuple):
     """What an instrument reports after turning to a target (like GeoCOM's distance-and-angle
     measurement): the controls hz = phi and v = theta (rad, [0, 2 pi), with the encoder error if
     noise is on), the slope distance (m) from the EDM origin along the ray (with the EDM error),
-    the face (1 or 2) and the target's scene name (None for a bare point).
+    the face (1 or 2), the target's scene name (None for a bare point) and the time (s, the
+    instrument's clock when the angles were read, at the end of the measurement).
     ``measure_edm(hz, v, slope_distance)`` is the target (noise off)."""
 
     hz: float
@@ -57,15 +67,18 @@ class Measurement(NamedTuple):
     slope_distance: float
     face: int
     target: Optional[str] = None
+    time: float = 0.0
 
 
 class ImagePoints(NamedTuple):
     """The scene's targets visible in the camera: their names, pixels (K, 2) (u, v; with pixel
-    noise if on) and ray lengths (K,) from the camera centre, in scene order."""
+    noise if on) and ray lengths (K,) from the camera centre, in scene order; the frame's
+    exposure time (s)."""
 
     names: Tuple[str, ...]
     uv: np.ndarray
     distance: np.ndarray
+    time: float = 0.0
 
 
 def other_face(phi, theta):
@@ -101,9 +114,10 @@ class _InstrumentAPI:
     """The device API with its noise, pointing state, faces, targets of a scene, measure and
     image_points (see the module docstring); subclasses supply the noise-free kinematics."""
 
-    def _init_instrument(self, scene: Optional[Scene]) -> None:
+    def _init_instrument(self, scene: Optional[Scene], *, dynamics=None, timing=None, clock=None) -> None:
         self.scene = Scene() if scene is None else scene
         self._phi, self._theta, self._face = 0.0, 0.5 * math.pi, 1
+        self._time = InstrumentTime(self._phi, self._theta, dynamics=dynamics, timing=timing, clock=clock)
 
     # -- noise ---------------------------------------------------------------------------------
 
@@ -234,55 +248,128 @@ class _InstrumentAPI:
     @property
     def pointing(self) -> Tuple[float, float]:
         """The current controls (phi, theta) in [0, 2 pi) (noise-free: where the motors are)."""
-        return self._phi, self._theta
+        moving = self._time.pointing()
+        if moving is None:
+            return self._phi, self._theta
+        return float(wrap(moving[0])), float(wrap(moving[1]))
+
+    # -- time ----------------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        """The instrument's clock (s)."""
+        return self._time.now
+
+    @property
+    def clock(self):
+        """The `rtsceres.clock` clock (virtual unless made real-time)."""
+        return self._time.clock
+
+    @property
+    def dynamics(self):
+        """The (Hz, V) `AxisDynamics`, or None (positioning takes no time)."""
+        return self._time.dynamics
+
+    @property
+    def timing(self):
+        """The `MeasurementTiming`, or None (measurements take no time)."""
+        return self._time.timing
+
+    @property
+    def speeds(self) -> Tuple[float, float]:
+        """The axes' speeds now (rad/s)."""
+        return self._time.speeds()
+
+    def wait(self, seconds) -> float:
+        """Let `seconds` of instrument time pass (moving axes move on); returns the new time."""
+        return self._time.wait(seconds)
+
+    def set_velocity(self, hz_speed, v_speed) -> None:
+        """Velocity control: from now on the axes head for these speeds (rad/s, clamped to the
+        axes' limits) at their maximum acceleration; read ``pointing`` as time passes (``wait``).
+        Needs axis dynamics."""
+        self._time.set_velocity(hz_speed, v_speed)
+        self._sync_pointing()
+
+    def stop(self) -> float:
+        """Brake the axes to rest; returns the seconds it took (the clock moves on by them)."""
+        seconds = self._time.stop()
+        self._sync_pointing()
+        return seconds
+
+    def _sync_pointing(self) -> None:
+        moving = self._time.pointing()
+        if moving is not None:
+            self._phi, self._theta = float(wrap(moving[0])), float(wrap(moving[1]))
+            self._face = 1 if self._theta < math.pi else 2
+
+    def _end_tracking(self, t: float, phi: float, theta: float) -> None:
+        """After `rtsceres.track`: the clock at `t`, the axes at rest at (phi, theta)."""
+        self._time.place(t, phi, theta)
+        self._phi, self._theta = float(wrap(phi)), float(wrap(theta))
 
     @property
     def face(self) -> int:
         """The current face: 1 (face I) or 2 (face II)."""
         return self._face
 
-    def turn_to(self, phi, theta) -> None:
+    def turn_to(self, phi, theta) -> float:
         """Turn to the controls (phi, theta) (rad); the face follows theta: I for theta in [0, pi)
-        (mod 2 pi), II otherwise."""
+        (mod 2 pi), II otherwise. Returns the seconds the positioning took (0 without axis
+        dynamics); the clock moves on by them."""
         phi = float(wrap(scalar_angle(phi, "phi")))
         theta = float(wrap(scalar_angle(theta, "theta")))
+        seconds = self._time.position_to(phi, theta)
         self._phi, self._theta = phi, theta
         self._face = 1 if theta < math.pi else 2
+        return seconds
 
-    def change_face(self) -> None:
-        """Turn to the other face: (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon, V' = 400 gon - V)."""
-        self._phi = float(wrap(self._phi + math.pi))
-        self._theta = float(wrap(2.0 * math.pi - self._theta))
+    def change_face(self) -> float:
+        """Turn to the other face: (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon, V' = 400 gon - V).
+        Returns the seconds it took (0 without axis dynamics)."""
+        self._sync_pointing()
+        phi, theta = float(wrap(self._phi + math.pi)), float(wrap(2.0 * math.pi - self._theta))
+        seconds = self._time.position_to(phi, theta)
+        self._phi, self._theta = phi, theta
         self._face = 2 if self._face == 1 else 1
+        return seconds
 
     def measure(self, target) -> Measurement:
         """Turn to `target` (a scene name or a reference-frame point (3,)) in the current face and
-        measure angles and distance. The pointing state becomes the aimed controls."""
-        name, xyz = self._scene.resolve(target)
+        measure angles and distance. The pointing state becomes the aimed controls. With axis
+        dynamics and timing, the turn and the distance measurement take their time; a moving
+        target is measured where it was when the measurement began (follow moving targets with
+        `rtsceres.track`)."""
+        name, xyz = self._scene.resolve(target, self._time.now)
         phi, theta, distance = self._aim(xyz.reshape(1, 3), self._face)
+        self._time.position_to(float(phi[0]), float(theta[0]))
+        self._time.wait(self._time.edm_duration())
         self._phi, self._theta = float(phi[0]), float(theta[0])
         hz, v, distance = self._measurement_noise(phi, theta, distance)
-        return Measurement(float(wrap(hz[0])), float(wrap(v[0])), float(distance[0]), self._face, name)
+        return Measurement(float(wrap(hz[0])), float(wrap(v[0])), float(distance[0]), self._face, name,
+                           self._time.now)
 
     def image_points(self, phi=None, theta=None) -> ImagePoints:
         """Pixels of the scene's targets visible in the camera at (phi, theta) (default: the current
         pointing): in front of the camera and inside the image [-0.5, W - 0.5] x [-0.5, H - 0.5].
-        With noise, the pointing (one error pair) and the pixels are perturbed."""
+        With noise, the pointing (one error pair) and the pixels are perturbed. With timing, the
+        image is the camera's next frame (the clock moves on to its exposure time, its stamp)."""
         if (phi is None) != (theta is None):
             raise ValueError("pass both phi and theta, or neither for the current pointing")
+        exposure = self._time.next_frame()
         if phi is None:
-            phi, theta = self._phi, self._theta
+            phi, theta = self.pointing
         phi, theta = scalar_angle(phi, "phi"), scalar_angle(theta, "theta")
-        names, points = self._scene.names, self._scene.coordinates
+        names, points = self._scene.names, self._scene.coordinates_at(exposure)
         if not names:
-            return ImagePoints((), np.zeros((0, 2)), np.zeros(0))
+            return ImagePoints((), np.zeros((0, 2)), np.zeros(0), exposure)
         phi_n, theta_n = self._pointing_noise(np.float64(phi), np.float64(theta))
         uv, distance, visible = self._project(float(phi_n), float(theta_n), points)
         uv, distance = uv[visible], distance[visible]
         nm = self._noise_model
         if nm is not None and nm.pixel > 0.0:
             uv = uv + self._rng.normal(0.0, nm.pixel, size=uv.shape)
-        return ImagePoints(tuple(n for n, ok in zip(names, visible) if ok), uv, distance)
+        return ImagePoints(tuple(n for n, ok in zip(names, visible) if ok), uv, distance, exposure)
 
     # -- copies --------------------------------------------------------------------------------
 
@@ -302,6 +389,7 @@ class _InstrumentAPI:
         other.__dict__.update(self.__dict__)
         other._rng = copy.deepcopy(self._rng)
         other._scene = self._scene.copy()
+        other._time = self._time.copy()
         self._copy_own_state(other)
         return other
 

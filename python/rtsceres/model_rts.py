@@ -26,7 +26,8 @@ class ModelRTS(_InstrumentAPI):
     model: the kinematic model (copied); edm_tool / cam_tool: its tool names (the camera tool needs
     intrinsics for ``backproject`` / ``image_points`` / ``camera``; "cam@zoom3" selects a zoom
     level of a model with zoom tools); noise: `GaussianNoise`, `NoiseModel`, "survey" or None, with
-    the same meaning as for `VirtualRTS`; scene: `Scene` (default empty).
+    the same meaning as for `VirtualRTS`; scene: `Scene` (default empty); dynamics, timing,
+    clock: time in the simulator, as for `VirtualRTS`.
     """
 
     def __init__(
@@ -38,6 +39,9 @@ class ModelRTS(_InstrumentAPI):
         edm_tool: str = "edm",
         cam_tool: str = "cam",
         name: str = "model",
+        dynamics=None,
+        timing=None,
+        clock=None,
     ):
         if not isinstance(model, KinematicModel):
             raise ValueError(f"model must be an rtsceres.KinematicModel, got {type(model).__name__}")
@@ -50,7 +54,7 @@ class ModelRTS(_InstrumentAPI):
         self._set_noise(noise)
         self._name = str(name)
         self.reset_noise()
-        self._init_instrument(scene)
+        self._init_instrument(scene, dynamics=dynamics, timing=timing, clock=clock)
 
     @property
     def model(self) -> KinematicModel:

@@ -315,8 +315,8 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
     are `dynamics` (an `AxisDynamics` or a (Hz, V) pair), by default the driver's own, else
     `AxisDynamics.typical()`. `edm_mode` (`rtsceres.measurement_timing.EDM_MODES`) bounds the
     rate. Readings carry the driver's noise (one seeded generator: a run is reproducible). The
-    servo rate must be a whole multiple of `rate`. The driver's clock moves on by `duration` and
-    its pointing is where the axes ended."""
+    servo rate must be a whole multiple of `rate`. The driver's clock moves on by `duration`
+    (rounded up to whole servo ticks) and its axes stop where they are then."""
     lock = LockOn() if lock is None else lock
     if not isinstance(lock, LockOn):
         raise ValueError(f"lock must be an rtsceres.tracking.LockOn, got {type(lock).__name__}")
@@ -332,19 +332,20 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
     if decimation < 1 or abs(ratio - decimation) > 1e-9 * ratio:
         raise ValueError(f"the servo rate ({lock.servo_rate:g} Hz) must be a whole multiple of the rate ({rate:g} Hz)")
     if dynamics is None:
-        dynamics = getattr(driver, "dynamics", None) or AxisDynamics.typical()
+        dynamics = driver.dynamics or AxisDynamics.typical()
     hz_dyn, v_dyn = axis_pair(dynamics)
     speed = min(lock.max_speed, hz_dyn.max_speed, v_dyn.max_speed)
     accel = min(hz_dyn.max_acceleration, v_dyn.max_acceleration)
     if lock.max_acceleration is not None:
         accel = min(accel, lock.max_acceleration)
 
-    t0 = float(getattr(driver, "time", 0.0))
+    t0 = driver.time
     h = 1.0 / lock.servo_rate
     n_samples = int(math.floor(duration * rate + 1e-9))
     if n_samples < 1:
         raise ValueError(f"duration {duration} s at {rate} Hz gives no sample; track for at least 1 / rate")
-    n_ticks = (n_samples - 1) * decimation + 1
+    # ticks to the end of the run (the last sample's tick and, the servo running on, up to t0 + duration)
+    n_ticks = max((n_samples - 1) * decimation + 1, int(math.ceil(duration * lock.servo_rate - 1e-9)))
     ticks = t0 + h * np.arange(n_ticks)
     name, _ = driver.scene.resolve(target, t0)
     if name is None:
@@ -357,7 +358,7 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
     axis_h, axis_v, states, offsets, ph, pv, uh, uv = _servo(
         phi_list, theta_list, np.abs(np.sin(target_theta)).tolist(), phi_list[0], theta_list[0], h, lock, speed, accel
     )
-    pick = slice(0, n_ticks, decimation)
+    pick = slice(0, (n_samples - 1) * decimation + 1, decimation)
     t = ticks[pick]
     axis_h, axis_v = np.asarray(axis_h)[pick], np.asarray(axis_v)[pick]
     state = np.asarray(states, dtype=np.int8)[pick]
@@ -373,7 +374,7 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
     point = np.full((t.size, 3), np.nan)
     if np.any(locked):
         point[locked] = _kinematic_model(driver).edm_point(hz[locked], v[locked], distance[locked], tool="edm")
-    _finish(driver, t0 + duration, ph, pv)
+    driver._end_tracking(t0 + n_ticks * h, ph, pv)
     return TrackingStream(
         name, t=t, phi=hz, theta=v, distance=distance, locked=locked, state=state, point=point,
         axis_phi=np.mod(axis_h, 2.0 * math.pi), axis_theta=np.mod(axis_v, 2.0 * math.pi), offset=offset,
@@ -381,11 +382,3 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
         target_xyz=xyz[pick],
     )
 
-
-def _finish(driver, t_end: float, phi: float, theta: float) -> None:
-    """Leave the driver where the run ended: its clock at `t_end`, its axes at (phi, theta)."""
-    finish = getattr(driver, "_end_tracking", None)
-    if finish is not None:
-        finish(t_end, phi, theta)
-        return
-    driver._phi, driver._theta = float(np.mod(phi, 2 * math.pi)), float(np.mod(theta, 2 * math.pi))

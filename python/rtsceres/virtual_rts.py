@@ -183,6 +183,11 @@ class VirtualRTS(_InstrumentAPI):
         a label for `repr` (presets set it).
     scene:
         a `rtsceres.scene.Scene` of targets for ``measure`` / ``image_points`` (default: empty).
+    dynamics, timing, clock:
+        time in the simulator (`rtsceres.instrument_time`): `rtsceres.AxisDynamics` of both axes
+        or a (Hz, V) pair (default None: positioning takes no time), `rtsceres.MeasurementTiming`
+        (default None: measurements take no time), and the clock (default: a new virtual clock;
+        "real-time" or a `rtsceres.RealTimeClock` to pace the simulation by the wall clock).
     """
 
     def __init__(
@@ -209,6 +214,9 @@ class VirtualRTS(_InstrumentAPI):
         camera_offset=None,
         camera_rotation=None,
         zooms=None,
+        dynamics=None,
+        timing=None,
+        clock=None,
     ):
         def conflict(physical, errors):
             raise ValueError(
@@ -304,7 +312,7 @@ class VirtualRTS(_InstrumentAPI):
         self._set_noise(noise)
         self._name = str(name)
         self.reset_noise()
-        self._init_instrument(scene)
+        self._init_instrument(scene, dynamics=dynamics, timing=timing, clock=clock)
 
     def _mount(self, mount: "CameraMount", camera0: Optional[np.ndarray] = None) -> np.ndarray:
         """The camera pose at phi = theta = 0 of a mount (relative to the telescope frame, or to
@@ -355,11 +363,12 @@ class VirtualRTS(_InstrumentAPI):
     # -- constructors ------------------------------------------------------------------------
 
     @classmethod
-    def preset(cls, name: str, *, noise=None, scene: Optional[Scene] = None, zooms=None) -> "VirtualRTS":
+    def preset(cls, name: str, *, noise=None, scene: Optional[Scene] = None, zooms=None, dynamics=None,
+               timing=None, clock=None) -> "VirtualRTS":
         """A named instrument: one of `PRESETS`, noise-free unless `noise` is given, with one
         camera unless `zooms` is given: an integer k (1 .. 7) for the first k zoom levels of
         `survey_zooms` (the paper's device has seven; zoom 1 is the preset's own camera), or a list
-        as for the constructor.
+        as for the constructor; `dynamics`, `timing`, `clock` as for the constructor.
 
         "ideal": both tools exactly spherical (eq. 90/91): axes z and x through the origin, tool
             poses identity; camera 1280 x 960 px, f = 2600 px, c = (639.5, 479.5).
@@ -391,14 +400,15 @@ class VirtualRTS(_InstrumentAPI):
         """
         if zooms is not None and not isinstance(zooms, (list, tuple)):
             zooms = survey_zooms(zooms)
+        timed = dict(dynamics=dynamics, timing=timing, clock=clock)
         if name == "ideal":
-            drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms)
+            drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms, **timed)
         elif name == "plt300":
             R = rotation_from_vector([0.0, -0.4e-3, 0.0]) @ rotation_from_vector([0.12e-3, 0.0, 0.0])
             drv = cls(cam_pose0=pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene,
-                      zooms=zooms)
+                      zooms=zooms, **timed)
         elif name == "survey":
-            drv = cls(**SURVEY_ERRORS, name="survey", noise=noise, scene=scene, zooms=zooms)
+            drv = cls(**SURVEY_ERRORS, name="survey", noise=noise, scene=scene, zooms=zooms, **timed)
         else:
             raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")
         return drv
