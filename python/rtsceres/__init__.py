@@ -54,6 +54,7 @@ from rtsceres.dh_export import dh_table_csv, dh_table_markdown, save_dh_table
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
+from rtsceres.instrument_body import InstrumentBody
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
 from rtsceres.measurement_timing import EDM_MODES, EDMMode, MeasurementTiming
@@ -92,6 +93,7 @@ __all__ = [
     "ExtractionResult",
     "GaussianNoise",
     "ImagePoints",
+    "InstrumentBody",
     "InstrumentErrors",
     "KinematicModel",
     "LineConstellation",
