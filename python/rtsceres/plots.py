@@ -146,6 +146,10 @@ def plot_model_frames(model, path: str, *, phi: float = 0.5, theta: float = 1.2,
     return path
 
 
+# Tracking errors below this (arc seconds; noise-free runs reach zero) are drawn at it.
+TRACKING_ERROR_FLOOR = 1e-3
+
+
 def plot_tracking(stream, path: str, *, overwrite: bool = False, title: str | None = None) -> str:
     """A tracking run: the target's path seen from above with the measured points, Hz and V of
     the target and of the axes over time, and the tracking error (the prism's angle from the line
@@ -177,10 +181,14 @@ def plot_tracking(stream, path: str, *, overwrite: bool = False, title: str | No
     ax_angles.set_title("pointing", fontsize=10)
 
     ax_err = fig.add_subplot(grid[1, 1], sharex=ax_angles)
-    ax_err.plot(t, np.degrees(stream.offset) * 3600.0, color="k", linewidth=1.0, label="tracking error")
-    ymax = max(float(np.degrees(stream.offset.max()) * 3600.0) if len(stream) else 1.0, 1e-6)
+    # a logarithmic scale: the locked error (arc seconds) and a lost prism (degrees) both show
+    arcsec = np.maximum(np.degrees(stream.offset) * 3600.0, TRACKING_ERROR_FLOOR)
+    ax_err.semilogy(t, arcsec, color="k", linewidth=1.0, label="tracking error")
+    ax_err.axhline(np.degrees(0.5 * stream.field_of_view) * 3600.0, color="0.5", linestyle=":",
+                   linewidth=1.0, label="edge of the ATR field of view")
     for state, colour, label in ((PREDICTING, "tab:orange", "predicting"), (LOST, "tab:red", "lost")):
-        ax_err.fill_between(t, 0.0, ymax, where=stream.state == state, color=colour, alpha=0.2, step="mid", label=label)
+        ax_err.fill_between(t, 0.0, 1.0, where=stream.state == state, color=colour, alpha=0.2, step="mid",
+                            transform=ax_err.get_xaxis_transform(), label=label)
     locked_share = float(np.mean(stream.state == LOCKED)) if len(stream) else 0.0
     ax_err.set_xlabel("time [s]")
     ax_err.set_ylabel("error [arcsec]")

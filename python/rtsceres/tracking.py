@@ -130,14 +130,16 @@ class TrackingStream:
     measured point, F_EDM of the readings; NaN unless locked), ``axis_phi``, ``axis_theta``
     (where the axes are, noise-free), ``offset`` (the prism's angle from the line of sight, rad),
     ``target_phi``, ``target_theta`` (the controls that aim exactly at the prism) and
-    ``target_xyz`` (N, 3) (the prism's true position). Plus ``target`` (its name).
+    ``target_xyz`` (N, 3) (the prism's true position). Plus ``target`` (its name) and
+    ``field_of_view`` (rad, the ATR's full angle the lock was held within).
 
     ``save(path)`` writes ``.npz`` or ``.csv`` (by suffix; one column per `STREAM_FIELDS`);
     ``TrackingStream.load(path)`` reads either back exactly.
     """
 
-    def __init__(self, target: str, **arrays):
+    def __init__(self, target: str, *, field_of_view: float = math.radians(1.5), **arrays):
         self.target = str(target)
+        self.field_of_view = float(field_of_view)
         n = np.asarray(arrays["t"]).shape[0]
         for name in STREAM_FIELDS:
             if name in ("x", "y", "z", "target_x", "target_y", "target_z"):
@@ -193,9 +195,10 @@ class TrackingStream:
         tmp = os.path.join(directory, f".{os.path.basename(path)}.tmp{os.getpid()}")
         with open(tmp, "wb") as f:
             if suffix == ".npz":
-                np.savez(f, target=np.array(self.target), **cols)
+                np.savez(f, target=np.array(self.target), field_of_view=np.array(self.field_of_view), **cols)
             else:
-                header = [f"# rtsceres tracking stream, format version: 1", f"# target: {self.target}"]
+                header = ["# rtsceres tracking stream, format version: 1", f"# target: {self.target}",
+                          f"# field_of_view: {self.field_of_view!r}"]
                 header += [f"# {k}: {u}" for k, u in STREAM_FIELDS.items()]
                 f.write(("\n".join(header) + "\n" + ",".join(cols) + "\n").encode())
                 table = np.column_stack([cols[k].astype(float) for k in cols])
@@ -211,13 +214,15 @@ class TrackingStream:
         if path.lower().endswith(".npz"):
             with np.load(path) as z:
                 cols = {k: z[k] for k in STREAM_FIELDS}
-                target = str(z["target"])
+                target, fov = str(z["target"]), float(z["field_of_view"])
         else:
-            target = None
+            target, fov = None, math.radians(1.5)
             with open(path) as f:
                 for line in f:
                     if line.startswith("# target: "):
                         target = line[len("# target: "):].rstrip("\n")
+                    if line.startswith("# field_of_view: "):
+                        fov = float(line[len("# field_of_view: "):])
                     if not line.startswith("#"):
                         names = line.strip().split(",")
                         break
@@ -228,7 +233,7 @@ class TrackingStream:
         point = np.column_stack([cols.pop("x"), cols.pop("y"), cols.pop("z")])
         target_xyz = np.column_stack([cols.pop("target_x"), cols.pop("target_y"), cols.pop("target_z")])
         cols["locked"] = np.asarray(cols["locked"]).astype(bool)
-        return cls(target, point=point, target_xyz=target_xyz, **cols)
+        return cls(target, field_of_view=fov, point=point, target_xyz=target_xyz, **cols)
 
     def __repr__(self) -> str:
         lost = self.lost_at
@@ -376,7 +381,7 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
         point[locked] = _kinematic_model(driver).edm_point(hz[locked], v[locked], distance[locked], tool="edm")
     driver._end_tracking(t0 + n_ticks * h, ph, pv)
     return TrackingStream(
-        name, t=t, phi=hz, theta=v, distance=distance, locked=locked, state=state, point=point,
+        name, field_of_view=lock.field_of_view, t=t, phi=hz, theta=v, distance=distance, locked=locked, state=state, point=point,
         axis_phi=np.mod(axis_h, 2.0 * math.pi), axis_theta=np.mod(axis_v, 2.0 * math.pi), offset=offset,
         target_phi=np.mod(target_phi, 2.0 * math.pi), target_theta=np.mod(target_theta, 2.0 * math.pi),
         target_xyz=xyz[pick],

@@ -123,6 +123,7 @@ def test_stream_files_round_trip_and_are_not_replaced(tmp_path):
         path = stream.save(tmp_path / f"run{suffix}")
         back = TrackingStream.load(path)
         assert back.target == "prism" and len(back) == len(stream)
+        assert back.field_of_view == stream.field_of_view == LockOn().field_of_view
         for name, value in stream.columns().items():
             assert np.array_equal(value, back.columns()[name], equal_nan=True), (suffix, name)
         with pytest.raises(FileExistsError):
