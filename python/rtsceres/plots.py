@@ -195,6 +195,6 @@ def plot_tracking(stream, path: str, *, overwrite: bool = False, title: str | No
     ax_err.legend(fontsize=8)
     ax_err.set_title(f"tracking error ({100.0 * locked_share:.1f} % of samples locked)", fontsize=10)
     fig.suptitle(title or f"tracking of {stream.target!r}: {len(stream)} samples")
-    fig.savefig(path, dpi=110)
+    path = save_figure(fig, path, overwrite=overwrite, dpi=110)
     plt.close(fig)
     return path

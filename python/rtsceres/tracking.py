@@ -44,6 +44,7 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from rtsceres.atomic_files import atomic_open
 from rtsceres.axis_dynamics import AxisDynamics, axis_pair
 from rtsceres.measurement_timing import EDM_MODES
 
@@ -188,12 +189,8 @@ class TrackingStream:
         suffix = os.path.splitext(path)[1].lower()
         if suffix not in (".npz", ".csv"):
             raise ValueError(f"a tracking stream is saved as .npz or .csv, got {path!r}")
-        if os.path.exists(path) and not overwrite:
-            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
         cols = self.columns()
-        directory = os.path.dirname(os.path.abspath(path))
-        tmp = os.path.join(directory, f".{os.path.basename(path)}.tmp{os.getpid()}")
-        with open(tmp, "wb") as f:
+        with atomic_open(path, overwrite=overwrite, binary=True, what="tracking stream") as f:
             if suffix == ".npz":
                 np.savez(f, target=np.array(self.target), field_of_view=np.array(self.field_of_view), **cols)
             else:
@@ -203,9 +200,6 @@ class TrackingStream:
                 f.write(("\n".join(header) + "\n" + ",".join(cols) + "\n").encode())
                 table = np.column_stack([cols[k].astype(float) for k in cols])
                 np.savetxt(f, table, delimiter=",", fmt="%.17g")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
         return path
 
     @classmethod
