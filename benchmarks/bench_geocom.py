@@ -1,0 +1,189 @@
+"""GeoCOM server speed: requests/s and latency of TMC_GetSimpleMea over localhost TCP.
+
+Run: .venv/bin/python benchmarks/bench_geocom.py [--requests 20000] [--repeats 5]
+
+The server (`rtsceres.GeoComServer` on the plt300 preset, a prism in the beam, a distance
+measured with TMC_DoMeasure so that every reply carries Hz, V and the slope distance) runs in its
+own process; clients send one request and wait for its reply before the next, as GeoCOM clients
+do. Measured:
+- one client on one connection: requests/s (median over repeats) and p50 / p99 latency;
+- ten concurrent clients (ten processes, one connection each): total requests/s and latency;
+- baseline, same run: a trivial TCP server that answers every line with a fixed reply of the same
+  length (the transport and client floor); the ratio says what the GeoCOM work costs on top;
+- geocompy as the client (one connection): what a geocompy user sees.
+Goal: >= 5000 requests/s on one connection, p99 < 2 ms (a real instrument takes 10 ms to seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import platform
+import socket
+import socketserver
+import statistics
+import threading
+import time
+
+import numpy as np
+
+REQUEST = b"%R1Q,2108,1:0,1\r\n"
+
+
+def _geocom_server(conn) -> None:
+    import rtsceres
+    from rtsceres.geocom import GeoComServer
+
+    scene = rtsceres.Scene()
+    scene.add("P1", (0.0, 40.0, 0.0))
+    rts = rtsceres.VirtualRTS.preset("plt300", scene=scene)
+    with GeoComServer(rts, port=0) as server:
+        s = socket.create_connection(("127.0.0.1", server.port))
+        s.sendall(b"%R1Q,9027,1:0.0,1.5707963267948966,0,1,0\r\n%R1Q,2008,2:1,1\r\n")  # ATR onto P1, measure
+        data = b""
+        while data.count(b"\r\n") < 2:
+            data += s.recv(4096)
+        s.close()
+        conn.send(server.port)
+        conn.recv()  # wait for the end
+
+
+def _echo_server(conn, reply: bytes) -> None:
+    class Handler(socketserver.BaseRequestHandler):
+        def handle(self):
+            self.request.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            pending = b""
+            while True:
+                data = self.request.recv(65536)
+                if not data:
+                    return
+                pending += data
+                n = pending.count(b"\n")
+                if n:
+                    pending = pending[pending.rindex(b"\n") + 1:]
+                    self.request.sendall(reply * n)
+
+    class Server(socketserver.ThreadingTCPServer):
+        daemon_threads = True
+        allow_reuse_address = True
+
+    with Server(("127.0.0.1", 0), Handler) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        conn.send(server.server_address[1])
+        conn.recv()
+
+
+def _client(port: int, n: int, out=None):
+    s = socket.create_connection(("127.0.0.1", port))
+    s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    latencies = np.empty(n)
+    clock = time.perf_counter
+    for k in range(n):
+        t = clock()
+        s.sendall(REQUEST)
+        data = s.recv(4096)
+        while not data.endswith(b"\r\n"):
+            data += s.recv(4096)
+        latencies[k] = clock() - t
+    s.close()
+    if out is not None:
+        out.send(latencies)
+    return latencies
+
+
+def _concurrent(port: int, clients: int, n: int):
+    pipes, procs = [], []
+    start = time.perf_counter()
+    for _ in range(clients):
+        a, b = mp.Pipe()
+        p = mp.Process(target=_client, args=(port, n, b))
+        p.start()
+        pipes.append(a)
+        procs.append(p)
+    latencies = np.concatenate([a.recv() for a in pipes])
+    wall = time.perf_counter() - start
+    for p in procs:
+        p.join()
+    return clients * n / wall, latencies
+
+
+def _start(target, *args):
+    a, b = mp.Pipe()
+    p = mp.Process(target=target, args=(b, *args), daemon=True)
+    p.start()
+    return p, a, a.recv()
+
+
+def _stats(label: str, rates, latencies) -> None:
+    rate = statistics.median(rates)
+    p50, p99 = np.percentile(latencies, [50, 99]) * 1e3
+    print(f"  {label:38s} {rate:9.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--requests", type=int, default=20000, help="requests per client and repeat")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}, {platform.system()} {platform.release()}, "
+          f"load average {os.getloadavg()[0]:.1f} (other processes on the cores lengthen the tail)")
+    print(f"{args.requests} requests per client, median of {args.repeats} repeats, TMC_GetSimpleMea\n")
+
+    server, stop, port = _start(_geocom_server)
+    probe = socket.create_connection(("127.0.0.1", port))
+    probe.sendall(REQUEST)
+    reply = probe.recv(4096)
+    probe.close()
+    print(f"reply: {reply!r}\n")
+    echo, echo_stop, echo_port = _start(_echo_server, reply)
+
+    results = {}
+    for label, p in (("rtsceres GeoComServer", port), ("baseline: fixed-reply TCP server", echo_port)):
+        rates, lat = [], []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            latencies = _client(p, args.requests)
+            rates.append(args.requests / (time.perf_counter() - t))
+            lat.append(latencies)
+        results[label] = statistics.median(rates)
+        _stats(f"{label}, 1 client", rates, np.concatenate(lat))
+    print(f"  GeoCOM work on top of the transport: {results['baseline: fixed-reply TCP server'] / results['rtsceres GeoComServer']:.2f}x the baseline's time per request\n")
+
+    for label, p in (("rtsceres GeoComServer", port), ("baseline: fixed-reply TCP server", echo_port)):
+        rates, lat = [], []
+        for _ in range(args.repeats):
+            rate, latencies = _concurrent(p, 10, args.requests // 10)
+            rates.append(rate)
+            lat.append(latencies)
+        _stats(f"{label}, 10 clients", rates, np.concatenate(lat))
+
+    try:
+        from geocompy.communication import open_socket
+        from geocompy.geo import GeoCom
+    except ImportError:
+        print("\n(geocompy not installed: pip install rtsceres[geocom] for the client-side number)")
+    else:
+        with open_socket("127.0.0.1", port, "tcp", timeout=5) as conn:
+            tps = GeoCom(conn)
+            n = max(args.requests // 4, 100)
+            rates, lat = [], []
+            for _ in range(args.repeats):
+                latencies = np.empty(n)
+                t0 = time.perf_counter()
+                for k in range(n):
+                    t = time.perf_counter()
+                    tps.tmc.get_simple_measurement()
+                    latencies[k] = time.perf_counter() - t
+                rates.append(n / (time.perf_counter() - t0))
+                lat.append(latencies)
+            print()
+            _stats("geocompy client, 1 connection", rates, np.concatenate(lat))
+    for conn, proc in ((stop, server), (echo_stop, echo)):
+        conn.send(None)
+        proc.join(5)
+
+
+if __name__ == "__main__":
+    main()
