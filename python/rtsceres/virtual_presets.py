@@ -44,7 +44,7 @@ SURVEY_ERRORS = types.MappingProxyType(dict(
 ))
 
 #: The reading errors the "imaging" preset adds to SURVEY_ERRORS, read-only: the telescope
-#: camera's lens (f = 2600 px: at most ~4 px in the image corners), encoder errors of a 1"
+#: camera's lens (f = 2600 px: about 1 px in the image corners), encoder errors of a 1"
 #: instrument (eccentricity and a second harmonic, arc seconds), an EDM frequency error of 3 ppm
 #: and a 0.4 mm cyclic error over a 1.5 m unit length.
 IMAGING_ERRORS = types.MappingProxyType(dict(

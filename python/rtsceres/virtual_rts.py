@@ -208,6 +208,11 @@ class VirtualRTS(_InstrumentAPI):
         a label for `repr` (presets set it).
     scene:
         a `rtsceres.scene.Scene` of targets for ``measure`` / ``image_points`` (default: empty).
+    dynamics, timing, clock:
+        time in the simulator (`rtsceres.instrument_time`): `rtsceres.AxisDynamics` of both axes
+        or a (Hz, V) pair (default None: positioning takes no time), `rtsceres.MeasurementTiming`
+        (default None: measurements take no time), and the clock (default: a new virtual clock;
+        "real-time" or a `rtsceres.RealTimeClock` to pace the simulation by the wall clock).
     """
 
     def __init__(
@@ -239,6 +244,9 @@ class VirtualRTS(_InstrumentAPI):
         v_encoder=None,
         edm_scale_ppm: Optional[float] = None,
         edm_cyclic=None,
+        dynamics=None,
+        timing=None,
+        clock=None,
     ):
         def conflict(physical, errors):
             raise ValueError(
@@ -341,7 +349,7 @@ class VirtualRTS(_InstrumentAPI):
         self._set_noise(noise)
         self._name = str(name)
         self.reset_noise()
-        self._init_instrument(scene)
+        self._init_instrument(scene, dynamics=dynamics, timing=timing, clock=clock)
 
     def _mount(self, mount: "CameraMount", camera0: Optional[np.ndarray] = None) -> np.ndarray:
         """The camera pose at phi = theta = 0 of a mount (relative to the telescope frame, or to
@@ -392,11 +400,12 @@ class VirtualRTS(_InstrumentAPI):
     # -- constructors ------------------------------------------------------------------------
 
     @classmethod
-    def preset(cls, name: str, *, noise=None, scene: Optional[Scene] = None, zooms=None) -> "VirtualRTS":
+    def preset(cls, name: str, *, noise=None, scene: Optional[Scene] = None, zooms=None, dynamics=None,
+               timing=None, clock=None) -> "VirtualRTS":
         """A named instrument: one of `PRESETS`, noise-free unless `noise` is given, with one
         camera unless `zooms` is given: an integer k (1 .. 7) for the first k zoom levels of
         `survey_zooms` (the paper's device has seven; zoom 1 is the preset's own camera), or a list
-        as for the constructor.
+        as for the constructor; `dynamics`, `timing`, `clock` as for the constructor.
 
         "ideal": both tools exactly spherical (eq. 90/91): axes z and x through the origin, tool
             poses identity; camera 1280 x 960 px, f = 2600 px, c = (639.5, 479.5).
@@ -427,25 +436,26 @@ class VirtualRTS(_InstrumentAPI):
             mount). Noise: e.g. ``noise="survey"`` (`NoiseModel.survey`).
         "imaging": an imaging total station: the "survey" errors plus the reading errors of
             `IMAGING_ERRORS`: lens distortion (k1, k2, p1, p2, k3) = (0.03, -0.2, 2e-4, -1e-4, 0.4)
-            of the telescope camera (at most 4 px in the corners), Hz encoder eccentricity 1.2"
+            of the telescope camera (about 1 px in the image corners), Hz encoder eccentricity 1.2"
             and a second harmonic 0.6", V encoder 0.8" and 0.4", EDM scale 3 ppm and a cyclic
             error of 0.4 mm over a 1.5 m unit length. No zoom levels. Every other preset has none
             of these errors.
         """
         if zooms is not None and not isinstance(zooms, (list, tuple)):
             zooms = survey_zooms(zooms)
+        timed = dict(dynamics=dynamics, timing=timing, clock=clock)
         if name == "ideal":
-            drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms)
+            drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms, **timed)
         elif name == "plt300":
             R = rotation_from_vector([0.0, -0.4e-3, 0.0]) @ rotation_from_vector([0.12e-3, 0.0, 0.0])
             drv = cls(cam_pose0=pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene,
-                      zooms=zooms)
+                      zooms=zooms, **timed)
         elif name == "survey":
-            drv = cls(**SURVEY_ERRORS, name="survey", noise=noise, scene=scene, zooms=zooms)
+            drv = cls(**SURVEY_ERRORS, name="survey", noise=noise, scene=scene, zooms=zooms, **timed)
         elif name == "imaging":
             if zooms is not None:
                 raise ValueError("the 'imaging' preset has one camera with lens distortion; zooms are not available")
-            drv = cls(**SURVEY_ERRORS, **IMAGING_ERRORS, name="imaging", noise=noise, scene=scene)
+            drv = cls(**SURVEY_ERRORS, **IMAGING_ERRORS, name="imaging", noise=noise, scene=scene, **timed)
         else:
             raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")
         return drv
