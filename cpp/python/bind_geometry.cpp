@@ -29,9 +29,8 @@ std::string repr_vector(const Eigen::MatrixBase<Derived>& v) {
   return s + "]";
 }
 
-}  // namespace
-
-void bind_geometry(py::module_& m) {
+/// The result types of the fits, with their tolerances.
+void bind_fit_results(py::module_& m) {
   using rtsceres::Circle2D;
   using rtsceres::Circle3D;
   using rtsceres::LineConstellation;
@@ -101,7 +100,10 @@ void bind_geometry(py::module_& m) {
                ", closest_on_second=" + repr_vector(l.closest_on_second) +
                ", distance=" + repr_float(l.distance) + ")";
       });
+}
 
+/// The fits and the Kabsch alignment themselves.
+void bind_fits(py::module_& m) {
   m.def(
       "fit_plane", [](py::object points) { return rtsceres::fit_plane(to_points<3>(points, "points")); },
       "points"_a,
@@ -168,4 +170,11 @@ void bind_geometry(py::module_& m) {
       "Rigid 4x4 transform [R t; 0 1] minimising sum |R a_i + t - b_i|^2 for corresponding rows of a and b, "
       "shape (N, 3), N >= 3 (eq. 51-60): H = sum (a_i - ā)(b_i - b̄)^T = U S V^T, "
       "R = V diag(1, 1, det(V U^T)) U^T (always det R = +1), t = b̄ - R ā.");
+}
+
+}  // namespace
+
+void bind_geometry(py::module_& m) {
+  bind_fit_results(m);
+  bind_fits(m);
 }

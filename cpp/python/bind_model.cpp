@@ -54,9 +54,8 @@ std::vector<double> interleave(const DoubleArray& phi, const DoubleArray& theta)
   return q;
 }
 
-}  // namespace
 
-void bind_model(py::module_& m) {
+void bind_joint(py::module_& m) {
   py::class_<DHJoint>(m, "DHJoint",
                       "A revolute DH joint: gamma = control + gamma_offset, "
                       "M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.")
@@ -76,7 +75,9 @@ void bind_model(py::module_& m) {
                ", a=" + py::repr(py::float_(j.a)).cast<std::string>() +
                ", alpha=" + py::repr(py::float_(j.alpha)).cast<std::string>() + ")";
       });
+}
 
+void bind_camera(py::module_& m) {
   py::class_<CameraIntrinsics>(m, "CameraIntrinsics",
                                "Pinhole intrinsics K = [[fu, skew, cu], [0, fv, cv], [0, 0, 1]] (eq. 63), pixels; "
                                "pixel centres at integer coordinates; width, height 0 when unknown.")
@@ -103,10 +104,11 @@ void bind_model(py::module_& m) {
                ", skew=" + f(c.skew) + ", width=" + std::to_string(c.width) + ", height=" + std::to_string(c.height) +
                ")";
       });
+}
 
-  py::class_<KinematicModel>(m, "KinematicModel",
-                             "Base (6 DOF) + revolute DH joints + named tools (6 DOF each) + camera intrinsics: "
-                             "M_BT(phi, theta) = M_B M_12(phi) M_23(theta) M_T (eq. 9-10).")
+/// Construction, the parts of the model, copies.
+void bind_model_structure(py::class_<KinematicModel>& cls) {
+  cls
       .def(py::init([](py::object base, std::vector<DHJoint> joints, py::dict tools,
                        std::map<std::string, CameraIntrinsics> cameras) {
              KinematicModel model;
@@ -170,7 +172,12 @@ void bind_model(py::module_& m) {
       .def_property_readonly("dof", &KinematicModel::dof, "Number of joints.")
       .def("copy", [](const KinematicModel& k) { return KinematicModel(k); })
       .def("__copy__", [](const KinematicModel& k) { return KinematicModel(k); })
-      .def("__deepcopy__", [](const KinematicModel& k, py::dict) { return KinematicModel(k); }, "memo"_a)
+      .def("__deepcopy__", [](const KinematicModel& k, py::dict) { return KinematicModel(k); }, "memo"_a);
+}
+
+/// Batched forward kinematics (eq. 10-12), broadcasting like numpy.
+void bind_model_kinematics(py::class_<KinematicModel>& cls) {
+  cls
       .def(
           "tool_pose",
           [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
@@ -269,6 +276,19 @@ void bind_model(py::module_& m) {
         for (const auto& entry : k.tools) tools += (tools.empty() ? "" : ", ") + entry.first;
         return "<KinematicModel: " + std::to_string(k.dof()) + " joints, tools: " + tools + ">";
       });
+}
+
+}  // namespace
+
+void bind_model(py::module_& m) {
+  bind_joint(m);
+  bind_camera(m);
+
+  py::class_<KinematicModel> model(m, "KinematicModel",
+                             "Base (6 DOF) + revolute DH joints + named tools (6 DOF each) + camera intrinsics: "
+                             "M_BT(phi, theta) = M_B M_12(phi) M_23(theta) M_T (eq. 9-10).");
+  bind_model_structure(model);
+  bind_model_kinematics(model);
 
   m.def("available_pose_kernels", &rtsceres::available_pose_kernels,
         "Instruction-set variants of the batched tool_pose kernel this build has and this CPU runs, worst to best "

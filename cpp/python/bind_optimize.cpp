@@ -82,12 +82,7 @@ position_covariances: generalised least squares, a list with one (3k, 3k) covari
 The GIL is released while Ceres runs (except inside the callback).
 )doc";
 
-}  // namespace
-
-void bind_optimize(py::module_& m) {
-  m.attr("RANK_TOLERANCE") = kRankTolerance;
-  m.attr("COLLINEAR_TOLERANCE") = kCollinearTolerance;
-
+void bind_optimize_result(py::module_& m) {
   py::class_<OptimizeResult>(m, "OptimizeResult", "Result of optimize_points / rtsceres.optimization.optimize.")
       .def_property(
           "model", [](const OptimizeResult& r) { return r.model; },
@@ -145,7 +140,9 @@ void bind_optimize(py::module_& m) {
                       r.condition, 1e3 * r.time_s);
         return std::string(buf);
       });
+}
 
+void bind_optimize_points(py::module_& m) {
   m.def(
       "optimize_points",
       [](const KinematicModel& model, py::object phi, py::object theta, py::object tool, py::object local,
@@ -237,4 +234,13 @@ void bind_optimize(py::module_& m) {
       "parameter_tolerance"_a = OptimizeOptions{}.parameter_tolerance, "constant"_a = std::vector<std::string>{},
       "verbose"_a = false, "callback"_a = py::none(), "covariance"_a = "qr", "compute_covariance"_a = true,
       "num_threads"_a = 1, "position_covariances"_a = py::none());
+}
+
+}  // namespace
+
+void bind_optimize(py::module_& m) {
+  m.attr("RANK_TOLERANCE") = kRankTolerance;
+  m.attr("COLLINEAR_TOLERANCE") = kCollinearTolerance;
+  bind_optimize_result(m);
+  bind_optimize_points(m);
 }

@@ -9,6 +9,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <utility>
 
@@ -16,6 +17,7 @@
 #include <ceres/ceres.h>
 #include <glog/logging.h>
 
+#include "optimize_cost.hpp"
 #include "rtsceres/errors.hpp"
 #include "rtsceres/transforms.hpp"
 
@@ -240,28 +242,56 @@ std::vector<std::string> parameter_names(const KinematicModel& model, const std:
   return names;
 }
 
-OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
-                        const OptimizeOptions& options) {
-  const auto wall_start = std::chrono::steady_clock::now();
-  init_logging();
+std::vector<std::vector<std::size_t>> group_positions(const std::vector<Observation>& observations,
+                                                      const std::vector<double>& weights) {
+  require(weights.size() == observations.size(),
+          "group_positions: " + std::to_string(weights.size()) + " weights for " +
+              std::to_string(observations.size()) + " observations; pass one weight per observation");
+  std::map<std::vector<double>, std::size_t> position_of;  // controls -> index into `positions`
+  std::vector<std::vector<std::size_t>> positions;
+  for (std::size_t i = 0; i < observations.size(); ++i) {
+    if (!(weights[i] > 0.0)) continue;
+    const auto [it, inserted] = position_of.try_emplace(observations[i].controls, positions.size());
+    if (inserted) positions.emplace_back();
+    positions[it->second].push_back(i);
+  }
+  return positions;
+}
+
+namespace {
+
+// ---- the stages of optimize(), in the order it runs them ----------------------------------------
+
+void validate_problem(const KinematicModel& start, const std::vector<Observation>& observations,
+                      const OptimizeOptions& options) {
   validate_options(options);
   start.validate();
-  const Rotations mode = options.rotations;
   const std::size_t J = start.dof();
   if (J > 16) throw std::invalid_argument("optimize handles up to 16 joints, the model has " + std::to_string(J));
   require(options.gauge == Gauge::kFree || J >= 2,
           "gauge='fixed' needs at least two joints (it holds d and gamma_offset of the first joint and all of the "
           "last); use gauge='free' for a one-joint model");
   require(!observations.empty(), "no observations: pass at least one measured point");
+}
 
-  // ---- tool weights and observations ---------------------------------------------------------
+/// The observations as the cost sees them: each point's weight times its tool's weight, and the
+/// tools with a point of positive weight, in name order (the order of their parameter blocks).
+struct WeightedObservations {
+  std::vector<double> weight;
+  std::vector<std::string> tools;
+  std::map<std::string, int> tool_index;  // into `tools`
+};
+
+WeightedObservations weigh_observations(const KinematicModel& start, const std::vector<Observation>& observations,
+                                        const OptimizeOptions& options) {
+  const std::size_t J = start.dof();
   for (const auto& [name, w] : options.tool_weights) {
     start.tool(name);  // throws, naming the known tools
     if (!(std::isfinite(w) && w >= 0.0))
       throw std::invalid_argument("tool weight of '" + name + "' must be finite and >= 0, got " + fmt(w));
   }
-  std::vector<double> weight(observations.size());
-  std::map<std::string, int> used;  // observed tools with positive weight, in name order
+  WeightedObservations weighted;
+  weighted.weight.resize(observations.size());
   for (std::size_t i = 0; i < observations.size(); ++i) {
     // Messages are built only on failure: this loop runs over every point of a full grid.
     const Observation& o = observations[i];
@@ -283,47 +313,66 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     if (!o.measured.allFinite()) fail("measured point contains NaN or Inf");
     if (!(std::isfinite(o.weight) && o.weight >= 0.0)) fail("weight must be finite and >= 0, got " + fmt(o.weight));
     const auto tw = options.tool_weights.find(o.tool);
-    weight[i] = o.weight * (tw == options.tool_weights.end() ? 1.0 : tw->second);
-    if (weight[i] > 0.0) used.emplace(o.tool, 0);
+    weighted.weight[i] = o.weight * (tw == options.tool_weights.end() ? 1.0 : tw->second);
+    if (weighted.weight[i] > 0.0) weighted.tool_index.emplace(o.tool, 0);
   }
-  require(!used.empty(), "every observation has weight 0; nothing to fit");
-  std::vector<std::string> tools;
-  for (auto& [name, index] : used) {
-    index = static_cast<int>(tools.size());
-    tools.push_back(name);
+  require(!weighted.tool_index.empty(), "every observation has weight 0; nothing to fit");
+  for (auto& [name, index] : weighted.tool_index) {
+    index = static_cast<int>(weighted.tools.size());
+    weighted.tools.push_back(name);
   }
-  const int T = static_cast<int>(tools.size());
+  return weighted;
+}
 
-  // ---- parameter blocks of eq. 99 --------------------------------------------------------------
+/// The parameter blocks of eq. 99 in their Ceres order: base rotation and translation, the two
+/// screws of each joint, then rotation and translation of each observed tool. Ceres keeps
+/// pointers into `blocks`: it is never resized after make_parameter_blocks.
+struct ParameterBlocks {
   std::vector<Block> blocks;
-  blocks.reserve(2 + 2 * J + 2 * T);  // pointers into it go to Ceres: no reallocation below
-  auto add_pose = [&](const std::string& prefix, const Eigen::Matrix4d& M) {
-    Block r;
-    r.prefix = prefix;
-    r.name = prefix + ".rotation";
-    r.kind = Kind::kRotation;
-    const Mat3 R = M.topLeftCorner<3, 3>();
-    if (mode == Rotations::kEuler) {
-      const Vec3 e = rotation_to_euler_zyx(R);
-      for (int i = 0; i < 3; ++i) {
-        r.values[i] = e(i);
-        r.bound[i] = options.rotation_bound;
-      }
-    } else {
-      r.chart.origin = R;  // omega = 0
-    }
-    blocks.push_back(r);
-    Block t;
-    t.prefix = prefix;
-    t.name = prefix + ".translation";
+  std::size_t num_joints = 0;
+  std::size_t first_tool = 0;
+  Block& z_screw(std::size_t k) { return blocks[2 + 2 * k]; }
+  Block& x_screw(std::size_t k) { return blocks[3 + 2 * k]; }
+  const Block& z_screw(std::size_t k) const { return blocks[2 + 2 * k]; }
+  const Block& x_screw(std::size_t k) const { return blocks[3 + 2 * k]; }
+  std::size_t tool_rotation_index(int t) const { return first_tool + 2 * static_cast<std::size_t>(t); }
+  Block& tool_rotation(int t) { return blocks[tool_rotation_index(t)]; }
+};
+
+void add_pose_blocks(std::vector<Block>& blocks, const std::string& prefix, const Eigen::Matrix4d& M,
+                     const OptimizeOptions& options) {
+  Block r;
+  r.prefix = prefix;
+  r.name = prefix + ".rotation";
+  r.kind = Kind::kRotation;
+  const Mat3 R = M.topLeftCorner<3, 3>();
+  if (options.rotations == Rotations::kEuler) {
+    const Vec3 e = rotation_to_euler_zyx(R);
     for (int i = 0; i < 3; ++i) {
-      t.values[i] = M(i, 3);
-      t.bound[i] = options.translation_bound;
+      r.values[i] = e(i);
+      r.bound[i] = options.rotation_bound;
     }
-    blocks.push_back(t);
-  };
-  add_pose("base", start.base);
-  for (std::size_t k = 0; k < J; ++k) {
+  } else {
+    r.chart.origin = R;  // omega = 0
+  }
+  blocks.push_back(r);
+  Block t;
+  t.prefix = prefix;
+  t.name = prefix + ".translation";
+  for (int i = 0; i < 3; ++i) {
+    t.values[i] = M(i, 3);
+    t.bound[i] = options.translation_bound;
+  }
+  blocks.push_back(t);
+}
+
+ParameterBlocks make_parameter_blocks(const KinematicModel& start, const std::vector<std::string>& tools,
+                                      const OptimizeOptions& options) {
+  ParameterBlocks pb;
+  pb.num_joints = start.dof();
+  pb.blocks.reserve(2 + 2 * pb.num_joints + 2 * tools.size());
+  add_pose_blocks(pb.blocks, "base", start.base, options);
+  for (std::size_t k = 0; k < pb.num_joints; ++k) {
     const DHJoint& j = start.joints[k];
     Block z, x;
     z.prefix = x.prefix = "joint" + std::to_string(k + 1);
@@ -335,78 +384,91 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     z.values = {j.d, j.gamma_offset, 0.0};
     x.values = {j.a, j.alpha, 0.0};
     z.bound = x.bound = {options.translation_bound, options.rotation_bound, kInf};
-    blocks.push_back(z);
-    blocks.push_back(x);
+    pb.blocks.push_back(z);
+    pb.blocks.push_back(x);
   }
-  auto z_screw = [&](std::size_t k) -> Block& { return blocks[2 + 2 * k]; };
-  auto x_screw = [&](std::size_t k) -> Block& { return blocks[3 + 2 * k]; };
-  const std::size_t first_tool_block = blocks.size();
-  for (const std::string& t : tools) add_pose("tool." + t, start.tool(t));
-  auto tool_rotation_block = [&](int t) -> Block& { return blocks[first_tool_block + 2 * t]; };
+  pb.first_tool = pb.blocks.size();
+  for (const std::string& t : tools) add_pose_blocks(pb.blocks, "tool." + t, start.tool(t), options);
+  return pb;
+}
 
-  std::vector<std::string> held;
-  // ---- gauge -----------------------------------------------------------------------------------
-  if (options.gauge == Gauge::kFixed) {
-    z_screw(0).hold();
-    held.push_back("joint1.d, joint1.gamma_offset (gauge: the base translation along and rotation about z_1 "
-                   "duplicate them)");
-    z_screw(J - 1).hold();
-    x_screw(J - 1).hold();
-    held.push_back(z_screw(J - 1).prefix +
-                   " (gauge: Tz(d) Rz(gamma_offset) commute with the joint rotation and Tx(a) Rx(alpha) are absorbed "
-                   "by the tools)");
-    for (int t = 0; t < T; ++t) {
-      std::vector<Vec3> points;
-      for (std::size_t i = 0; i < observations.size(); ++i)
-        if (weight[i] > 0.0 && observations[i].tool == tools[t]) points.push_back(observations[i].local);
-      const ToolSpread spread = tool_spread(points);
-      Block& rot = tool_rotation_block(t);
-      if (spread.kind == ToolSpread::kSinglePoint) {
-        rot.hold();
-        held.push_back(rot.name + " (gauge: one tool point observed; its rotation trades off against the "
-                                  "translation)");
-      } else if (spread.kind == ToolSpread::kCollinear) {
-        std::ostringstream axis;
-        axis.precision(6);
-        axis << "(" << spread.axis.x() << ", " << spread.axis.y() << ", " << spread.axis.z() << ")";
-        if (mode == Rotations::kManifold) {
-          // A 2-dimensional chart: no subset manifold (which would cost a dynamic-size product per
-          // residual block and evaluation).
-          rot.chart.basis = basis_with_third_axis(spread.axis);
-          rot.chart.dim = rot.size = 2;
-          held.push_back(rot.name + " about its local axis " + axis.str() +
-                         " (gauge: the observed tool points are collinear)");
-        } else {
-          // Hold the Euler angle whose two companions best span the observable rotations (those
-          // perpendicular to the line): the largest smallest singular value of their projected
-          // axes. Next to the gimbal lock all three choices are poor (two axes nearly coincide);
-          // that is the parametrisation's defect, which rotations='manifold' does not have.
-          const Vec3 e(rot.values[0], rot.values[1], rot.values[2]);
-          const Vec3 line = euler_zyx_to_rotation(e(0), e(1), e(2)) * spread.axis;
-          const Mat3 A = (Mat3::Identity() - line * line.transpose()) * euler_generator(e);
-          int c = 0;
-          double best = -1.0;
-          for (int i = 0; i < 3; ++i) {
-            Eigen::Matrix<double, 3, 2> rest;
-            rest << A.col((i + 1) % 3), A.col((i + 2) % 3);
-            const double quality = Eigen::JacobiSVD<Eigen::Matrix<double, 3, 2>>(rest).singularValues()(1);
-            if (quality > best) {
-              best = quality;
-              c = i;
-            }
-          }
-          rot.held[c] = true;
-          held.push_back(component_name(rot, c) + " (gauge: the observed tool points are collinear along " +
-                         axis.str() + ", the rotation about that line is unobservable)");
-        }
-      }
+/// With the Euler parametrisation, hold the angle whose two companions best span the observable
+/// rotations (those perpendicular to `axis`): the largest smallest singular value of their
+/// projected axes. Next to the gimbal lock all three choices are poor (two axes nearly
+/// coincide); that is the parametrisation's defect, which rotations='manifold' does not have.
+int euler_angle_to_hold(const Block& rotation, const Vec3& axis) {
+  const Vec3 e(rotation.values[0], rotation.values[1], rotation.values[2]);
+  const Vec3 line = euler_zyx_to_rotation(e(0), e(1), e(2)) * axis;
+  const Mat3 A = (Mat3::Identity() - line * line.transpose()) * euler_generator(e);
+  int c = 0;
+  double best = -1.0;
+  for (int i = 0; i < 3; ++i) {
+    Eigen::Matrix<double, 3, 2> rest;
+    rest << A.col((i + 1) % 3), A.col((i + 2) % 3);
+    const double quality = Eigen::JacobiSVD<Eigen::Matrix<double, 3, 2>>(rest).singularValues()(1);
+    if (quality > best) {
+      best = quality;
+      c = i;
     }
   }
+  return c;
+}
 
-  // ---- user constants ---------------------------------------------------------------------------
+/// Holds what a tool's observed points leave unobservable in its rotation (see Gauge::kFixed).
+void hold_unobserved_tool_rotation(Block& rot, const ToolSpread& spread, Rotations mode,
+                                   std::vector<std::string>& held) {
+  if (spread.kind == ToolSpread::kSinglePoint) {
+    rot.hold();
+    held.push_back(rot.name + " (gauge: one tool point observed; its rotation trades off against the translation)");
+    return;
+  }
+  if (spread.kind != ToolSpread::kCollinear) return;
+  std::ostringstream axis;
+  axis.precision(6);
+  axis << "(" << spread.axis.x() << ", " << spread.axis.y() << ", " << spread.axis.z() << ")";
+  if (mode == Rotations::kManifold) {
+    // A 2-dimensional chart: no subset manifold (which would cost a dynamic-size product per
+    // residual block and evaluation).
+    rot.chart.basis = basis_with_third_axis(spread.axis);
+    rot.chart.dim = rot.size = 2;
+    held.push_back(rot.name + " about its local axis " + axis.str() + " (gauge: the observed tool points are collinear)");
+  } else {
+    const int c = euler_angle_to_hold(rot, spread.axis);
+    rot.held[c] = true;
+    held.push_back(component_name(rot, c) + " (gauge: the observed tool points are collinear along " + axis.str() +
+                   ", the rotation about that line is unobservable)");
+  }
+}
+
+/// Gauge::kFixed: holds d_1, gamma_offset_1, the whole last joint and the unobservable tool
+/// rotations. Returns what was held, for OptimizeResult::held.
+std::vector<std::string> fix_gauge(ParameterBlocks& pb, const std::vector<Observation>& observations,
+                                   const WeightedObservations& weighted, Rotations mode) {
+  std::vector<std::string> held;
+  const std::size_t J = pb.num_joints;
+  pb.z_screw(0).hold();
+  held.push_back("joint1.d, joint1.gamma_offset (gauge: the base translation along and rotation about z_1 "
+                 "duplicate them)");
+  pb.z_screw(J - 1).hold();
+  pb.x_screw(J - 1).hold();
+  held.push_back(pb.z_screw(J - 1).prefix +
+                 " (gauge: Tz(d) Rz(gamma_offset) commute with the joint rotation and Tx(a) Rx(alpha) are absorbed "
+                 "by the tools)");
+  for (int t = 0; t < static_cast<int>(weighted.tools.size()); ++t) {
+    std::vector<Vec3> points;
+    for (std::size_t i = 0; i < observations.size(); ++i)
+      if (weighted.weight[i] > 0.0 && observations[i].tool == weighted.tools[t]) points.push_back(observations[i].local);
+    hold_unobserved_tool_rotation(pb.tool_rotation(t), tool_spread(points), mode, held);
+  }
+  return held;
+}
+
+/// OptimizeOptions::constant: holds the named parameters and groups, appending them to `held`.
+void hold_constants(ParameterBlocks& pb, const OptimizeOptions& options, const std::vector<std::string>& tools,
+                    std::vector<std::string>& held) {
   for (const std::string& name : options.constant) {
     bool found = false;
-    for (Block& b : blocks) {
+    for (Block& b : pb.blocks) {
       if (name == b.prefix || name == b.name) {
         b.hold();
         found = true;
@@ -414,7 +476,7 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
       }
       for (int i = 0; i < b.reported_size(); ++i) {
         if (name != component_name(b, i)) continue;
-        if (b.kind == Kind::kRotation && mode == Rotations::kManifold)
+        if (b.kind == Kind::kRotation && options.rotations == Rotations::kManifold)
           throw std::invalid_argument("'" + name + "' is an Euler angle; with rotations='manifold' hold the whole "
                                       "rotation ('" + b.name + "') or use rotations='euler'");
         b.held[i] = true;
@@ -429,9 +491,10 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     }
     held.push_back(name + " (constant)");
   }
+}
 
-  // ---- the start must lie inside the bounds ------------------------------------------------------
-  for (const Block& b : blocks)
+void require_start_inside_bounds(const ParameterBlocks& pb) {
+  for (const Block& b : pb.blocks)
     for (int i = 0; i < b.size; ++i) {
       if (b.held[i] || !(std::abs(b.values[i]) > b.bound[i])) continue;
       const bool length = is_length(b, i);
@@ -440,105 +503,130 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
           " is outside the bound [" + fmt(-b.bound[i]) + ", " + fmt(b.bound[i]) + "]" + (length ? " m" : " rad") +
           "; start inside the bounds or widen " + (length ? "translation_bound" : "rotation_bound"));
     }
+}
 
-  // ---- residual blocks: one per control position (per point with a robust loss) -----------------
-  std::map<std::vector<double>, std::vector<std::size_t>> positions;
-  std::vector<const std::vector<std::size_t>*> position_order;
-  for (std::size_t i = 0; i < observations.size(); ++i) {
-    if (weight[i] <= 0.0) continue;
-    auto [it, inserted] = positions.try_emplace(observations[i].controls);
-    if (inserted) position_order.push_back(&it->second);
-    it->second.push_back(i);
-  }
-
-  // ---- generalised least squares: whitening L^-1 of each position's covariance -----------------
+/// Generalised least squares: L^-1 of each position's covariance Sigma_p = L L^T (empty without
+/// position_covariances).
+std::vector<Eigen::MatrixXd> whitening_matrices(const OptimizeOptions& options,
+                                                const std::vector<std::vector<std::size_t>>& positions) {
   std::vector<Eigen::MatrixXd> whitening;
-  if (!options.position_covariances.empty()) {
-    require(options.loss == Loss::kNone,
-            "position_covariances need loss='none': a robust loss acts on single points, the covariance on a "
-            "whole position");
-    const std::size_t P = position_order.size();
-    require(options.position_covariances.size() == P,
-            "position_covariances has " + std::to_string(options.position_covariances.size()) +
-                " matrices, but the observations of positive weight have " + std::to_string(P) + " control positions");
-    whitening.reserve(P);
-    for (std::size_t p = 0; p < P; ++p) {
-      const Eigen::MatrixXd& C = options.position_covariances[p];
-      const Eigen::Index m = 3 * static_cast<Eigen::Index>(position_order[p]->size());
-      const std::string which = "position_covariances[" + std::to_string(p) + "]";
-      require(C.rows() == m && C.cols() == m, which + " must be " + std::to_string(m) + " x " + std::to_string(m) +
-                                                  " (3 per point of that position), got " + std::to_string(C.rows()) +
-                                                  " x " + std::to_string(C.cols()));
-      require(C.allFinite(), which + " contains NaN or Inf");
-      // Symmetric to round-off of its largest entry (it is usually assembled from products).
-      require((C - C.transpose()).cwiseAbs().maxCoeff() <= kCovarianceSymmetryTolerance * C.cwiseAbs().maxCoeff(),
-              which + " is not symmetric");
-      const Eigen::LLT<Eigen::MatrixXd> llt(C);
-      require(llt.info() == Eigen::Success,
-              which + " is not positive definite; give every direction some noise (e.g. an isotropic floor)");
-      whitening.push_back(llt.matrixL().solve(Eigen::MatrixXd::Identity(m, m)));
+  if (options.position_covariances.empty()) return whitening;
+  require(options.loss == Loss::kNone,
+          "position_covariances need loss='none': a robust loss acts on single points, the covariance on a "
+          "whole position");
+  const std::size_t P = positions.size();
+  require(options.position_covariances.size() == P,
+          "position_covariances has " + std::to_string(options.position_covariances.size()) +
+              " matrices, but the observations of positive weight have " + std::to_string(P) + " control positions");
+  whitening.reserve(P);
+  for (std::size_t p = 0; p < P; ++p) {
+    const Eigen::MatrixXd& C = options.position_covariances[p];
+    const Eigen::Index m = 3 * static_cast<Eigen::Index>(positions[p].size());
+    const std::string which = "position_covariances[" + std::to_string(p) + "]";
+    require(C.rows() == m && C.cols() == m, which + " must be " + std::to_string(m) + " x " + std::to_string(m) +
+                                                " (3 per point of that position), got " + std::to_string(C.rows()) +
+                                                " x " + std::to_string(C.cols()));
+    require(C.allFinite(), which + " contains NaN or Inf");
+    // Symmetric to round-off of its largest entry (it is usually assembled from products).
+    require((C - C.transpose()).cwiseAbs().maxCoeff() <= kCovarianceSymmetryTolerance * C.cwiseAbs().maxCoeff(),
+            which + " is not symmetric");
+    const Eigen::LLT<Eigen::MatrixXd> llt(C);
+    require(llt.info() == Eigen::Success,
+            which + " is not positive definite; give every direction some noise (e.g. an isotropic floor)");
+    whitening.push_back(llt.matrixL().solve(Eigen::MatrixXd::Identity(m, m)));
+  }
+  return whitening;
+}
+
+std::unique_ptr<ceres::LossFunction> make_loss(const OptimizeOptions& options) {
+  if (options.loss == Loss::kHuber) return std::make_unique<ceres::HuberLoss>(options.loss_scale);
+  if (options.loss == Loss::kCauchy) return std::make_unique<ceres::CauchyLoss>(options.loss_scale);
+  return nullptr;
+}
+
+/// A residual block kept for the Jacobian at the solution: its cost function (owned by the
+/// problem) and the indices into ParameterBlocks::blocks of its parameter blocks.
+struct ResidualBlock {
+  const ceres::CostFunction* cost = nullptr;
+  std::vector<int> blocks;
+};
+
+/// Everything add_residual_blocks reads besides the problem it fills.
+struct ResidualInputs {
+  const std::vector<Observation>& observations;
+  const WeightedObservations& weighted;
+  const std::vector<std::vector<std::size_t>>& positions;
+  const std::vector<Eigen::MatrixXd>& whitening;
+  ceres::LossFunction* loss;
+  const OptimizeOptions& options;
+};
+
+/// One PositionCost over the observations `members` (all at `controls`), whitened if
+/// `sqrt_information` is given, added to `problem`.
+ResidualBlock add_residual_block(ceres::Problem& problem, ParameterBlocks& pb, const ResidualInputs& in,
+                                 const std::vector<double>& controls, const std::vector<std::size_t>& members,
+                                 const Eigen::MatrixXd* sqrt_information) {
+  const int T = static_cast<int>(in.weighted.tools.size());
+  PositionBlock block;
+  block.rotations = in.options.rotations;
+  block.controls = controls;
+  block.base_chart = pb.blocks[0].chart;
+  std::vector<int> local_tool(T, -1);
+  block.points.reserve(members.size());
+  block.tool_charts.reserve(T);
+  std::vector<int> index = {0, 1};
+  index.reserve(2 + 2 * pb.num_joints + 2 * T);
+  for (std::size_t k = 0; k < 2 * pb.num_joints; ++k) index.push_back(static_cast<int>(2 + k));
+  for (std::size_t i : members) {
+    const Observation& o = in.observations[i];
+    const int t = in.weighted.tool_index.at(o.tool);
+    if (local_tool[t] < 0) {
+      local_tool[t] = block.num_tools++;
+      block.tool_charts.push_back(pb.tool_rotation(t).chart);
+      index.push_back(static_cast<int>(pb.tool_rotation_index(t)));
+      index.push_back(static_cast<int>(pb.tool_rotation_index(t) + 1));
+    }
+    block.points.push_back({local_tool[t], o.local, o.measured, std::sqrt(in.weighted.weight[i])});
+  }
+  std::vector<double*> params(index.size());
+  for (std::size_t k = 0; k < index.size(); ++k) params[k] = pb.blocks[index[k]].values.data();
+  std::unique_ptr<ceres::CostFunction> cost = make_position_cost(std::move(block), in.options.derivatives);
+  if (sqrt_information) cost = whiten(std::move(cost), *sqrt_information);
+  ResidualBlock kept{cost.get(), std::move(index)};
+  problem.AddResidualBlock(cost.release(), in.loss, params);
+  return kept;
+}
+
+/// One residual block per control position, or per point with a robust loss (so one gross point
+/// does not discount the others of its position).
+std::vector<ResidualBlock> add_residual_blocks(ceres::Problem& problem, ParameterBlocks& pb,
+                                               const ResidualInputs& in) {
+  std::vector<ResidualBlock> residual_blocks;
+  for (std::size_t p = 0; p < in.positions.size(); ++p) {
+    const std::vector<std::size_t>& members = in.positions[p];
+    const std::vector<double>& controls = in.observations[members.front()].controls;
+    if (in.loss) {
+      for (std::size_t i : members) residual_blocks.push_back(add_residual_block(problem, pb, in, controls, {i}, nullptr));
+    } else {
+      residual_blocks.push_back(add_residual_block(problem, pb, in, controls, members,
+                                                   in.whitening.empty() ? nullptr : &in.whitening[p]));
     }
   }
+  return residual_blocks;
+}
 
-  ceres::Problem::Options problem_options;
-  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  problem_options.enable_fast_removal = false;
-  ceres::Problem problem(problem_options);
-  for (Block& b : blocks) problem.AddParameterBlock(b.values.data(), b.size);
+/// What the solver moves: the held components as constant blocks or subset manifolds, the bounds
+/// of the others, and the column of each free component in the Jacobian.
+struct FreeParameters {
+  std::vector<std::unique_ptr<ceres::Manifold>> manifolds;  // owned here, used by the problem
+  std::vector<double*> blocks;                               // non-constant blocks
+  int count = 0;                                             // tangent dimensions
+  std::vector<std::array<int, 3>> column;                    // per block and component; -1 if held
+};
 
-  std::unique_ptr<ceres::LossFunction> loss;
-  if (options.loss == Loss::kHuber) loss = std::make_unique<ceres::HuberLoss>(options.loss_scale);
-  if (options.loss == Loss::kCauchy) loss = std::make_unique<ceres::CauchyLoss>(options.loss_scale);
-
-  int num_points = 0;
-  // The residual blocks again, for the Jacobian at the solution: cost function and the indices
-  // (into `blocks`) of its parameter blocks.
-  std::vector<std::pair<const ceres::CostFunction*, std::vector<int>>> residual_blocks;
-  auto add_block = [&](const std::vector<double>& controls, const std::vector<std::size_t>& members,
-                       const Eigen::MatrixXd* sqrt_information) {
-    PositionBlock pb;
-    pb.rotations = mode;
-    pb.controls = controls;
-    pb.base_chart = blocks[0].chart;
-    std::vector<int> local_tool(T, -1);
-    pb.points.reserve(members.size());
-    pb.tool_charts.reserve(T);
-    std::vector<int> index = {0, 1};
-    index.reserve(2 + 2 * J + 2 * T);
-    for (std::size_t k = 0; k < 2 * J; ++k) index.push_back(static_cast<int>(2 + k));
-    for (std::size_t i : members) {
-      const int t = used.at(observations[i].tool);
-      if (local_tool[t] < 0) {
-        local_tool[t] = pb.num_tools++;
-        pb.tool_charts.push_back(tool_rotation_block(t).chart);
-        index.push_back(static_cast<int>(first_tool_block + 2 * t));
-        index.push_back(static_cast<int>(first_tool_block + 2 * t + 1));
-      }
-      pb.points.push_back({local_tool[t], observations[i].local, observations[i].measured, std::sqrt(weight[i])});
-    }
-    num_points += static_cast<int>(members.size());
-    std::vector<double*> params(index.size());
-    for (std::size_t k = 0; k < index.size(); ++k) params[k] = blocks[index[k]].values.data();
-    std::unique_ptr<ceres::CostFunction> cost = make_position_cost(std::move(pb), options.derivatives);
-    if (sqrt_information) cost = whiten(std::move(cost), *sqrt_information);
-    residual_blocks.emplace_back(cost.get(), std::move(index));
-    problem.AddResidualBlock(cost.release(), loss.get(), params);
-  };
-  for (std::size_t p = 0; p < position_order.size(); ++p) {
-    const std::vector<std::size_t>& members = *position_order[p];
-    const std::vector<double>& controls = observations[members.front()].controls;
-    if (loss)
-      for (std::size_t i : members) add_block(controls, {i}, nullptr);
-    else
-      add_block(controls, members, whitening.empty() ? nullptr : &whitening[p]);
-  }
-
-  // ---- held components and bounds ---------------------------------------------------------------
-  std::vector<std::unique_ptr<ceres::Manifold>> manifolds;
-  std::vector<double*> free_blocks;
-  int num_parameters = 0;
-  for (Block& b : blocks) {
+FreeParameters hold_and_bound(ceres::Problem& problem, ParameterBlocks& pb) {
+  FreeParameters free;
+  for (Block& b : pb.blocks) {
     double* p = b.values.data();
     if (b.constant()) {
       problem.SetParameterBlockConstant(p);
@@ -548,30 +636,29 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
       std::vector<int> fixed;
       for (int i = 0; i < b.size; ++i)
         if (b.held[i]) fixed.push_back(i);
-      manifolds.push_back(std::make_unique<ceres::SubsetManifold>(b.size, fixed));
-      problem.SetManifold(p, manifolds.back().get());
+      free.manifolds.push_back(std::make_unique<ceres::SubsetManifold>(b.size, fixed));
+      problem.SetManifold(p, free.manifolds.back().get());
     }
     for (int i = 0; i < b.size; ++i) {
       if (b.held[i] || !std::isfinite(b.bound[i])) continue;
       problem.SetParameterLowerBound(p, i, -b.bound[i]);
       problem.SetParameterUpperBound(p, i, b.bound[i]);
     }
-    free_blocks.push_back(p);
-    num_parameters += b.size - b.num_held();
+    free.blocks.push_back(p);
+    free.count += b.size - b.num_held();
   }
-  if (num_parameters == 0)
+  if (free.count == 0)
     throw std::invalid_argument("every parameter is held (gauge and constant); nothing to optimise. To evaluate "
                                 "a model, pass max_iterations=0");
-  // Column of each free component in the Jacobian (the solver's tangent space); -1 if held.
-  std::vector<std::array<int, 3>> column(blocks.size(), {-1, -1, -1});
-  {
-    int c = 0;
-    for (std::size_t bi = 0; bi < blocks.size(); ++bi)
-      for (int i = 0; i < blocks[bi].size; ++i)
-        if (!blocks[bi].held[i]) column[bi][i] = c++;
-  }
+  free.column.assign(pb.blocks.size(), {-1, -1, -1});
+  int c = 0;
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi)
+    for (int i = 0; i < pb.blocks[bi].size; ++i)
+      if (!pb.blocks[bi].held[i]) free.column[bi][i] = c++;
+  return free;
+}
 
-  // ---- solve ---------------------------------------------------------------------------------------
+ceres::Solver::Summary solve(ceres::Problem& problem, const OptimizeOptions& options) {
   ceres::Solver::Options so;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
@@ -596,196 +683,284 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   ceres::Solve(so, &problem, &summary);
   if (callback && callback->error()) std::rethrow_exception(callback->error());
   if (options.verbose) std::cout << summary.BriefReport() << std::endl;
+  return summary;
+}
 
-  OptimizeResult result;
+KinematicModel refined_model(const KinematicModel& start, const ParameterBlocks& pb,
+                             const std::vector<std::string>& tools, Rotations mode) {
+  auto pose = [&](std::size_t rot) {
+    Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
+    M.topLeftCorner<3, 3>() = block_rotation(pb.blocks[rot], mode);
+    M.topRightCorner<3, 1>() = Eigen::Map<const Vec3>(pb.blocks[rot + 1].values.data());
+    return M;
+  };
+  KinematicModel model = start;
+  model.base = pose(0);
+  for (std::size_t k = 0; k < pb.num_joints; ++k) {
+    const auto &z = pb.z_screw(k).values, &x = pb.x_screw(k).values;
+    model.joints[k] = DHJoint{z[0], z[1], x[0], x[1]};
+  }
+  for (int t = 0; t < static_cast<int>(tools.size()); ++t) model.tools[tools[t]] = pose(pb.tool_rotation_index(t));
+  return model;
+}
+
+/// The parameters in table form (Euler angles), and for each manifold rotation block the map
+/// d(Euler angles) / d(chart coordinates), 3 x chart.dim, that carries its covariance there.
+struct EulerTable {
+  Eigen::VectorXd parameters;
+  std::vector<Eigen::MatrixXd> to_euler;  // per block; empty unless a manifold rotation
+};
+
+EulerTable euler_table(const ParameterBlocks& pb, Rotations mode, int num_reported) {
+  EulerTable table;
+  table.parameters.resize(num_reported);
+  table.to_euler.resize(pb.blocks.size());
+  int offset = 0;
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    const Block& b = pb.blocks[bi];
+    if (b.kind == Kind::kRotation && mode == Rotations::kManifold) {
+      const Eigen::MatrixXd basis = b.chart.basis.leftCols(b.chart.dim);
+      const Vec3 w = basis * Eigen::Map<const Eigen::VectorXd>(b.values.data(), b.chart.dim);
+      const Mat3 R = b.chart.rotation(b.values.data());
+      const Vec3 e = rotation_to_euler_zyx(R);
+      table.parameters.segment<3>(offset) = e;
+      // Euler rates of the parent-frame rotation R J_r(w) B d omega.
+      table.to_euler[bi] = euler_generator(e).inverse() * R * so3_right_jacobian(w) * basis;
+    } else {
+      for (int i = 0; i < b.size; ++i) table.parameters(offset + i) = b.values[i];
+    }
+    offset += b.reported_size();
+  }
+  return table;
+}
+
+/// The R factor of the weighted residuals' Jacobian J at the solution, in the solver's
+/// coordinates, each point's rows scaled by sqrt(rho'(s)) of the robust loss (the reweighting of
+/// iteratively reweighted least squares). Rows are fed in chunks below R and re-triangularised,
+/// so the working set stays in cache and the m x n matrix is never stored.
+Eigen::MatrixXd jacobian_r_factor(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
+                                  const FreeParameters& free, const ceres::LossFunction* loss) {
+  const int n = free.count;
+  Eigen::MatrixXd R_factor = Eigen::MatrixXd::Zero(n, n);
+  Eigen::MatrixXd chunk(n + kQrChunkRows, n);
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr(n + kQrChunkRows, n);
+  int filled = 0;
+  auto flush = [&] {
+    if (filled == 0) return;
+    chunk.topRows(n) = R_factor;
+    if (filled == kQrChunkRows) {
+      qr.compute(chunk);
+    } else {
+      qr.compute(chunk.topRows(n + filled));
+    }
+    R_factor = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>();
+    filled = 0;
+  };
+  std::vector<std::vector<double>> scratch;
+  std::vector<double*> jac_ptrs;
+  std::vector<double> residuals;
+  std::vector<const double*> params;
+  for (const auto& [cost, index] : residual_blocks) {
+    const int m = cost->num_residuals();
+    scratch.resize(index.size());
+    jac_ptrs.assign(index.size(), nullptr);
+    params.clear();
+    for (std::size_t k = 0; k < index.size(); ++k) {
+      const Block& b = pb.blocks[index[k]];
+      params.push_back(b.values.data());
+      if (b.constant()) continue;
+      scratch[k].resize(static_cast<std::size_t>(m) * b.size);
+      jac_ptrs[k] = scratch[k].data();
+    }
+    residuals.resize(m);
+    cost->Evaluate(params.data(), residuals.data(), jac_ptrs.data());
+    double row_scale = 1.0;
+    if (loss) {
+      double rho[3];
+      loss->Evaluate(Eigen::Map<const Eigen::VectorXd>(residuals.data(), m).squaredNorm(), rho);
+      row_scale = std::sqrt(std::max(0.0, rho[1]));
+    }
+    for (int r = 0; r < m; ++r) {
+      auto row = chunk.row(n + filled);
+      row.setZero();
+      for (std::size_t k = 0; k < index.size(); ++k) {
+        if (!jac_ptrs[k]) continue;
+        const Block& b = pb.blocks[index[k]];
+        for (int i = 0; i < b.size; ++i)
+          if (const int c = free.column[index[k]][i]; c >= 0) row(c) = row_scale * scratch[k][r * b.size + i];
+      }
+      if (++filled == kQrChunkRows) flush();
+    }
+  }
+  flush();
+  return R_factor;
+}
+
+/// Rank and condition of J from its singular values (those of R).
+void report_singular_values(const Eigen::VectorXd& sv, OptimizeResult& result) {
+  result.singular_values.assign(sv.data(), sv.data() + sv.size());
+  if (sv.size() == 0) return;
+  const double tol = kRankTolerance * sv(0);
+  result.rank = static_cast<int>((sv.array() > tol).count());
+  result.condition = sv(sv.size() - 1) > 0.0 ? sv(0) / sv(sv.size() - 1) : kInf;
+}
+
+/// Why there are no standard deviations, or an empty string if they can be computed.
+std::string why_no_standard_deviations(const OptimizeOptions& options, const OptimizeResult& result) {
+  if (options.gauge == Gauge::kFree)
+    return "no standard deviations with gauge='free': 6 of the 26 parameters are not identifiable";
+  if (!options.compute_covariance) return "standard deviations not requested";
+  if (result.rank < result.num_parameters)
+    return "no standard deviations: the Jacobian has rank " + std::to_string(result.rank) + " < " +
+           std::to_string(result.num_parameters) +
+           " free parameters (the observations do not determine them; add positions or points)";
+  if (result.num_residuals - result.num_parameters <= 0)
+    return "no standard deviations: " + std::to_string(result.num_residuals) + " residuals for " +
+           std::to_string(result.num_parameters) + " parameters leave no redundancy";
+  return "";
+}
+
+/// Covariance of each free parameter block in its Ceres coordinates (zeros where held), indexed
+/// like the blocks (empty for constant blocks).
+using BlockCovariances = std::vector<Eigen::MatrixXd>;
+
+/// (J^T J)^-1 = V S^-2 V^T from the SVD of R = U S V^T.
+BlockCovariances covariance_from_qr(const Eigen::JacobiSVD<Eigen::MatrixXd>& svd, const ParameterBlocks& pb,
+                                    const FreeParameters& free) {
+  const Eigen::VectorXd& sv = svd.singularValues();
+  const Eigen::MatrixXd& V = svd.matrixV();
+  const Eigen::MatrixXd full = V * sv.array().square().inverse().matrix().asDiagonal() * V.transpose();
+  BlockCovariances covariances(pb.blocks.size());
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    const Block& b = pb.blocks[bi];
+    if (b.constant()) continue;
+    Eigen::MatrixXd C = Eigen::MatrixXd::Zero(b.size, b.size);
+    const std::array<int, 3>& column = free.column[bi];
+    for (int i = 0; i < b.size; ++i)
+      for (int k = 0; k < b.size; ++k)
+        if (column[i] >= 0 && column[k] >= 0) C(i, k) = full(column[i], column[k]);
+    covariances[bi] = C;
+  }
+  return covariances;
+}
+
+/// The same from ceres::Covariance (DENSE_SVD); std::nullopt if it fails.
+std::optional<BlockCovariances> covariance_from_ceres(ceres::Problem& problem, const ParameterBlocks& pb,
+                                                      const FreeParameters& free) {
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  co.min_reciprocal_condition_number = kRankTolerance * kRankTolerance;
+  co.null_space_rank = 0;
+  co.num_threads = 1;
+  ceres::Covariance covariance(co);
+  std::vector<std::pair<const double*, const double*>> pairs;
+  for (double* p : free.blocks) pairs.emplace_back(p, p);
+  if (!covariance.Compute(pairs, &problem)) return std::nullopt;
+  BlockCovariances covariances(pb.blocks.size());
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    const Block& b = pb.blocks[bi];
+    if (b.constant()) continue;
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> C(b.size, b.size);
+    covariance.GetCovarianceBlock(b.values.data(), b.values.data(), C.data());
+    covariances[bi] = Eigen::MatrixXd(C);
+  }
+  return covariances;
+}
+
+/// Standard deviations of the table parameters: the block covariances carried to the Euler
+/// angles, scaled by `variance`; 0 for held parameters.
+Eigen::VectorXd standard_deviations(const ParameterBlocks& pb, const BlockCovariances& covariances,
+                                    const EulerTable& table, Rotations mode, double variance) {
+  Eigen::VectorXd deviations = Eigen::VectorXd::Zero(table.parameters.size());
+  int offset = 0;
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    const Block& b = pb.blocks[bi];
+    if (!b.constant()) {
+      Eigen::MatrixXd C = covariances[bi];
+      if (b.kind == Kind::kRotation && mode == Rotations::kManifold)
+        C = table.to_euler[bi] * C * table.to_euler[bi].transpose();
+      for (int i = 0; i < b.reported_size(); ++i) deviations(offset + i) = std::sqrt(std::max(0.0, C(i, i)) * variance);
+    }
+    offset += b.reported_size();
+  }
+  return deviations;
+}
+
+ceres::Problem::Options problem_options() {
+  ceres::Problem::Options o;
+  o.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  o.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  o.enable_fast_removal = false;
+  return o;
+}
+
+void report_solve(const ceres::Solver::Summary& summary, OptimizeResult& result) {
   result.initial_cost = summary.initial_cost;
   result.final_cost = summary.final_cost;
   result.iterations = static_cast<int>(summary.iterations.size()) - 1;  // iteration 0 is the start
   result.termination = ceres::TerminationTypeToString(summary.termination_type);
   result.message = summary.message;
   result.solve_time_s = summary.total_time_in_seconds;
+}
+
+}  // namespace
+
+OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
+                        const OptimizeOptions& options) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  init_logging();
+  validate_problem(start, observations, options);
+  const WeightedObservations weighted = weigh_observations(start, observations, options);
+
+  // The parameters of eq. 99, what the gauge and the user hold, and the paper's bounds.
+  ParameterBlocks pb = make_parameter_blocks(start, weighted.tools, options);
+  std::vector<std::string> held;
+  if (options.gauge == Gauge::kFixed) held = fix_gauge(pb, observations, weighted, options.rotations);
+  hold_constants(pb, options, weighted.tools, held);
+  require_start_inside_bounds(pb);
+
+  // The residuals: one block per control position, whitened for generalised least squares.
+  const std::vector<std::vector<std::size_t>> positions = group_positions(observations, weighted.weight);
+  const std::vector<Eigen::MatrixXd> whitening = whitening_matrices(options, positions);
+  ceres::Problem problem(problem_options());
+  for (Block& b : pb.blocks) problem.AddParameterBlock(b.values.data(), b.size);
+  const std::unique_ptr<ceres::LossFunction> loss = make_loss(options);
+  const std::vector<ResidualBlock> residual_blocks =
+      add_residual_blocks(problem, pb, {observations, weighted, positions, whitening, loss.get(), options});
+  const FreeParameters free = hold_and_bound(problem, pb);
+
+  OptimizeResult result;
+  const ceres::Solver::Summary summary = solve(problem, options);
+  report_solve(summary, result);
   result.held = held;
-  result.num_parameters = num_parameters;
-  result.num_points = num_points;
-  result.num_residuals = 3 * num_points;
+  result.num_parameters = free.count;
+  for (const std::vector<std::size_t>& members : positions) result.num_points += static_cast<int>(members.size());
+  result.num_residuals = 3 * result.num_points;
   result.num_positions = static_cast<int>(positions.size());
+  result.model = refined_model(start, pb, weighted.tools, options.rotations);
+  result.parameter_names = parameter_names(start, weighted.tools);
+  const EulerTable table = euler_table(pb, options.rotations, static_cast<int>(result.parameter_names.size()));
+  result.parameters = table.parameters;
 
-  // ---- the refined model -------------------------------------------------------------------------
-  auto pose = [&](std::size_t rot) {
-    Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
-    M.topLeftCorner<3, 3>() = block_rotation(blocks[rot], mode);
-    M.topRightCorner<3, 1>() = Eigen::Map<const Vec3>(blocks[rot + 1].values.data());
-    return M;
-  };
-  result.model = start;
-  result.model.base = pose(0);
-  for (std::size_t k = 0; k < J; ++k) {
-    const auto &z = z_screw(k).values, &x = x_screw(k).values;
-    result.model.joints[k] = DHJoint{z[0], z[1], x[0], x[1]};
-  }
-  for (int t = 0; t < T; ++t) result.model.tools[tools[t]] = pose(first_tool_block + 2 * t);
-
-  // ---- table view of the parameters (Euler angles) and the maps of the covariance to it ----------
-  result.parameter_names = parameter_names(start, tools);
-  const int P = static_cast<int>(result.parameter_names.size());
-  result.parameters.resize(P);
-  // d(reported values) / d(solver coordinates) of manifold rotations: 3 x chart.dim.
-  std::vector<Eigen::MatrixXd> to_euler(blocks.size());
-  {
-    int offset = 0;
-    for (std::size_t bi = 0; bi < blocks.size(); ++bi) {
-      const Block& b = blocks[bi];
-      if (b.kind == Kind::kRotation && mode == Rotations::kManifold) {
-        const Eigen::MatrixXd basis = b.chart.basis.leftCols(b.chart.dim);
-        const Vec3 w = basis * Eigen::Map<const Eigen::VectorXd>(b.values.data(), b.chart.dim);
-        const Mat3 R = b.chart.rotation(b.values.data());
-        const Vec3 e = rotation_to_euler_zyx(R);
-        result.parameters.segment<3>(offset) = e;
-        // Euler rates of the parent-frame rotation R J_r(w) B d omega.
-        to_euler[bi] = euler_generator(e).inverse() * R * so3_right_jacobian(w) * basis;
-      } else {
-        for (int i = 0; i < b.size; ++i) result.parameters(offset + i) = b.values[i];
-      }
-      offset += b.reported_size();
-    }
-  }
-
-  // ---- Jacobian at the solution: rank, condition and (fixed gauge) covariance from one QR ------------
-  // The weighted residuals' Jacobian J in the solver's coordinates, each point's rows scaled by
-  // sqrt(rho'(s)) of the robust loss (the reweighting of iteratively reweighted least squares).
-  // Only its R factor is kept: rows are fed in chunks below R and re-triangularised, so the
-  // working set stays in cache and the m x n matrix is never stored.
-  const int n = num_parameters;
-  Eigen::MatrixXd R_factor = Eigen::MatrixXd::Zero(n, n);
-  {
-    Eigen::MatrixXd chunk(n + kQrChunkRows, n);
-    Eigen::HouseholderQR<Eigen::MatrixXd> qr(n + kQrChunkRows, n);
-    int filled = 0;
-    auto flush = [&] {
-      if (filled == 0) return;
-      chunk.topRows(n) = R_factor;
-      if (filled == kQrChunkRows) {
-        qr.compute(chunk);
-      } else {
-        qr.compute(chunk.topRows(n + filled));
-      }
-      R_factor = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>();
-      filled = 0;
-    };
-    std::vector<std::vector<double>> scratch;
-    std::vector<double*> jac_ptrs;
-    std::vector<double> residuals;
-    std::vector<const double*> params;
-    for (const auto& [cost, index] : residual_blocks) {
-      const int m = cost->num_residuals();
-      scratch.resize(index.size());
-      jac_ptrs.assign(index.size(), nullptr);
-      params.clear();
-      for (std::size_t k = 0; k < index.size(); ++k) {
-        const Block& b = blocks[index[k]];
-        params.push_back(b.values.data());
-        if (b.constant()) continue;
-        scratch[k].resize(static_cast<std::size_t>(m) * b.size);
-        jac_ptrs[k] = scratch[k].data();
-      }
-      residuals.resize(m);
-      cost->Evaluate(params.data(), residuals.data(), jac_ptrs.data());
-      double row_scale = 1.0;
-      if (loss) {
-        double rho[3];
-        loss->Evaluate(Eigen::Map<const Eigen::VectorXd>(residuals.data(), m).squaredNorm(), rho);
-        row_scale = std::sqrt(std::max(0.0, rho[1]));
-      }
-      for (int r = 0; r < m; ++r) {
-        auto row = chunk.row(n + filled);
-        row.setZero();
-        for (std::size_t k = 0; k < index.size(); ++k) {
-          if (!jac_ptrs[k]) continue;
-          const Block& b = blocks[index[k]];
-          for (int i = 0; i < b.size; ++i)
-            if (const int c = column[index[k]][i]; c >= 0) row(c) = row_scale * scratch[k][r * b.size + i];
-        }
-        if (++filled == kQrChunkRows) flush();
-      }
-    }
-    flush();
-  }
-  // J = Q R, R = U S V^T: the singular values of J, and (J^T J)^-1 = V S^-2 V^T.
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(R_factor, Eigen::ComputeFullV);
-  const Eigen::VectorXd sv = svd.singularValues();
-  result.singular_values.assign(sv.data(), sv.data() + sv.size());
-  if (sv.size() > 0) {
-    const double tol = kRankTolerance * sv(0);
-    result.rank = static_cast<int>((sv.array() > tol).count());
-    result.condition = sv(sv.size() - 1) > 0.0 ? sv(0) / sv(sv.size() - 1) : kInf;
-  }
-
-  // ---- standard deviations (fixed gauge) ------------------------------------------------------------
-  const int dof_residual = result.num_residuals - num_parameters;
+  // Diagnostics from one QR of the Jacobian at the solution: J = Q R, R = U S V^T.
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jacobian_r_factor(residual_blocks, pb, free, loss.get()),
+                                              Eigen::ComputeFullV);
+  report_singular_values(svd.singularValues(), result);
+  const int dof_residual = result.num_residuals - result.num_parameters;
   if (dof_residual > 0) result.variance_factor = 2.0 * summary.final_cost / dof_residual;
-  if (options.gauge == Gauge::kFree) {
-    result.notes.push_back("no standard deviations with gauge='free': 6 of the 26 parameters are not identifiable");
-  } else if (!options.compute_covariance) {
-    result.notes.push_back("standard deviations not requested");
-  } else if (result.rank < num_parameters) {
-    result.notes.push_back("no standard deviations: the Jacobian has rank " + std::to_string(result.rank) + " < " +
-                           std::to_string(num_parameters) +
-                           " free parameters (the observations do not determine them; add positions or points)");
-  } else if (dof_residual <= 0) {
-    result.notes.push_back("no standard deviations: " + std::to_string(result.num_residuals) + " residuals for " +
-                           std::to_string(num_parameters) + " parameters leave no redundancy");
+
+  // Standard deviations (fixed gauge): a-priori with position covariances, else scaled by the fit.
+  if (const std::string why = why_no_standard_deviations(options, result); !why.empty()) {
+    result.notes.push_back(why);
   } else {
-    // The noise is known with position covariances (a-priori), estimated from the fit otherwise.
+    const std::optional<BlockCovariances> covariances = options.covariance == CovarianceAlgorithm::kCeres
+                                                            ? covariance_from_ceres(problem, pb, free)
+                                                            : covariance_from_qr(svd, pb, free);
     const double variance = whitening.empty() ? result.variance_factor : 1.0;
-    // Covariance block of a free parameter block, in its Ceres coordinates (zeros where held).
-    std::function<Eigen::MatrixXd(std::size_t)> block_covariance;
-    std::unique_ptr<ceres::Covariance> covariance;
-    Eigen::MatrixXd full;
-    bool ok = true;
-    if (options.covariance == CovarianceAlgorithm::kCeres) {
-      ceres::Covariance::Options co;
-      co.algorithm_type = ceres::DENSE_SVD;
-      co.min_reciprocal_condition_number = kRankTolerance * kRankTolerance;
-      co.null_space_rank = 0;
-      co.num_threads = 1;
-      covariance = std::make_unique<ceres::Covariance>(co);
-      std::vector<std::pair<const double*, const double*>> pairs;
-      for (double* p : free_blocks) pairs.emplace_back(p, p);
-      ok = covariance->Compute(pairs, &problem);
-      block_covariance = [&](std::size_t bi) {
-        const Block& b = blocks[bi];
-        Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> C(b.size, b.size);
-        covariance->GetCovarianceBlock(b.values.data(), b.values.data(), C.data());
-        return Eigen::MatrixXd(C);
-      };
-    } else {
-      const Eigen::MatrixXd& V = svd.matrixV();
-      full = V * sv.array().square().inverse().matrix().asDiagonal() * V.transpose();
-      block_covariance = [&](std::size_t bi) {
-        const Block& b = blocks[bi];
-        Eigen::MatrixXd C = Eigen::MatrixXd::Zero(b.size, b.size);
-        for (int i = 0; i < b.size; ++i)
-          for (int k = 0; k < b.size; ++k)
-            if (column[bi][i] >= 0 && column[bi][k] >= 0) C(i, k) = full(column[bi][i], column[bi][k]);
-        return C;
-      };
-    }
-    if (!ok) {
+    if (covariances)
+      result.standard_deviations = standard_deviations(pb, *covariances, table, options.rotations, variance);
+    else
       result.notes.push_back("no standard deviations: ceres::Covariance failed (numerically rank deficient)");
-    } else {
-      result.standard_deviations = Eigen::VectorXd::Zero(P);
-      int offset = 0;
-      for (std::size_t bi = 0; bi < blocks.size(); ++bi) {
-        const Block& b = blocks[bi];
-        if (!b.constant()) {
-          Eigen::MatrixXd C = block_covariance(bi);
-          if (b.kind == Kind::kRotation && mode == Rotations::kManifold) C = to_euler[bi] * C * to_euler[bi].transpose();
-          for (int i = 0; i < b.reported_size(); ++i)
-            result.standard_deviations(offset + i) = std::sqrt(std::max(0.0, C(i, i)) * variance);
-        }
-        offset += b.reported_size();
-      }
-    }
   }
   result.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;

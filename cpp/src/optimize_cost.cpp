@@ -1,4 +1,4 @@
-#include "rtsceres/optimize_cost.hpp"
+#include "optimize_cost.hpp"
 
 #include <cmath>
 #include <utility>

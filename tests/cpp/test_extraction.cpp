@@ -12,7 +12,7 @@ namespace {
 
 using namespace rtsceres;
 const double kPi = std::acos(-1.0);
-// The goal of DESIGN.md: noise-free extraction reproduces the instrument to 1e-9 m or better.
+// docs/design.md, "Exactness": noise-free extraction reproduces the instrument to 1e-9 m or better.
 constexpr double kExact = 1e-9;
 
 /// An instrument: the spherical model of eq. 84-88 with every parameter perturbed by up to

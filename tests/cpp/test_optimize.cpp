@@ -14,7 +14,7 @@
 #include "rtsceres/kinematic_model.hpp"
 #include "rtsceres/spherical_model.hpp"
 #include "rtsceres/optimize.hpp"
-#include "rtsceres/optimize_cost.hpp"
+#include "optimize_cost.hpp"
 #include "rtsceres/transforms.hpp"
 
 namespace {
@@ -461,7 +461,7 @@ TEST(Optimize, ManifoldFreeGaugeRecoversTheInstrument) {
 
 TEST(Optimize, TwentyParametersAreIdentifiableWhenBothToolPosesAreObserved) {
   // An off-axis EDM point (as a prism offset would give) makes the EDM roll observable: the
-  // 20 of DESIGN.md, in both gauges.
+  // 20 of docs/design.md, "Identifiability", in both gauges.
   for (Gauge gauge : {Gauge::kFixed, Gauge::kFree}) {
     Case c = paper_case(5);
     const std::vector<Observation> cam_and_ray = c.obs;

@@ -3,10 +3,11 @@
 // face I or face II, and the pixels of points seen by the camera at a pose (the inverse of
 // F_CAM, eq. 12 / 96). The simulator side of the paper's Sec. 5 ("Faces", Fig. 13).
 //
-// Face convention (DESIGN.md, Sec. 5): face II of (phi, theta) is (phi + pi, 2 pi - theta)
-// mod 2 pi, the surveyor's Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi_2 = phi_1 - pi,
-// theta_2 = -theta_1 is the same pointing modulo 2 pi. On a real (imperfect) model the face II
-// solution is the second branch of the aiming equations, close to that map but not equal to it.
+// Face convention (docs/design.md, "Conventions"; paper Sec. 5): face II of (phi, theta) is
+// (phi + pi, 2 pi - theta) mod 2 pi, the surveyor's Hz + 200 gon, V_II = 400 gon - V_I; the
+// paper's phi_2 = phi_1 - pi, theta_2 = -theta_1 is the same pointing modulo 2 pi. On a real
+// (imperfect) model the face II solution is the second branch of the aiming equations, close to
+// that map but not equal to it.
 // Returned angles are normalised: phi in [0, 2 pi), theta in [0, 2 pi); theta lies in (0, pi) for
 // face I and in (pi, 2 pi) for face II. Exception: within the pole bands (targets a few
 // collimation / index errors from the zenith or nadir, where the two branches meet, Sec. 5's

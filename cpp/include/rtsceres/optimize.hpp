@@ -3,6 +3,7 @@
 // point for every observed tool point.
 #pragma once
 
+#include <cstddef>
 #include <functional>
 #include <map>
 #include <string>
@@ -11,9 +12,20 @@
 #include <Eigen/Core>
 
 #include "rtsceres/kinematic_model.hpp"
-#include "rtsceres/optimize_cost.hpp"
 
 namespace rtsceres {
+
+/// How a rotation (base, tools) is parametrised.
+///  - kManifold: a chart of SO(3) centred at a fixed R_0, R = R_0 Exp(B omega), omega a 3-vector
+///    (radians) in the body frame, B an orthonormal basis (identity), or a 2-vector spanning the
+///    first two columns of B when the rotation about the third is held (the EDM roll, see
+///    below). Well conditioned everywhere; no bounds apply.
+///  - kEuler: the paper's ZYX Euler angles (alpha, beta, gamma), R = Rz(gamma) Ry(beta) Rx(alpha)
+///    (eq. 83); singular at the gimbal lock beta = +-pi/2.
+enum class Rotations { kManifold, kEuler };
+
+/// Analytic Jacobians (default) or Ceres automatic differentiation of the same residuals.
+enum class Derivatives { kAnalytic, kAutomatic };
 
 /// One measured point: at controls q (length dof, radians) the point `local` of tool `tool`
 /// (tool coordinates, metres) was measured at `measured` (reference frame, metres). The caller
@@ -165,6 +177,13 @@ struct OptimizeResult {
 /// options, or a start model outside the bounds (naming the parameter and the bound).
 OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
                         const OptimizeOptions& options = {});
+
+/// The control positions of `observations`: for each distinct control vector, the indices of its
+/// observations of positive `weights` (one weight per observation), positions in the order they
+/// first appear, indices increasing. optimize() forms one residual block per position from
+/// them, and OptimizeOptions::position_covariances follows this order.
+std::vector<std::vector<std::size_t>> group_positions(const std::vector<Observation>& observations,
+                                                      const std::vector<double>& weights);
 
 /// Parameter names of eq. 99 for `model` and the given tools (see OptimizeResult::parameter_names).
 std::vector<std::string> parameter_names(const KinematicModel& model, const std::vector<std::string>& tools);

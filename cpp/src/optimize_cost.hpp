@@ -1,8 +1,8 @@
 // The residual blocks of the refinement (paper Sec. 4.3, eq. 99): all tool points observed at
 // one control position, as a ceres::CostFunction with analytic or automatic derivatives.
 //
-// Exposed for users who assemble their own ceres::Problem and for the GradientChecker tests;
-// `optimize()` (optimize.hpp) is the normal entry point.
+// Private to the library (the public optimize.hpp stays free of Ceres); the GradientChecker
+// tests include it directly.
 #pragma once
 
 #include <memory>
@@ -11,19 +11,9 @@
 #include <Eigen/Core>
 #include <ceres/cost_function.h>
 
+#include "rtsceres/optimize.hpp"  // Rotations, Derivatives
+
 namespace rtsceres {
-
-/// How a rotation (base, tools) is parametrised.
-///  - kManifold: a chart of SO(3) centred at a fixed R_0, R = R_0 Exp(B omega), omega a 3-vector
-///    (radians) in the body frame, B an orthonormal basis (identity), or a 2-vector spanning the
-///    first two columns of B when the rotation about the third is held (the EDM roll, see
-///    optimize.hpp). Well conditioned everywhere; no bounds apply.
-///  - kEuler: the paper's ZYX Euler angles (alpha, beta, gamma), R = Rz(gamma) Ry(beta) Rx(alpha)
-///    (eq. 83); singular at the gimbal lock beta = +-pi/2.
-enum class Rotations { kManifold, kEuler };
-
-/// Analytic Jacobians (default) or Ceres automatic differentiation of the same residuals.
-enum class Derivatives { kAnalytic, kAutomatic };
 
 /// (tx, ty, tz) in metres.
 constexpr int kTranslationBlockSize = 3;
