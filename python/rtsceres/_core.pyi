@@ -133,8 +133,9 @@ class KinematicModel:
         Returns AimResult(phi, theta, distance): floats for one target, arrays of shape (...) otherwise;
         ``edm_point(phi, theta, distance, tool)`` reproduces the target to round-off.
         
-        Face convention (docs/design.md, "Conventions"): face II of (phi, theta) is (phi + pi, 2 pi - theta) mod 2 pi
-        (Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same pointing mod 2 pi);
+        Face convention (docs/design.md, "Conventions"): face II of (phi, theta) is
+        (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi,
+        -theta is the same pointing mod 2 pi);
         on an imperfect model the face II solution is the second branch of the equations, near that map.
         Ranges: phi in [0, 2 pi), theta in [0, 2 pi), with theta in (0, pi) for face I and (pi, 2 pi) for
         face II, except within the pole bands (a few collimation/index errors from the zenith or nadir),
