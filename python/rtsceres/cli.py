@@ -8,6 +8,8 @@
   rtsceres export model.json --urdf rts.urdf --dh dh.csv
   rtsceres plot model.json --preset plt300 --out errors.png
   rtsceres show model.json --angle-unit deg
+  rtsceres serve --preset survey --tcp 127.0.0.1:1212   a simulator behind GeoCOM
+  rtsceres record --geocom tcp://HOST:PORT --out rec.csv [--resume]
 
 Angles are radians unless --angle-unit says otherwise (rad, deg, gon, mgon, arcsec).
 """
@@ -18,11 +20,13 @@ import argparse
 import json
 import os
 import sys
+import types
 from typing import Sequence
 
 import numpy as np
 
 import rtsceres
+from rtsceres.geocom.cli import add_record_options, add_serve_parser
 from rtsceres.units import ANGLE_UNITS, to_radians
 
 
@@ -131,6 +135,9 @@ def _demo(args) -> int:
 
 
 def _record(args) -> int:
+    if args.geocom:  # a real (or served) instrument, written as it goes
+        from rtsceres.geocom.cli import record_from_instrument
+        return record_from_instrument(args)
     driver = _instrument(args)
     recording = rtsceres.record(driver, n_per_joint=args.n_per_joint)
     _save_recording(recording, args.out, args.overwrite)
@@ -203,10 +210,11 @@ def _export(args) -> int:
     if not (args.urdf or args.dh):
         raise ValueError("nothing to export: pass --urdf FILE and/or --dh FILE(.csv|.md)")
     if args.urdf:
-        rtsceres.save_urdf(model, args.urdf, overwrite=args.overwrite)
+        rtsceres.save_urdf(model, args.urdf, overwrite=args.overwrite,
+                           body=None if args.kinematics_only else rtsceres.InstrumentBody())
         print(f"wrote {args.urdf}")
     if args.dh:
-        rtsceres.save_dh_table(model, args.dh, overwrite=args.overwrite)
+        rtsceres.save_dh_table(model, args.dh, overwrite=args.overwrite, pure=args.pure)
         print(f"wrote {args.dh}")
     return 0
 
@@ -216,9 +224,9 @@ def _plot(args) -> int:
 
     model = rtsceres.load_model(args.model)
     driver = _instrument(args)
-    plot_error_heatmaps({os.path.basename(args.model): model}, driver, args.out, method=args.method,
-                        overwrite=args.overwrite)
-    print(f"wrote {args.out}")
+    written = plot_error_heatmaps({os.path.basename(args.model): model}, driver, args.out, method=args.method,
+                                  overwrite=args.overwrite)
+    print(f"wrote {written}")
     return 0
 
 
@@ -264,11 +272,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(p)
     p.set_defaults(func=_demo)
 
-    p = sub.add_parser("record", help="record the paper's protocol from a virtual instrument")
+    p = sub.add_parser("record", help="record the paper's protocol from a virtual or a GeoCOM instrument")
     p.add_argument("--out", required=True, help="recording file (.npz or .csv)")
     p.add_argument("--n-per-joint", type=int, default=15)
     _add_instrument(p)
     _add_common(p)
+    add_record_options(p)
     p.set_defaults(func=_record)
 
     p = sub.add_parser("extract", help="geometric extraction of a model from a recording")
@@ -308,7 +317,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export", help="URDF and DH tables of a model")
     p.add_argument("model", help="model file (.json)")
     p.add_argument("--urdf", help="URDF file to write")
+    p.add_argument("--kinematics-only", action="store_true",
+                   help="URDF without the nominal masses, inertias and shapes of a 5 kg instrument")
     p.add_argument("--dh", help="DH table to write (.csv or .md)")
+    p.add_argument("--pure", action="store_true",
+                   help="with --dh: the whole model as DH rows, base and tools as fixed rows")
     _add_common(p)
     p.set_defaults(func=_export)
 
@@ -324,6 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="model file (.json)")
     _add_common(p)
     p.set_defaults(func=_show)
+    add_serve_parser(sub, _add_instrument, _add_common, types.SimpleNamespace(instrument=_instrument, noise=_noise))
     return parser
 
 
