@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 
 import rtsceres  # noqa: E402
 from rtsceres.axis_dynamics import AxisDynamics  # noqa: E402
-from rtsceres.tracking import LockOn, _servo, track  # noqa: E402
+from rtsceres.tracking import LockOn, LockOnServo, track  # noqa: E402
 
 RADIUS, RATE = 50.0, 0.05
 
@@ -80,8 +80,8 @@ def main() -> None:
     sines = np.sin(theta).tolist()
     dyn = AxisDynamics.typical()
     lock = LockOn(servo_rate=args.rate)
-    loop = median_time(lambda: _servo(phi, theta, sines, phi[0], theta[0], 1.0 / args.rate, lock,
-                                      lock.max_speed, dyn.max_acceleration), args.repeats)
+    loop = median_time(lambda: LockOnServo(lock, lock.max_speed, dyn.max_acceleration, phi[0], theta[0]).run(
+        phi, theta, sines), args.repeats)
     scalar = median_time(lambda: track(driver(circling_scalar), "prism", duration, args.rate), max(1, args.repeats // 2))
     print(f"{'what':<44}{'median [s]':>12}{'x real time':>14}{'/ aiming':>10}")
     for name, t in (("track (vectorised trajectory)", full), ("  batched aiming of every tick (baseline)", aim),

@@ -40,6 +40,10 @@ class VirtualClock:
 
     real_time = False
 
+    def catch_up(self) -> float:
+        """Virtual time does not pass by itself: the time, unchanged."""
+        return self._now
+
     def __init__(self, start: float = 0.0):
         self._now = _seconds(start, "start")
 
@@ -98,6 +102,16 @@ class RealTimeClock(VirtualClock):
             _time.sleep(wait)
         self._due = due
         return now
+
+    def catch_up(self) -> float:
+        """Move simulated time on by the wall time that passed since the last advance (the
+        simulation sat idle, e.g. between a client's requests: moving axes moved on meanwhile);
+        returns the new time."""
+        wall = _time.monotonic()
+        if wall > self._due:
+            self._now += (wall - self._due) * self._speed
+            self._due = wall
+        return self._now
 
     def copy(self) -> "RealTimeClock":
         return RealTimeClock(self._now, speed=self._speed)

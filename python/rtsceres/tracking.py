@@ -48,7 +48,7 @@ from rtsceres.atomic_files import atomic_open
 from rtsceres.axis_dynamics import AxisDynamics, axis_pair
 from rtsceres.measurement_timing import EDM_MODES
 
-__all__ = ["LOST", "LOCKED", "PREDICTING", "LOCK_STATES", "LockOn", "TrackingStream", "track"]
+__all__ = ["LOST", "LOCKED", "PREDICTING", "LOCK_STATES", "LockOn", "LockOnServo", "TrackingStream", "track"]
 
 #: Lock states, as GeoCOM's MOT_ReadLockStatus reports them.
 LOST, LOCKED, PREDICTING = 0, 1, 2
@@ -236,65 +236,81 @@ class TrackingStream:
                 f"{'locked throughout' if lost is None else f'lock lost at {lost:.3f} s'})")
 
 
-def _servo(target_phi, target_theta, sin_theta, phi0, theta0, h, lock: LockOn, speed, accel):
-    """The lock-on loop over the ticks (module docstring): axis positions, states and offsets
-    at every tick. Scalar Python on lists: the loop is sequential (limits, state changes)."""
-    n = len(target_phi)
-    m = int(math.floor(lock.latency / h + 1e-9))
-    f = lock.latency - m * h
-    if f < 1e-12 * h:
-        f = 0.0
-    g = h - f
-    K, c, half_fov, du = lock.gain, lock.feedforward, 0.5 * lock.field_of_view, accel * h
-    # commands in flight: queue[i] is u_{k-m-1+i}; all zero before the first tick
-    # the instrument locked in already following the prism: every command in flight is its
-    # current rate (first difference of its controls), within the limits
-    rh = (target_phi[1] - target_phi[0]) / h if n > 1 else 0.0
-    rv = (target_theta[1] - target_theta[0]) / h if n > 1 else 0.0
-    uh = max(-speed, min(speed, rh))
-    uv = max(-speed, min(speed, rv))
-    queue_h = [uh] * (m + 2)
-    queue_v = [uv] * (m + 2)
-    ph, pv = phi0, theta0
-    yh_prev, yv_prev = target_phi[0] - uh * h, target_theta[0] - uv * h
-    state, predicting_since = LOCKED, 0.0
-    out_h, out_v, out_s, out_o = [0.0] * n, [0.0] * n, [0] * n, [0.0] * n
-    sqrt = math.sqrt
-    for k in range(n):
-        yh, yv = target_phi[k], target_theta[k]
-        eh, ev = yh - ph, yv - pv
-        sh = eh * sin_theta[k]
-        offset = sqrt(sh * sh + ev * ev)
-        if state == LOCKED:
-            if offset > half_fov:
-                state, predicting_since = PREDICTING, k * h
-        elif state == PREDICTING:
-            if offset <= half_fov:
-                state = LOCKED
-            elif k * h - predicting_since >= lock.prediction_time:
-                state = LOST
-        out_h[k], out_v[k], out_s[k], out_o[k] = ph, pv, state, offset
-        if state == LOCKED:
-            wh = K * eh + c * (yh - yh_prev) / h
-            wv = K * ev + c * (yv - yv_prev) / h
-        elif state == PREDICTING:
-            wh, wv = uh, uv
-        else:
-            wh = wv = 0.0
-        yh_prev, yv_prev = yh, yv
-        # speed, then acceleration limits
-        wh = speed if wh > speed else (-speed if wh < -speed else wh)
-        wv = speed if wv > speed else (-speed if wv < -speed else wv)
-        uh = uh + du if wh > uh + du else (uh - du if wh < uh - du else wh)
-        uv = uv + du if wv > uv + du else (uv - du if wv < uv - du else wv)
-        queue_h.append(uh)
-        queue_v.append(uv)
-        # over [t_k, t_k + h): u_{k-m-1} until t_k + f, then u_{k-m}
-        ph += f * queue_h[-(m + 2)] + g * queue_h[-(m + 1)]
-        pv += f * queue_v[-(m + 2)] + g * queue_v[-(m + 1)]
-        if len(queue_h) > 4 * m + 64:  # keep the queue short
-            del queue_h[: -(m + 2)], queue_v[: -(m + 2)]
-    return out_h, out_v, out_s, out_o, ph, pv, uh, uv
+class LockOnServo:
+    """The lock-on loop (module docstring) as a state that runs on: ``run`` takes the target's
+    controls at the next ticks and returns the axes, states and offsets at them; the axes, the
+    commands in flight and the lock state carry over to the next call. It starts locked, the axes
+    at (phi0, theta0) already moving at (rate_phi, rate_theta) (clamped to the limits)."""
+
+    def __init__(self, lock: LockOn, speed: float, accel: float, phi0: float, theta0: float,
+                 rate_phi: float = 0.0, rate_theta: float = 0.0):
+        self.lock, self.speed, self.accel = lock, float(speed), float(accel)
+        self.h = h = 1.0 / lock.servo_rate
+        self.m = m = int(math.floor(lock.latency / h + 1e-9))
+        f = lock.latency - m * h
+        self.f = 0.0 if f < 1e-12 * h else f
+        self.uh = max(-speed, min(speed, float(rate_phi)))
+        self.uv = max(-speed, min(speed, float(rate_theta)))
+        # commands in flight, oldest first: the last m + 2 commands u_{k-m-1} .. u_k
+        self.queue_h, self.queue_v = [self.uh] * (m + 2), [self.uv] * (m + 2)
+        self.ph, self.pv = float(phi0), float(theta0)
+        self.yh_prev, self.yv_prev = self.ph - self.uh * h, self.pv - self.uv * h
+        self.state, self.ticks, self.predicting_since = LOCKED, 0, 0
+
+    def run(self, target_phi, target_theta, sin_theta):
+        """Axis positions (before each tick's command), states and offsets at the given ticks
+        (lists of the target's controls, unwrapped, and sin of its zenith angle). Scalar Python on
+        lists: the loop is sequential (limits, state changes)."""
+        n = len(target_phi)
+        h, m, f = self.h, self.m, self.f
+        g = h - f
+        lock, speed = self.lock, self.speed
+        K, c, half_fov, du = lock.gain, lock.feedforward, 0.5 * lock.field_of_view, self.accel * h
+        prediction_ticks = lock.prediction_time / h
+        queue_h, queue_v = self.queue_h, self.queue_v
+        uh, uv, ph, pv = self.uh, self.uv, self.ph, self.pv
+        yh_prev, yv_prev = self.yh_prev, self.yv_prev
+        state, since, k0 = self.state, self.predicting_since, self.ticks
+        out_h, out_v, out_s, out_o = [0.0] * n, [0.0] * n, [0] * n, [0.0] * n
+        sqrt = math.sqrt
+        for k in range(n):
+            yh, yv = target_phi[k], target_theta[k]
+            eh, ev = yh - ph, yv - pv
+            sh = eh * sin_theta[k]
+            offset = sqrt(sh * sh + ev * ev)
+            if state == LOCKED:
+                if offset > half_fov:
+                    state, since = PREDICTING, k0 + k
+            elif state == PREDICTING:
+                if offset <= half_fov:
+                    state = LOCKED
+                elif k0 + k - since >= prediction_ticks - 1e-9:
+                    state = LOST
+            out_h[k], out_v[k], out_s[k], out_o[k] = ph, pv, state, offset
+            if state == LOCKED:
+                wh = K * eh + c * (yh - yh_prev) / h
+                wv = K * ev + c * (yv - yv_prev) / h
+            elif state == PREDICTING:
+                wh, wv = uh, uv
+            else:
+                wh = wv = 0.0
+            yh_prev, yv_prev = yh, yv
+            # speed, then acceleration limits
+            wh = speed if wh > speed else (-speed if wh < -speed else wh)
+            wv = speed if wv > speed else (-speed if wv < -speed else wv)
+            uh = uh + du if wh > uh + du else (uh - du if wh < uh - du else wh)
+            uv = uv + du if wv > uv + du else (uv - du if wv < uv - du else wv)
+            queue_h.append(uh)
+            queue_v.append(uv)
+            # over [t_k, t_k + h): u_{k-m-1} until t_k + f, then u_{k-m}
+            ph += f * queue_h[-(m + 2)] + g * queue_h[-(m + 1)]
+            pv += f * queue_v[-(m + 2)] + g * queue_v[-(m + 1)]
+            if len(queue_h) > 4 * m + 64:  # keep the queue short
+                del queue_h[: -(m + 2)], queue_v[: -(m + 2)]
+        self.uh, self.uv, self.ph, self.pv = uh, uv, ph, pv
+        self.yh_prev, self.yv_prev = yh_prev, yv_prev
+        self.state, self.predicting_since, self.ticks = state, since, k0 + n
+        return out_h, out_v, out_s, out_o
 
 
 def _kinematic_model(driver):
@@ -354,9 +370,11 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
     aim_phi, aim_theta, aim_distance = driver._aim(xyz, face)
     target_phi, target_theta = np.unwrap(aim_phi), np.unwrap(aim_theta)
     phi_list, theta_list = target_phi.tolist(), target_theta.tolist()
-    axis_h, axis_v, states, offsets, ph, pv, uh, uv = _servo(
-        phi_list, theta_list, np.abs(np.sin(target_theta)).tolist(), phi_list[0], theta_list[0], h, lock, speed, accel
-    )
+    # locked in already following the prism: at its current rate (first difference of its controls)
+    rates = ((phi_list[1] - phi_list[0]) / h, (theta_list[1] - theta_list[0]) / h) if n_ticks > 1 else (0.0, 0.0)
+    servo = LockOnServo(lock, speed, accel, phi_list[0], theta_list[0], *rates)
+    axis_h, axis_v, states, offsets = servo.run(phi_list, theta_list, np.abs(np.sin(target_theta)).tolist())
+    ph, pv = servo.ph, servo.pv
     pick = slice(0, (n_samples - 1) * decimation + 1, decimation)
     t = ticks[pick]
     axis_h, axis_v = np.asarray(axis_h)[pick], np.asarray(axis_v)[pick]

@@ -30,3 +30,12 @@ def test_real_time_clock_waits_for_the_wall_and_not_for_idle_time():
     assert as_clock("real-time").real_time
     with pytest.raises(ValueError, match="speed"):
         RealTimeClock(speed=0.0)
+
+
+def test_catching_up_counts_idle_wall_time_only_in_real_time():
+    virtual = VirtualClock(2.0)
+    assert virtual.catch_up() == 2.0
+    clock = RealTimeClock(speed=4.0)
+    time.sleep(0.05)
+    now = clock.catch_up()  # 4x the wall time that passed
+    assert now >= 0.2 and clock.catch_up() >= now

@@ -153,3 +153,19 @@ def test_bad_requests_say_what_to_change():
     with pytest.raises(ValueError, match="pair"):
         track(drv, "prism", 1.0, 10.0, dynamics="fast")
     assert isinstance(track(drv, "prism", 1.0, 10.0, dynamics=AxisDynamics(1.0, 1.0)), TrackingStream)
+
+
+def test_the_servo_runs_on_in_pieces_exactly_as_in_one_go():
+    from rtsceres.tracking import LockOnServo
+
+    lock = LockOn(latency=0.07, prediction_time=0.3)
+    t = np.arange(400) / lock.servo_rate
+    phi = (0.2 + 0.3 * t + 0.01 * t * t).tolist()  # accelerates past the lock's speed limit
+    theta = (1.0 + 0.05 * np.sin(t)).tolist()
+    sines = np.sin(theta).tolist()
+    whole = LockOnServo(lock, 0.25, 2.0, phi[0], theta[0], 0.3, 0.0).run(phi, theta, sines)
+    pieces = LockOnServo(lock, 0.25, 2.0, phi[0], theta[0], 0.3, 0.0)
+    parts = [pieces.run(phi[a:b], theta[a:b], sines[a:b]) for a, b in ((0, 7), (7, 150), (150, 151), (151, 400))]
+    for i in range(4):
+        assert sum((p[i] for p in parts), []) == whole[i]
+    assert set(whole[2]) == {LOCKED, PREDICTING, LOST}
