@@ -19,6 +19,10 @@ class ReturnCode(enum.IntEnum):
     IVPARAM = 2  # a parameter out of range or of the wrong type / count
     NOT_IMPL = 5
     NA = 27  # not available on this instrument (no camera, no motor, ...)
+    MOT_BUSY = 1793  # the motor controller is already started
+    MOT_NOT_OCONST = 1794  # velocities need the constant-speed controller mode
+    MOT_NOT_CONFIG = 1795  # the motor controller was not started
+    MOT_NOT_BUSY = 1798  # no motor controller to stop
     TMC_ANGLE_OK = 1285  # angles valid, no distance
     TMC_DIST_ERROR = 1292  # no distance: nothing reflected the beam, or no distance measured
     COM_CANT_DECODE_REQ = 3080  # RC_COM: the request line is not GeoCOM

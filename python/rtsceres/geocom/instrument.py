@@ -4,7 +4,9 @@
 its exact model ``truth``), a `rtsceres.ModelRTS` (its ``model``) or a bare
 `rtsceres.KinematicModel`, with the simulator's `Scene` of targets and its `NoiseModel`. One
 state, one lock: requests from all clients are executed one at a time, as on a real instrument.
-Positioning answers at once (virtual time).
+Positioning answers at once unless the simulator has axis dynamics; then it takes the motors'
+time, paced by the wall clock with a real-time clock (`rtsceres.geocom.motion`: velocity control,
+lock on moving prisms).
 
 Readings and controls
 ---------------------
@@ -36,6 +38,16 @@ ATR (automatic target recognition): positioning with ATR (the request's flag or
 ``AUT_LockIn`` aim, with the model's own ``aim`` in the current face, at the prism nearest the line
 of sight among those whose aimed controls lie within the window (ATR: `ATR_HALF_FIELD` in Hz and
 V; search: half the given width and height). None: AUT_NO_TARGET, the motors stay.
+``AUT_LockIn`` then keeps following that prism, moving or not (`rtsceres.geocom.motion`);
+``MOT_ReadLockStatus`` is 0 none / lost, 1 locked, 2 predicting.
+
+Time (`rtsceres.geocom.motion`): the served simulator's axis dynamics, measurement timing and
+clock apply. With dynamics positionings take the motors' time (paced by the wall clock with a
+real-time clock) and ``MOT_StartController(1)`` / ``MOT_SetVelocity`` / ``MOT_StopController``
+drive the axes at constant speeds (errors: MOT_NOT_CONFIG without a started controller,
+MOT_NOT_OCONST in another mode, MOT_BUSY when started twice, MOT_NOT_BUSY stopping none; NA
+without dynamics); with timing a distance measurement takes its EDM mode's time (tracking reads
+the tracking mode's); targets on trajectories are where they are at the instrument's time.
 
 Coordinates (``TMC_GetCoordinate``, ``TMC_GetSimpleCoord``)
 ----------------------------------------------------------
@@ -99,6 +111,7 @@ import numpy as np
 
 from rtsceres._core import CameraIntrinsics, KinematicModel, euler_zyx_to_rotation, rotation_to_euler_zyx
 from rtsceres.geocom.codes import ReturnCode as RC
+from rtsceres.geocom.motion import CONTROLLER_MODES, MAX_COMMANDED_SPEED, ServedMotion
 from rtsceres.geocom.wire import Byte, ParamError, WireError, format_reply, parse_params, parse_request
 from rtsceres.scene import Scene
 
@@ -176,6 +189,7 @@ class ServedInstrument:
     def __init__(self, instrument, *, scene: Optional[Scene] = None, output_dir=None, motorized: bool = True,
                  atr: bool = True):
         model, self._edm, self._cam, own_scene, noise, self.name = _served_model(instrument)
+        self._simulator = instrument
         self._model = model
         self.scene = own_scene if scene is None else scene
         if not isinstance(self.scene, Scene):
@@ -201,6 +215,7 @@ class ServedInstrument:
 
     def _reset_state(self) -> None:
         self.phi, self.theta = 0.0, 0.5 * math.pi
+        self._motion = ServedMotion(self._simulator, self.phi, self.theta)
         self.orientation = 0.0
         self.station = (0.0, 0.0, 0.0)
         self.instrument_height = 0.0
@@ -213,7 +228,6 @@ class ServedInstrument:
         self.incline_switch = 1
         self.user_atr = False
         self.user_lock = False
-        self.locked = False
         self.target_type = 0
         self.prism_type = 0
         self.tolerance = (1e-5, 1e-5)
@@ -236,9 +250,17 @@ class ServedInstrument:
         return self.phi, self.theta
 
     def _move(self, phi: float, theta: float) -> None:
+        self._motion.position(_wrap(phi), _wrap(theta))  # takes the motors' time (with dynamics)
         self.phi, self.theta = _wrap(phi), _wrap(theta)
         self._distance = None
-        self.locked = False
+
+    def _sync(self) -> None:
+        """Before each request: axes under velocity control or lock moved on with the time."""
+        moved = self._motion.sync()
+        if moved is not None:
+            phi, theta = _wrap(moved[0]), _wrap(moved[1])
+            if (phi, theta) != (self.phi, self.theta):
+                self.phi, self.theta, self._distance = phi, theta, None
 
     @property
     def face(self) -> int:
@@ -307,7 +329,7 @@ class ServedInstrument:
         names = self.scene.names
         if not names:
             return None
-        P = self.scene.coordinates[np.array([k == kind for k in self.scene.kinds])]
+        P = self.scene.coordinates_at(self._motion.time.now)[np.array([k == kind for k in self.scene.kinds])]
         if P.shape[0] == 0:
             return None
         O, z = self._ray(phi, theta)
@@ -323,6 +345,7 @@ class ServedInstrument:
         return d * (1.0 + 1e-6 * self.ppm) + self.prism_constant
 
     def _measure_now(self, phi: float, theta: float) -> Optional[float]:
+        self._motion.measurement(self._tracking)
         d = self._hit(phi, theta)
         return None if d is None else self._edm_noise(self._corrected(d))
 
@@ -339,7 +362,7 @@ class ServedInstrument:
         face = self.face
         O, z = self._ray(self.phi, self.theta)
         reach = math.hypot(half_hz, half_v) + 0.1
-        for name, xyz, kind in zip(self.scene.names, self.scene.coordinates, self.scene.kinds):
+        for name, xyz, kind in zip(self.scene.names, self.scene.coordinates_at(self._motion.time.now), self.scene.kinds):
             if kind != "prism":
                 continue
             r = xyz - O
@@ -354,10 +377,11 @@ class ServedInstrument:
             if abs(dh) <= half_hz and abs(dv) <= half_v:
                 score = math.hypot(dh, dv)
                 if best is None or score < best[0]:
-                    best = (score, float(phi), float(theta))
+                    best = (score, float(phi), float(theta), name)
         if best is None:
             return False
         self._move(best[1], best[2])
+        self._found = best[3]
         return True
 
     def _atr(self) -> None:
@@ -405,7 +429,7 @@ class ServedInstrument:
         image = np.zeros((h, w), dtype=np.uint8)
         if len(self.scene):
             phi, theta = self._pointing()
-            r = self._model.project(phi, theta, self.scene.coordinates, tool=tool)
+            r = self._model.project(phi, theta, self.scene.coordinates_at(self._motion.time.now), tool=tool)
             for u, v, ok in zip(np.atleast_1d(r.u), np.atleast_1d(r.v), np.atleast_1d(r.visible)):
                 if ok:
                     iu, iv = int(round(float(u))), int(round(float(v)))
@@ -581,8 +605,37 @@ class ServedInstrument:
             if not s.user_lock:
                 raise _Reply(RC.NA)
             s._atr()
-            s.locked = True
+            s._motion.lock_in(s.scene, s._found, s._model, s._edm, s.face, s.phi, s.theta)
             return ()
+
+        motor_errors = {"busy": RC.MOT_BUSY, "unavailable": RC.NA, "not started": RC.MOT_NOT_CONFIG,
+                        "not constant speed": RC.MOT_NOT_OCONST, "not busy": RC.MOT_NOT_BUSY}
+
+        def motor(error):
+            if error is not None:
+                raise _Reply(motor_errors[error])
+            return ()
+
+        def start_controller(mode):
+            if mode not in CONTROLLER_MODES:
+                raise ParamError(f"controller mode {mode}")
+            return motor(s._motion.start_controller(mode))
+
+        def set_velocity(hz, v):
+            if not (abs(hz) <= MAX_COMMANDED_SPEED and abs(v) <= MAX_COMMANDED_SPEED):
+                raise ParamError("velocities within -pi .. pi rad/s")
+            error = s._motion.set_velocity(hz, v)
+            s._distance = None
+            return motor(error)
+
+        def stop_controller(mode):
+            if mode not in (0, 1):
+                raise ParamError("stop mode 0 (normal) or 1 (cut-off)")
+            error = s._motion.stop_controller()
+            at_rest = s._motion.time.pointing()  # where the axes braked to
+            if at_rest is not None:
+                s.phi, s.theta, s._distance = _wrap(at_rest[0]), _wrap(at_rest[1]), None
+            return motor(error)
 
         def set_tolerance(hz, v):
             if not (0.0 < hz <= 0.1 and 0.0 < v <= 0.1):
@@ -766,10 +819,10 @@ class ServedInstrument:
                 18007: ("AUS_SetUserLockState", "b", (lambda on: s._set_user("user_lock", on)) if atr
                         else (lambda on: s._na())),
                 18008: ("AUS_GetUserLockState", "", lambda: (s.user_lock,)),
-                6021: ("MOT_ReadLockStatus", "", lambda: (1 if s.locked else 0,)),
-                6001: ("MOT_StartController", "i", unit),
-                6002: ("MOT_StopController", "i", unit),
-                6004: ("MOT_SetVelocity", "ff", unit),
+                6021: ("MOT_ReadLockStatus", "", lambda: (s._motion.lock_status(),)),
+                6001: ("MOT_StartController", "i", start_controller),
+                6002: ("MOT_StopController", "i", stop_controller),
+                6004: ("MOT_SetVelocity", "ff", set_velocity),
                 17020: ("BAP_SearchTarget", "i", search_target),
             })
         table.update({
@@ -794,7 +847,7 @@ class ServedInstrument:
     def _set_user(self, name: str, on: bool):
         setattr(self, name, bool(on))
         if name == "user_lock" and not on:
-            self.locked = False
+            self._motion.release()
         return ()
 
     def _na(self):
@@ -826,6 +879,7 @@ class ServedInstrument:
         with self.lock:
             self.requests += 1
             try:
+                self._sync()
                 values = handler(*parse_params(request.params, signature))
                 rc = RC.OK
             except ParamError:
