@@ -89,3 +89,23 @@ def test_record_refuses_npz_and_reports_unreachable_instruments(tmp_path):
     bad = _run("record", "--geocom", "udp://x", "--out", str(tmp_path / "r.csv"))
     _, err = bad.communicate(timeout=DEADLINE)
     assert bad.returncode == 2 and "tcp://HOST:PORT or serial:PATH" in err
+
+
+def test_serve_a_model_file_on_a_serial_line(tmp_path):
+    serial = pytest.importorskip("serial")
+    rts = rtsceres.VirtualRTS.preset("survey")
+    rtsceres.save_model(rts.truth, tmp_path / "model.json")
+    link = tmp_path / "tty"
+    server = _run("serve", "--model", str(tmp_path / "model.json"), "--serial", str(link))
+    try:
+        line = server.stdout.readline()
+        assert line == f"serving model.json at serial:{link} (Ctrl-C stops)\n", server.stderr.read()
+        with serial.Serial(str(link), timeout=5) as port:
+            port.write(b"%R1Q,9027,1:0.5,1.2,0,0,0\r\n%R1Q,2019,2:5.0,0,1\r\n%R1Q,2116,3:0,1\r\n")
+            assert port.readline() == b"%R1P,0,1:0\r\n" and port.readline() == b"%R1P,0,2:0\r\n"
+            xyz = [float(x) for x in port.readline().decode().strip().split(":")[1].split(",")[1:]]
+        np.testing.assert_allclose(xyz, rts.measure_edm(0.5, 1.2, 5.0), rtol=0, atol=POINT_TOLERANCE)
+    finally:
+        server.send_signal(signal.SIGINT)
+        server.communicate(timeout=DEADLINE)
+    assert server.returncode == 0 and not link.exists()

@@ -55,6 +55,11 @@ def test_loop_gives_the_direct_route_model(transport, preset, faces, tmp_path):
         # the contrast: rtsceres.record on the same driver stores the commanded controls, which the
         # instrument reached only to geocompy's 6 decimals
         commanded = rtsceres.record(driver, n_per_joint=5)
+        # measure_edm at a position visited before, after a positioning elsewhere, goes back there
+        first = driver.measure_edm(0.4, 1.1, 2.0)
+        driver.position(2.0, 1.9)
+        np.testing.assert_array_equal(driver.measure_edm(0.4, 1.1, 2.0), first)
+        np.testing.assert_allclose(first, rts.measure_edm(*driver.pointing, 2.0), rtol=0, atol=POINT_TOLERANCE)
     # the controls are the reported ones: within the client's rounding of the protocol's
     assert np.max(np.abs(recording.phi - direct_recording.phi)) <= 0.5e-6 + 1e-15
     assert np.max(np.abs(recording.phi - direct_recording.phi)) > 0.0

@@ -105,6 +105,7 @@ class GeoComRTS:
             raise
         self._camera: Optional[CameraIntrinsics] = None
         self._pointing: Optional[Tuple[float, float]] = None
+        self._commanded: Optional[Tuple[float, float]] = None  # the last (phi, theta) asked for
 
     # -- plumbing --------------------------------------------------------------------------------
 
@@ -158,11 +159,14 @@ class GeoComRTS:
         for name, x in (("phi", phi), ("theta", theta)):
             if not math.isfinite(float(x)) or abs(float(x)) > 4 * math.pi:
                 raise ValueError(f"{name} = {x!r}: a finite angle in radians within two turns")
+        self._commanded = None
+        key = (float(phi), float(theta))
         phi, theta = float(phi) % _TWO_PI, float(theta) % _TWO_PI
         self._check(self._tps.aut.turn_to(phi, theta, atrmode="TARGET" if atr else "POSITION"),
                     f"turn to Hz {phi:.6f}, V {theta:.6f} rad",
                     "no prism in the ATR field" if atr else "")
         self._pointing = self.readings()
+        self._commanded = None if atr else key
         return self._pointing
 
     def turn_to(self, phi, theta) -> None:
@@ -183,6 +187,7 @@ class GeoComRTS:
 
     def change_face(self) -> None:
         self._need("motorized", "change the face")
+        self._commanded = None
         self._check(self._tps.aut.change_face(), "change the face")
         self._pointing = self.readings()
 
@@ -194,6 +199,7 @@ class GeoComRTS:
         `target` is a label noted in the result."""
         if atr:
             self._need("atr", "aim with ATR")
+            self._commanded = None
             self._check(self._tps.aut.fine_adjust(0.02, 0.02), "aim with ATR", "no prism in the ATR field")
         self._check(self._tps.tmc.do_measurement(), "measure the distance")
         hz, v, d = self._check(self._tps.tmc.get_simple_measurement(), "measure the distance",
@@ -220,9 +226,8 @@ class GeoComRTS:
         out = np.empty(d_b.shape + (3,))
         for idx in np.ndindex(d_b.shape):
             key = (float(phi_b[idx]), float(theta_b[idx]))
-            if getattr(self, "_commanded", None) != key:
+            if self._commanded != key:
                 self.position(*key)
-                self._commanded = key
             out[idx] = self.edm_point(float(d_b[idx]))
         return out
 
@@ -269,9 +274,8 @@ class GeoComRTS:
         out = np.empty(d_b.shape + (3,))
         for idx in np.ndindex(d_b.shape):
             key = (float(p[idx]), float(t[idx]))
-            if getattr(self, "_commanded", None) != key:
+            if self._commanded != key:
                 self.position(*key)
-                self._commanded = key
             out[idx] = self.camera_points(u_b[idx], v_b[idx], d_b[idx])
         return out
 
