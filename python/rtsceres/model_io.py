@@ -35,6 +35,8 @@ from typing import Any, List, Optional, Tuple, Union
 import numpy as np
 
 from rtsceres import _core, atomic_files
+from rtsceres.names import check_name
+from rtsceres.recording import MAX_IMAGE_SIZE
 from rtsceres.tables import CONTROL_NAMES, dh_rows
 
 __all__ = [
@@ -352,6 +354,9 @@ def _read_camera(value, path: str):
     _object(value, path, keys=keys, required=("fu", "fv", "cu", "cv"))
     floats = {k: _number(value[k], f"{path}.{k}") for k in _CAMERA_FLOAT_KEYS if k in value}
     ints = {k: _integer(value[k], f"{path}.{k}") for k in _CAMERA_INT_KEYS if k in value}
+    for k, v in ints.items():
+        if not 0 <= v <= MAX_IMAGE_SIZE:
+            raise ValueError(f"{path}.{k}: expected a number of pixels in 0..{MAX_IMAGE_SIZE}, got {v}")
     try:
         return _core.CameraIntrinsics(**floats, **ints)
     except (ValueError, TypeError) as exc:
@@ -400,6 +405,10 @@ def _read_document(document) -> Tuple[Any, Optional[dict]]:
     for name, entry in tools_value.items():
         if not name:
             raise ValueError("tools: a tool name is empty; name every tool (e.g. 'edm', 'cam')")
+        try:
+            check_name(name)
+        except ValueError as exc:
+            raise ValueError(f"tools: {exc}") from None
         tools[name] = _read_transform(entry, f"tools.{name}")
     cameras_value = document.get("cameras", {})
     if not isinstance(cameras_value, dict):
@@ -447,7 +456,7 @@ def from_json(text: str, *, with_provenance: bool = False):
 
 def load_model(path: PathLike, *, with_provenance: bool = False):
     """:func:`from_json` of the file at `path` (FileNotFoundError if there is none)."""
-    with open(path, encoding="utf-8") as f:
+    with open(path, encoding="utf-8-sig") as f:  # -sig: editors on Windows may start the file with a BOM
         text = f.read()
     try:
         return from_json(text, with_provenance=with_provenance)
