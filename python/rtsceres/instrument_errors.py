@@ -74,6 +74,12 @@ face II: Hz + pi, V_II = 2 pi - V_I):
 ``camera_collimation``, ``camera_vertical_index``
     c and the index error of the camera's principal ray instead of the EDM ray (what two-face
     camera observations of a target show).
+``hz_encoder``, ``v_encoder``: ((harmonic, amplitude, phase), ...)
+    The encoder errors of the Hz and V readings (rad): reading = psi + sum A sin(h psi + p), psi
+    the true angle (`rtsceres.EncoderError`; the geometric errors above are those at psi = 0).
+``edm_scale_ppm``, ``edm_cyclic`` = (amplitude, wavelength, phase)
+    The EDM's scale (ppm) and cyclic error (m, m, rad): reading = d0 + scale 1e-6 d0 +
+    A sin(2 pi d0 / wavelength + p), d0 the reading without them (`rtsceres.EdmError`).
 
 Formulas are exact (no small-angle approximations); on the truth of a `VirtualRTS` built from
 these keywords they read back the configured values to round-off (~1e-16 rad).
@@ -99,6 +105,8 @@ __all__ = [
     "TILT_DIRECTION_MIN_ARCSEC",
     "ANGLE_FIELDS",
     "LENGTH_FIELDS",
+    "ENCODER_FIELDS",
+    "reading_errors",
 ]
 
 #: Fields in radians (scalars).
@@ -113,6 +121,34 @@ ANGLE_FIELDS = (
 )
 #: Fields in metres (scalars, then vectors).
 LENGTH_FIELDS = ("edm_constant", "axis_offset", "eccentricity", "camera_offset")
+#: Encoder errors: ((harmonic, amplitude (rad), phase (rad)), ...).
+ENCODER_FIELDS = ("hz_encoder", "v_encoder")
+
+
+def _encoder_coefficients(terms) -> dict:
+    """{h: (A sin p, A cos p)}: the cos and sin coefficients of A sin(h psi + p)."""
+    return {h: np.array([a * math.sin(p), a * math.cos(p)]) for h, a, p in terms}
+
+
+def _cyclic_coefficients(cyclic) -> np.ndarray:
+    a, _, p = cyclic
+    return np.array([a * math.sin(p), a * math.cos(p)])
+
+
+def reading_errors(model) -> dict:
+    """The encoder and EDM reading errors of a KinematicModel in the fields of InstrumentErrors:
+    amplitude and phase of each harmonic (A sin(h psi + p) = c cos(h psi) + s sin(h psi) with
+    A = hypot(c, s), p = atan2(c, s))."""
+    def terms(encoder):
+        return tuple((h.harmonic, math.hypot(h.cos_coefficient, h.sin_coefficient),
+                      math.atan2(h.cos_coefficient, h.sin_coefficient)) for h in encoder.harmonics)
+
+    encoders = model.encoders
+    e = model.edm
+    return dict(hz_encoder=terms(encoders[0]) if encoders else (), v_encoder=terms(encoders[1]) if encoders else (),
+                edm_scale_ppm=e.scale_ppm,
+                edm_cyclic=(math.hypot(e.cyclic_cos, e.cyclic_sin), e.cyclic_wavelength,
+                            math.atan2(e.cyclic_cos, e.cyclic_sin)))
 
 # Below this sine of the angle between the two axes the common normal (and with it the
 # instrument centre) is undefined; a total station has its axes ~90 degrees apart.
@@ -138,11 +174,25 @@ class InstrumentErrors:
     camera_rotation: Tuple[float, float, float] = (0.0, 0.0, 0.0)
     camera_collimation: float = 0.0
     camera_vertical_index: float = 0.0
+    hz_encoder: Tuple[Tuple[int, float, float], ...] = ()
+    v_encoder: Tuple[Tuple[int, float, float], ...] = ()
+    edm_scale_ppm: float = 0.0
+    edm_cyclic: Tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
-        sizes = {"eccentricity": 2, "camera_offset": 3, "camera_rotation": 3}
+        sizes = {"eccentricity": 2, "camera_offset": 3, "camera_rotation": 3, "edm_cyclic": 3}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
+            if f.name in ENCODER_FIELDS:
+                try:
+                    terms = tuple((int(h), float(a), float(p)) for h, a, p in value)
+                except (TypeError, ValueError):
+                    raise ValueError(f"InstrumentErrors.{f.name} must be (harmonic, amplitude, phase) triples, got "
+                                     f"{value!r}") from None
+                if not all(math.isfinite(a) and math.isfinite(p) and h >= 1 for h, a, p in terms):
+                    raise ValueError(f"InstrumentErrors.{f.name}: harmonics >= 1 with finite amplitude and phase")
+                object.__setattr__(self, f.name, terms)
+                continue
             if f.name in sizes:
                 try:
                     v = tuple(float(x) for x in np.asarray(value, dtype=float).reshape(-1))
@@ -167,6 +217,16 @@ class InstrumentErrors:
         """{field: self - other} as numpy values (the tilt direction wrapped to (-pi, pi])."""
         out = {}
         for name, value in self.as_dict().items():
+            if name in ENCODER_FIELDS:
+                # per harmonic of either: the amplitude of the difference of the two sine waves
+                a, b = _encoder_coefficients(value), _encoder_coefficients(getattr(other, name))
+                out[name] = {h: float(np.hypot(*(a.get(h, (0.0, 0.0)) - np.asarray(b.get(h, (0.0, 0.0))))))
+                             for h in sorted(set(a) | set(b))}
+                continue
+            if name == "edm_cyclic":
+                a, b = _cyclic_coefficients(value), _cyclic_coefficients(getattr(other, name))
+                out[name] = np.asarray(float(np.hypot(*(a - b))))
+                continue
             d = np.asarray(value, dtype=float) - np.asarray(getattr(other, name), dtype=float)
             if name == "vertical_axis_tilt_direction":
                 d = np.asarray(math.remainder(float(d), 2.0 * math.pi))
@@ -346,9 +406,11 @@ def instrument_errors(model, *, edm_tool: str = "edm", cam_tool: Optional[str] =
         cam_tool = None
     base = np.asarray(model.base, dtype=float)
     frame2 = base @ np.asarray(model.joints[0].link(0.0), dtype=float)
-    edm = np.asarray(model.tool_pose(edm_tool, 0.0, 0.0), dtype=float)
-    cam = None if cam_tool is None else np.asarray(model.tool_pose(cam_tool, 0.0, 0.0), dtype=float)
-    return errors_from_geometry(-base[:3, 2], base[:3, 3], -frame2[:3, 2], frame2[:3, 3], edm, cam)
+    zero = model.control_readings(0.0, 0.0)  # the readings at true angles 0 (encoder errors)
+    edm = np.asarray(model.tool_pose(edm_tool, *zero), dtype=float)
+    cam = None if cam_tool is None else np.asarray(model.tool_pose(cam_tool, *zero), dtype=float)
+    errors = errors_from_geometry(-base[:3, 2], base[:3, 3], -frame2[:3, 2], frame2[:3, 3], edm, cam)
+    return dataclasses.replace(errors, **reading_errors(model))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -368,7 +430,10 @@ _LABELS = {
     "camera_rotation": "camera rotation vector (x, y, z)",
     "camera_collimation": "camera collimation",
     "camera_vertical_index": "camera vertical index",
+    "edm_scale_ppm": "EDM scale error",
+    "edm_cyclic": "EDM cyclic error (amplitude, wavelength, phase)",
 }
+_ENCODER_LABELS = {"hz_encoder": "Hz encoder", "v_encoder": "V encoder"}
 
 
 def _fmt(values, scale: float, digits: int) -> str:
@@ -397,8 +462,24 @@ def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", refer
     rule = "| :--- | ---: | ---: |" + (" ---: |" if diff else "")
     lines = ([title, ""] if title else []) + [head, rule]
     arcsec, mgon = from_radians(1.0, "arcsec"), from_radians(1.0, "mgon")
+    def present(name):
+        zero = {"edm_scale_ppm": 0.0, "edm_cyclic": (0.0, 0.0, 0.0)}[name]
+        return getattr(errors, name) != zero or (reference is not None and getattr(reference, name) != zero)
+
     for name, label in _LABELS.items():
         value = getattr(errors, name)
+        if name in ("edm_scale_ppm", "edm_cyclic"):
+            if not present(name):
+                continue  # rows of reading errors only for instruments that have them
+            if name == "edm_scale_ppm":
+                cells = [f"{value:+.3f} ppm", f"{value:+.3f} mm/km"]
+                extra = f"{float(diff[name]):+.4f} ppm" if diff else ""
+            else:
+                a, w, p = value
+                cells = [f"{a * 1e3:+.4f} mm", f"{w:.4f} m, {math.degrees(p):+.2f} deg"]
+                extra = f"{float(diff[name]) * 1e6:.4f} um" if diff else ""
+            lines.append(f"| {label} | {cells[0]} | {cells[1]} |" + (f" {extra} |" if diff else ""))
+            continue
         if name == "vertical_axis_tilt_direction":
             tilted = abs(errors.vertical_axis_tilt) * arcsec >= TILT_DIRECTION_MIN_ARCSEC
             cells = ([f"{math.degrees(value):.3f} deg", f"{from_radians(value, 'gon'):.4f} gon"] if tilted
@@ -413,4 +494,13 @@ def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", refer
             cells = [f"{_fmt(value, 1e3, 4)} mm", f"{_fmt(value, 1e6, 1)} um"]
             extra = f"{_fmt(diff[name], 1e6, 4)} um" if diff else ""
         lines.append(f"| {label} | {cells[0]} | {cells[1]} |" + (f" {extra} |" if diff else ""))
+    for name, label in _ENCODER_LABELS.items():
+        terms = {h: (a, p) for h, a, p in getattr(errors, name)}
+        ref = {h for h, _, _ in getattr(reference, name)} if reference is not None else set()
+        for h in sorted(set(terms) | ref):
+            a, p = terms.get(h, (0.0, 0.0))
+            cells = [f"{a * arcsec:.3f} \"", f"phase {math.degrees(p):+.2f} deg"]
+            extra = f"{diff[name][h] * arcsec:.4f} \"" if diff else ""
+            lines.append(f"| {label}, harmonic {h} (amplitude) | {cells[0]} | {cells[1]} |"
+                         + (f" {extra} |" if diff else ""))
     return "\n".join(lines)

@@ -22,6 +22,12 @@ Joint limits: URDF revolute joints need <limit>; an RTS turns endlessly about bo
 limits are a wide +-2 pi (JOINT_LIMIT) for every joint; effort and velocity are nominal values.
 Camera intrinsics go into an XML comment next to the camera link, which every parser ignores.
 
+What URDF cannot carry, said in comments: a camera's lens distortion (its coefficients are in the
+camera's comment; `rtsceres.camera_info_yaml` hands them to ROS), and the model's encoder and EDM
+reading errors: the URDF joint values are the true control angles, ``model.true_controls(phi,
+theta)`` of the instrument's readings, and EDM distances must be corrected with
+``model.edm.true_distance`` before they are laid along the edm link's z axis.
+
 Bodies (``body=InstrumentBody()``, the default): every link gets an <inertial> and primitive
 <visual> and <collision> shapes of a 5 kg instrument (tribrach on the root link, alidade with its
 standards, telescope tube, a marker rod along each tool's ray; `rtsceres.instrument_body`), so
@@ -171,6 +177,18 @@ def to_urdf(model, *, name: str = "rts", root_link: str = "reference",
         "M_{i,i+1} = Tz(d) Rz(control + gamma_offset) Tx(a) Rx(alpha). Metres and radians; "
         "rpy = (alpha, beta, gamma) of R = Rz(gamma) Ry(beta) Rx(alpha). Joint limits +-2 pi are nominal "
         "(the instrument turns endlessly); effort and velocity limits are placeholders. "))
+    if any(not e.is_zero for e in model.encoders) or not model.edm.is_zero:
+        e = model.edm
+        robot.append(_comment(
+            " This model has reading errors URDF cannot express (reading = true + error(true)): the joint values "
+            "phi, theta below are the TRUE angles psi, not the instrument's readings; convert readings with "
+            "KinematicModel.true_controls. Encoder errors sum_h c_h cos(h psi) + s_h sin(h psi) (rad), (h, c_h, s_h): "
+            + "; ".join(f"{control}: " + (", ".join(f"({h.harmonic}, {_float(h.cos_coefficient)}, "
+                                                     f"{_float(h.sin_coefficient)})" for h in enc.harmonics) or "none")
+                        for control, enc in zip(_CONTROLS, model.encoders))
+            + f". EDM error scale_ppm={_float(e.scale_ppm)} cyclic_wavelength={_float(e.cyclic_wavelength)} "
+            f"cyclic_cos={_float(e.cyclic_cos)} cyclic_sin={_float(e.cyclic_sin)} (m): correct EDM readings with "
+            "EdmError.true_distance. "))
     if mujoco:
         ET.SubElement(ET.SubElement(robot, "mujoco"), "compiler", fusestatic="false")
     if bodies:
@@ -196,7 +214,9 @@ def to_urdf(model, *, name: str = "rts", root_link: str = "reference",
                 f" camera '{tool}': pinhole K = [[fu, skew, cu], [0, fv, cv], [0, 0, 1]] in pixels, pixel centres at "
                 f"integer coordinates, z = principal ray, x and y along image u and v: fu={_float(c.fu)} "
                 f"fv={_float(c.fv)} cu={_float(c.cu)} cv={_float(c.cv)} skew={_float(c.skew)} "
-                f"width={int(c.width)} height={int(c.height)} "))
+                f"width={int(c.width)} height={int(c.height)} "
+                + (f"lens distortion (OpenCV, k1 k2 p1 p2 k3)={' '.join(_float(k) for k in c.distortion)}, which URDF "
+                   "cannot carry: rtsceres.camera_info_yaml writes it for ROS " if np.any(c.distortion) else "")))
         link(tool)
 
     parents = (root_link,) + _LINKS[:1]

@@ -84,6 +84,7 @@ on purpose: targets added to it become measurable).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Dict, Optional, Tuple
 
@@ -650,8 +651,12 @@ class VirtualRTS(_InstrumentAPI):
         vertical_index, vertical_axis_tilt, vertical_axis_tilt_direction, edm_constant,
         eccentricity, axis_offset, camera_offset, camera_rotation, ...; radians and metres),
         computed from its physical description with the definitions of `rtsceres.instrument_errors`.
-        For an instrument built from these keywords they are the configured values (to round-off)."""
-        return errors_from_geometry(self._a, self._pv, self._t, self._pt, self._pose0["edm"], self._pose0["cam"])
+        For an instrument built from these keywords they are the configured values (to round-off),
+        with its encoder and EDM reading errors as given."""
+        errors = errors_from_geometry(self._a, self._pv, self._t, self._pt, self._pose0["edm"], self._pose0["cam"])
+        return dataclasses.replace(errors, hz_encoder=tuple(self._encoders[0]), v_encoder=tuple(self._encoders[1]),
+                                   edm_scale_ppm=self._edm_scale,
+                                   edm_cyclic=self._edm_cyclic if self._edm_cyclic is not None else (0.0, 0.0, 0.0))
 
     @property
     def vertical_axis_tilt(self) -> float:

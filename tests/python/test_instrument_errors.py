@@ -41,6 +41,9 @@ def compare(got: InstrumentErrors, expected: dict, angle_tol: float, length_tol:
         tol = length_tol if name in LENGTHS else angle_tol
         g = np.asarray(getattr(got, name), dtype=float)
         e = np.asarray(value, dtype=float)
+        if g.size == 0 or e.size == 0:  # encoder errors: none on either side
+            assert g.shape == e.shape, (name, g, e)
+            continue
         if name == "vertical_axis_tilt_direction":
             assert abs(math.remainder(float(g - e), 2 * math.pi)) <= DIRECTION_OF_SMALL_TILT, name
             continue

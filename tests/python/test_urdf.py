@@ -294,3 +294,20 @@ def test_cli_export_kinematics_only(tmp_path):
     loaded = rtsceres.load_model(tmp_path / "m.json")
     assert (tmp_path / "k.urdf").read_text() == to_urdf(loaded, body=None)
     assert (tmp_path / "b.urdf").read_text() == to_urdf(loaded)
+
+
+def test_reading_errors_are_named_and_the_joints_take_true_angles(tmp_path):
+    """The imaging instrument's lens, encoder and EDM errors cannot go into URDF: the file says so,
+    and its joints turn by the true angles (model.true_controls of the readings)."""
+    model = rtsceres.VirtualRTS.preset("imaging").truth
+    text = to_urdf(model)
+    assert "lens distortion (OpenCV, k1 k2 p1 p2 k3)=0.03 -0.2 0.0002 -0.0001 0.4" in text
+    assert "the joint values phi, theta below are the TRUE angles" in text and "EdmError.true_distance" in text
+    assert "reading errors" not in to_urdf(MODELS["plt300 truth"])
+    phi, theta = controls(3)
+    psi_phi, psi_theta = model.true_controls(phi, theta)
+    assert np.abs(psi_phi - phi).max() > 1e-6  # the errors are there: a few arc seconds
+    for consumer, poses in (("yourdfpy", yourdfpy_poses(text, tmp_path, ["cam"], psi_phi, psi_theta)),
+                            ("pinocchio", pinocchio_poses(text, ["cam"], psi_phi, psi_theta))):
+        error = np.abs(poses["cam"] - model.tool_pose("cam", phi, theta)).max()
+        assert error <= FK_TOLERANCE, f"{consumer}: FK at the true angles differs by {error:.3g}"

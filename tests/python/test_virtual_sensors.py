@@ -182,3 +182,29 @@ def test_optimize_from_the_truth_stays_there_with_every_reading_error():
                                    atol=EXACT)
         np.testing.assert_allclose(result.model.backproject(phi, theta, 0.0, 959.0, d),
                                    driver.backproject(phi, theta, 0.0, 959.0, d), rtol=0, atol=EXACT)
+
+
+def test_instrument_errors_gain_the_encoder_and_edm_terms():
+    """Surveying terms: the model's encoder and EDM errors read back as configured, the geometric
+    errors stay those at the true angles 0, and the table gains rows only where there are such
+    errors."""
+    driver = rtsceres.VirtualRTS.preset("imaging")
+    configured, derived = driver.instrument, rtsceres.instrument_errors(driver.truth)
+    for name in ("collimation", "tilt_axis", "vertical_index", "vertical_axis_tilt", "camera_collimation"):
+        assert getattr(derived, name) == pytest.approx(getattr(configured, name), abs=1e-14)
+    assert derived.edm_constant == pytest.approx(configured.edm_constant, abs=1e-15)
+    for name in ("hz_encoder", "v_encoder"):
+        expected = IMAGING_ERRORS[name]
+        got = getattr(derived, name)
+        assert [h for h, _, _ in got] == [h for h, _, _ in expected]
+        np.testing.assert_allclose([(a, p) for _, a, p in got], [(a, p) for _, a, p in expected], rtol=0, atol=1e-15)
+        assert all(v < 1e-15 for v in derived.difference(configured)[name].values())
+    assert derived.edm_scale_ppm == 3.0
+    np.testing.assert_allclose(derived.edm_cyclic, IMAGING_ERRORS["edm_cyclic"], rtol=0, atol=1e-15)
+    text = rtsceres.format_instrument_errors(derived, reference=configured)
+    assert "| Hz encoder, harmonic 1 (amplitude) | 1.200 \" | phase +40.11 deg |" in text
+    assert "| V encoder, harmonic 2 (amplitude) | 0.400 \"" in text
+    assert "| EDM scale error | +3.000 ppm | +3.000 mm/km |" in text
+    assert "| EDM cyclic error (amplitude, wavelength, phase) | +0.4000 mm | 1.5000 m, +63.03 deg |" in text
+    plain = rtsceres.format_instrument_errors(rtsceres.instrument_errors(rtsceres.VirtualRTS.preset("survey").truth))
+    assert "encoder" not in plain and "EDM scale" not in plain
