@@ -58,6 +58,9 @@ def grid_error(model, driver):
 def compare_errors(got, expected):
     for name, value in expected.as_dict().items():
         g, e = np.asarray(getattr(got, name)), np.asarray(value)
+        if g.size == 0 or e.size == 0:  # encoder errors: none on either side
+            assert g.shape == e.shape, (name, g, e)
+            continue
         if name == "vertical_axis_tilt_direction":
             # the direction of a tilt tau is determined to ~eps / tau
             tol = 1e-9 / max(expected.vertical_axis_tilt, 1e-7)
