@@ -55,7 +55,7 @@ from rtsceres.dh_rows import transform_to_dh_rows
 from rtsceres.evaluation import ErrorStats, compare, format_comparison, model_error, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.geocom import GeoComRTS, GeoComServer
-from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
+from rtsceres.instrument import AngleReading, ImagePoints, Measurement, face_of, other_face
 from rtsceres.instrument_body import InstrumentBody
 from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
@@ -77,6 +77,7 @@ from rtsceres import zoom  # noqa: E402  (zoom levels: record_zooms, extract_zoo
 __version__ = "0.1.0"
 
 __all__ = [
+    "AngleReading",
     "AxisDynamics",
     "EDMMode",
     "EDM_MODES",

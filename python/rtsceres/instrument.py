@@ -51,7 +51,7 @@ from rtsceres.instrument_time import InstrumentTime
 from rtsceres.noise import NoiseModel
 from rtsceres.scene import Scene
 
-__all__ = ["Measurement", "ImagePoints", "other_face", "face_of", "zoom_tool"]
+__all__ = ["Measurement", "AngleReading", "ImagePoints", "other_face", "face_of", "zoom_tool"]
 
 
 class Measurement(NamedTuple):
@@ -68,6 +68,15 @@ class Measurement(NamedTuple):
     face: int
     target: Optional[str] = None
     time: float = 0.0
+
+
+class AngleReading(NamedTuple):
+    """The instrument's angle readings Hz, V (rad, [0, 2 pi), with the encoder error) at its
+    clock's time (s): where the axes are, also while they move."""
+
+    hz: float
+    v: float
+    time: float
 
 
 class ImagePoints(NamedTuple):
@@ -279,6 +288,20 @@ class _InstrumentAPI:
     def speeds(self) -> Tuple[float, float]:
         """The axes' speeds now (rad/s)."""
         return self._time.speeds()
+
+    def read_angles(self) -> AngleReading:
+        """Read Hz and V now (the encoder error and the output rounding of the noise model)."""
+        phi, theta = self.pointing
+        hz, v, _ = self._measurement_noise(np.array([phi]), np.array([theta]), np.zeros(1))
+        return AngleReading(float(wrap(hz[0])), float(wrap(v[0])), self._time.now)
+
+    def with_time(self, *, dynamics=None, timing=None, clock=None):
+        """A copy of this instrument (its noise generator's state, a copy of the scene, its
+        pointing) with other axis dynamics, measurement timing and clock (`rtsceres.instrument_time`;
+        None: none / a new virtual clock), starting at time 0 at rest."""
+        other = copy.copy(self)
+        other._time = InstrumentTime(self._phi, self._theta, dynamics=dynamics, timing=timing, clock=clock)
+        return other
 
     def wait(self, seconds) -> float:
         """Let `seconds` of instrument time pass (moving axes move on); returns the new time."""

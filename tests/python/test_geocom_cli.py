@@ -2,6 +2,7 @@
 its completed positions and --resume finishes it."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -109,3 +110,30 @@ def test_serve_a_model_file_on_a_serial_line(tmp_path):
         server.send_signal(signal.SIGINT)
         server.communicate(timeout=DEADLINE)
     assert server.returncode == 0 and not link.exists()
+
+
+def test_serve_in_real_time_with_a_moving_prism(tmp_path):
+    from geocompy.communication import open_socket
+    from geocompy.geo import GeoCom
+    from geocompy.geo.gctypes import GeoComCode
+
+    scene = tmp_path / "moving.json"
+    scene.write_text(json.dumps([{"name": "rover", "t": [0.0, 100.0], "xyz": [[0.0, 40.0, 0.0], [40.0, 40.0, 0.0]]}]))
+    from rtsceres.geocom.cli import load_scene
+
+    assert load_scene(str(scene))["rover"].at(50.0).tolist() == [20.0, 40.0, 0.0]  # halfway along
+    server = _run("serve", "--preset", "ideal", "--scene", str(scene), "--tcp", "127.0.0.1:0", "--real-time")
+    try:
+        line = server.stdout.readline()
+        assert line.startswith("serving ideal at tcp://127.0.0.1:"), (line, server.stderr.read())
+        port = int(line.split()[3].rsplit(":", 1)[1])
+        with open_socket("127.0.0.1", port, "tcp", timeout=10) as conn:
+            tps = GeoCom(conn)
+            start = time.monotonic()
+            assert tps.aut.turn_to(math.pi / 2, math.pi / 2).error == GeoComCode.OK
+            # 90 deg with the typical dynamics: a triangle of 2 sqrt((pi / 2) / a) s
+            assert time.monotonic() - start >= 2 * math.sqrt(0.5 * math.pi / rtsceres.AxisDynamics.typical().max_acceleration)
+    finally:
+        server.send_signal(signal.SIGINT)
+        out, err = server.communicate(timeout=DEADLINE)
+        assert server.returncode == 0, err

@@ -116,3 +116,17 @@ def test_tracking_moves_the_instrument_clock():
     assert stream.t[0] == 2.0 and drv.time == pytest.approx(5.0)
     assert drv.speeds == (0.0, 0.0)
     assert drv.pointing[0] == pytest.approx(0.05 * 5.0, abs=1e-9)
+
+
+def test_angles_are_read_where_the_axes_are_with_the_encoder_noise():
+    noise = rtsceres.NoiseModel(angle_arcsec=1.0, seed=5)
+    drv = VirtualRTS.preset("ideal", noise=noise).with_time(dynamics=AxisDynamics(V, A))
+    drv.set_velocity(1.0, 0.0)
+    drv.wait(1.0)  # 1/3 s of ramp (1/6 rad), then 2/3 s at 1 rad/s
+    readings = np.array([drv.read_angles()[:2] for _ in range(2000)])
+    assert drv.pointing[0] == pytest.approx(1.0 / 6.0 + 2.0 / 3.0, abs=1e-14)
+    assert np.mean(readings[:, 0]) == pytest.approx(drv.pointing[0], abs=1e-6)  # 1" / sqrt(2000) = 1e-7 rad
+    assert np.std(readings[:, 0]) == pytest.approx(math.radians(1 / 3600), rel=0.1)
+    assert drv.read_angles().time == 1.0
+    timed = VirtualRTS.preset("ideal").with_time(clock="real-time")
+    assert timed.clock.real_time and timed.dynamics is None

@@ -2,7 +2,12 @@
 
 Scene files (``--scene``): JSON, either a list of targets ``[{"name": "P1", "xyz": [x, y, z],
 "kind": "prism"}, ...]`` (kind optional: "prism" or "reflectorless") or an object
-``{"P1": [x, y, z], ...}`` of prisms; coordinates in the instrument's reference frame (m).
+``{"P1": [x, y, z], ...}`` of prisms; coordinates in the instrument's reference frame (m). A
+moving target gives its sampled trajectory: ``{"name": "rover", "t": [t0, t1, ...], "xyz":
+[[x, y, z], ...]}`` (seconds; linear in between, `rtsceres.scene`).
+
+``serve --real-time``: the instrument's motors and EDM take the typical times of
+`rtsceres.AxisDynamics.typical` and `rtsceres.MeasurementTiming`, paced by the wall clock.
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ def load_scene(path: str):
     for k, item in enumerate(spec):
         if not isinstance(item, dict) or "name" not in item or "xyz" not in item:
             raise ValueError(f"{path}: target {k} needs 'name' and 'xyz' (and optionally 'kind')")
-        scene.add(item["name"], item["xyz"], kind=item.get("kind", "prism"))
+        xyz = (item["t"], item["xyz"]) if "t" in item else item["xyz"]
+        scene.add(item["name"], xyz, kind=item.get("kind", "prism"))
     return scene
 
 
@@ -45,6 +51,9 @@ def _serve(args, instrument_of) -> int:
                                        name=os.path.basename(args.model))
     else:
         instrument = instrument_of.instrument(args)
+    if args.real_time:
+        instrument = instrument.with_time(dynamics=rtsceres.AxisDynamics.typical(),
+                                          timing=rtsceres.MeasurementTiming(), clock="real-time")
     scene = load_scene(args.scene) if args.scene else None
     options = dict(scene=scene, output_dir=args.out_dir, motorized=not args.no_motors, atr=not args.no_atr)
     if args.tcp:
@@ -77,6 +86,8 @@ def add_serve_parser(sub, add_instrument, add_common, instrument_of) -> None:
     p.add_argument("--out-dir", help="directory CAM_TakeImage may write images to (default: none)")
     p.add_argument("--no-motors", action="store_true", help="serve a manual instrument (no AUT/MOT/AUS)")
     p.add_argument("--no-atr", action="store_true", help="serve a motorised instrument without ATR")
+    p.add_argument("--real-time", action="store_true",
+                   help="motors and EDM take a typical instrument's times, paced by the wall clock")
     add_common(p)
     p.set_defaults(func=lambda args: _serve(args, instrument_of))
 
