@@ -258,6 +258,7 @@ def test_bad_requests_get_error_replies(survey):
         assert _ask(s, b"%R1Q,70000,1:\r\n") == b"%R1P,3080,0:0\r\n"
         assert _ask(s, b"\x00\xff\xfe garbage\r\n") == b"%R1P,3080,0:0\r\n"
         s.sendall(b"\r\n\n\r\n")  # blank lines: no reply
+        s.sendall(b"half a line from a vanished client\n")  # a bare LF clears it, unanswered
         assert _ask(s, b"%R1Q,0,11:\r\n") == b"%R1P,0,11:0\r\n"
         # an over-long line: one error reply, then the stream goes on
         s.sendall(b"%R1Q,0,1:" + b"1" * (3 * MAX_LINE))
@@ -281,23 +282,20 @@ def test_vanishing_and_many_clients_leave_the_server_serving(survey):
         crowd = [_raw(server.port) for _ in range(MAX_CLIENTS + 8)]
         served = 0
         for s in crowd:
+            s.settimeout(0.2)
             try:
                 served += _ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
-            except (AssertionError, OSError):
+            except socket.timeout:
                 pass
-        assert served == MAX_CLIENTS  # the rest were turned away, not queued forever
-        for s in crowd:
+        assert served == MAX_CLIENTS  # the rest wait in the backlog, never cut off mid-request
+        for s in crowd[:8]:
             s.close()
-        deadline = time.monotonic() + 5
-        while True:  # the slots free up as the handlers see the closed sockets
-            with _raw(server.port) as s:
-                try:
-                    if _ask(s, b"%R1Q,0,2:\r\n") == b"%R1P,0,2:0\r\n":
-                        break
-                except (AssertionError, OSError):
-                    pass
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        for s in crowd[MAX_CLIENTS:]:  # served once slots free, their waiting requests answered
+            s.settimeout(5)
+            data = s.recv(100)
+            assert data == b"%R1P,0,1:0\r\n"
+        for s in crowd[8:]:
+            s.close()
 
 
 FUZZ_LINES = 3000  # bounded in count ...
@@ -339,7 +337,8 @@ def test_serial_pseudo_terminal(survey, tmp_path):
         with pytest.raises(FileExistsError):
             GeoComServer(survey, serial=path)
         with serial.Serial(path, 115200, timeout=2) as line:
-            line.write(b"\n%R1Q,0,4:\r\n")
+            line.write(b"%R1Q,2108,1:0,")  # what a client left half-written before it vanished
+            line.write(b"\n%R1Q,0,4:\r\n")  # geocompy's leading LF clears it
             assert line.readline() == b"%R1P,0,4:0\r\n"
             line.write(b"%R1Q,5004:\r\n")  # no TrId, as pygeocom sends
             assert line.readline() == b'%R1P,0,0:0,"rtsceres survey"\r\n'

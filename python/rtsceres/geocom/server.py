@@ -1,15 +1,18 @@
 """`GeoComServer`: one served instrument on TCP or on a serial pseudo-terminal.
 
 TCP: a listening socket (127.0.0.1 unless another host is named; port 0 picks a free port,
-``server.port`` tells which), one thread per client, at most `MAX_CLIENTS` at once (more are
-accepted and closed at once); a client idle for `IDLE_TIMEOUT` seconds is disconnected.
+``server.port`` tells which), one thread per client, at most `MAX_CLIENTS` at once (more wait in
+the listen backlog until a slot frees: a client is never cut off with a request in flight, which
+would make geocompy spin); a client idle for `IDLE_TIMEOUT` seconds is disconnected.
 
 Serial: ``os.openpty()``; the client end (a tty in raw mode, no echo) is linked at ``path`` (an
 existing file there is never replaced), so pyserial and geocompy's ``open_serial(path)`` open it
 like a USB cable (baud rate, parity and DTR/RTS have no effect on a pseudo-terminal). A reply no
 one reads is dropped once the line's buffer is full, as on a cable without listener.
 
-Both: requests are lines ending in LF (CR LF); replies go back in order. A line longer than
+Both: requests are lines ending in CR LF; a bare LF clears the receiver buffer (the protocol's
+leading LF: whatever came before it, e.g. a half line of a vanished client, is dropped
+unanswered); replies go back in order. A line longer than
 `rtsceres.geocom.wire.MAX_LINE` bytes is answered with COM_CANT_DECODE_REQ once and discarded up to
 its line end; a half line waits for its end; blank lines are never answered. The instrument
 (`ServedInstrument`) executes one request at a time for all clients. Nothing a client sends
@@ -26,7 +29,6 @@ from __future__ import annotations
 import os
 import select
 import socket
-import socketserver
 import threading
 import tty
 from typing import List, Optional
@@ -89,56 +91,79 @@ def _answer(instrument: ServedInstrument, lines: List[Optional[bytes]]) -> bytes
         if line is None:
             replies.append(format_reply(ReturnCode.COM_CANT_DECODE_REQ, 0, 0))
             continue
+        if not line.endswith(b"\r"):
+            continue  # a bare LF clears the receiver buffer: what came before it is no request
         reply = instrument.handle(line)
         if reply is not None:
             replies.append(reply)
     return b"".join(replies)
 
 
-class _TCPHandler(socketserver.BaseRequestHandler):
-    def handle(self) -> None:
-        server: "_TCPServer" = self.server  # type: ignore[assignment]
-        sock: socket.socket = self.request
-        with server.slots_lock:
-            if server.active >= MAX_CLIENTS:
-                return  # closed by finish_request's shutdown
-            server.active += 1
-            server.connections.add(sock)
+class _TCPListener:
+    """The listening socket, its accept loop and one thread per client. While `MAX_CLIENTS` are
+    connected no more are accepted: newcomers wait in the listen backlog (their requests time out
+    on the client's side, a clean error) and are served when a slot frees."""
+
+    def __init__(self, address, instrument: ServedInstrument, stop: threading.Event):
+        self.instrument, self._stop = instrument, stop
+        self.sock = socket.create_server(address, backlog=MAX_CLIENTS)
+        self.address = self.sock.getsockname()[:2]
+        self._lock = threading.Lock()
+        self._slot_free = threading.Condition(self._lock)
+        self.connections: set = set()
+
+    def serve(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                while len(self.connections) >= MAX_CLIENTS and not self._stop.is_set():
+                    self._slot_free.wait(_POLL)
+            try:
+                readable, _, _ = select.select([self.sock], [], [], _POLL)
+                if not readable:
+                    continue
+                client, _ = self.sock.accept()
+            except OSError:  # closed, or the client gave up between select and accept
+                if self._stop.is_set():
+                    return
+                continue
+            with self._lock:
+                self.connections.add(client)
+            threading.Thread(target=self._client, args=(client,), name="geocom-client", daemon=True).start()
+
+    def _client(self, sock: socket.socket) -> None:
         try:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             sock.settimeout(IDLE_TIMEOUT)
             buffer = LineBuffer()
-            while not server.closing:
+            while not self._stop.is_set():
                 try:
                     data = sock.recv(_CHUNK)
-                except (OSError, socket.timeout):
+                except OSError:  # includes the idle timeout
                     return
                 if not data:
                     return
-                reply = _answer(server.instrument, buffer.feed(data))
+                reply = _answer(self.instrument, buffer.feed(data))
                 if reply:
                     try:
                         sock.sendall(reply)
                     except OSError:
                         return
         finally:
-            with server.slots_lock:
-                server.active -= 1
-                server.connections.discard(sock)
+            with self._lock:
+                self.connections.discard(sock)
+                self._slot_free.notify()
+            sock.close()
 
-
-class _TCPServer(socketserver.ThreadingTCPServer):
-    daemon_threads = True
-    allow_reuse_address = True
-    block_on_close = False
-
-    def __init__(self, address, instrument: ServedInstrument):
-        self.instrument = instrument
-        self.slots_lock = threading.Lock()
-        self.active = 0
-        self.connections: set = set()
-        self.closing = False
-        super().__init__(address, _TCPHandler)
+    def close(self) -> None:
+        self.sock.close()
+        with self._lock:
+            connections = list(self.connections)
+            self._slot_free.notify_all()
+        for sock in connections:
+            try:
+                sock.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
 
 
 class GeoComServer:
@@ -161,17 +186,16 @@ class GeoComServer:
                                                atr=atr)
         if (port is None) == (serial is None):
             raise ValueError("pass either port= (TCP; 0 picks a free port) or serial=PATH, not both or neither")
-        self._tcp: Optional[_TCPServer] = None
+        self._tcp: Optional[_TCPListener] = None
         self._serial_fds: tuple = ()
         self.path: Optional[str] = None
         self._stop = threading.Event()
         if port is not None:
             if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
                 raise ValueError(f"port must be an integer 0 .. 65535 (0: any free port), got {port!r}")
-            self._tcp = _TCPServer((host, port), self.instrument)
-            self.host, self.port = self._tcp.server_address[:2]
-            self._thread = threading.Thread(target=self._tcp.serve_forever, kwargs={"poll_interval": _POLL},
-                                            name="geocom-tcp", daemon=True)
+            self._tcp = _TCPListener((host, port), self.instrument, self._stop)
+            self.host, self.port = self._tcp.address
+            self._thread = threading.Thread(target=self._tcp.serve, name="geocom-tcp", daemon=True)
         else:
             self.path = os.path.abspath(os.fspath(serial))
             if os.path.lexists(self.path):
@@ -234,16 +258,8 @@ class GeoComServer:
             return
         self._stop.set()
         if self._tcp is not None:
-            self._tcp.closing = True
-            self._tcp.shutdown()
-            self._tcp.server_close()
-            with self._tcp.slots_lock:
-                connections = list(self._tcp.connections)
-            for sock in connections:
-                try:
-                    sock.shutdown(socket.SHUT_RDWR)
-                except OSError:
-                    pass
+            self._thread.join(5 * _POLL + 1.0)
+            self._tcp.close()
         else:
             self._thread.join(5 * _POLL + 1.0)
             try:
