@@ -16,7 +16,7 @@ from rtsceres.geocom import GeoComServer
 geocompy = pytest.importorskip("geocompy")
 from geocompy.communication import open_socket  # noqa: E402
 from geocompy.geo import GeoCom  # noqa: E402
-from geocompy.geo.gcdata import ATRLock, Controller, Measurement  # noqa: E402
+from geocompy.geo.gcdata import ATRLock, Controller, EDMModeV2, Measurement  # noqa: E402
 from geocompy.geo.gctypes import GeoComCode  # noqa: E402
 
 V, A = 2.0, 3.0  # rad/s, rad/s^2
@@ -69,6 +69,12 @@ def test_velocity_control_moves_the_axes_as_time_passes():
         first = float(tps.tmc.get_simple_measurement().params[0])
         second = float(tps.tmc.get_simple_measurement().params[0])
         assert second - first == pytest.approx(0.1 * TRACKING, abs=EXACT)
+        # the EDM mode sets a single measurement's time: fast 0.8 s
+        tps.tmc.do_measurement(Measurement.STOP)
+        assert tps.tmc.set_edm_mode_v2(EDMModeV2.SINGLE_FAST).error == GeoComCode.OK
+        before = angles(tps)[0]
+        tps.tmc.do_measurement()
+        assert angles(tps)[0] - before == pytest.approx(0.1 * rtsceres.EDM_MODES["fast"].duration, abs=EXACT)
         # outside -pi .. pi rad/s (geocompy clamps, so ask on a raw socket)
         with socket.create_connection(("127.0.0.1", server.port), timeout=5) as raw:
             raw.sendall(b"%R1Q,6004:4.0,0.0\r\n")

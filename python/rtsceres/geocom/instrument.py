@@ -46,8 +46,8 @@ clock apply. With dynamics positionings take the motors' time (paced by the wall
 real-time clock) and ``MOT_StartController(1)`` / ``MOT_SetVelocity`` / ``MOT_StopController``
 drive the axes at constant speeds (errors: MOT_NOT_CONFIG without a started controller,
 MOT_NOT_OCONST in another mode, MOT_BUSY when started twice, MOT_NOT_BUSY stopping none; NA
-without dynamics); with timing a distance measurement takes its EDM mode's time (tracking reads
-the tracking mode's); targets on trajectories are where they are at the instrument's time.
+without dynamics); with timing a distance measurement takes its EDM mode's time (``TMC_SetEdmMode``
+3 fast, 6-9 continuous: `EDM_MODE_TIMES`; tracking reads the tracking mode's); targets on trajectories are where they are at the instrument's time.
 
 Coordinates (``TMC_GetCoordinate``, ``TMC_GetSimpleCoord``)
 ----------------------------------------------------------
@@ -345,7 +345,7 @@ class ServedInstrument:
         return d * (1.0 + 1e-6 * self.ppm) + self.prism_constant
 
     def _measure_now(self, phi: float, theta: float) -> Optional[float]:
-        self._motion.measurement(self._tracking)
+        self._motion.measurement(self._tracking, self.edm_mode)
         d = self._hit(phi, theta)
         return None if d is None else self._edm_noise(self._corrected(d))
 

@@ -27,12 +27,16 @@ from rtsceres.instrument_time import InstrumentTime
 from rtsceres.measurement_timing import EDM_MODES
 from rtsceres.tracking import LOST, LockOn, LockOnServo
 
-__all__ = ["ServedMotion", "MOVE", "CONTROLLER_MODES", "MAX_COMMANDED_SPEED"]
+__all__ = ["ServedMotion", "MOVE", "CONTROLLER_MODES", "MAX_COMMANDED_SPEED", "EDM_MODE_TIMES"]
 
 #: MOT_StartController modes (MOT_MODE): 0 positioning, 1 constant speed, 2 manual, 3 lock,
 #: 4 break, 7 terminate; velocities need 1 (MOVE).
 CONTROLLER_MODES = (0, 1, 2, 3, 4, 7)
 MOVE = 1
+#: TMC_SetEdmMode's modes (GeoCOM EDM_MODE, TPS1100 on) with a time of their own: 3 single fast,
+#: 6 continuous standard, 7 continuous dynamic, 8 continuous reflectorless, 9 continuous fast;
+#: the others (2 single standard, ...) take the simulator's own EDM mode's time.
+EDM_MODE_TIMES = {3: "fast", 6: "tracking", 7: "tracking", 8: "tracking", 9: "rapid_tracking"}
 #: MOT_SetVelocity accepts speeds within +-pi rad/s (the GeoCOM reference's range).
 MAX_COMMANDED_SPEED = math.pi
 
@@ -90,10 +94,15 @@ class ServedMotion:
         self.time.stop()
         return None
 
-    def measurement(self, tracking: bool) -> None:
-        """A distance measurement's time (with timing): the tracking mode's or the EDM mode's."""
-        if self.time.timing is not None:
-            self.time.wait(EDM_MODES["tracking"].duration if tracking else self.time.edm_duration())
+    def measurement(self, tracking: bool, edm_mode: int) -> None:
+        """A distance measurement's time (with timing): by the GeoCOM EDM mode (`EDM_MODE_TIMES`),
+        a tracking read's by the tracking mode, else the simulator's own EDM mode's."""
+        if self.time.timing is None:
+            return
+        name = EDM_MODE_TIMES.get(edm_mode)
+        if tracking:
+            name = "rapid_tracking" if name == "rapid_tracking" else "tracking"
+        self.time.wait(self.time.edm_duration() if name is None else EDM_MODES[name].duration)
 
     # -- lock ------------------------------------------------------------------------------------
 
