@@ -24,6 +24,10 @@ STANDARD = rtsceres.EDM_MODES["standard"].duration
 TRACKING = rtsceres.EDM_MODES["tracking"].duration
 # 15 decimals on the wire and a few operations on angles of a few radians.
 EXACT = 1e-12
+# Through the model's aiming (Newton to 1e-12 rad) inside the lock-on loop.
+AIMED = 1e-9
+# Times in floating point may round to just below a whole number of ticks.
+TIME_EPS = 1e-9
 
 
 def serve(sim):
@@ -110,9 +114,9 @@ def test_lock_follows_a_moving_prism_until_it_outruns_the_axes():
         tps.tmc.do_measurement()  # 2.4 s pass; the axes follow the prism
         hz, v = angles(tps)
         # the loop reports the axes at its last tick, k / 20 s after the lock-in
-        ticks = math.floor((served._motion.time.now - t_lock) * 20 + 1e-9)
-        assert hz == pytest.approx(0.05 * (t_lock + ticks / 20), abs=1e-9)
-        assert v == pytest.approx(math.pi / 2, abs=1e-9)
+        ticks = math.floor((served._motion.time.now - t_lock) * 20 + TIME_EPS)
+        assert hz == pytest.approx(0.05 * (t_lock + ticks / 20), abs=AIMED)
+        assert v == pytest.approx(math.pi / 2, abs=AIMED)
         assert tps.mot.get_lockon_status().params == ATRLock.LOCK
         tps.tmc.do_measurement()
         tps.tmc.do_measurement()  # at 6 s the prism speeds up to 10 rad/s: out of view, predicted, lost

@@ -12,6 +12,12 @@ import rtsceres
 from rtsceres import AxisDynamics, MeasurementTiming, ModelRTS, VirtualRTS
 
 V, A = 2.0, 3.0  # rad/s, rad/s^2: moves below v^2 / a = 4/3 rad are triangles
+# Closed forms against profiles evaluated on angles of a few radians: a few thousand ulps at most.
+ROUND_OFF = 1e-12
+# Through the instrument's aiming (Newton to 1e-12 rad) and a tracking loop: 1e-9 rad.
+AIMED = 1e-9
+# Frame times k / rate computed in floating point: a frame "at" t may round to just below it.
+FRAME_EPS = 1e-9
 
 
 def trapezoid_time(distance):
@@ -39,9 +45,9 @@ def test_turn_to_takes_the_slower_axis_profile_the_short_way(kind):
     seconds = drv.turn_to(6.2, 2.5)
     hz_time = trapezoid_time(2 * math.pi - 6.1)
     v_time = trapezoid_time(1.5) if kind == "virtual" else 1.5 / 1.0 + 1.0 / A  # V capped at 1 rad/s
-    assert seconds == pytest.approx(max(hz_time, v_time), rel=1e-12)
-    assert drv.time == pytest.approx(start + seconds, rel=1e-15)
-    assert drv.pointing == pytest.approx((6.2, 2.5), abs=1e-12)
+    assert seconds == pytest.approx(max(hz_time, v_time), rel=ROUND_OFF)
+    assert drv.time == pytest.approx(start + seconds, rel=ROUND_OFF)
+    assert drv.pointing == pytest.approx((6.2, 2.5), abs=ROUND_OFF)
 
 
 def test_pointing_while_moving_follows_the_profile():
@@ -50,18 +56,18 @@ def test_pointing_while_moving_follows_the_profile():
     drv.set_velocity(1.5, -0.5)
     drv.wait(0.25)
     hz, v = drv.pointing
-    assert hz == pytest.approx(A * 0.25 ** 2 / 2, abs=1e-15)  # Hz still accelerating at A
+    assert hz == pytest.approx(A * 0.25 ** 2 / 2, abs=ROUND_OFF)  # Hz still accelerating at A
     ramp = 0.5 / A  # V reached its 0.5 rad/s after 1/6 s, then went on at speed
-    assert v == pytest.approx(math.pi / 2 - (0.5 * ramp / 2 + 0.5 * (0.25 - ramp)), abs=1e-15)
+    assert v == pytest.approx(math.pi / 2 - (0.5 * ramp / 2 + 0.5 * (0.25 - ramp)), abs=ROUND_OFF)
     drv.wait(1.75)  # Hz reached 1.5 rad/s after 0.5 s: 0.375 rad, then 1.5 s at speed
-    assert drv.pointing[0] == pytest.approx(0.375 + 1.5 * 1.5, abs=1e-13)
+    assert drv.pointing[0] == pytest.approx(0.375 + 1.5 * 1.5, abs=ROUND_OFF)
     assert drv.speeds == pytest.approx((1.5, -0.5))
     assert drv.stop() == pytest.approx(1.5 / A)  # the faster axis brakes longest
     assert drv.speeds == (0.0, 0.0)
     # a turn after velocity control starts from rest where the axes stopped
     here = drv.pointing
     seconds = drv.turn_to(here[0] + 0.3, here[1])
-    assert seconds == pytest.approx(trapezoid_time(0.3), rel=1e-12)
+    assert seconds == pytest.approx(trapezoid_time(0.3), rel=ROUND_OFF)
 
 
 def test_measurements_take_their_time_and_are_stamped():
@@ -74,10 +80,10 @@ def test_measurements_take_their_time_and_are_stamped():
     drv.turn_to(0.5, math.pi / 2)
     m = drv.measure("P")
     assert m.time == pytest.approx(2.45 + 2 * trapezoid_time(0.5) + 2.4)
-    assert m.hz == pytest.approx(0.0, abs=1e-12)
+    assert m.hz == pytest.approx(0.0, abs=ROUND_OFF)
     before = drv.time
     img = drv.image_points()  # waits for the next frame at k / 10 s
-    assert img.time == pytest.approx(math.ceil(before * 10.0 - 1e-9) / 10.0) and img.time >= before
+    assert img.time == pytest.approx(math.ceil(before * 10.0 - FRAME_EPS) / 10.0) and img.time >= before
     assert img.names == ("P",)
 
 
@@ -88,7 +94,7 @@ def test_moving_targets_are_seen_where_they_are_at_the_frame():
     img = drv.image_points()  # the frame at 1.25 s sees the walker at x = 0.625 m
     f = drv.camera.fu
     assert img.time == 1.25
-    assert img.uv[0, 0] == pytest.approx(drv.camera.cu + f * 0.625 / 20.0, rel=1e-12)
+    assert img.uv[0, 0] == pytest.approx(drv.camera.cu + f * 0.625 / 20.0, rel=ROUND_OFF)
 
 
 def test_real_time_clock_paces_a_turn():
@@ -115,7 +121,7 @@ def test_tracking_moves_the_instrument_clock():
     stream = rtsceres.track(drv, "prism", 3.0, 10.0)
     assert stream.t[0] == 2.0 and drv.time == pytest.approx(5.0)
     assert drv.speeds == (0.0, 0.0)
-    assert drv.pointing[0] == pytest.approx(0.05 * 5.0, abs=1e-9)
+    assert drv.pointing[0] == pytest.approx(0.05 * 5.0, abs=AIMED)
 
 
 def test_angles_are_read_where_the_axes_are_with_the_encoder_noise():
@@ -124,7 +130,7 @@ def test_angles_are_read_where_the_axes_are_with_the_encoder_noise():
     drv.set_velocity(1.0, 0.0)
     drv.wait(1.0)  # 1/3 s of ramp (1/6 rad), then 2/3 s at 1 rad/s
     readings = np.array([drv.read_angles()[:2] for _ in range(2000)])
-    assert drv.pointing[0] == pytest.approx(1.0 / 6.0 + 2.0 / 3.0, abs=1e-14)
+    assert drv.pointing[0] == pytest.approx(1.0 / 6.0 + 2.0 / 3.0, abs=ROUND_OFF)
     assert np.mean(readings[:, 0]) == pytest.approx(drv.pointing[0], abs=1e-6)  # 1" / sqrt(2000) = 1e-7 rad
     assert np.std(readings[:, 0]) == pytest.approx(math.radians(1 / 3600), rel=0.1)
     assert drv.read_angles().time == 1.0

@@ -15,6 +15,10 @@ RADIUS = 50.0
 # The ideal instrument aims with Newton to 1e-12 rad; the loop adds round-off of angles of a few
 # radians over some 1e3 ticks: 1e-10 rad bounds both with margin.
 LAG_TOLERANCE = 1e-10
+# Sample times k / rate in floating point may round to just below a whole number of ticks.
+TIME_EPS = 1e-9
+# A sampled trajectory jumps within this time (s): a step for a 20 Hz loop.
+JUMP = 1e-9
 
 
 def circling(rate, radius=RADIUS, hz0=0.3):
@@ -44,7 +48,7 @@ def test_steady_state_lag_is_the_closed_form(feedforward, latency):
     stream = track(instrument(circling(rate)), "prism", 60.0, 20.0, lock=lock)
     assert stream.locked.all()
     lag = (1.0 - feedforward) * rate / lock.gain  # derived in rtsceres.tracking
-    assert lock.steady_state_lag(rate) == pytest.approx(lag, rel=1e-15)
+    assert lock.steady_state_lag(rate) == lag
     late = stream.t > 30.0  # the transient decays by half a tick: long gone
     expected = np.mod(0.3 + rate * stream.t[late] - lag, 2 * math.pi)
     assert np.max(np.abs(stream.axis_phi[late] - expected)) < LAG_TOLERANCE
@@ -66,11 +70,11 @@ def test_lock_is_lost_exactly_when_the_rate_exceeds_the_limit(axis):
     # the axes run at the limit from the start; the offset grows at (rate - limit) per second and
     # leaves the half field of view at the first tick k with (rate - limit) k h > fov / 2
     k_out = math.floor(0.5 * lock.field_of_view / ((rate - limit) * h)) + 1
-    k_lost = k_out + math.ceil(lock.prediction_time / h - 1e-9)
+    k_lost = k_out + math.ceil(lock.prediction_time / h - TIME_EPS)
     expected = np.full(len(stream), LOST)
     expected[:k_out], expected[k_out:k_lost] = LOCKED, PREDICTING
     np.testing.assert_array_equal(stream.state, expected)
-    assert stream.offset[k_out - 1] == pytest.approx((rate - limit) * (k_out - 1) * h, rel=1e-9)
+    assert stream.offset[k_out - 1] == pytest.approx((rate - limit) * (k_out - 1) * h, abs=LAG_TOLERANCE)
     assert np.isnan(stream.distance[k_out:]).all() and np.isfinite(stream.distance[:k_out]).all()
     assert stream.lost_at == pytest.approx(k_out * h)
 
@@ -78,10 +82,10 @@ def test_lock_is_lost_exactly_when_the_rate_exceeds_the_limit(axis):
 def jump(away_from, back_at=None):
     """A still prism that jumps 3 deg aside at t = away_from (and back at back_at)."""
     p, q = np.array([0.0, RADIUS, 0.0]), RADIUS * np.array([math.sin(math.radians(3)), math.cos(math.radians(3)), 0.0])
-    t = [0.0, away_from - 1e-9, away_from]
+    t = [0.0, away_from - JUMP, away_from]
     xyz = [p, p, q]
     if back_at is not None:
-        t += [back_at - 1e-9, back_at]
+        t += [back_at - JUMP, back_at]
         xyz += [q, p]
     return np.array(t), np.array(xyz)
 
@@ -91,11 +95,11 @@ def test_leaving_the_field_of_view_predicts_then_loses_or_relocks():
     gone = track(instrument(jump(5.0)), "prism", 10.0, 20.0, lock=lock)
     t = gone.t
     assert (gone.state[t < 5.0] == LOCKED).all()
-    assert (gone.state[(t >= 5.0) & (t < 6.0 - 1e-9)] == PREDICTING).all()
-    assert (gone.state[t >= 6.0 - 1e-9] == LOST).all()
+    assert (gone.state[(t >= 5.0) & (t < 6.0 - TIME_EPS)] == PREDICTING).all()
+    assert (gone.state[t >= 6.0 - TIME_EPS] == LOST).all()
     back = track(instrument(jump(5.0, back_at=5.5)), "prism", 10.0, 20.0, lock=lock)
-    assert (back.state[(back.t >= 5.0) & (back.t < 5.5 - 1e-9)] == PREDICTING).all()
-    assert (back.state[back.t >= 5.5 - 1e-9] == LOCKED).all()
+    assert (back.state[(back.t >= 5.0) & (back.t < 5.5 - TIME_EPS)] == PREDICTING).all()
+    assert (back.state[back.t >= 5.5 - TIME_EPS] == LOCKED).all()
 
 
 def test_seeded_runs_are_bit_identical():
@@ -135,7 +139,7 @@ def test_stream_files_round_trip_and_are_not_replaced(tmp_path):
 def test_the_driver_ends_where_the_axes_are():
     drv = instrument(circling(0.1))
     stream = track(drv, "prism", 5.0, 20.0)
-    assert drv.pointing[0] == pytest.approx(np.mod(0.3 + 0.1 * (stream.t[-1] + 0.05), 2 * math.pi), abs=1e-9)
+    assert drv.pointing[0] == pytest.approx(np.mod(0.3 + 0.1 * (stream.t[-1] + 0.05), 2 * math.pi), abs=LAG_TOLERANCE)
 
 
 def test_bad_requests_say_what_to_change():
