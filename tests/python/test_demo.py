@@ -113,8 +113,9 @@ def test_error_units():
 def test_preset_lists_every_preset_and_is_checked_at_parse_time(capsys):
     parser = build_parser()
     for command in ("demo", "record", "evaluate", "plot"):
-        sub = parser._subparsers._group_actions[0].choices[command]
-        help_text = sub.format_help()
+        with pytest.raises(SystemExit):
+            parser.parse_args([command, "--help"])
+        help_text = capsys.readouterr().out
         for name in PRESETS:
             assert name in help_text
             rtsceres.VirtualRTS.preset(name)  # every listed preset exists
