@@ -55,7 +55,7 @@ from rtsceres.extraction import extract, extract_features
 from rtsceres.geocom import GeoComRTS, GeoComServer
 from rtsceres.instrument import ImagePoints, Measurement, face_of, other_face
 from rtsceres.instrument_body import InstrumentBody
-from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
+from rtsceres.surveying_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
 from rtsceres.model_rts import ModelRTS
 from rtsceres.model_io import from_json, load_model, save_model, to_json
@@ -63,7 +63,7 @@ from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
 from rtsceres.scene import Scene, Target
-from rtsceres.simplify import simplify
+from rtsceres.spherical_model import simplify
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
 from rtsceres.urdf import save_urdf, to_urdf
 from rtsceres.virtual_kinematics import CameraMount

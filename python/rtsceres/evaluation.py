@@ -28,8 +28,8 @@ from typing import Mapping
 
 import numpy as np
 
-TOOLS = ("edm", "cam")
-METHODS = ("A", "B")
+# The recorded tools and the paper's methods A / B, defined with the refinement that uses them too.
+from rtsceres.optimization import METHODS, TOOLS
 
 
 @dataclass(frozen=True)

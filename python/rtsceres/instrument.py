@@ -16,7 +16,7 @@ theta; `face_of`). ``change_face()`` turns to `other_face`: (phi + pi, 2 pi - th
 (Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi, -theta is the same modulo 2 pi); on an
 imperfect instrument that pointing is near, not on, the previous line of sight. ``measure`` aims
 exactly in the current face, so the two faces of one target show the classic two-face signature
-of the instrument's errors (`rtsceres.VirtualRTS`, `rtsceres.instrument_errors`).
+of the instrument's errors (`rtsceres.VirtualRTS`, `rtsceres.surveying_errors`).
 
 `_InstrumentAPI` applies the noise (`rtsceres.noise`) once for every simulator, in this order:
 pointing error, distance / pixel error, the simulator's noise-free kinematics, coordinate error,

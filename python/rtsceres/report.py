@@ -9,7 +9,7 @@ from dataclasses import asdict
 from rtsceres.atomic_files import atomic_directory, write_text
 from rtsceres.dh_export import save_dh_table
 from rtsceres.evaluation import format_comparison
-from rtsceres.instrument_errors import format_instrument_errors, instrument_errors
+from rtsceres.surveying_errors import format_instrument_errors, instrument_errors
 from rtsceres.model_io import save_model
 from rtsceres.plots import plot_error_heatmaps, plot_model_frames, plot_residual_history
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table

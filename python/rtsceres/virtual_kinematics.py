@@ -60,7 +60,7 @@ class Axes(NamedTuple):
 class CameraMount(NamedTuple):
     """A camera pose relative to a frame: offset (3 values, m) and rotation (rotation vector, 3
     values, rad) in that frame's axes; None means zero. relative_to = "telescope": the telescope
-    frame [x_T, y_T, z | C] (`rtsceres.instrument_errors`; offset = right, down, forward);
+    frame [x_T, y_T, z | C] (`rtsceres.surveying_errors`; offset = right, down, forward);
     "camera": the zoom-1 camera frame (for the other zoom levels: how the camera moves as it zooms)."""
 
     offset: Optional[Tuple[float, float, float]] = None

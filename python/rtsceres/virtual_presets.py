@@ -2,6 +2,34 @@
 
 Plausible values, not measurements of a particular instrument: the "survey" errors are typical of
 a 1" total station's calibration certificate, the zoom table of a 30x camera zoom lens.
+
+"ideal": both tools exactly spherical (eq. 90/91): axes z and x through the origin, tool
+    poses identity; camera 1280 x 960 px, f = 2600 px, c = (639.5, 479.5).
+"plt300": shaped after the paper's HILTI PLT 300 (Sec. 4). Assumptions, since the paper
+    publishes no physical parameters:
+    - the EDM is exactly spherical (Table 4: simplified-model EDM error ~1e-17 m, i.e. the
+      device driver converts angles and distance with a spherical model, Sec. 5): ideal
+      axes through the origin, EDM pose identity;
+    - the camera origin sits 0.3 mm from the EDM origin along -x of the tool frames (along
+      the trunnion axis) and 0.3 mm along -y (-v, i.e. above the line of sight when the
+      telescope is horizontal), which in the last DH frame of `truth` is Table 2's camera
+      tool translation (-0.0003, 0, 0.0003) m;
+    - the camera is rotated by Ry(-0.4e-3) Rx(0.12e-3) relative to the EDM (principal ray
+      0.4 mrad towards -x and 0.12 mrad towards -y), chosen so that the simplified model's
+      camera error at ray length 1 m (the principal point, compared with
+      Rz(-phi) Rx(-theta) (0, 0, 1)) is constant and |(-0.7, -0.42, 0)| mm = 0.816 mm
+      (Table 4: 8.14e-4 m). It has no roll about x_EDM: the camera x projected onto the
+      plane normal to the EDM ray is exactly the spherical model's x, so the simplified
+      model's method-B EDM error is round-off, as in Table 4 (3.8e-17 m);
+    - intrinsics 1280 x 960 px, fu = fv = 2600 px, no skew, c = (639.5, 479.5).
+"survey": a 1" total station with the classic errors at typical magnitudes (`SURVEY_ERRORS`,
+    in the units of a calibration certificate): collimation 12", tilting-axis error -21",
+    vertical index 17", a residual standing-axis tilt of 1.5" towards azimuth 63 deg, EDM
+    constant +2.4 mm, line-of-sight eccentricity (0.3, -0.2) mm, tilting-axis offset 0.1 mm, a
+    coaxial camera 0.3 mm right and 0.3 mm above the line of sight, rotated by
+    (25", -80", 40") (rotation vector). With ``zooms=7`` the seven zoom levels of
+    `survey_zooms` (f = 2600 px to 78000 px, each with its own principal point and camera
+    mount). Noise: e.g. ``noise="survey"`` (`NoiseModel.survey`).
 """
 
 from __future__ import annotations
@@ -12,9 +40,9 @@ import types
 from rtsceres._core import CameraIntrinsics
 from rtsceres._validation import is_integer
 from rtsceres.units import RADIANS_PER_UNIT
-from rtsceres.virtual_kinematics import CameraMount
+from rtsceres.virtual_kinematics import CameraMount, pose, rotation_from_vector
 
-__all__ = ["PRESETS", "SURVEY_ERRORS", "survey_zooms", "default_camera"]
+__all__ = ["PRESETS", "SURVEY_ERRORS", "survey_zooms", "default_camera", "preset_keywords"]
 
 #: Names accepted by `VirtualRTS.preset`.
 PRESETS = ("ideal", "plt300", "survey")
@@ -82,3 +110,15 @@ def survey_zooms(levels: int = 7):
                                 rotation=tuple(float(x) * _ARCSEC_RAD for x in rot), relative_to="camera")
             out.append((intr, mount))
     return out
+
+
+def preset_keywords(name: str) -> dict:
+    """The `VirtualRTS` constructor keywords of the preset `name` (one of `PRESETS`)."""
+    if name == "ideal":
+        return {}
+    if name == "plt300":
+        R = rotation_from_vector([0.0, -0.4e-3, 0.0]) @ rotation_from_vector([0.12e-3, 0.0, 0.0])
+        return {"cam_pose0": pose(R, [-0.3e-3, -0.3e-3, 0.0])}
+    if name == "survey":
+        return dict(SURVEY_ERRORS)
+    raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")

@@ -54,7 +54,7 @@ The classic instrument errors (surveying terms)
 -----------------------------------------------
 Instead of axes and poses an instrument can be described by the errors a surveyor calibrates
 (constructor keywords, radians and metres; definitions, formulas and signs in
-`rtsceres.instrument_errors`): ``collimation`` c, ``tilt_axis`` i, ``vertical_index``,
+`rtsceres.surveying_errors`): ``collimation`` c, ``tilt_axis`` i, ``vertical_index``,
 ``vertical_axis_tilt`` (the compensator's residual) with ``vertical_axis_tilt_direction``,
 ``edm_constant``, ``eccentricity`` (of the line of sight), ``axis_offset`` (of the tilting axis),
 ``camera_offset`` and ``camera_rotation`` (relative to the telescope). Signs: readings = truth +
@@ -103,7 +103,7 @@ from rtsceres._validation import (
     vector,
 )
 from rtsceres.instrument import _InstrumentAPI, copy_camera, zoom_tool
-from rtsceres.instrument_errors import InstrumentErrors, errors_from_geometry
+from rtsceres.surveying_errors import InstrumentErrors, errors_from_geometry
 from rtsceres.noise import GaussianNoise
 from rtsceres.scene import Scene
 from rtsceres.virtual_kinematics import (
@@ -122,7 +122,7 @@ from rtsceres.virtual_kinematics import (
     telescope_frame,
     tool_pose,
 )
-from rtsceres.virtual_presets import PRESETS, SURVEY_ERRORS, default_camera, survey_zooms
+from rtsceres.virtual_presets import default_camera, preset_keywords, survey_zooms
 
 __all__ = ["VirtualRTS"]
 
@@ -140,7 +140,7 @@ class VirtualRTS(_InstrumentAPI):
     ----------
     The instrument is built in the order standing axis -> tilting axis -> instrument centre ->
     line of sight (EDM) -> camera. Each step is given either physically or by the classic
-    instrument errors (definitions and signs: `rtsceres.instrument_errors`); within one step the two
+    instrument errors (definitions and signs: `rtsceres.surveying_errors`); within one step the two
     spellings exclude each other (ValueError), across steps they combine (e.g. a physical
     `vertical_axis` with a `tilt_axis` error). Everything not given is ideal.
 
@@ -164,7 +164,7 @@ class VirtualRTS(_InstrumentAPI):
     cam_pose0:
         4x4 rigid pose of the camera frame at phi = theta = 0. Or ``camera_offset`` (3 values, m)
         and ``camera_rotation`` (rotation vector, 3 values, rad) relative to the telescope frame
-        [x_T, y_T, z | C] (module docstring of `rtsceres.instrument_errors`). Default: the
+        [x_T, y_T, z | C] (module docstring of `rtsceres.surveying_errors`). Default: the
         camera coaxial with the line of sight at the instrument centre (the identity for the
         ideal instrument).
     camera:
@@ -361,47 +361,11 @@ class VirtualRTS(_InstrumentAPI):
         `survey_zooms` (the paper's device has seven; zoom 1 is the preset's own camera), or a list
         as for the constructor.
 
-        "ideal": both tools exactly spherical (eq. 90/91): axes z and x through the origin, tool
-            poses identity; camera 1280 x 960 px, f = 2600 px, c = (639.5, 479.5).
-        "plt300": shaped after the paper's HILTI PLT 300 (Sec. 4). Assumptions, since the paper
-            publishes no physical parameters:
-            - the EDM is exactly spherical (Table 4: simplified-model EDM error ~1e-17 m, i.e. the
-              device driver converts angles and distance with a spherical model, Sec. 5): ideal
-              axes through the origin, EDM pose identity;
-            - the camera origin sits 0.3 mm from the EDM origin along -x of the tool frames (along
-              the trunnion axis) and 0.3 mm along -y (-v, i.e. above the line of sight when the
-              telescope is horizontal), which in the last DH frame of `truth` is Table 2's camera
-              tool translation (-0.0003, 0, 0.0003) m;
-            - the camera is rotated by Ry(-0.4e-3) Rx(0.12e-3) relative to the EDM (principal ray
-              0.4 mrad towards -x and 0.12 mrad towards -y), chosen so that the simplified model's
-              camera error at ray length 1 m (the principal point, compared with
-              Rz(-phi) Rx(-theta) (0, 0, 1)) is constant and |(-0.7, -0.42, 0)| mm = 0.816 mm
-              (Table 4: 8.14e-4 m). It has no roll about x_EDM: the camera x projected onto the
-              plane normal to the EDM ray is exactly the spherical model's x, so the simplified
-              model's method-B EDM error is round-off, as in Table 4 (3.8e-17 m);
-            - intrinsics 1280 x 960 px, fu = fv = 2600 px, no skew, c = (639.5, 479.5).
-        "survey": a 1" total station with the classic errors at typical magnitudes (`SURVEY_ERRORS`,
-            in the units of a calibration certificate): collimation 12", tilting-axis error -21",
-            vertical index 17", a residual standing-axis tilt of 1.5" towards azimuth 63 deg, EDM
-            constant +2.4 mm, line-of-sight eccentricity (0.3, -0.2) mm, tilting-axis offset 0.1 mm, a
-            coaxial camera 0.3 mm right and 0.3 mm above the line of sight, rotated by
-            (25", -80", 40") (rotation vector). With ``zooms=7`` the seven zoom levels of
-            `survey_zooms` (f = 2600 px to 78000 px, each with its own principal point and camera
-            mount). Noise: e.g. ``noise="survey"`` (`NoiseModel.survey`).
+        The presets are described in `rtsceres.virtual_presets`.
         """
         if zooms is not None and not isinstance(zooms, (list, tuple)):
             zooms = survey_zooms(zooms)
-        if name == "ideal":
-            drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms)
-        elif name == "plt300":
-            R = rotation_from_vector([0.0, -0.4e-3, 0.0]) @ rotation_from_vector([0.12e-3, 0.0, 0.0])
-            drv = cls(cam_pose0=pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene,
-                      zooms=zooms)
-        elif name == "survey":
-            drv = cls(**SURVEY_ERRORS, name="survey", noise=noise, scene=scene, zooms=zooms)
-        else:
-            raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")
-        return drv
+        return cls(**preset_keywords(name), name=name, noise=noise, scene=scene, zooms=zooms)
 
     @classmethod
     def random(
@@ -544,7 +508,7 @@ class VirtualRTS(_InstrumentAPI):
 
     @property
     def telescope_pose0(self) -> np.ndarray:
-        """The telescope frame [x_T, y_T, z | C] at phi = theta = 0 (`rtsceres.instrument_errors`)."""
+        """The telescope frame [x_T, y_T, z | C] at phi = theta = 0 (`rtsceres.surveying_errors`)."""
         return self._telescope.copy()
 
     @property
@@ -592,7 +556,7 @@ class VirtualRTS(_InstrumentAPI):
         """The classic instrument errors of this instrument (collimation, tilt_axis,
         vertical_index, vertical_axis_tilt, vertical_axis_tilt_direction, edm_constant,
         eccentricity, axis_offset, camera_offset, camera_rotation, ...; radians and metres),
-        computed from its physical description with the definitions of `rtsceres.instrument_errors`.
+        computed from its physical description with the definitions of `rtsceres.surveying_errors`.
         For an instrument built from these keywords they are the configured values (to round-off)."""
         return errors_from_geometry(self._a, self._pv, self._t, self._pt, self._pose0["edm"], self._pose0["cam"])
 

@@ -15,7 +15,7 @@ from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.evaluation import METHODS, TOOLS, ErrorStats, compare, model_errors
 from rtsceres.extraction import extract_features
 from rtsceres.optimization import optimize
-from rtsceres.simplify import simplify
+from rtsceres.spherical_model import simplify
 
 
 @dataclass

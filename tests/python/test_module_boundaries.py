@@ -44,3 +44,18 @@ def test_the_refinement_path_does_not_load_the_simulator():
 def test_the_probe_sees_the_simulator_when_it_is_imported():
     # the same probe on a module that does use the simulator: the check above can fail
     assert set(SIMULATOR) <= loaded_by(["rtsceres.virtual_rts", "rtsceres.model_rts"])
+
+
+def test_no_module_is_shadowed_by_a_package_attribute():
+    # rtsceres.<name> must be the module python/rtsceres/<name>.py itself, not a function of the
+    # same name that hides it (help(rtsceres.<name>) and `import rtsceres.<name>` would disagree)
+    import importlib
+    import types
+
+    for path in sorted(PACKAGE_DIR.glob("*.py")):
+        name = path.stem
+        if name.startswith("_"):
+            continue
+        importlib.import_module(f"rtsceres.{name}")
+        attribute = getattr(rtsceres, name)
+        assert isinstance(attribute, types.ModuleType), f"rtsceres.{name} is a {type(attribute).__name__}"

@@ -9,7 +9,7 @@ import pytest
 import rtsceres
 from rtsceres import VirtualRTS
 from rtsceres.virtual_presets import SURVEY_ERRORS
-from rtsceres.instrument_errors import (
+from rtsceres.surveying_errors import (
     ANGLE_FIELDS,
     InstrumentErrors,
     errors_from_geometry,
