@@ -183,6 +183,11 @@ class VirtualRTS(_InstrumentAPI):
         a label for `repr` (presets set it).
     scene:
         a `rtsceres.scene.Scene` of targets for ``measure`` / ``image_points`` (default: empty).
+    dynamics, timing, clock:
+        time in the simulator (`rtsceres.instrument_time`): `rtsceres.AxisDynamics` of both axes
+        or a (Hz, V) pair (default None: positioning takes no time), `rtsceres.MeasurementTiming`
+        (default None: measurements take no time), and the clock (default: a new virtual clock;
+        "real-time" or a `rtsceres.RealTimeClock` to pace the simulation by the wall clock).
     """
 
     def __init__(
@@ -209,6 +214,9 @@ class VirtualRTS(_InstrumentAPI):
         camera_offset=None,
         camera_rotation=None,
         zooms=None,
+        dynamics=None,
+        timing=None,
+        clock=None,
     ):
         def conflict(physical, errors):
             raise ValueError(
@@ -304,7 +312,7 @@ class VirtualRTS(_InstrumentAPI):
         self._set_noise(noise)
         self._name = str(name)
         self.reset_noise()
-        self._init_instrument(scene)
+        self._init_instrument(scene, dynamics=dynamics, timing=timing, clock=clock)
 
     def _mount(self, mount: "CameraMount", camera0: Optional[np.ndarray] = None) -> np.ndarray:
         """The camera pose at phi = theta = 0 of a mount (relative to the telescope frame, or to
@@ -355,17 +363,19 @@ class VirtualRTS(_InstrumentAPI):
     # -- constructors ------------------------------------------------------------------------
 
     @classmethod
-    def preset(cls, name: str, *, noise=None, scene: Optional[Scene] = None, zooms=None) -> "VirtualRTS":
+    def preset(cls, name: str, *, noise=None, scene: Optional[Scene] = None, zooms=None, dynamics=None,
+               timing=None, clock=None) -> "VirtualRTS":
         """A named instrument: one of `PRESETS`, noise-free unless `noise` is given, with one
         camera unless `zooms` is given: an integer k (1 .. 7) for the first k zoom levels of
         `survey_zooms` (the paper's device has seven; zoom 1 is the preset's own camera), or a list
-        as for the constructor.
+        as for the constructor; `dynamics`, `timing`, `clock` as for the constructor.
 
         The presets are described in `rtsceres.virtual_presets`.
         """
         if zooms is not None and not isinstance(zooms, (list, tuple)):
             zooms = survey_zooms(zooms)
-        return cls(**preset_keywords(name), name=name, noise=noise, scene=scene, zooms=zooms)
+        return cls(**preset_keywords(name), name=name, noise=noise, scene=scene, zooms=zooms,
+                   dynamics=dynamics, timing=timing, clock=clock)
 
     @classmethod
     def random(
