@@ -15,6 +15,8 @@ RADIUS = 50.0
 # The ideal instrument aims with Newton to 1e-12 rad; the loop adds round-off of angles of a few
 # radians over some 1e3 ticks: 1e-10 rad bounds both with margin.
 LAG_TOLERANCE = 1e-10
+# Two aiming implementations (Newton to 1e-12 rad each) through the same loop.
+AIMED = 1e-10
 # Sample times k / rate in floating point may round to just below a whole number of ticks.
 TIME_EPS = 1e-9
 # A sampled trajectory jumps within this time (s): a step for a 20 Hz loop.
@@ -173,3 +175,18 @@ def test_the_servo_runs_on_in_pieces_exactly_as_in_one_go():
     for i in range(4):
         assert sum((p[i] for p in parts), []) == whole[i]
     assert set(whole[2]) == {LOCKED, PREDICTING, LOST}
+
+
+def test_a_model_simulator_tracks_like_the_physical_one():
+    # ModelRTS aims with the C++ solver on the DH model, VirtualRTS with its own physical Newton:
+    # the same run on both agrees to the aiming tolerance (two implementations of the targets'
+    # controls; the loop is shared)
+    scene = rtsceres.Scene()
+    scene.add("prism", circling(0.08, radius=60.0))
+    physical = rtsceres.VirtualRTS.preset("survey", scene=scene)
+    model = rtsceres.ModelRTS(physical.truth, scene=scene)
+    a, b = track(physical, "prism", 20.0, 20.0), track(model, "prism", 20.0, 20.0)
+    np.testing.assert_array_equal(a.state, b.state)
+    for name in ("phi", "theta", "axis_phi", "axis_theta", "target_phi", "target_theta"):
+        assert np.max(np.abs(np.angle(np.exp(1j * (getattr(a, name) - getattr(b, name)))))) < AIMED, name
+    assert np.max(np.abs(a.point - b.point)) < AIMED * 60.0
