@@ -106,10 +106,10 @@ class NumpyResiduals:
     """Vectorised eq. 10 for all observed points: residuals = model point - measured point."""
 
     def __init__(self, obs, tool_names):
-        self.phi, self.theta = obs["phi"], obs["theta"]
-        self.measured = obs["measured"]
-        tools = np.array(obs["tool"])
-        self.groups = [(k, np.flatnonzero(tools == name), obs["local"][tools == name]) for k, name in
+        self.phi, self.theta = obs.phi, obs.theta
+        self.measured = obs.measured
+        tools = np.array(obs.tool)
+        self.groups = [(k, np.flatnonzero(tools == name), obs.local[tools == name]) for k, name in
                        enumerate(tool_names)]
         self.n = len(tools)
 
@@ -216,8 +216,8 @@ def run(problem: str, rec, grid_rec, start, truth, repeats: int, quick: bool):
         summarise("scipy SLSQP eq. 98", seconds, sq.x, f"{sq.nit} it", sq.message[:40])
 
     base = rows[0][1]
-    n_pos = len(np.unique(np.stack([obs["phi"], obs["theta"]]), axis=1).T)
-    print(f"\n## {problem}: {n_pos} positions, {len(obs['phi'])} points, start grid error "
+    n_pos = len(np.unique(np.stack([obs.phi, obs.theta]), axis=1).T)
+    print(f"\n## {problem}: {n_pos} positions, {len(obs.phi)} points, start grid error "
           f"{np.max(grid.distances(x0)):.2e} m\n")
     print("| contender | median wall time | (CPU) | vs rtsceres | iterations | final cost [m^2] | eq. 92 mean [m] "
           "| eq. 93 std [m] | max grid error [m] | notes |")

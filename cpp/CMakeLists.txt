@@ -4,6 +4,8 @@ include(CMakePackageConfigHelpers)
 # One source file per concept; the header of the same name is its public interface.
 set(RTSCERES_SOURCES
   src/transforms.cpp
+  src/so3.cpp
+  src/edm_frame.cpp
   src/dh.cpp
   src/camera.cpp
   src/kinematic_model.cpp

@@ -5,11 +5,13 @@ find_package(pybind11 CONFIG REQUIRED)
 pybind11_add_module(_core MODULE
   module.cpp
   bind_transforms.cpp
+  bind_rotations.cpp
   bind_model.cpp
   bind_geometry.cpp
   bind_extraction.cpp
   bind_aiming.cpp
   bind_optimize.cpp
+  bind_options.cpp
 )
 target_link_libraries(_core PRIVATE rtsceres::rtsceres)
 target_compile_options(_core PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)

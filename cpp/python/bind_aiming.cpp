@@ -127,6 +127,14 @@ in_front, visible), arrays of the broadcast shape (Python scalars for one point)
 }  // namespace
 
 void bind_aiming(py::module_& m) {
+  // The Newton tolerances of aim / aim_pixel, for aimers that follow the same rules.
+  m.attr("AIM_STEP_TOLERANCE") = rtsceres::kAimStepTolerance;
+  m.attr("AIM_RESIDUAL_TOLERANCE") = rtsceres::kAimResidualTolerance;
+  m.attr("AIM_RESIDUAL_FLOOR_ULPS") = rtsceres::kAimResidualFloorUlps;
+  m.attr("AIM_MAX_ITERATIONS") = rtsceres::kAimMaxIterations;
+  m.attr("AIM_MAX_STEP") = rtsceres::kAimMaxStep;
+  m.attr("AIM_MAX_HALVINGS") = rtsceres::kAimMaxHalvings;
+  m.attr("AIM_MIN_RANGE") = rtsceres::kAimMinRange;
   py::object namedtuple = py::module_::import("collections").attr("namedtuple");
   py::object aim_result = namedtuple("AimResult", py::make_tuple("phi", "theta", "distance"));
   aim_result.attr("__module__") = m.attr("__name__");

@@ -54,6 +54,27 @@ std::vector<double> interleave(const DoubleArray& phi, const DoubleArray& theta)
   return q;
 }
 
+/// (phi, theta) and tool-frame points local (..., 3) broadcast together, as the C++ API takes them.
+struct PointArgs {
+  std::vector<py::ssize_t> shape;
+  std::size_t size = 0;
+  std::vector<double> controls;  // n x 2
+  std::vector<double> local;     // n x 3
+};
+
+PointArgs point_args(py::object phi, py::object theta, py::object local) {
+  DoubleArray p = as_double_array(local, "local");
+  if (p.ndim() < 1 || p.shape(p.ndim() - 1) != 3)
+    throw py::value_error("local must have shape (..., 3), got " + shape_string(p));
+  py::object x = p[py::make_tuple(py::ellipsis(), 0)], y = p[py::make_tuple(py::ellipsis(), 1)],
+             z = p[py::make_tuple(py::ellipsis(), 2)];
+  Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"local[..., 0]", x}, {"local[..., 1]", y},
+                           {"local[..., 2]", z}});
+  PointArgs a{b.shape, b.size, interleave(b.arrays[0], b.arrays[1]), std::vector<double>(3 * b.size)};
+  for (std::size_t i = 0; i < b.size; ++i)
+    for (int c = 0; c < 3; ++c) a.local[3 * i + c] = b.arrays[2 + c].data()[i];
+  return a;
+}
 
 void bind_joint(py::module_& m) {
   py::class_<DHJoint>(m, "DHJoint",
@@ -175,8 +196,8 @@ void bind_model_structure(py::class_<KinematicModel>& cls) {
       .def("__deepcopy__", [](const KinematicModel& k, py::dict) { return KinematicModel(k); }, "memo"_a);
 }
 
-/// Batched forward kinematics (eq. 10-12), broadcasting like numpy.
-void bind_model_kinematics(py::class_<KinematicModel>& cls) {
+/// Batched poses of tools and of the last DH frame (eq. 9-10), broadcasting like numpy.
+void bind_model_poses(py::class_<KinematicModel>& cls) {
   cls
       .def(
           "tool_pose",
@@ -216,28 +237,53 @@ void bind_model_kinematics(py::class_<KinematicModel>& cls) {
           "Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together; "
           "`out` (optional) is a float64 array of that shape to write them to.")
       .def(
+          "flange_pose",
+          [](const KinematicModel& k, py::object phi, py::object theta) {
+            require_rts(k);
+            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            py::array_t<double> out = empty_array(b.shape, {4, 4});
+            double* o = out.mutable_data();
+            py::gil_scoped_release release;
+            for (std::size_t i = 0; i < b.size; ++i)
+              Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(o + 16 * i) = k.flange_pose(q.data() + 2 * i);
+            return out;
+          },
+          "phi"_a, "theta"_a,
+          "Pose(s) of the last DH frame, M_B M_12(phi) M_23(theta) (eq. 9, the chain without a tool), shape "
+          "(..., 4, 4) for phi, theta broadcast together.");
+}
+
+/// Batched points of tool frames (eq. 11-12) and their derivatives, broadcasting like numpy.
+void bind_model_points(py::class_<KinematicModel>& cls) {
+  cls
+      .def(
           "tool_point",
           [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
             require_rts(k);
-            DoubleArray p = as_double_array(local, "local");
-            if (p.ndim() < 1 || p.shape(p.ndim() - 1) != 3)
-              throw py::value_error("local must have shape (..., 3), got " + shape_string(p));
-            py::object x = p[py::make_tuple(py::ellipsis(), 0)], y = p[py::make_tuple(py::ellipsis(), 1)],
-                       z = p[py::make_tuple(py::ellipsis(), 2)];
-            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"local[..., 0]", x}, {"local[..., 1]", y},
-                                     {"local[..., 2]", z}});
-            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
-            std::vector<double> xyz(3 * b.size);
-            for (std::size_t i = 0; i < b.size; ++i)
-              for (int c = 0; c < 3; ++c) xyz[3 * i + c] = b.arrays[2 + c].data()[i];
-            py::array_t<double> out = empty_array(b.shape, {3});
+            const PointArgs a = point_args(phi, theta, local);
+            py::array_t<double> out = empty_array(a.shape, {3});
             double* o = out.mutable_data();
             py::gil_scoped_release release;
-            k.tool_points(tool, q.data(), xyz.data(), b.size, o);
+            k.tool_points(tool, a.controls.data(), a.local.data(), a.size, o);
             return out;
           },
           "tool"_a, "phi"_a, "theta"_a, "local"_a,
           "Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).")
+      .def(
+          "point_control_jacobian",
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
+            require_rts(k);
+            const PointArgs a = point_args(phi, theta, local);
+            py::array_t<double> out = empty_array(a.shape, {3, 2});
+            double* o = out.mutable_data();
+            py::gil_scoped_release release;
+            k.point_control_jacobians(tool, a.controls.data(), a.local.data(), a.size, o);
+            return out;
+          },
+          "tool"_a, "phi"_a, "theta"_a, "local"_a,
+          "d x / d(phi, theta) of the reference-frame points x of tool-frame points `local` (..., 3), shape "
+          "(..., 3, 2): column k is z_k x (x - o_k) for the axis z_k and origin o_k of joint k.")
       .def(
           "edm_point",
           [](const KinematicModel& k, py::object phi, py::object theta, py::object d, const std::string& tool) {
@@ -288,7 +334,8 @@ void bind_model(py::module_& m) {
                              "Base (6 DOF) + revolute DH joints + named tools (6 DOF each) + camera intrinsics: "
                              "M_BT(phi, theta) = M_B M_12(phi) M_23(theta) M_T (eq. 9-10).");
   bind_model_structure(model);
-  bind_model_kinematics(model);
+  bind_model_poses(model);
+  bind_model_points(model);
 
   m.def("available_pose_kernels", &rtsceres::available_pose_kernels,
         "Instruction-set variants of the batched tool_pose kernel this build has and this CPU runs, worst to best "

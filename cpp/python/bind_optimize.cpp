@@ -1,7 +1,8 @@
-// Bindings of the refinement (paper Sec. 4.3): optimize_points and OptimizeResult.
+// Bindings of the refinement (paper Sec. 4.3): optimize_points, group_positions and OptimizeResult.
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -9,6 +10,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "bind_options.hpp"
 #include "numpy_convert.hpp"
 #include "rtsceres/optimize.hpp"
 
@@ -63,21 +65,9 @@ Point i was measured at controls (phi[i], theta[i]) as `measured[i]` (reference 
 the point `local[i]` (m) of tool `tool[i]`: (0, 0, d) for the EDM, d K^-1 [u v 1] / |K^-1 [u v 1]|
 for a camera (the intrinsics stay fixed). Points with equal controls form one residual block.
 
-rotations: "manifold" (R = R_0 Exp(omega): no gimbal lock, unbounded) or "euler" (the paper's ZYX
-    angles, bounded by rotation_bound).
-gauge: "fixed" (the identifiable parameters; standard deviations) or "free" (all 26 of eq. 99).
-derivatives: "analytic" or "automatic".
-loss, loss_scale: "none", "huber" or "cauchy" on each point's squared error, scale in m.
-tool_weights: {tool: weight} multiplying `weights`.
-translation_bound, rotation_bound: the paper's bounds (m, rad) on the free parameters.
-constant: parameters or groups held fixed, e.g. ["tool.cam.translation", "base.tz", "joint1"].
-callback: called as callback(iteration, cost) after every iteration (0 = the start); return
-    False to stop; an exception raised in it aborts the solve and propagates.
-covariance: "qr" (from the QR of the Jacobian) or "ceres" (ceres.Covariance, DENSE_SVD).
-position_covariances: generalised least squares, a list with one (3k, 3k) covariance (m^2) per
-    control position (in order of first appearance among the points of positive weight, its k
-    points in order): the position's residuals are whitened by it and the standard deviations
-    are the a-priori ones. rtsceres.position_covariances builds them from a NoiseModel.
+options: an OptimizeOptions (default: its defaults); further keyword arguments set its fields
+    for this call, e.g. gauge="free", loss="huber", constant=["joint1"], callback=f (see
+    OptimizeOptions for every field, its meaning and its default).
 
 The GIL is released while Ceres runs (except inside the callback).
 )doc";
@@ -146,12 +136,7 @@ void bind_optimize_points(py::module_& m) {
   m.def(
       "optimize_points",
       [](const KinematicModel& model, py::object phi, py::object theta, py::object tool, py::object local,
-         py::object measured, py::object weights, const std::string& rotations, const std::string& gauge,
-         const std::string& derivatives, const std::string& loss, double loss_scale,
-         std::map<std::string, double> tool_weights, double translation_bound, double rotation_bound,
-         int max_iterations, double function_tolerance, double gradient_tolerance, double parameter_tolerance,
-         std::vector<std::string> constant, bool verbose, py::object callback, const std::string& covariance,
-         bool compute_covariance, int num_threads, py::object position_covariances) {
+         py::object measured, py::object weights, std::optional<OptimizeOptions> options, const py::kwargs& fields) {
         if (model.dof() != 2)
           throw py::value_error("optimize_points takes (phi, theta) and needs a 2-joint model; this model has " +
                                 std::to_string(model.dof()) + " joints");
@@ -165,48 +150,7 @@ void bind_optimize_points(py::module_& m) {
         DoubleArray w;
         if (weighted) w = vector_arg(weights, "weights", n);
         const std::vector<std::string> names = tool_arg(tool, n);
-
-        OptimizeOptions o;
-        o.rotations = rotations_from_string(rotations);
-        o.gauge = gauge_from_string(gauge);
-        o.derivatives = derivatives_from_string(derivatives);
-        o.loss = loss_from_string(loss);
-        o.covariance = covariance_from_string(covariance);
-        o.loss_scale = loss_scale;
-        o.tool_weights = std::move(tool_weights);
-        o.translation_bound = translation_bound;
-        o.rotation_bound = rotation_bound;
-        o.max_iterations = max_iterations;
-        o.function_tolerance = function_tolerance;
-        o.gradient_tolerance = gradient_tolerance;
-        o.parameter_tolerance = parameter_tolerance;
-        o.constant = std::move(constant);
-        o.verbose = verbose;
-        o.compute_covariance = compute_covariance;
-        o.num_threads = num_threads;
-        if (!position_covariances.is_none()) {
-          if (py::isinstance<py::str>(position_covariances) || !py::isinstance<py::sequence>(position_covariances))
-            throw py::value_error("position_covariances must be a list of (3k, 3k) arrays, one per control position");
-          for (const py::handle item : py::reinterpret_borrow<py::sequence>(position_covariances)) {
-            const DoubleArray C = as_double_array(py::reinterpret_borrow<py::object>(item), "position covariance");
-            if (C.ndim() != 2 || C.shape(0) != C.shape(1))
-              throw py::value_error("each position covariance must be a square (3k, 3k) array, got shape " +
-                                    shape_string(C));
-            o.position_covariances.push_back(
-                Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-                    C.data(), C.shape(0), C.shape(1)));
-          }
-        }
-        if (!callback.is_none()) {
-          if (!PyCallable_Check(callback.ptr())) throw py::value_error("callback must be callable or None");
-          // Runs on the solving thread with the GIL released: take it for the call. A Python
-          // exception becomes error_already_set, which optimize() rethrows after the solve.
-          o.callback = [callback](int iteration, double cost) {
-            py::gil_scoped_acquire gil;
-            const py::object r = callback(iteration, cost);
-            return !(py::isinstance<py::bool_>(r) && !r.cast<bool>());
-          };
-        }
+        const OptimizeOptions o = with_fields(options ? *options : OptimizeOptions{}, fields);
 
         std::vector<Observation> obs(static_cast<std::size_t>(n));
         for (py::ssize_t i = 0; i < n; ++i) {
@@ -222,18 +166,11 @@ void bind_optimize_points(py::module_& m) {
           py::gil_scoped_release release;
           result = optimize(model, obs, o);
         }
-        // The callback (holding a Python reference) is released here, with the GIL held.
+        // The options (holding the callback, a Python reference) are released here, with the GIL held.
         return result;
       },
       kOptimizeDoc, "model"_a, "phi"_a, "theta"_a, "tool"_a, "local"_a, "measured"_a, "weights"_a = py::none(),
-      py::kw_only(), "rotations"_a = "manifold", "gauge"_a = "fixed", "derivatives"_a = "analytic", "loss"_a = "none",
-      "loss_scale"_a = 1e-3, "tool_weights"_a = std::map<std::string, double>{}, "translation_bound"_a = 1e-2,
-      "rotation_bound"_a = 3.14159265358979323846, "max_iterations"_a = 100,
-      "function_tolerance"_a = OptimizeOptions{}.function_tolerance,
-      "gradient_tolerance"_a = OptimizeOptions{}.gradient_tolerance,
-      "parameter_tolerance"_a = OptimizeOptions{}.parameter_tolerance, "constant"_a = std::vector<std::string>{},
-      "verbose"_a = false, "callback"_a = py::none(), "covariance"_a = "qr", "compute_covariance"_a = true,
-      "num_threads"_a = 1, "position_covariances"_a = py::none());
+      py::kw_only(), "options"_a = py::none());
 }
 
 }  // namespace
@@ -241,6 +178,34 @@ void bind_optimize_points(py::module_& m) {
 void bind_optimize(py::module_& m) {
   m.attr("RANK_TOLERANCE") = kRankTolerance;
   m.attr("COLLINEAR_TOLERANCE") = kCollinearTolerance;
+  bind_optimize_options(m);
   bind_optimize_result(m);
   bind_optimize_points(m);
+  m.def(
+      "group_positions",
+      [](py::object phi, py::object theta, py::object weights) {
+        const DoubleArray p = vector_arg(phi, "phi", -1);
+        const py::ssize_t n = p.shape(0);
+        const DoubleArray t = vector_arg(theta, "theta", n);
+        require_finite_array(p, "phi");
+        require_finite_array(t, "theta");
+        std::vector<double> w(static_cast<std::size_t>(n), 1.0);
+        if (!weights.is_none()) {
+          const DoubleArray wa = vector_arg(weights, "weights", n);
+          w.assign(wa.data(), wa.data() + n);
+        }
+        std::vector<Observation> obs(static_cast<std::size_t>(n));
+        for (py::ssize_t i = 0; i < n; ++i) obs[static_cast<std::size_t>(i)].controls = {p.data()[i], t.data()[i]};
+        py::list out;
+        for (const std::vector<std::size_t>& members : group_positions(obs, w)) {
+          py::array_t<py::ssize_t> a(static_cast<py::ssize_t>(members.size()));
+          for (std::size_t j = 0; j < members.size(); ++j) a.mutable_data()[j] = static_cast<py::ssize_t>(members[j]);
+          out.append(a);
+        }
+        return out;
+      },
+      "phi"_a, "theta"_a, "weights"_a = py::none(),
+      "The control positions of points at (phi[i], theta[i]): for each distinct (phi, theta), the indices of its "
+      "points of positive weight (int arrays), positions in order of first appearance. optimize_points forms one "
+      "residual block per position in this order, the order of its position_covariances.");
 }

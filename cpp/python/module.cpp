@@ -4,6 +4,7 @@
 namespace py = pybind11;
 
 void bind_transforms(py::module_& m);
+void bind_rotations(py::module_& m);
 void bind_model(py::module_& m);
 void bind_geometry(py::module_& m);
 void bind_extraction(py::module_& m);
@@ -13,6 +14,7 @@ void bind_optimize(py::module_& m);
 PYBIND11_MODULE(_core, m) {
   m.doc() = "C++ core of rtsceres: transforms, DH kinematics, geometric extraction and optimisation.";
   bind_transforms(m);
+  bind_rotations(m);
   bind_model(m);
   bind_geometry(m);
   bind_extraction(m);

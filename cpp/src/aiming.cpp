@@ -18,17 +18,9 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kTwoPi = 2.0 * kPi;
 constexpr double kEps = std::numeric_limits<double>::epsilon();
-/// Largest Newton step (rad) per iteration: keeps a step from an ill-conditioned Jacobian (near
-/// the poles) from jumping to another branch; steps from the closed-form start are ~1e-2 rad.
-constexpr double kMaxStep = 0.5;
-/// Halvings of a Newton step before giving up (the step is then 2^-30 of the full one).
-constexpr int kMaxHalvings = 30;
 /// Below this |det J| / |J|_F^2 the 2x2 Newton system counts as singular (the poles, where the
 /// phi column vanishes) and a Levenberg-Marquardt step with this relative damping is taken.
 constexpr double kSingularRatio = 1e-12;
-/// Round-off floor of the residual in units of eps (1 + coordinate scale / distance): a few
-/// dozen roundings through the chain.
-constexpr double kResidualFloorUlps = 64.0;
 /// A residual below this many eps (1 + scale / distance) is converged: the pointing error is at
 /// the round-off of its own evaluation.
 constexpr double kConvergedUlps = 8.0;
@@ -45,7 +37,7 @@ double wrap_two_pi(double x) {
 }
 
 /// sin and cos of |r| <= pi/4 (no range reduction): the minimax polynomials of Cephes, as in
-/// sincos.hpp's kernel, within 1 ulp. Newton steps are clamped to kMaxStep < pi/4.
+/// sincos.hpp's kernel, within 1 ulp. Newton steps are clamped to kAimMaxStep < pi/4.
 inline void sincos_small(double r, double* s, double* c) {
   const double z = r * r;
   *s = r + r * z *
@@ -259,7 +251,7 @@ Eigen::Vector2d newton_step(const Evaluation& e) {
     dq = H.ldlt().solve(-J.transpose() * e.f);
   }
   const double biggest = dq.cwiseAbs().maxCoeff();
-  if (biggest > kMaxStep) dq *= kMaxStep / biggest;
+  if (biggest > kAimMaxStep) dq *= kAimMaxStep / biggest;
   return dq;
 }
 
@@ -301,11 +293,11 @@ Outcome solve(const InverseChain& ch, const RayFrame& rf, const Eigen::Vector3d&
       bool accepted = false;
       Evaluation trial;
       Angle phi_t, theta_t;
-      for (int h = 0; h <= kMaxHalvings; ++h, t *= 0.5) {
+      for (int h = 0; h <= kAimMaxHalvings; ++h, t *= 0.5) {
         phi_t = phi.rotated(t * dq(0));
         theta_t = theta.rotated(t * dq(1));
         trial = evaluate(ch, rf, p0, phi_t, theta_t, true);
-        if (trial.w > 0.0 && (trial.f.squaredNorm() < norm2 || below(trial, kResidualFloorUlps))) {
+        if (trial.w > 0.0 && (trial.f.squaredNorm() < norm2 || below(trial, kAimResidualFloorUlps))) {
           accepted = true;
           break;
         }
@@ -323,7 +315,7 @@ Outcome solve(const InverseChain& ch, const RayFrame& rf, const Eigen::Vector3d&
     }
   }
   out.residual = e.f.norm();
-  const double tolerance = std::max(kAimResidualTolerance, floor(e.w, kResidualFloorUlps));
+  const double tolerance = std::max(kAimResidualTolerance, floor(e.w, kAimResidualFloorUlps));
   if (!(converged && e.w > 0.0 && out.residual <= tolerance)) {
     out.status = gamma2 < 0.0 ? Status::kUnreachable : Status::kNoConvergence;
     return out;

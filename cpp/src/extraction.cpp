@@ -5,6 +5,7 @@
 
 #include <Eigen/Dense>
 
+#include "rtsceres/edm_frame.hpp"
 #include "rtsceres/errors.hpp"
 #include "rtsceres/kabsch.hpp"
 #include "rtsceres/transforms.hpp"
@@ -190,8 +191,8 @@ Eigen::Matrix4d edm_tool(const KinematicModel& chain, const ProtocolRecording& r
   for (Eigen::Index j = 0; j < positions; ++j) {
     const Eigen::Vector3d z = (measured[1].col(j) - measured[0].col(j)) / span;
     const Eigen::Vector3d zu = z.normalized();
-    Eigen::Vector3d x = reference - reference.dot(zu) * zu;
-    if (x.norm() < kMinPerpendicular) x = fallback - fallback.dot(zu) * zu;
+    Eigen::Vector3d x = perpendicular_to_ray(reference, zu);
+    if (x.norm() < kMinPerpendicular) x = perpendicular_to_ray(fallback, zu);
     for (std::size_t k = 0; k < D; ++k) all_measured.col(k * positions + j) = measured[k].col(j);
     all_measured.col(D * positions + j) = measured[0].col(j) + x.normalized();
   }

@@ -41,21 +41,26 @@ class Chain {
   /// Top 3 rows of M(q), composed left to right, from cs = (cos q_1, sin q_1, cos q_2, ...).
   Affine34 pose(const double* cs) const {
     Affine34 P = factors_[0];
-    for (std::size_t k = 0; k < dof(); ++k) {
-      const double c = cs[2 * k], s = cs[2 * k + 1];
-      // P <- P Rz(q_k): only columns 0 and 1 change.
-      const Eigen::Vector3d x = P.col(0), y = P.col(1);
-      P.col(0) = c * x + s * y;
-      P.col(1) = c * y - s * x;
-      // P <- P C_k for affine 3x4 blocks.
-      const Affine34& C = factors_[k + 1];
-      Affine34 next;
-      next.leftCols<3>().noalias() = P.leftCols<3>() * C.leftCols<3>();
-      next.col(3).noalias() = P.leftCols<3>() * C.col(3);
-      next.col(3) += P.col(3);
-      P = next;
-    }
+    for (std::size_t k = 0; k < dof(); ++k) advance(P, k, cs);
     return P;
+  }
+
+  /// The point x = M(q) [local; 1] and its derivatives dx/dq_k = z_k x (x - o_k), k = 1 .. dof,
+  /// with z_k, o_k the axis and origin of the frame that Rz(q_k) turns (the columns of
+  /// `jacobian`, 3 x dof); cs as for pose().
+  Eigen::Vector3d point_jacobian(const double* cs, const Eigen::Vector3d& local, Eigen::Matrix3Xd& jacobian) const {
+    Eigen::Matrix3Xd axes(3, dof()), origins(3, dof());
+    Affine34 P = factors_[0];
+    for (std::size_t k = 0; k < dof(); ++k) {
+      axes.col(k) = P.col(2);
+      origins.col(k) = P.col(3);
+      advance(P, k, cs);
+    }
+    const Eigen::Vector3d x = P.leftCols<3>() * local + P.col(3);
+    jacobian.resize(3, dof());
+    for (std::size_t k = 0; k < dof(); ++k)
+      jacobian.col(k) = Eigen::Vector3d(axes.col(k)).cross(x - origins.col(k));
+    return x;
   }
 
   /// M(q) [x; 1], evaluated right to left as matrix-vector products; cs as for pose().
@@ -73,6 +78,22 @@ class Chain {
   }
 
  private:
+  /// P <- P Rz(q_k) C_k.
+  void advance(Affine34& P, std::size_t k, const double* cs) const {
+    const double c = cs[2 * k], s = cs[2 * k + 1];
+    // P <- P Rz(q_k): only columns 0 and 1 change.
+    const Eigen::Vector3d x = P.col(0), y = P.col(1);
+    P.col(0) = c * x + s * y;
+    P.col(1) = c * y - s * x;
+    // P <- P C_k for affine 3x4 blocks.
+    const Affine34& C = factors_[k + 1];
+    Affine34 next;
+    next.leftCols<3>().noalias() = P.leftCols<3>() * C.leftCols<3>();
+    next.col(3).noalias() = P.leftCols<3>() * C.col(3);
+    next.col(3) += P.col(3);
+    P = next;
+  }
+
   std::vector<Affine34, Eigen::aligned_allocator<Affine34>> factors_;
 };
 
@@ -209,6 +230,12 @@ std::vector<double> trig(const double* controls, std::size_t dof) {
   return cs;
 }
 
+void require_finite_points(const double* local, std::size_t n) {
+  for (std::size_t i = 0; i < 3 * n; ++i)
+    if (!std::isfinite(local[i]))
+      throw std::invalid_argument("tool-frame point " + std::to_string(i / 3) + " contains NaN or Inf");
+}
+
 }  // namespace
 
 Eigen::Matrix4d KinematicModel::flange_pose(const double* controls) const {
@@ -256,13 +283,25 @@ void KinematicModel::tool_points(const std::string& name, const double* controls
                                  std::size_t n, double* out) const {
   validate();
   require_controls(controls, n * dof(), dof());
-  for (std::size_t i = 0; i < 3 * n; ++i)
-    if (!std::isfinite(local[i]))
-      throw std::invalid_argument("tool-frame point " + std::to_string(i / 3) + " contains NaN or Inf");
+  require_finite_points(local, n);
   const Chain chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Eigen::Vector3d x(local[3 * i], local[3 * i + 1], local[3 * i + 2]);
     Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, x);
+  });
+}
+
+void KinematicModel::point_control_jacobians(const std::string& name, const double* controls, const double* local,
+                                             std::size_t n, double* out) const {
+  validate();
+  require_controls(controls, n * dof(), dof());
+  require_finite_points(local, n);
+  const Chain chain(*this, tool(name));
+  const std::size_t J = dof();
+  Eigen::Matrix3Xd jacobian(3, J);
+  for_each_pose(controls, n, J, [&](std::size_t i, const double* cs) {
+    chain.point_jacobian(cs, Eigen::Vector3d(local[3 * i], local[3 * i + 1], local[3 * i + 2]), jacobian);
+    Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>>(out + 3 * J * i, 3, J) = jacobian;
   });
 }
 

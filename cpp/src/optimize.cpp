@@ -228,6 +228,18 @@ CovarianceAlgorithm covariance_from_string(const std::string& name) {
   throw std::invalid_argument("covariance must be 'qr' or 'ceres', got '" + name + "'");
 }
 
+std::string to_string(Rotations rotations) { return rotations == Rotations::kEuler ? "euler" : "manifold"; }
+std::string to_string(Gauge gauge) { return gauge == Gauge::kFree ? "free" : "fixed"; }
+std::string to_string(Loss loss) {
+  return loss == Loss::kHuber ? "huber" : loss == Loss::kCauchy ? "cauchy" : "none";
+}
+std::string to_string(Derivatives derivatives) {
+  return derivatives == Derivatives::kAutomatic ? "automatic" : "analytic";
+}
+std::string to_string(CovarianceAlgorithm covariance) {
+  return covariance == CovarianceAlgorithm::kCeres ? "ceres" : "qr";
+}
+
 std::vector<std::string> parameter_names(const KinematicModel& model, const std::vector<std::string>& tools) {
   std::vector<std::string> names;
   auto pose = [&](const std::string& prefix) {

@@ -8,6 +8,7 @@
 #include <ceres/rotation.h>
 
 #include "rtsceres/errors.hpp"
+#include "so3_series.hpp"
 
 namespace rtsceres {
 namespace {
@@ -16,35 +17,10 @@ using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
 using RowMajorMap = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 
-// Below this angle the coefficients of Rodrigues' formula and of J_r are evaluated by their Taylor
-// series: the first omitted terms are ~theta^6 / 5040 < 1e-21, while the closed forms lose
-// relative precision ~eps / theta^2 to cancellation there.
-constexpr double kSeriesAngle = 1e-3;
 // Joints a PositionCost handles on the stack; an RTS has 2.
 constexpr int kMaxJoints = 16;
 // Parameters per pass of the automatic differentiation (Jet width).
 constexpr int kAutodiffStride = 16;
-
-Mat3 hat(const Vec3& w) {
-  Mat3 W;
-  W << 0.0, -w.z(), w.y(), w.z(), 0.0, -w.x(), -w.y(), w.x(), 0.0;
-  return W;
-}
-
-/// Coefficients of Rodrigues' formula and of the SO(3) Jacobians:
-/// a = sin(t) / t, b = (1 - cos(t)) / t^2, c = (t - sin(t)) / t^3 for t = |w|.
-void so3_coefficients(double t2, double* a, double* b, double* c) {
-  if (t2 < kSeriesAngle * kSeriesAngle) {
-    *a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0;
-    *b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0;
-    *c = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0;
-    return;
-  }
-  const double t = std::sqrt(t2), s = std::sin(t), h = std::sin(0.5 * t);
-  *a = s / t;
-  *b = 2.0 * h * h / t2;
-  *c = (t - s) / (t2 * t);
-}
 
 /// Rotation and parent-frame generator of a rotation parameter block: an increment d of the
 /// block rotates the frame by the parent-frame rotation vector G d, i.e. dR = hat(G d) R.
@@ -76,20 +52,6 @@ void rotation_and_generator(Rotations mode, const RotationChart& chart, const do
 }
 
 }  // namespace
-
-Mat3 so3_exp(const Vec3& w) {
-  const double t2 = w.squaredNorm();
-  double a, b, c;
-  so3_coefficients(t2, &a, &b, &c);
-  return Mat3::Identity() + a * hat(w) + b * (w * w.transpose() - t2 * Mat3::Identity());
-}
-
-Mat3 so3_right_jacobian(const Vec3& w) {
-  const double t2 = w.squaredNorm();
-  double a, b, c;
-  so3_coefficients(t2, &a, &b, &c);
-  return Mat3::Identity() - b * hat(w) + c * (w * w.transpose() - t2 * Mat3::Identity());
-}
 
 Mat3 RotationChart::rotation(const double* omega) const {
   Vec3 w = basis.col(0) * omega[0] + basis.col(1) * omega[1];

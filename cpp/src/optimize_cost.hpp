@@ -12,6 +12,7 @@
 #include <ceres/cost_function.h>
 
 #include "rtsceres/optimize.hpp"  // Rotations, Derivatives
+#include "rtsceres/so3.hpp"
 
 namespace rtsceres {
 
@@ -21,11 +22,6 @@ constexpr int kTranslationBlockSize = 3;
 /// about z, (a, alpha) along and about the common normal x; one parameter block each (metres,
 /// radians), so a gauge that holds one screw needs no subset manifold.
 constexpr int kScrewBlockSize = 2;
-
-/// Exp of so(3): the rotation by |w| about w / |w| (Rodrigues), exact to round-off also for tiny w.
-Eigen::Matrix3d so3_exp(const Eigen::Vector3d& w);
-/// Right Jacobian of SO(3): Exp(w + dw) = Exp(w) Exp(J_r(w) dw) + O(dw^2).
-Eigen::Matrix3d so3_right_jacobian(const Eigen::Vector3d& w);
 
 /// The chart of a kManifold rotation: R = origin Exp(basis.leftCols(dim) omega).
 struct RotationChart {

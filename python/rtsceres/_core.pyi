@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel']
+__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
 class DHJoint:
     """
     A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
@@ -169,6 +169,14 @@ class KinematicModel:
     def edm_point(self, phi: typing.Any, theta: typing.Any, d: typing.Any, tool: str = 'edm') -> numpy.typing.NDArray[numpy.float64]:
         """
         F_EDM (eq. 11, 74): the point at distance d (m) on the EDM ray, shape (..., 3).
+        """
+    def flange_pose(self, phi: typing.Any, theta: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Pose(s) of the last DH frame, M_B M_12(phi) M_23(theta) (eq. 9, the chain without a tool), shape (..., 4, 4) for phi, theta broadcast together.
+        """
+    def point_control_jacobian(self, tool: str, phi: typing.Any, theta: typing.Any, local: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        d x / d(phi, theta) of the reference-frame points x of tool-frame points `local` (..., 3), shape (..., 3, 2): column k is z_k x (x - o_k) for the axis z_k and origin o_k of joint k.
         """
     def project(self, phi: typing.Any, theta: typing.Any, points: typing.Any, tool: str = 'cam') -> typing.Any:
         """
@@ -437,6 +445,176 @@ class Projection(tuple):
         """
         Return a new Projection object replacing specified fields with new values
         """
+class OptimizeOptions:
+    """
+    Options of the refinement (optimize_points, rtsceres.optimize): OptimizeOptions(**fields), every field with its default from the C++ core. Enum fields are strings.
+    """
+    def __copy__(self) -> OptimizeOptions:
+        ...
+    def __deepcopy__(self, memo: dict) -> OptimizeOptions:
+        ...
+    def __init__(self, **kwargs) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def copy(self) -> OptimizeOptions:
+        ...
+    def replace(self, **kwargs) -> OptimizeOptions:
+        """
+        A copy with the given fields changed, e.g. options.replace(gauge='free'); TypeError for unknown names.
+        """
+    @property
+    def callback(self) -> typing.Any:
+        """
+        Called as callback(iteration, cost) after every iteration (0 = the start); return False to stop (termination USER_SUCCESS); an exception raised in it aborts the solve and propagates. None: no callback.
+        """
+    @callback.setter
+    def callback(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def compute_covariance(self) -> bool:
+        """
+        Compute standard deviations (gauge 'fixed' only).
+        """
+    @compute_covariance.setter
+    def compute_covariance(self, arg0: bool) -> None:
+        ...
+    @property
+    def constant(self) -> list[str]:
+        """
+        Parameters or groups held at their start values, e.g. ['tool.cam.translation', 'base.tz', 'joint1'] (Euler names like 'base.alpha' with rotations='euler').
+        """
+    @constant.setter
+    def constant(self, arg0: collections.abc.Sequence[str]) -> None:
+        ...
+    @property
+    def covariance(self) -> str:
+        """
+        'qr' (from the QR of the Jacobian at the solution) or 'ceres' (ceres::Covariance, DENSE_SVD).
+        """
+    @covariance.setter
+    def covariance(self, arg1: str) -> None:
+        ...
+    @property
+    def derivatives(self) -> str:
+        """
+        'analytic' Jacobians or Ceres's 'automatic' differentiation of the same residuals.
+        """
+    @derivatives.setter
+    def derivatives(self, arg1: str) -> None:
+        ...
+    @property
+    def function_tolerance(self) -> float:
+        """
+        Ceres's relative cost-change convergence test.
+        """
+    @function_tolerance.setter
+    def function_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def gauge(self) -> str:
+        """
+        'fixed' (the identifiable parameters, with standard deviations) or 'free' (all 26 of eq. 99).
+        """
+    @gauge.setter
+    def gauge(self, arg1: str) -> None:
+        ...
+    @property
+    def gradient_tolerance(self) -> float:
+        """
+        Ceres's gradient convergence test.
+        """
+    @gradient_tolerance.setter
+    def gradient_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def loss(self) -> str:
+        """
+        'none', 'huber' or 'cauchy' on each point's squared error (with a loss every point is its own residual block).
+        """
+    @loss.setter
+    def loss(self, arg1: str) -> None:
+        ...
+    @property
+    def loss_scale(self) -> float:
+        """
+        Scale of the robust loss, m (weighted residual): errors below it count quadratically.
+        """
+    @loss_scale.setter
+    def loss_scale(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def max_iterations(self) -> int:
+        """
+        Levenberg-Marquardt iterations allowed (0: evaluate the start).
+        """
+    @max_iterations.setter
+    def max_iterations(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def num_threads(self) -> int:
+        """
+        Threads for Ceres's residual and Jacobian evaluation.
+        """
+    @num_threads.setter
+    def num_threads(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def parameter_tolerance(self) -> float:
+        """
+        Ceres's relative step-size convergence test.
+        """
+    @parameter_tolerance.setter
+    def parameter_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def position_covariances(self) -> list:
+        """
+        Generalised least squares: one (3k, 3k) covariance (m^2) per control position, in the order of group_positions (first appearance among the points of positive weight, its k points in order); the position's residuals are whitened by it and the standard deviations are the a-priori ones. Needs loss 'none'. Empty (or None): ordinary least squares. rtsceres.position_covariances builds them from a NoiseModel.
+        """
+    @position_covariances.setter
+    def position_covariances(self, arg1: typing.Any) -> None:
+        ...
+    @property
+    def rotation_bound(self) -> float:
+        """
+        The paper's bound (rad) on the free DH gamma_offset, alpha and, with rotations='euler', the Euler angles; manifold rotations are unbounded.
+        """
+    @rotation_bound.setter
+    def rotation_bound(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def rotations(self) -> str:
+        """
+        'manifold' (R = R_0 Exp(omega): no gimbal lock, unbounded) or 'euler' (the paper's ZYX angles, bounded by rotation_bound).
+        """
+    @rotations.setter
+    def rotations(self, arg1: str) -> None:
+        ...
+    @property
+    def tool_weights(self) -> dict[str, float]:
+        """
+        {tool: weight} multiplying each point's weight; missing tools weigh 1 (assign a whole dict).
+        """
+    @tool_weights.setter
+    def tool_weights(self, arg0: collections.abc.Mapping[str, typing.SupportsFloat | typing.SupportsIndex]) -> None:
+        ...
+    @property
+    def translation_bound(self) -> float:
+        """
+        The paper's bound |t| <= translation_bound (m) on the free base and tool translations and DH d, a; inf for none.
+        """
+    @translation_bound.setter
+    def translation_bound(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def verbose(self) -> bool:
+        """
+        Print Ceres's per-iteration log and a summary to stdout.
+        """
+    @verbose.setter
+    def verbose(self, arg0: bool) -> None:
+        ...
 class OptimizeResult:
     """
     Result of optimize_points / rtsceres.optimization.optimize.
@@ -587,6 +765,14 @@ def dh_link(d: typing.SupportsFloat | typing.SupportsIndex, gamma: typing.Suppor
     """
     DH link matrix Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 8), 4x4.
     """
+def edm_frame_from_camera(edm: typing.Any, cam: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    The EDM pose `edm` (4x4) with its roll about the ray fixed by eq. 79: its origin and z, x = edm_x_axis of the x axis of the camera pose `cam`, y = z x x.
+    """
+def edm_x_axis(camera_x: typing.Any, z: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    x_EDM of eq. 79, shape (...): the camera x axis projected onto the plane normal to the unit EDM ray z, x - (x^T z) z, normalised. ValueError where the camera x axis is within MIN_EDM_REFERENCE_SINE of the ray.
+    """
 def euler_pose_to_matrix(pose: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
     4x4 rigid transform of (alpha, beta, gamma, tx, ty, tz) as in Tables 2 and 7.
@@ -611,6 +797,10 @@ def fit_plane(points: typing.Any) -> PlaneFit:
     """
     Least-squares plane through points of shape (N, 3), N >= 3, by SVD of the centred points normalised by k = max |a_ij| (eq. 13-21); basis B = U diag(1, 1, det U) is a proper rotation with b3 = normal. ValueError for coincident or collinear points.
     """
+def group_positions(phi: typing.Any, theta: typing.Any, weights: typing.Any = None) -> list:
+    """
+    The control positions of points at (phi[i], theta[i]): for each distinct (phi, theta), the indices of its points of positive weight (int arrays), positions in order of first appearance. optimize_points forms one residual block per position in this order, the order of its position_covariances.
+    """
 def is_rigid(T: typing.Any, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> bool:
     """
     True if T is a homogeneous rigid transform [R t; 0 1] with R a proper rotation.
@@ -627,7 +817,7 @@ def matrix_to_euler_pose(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
     (alpha, beta, gamma, tx, ty, tz) of a rigid 4x4 transform, as in Tables 2 and 7.
     """
-def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, rotations: str = 'manifold', gauge: str = 'fixed', derivatives: str = 'analytic', loss: str = 'none', loss_scale: typing.SupportsFloat | typing.SupportsIndex = 0.001, tool_weights: collections.abc.Mapping[str, typing.SupportsFloat | typing.SupportsIndex] = {}, translation_bound: typing.SupportsFloat | typing.SupportsIndex = 0.01, rotation_bound: typing.SupportsFloat | typing.SupportsIndex = 3.141592653589793, max_iterations: typing.SupportsInt | typing.SupportsIndex = 100, function_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, gradient_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-14, parameter_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-12, constant: collections.abc.Sequence[str] = [], verbose: bool = False, callback: typing.Any = None, covariance: str = 'qr', compute_covariance: bool = True, num_threads: typing.SupportsInt | typing.SupportsIndex = 1, position_covariances: typing.Any = None) -> OptimizeResult:
+def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, options: OptimizeOptions | None = None, **kwargs) -> OptimizeResult:
     """
     Refine `model` against measured points (paper Sec. 4.3, eq. 98-99): bounded Levenberg-Marquardt
     (Ceres) over the base, DH and tool parameters, residual = model point - measured point.
@@ -636,21 +826,9 @@ def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, t
     the point `local[i]` (m) of tool `tool[i]`: (0, 0, d) for the EDM, d K^-1 [u v 1] / |K^-1 [u v 1]|
     for a camera (the intrinsics stay fixed). Points with equal controls form one residual block.
     
-    rotations: "manifold" (R = R_0 Exp(omega): no gimbal lock, unbounded) or "euler" (the paper's ZYX
-        angles, bounded by rotation_bound).
-    gauge: "fixed" (the identifiable parameters; standard deviations) or "free" (all 26 of eq. 99).
-    derivatives: "analytic" or "automatic".
-    loss, loss_scale: "none", "huber" or "cauchy" on each point's squared error, scale in m.
-    tool_weights: {tool: weight} multiplying `weights`.
-    translation_bound, rotation_bound: the paper's bounds (m, rad) on the free parameters.
-    constant: parameters or groups held fixed, e.g. ["tool.cam.translation", "base.tz", "joint1"].
-    callback: called as callback(iteration, cost) after every iteration (0 = the start); return
-        False to stop; an exception raised in it aborts the solve and propagates.
-    covariance: "qr" (from the QR of the Jacobian) or "ceres" (ceres.Covariance, DENSE_SVD).
-    position_covariances: generalised least squares, a list with one (3k, 3k) covariance (m^2) per
-        control position (in order of first appearance among the points of positive weight, its k
-        points in order): the position's residuals are whitened by it and the standard deviations
-        are the a-priori ones. rtsceres.position_covariances builds them from a NoiseModel.
+    options: an OptimizeOptions (default: its defaults); further keyword arguments set its fields
+        for this call, e.g. gauge="free", loss="huber", constant=["joint1"], callback=f (see
+        OptimizeOptions for every field, its meaning and its default).
     
     The GIL is released while Ceres runs (except inside the callback).
     """
@@ -674,9 +852,25 @@ def set_pose_kernel(name: str) -> None:
     """
     Selects the tool_pose kernel variant by name, or 'auto' for the best available; process-wide. For comparisons and benchmarks: every variant computes the same poses to round-off.
     """
+def so3_exp(w: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Rotation matrices (..., 3, 3) of rotation vectors w (..., 3): the rotation by |w| rad about w / |w| (Exp of so(3), Rodrigues), exact to round-off also for tiny |w|.
+    """
+def so3_log(R: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    Rotation vectors w (..., 3), |w| in [0, pi], of rotation matrices R (..., 3, 3) (Log of SO(3)): so3_exp(so3_log(R)) == R to round-off, exact near the identity and up to a half turn.
+    """
+AIM_MAX_HALVINGS: int = 30
+AIM_MAX_ITERATIONS: int = 40
+AIM_MAX_STEP: float = 0.5
+AIM_MIN_RANGE: float = 1e-06
+AIM_RESIDUAL_FLOOR_ULPS: float = 64.0
+AIM_RESIDUAL_TOLERANCE: float = 1e-12
+AIM_STEP_TOLERANCE: float = 1e-09
 COLLINEAR_TOLERANCE: float = 1e-09
 LINE_ANGLE_TOLERANCE: float = 1e-09
 LINE_DISTANCE_TOLERANCE: float = 1e-09
 MAX_CIRCLE_RESIDUAL_RATIO: float = 0.05
+MIN_EDM_REFERENCE_SINE: float = 1e-06
 RANK_TOLERANCE: float = 1e-10
 RIGID_TOLERANCE: float = 1e-09

@@ -28,6 +28,8 @@ from typing import Mapping
 
 import numpy as np
 
+from rtsceres import _core
+
 TOOLS = ("edm", "cam")
 METHODS = ("A", "B")
 
@@ -101,7 +103,7 @@ def measured_points(driver, phi, theta, tool: str, method: str = "A", *, d: floa
             return p0[:, None, :]
         z = _unit(driver.measure_edm(phi, theta, d + 1.0) - p0)
         _, xc, _ = _camera_axes_measured(driver, phi, theta, d, camera_axes)
-        x = _unit(xc - np.sum(xc * z, axis=-1, keepdims=True) * z)  # eq. 79
+        x = _core.edm_x_axis(xc, z)  # eq. 79
         y = np.cross(z, x)
     if method == "A":
         return p0[:, None, :]
@@ -123,7 +125,7 @@ def model_points(model, phi, theta, tool: str, method: str = "A", *, d: float = 
         z = T[:, :3, 2]
         p0 = T[:, :3, 3] + d * z
         xc = model.tool_pose("cam", phi, theta)[:, :3, 0]
-        x = _unit(xc - np.sum(xc * z, axis=-1, keepdims=True) * z)
+        x = _core.edm_x_axis(xc, z)  # eq. 79, as measured
         return np.stack([p0, p0 + x, p0 + np.cross(z, x)], axis=1)
     return model.tool_point(tool, phi[:, None], theta[:, None], local[None, :, :])
 

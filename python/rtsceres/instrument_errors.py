@@ -206,26 +206,6 @@ def _pose(value, name: str) -> np.ndarray:
     return T
 
 
-def _rotation_vector(R: np.ndarray) -> np.ndarray:
-    """Axis times angle of a 3x3 rotation, accurate for small angles and up to pi.
-
-    R = cos(a) I + sin(a) [k]x + (1 - cos(a)) k k^T: the axial part w = sin(a) k gives the axis
-    well away from a = pi; near pi the symmetric part (R + R^T) / 2 - cos(a) I = (1 - cos(a)) k k^T
-    does (sign from w)."""
-    w = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = float(np.linalg.norm(w))
-    c = 0.5 * (float(np.trace(R)) - 1.0)
-    angle = math.atan2(s, c)
-    if c > -0.9:
-        return np.zeros(3) if s == 0.0 else w * (angle / s)
-    S = 0.5 * (R + R.T) - c * np.eye(3)
-    j = int(np.argmax(np.diag(S)))
-    k = _unit(S[:, j], "rotation axis")
-    if float(k @ w) < 0.0:
-        k = -k
-    return angle * k
-
-
 def _angle_from_plane(v: np.ndarray, normal: np.ndarray) -> float:
     """Signed angle of unit v from the plane perpendicular to unit `normal`: asin(v . normal),
     computed as atan2 for accuracy near 0 and pi/2."""
@@ -288,7 +268,7 @@ def errors_from_geometry(
     if cam_pose is not None:
         K = _pose(cam_pose, "cam_pose")
         cam_offset = tuple(float(x) for x in RT.T @ (K[:3, 3] - C))
-        cam_rotation = tuple(float(x) for x in _rotation_vector(RT.T @ K[:3, :3]))
+        cam_rotation = tuple(float(x) for x in _core.so3_log(RT.T @ K[:3, :3]))
         zc = _unit(K[:3, 2], "the camera's principal ray")
         if float(np.linalg.norm(np.cross(zc, t))) >= _MIN_LOS_SINE:
             cam_c, cam_index, _ = _collimation_and_index(zc, a, t)

@@ -38,45 +38,21 @@ much as the noisy ones instead of infinitely.
 
 from __future__ import annotations
 
-from typing import Dict, List, Mapping, Sequence
+from typing import Dict, List, Sequence
 
 import numpy as np
 
 from rtsceres import _core
+from rtsceres.observations import Observations
 from rtsceres.noise import NoiseModel
 
-__all__ = ["position_covariances", "point_control_derivatives", "tool_frame_covariances", "SINGULARITY_FLOOR"]
+__all__ = ["position_covariances", "tool_frame_covariances", "SINGULARITY_FLOOR"]
 
 #: Smallest isotropic std of a point, relative to the largest std of any point of the
 #: recording. Small enough that GLS keeps nearly all of what the noise-free directions tell
 #: (1e-3 of the noise), large enough that Sigma's condition number (1e6 in variance) keeps its
 #: Cholesky factor exact to ~1e-10 relative.
 SINGULARITY_FLOOR = 1e-3
-
-
-def _rz(angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    R = np.zeros(angle.shape + (4, 4))
-    R[..., 0, 0], R[..., 0, 1], R[..., 1, 0], R[..., 1, 1] = c, -s, s, c
-    R[..., 2, 2] = R[..., 3, 3] = 1.0
-    return R
-
-
-def point_control_derivatives(model, tool: str, phi, theta, local) -> np.ndarray:
-    """d x / d(phi, theta) of the reference-frame points x = M_BT(phi, theta) [local; 1] of `tool`,
-    shape (n, 3, 2), for a 2-joint model (see the module docstring for the derivation)."""
-    if model.dof != 2:
-        raise ValueError(f"the derivatives need a 2-joint model; this model has {model.dof} joints")
-    phi, theta = np.asarray(phi, dtype=float).reshape(-1), np.asarray(theta, dtype=float).reshape(-1)
-    local = np.asarray(local, dtype=float).reshape(-1, 3)
-    j1, j2 = model.joints
-    axis1 = model.base @ _core.Tz(j1.d)
-    after1 = _core.Tx(j1.a) @ _core.Rx(j1.alpha) @ _core.Tz(j2.d)
-    axis2 = axis1 @ _rz(phi + j1.gamma_offset) @ after1  # (n, 4, 4)
-    x = model.tool_point(tool, phi, theta, local)
-    d_phi = np.cross(axis1[:3, 2], x - axis1[:3, 3])
-    d_theta = np.cross(axis2[:, :3, 2], x - axis2[:, :3, 3])
-    return np.stack([d_phi, d_theta], axis=-1)
 
 
 def tool_frame_covariances(model, tool: str, local: np.ndarray, noise: NoiseModel) -> np.ndarray:
@@ -112,17 +88,15 @@ def position_covariances(model, observations: Mapping[str, object], noise) -> Li
     nm = NoiseModel.coerce(noise)
     if nm is None:
         raise ValueError("noise is None: there is no covariance to build; pass the instrument's NoiseModel")
-    phi = np.asarray(observations["phi"], dtype=float).reshape(-1)
-    theta = np.asarray(observations["theta"], dtype=float).reshape(-1)
-    tools: Sequence[str] = list(observations["tool"])
-    local = np.asarray(observations["local"], dtype=float).reshape(-1, 3)
+    if not isinstance(observations, Observations):
+        raise TypeError(f"observations must be rtsceres.optimization.Observations, got {type(observations).__name__}")
+    phi = np.asarray(observations.phi, dtype=float)
+    theta = np.asarray(observations.theta, dtype=float)
+    tools: Sequence[str] = list(observations.tool)
+    local = np.asarray(observations.local, dtype=float)
+    weights = np.asarray(observations.weights, dtype=float)
+    rows = np.asarray(observations.row, dtype=np.int64)
     n = phi.shape[0]
-    weights = np.asarray(observations.get("weights", np.ones(n)), dtype=float).reshape(-1)
-    # Without rows, every position is taken as one pointing (one row) per tool.
-    rows = np.asarray(observations.get("row", np.full(n, -1)), dtype=np.int64).reshape(-1)
-    if not (theta.shape == (n,) and len(tools) == n and local.shape == (n, 3) and weights.shape == (n,)
-            and rows.shape == (n,)):
-        raise ValueError("observations: phi, theta, tool, local, weights and row must have one entry per point")
     if n == 0:
         raise ValueError("observations are empty; there are no points to build covariances for")
 
@@ -132,7 +106,7 @@ def position_covariances(model, observations: Mapping[str, object], noise) -> Li
         idx = np.flatnonzero(np.array([t == tool for t in tools]))
         if tool not in model.tools:
             raise ValueError(f"observations use tool {tool!r}, which the model lacks; it has {sorted(model.tools)}")
-        pointing[idx] = point_control_derivatives(model, tool, phi[idx], theta[idx], local[idx])
+        pointing[idx] = model.point_control_jacobian(tool, phi[idx], theta[idx], local[idx])
         point_cov[idx] = tool_frame_covariances(model, tool, local[idx], nm)
         R = model.tool_pose(tool, phi[idx], theta[idx])[:, :3, :3]
         point_cov[idx] = R @ point_cov[idx] @ np.swapaxes(R, 1, 2)
@@ -145,12 +119,10 @@ def position_covariances(model, observations: Mapping[str, object], noise) -> Li
     isotropic = max(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
     point_cov += isotropic * np.eye(3)
 
-    positions: Dict[tuple, List[int]] = {}
-    for i in np.flatnonzero(weights > 0.0):
-        positions.setdefault((phi[i], theta[i]), []).append(int(i))
+    # The positions in the order optimize_points forms them (the C++ core owns that order).
+    members_of = [list(members) for members in _core.group_positions(phi, theta, weights)]
     # Positions of the same layout (which of their points share a pointing) are assembled together.
     layouts: Dict[tuple, List[int]] = {}
-    members_of = list(positions.values())
     for p, members in enumerate(members_of):
         labels: Dict[tuple, int] = {}
         layout = tuple(labels.setdefault((rows[i], tools[i]), len(labels)) for i in members)

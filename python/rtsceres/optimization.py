@@ -20,16 +20,17 @@ edm_points, pixels, cam_distance, cam_points, camera), so any object with those 
 from __future__ import annotations
 
 import difflib
-import re
-from typing import Dict, Iterable, Mapping, Optional
+from typing import Iterable, Mapping, Optional
 
 import numpy as np
 
 from rtsceres import _core
-from rtsceres._core import OptimizeResult, optimize_points
+from rtsceres._core import OptimizeOptions, OptimizeResult, optimize_points
 from rtsceres.measurement_covariance import position_covariances
+from rtsceres.observations import Observations
 
-__all__ = ["optimize", "observations_from_recording", "OptimizeResult", "TOOLS", "METHODS"]
+__all__ = ["optimize", "observations_from_recording", "Observations", "OptimizeOptions", "OptimizeResult", "TOOLS",
+           "METHODS"]
 
 #: Tools a recording holds, by the model's tool names.
 TOOLS = ("edm", "cam")
@@ -61,14 +62,10 @@ def observations_from_recording(
     tools: Iterable[str] = TOOLS,
     method: str = "B",
     tool_weights: Optional[Mapping[str, float]] = None,
-) -> Dict[str, object]:
-    """The observation arrays of `optimize_points` for a recording.
-
-    Returns a dict with ``phi``, ``theta`` (n,), ``tool`` (list of n names), ``local``,
-    ``measured`` (n, 3), ``weights`` (n,) and ``row`` (n,), point by point: for each control
-    position its EDM points (in distance order), then its camera points (in pixel order);
-    ``row`` is the recording row (one pointing of the instrument) the point comes from.
-    """
+) -> Observations:
+    """The `Observations` of a recording, point by point: for each control position its EDM
+    points (in distance order), then its camera points (in pixel order); ``row`` is the recording
+    row (one pointing of the instrument) a point comes from."""
     tools = tuple(tools)
     for t in tools:
         if t not in TOOLS:
@@ -129,15 +126,15 @@ def observations_from_recording(
     local = np.tile(np.concatenate([loc for _, loc, _ in per_tool], axis=0), (n, 1))
     names = [name for name, loc, _ in per_tool for _ in range(loc.shape[0])]
     point_weights = np.array([float(weights_by_tool.get(name, 1.0)) for name in names])
-    return {
-        "phi": np.repeat(phi, k),
-        "theta": np.repeat(theta, k),
-        "tool": names * n,
-        "local": local,
-        "measured": measured,
-        "weights": np.tile(point_weights, n),
-        "row": np.repeat(np.arange(n), k),
-    }
+    return Observations(
+        phi=np.repeat(phi, k),
+        theta=np.repeat(theta, k),
+        tool=names * n,
+        local=local,
+        measured=measured,
+        weights=np.tile(point_weights, n),
+        row=np.repeat(np.arange(n), k),
+    )
 
 
 def _d1_into_base(model):
@@ -159,14 +156,27 @@ def _d1_into_base(model):
     return moved
 
 
-def with_noise_covariances(options: Dict[str, object], model, observations, noise) -> Dict[str, object]:
-    """`options` for optimize_points with the ``position_covariances`` of `noise` (generalised
-    least squares) when it is given; unchanged for noise None."""
+def solver_options(options: Optional[OptimizeOptions] = None, fields: Optional[Mapping[str, object]] = None
+                   ) -> OptimizeOptions:
+    """`options` (default: OptimizeOptions()) with `fields` set, e.g. {"gauge": "free"}; unknown
+    names raise TypeError, naming the closest field."""
+    if options is None:
+        options = OptimizeOptions()
+    elif not isinstance(options, OptimizeOptions):
+        raise TypeError(f"options must be an rtsceres.OptimizeOptions, got {type(options).__name__}")
+    fields = dict(fields or {})
+    check_int_options(fields)
+    return options.replace(**fields)
+
+
+def with_noise_covariances(options: OptimizeOptions, model, observations: Observations, noise) -> OptimizeOptions:
+    """`options` with the ``position_covariances`` of `noise` (generalised least squares) when it
+    is given; unchanged for noise None."""
     if noise is None:
         return options
-    if "position_covariances" in options:
+    if options.position_covariances:
         raise ValueError("pass either noise= or position_covariances=, not both")
-    return {**options, "position_covariances": position_covariances(model, observations, noise)}
+    return options.replace(position_covariances=position_covariances(model, observations, noise))
 
 
 def optimize(
@@ -177,7 +187,8 @@ def optimize(
     method: str = "B",
     tool_weights: Optional[Mapping[str, float]] = None,
     noise=None,
-    **options,
+    options: Optional[OptimizeOptions] = None,
+    **fields,
 ) -> OptimizeResult:
     """Refine `model` against `recording` (paper Sec. 4.3).
 
@@ -193,39 +204,29 @@ def optimize(
         model. Give the noise's ``coordinate`` term for what the instrument model leaves out
         (target centring, refraction): without it some directions count as noise-free.
         Default: ordinary least squares, every point isotropic and independent.
-    options: passed to `rtsceres._core.optimize_points`: rotations ("manifold" | "euler"),
-        gauge ("fixed" | "free"), derivatives, loss ("none" | "huber" | "cauchy"), loss_scale (m),
-        translation_bound (m), rotation_bound (rad), max_iterations, function_tolerance,
-        gradient_tolerance, parameter_tolerance, constant, verbose, callback, covariance,
-        compute_covariance, num_threads, position_covariances; and undetermined ("refuse":
-        ValueError when the data cannot determine every free parameter, see `require_determined`;
-        "accept").
+    options: the solver's `OptimizeOptions` (default: its defaults); further keyword arguments
+        set its fields for this call, e.g. gauge="free", loss="huber", constant=["joint1"] (see
+        `OptimizeOptions` for every field, its meaning and its default); and undetermined
+        ("refuse": ValueError when the data cannot determine every free parameter, see
+        `require_determined`; "accept").
 
     Returns an `OptimizeResult` (``.model`` is the refined model; camera intrinsics unchanged).
     """
     obs = observations_from_recording(recording, tools=tools, method=method, tool_weights=tool_weights)
-    if options.get("gauge", "fixed") == "fixed":
-        model = _d1_into_base(model)
-    if "weights" in options:
+    if "weights" in fields:
         raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
                          "rtsceres._core.optimize_points with observations_from_recording(...)")
-    undetermined = options.pop("undetermined", "refuse")
-    check_int_options(options)
-    options = with_noise_covariances(options, model, obs, noise)
-    result = optimize_points(
-        model, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"], obs["weights"], **options
-    )
-    return require_determined(result, options.get("gauge", "fixed"), undetermined)
+    undetermined = fields.pop("undetermined", "refuse")
+    opts = solver_options(options, fields)
+    if opts.gauge == "fixed":
+        model = _d1_into_base(model)
+    opts = with_noise_covariances(opts, model, obs, noise)
+    result = optimize_points(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights, options=opts)
+    return require_determined(result, opts.gauge, undetermined)
 
 
-def _solver_options() -> tuple:
-    """The keyword options of `_core.optimize_points`, read from its signature line."""
-    signature = (_core.optimize_points.__doc__ or "").splitlines()[0]
-    return tuple(re.findall(r"(\w+):", signature.split("*,", 1)[1])) if "*," in signature else ()
-
-
-#: Keyword options the solver takes (besides this module's own).
-SOLVER_OPTIONS = _solver_options()
+#: The fields of OptimizeOptions: the keyword options the solver takes (besides this module's own).
+SOLVER_OPTIONS = tuple(name for name, value in vars(OptimizeOptions).items() if isinstance(value, property))
 
 #: Integer options of the C++ solver (C++ ints) and their meaningful ranges.
 INT_OPTIONS = {"max_iterations": (0, 1_000_000), "num_threads": (1, 1024)}

@@ -16,7 +16,9 @@ by `rtsceres._core` calls.
   extraction and refinement is tested against).
 
 The rest builds the physical description from the classic instrument errors (telescope frame,
-common normal of the axes, the paper's EDM roll convention of eq. 79, `CameraMount`).
+common normal of the axes, `CameraMount`). Conventions and plain SO(3) are not part of the
+oracle and come from the core: the EDM roll of eq. 79 (`rtsceres.edm_frame_from_camera`, which
+the extraction and the evaluation also use), rotation vectors (`rtsceres.so3_exp` / `so3_log`).
 """
 
 from __future__ import annotations
@@ -26,24 +28,26 @@ from typing import Dict, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from rtsceres import _core
 from rtsceres._core import DHJoint, KinematicModel, dh_link
 from rtsceres._validation import targets_array, wrap
 from rtsceres.instrument import copy_camera, zoom_tool
 
 __all__ = ["Axes", "CameraMount", "tool_pose", "aim", "project", "dh_frames", "dh_model"]
 
-# Physical aiming (`aim`, for VirtualRTS.measure): the same Newton tolerances as the C++ aim
-# (rtsceres/aiming.hpp): stop after a step below 1e-9 rad (the error left is its square), accept a
-# residual (tangent of the pointing error) up to 1e-12 rad = 1e-9 m at 1 km; round-off floor
-# 64 eps (1 + |coordinates| / distance); at most 0.5 rad per step; 30 halvings.
-_AIM_STEP_TOLERANCE = 1e-9
-_AIM_RESIDUAL_TOLERANCE = 1e-12
-_AIM_FLOOR_ULPS = 64.0
-_AIM_MAX_ITERATIONS = 40
-_AIM_MAX_STEP = 0.5
-_AIM_MAX_HALVINGS = 30
+# Physical aiming (`aim`, for VirtualRTS.measure) follows the rules of the C++ aim, with its
+# tolerances (rtsceres/aiming.hpp): stop after a step below AIM_STEP_TOLERANCE rad, accept a
+# residual (tangent of the pointing error) up to AIM_RESIDUAL_TOLERANCE over a round-off floor of
+# AIM_RESIDUAL_FLOOR_ULPS eps (1 + |coordinates| / distance), at most AIM_MAX_STEP rad per step
+# and AIM_MAX_HALVINGS halvings; the constants are shared, the code is not.
+_AIM_STEP_TOLERANCE = _core.AIM_STEP_TOLERANCE
+_AIM_RESIDUAL_TOLERANCE = _core.AIM_RESIDUAL_TOLERANCE
+_AIM_FLOOR_ULPS = _core.AIM_RESIDUAL_FLOOR_ULPS
+_AIM_MAX_ITERATIONS = _core.AIM_MAX_ITERATIONS
+_AIM_MAX_STEP = _core.AIM_MAX_STEP
+_AIM_MAX_HALVINGS = _core.AIM_MAX_HALVINGS
 # Targets closer than this (m) to the sphere swept by the tool origins are rejected.
-_AIM_MIN_RANGE = 1e-6
+_AIM_MIN_RANGE = _core.AIM_MIN_RANGE
 
 
 class Axes(NamedTuple):
@@ -95,45 +99,12 @@ def rotation_about_line(axis: np.ndarray, point: np.ndarray, angle: np.ndarray) 
     return T
 
 
-def rotation_from_vector(rotvec) -> np.ndarray:
-    """3x3 rotation of a rotation vector (axis * angle): the exponential map, Rodrigues."""
-    r = np.asarray(rotvec, dtype=float)
-    angle = float(np.linalg.norm(r))
-    if angle == 0.0:
-        return np.eye(3)
-    K = skew(r / angle)
-    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-
-
-def rotation_angle(R: np.ndarray) -> float:
-    """Angle of a 3x3 rotation, robust for small angles (atan2 of |axial| and trace)."""
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    return math.atan2(0.5 * float(np.linalg.norm(w)), 0.5 * (float(np.trace(R)) - 1.0))
-
-
 def pose(R: np.ndarray, t) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = t
     return T
 
-
-def edm_frame_from_camera(edm: np.ndarray, cam: np.ndarray) -> np.ndarray:
-    """The EDM pose with its roll about the ray fixed by the paper's convention (Sec. 3.1.11, eq. 79).
-
-    F_EDM observes only the EDM origin and ray (z), so the rotation of the EDM frame about its ray
-    is a convention: x_EDM is the camera x axis projected onto the plane normal to the EDM ray,
-    x = (x_CAM - (x_CAM . z) z) / |...|, y = z x x. Keeping it makes `truth` agree with the
-    paper's extraction and its method-B evaluation (Table 3), which measure x_EDM this way.
-    """
-    z, xc = edm[:3, 2], cam[:3, 0]
-    x = xc - (xc @ z) * z
-    if np.linalg.norm(x) < 1e-6:
-        raise ValueError("the camera x axis is parallel to the EDM ray; the EDM frame's x (eq. 79) is undefined")
-    x = x / np.linalg.norm(x)
-    out = np.eye(4)
-    out[:3, 0], out[:3, 1], out[:3, 2], out[:3, 3] = x, np.cross(z, x), z, edm[:3, 3]
-    return out
 
 def east_perpendicular(a: np.ndarray) -> np.ndarray:
     """East made perpendicular to the standing axis a (North if a lies along East)."""

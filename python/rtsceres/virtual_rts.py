@@ -89,7 +89,7 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-from rtsceres._core import CameraIntrinsics, KinematicModel
+from rtsceres._core import CameraIntrinsics, KinematicModel, edm_frame_from_camera, so3_exp, so3_log
 from rtsceres._validation import (
     MAX_CONTROL_ANGLE,
     angles,
@@ -114,11 +114,8 @@ from rtsceres.virtual_kinematics import (
     dh_frames,
     dh_model,
     east_perpendicular,
-    edm_frame_from_camera,
     pose,
     project,
-    rotation_angle,
-    rotation_from_vector,
     telescope_frame,
     tool_pose,
 )
@@ -327,7 +324,7 @@ class VirtualRTS(_InstrumentAPI):
             raise ValueError("a CameraMount relative to the camera is only meaningful for the zoom levels 2 ..")
         else:
             raise ValueError(f"CameraMount.relative_to must be 'telescope' or 'camera', got {mount.relative_to!r}")
-        return frame @ pose(rotation_from_vector(rotation), offset)
+        return frame @ pose(so3_exp(rotation), offset)
 
     def _zoom_levels(self, zooms, cam0: np.ndarray, explicit: bool):
         try:
@@ -404,7 +401,7 @@ class VirtualRTS(_InstrumentAPI):
         if name == "ideal":
             drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms, **timed)
         elif name == "plt300":
-            R = rotation_from_vector([0.0, -0.4e-3, 0.0]) @ rotation_from_vector([0.12e-3, 0.0, 0.0])
+            R = so3_exp([0.0, -0.4e-3, 0.0]) @ so3_exp([0.12e-3, 0.0, 0.0])
             drv = cls(cam_pose0=pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene,
                       zooms=zooms, **timed)
         elif name == "survey":
@@ -479,7 +476,7 @@ class VirtualRTS(_InstrumentAPI):
         pv = pv - (pv @ a) * a  # the axis point nearest the origin
         # trunnion axis: East made perpendicular to a, turned about a by the index, then tilted
         e = np.array([1.0, 0.0, 0.0]) - a[0] * a
-        e = rotation_from_vector(a * rng.uniform(-max_index, max_index)) @ (e / np.linalg.norm(e))
+        e = so3_exp(a * rng.uniform(-max_index, max_index)) @ (e / np.linalg.norm(e))
         c = rng.uniform(-max_nonperpendicularity, max_nonperpendicularity)
         t = math.cos(c) * e + math.sin(c) * a
         # trunnion point = foot of the common normal: pv + h a + ecc n with n perpendicular to a, t
@@ -490,7 +487,7 @@ class VirtualRTS(_InstrumentAPI):
         pt = pv + h_ecc[0] * a + h_ecc[1] * n
 
         def tool():
-            R = rotation_from_vector(direction() * max_tool_rotation * rng.uniform() ** (1.0 / 3.0))
+            R = so3_exp(direction() * max_tool_rotation * rng.uniform() ** (1.0 / 3.0))
             return pose(R, pt + ball(max_offset))
 
         edm, cam = tool(), tool()
@@ -708,7 +705,7 @@ class VirtualRTS(_InstrumentAPI):
             T = self._pose0[k]
             tools.append(
                 f"{k}_offset={g(float(np.linalg.norm(T[:3, 3] - self._pt)))} m, "
-                f"{k}_rotation={g(rotation_angle(T[:3, :3]))} rad"
+                f"{k}_rotation={g(float(np.linalg.norm(so3_log(T[:3, :3]))))} rad"
             )
         c = self._cameras[0]
         zooms = f", zoom levels={len(self._cameras)} (current {self._zoom})" if len(self._cameras) > 1 else ""

@@ -24,6 +24,7 @@ different ones. Zoom 1's tool is the extraction's own "cam" tool.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Dict, Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -32,7 +33,8 @@ from rtsceres import _core
 from rtsceres.acquisition import record
 from rtsceres.extraction import extract
 from rtsceres.instrument import zoom_tool
-from rtsceres.optimization import (check_int_options, observations_from_recording, require_determined,
+from rtsceres.observations import Observations
+from rtsceres.optimization import (observations_from_recording, require_determined, solver_options,
                                    with_noise_covariances)
 from rtsceres.recording import Recording
 from rtsceres.virtual_kinematics import CameraMount
@@ -116,11 +118,7 @@ def fit_camera_tool(model, recording: Recording, *, min_points: int = 3) -> np.n
         raise ValueError(f"the recording has {n * dp} camera points; fitting a camera tool needs at least 3")
     if not isinstance(model, _core.KinematicModel) or model.dof != 2:
         raise ValueError("model must be a two-joint rtsceres.KinematicModel")
-    probe = "__flange__"
-    flange_model = model.copy()
-    flange_model.set_tool(probe, np.eye(4))
-    phi, theta = recording.phi, recording.theta
-    F = np.asarray(flange_model.tool_pose(probe, phi, theta)).reshape(n, 4, 4)
+    F = np.asarray(model.flange_pose(recording.phi, recording.theta)).reshape(n, 4, 4)
     # measured points in the flange frame: F_i^-1 x_ij
     R, t = F[:, :3, :3], F[:, :3, 3]
     local_measured = np.einsum("nji,npj->npi", R, recording.cam_points - t[:, None, :])
@@ -155,13 +153,14 @@ def extract_zooms(recordings: Recordings, *, camera_axes: str = "exact", edm_too
     return model
 
 
-def optimize_zooms(model, recordings: Recordings, *, method: str = "B", noise=None, **options):
+def optimize_zooms(model, recordings: Recordings, *, method: str = "B", noise=None, options=None, **fields):
     """Refine the chain, the EDM and every zoom's camera tool together (`rtsceres.optimize` with
     one camera tool per level): the EDM points of every recording and the camera points of zoom k
     as tool "cam@zoomk". Returns the `OptimizeResult`; in its model the tool "cam", zoom 1's tool
     under its plain name (as extract_zooms makes it), is the refined "cam@zoom1" when zoom 1 is
     among the recordings. noise: the instrument's noise for generalised least squares, as in
-    `rtsceres.optimize`. options: as `rtsceres.optimize`."""
+    `rtsceres.optimize`. options, fields: the solver's OptimizeOptions and fields set for this
+    call, as in `rtsceres.optimize`."""
     levels = _as_levels(recordings)
     for k in levels:
         if zoom_tool(k) not in model.tools:
@@ -169,22 +168,20 @@ def optimize_zooms(model, recordings: Recordings, *, method: str = "B", noise=No
     parts, rows = [], 0
     for k, rec in levels.items():
         obs = observations_from_recording(rec, method=method)
-        obs["tool"] = [zoom_tool(k) if t == "cam" else t for t in obs["tool"]]
-        n_rows = int(obs["row"].max()) + 1
-        obs["row"] = obs["row"] + rows  # every recording's rows are pointings of their own
-        rows += n_rows
-        parts.append(obs)
-    joined = {key: np.concatenate([np.asarray(p[key]) for p in parts]) for key in ("phi", "theta", "local", "measured",
-                                                                                  "weights", "row")}
-    tools = [t for p in parts for t in p["tool"]]
-    if "weights" in options:
+        rows_here = int(np.max(obs.row)) + 1
+        # every recording's rows are pointings of their own
+        parts.append(dataclasses.replace(obs, tool=[zoom_tool(k) if t == "cam" else t for t in obs.tool],
+                                         row=obs.row + rows))
+        rows += rows_here
+    joined = Observations.concatenate(parts)
+    if "weights" in fields:
         raise ValueError("optimize_zooms weighs whole tools: pass tool_weights={...}")
-    undetermined = options.pop("undetermined", "refuse")
-    check_int_options(options)
-    options = with_noise_covariances(options, model, dict(joined, tool=tools), noise)
-    result = _core.optimize_points(model, joined["phi"], joined["theta"], tools, joined["local"], joined["measured"],
-                                   joined["weights"], **options)
-    require_determined(result, options.get("gauge", "fixed"), undetermined)
+    undetermined = fields.pop("undetermined", "refuse")
+    opts = solver_options(options, fields)
+    opts = with_noise_covariances(opts, model, joined, noise)
+    result = _core.optimize_points(model, joined.phi, joined.theta, joined.tool, joined.local, joined.measured,
+                                   joined.weights, options=opts)
+    require_determined(result, opts.gauge, undetermined)
     zoom1 = zoom_tool(1)
     if 1 in levels and "cam" in model.tools:
         # "cam" has no observations of its own: without this it would keep its start value.

@@ -212,3 +212,45 @@ def test_set_pose_kernel_rejects_unknown_names():
     with pytest.raises(ValueError, match="pose kernel 'neon9' is unknown.*choose one of: auto, generic"):
         rtsceres.set_pose_kernel("neon9")
     assert rtsceres.pose_kernel() == best == rtsceres.available_pose_kernels()[-1]
+
+
+def test_flange_pose_is_the_chain_without_tool(model):
+    rng = np.random.default_rng(4)
+    phi, theta = rng.uniform(-7, 7, 40), rng.uniform(-7, 7, 40)
+    F = model.flange_pose(phi, theta)
+    assert F.shape == (40, 4, 4) and model.flange_pose(0.1, 0.2).shape == (4, 4)
+    for i in range(40):
+        expected = numpy_chain(model, "cam", phi[i], theta[i]) @ np.linalg.inv(model.tools["cam"])
+        np.testing.assert_allclose(F[i], expected, atol=ROUND_OFF)
+
+
+# Central differences of points up to 10 m: truncation h^2 |x'''| / 6 ~ 1e-11 m, round-off
+# eps |x| / h ~ 1e-9 m.
+DIFFERENCE_STEP = 1e-6
+DIFFERENCE_TOLERANCE = 1e-8
+
+
+def test_point_control_jacobian_matches_central_differences(model):
+    rng = np.random.default_rng(5)
+    phi, theta = rng.uniform(-3, 3, 30), rng.uniform(-3, 3, 30)
+    local = rng.normal(size=(30, 3)) * [1.0, 1.0, 3.0]
+    h = DIFFERENCE_STEP
+    for tool in ("edm", "cam"):
+        G = model.point_control_jacobian(tool, phi, theta, local)
+        assert G.shape == (30, 3, 2)
+        d_phi = (model.tool_point(tool, phi + h, theta, local) - model.tool_point(tool, phi - h, theta, local)) / (2 * h)
+        d_theta = (model.tool_point(tool, phi, theta + h, local) - model.tool_point(tool, phi, theta - h, local)) / (2 * h)
+        np.testing.assert_allclose(G[..., 0], d_phi, rtol=0, atol=DIFFERENCE_TOLERANCE)
+        np.testing.assert_allclose(G[..., 1], d_theta, rtol=0, atol=DIFFERENCE_TOLERANCE)
+    assert model.point_control_jacobian("edm", 0.1, [0.2, 0.3], [0.0, 0.0, 1.0]).shape == (2, 3, 2)
+
+
+def test_point_control_jacobian_of_the_spherical_model_is_analytic():
+    # x = d (sin phi sin theta, cos phi sin theta, cos theta) (eq. 91).
+    m = spherical()
+    phi, theta, d = 0.7, 1.2, 2.5
+    G = m.point_control_jacobian("edm", phi, theta, [0.0, 0.0, d])
+    expected = d * np.array([[np.cos(phi) * np.sin(theta), np.sin(phi) * np.cos(theta)],
+                             [-np.sin(phi) * np.sin(theta), np.cos(phi) * np.cos(theta)],
+                             [0.0, -np.sin(theta)]])
+    np.testing.assert_allclose(G, expected, atol=ROUND_OFF)

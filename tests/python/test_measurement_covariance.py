@@ -1,7 +1,8 @@
 """Generalised least squares: position covariances against the driver's own noise (Monte Carlo),
-their derivatives against finite differences, the whitening against a direct evaluation of
-r^T Sigma^-1 r and against weighted least squares, and bad input."""
+the whitening against a direct evaluation of r^T Sigma^-1 r and against weighted least squares,
+and bad input."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,8 +10,8 @@ import pytest
 
 import rtsceres
 from rtsceres import NoiseModel, VirtualRTS
-from rtsceres.measurement_covariance import tool_frame_covariances, point_control_derivatives
-from rtsceres.optimization import observations_from_recording
+from rtsceres.measurement_covariance import tool_frame_covariances
+from rtsceres.optimization import Observations, observations_from_recording
 
 DRIVER = VirtualRTS.preset("survey")
 # Realistic instrument noise plus 2 um of isotropic noise (target centring): then no direction of
@@ -36,22 +37,9 @@ def setting():
 
 def positions_of(obs):
     groups = {}
-    for i, key in enumerate(zip(obs["phi"], obs["theta"])):
+    for i, key in enumerate(zip(obs.phi, obs.theta)):
         groups.setdefault(key, []).append(i)
     return list(groups.values())
-
-
-def test_control_derivatives_match_central_differences(setting):
-    _, model, obs = setting
-    h = 1e-6  # central differences: truncation h^2 |x'''| / 6 ~ 1e-13 m, round-off eps |x| / h ~ 1e-10 m
-    for tool in ("edm", "cam"):
-        idx = [i for i, t in enumerate(obs["tool"]) if t == tool]
-        phi, theta, local = obs["phi"][idx], obs["theta"][idx], obs["local"][idx]
-        G = point_control_derivatives(model, tool, phi, theta, local)
-        d_phi = (model.tool_point(tool, phi + h, theta, local) - model.tool_point(tool, phi - h, theta, local)) / (2 * h)
-        d_theta = (model.tool_point(tool, phi, theta + h, local) - model.tool_point(tool, phi, theta - h, local)) / (2 * h)
-        np.testing.assert_allclose(G[..., 0], d_phi, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(G[..., 1], d_theta, rtol=0, atol=1e-9)
 
 
 def test_pixel_noise_moves_camera_points_by_the_ray_derivative():
@@ -77,7 +65,7 @@ def test_covariances_whiten_the_drivers_own_noise(setting):
     # Draws of the whole recording, noise from the driver itself.
     draws = np.array([
         observations_from_recording(rtsceres.record(DRIVER.with_noise(NoiseModel(**NOISE, seed=s)),
-                                                    pixel_offset=PIXEL_OFFSET))["measured"] - obs["measured"]
+                                                    pixel_offset=PIXEL_OFFSET)).measured - obs.measured
         for s in range(N_DRAWS)])
     # The crossing of the two sweeps (two rows at the same controls, two independent pointings)
     # and an ordinary position.
@@ -101,8 +89,8 @@ def test_gls_cost_is_the_whitened_residual_norm(setting):
     fit = result.model
     cost = 0.0
     for members, C in zip(positions_of(data), covs):
-        r = np.concatenate([fit.tool_point(data["tool"][i], data["phi"][i], data["theta"][i], data["local"][i])
-                            - data["measured"][i] for i in members])
+        r = np.concatenate([fit.tool_point(data.tool[i], data.phi[i], data.theta[i], data.local[i])
+                            - data.measured[i] for i in members])
         cost += 0.5 * r @ np.linalg.solve(C, r)
     assert result.final_cost == pytest.approx(cost, rel=1e-8)
     assert 0.5 < result.variance_factor < 1.5
@@ -114,9 +102,9 @@ def test_diagonal_covariances_are_weighted_least_squares(setting):
     rec = rtsceres.record(DRIVER.with_noise(noise), pixel_offset=PIXEL_OFFSET)
     data = observations_from_recording(rec)
     rng = np.random.default_rng(5)
-    sigma = rng.uniform(10e-6, 50e-6, len(data["phi"]))  # a std per point
+    sigma = rng.uniform(10e-6, 50e-6, len(data.phi))  # a std per point
     covs = [np.diag(np.repeat(sigma[g] ** 2, 3)) for g in positions_of(data)]
-    args = (model, data["phi"], data["theta"], data["tool"], data["local"], data["measured"])
+    args = (model, data.phi, data.theta, data.tool, data.local, data.measured)
     gls = rtsceres._core.optimize_points(*args, position_covariances=covs)
     wls = rtsceres._core.optimize_points(*args, weights=sigma ** -2.0)
     np.testing.assert_allclose(gls.parameters, wls.parameters, rtol=0, atol=1e-12)
@@ -128,7 +116,7 @@ def test_diagonal_covariances_are_weighted_least_squares(setting):
 
 def test_bad_position_covariances_are_refused(setting):
     clean, model, obs = setting
-    args = (model, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"])
+    args = (model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured)
     covs = rtsceres.position_covariances(model, obs, NoiseModel(**NOISE))
     with pytest.raises(ValueError, match=f"has {len(covs) - 1} matrices, but .* have {len(covs)} control positions"):
         rtsceres._core.optimize_points(*args, position_covariances=covs[:-1])
@@ -152,7 +140,7 @@ def test_bad_position_covariances_are_refused(setting):
         rtsceres._core.optimize_points(*args, position_covariances="survey")
     with pytest.raises(ValueError, match="noise is None"):
         rtsceres.position_covariances(model, obs, None)
-    empty = {key: np.asarray(value)[:0] for key, value in obs.items()}
+    empty = Observations(**{f.name: np.asarray(getattr(obs, f.name))[:0] for f in dataclasses.fields(obs)})
     with pytest.raises(ValueError, match="observations are empty"):
         rtsceres.position_covariances(model, empty, NoiseModel(**NOISE))
     with pytest.raises(ValueError, match="no noise that reaches"):

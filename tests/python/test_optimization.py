@@ -127,7 +127,7 @@ def test_optimize_points_recovers_the_instrument(case):
     truth, start, rec = case
     obs = points_of(rec)
     assert grid_error(start, truth) > 1e-3
-    r = _core.optimize_points(start, obs["phi"], obs["theta"], obs["tool"], obs["local"], obs["measured"])
+    r = _core.optimize_points(start, obs.phi, obs.theta, obs.tool, obs.local, obs.measured)
     assert r.termination == "CONVERGENCE", r.message
     assert grid_error(r.model, truth) <= CONVERGED_POINT_ERROR
     assert isinstance(r.model, _core.KinematicModel)
@@ -184,8 +184,8 @@ def test_euler_bound_at_pi_pins_the_base_rotation():
 def test_method_a_uses_the_points_on_the_rays(case):
     truth, start, rec = case
     obs = points_of(rec, "A")
-    assert len(obs["tool"]) == 30 * 3 and obs["tool"][:3] == ["edm", "edm", "cam"]
-    np.testing.assert_array_equal(obs["local"][2], [0.0, 0.0, 1.0])
+    assert len(obs.tool) == 30 * 3 and obs.tool[:3] == ["edm", "edm", "cam"]
+    np.testing.assert_array_equal(obs.local[2], [0.0, 0.0, 1.0])
     r = optimize(start, rec, method="A")
     assert r.num_parameters == 16 and r.rank == 16  # the camera rotation is held: one point per position
     assert any("tool.cam.rotation" in h for h in r.held)
@@ -200,14 +200,14 @@ def test_observations_from_recording_layout(case):
     _, _, rec = case
     obs = points_of(rec)
     n = 30 * 5
-    assert obs["phi"].shape == (n,) and obs["local"].shape == (n, 3) and obs["measured"].shape == (n, 3)
-    assert obs["tool"][:5] == ["edm", "edm", "cam", "cam", "cam"]
-    np.testing.assert_array_equal(obs["local"][:2], [[0, 0, 1], [0, 0, 2]])
-    np.testing.assert_allclose(obs["local"][3], CAMERA.ray(CAMERA.cu + 1, CAMERA.cv))
-    np.testing.assert_array_equal(obs["measured"][5], rec.edm_points[1, 0])
-    np.testing.assert_array_equal(obs["measured"][9], rec.cam_points[1, 2])
+    assert obs.phi.shape == (n,) and obs.local.shape == (n, 3) and obs.measured.shape == (n, 3)
+    assert obs.tool[:5] == ["edm", "edm", "cam", "cam", "cam"]
+    np.testing.assert_array_equal(obs.local[:2], [[0, 0, 1], [0, 0, 2]])
+    np.testing.assert_allclose(obs.local[3], CAMERA.ray(CAMERA.cu + 1, CAMERA.cv))
+    np.testing.assert_array_equal(obs.measured[5], rec.edm_points[1, 0])
+    np.testing.assert_array_equal(obs.measured[9], rec.cam_points[1, 2])
     w = observations_from_recording(rec, tools=("edm",), tool_weights={"edm": 2.0})
-    assert set(w["tool"]) == {"edm"} and np.all(w["weights"] == 2.0)
+    assert set(w.tool) == {"edm"} and np.all(w.weights == 2.0)
 
 
 def test_optimize_accepts_a_real_recording(case):
@@ -222,8 +222,8 @@ def test_optimize_accepts_a_real_recording(case):
 def test_single_tool_name_and_weights(case):
     truth, start, rec = case
     obs = observations_from_recording(rec, tools=("edm",))
-    r = _core.optimize_points(start, obs["phi"], obs["theta"], "edm", obs["local"], obs["measured"],
-                              np.ones(len(obs["phi"])))
+    r = _core.optimize_points(start, obs.phi, obs.theta, "edm", obs.local, obs.measured,
+                              np.ones(len(obs.phi)))
     assert r.parameter_names[-6:] == [f"tool.edm.{c}" for c in ("alpha", "beta", "gamma", "tx", "ty", "tz")]
     assert len(r.parameters) == 20
     np.testing.assert_array_equal(r.model.tools["cam"], start.tools["cam"])  # not observed: unchanged
@@ -237,20 +237,20 @@ def test_single_tool_name_and_weights(case):
 def test_bad_input_raises_value_error(case):
     _, start, rec = case
     o = points_of(rec)
-    args = [o["phi"], o["theta"], o["tool"], o["local"], o["measured"]]
+    args = [o.phi, o.theta, o.tool, o.local, o.measured]
 
     def call(*a, **kw):
         return _core.optimize_points(start, *a, **kw)
 
     with pytest.raises(ValueError, match=r"theta must have shape \(150,\)"):
-        call(o["phi"], o["theta"][:-1], *args[2:])
+        call(o.phi, o.theta[:-1], *args[2:])
     with pytest.raises(ValueError, match=r"local must have shape \(150, 3\)"):
-        call(*args[:3], o["local"][:, :2], o["measured"])
+        call(*args[:3], o.local[:, :2], o.measured)
     with pytest.raises(ValueError, match="one name per point"):
         call(*args[:2], ["edm"] * 3, *args[3:])
     with pytest.raises(ValueError, match="observation 0: unknown tool 'prism'; this model has tools: cam, edm"):
         call(*args[:2], "prism", *args[3:])
-    bad = o["measured"].copy()
+    bad = o.measured.copy()
     bad[7, 1] = np.nan
     with pytest.raises(ValueError, match="observation 7: measured point contains NaN"):
         call(*args[:4], bad)
@@ -389,8 +389,8 @@ def test_robust_losses_resist_gross_outliers():
 
     def error(model):  # on the protocol's own points, which noisy data determines well
         obs = points_of(recording_of(truth, *two_sweeps()))
-        pts = [model.tool_point(t, p, q, x) for t, p, q, x in zip(obs["tool"], obs["phi"], obs["theta"], obs["local"])]
-        return np.max(np.linalg.norm(np.array(pts) - obs["measured"], axis=1))
+        pts = [model.tool_point(t, p, q, x) for t, p, q, x in zip(obs.tool, obs.phi, obs.theta, obs.local)]
+        return np.max(np.linalg.norm(np.array(pts) - obs.measured, axis=1))
 
     plain = error(optimize(start, rec).model)
     huber = error(optimize(start, rec, loss="huber", loss_scale=1e-4).model)
@@ -499,3 +499,61 @@ def test_held_d1_does_not_push_the_base_out_of_its_bound(grid):
     result = rtsceres.optimize(start, recording)
     assert result.model.joints[0].d == 0.0
     assert worst_error(result.model, driver, grid) <= EXACT
+
+
+def test_group_positions_is_the_order_of_the_residual_blocks():
+    # Positions by first appearance among the points of positive weight, each with its points in
+    # order: written out independently with a dict (insertion-ordered) here.
+    rng = np.random.default_rng(11)
+    grid = rng.uniform(0.0, 2 * PI, (6, 2))
+    which = rng.integers(0, 6, 40)
+    weights = rng.choice([0.0, 1.0, 2.5], 40)
+    phi, theta = grid[which, 0], grid[which, 1]
+    expected = {}
+    for i in np.flatnonzero(weights > 0):
+        expected.setdefault((phi[i], theta[i]), []).append(i)
+    groups = _core.group_positions(phi, theta, weights)
+    assert [list(g) for g in groups] == list(expected.values())
+    assert [list(g) for g in _core.group_positions(phi, theta)] == [
+        list(np.flatnonzero(which == w)) for w in dict.fromkeys(which)]
+    with pytest.raises(ValueError, match="NaN"):
+        _core.group_positions([0.0, np.nan], [0.0, 0.0])
+    with pytest.raises(ValueError, match="theta"):
+        _core.group_positions([0.0, 1.0], [0.0])
+
+
+def test_group_positions_agrees_with_the_positions_optimize_counts(case):
+    _, start, recording = case
+    obs = observations_from_recording(recording)
+    result = optimize(start, recording)
+    assert len(_core.group_positions(obs.phi, obs.theta, obs.weights)) == result.num_positions
+
+
+def test_optimize_options_hold_the_cores_defaults_and_take_strings_for_enums():
+    o = rtsceres.OptimizeOptions()
+    # The defaults documented in optimize.hpp: the paper's bounds (1 cm, pi), LM limits.
+    assert (o.rotations, o.gauge, o.derivatives, o.loss, o.covariance) == ("manifold", "fixed", "analytic", "none", "qr")
+    assert (o.translation_bound, o.rotation_bound, o.max_iterations) == (1e-2, PI, 100)
+    assert o.position_covariances == [] and o.callback is None and o.constant == []
+    o.gauge = "free"
+    assert o.gauge == "free" and rtsceres.OptimizeOptions().gauge == "fixed"
+    changed = o.replace(rotations="euler", constant=["joint1"])
+    assert (changed.rotations, changed.gauge, changed.constant, o.rotations) == ("euler", "free", ["joint1"], "manifold")
+    with pytest.raises(ValueError, match="gauge must be 'fixed' or 'free'"):
+        o.gauge = "loose"
+    with pytest.raises(TypeError, match="unknown option 'gauges'"):
+        rtsceres.OptimizeOptions(gauges="free")
+    with pytest.raises(ValueError, match="callback must be callable"):
+        o.callback = 3
+
+
+def test_optimize_takes_options_as_a_class_or_as_keywords(case):
+    _, start, recording = case
+    by_keywords = optimize(start, recording, rotations="euler", max_iterations=5)
+    by_class = optimize(start, recording, options=rtsceres.OptimizeOptions(rotations="euler", max_iterations=5))
+    mixed = optimize(start, recording, options=rtsceres.OptimizeOptions(rotations="euler"), max_iterations=5)
+    for r in (by_class, mixed):
+        np.testing.assert_array_equal(r.parameters, by_keywords.parameters)
+    assert by_keywords.iterations <= 5
+    with pytest.raises(TypeError, match="OptimizeOptions"):
+        optimize(start, recording, options={"gauge": "free"})

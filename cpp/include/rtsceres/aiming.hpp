@@ -38,6 +38,14 @@ constexpr double kAimResidualTolerance = 1e-12;
 constexpr int kAimMaxIterations = 40;
 /// Targets closer than this (m) to the sphere swept by the tool origins are rejected.
 constexpr double kAimMinRange = 1e-6;
+/// Largest Newton step (rad) per iteration: keeps a step from an ill-conditioned Jacobian (near
+/// the poles) from jumping to another branch; steps from the closed-form start are ~1e-2 rad.
+constexpr double kAimMaxStep = 0.5;
+/// Halvings of a Newton step before giving up (the step is then 2^-30 of the full one).
+constexpr int kAimMaxHalvings = 30;
+/// Round-off floor of the residual in units of eps (1 + coordinate scale / distance): a few
+/// dozen roundings through the chain.
+constexpr double kAimResidualFloorUlps = 64.0;
 
 /// Options of aim / aim_pixel.
 struct AimOptions {

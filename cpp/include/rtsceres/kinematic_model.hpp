@@ -59,6 +59,12 @@ struct KinematicModel {
   void tool_points(const std::string& tool, const double* controls, const double* local, std::size_t n,
                    double* out) const;
 
+  /// Derivatives of those points by the controls: out_i = d(M_{B,T}(q_i) [local_i; 1]) / dq_i,
+  /// 3 x dof row-major per point (n x 3 x dof in all), column k = z_k x (x_i - o_k) for the axis
+  /// z_k and origin o_k of joint k at q_i (a revolute joint turns the point about its axis).
+  void point_control_jacobians(const std::string& tool, const double* controls, const double* local, std::size_t n,
+                               double* out) const;
+
   /// F_EDM (eq. 11, 74-76): the point at distance d_i on the z axis of `tool`.
   void edm_points(const std::string& tool, const double* controls, const double* distance, std::size_t n,
                   double* out) const;

@@ -194,5 +194,11 @@ Gauge gauge_from_string(const std::string& name);           ///< "fixed", "free"
 Loss loss_from_string(const std::string& name);             ///< "none", "huber", "cauchy"
 Derivatives derivatives_from_string(const std::string& name);  ///< "analytic", "automatic"
 CovarianceAlgorithm covariance_from_string(const std::string& name);  ///< "qr", "ceres"
+/// The names those parsers accept.
+std::string to_string(Rotations rotations);
+std::string to_string(Gauge gauge);
+std::string to_string(Loss loss);
+std::string to_string(Derivatives derivatives);
+std::string to_string(CovarianceAlgorithm covariance);
 
 }  // namespace rtsceres
