@@ -37,10 +37,9 @@ from __future__ import annotations
 import math
 import types
 
-from rtsceres._core import CameraIntrinsics
+from rtsceres._core import CameraIntrinsics, so3_exp
 from rtsceres._validation import is_integer
 from rtsceres.units import RADIANS_PER_UNIT
-from rtsceres._core import so3_exp
 from rtsceres.virtual_kinematics import CameraMount, pose
 
 __all__ = ["PRESETS", "SURVEY_ERRORS", "survey_zooms", "default_camera", "preset_keywords"]
