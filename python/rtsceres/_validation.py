@@ -135,18 +135,25 @@ def targets_array(points) -> np.ndarray:
     return P.reshape(-1, 3)
 
 
+def _number(value, name: str, what: str) -> float:
+    """A finite float; `what` names the expected quantity ("angle in radians", ...)."""
+    article = "an" if what[0] in "aeiou" else "a"
+    if isinstance(value, bool):
+        raise ValueError(f"{name} must be {article} {what}, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {article} {what}, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{name} is NaN or Inf; pass a finite {what}")
+    return x
+
+
 def error_angle(value, name: str, limit: float = MAX_ERROR_ANGLE) -> float:
     """An instrument error angle (rad; None is 0), |value| <= limit."""
     if value is None:
         return 0.0
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be an angle in radians, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an angle in radians, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name} is NaN or Inf; pass a finite angle in radians")
+    x = _number(value, name, "angle in radians")
     if abs(x) > limit:
         raise ValueError(
             f"{name} = {x!r} rad is implausibly large for an instrument error (|{name}| <= {limit} rad): arc "
@@ -159,14 +166,7 @@ def error_length(value, name: str) -> float:
     """An instrument error length (m; None is 0) within MAX_ERROR_LENGTH[name]."""
     if value is None:
         return 0.0
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a length in metres, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a length in metres, got {value!r}") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name} is NaN or Inf; pass a finite length in metres")
+    x = _number(value, name, "length in metres")
     limit = MAX_ERROR_LENGTH[name]
     if abs(x) > limit:
         raise ValueError(
