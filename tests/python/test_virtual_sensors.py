@@ -208,3 +208,22 @@ def test_instrument_errors_gain_the_encoder_and_edm_terms():
     assert "| EDM cyclic error (amplitude, wavelength, phase) | +0.4000 mm | 1.5000 m, +63.03 deg |" in text
     plain = rtsceres.format_instrument_errors(rtsceres.instrument_errors(rtsceres.VirtualRTS.preset("survey").truth))
     assert "encoder" not in plain and "EDM scale" not in plain
+
+
+def test_point_control_jacobian_is_by_the_readings():
+    """With encoder errors the controls are readings: the Jacobian is the derivative by them
+    (central differences of tool_point, step 1e-6 rad: truncation ~1e-12 m)."""
+    model = rtsceres.VirtualRTS.preset("imaging").truth
+    local = np.array([0.01, -0.02, 30.0])
+    phi, theta, h = 0.7, 1.4, 1e-6
+    J = np.asarray(model.point_control_jacobian("edm", phi, theta, local)).reshape(3, 2)
+    fd = np.stack([(model.tool_point("edm", phi + h, theta, local) - model.tool_point("edm", phi - h, theta, local)) / (2 * h),
+                   (model.tool_point("edm", phi, theta + h, local) - model.tool_point("edm", phi, theta - h, local)) / (2 * h)],
+                  axis=-1)
+    np.testing.assert_allclose(J, fd, rtol=0, atol=1e-8)
+    # and it differs from the true-angle Jacobian by the encoders' slope (~1e-5 relative)
+    plain = model.copy()
+    plain.encoders = []
+    psi = model.true_controls(phi, theta)
+    J_true = np.asarray(plain.point_control_jacobian("edm", float(psi[0]), float(psi[1]), local)).reshape(3, 2)
+    assert np.abs(J - J_true).max() > 1e-6
