@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 python="${PYTHON:-.venv/bin/python}"
 out="$(mktemp -d)"
-"$python" -m pybind11_stubgen rtsceres._core -o "$out"
+RTSCERES_RAW_BINDINGS=1 "$python" -m pybind11_stubgen rtsceres._core -o "$out"
 cp "$out/rtsceres/_core.pyi" python/rtsceres/_core.pyi
 rm -rf "$out"
 echo "wrote python/rtsceres/_core.pyi"

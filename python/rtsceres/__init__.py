@@ -13,6 +13,13 @@ Workflow (paper Sec. 3-4)::
     rtsceres.model_errors(model, driver, *rtsceres.evaluation_grid())
 """
 
+import os as _os
+
+from rtsceres import _core, binding_errors as _binding_errors
+
+if not _os.environ.get("RTSCERES_RAW_BINDINGS"):
+    _binding_errors.install(_core)  # before any module binds a name of _core
+
 from rtsceres._core import (
     RIGID_TOLERANCE,
     CameraIntrinsics,

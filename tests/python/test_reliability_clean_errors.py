@@ -94,3 +94,56 @@ def test_optimize_names_a_misspelled_option(model, recording):
     with pytest.raises(TypeError) as info:
         rtsceres.optimize(model, recording, max_iteration=10)
     _one_line(info, "max_iteration", "max_iterations")
+
+
+# --------------------------------------------------------------------------- every binding
+
+from rtsceres import _core  # noqa: E402
+
+BIG = np.arange(5000.0)  # what pybind11 would print whole in its signature dump
+
+
+def _bindings():
+    instances = {"KinematicModel": _core.KinematicModel.spherical(), "DHJoint": _core.DHJoint(),
+                 "CameraIntrinsics": _core.CameraIntrinsics(fu=1.0, fv=1.0, cu=0.0, cv=0.0)}
+    calls = []
+    for name, value in vars(_core).items():
+        if name.startswith("_"):
+            continue
+        if callable(value) and not isinstance(value, type):
+            calls.append((name, value))
+        elif isinstance(value, type) and name in instances:
+            calls.append((name, value))  # the constructor
+            for attr, member in vars(value).items():
+                if attr.startswith("__") or not callable(member):
+                    continue
+                calls.append((f"{name}.{attr}", getattr(instances[name], attr)))
+    return calls
+
+
+@pytest.mark.parametrize("name, function", _bindings(), ids=[n for n, _ in _bindings()])
+@pytest.mark.parametrize("wrong", ["array first", "swapped"])
+def test_every_binding_answers_wrong_arguments_in_one_line(name, function, wrong):
+    args = (BIG, "edm") if wrong == "array first" else ("edm", BIG, object())
+    try:
+        function(*args)
+    except (TypeError, ValueError) as error:
+        message = str(error)
+        assert "\n" not in message and len(message) < 1500, message
+        assert "array([" not in message and "Invoked with" not in message, message
+    else:
+        pass  # some bindings accept anything array-like: then there is nothing to report
+
+
+def test_a_swapped_call_names_the_argument_and_what_was_expected():
+    model = _core.KinematicModel.spherical()
+    with pytest.raises(TypeError) as info:
+        model.tool_pose(BIG, "edm", 0.0)
+    _one_line(info, "'tool'", "argument 1", "must be str", "numpy.ndarray of shape (5000,)", "expected tool_pose(")
+
+
+def test_a_property_of_the_wrong_type_is_named():
+    model = _core.KinematicModel.spherical()
+    with pytest.raises(TypeError) as info:
+        model.tools = BIG
+    _one_line(info, "KinematicModel.tools must be a mapping")
