@@ -17,6 +17,9 @@ using namespace rtsceres::python;
 
 namespace {
 
+// Thread safety: the computing methods release the GIL, so other Python threads may reassign the
+// same model's base, joints, tools or cameras meanwhile. They therefore take the model by value:
+// pybind11 copies it while the GIL is held, and the computation reads only that copy.
 void require_rts(const KinematicModel& model) {
   if (model.dof() != 2)
     throw py::value_error("aiming takes (phi, theta) and needs a 2-joint model; this model has " +
@@ -145,7 +148,7 @@ void bind_aiming(py::module_& m) {
   auto cls = py::reinterpret_borrow<py::class_<KinematicModel>>(m.attr("KinematicModel"));
   cls.def(
       "aim",
-      [aim_type](const KinematicModel& k, py::object target, const std::string& tool, int face,
+      [aim_type](KinematicModel k, py::object target, const std::string& tool, int face,
                  double critical_zenith) {
         require_rts(k);
         const AimOptions opt = options(face, critical_zenith);
@@ -166,7 +169,7 @@ void bind_aiming(py::module_& m) {
 
   cls.def(
       "aim_pixel",
-      [aim_type](const KinematicModel& k, py::object target, py::object u, py::object v, int face,
+      [aim_type](KinematicModel k, py::object target, py::object u, py::object v, int face,
                  const std::string& tool, double critical_zenith) {
         require_rts(k);
         const AimOptions opt = options(face, critical_zenith);
@@ -189,7 +192,7 @@ void bind_aiming(py::module_& m) {
 
   cls.def(
       "project",
-      [projection_type](const KinematicModel& k, py::object phi, py::object theta, py::object points,
+      [projection_type](KinematicModel k, py::object phi, py::object theta, py::object points,
                         const std::string& tool) {
         require_rts(k);
         k.camera(tool);

@@ -38,6 +38,9 @@ py::dict from_tools(const std::map<std::string, Eigen::Matrix4d>& tools) {
   return out;
 }
 
+// Thread safety: the computing methods release the GIL, so other Python threads may reassign the
+// same model's base, joints, tools or cameras meanwhile. They therefore take the model by value:
+// pybind11 copies it while the GIL is held, and the computation reads only that copy.
 void require_rts(const KinematicModel& model) {
   if (model.dof() != 2)
     throw py::value_error("this call takes (phi, theta) and needs a 2-joint model; this model has " +
@@ -173,7 +176,7 @@ void bind_model(py::module_& m) {
       .def("__deepcopy__", [](const KinematicModel& k, py::dict) { return KinematicModel(k); }, "memo"_a)
       .def(
           "tool_pose",
-          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
+          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
             std::vector<py::ssize_t> shape = b.shape;
@@ -210,7 +213,7 @@ void bind_model(py::module_& m) {
           "`out` (optional) is a float64 array of that shape to write them to.")
       .def(
           "tool_point",
-          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
+          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object local) {
             require_rts(k);
             DoubleArray p = as_double_array(local, "local");
             if (p.ndim() < 1 || p.shape(p.ndim() - 1) != 3)
@@ -233,7 +236,7 @@ void bind_model(py::module_& m) {
           "Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).")
       .def(
           "edm_point",
-          [](const KinematicModel& k, py::object phi, py::object theta, py::object d, const std::string& tool) {
+          [](KinematicModel k, py::object phi, py::object theta, py::object d, const std::string& tool) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"d", d}});
             const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
@@ -248,7 +251,7 @@ void bind_model(py::module_& m) {
           "F_EDM (eq. 11, 74): the point at distance d (m) on the EDM ray, shape (..., 3).")
       .def(
           "backproject",
-          [](const KinematicModel& k, py::object phi, py::object theta, py::object u, py::object v, py::object d,
+          [](KinematicModel k, py::object phi, py::object theta, py::object u, py::object v, py::object d,
              const std::string& tool) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"u", u}, {"v", v}, {"d", d}});

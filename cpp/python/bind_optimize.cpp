@@ -148,7 +148,9 @@ void bind_optimize(py::module_& m) {
 
   m.def(
       "optimize_points",
-      [](const KinematicModel& model, py::object phi, py::object theta, py::object tool, py::object local,
+      // `model` by value: copied with the GIL held, as the solve runs without it while other Python
+      // threads may reassign the same model's tools (see bind_model.cpp).
+      [](KinematicModel model, py::object phi, py::object theta, py::object tool, py::object local,
          py::object measured, py::object weights, const std::string& rotations, const std::string& gauge,
          const std::string& derivatives, const std::string& loss, double loss_scale,
          std::map<std::string, double> tool_weights, double translation_bound, double rotation_bound,

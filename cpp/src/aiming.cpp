@@ -36,6 +36,13 @@ constexpr double kConvergedUlps = 8.0;
 /// axis, for which faces are defined (a real RTS has both about 90 degrees).
 constexpr double kMinAxisSine = 1e-6;
 
+/// |v| at any magnitude: the plain norm squares the components, which overflows beyond ~1e154
+/// and underflows below ~1e-154; there the scaled (stable) norm is taken instead.
+double norm_any_scale(const Eigen::Vector3d& v) {
+  const double r = v.norm();
+  return (r < 1e150 && r > 1e-150) ? r : v.stableNorm();
+}
+
 /// Angle in [0, 2 pi).
 double wrap_two_pi(double x) {
   double r = std::fmod(x, kTwoPi);
@@ -263,7 +270,7 @@ Eigen::Vector2d newton_step(const Evaluation& e) {
   return dq;
 }
 
-enum class Status { kOk, kTooClose, kUnreachable, kNoConvergence, kCritical };
+enum class Status { kOk, kTooClose, kTooFar, kUnreachable, kNoConvergence, kCritical };
 
 struct Outcome {
   Status status = Status::kOk;
@@ -275,7 +282,11 @@ struct Outcome {
 Outcome solve(const InverseChain& ch, const RayFrame& rf, const Eigen::Vector3d& target, const AimOptions& options) {
   Outcome out;
   const Eigen::Vector3d p0 = ch.A0 * target + ch.b0;
-  out.range = p0.norm();
+  out.range = norm_any_scale(p0);
+  if (!p0.allFinite() || !std::isfinite(out.range)) {
+    out.status = Status::kTooFar;
+    return out;
+  }
   if (!(out.range > ch.offset_radius + kAimMinRange)) {
     out.status = Status::kTooClose;
     return out;
@@ -283,7 +294,7 @@ Outcome solve(const InverseChain& ch, const RayFrame& rf, const Eigen::Vector3d&
   const double sign = options.face == 1 ? rf.face1_sign : -rf.face1_sign;
   Angle phi, theta;
   const double gamma2 = start(ch, rf, p0 / out.range, sign, nullptr, &phi, &theta);
-  const double floor_scale = target.norm() + ch.centre_scale;
+  const double floor_scale = norm_any_scale(target) + ch.centre_scale;
   const auto floor = [&](double w, double ulps) { return ulps * kEps * (1.0 + floor_scale / std::abs(w)); };
 
   Evaluation e = evaluate(ch, rf, p0, phi, theta, true);
@@ -322,10 +333,14 @@ Outcome solve(const InverseChain& ch, const RayFrame& rf, const Eigen::Vector3d&
       }
     }
   }
-  out.residual = e.f.norm();
+  out.residual = e.f.stableNorm();
   const double tolerance = std::max(kAimResidualTolerance, floor(e.w, kResidualFloorUlps));
   if (!(converged && e.w > 0.0 && out.residual <= tolerance)) {
     out.status = gamma2 < 0.0 ? Status::kUnreachable : Status::kNoConvergence;
+    return out;
+  }
+  if (!std::isfinite(e.w)) {
+    out.status = Status::kTooFar;
     return out;
   }
   out.solution = {wrap_two_pi(phi.value), wrap_two_pi(theta.value), e.w};
@@ -361,6 +376,9 @@ void throw_failure(const Outcome& o, const InverseChain& ch, const std::string& 
                                   " m from the instrument centre, inside its offset radius (the tool origins lie "
                                   "within " + format_number(ch.offset_radius) +
                                   " m of it): it cannot be aimed at; targets must lie farther away");
+    case Status::kTooFar:
+      throw std::invalid_argument(which + " is too far for double precision: its coordinates in the instrument's "
+                                  "frames overflow (beyond ~1e307 m); scale the scene");
     case Status::kUnreachable:
       throw std::invalid_argument(
           which + " cannot be aimed at with tool '" + tool +
@@ -488,7 +506,7 @@ void project(const KinematicModel& model, const std::string& tool, const double*
       const Eigen::Vector3d p3(c2[b] * p2.x() + s2[b] * p2.y(), -s2[b] * p2.x() + c2[b] * p2.y(), p2.z());
       const Eigen::Vector3d l = ch.A2 * p3 + ch.b2;
       depth[i] = l.z();
-      distance[i] = l.norm();
+      distance[i] = norm_any_scale(l);
       in_front[i] = l.z() > 0.0;
       if (in_front[i]) {
         const double x = l.x() / l.z(), y = l.y() / l.z();

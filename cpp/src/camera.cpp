@@ -17,7 +17,9 @@ Eigen::Vector3d CameraIntrinsics::ray(double u, double v) const {
   // K^-1 [u v 1]: y = (v - cv) / fv, x = (u - cu - skew y) / fu; triangular, so exact to round-off.
   const double y = (v - cv) / fv;
   const double x = (u - cu - skew * y) / fu;
-  return Eigen::Vector3d(x, y, 1.0).normalized();
+  const Eigen::Vector3d r(x, y, 1.0);
+  const double n2 = r.squaredNorm();  // >= 1; overflows only for pixels beyond ~1e154 focal lengths
+  return std::isfinite(n2) ? Eigen::Vector3d(r / std::sqrt(n2)) : r.stableNormalized();
 }
 
 Eigen::Vector2d CameraIntrinsics::project(const Eigen::Vector3d& point) const {
