@@ -37,10 +37,10 @@ from __future__ import annotations
 import math
 import types
 
-from rtsceres._core import CameraIntrinsics
+from rtsceres._core import CameraIntrinsics, so3_exp
 from rtsceres._validation import is_integer
 from rtsceres.units import RADIANS_PER_UNIT
-from rtsceres.virtual_kinematics import CameraMount, pose, rotation_from_vector
+from rtsceres.virtual_kinematics import CameraMount, pose
 
 __all__ = ["PRESETS", "SURVEY_ERRORS", "survey_zooms", "default_camera", "preset_keywords"]
 
@@ -117,7 +117,7 @@ def preset_keywords(name: str) -> dict:
     if name == "ideal":
         return {}
     if name == "plt300":
-        R = rotation_from_vector([0.0, -0.4e-3, 0.0]) @ rotation_from_vector([0.12e-3, 0.0, 0.0])
+        R = so3_exp([0.0, -0.4e-3, 0.0]) @ so3_exp([0.12e-3, 0.0, 0.0])
         return {"cam_pose0": pose(R, [-0.3e-3, -0.3e-3, 0.0])}
     if name == "survey":
         return dict(SURVEY_ERRORS)
