@@ -23,10 +23,11 @@ The positioning is reported done when the axis is within ``tolerance`` of the ta
 ``settle_time`` has passed after that; the axis itself goes on to the exact target along the
 profile. Velocity changes (velocity control, stopping) ramp at ``max_acceleration``.
 
-Typical values (`AxisDynamics.typical`): a maximum rotation speed of 180 deg/s (200 gon/s), as
-the datasheets of current motorised total stations give it (Leica TS16, Nova TS60 / MS60). The
-datasheets do not state an acceleration; it is chosen so that a 180 deg turn (a change of face)
-takes the 2.9 s the TS60 datasheet gives for a change of face: with 0.1 s of settling the
+Typical values (`AxisDynamics.typical`): a maximum rotation speed of 180 deg/s (200 gon/s), the
+order that current motorised total stations are quoted at; the values are round, typical
+figures, not those of one datasheet. Datasheets do not state an acceleration; it is chosen so
+that a 180 deg turn (a change of face) takes about 2.9 s, the order quoted for a change of face
+of a current instrument: with 0.1 s of settling the
 triangular profile 2 sqrt(pi / a) = 2.8 s gives a = 4 pi / 2.8^2 = 1.60 rad/s^2 (92 deg/s^2; the
 turn peaks at 2.24 rad/s, below the speed limit). These are typical values, not those of your
 instrument: measure yours (time a few turns of different sizes) and configure.

@@ -288,7 +288,8 @@ def _show(args) -> int:
 # --------------------------------------------------------------------------- parser
 
 
-def _add_instrument(p, *, required: bool = False, preset: str = "plt300", noise: str = "none") -> None:
+def _add_instrument(p, *, required: bool = False, preset: str = "plt300", noise: str = "none"):
+    """The instrument options; returns the group of mutually exclusive instrument sources."""
     g = p.add_argument_group("instrument (virtual)")
     x = g.add_mutually_exclusive_group(required=required)
     x.add_argument("--preset", default=preset, choices=PRESETS,
@@ -302,6 +303,7 @@ def _add_instrument(p, *, required: bool = False, preset: str = "plt300", noise:
                    help=f"named noise: survey (a 1\" instrument, NoiseModel.survey) or none (default {noise})")
     g.add_argument("--noise-seed", type=int, default=0, help="seed of the noise generator")
     p.set_defaults(default_noise=noise)
+    return x
 
 
 def _add_common(p) -> None:

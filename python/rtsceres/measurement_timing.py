@@ -1,8 +1,8 @@
 """How long an instrument's measurements take: EDM modes and the camera's frame rate.
 
 `EDM_MODES` holds the distance-measurement programs of a current robotic total station with
-their typical measuring times (prism mode; datasheets of the Leica TS16 and Nova TS60 / MS60;
-typical values, configure your instrument's): a standard single measurement 2.4 s, a fast one
+their typical measuring times (prism mode; round values of the order current instruments are
+quoted at, not those of one datasheet: configure your instrument's): a standard single measurement 2.4 s, a fast one
 0.8 s, tracking (continuous measurements) 0.15 s, rapid tracking 0.05 s (20 Hz, the upper end of
 the 10-20 Hz of tracking modes). The camera streams at `DEFAULT_FRAME_RATE` (20 Hz, typical of
 the overview cameras of imaging total stations).

@@ -62,6 +62,16 @@ class ModelRTS(_InstrumentAPI):
         return self._model.copy()
 
     @property
+    def edm_tool(self) -> str:
+        """The name of the model's tool that `measure_edm` and `aim` use."""
+        return self._edm
+
+    @property
+    def cam_tool(self) -> str:
+        """The name of the model's camera tool that `backproject` and `project` use."""
+        return self._cam
+
+    @property
     def name(self) -> str:
         return self._name
 

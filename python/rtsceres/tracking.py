@@ -27,9 +27,9 @@ faster than the axes' speed limit outruns them: the offset grows at (w - limit),
 of view, and the lock is lost.
 
 Defaults (`LockOn`): a field of view of 1.5 deg and a lock-mode speed limit of 0.25 rad/s (a
-tangential speed of 5 m/s at 20 m), typical of current instruments' datasheets (Leica TS16,
-Nova TS60 / MS60: ATR field of view about 1.5 deg, lock mode up to 5 m/s at 20 m; check your
-instrument's); servo rate, latency, gain and prediction time are not on datasheets and are
+tangential speed of 5 m/s at 20 m), round values of the order current instruments are
+quoted at (an ATR field of view of 1-2 deg, lock mode up to a few m/s at 20 m), not those of
+one datasheet: check your instrument's; servo rate, latency, gain and prediction time are not on datasheets and are
 configurable.
 
 `track` runs it on a simulated instrument and a scene target and returns a `TrackingStream`.

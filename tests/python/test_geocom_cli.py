@@ -112,6 +112,14 @@ def test_serve_a_model_file_on_a_serial_line(tmp_path):
     assert server.returncode == 0 and not link.exists()
 
 
+def test_serve_takes_one_instrument_source(tmp_path):
+    rtsceres.save_model(rtsceres.VirtualRTS.preset("survey").truth, tmp_path / "model.json")
+    server = _run("serve", "--model", str(tmp_path / "model.json"), "--preset", "survey", "--tcp", "127.0.0.1:0")
+    out, err = server.communicate(timeout=DEADLINE)
+    assert server.returncode == 2 and out == ""
+    assert len(err.strip().splitlines()) == 1 and "--model" in err and "--preset" in err, err
+
+
 def test_serve_in_real_time_with_a_moving_prism(tmp_path):
     from geocompy.communication import open_socket
     from geocompy.geo import GeoCom

@@ -110,3 +110,19 @@ def test_clients_share_one_instrument_and_requests_do_not_interleave():
     # the instrument's state is shared, but each request runs whole)
     north = sorted({round(float(b.decode().split(",")[4]), 6) for _, b in replies})
     assert all(0.9 <= n <= 7.1 for n in north)  # plt300 offsets the EDM ray by millimetres
+
+
+def test_a_model_simulator_is_served_with_its_own_tool_names():
+    # A ModelRTS whose EDM tool is not called "edm": the served coordinates follow that tool.
+    truth = rtsceres.VirtualRTS.preset("survey").truth
+    tools = dict(truth.tools)
+    tools["laser"] = tools.pop("edm")
+    model = truth.copy()
+    model.tools = tools
+    served = ServedInstrument(rtsceres.ModelRTS(model, edm_tool="laser"))
+    served.handle(b"%R1Q,9027,1:0.5,1.2,0,0,0")
+    served.handle(b"%R1Q,2019,1:7.0,0,1")  # hand distance 7 m
+    rc_com, rc, xyz = _values(served.handle(b"%R1Q,2116,1:0,1"))
+    assert (rc_com, rc) == (0, 0)
+    # 15 significant decimals on the wire: a few 1e-15 relative.
+    np.testing.assert_allclose(xyz, model.edm_point(0.5, 1.2, 7.0, tool="laser"), rtol=0, atol=1e-12)

@@ -77,8 +77,9 @@ def _serve(args, instrument_of) -> int:
 def add_serve_parser(sub, add_instrument, add_common, instrument_of) -> None:
     """The ``serve`` subcommand; instrument_of has ``instrument(args)`` and ``noise(args)``."""
     p = sub.add_parser("serve", help="serve a virtual instrument or a model over GeoCOM (TCP or serial)")
-    add_instrument(p)
-    p.add_argument("--model", help="serve this model file (.json) instead of a virtual instrument")
+    sources = add_instrument(p)
+    # One instrument source: --model excludes --preset / --seed / --instrument.
+    sources.add_argument("--model", help="serve this model file (.json) instead of a virtual instrument")
     p.add_argument("--scene", help="targets to measure: JSON [{\"name\", \"xyz\", \"kind\"}, ...]")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--tcp", metavar="HOST:PORT", help="listen on TCP, e.g. 127.0.0.1:1212")

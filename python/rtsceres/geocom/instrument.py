@@ -169,7 +169,7 @@ def _served_model(instrument) -> Tuple[KinematicModel, str, str, Scene, object, 
         return (instrument.truth, "edm", "cam", instrument.scene, NoiseModel.coerce(instrument.noise),
                 instrument.name)
     if isinstance(instrument, ModelRTS):
-        return (instrument.model, instrument._edm, instrument._cam, instrument.scene,
+        return (instrument.model, instrument.edm_tool, instrument.cam_tool, instrument.scene,
                 NoiseModel.coerce(instrument.noise), instrument.name)
     raise ValueError(
         f"serve a rtsceres.VirtualRTS, rtsceres.ModelRTS or rtsceres.KinematicModel, got {type(instrument).__name__}"
