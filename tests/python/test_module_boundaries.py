@@ -17,33 +17,31 @@ REFINEMENT = ("rtsceres.extraction", "rtsceres.optimization", "rtsceres.measurem
 
 # Runs in a fresh interpreter: the package is registered without executing its __init__ (which
 # imports everything for the user's convenience), so only what the imported modules themselves
-# import gets loaded. Prints the rtsceres modules loaded.
+# import gets loaded. Prints the rtsceres modules loaded after the refinement modules, then after
+# a simulator too (the control: the probe does see the simulator when it is imported).
 PROBE = """
 import importlib, sys, types
 package = types.ModuleType("rtsceres")
 package.__path__ = [{path!r}]
 sys.modules["rtsceres"] = package
-for name in {modules!r}:
+def loaded():
+    print(" ".join(sorted(m for m in sys.modules if m.startswith("rtsceres."))))
+for name in {refinement!r}:
     importlib.import_module(name)
-print(" ".join(sorted(m for m in sys.modules if m.startswith("rtsceres."))))
+loaded()
+importlib.import_module("rtsceres.virtual_rts")
+importlib.import_module("rtsceres.model_rts")
+loaded()
 """
 
 
-def loaded_by(modules):
-    code = PROBE.format(path=str(PACKAGE_DIR), modules=tuple(modules))
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return set(out.stdout.split())
-
-
 def test_the_refinement_path_does_not_load_the_simulator():
-    loaded = loaded_by(REFINEMENT)
-    assert set(REFINEMENT) <= loaded
-    assert not loaded & set(SIMULATOR), sorted(loaded & set(SIMULATOR))
-
-
-def test_the_probe_sees_the_simulator_when_it_is_imported():
-    # the same probe on a module that does use the simulator: the check above can fail
-    assert set(SIMULATOR) <= loaded_by(["rtsceres.virtual_rts", "rtsceres.model_rts"])
+    code = PROBE.format(path=str(PACKAGE_DIR), refinement=REFINEMENT)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    refinement, with_simulator = (set(line.split()) for line in out.stdout.splitlines())
+    assert set(REFINEMENT) <= refinement
+    assert not refinement & set(SIMULATOR), sorted(refinement & set(SIMULATOR))
+    assert set(SIMULATOR) <= with_simulator  # the check above can fail
 
 
 def test_no_module_is_shadowed_by_a_package_attribute():
