@@ -4,14 +4,14 @@ manuals; geocompy's ``GeoComCode`` has the full list).
 A reply carries two codes: RC_COM, the communication layer's (0 ok; the request could not be
 decoded, the procedure is unknown, the checksum is wrong) and RC, the procedure's own result.
 Values are valid when RC is OK, and for the warnings that say so (TMC_ANGLE_OK: angles valid, no
-distance).
+distance). A handler answers a non-OK RC by raising `Reply`.
 """
 
 from __future__ import annotations
 
 import enum
 
-__all__ = ["ReturnCode"]
+__all__ = ["ReturnCode", "Reply"]
 
 
 class ReturnCode(enum.IntEnum):
@@ -30,3 +30,10 @@ class ReturnCode(enum.IntEnum):
     COM_SRVR_RX_CHECKSUM_ERROR = 3101  # RC_COM: the request's CRC does not match
     AUT_NO_TARGET = 8710  # ATR / search found no prism
     CAM_NOT_READY = 13824
+
+
+class Reply(Exception):
+    """Raised by an RPC handler to answer a non-OK return code (values optional)."""
+
+    def __init__(self, rc: int, values=()):
+        self.rc, self.values = int(rc), tuple(values)

@@ -23,6 +23,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from rtsceres.axis_dynamics import AxisDynamics
+from rtsceres.geocom.angles import wrap_pm
 from rtsceres.instrument_time import InstrumentTime
 from rtsceres.measurement_timing import EDM_MODES
 from rtsceres.tracking import LOST, LockOn, LockOnServo
@@ -114,7 +115,7 @@ class ServedMotion:
         rates = (0.0, 0.0)
         if target.moving:  # locked in already following it: its angular rate over one tick
             a = model.aim(np.array([target.at(now), target.at(now + h)]), tool=edm_tool, face=face)
-            rates = (_wrap_pm(float(a[0][1] - a[0][0])) / h, float(a[1][1] - a[1][0]) / h)
+            rates = (wrap_pm(float(a[0][1] - a[0][0])) / h, float(a[1][1] - a[1][0]) / h)
         dyn = self.time.dynamics or (AxisDynamics.typical(), AxisDynamics.typical())
         speed = min(self.lock.max_speed, dyn[0].max_speed, dyn[1].max_speed)
         accel = min(dyn[0].max_acceleration, dyn[1].max_acceleration)
@@ -160,8 +161,4 @@ class ServedMotion:
         self._last_axes = (out_h[-1], out_v[-1])
         self.time.place(now, out_h[-1], out_v[-1])
         return self._last_axes
-
-
-def _wrap_pm(x: float) -> float:
-    return (x + math.pi) % (2.0 * math.pi) - math.pi
 

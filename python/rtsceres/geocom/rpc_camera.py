@@ -1,0 +1,224 @@
+"""CAM procedures of the served instrument: zoom, orientation, crosshair and images.
+
+Both camera ids (0 overview, 1 telescope) are the model's camera tool; ``CAM_SetZoomFactor``
+z in {1, 2, 4, 8} selects zoom level log2(z) + 1 ("cam@zoomk" tools of a model with zoom levels).
+Interior orientation (``CAM_OVC_ReadInterOrient``): principal point (cu, cv) [px], focal length
+f = fu * `PIXEL_SIZE` [m], pixel size `PIXEL_SIZE` [m/px]; it expresses square pixels only, so a
+camera with fu != fv or a skew answers NA. Exterior orientation (``CAM_OVC_ReadExterOrient``) at
+the current controls, in the station frame: the camera centre relative to the instrument centre
+(E0, N0, H0 + hi), x, y, z [m], and yaw, pitch, roll [rad] with
+
+    R = Rz(yaw) Ry(pitch) Rx(roll)
+
+(`rtsceres.euler_zyx_to_rotation(roll, pitch, yaw)`), whose columns are the camera axes (x along
+image u, y along image v, z the principal ray) in (E, N, H). The point at ray length d on the view
+ray of pixel (u, v) is then C + d R normalize([(u - cu) / fu, (v - cv) / fu, 1]).
+``CAM_GetCamPos`` is that centre, ``CAM_GetCamViewingDir(d)`` d times the principal ray,
+``CAM_GetCameraFoV`` 2 atan(W / 2 fu), 2 atan(H / 2 fv), ``CAM_AF_GetChipWindowSize`` the image
+size W, H [px]; ``CAM_OVC_GetActCameraCentre`` / ``CAM_OAC_GetCrossHairPos`` the pixel of the EDM
+point at the distance of ``CAM_OVC_SetActDistance`` (default `DEFAULT_CAMERA_DISTANCE`).
+``CAM_TakeImage`` writes a PGM image of the scene's visible targets into the server's output
+directory, named ``<name>_<number>.pgm`` after ``CAM_SetActualImageName`` (a file name: letters,
+digits, ``._-``, never a path); without an output directory it answers NA. Without camera
+intrinsics every CAM procedure answers NA.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from typing import List, Tuple
+
+import numpy as np
+
+from rtsceres._core import CameraIntrinsics, rotation_to_euler_zyx
+from rtsceres.geocom.codes import Reply
+from rtsceres.geocom.codes import ReturnCode as RC
+from rtsceres.geocom.wire import ParamError
+
+__all__ = ["rpcs", "camera", "zoom_tools", "PIXEL_SIZE", "DEFAULT_CAMERA_DISTANCE", "MAX_IMAGE_PIXELS"]
+
+#: Pixel size (m/px) of the served camera's sensor: the interior orientation's focal length in
+#: metres is fu times this.
+PIXEL_SIZE = 1.4e-6
+#: Default distance (m) of the crosshair's EDM point (CAM_OVC_SetActDistance).
+DEFAULT_CAMERA_DISTANCE = 10.0
+#: Largest image CAM_TakeImage writes (pixels).
+MAX_IMAGE_PIXELS = 4096 * 4096
+_FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}")
+_ZOOM_FACTORS = (1, 2, 4, 8)
+
+
+def zoom_tools(model, cam: str) -> List[str]:
+    """The model's camera tools by zoom level: "cam@zoom1", "cam@zoom2", ... if it has them, else
+    [cam] if that is a camera, else none."""
+    cams = model.cameras
+    tools = []
+    k = 1
+    while f"cam@zoom{k}" in model.tools and f"cam@zoom{k}" in cams and k <= len(_ZOOM_FACTORS):
+        tools.append(f"cam@zoom{k}")
+        k += 1
+    if not tools and cam in model.tools and cam in cams:
+        tools = [cam]
+    return tools
+
+
+def camera(s, cam: int) -> Tuple[str, CameraIntrinsics]:
+    """(tool, intrinsics) of camera id `cam` of `s` at its zoom level; NA without a camera."""
+    if cam not in (0, 1):
+        raise ParamError(f"camera {cam}: 0 (overview) or 1 (telescope)")
+    if not s._zoom_tools:
+        raise Reply(RC.NA)
+    tool = s._zoom_tools[s.zoom_level - 1]
+    return tool, s._model.cameras[tool]
+
+
+def _camera_pose(s, cam: int) -> Tuple[np.ndarray, np.ndarray, CameraIntrinsics]:
+    """(centre relative to the instrument centre, R, intrinsics) in the station frame."""
+    tool, intr = camera(s, cam)
+    phi, theta = s._pointing()
+    T = np.asarray(s._model.tool_pose(tool, phi, theta))
+    Ro = s._rotation()
+    return Ro @ T[:3, 3], Ro @ T[:3, :3], intr
+
+
+def _crosshair(s) -> Tuple[float, float]:
+    """The pixel (u, v) of the EDM point at the camera distance."""
+    tool, intr = camera(s, 0)
+    phi, theta = s._pointing()
+    O, z = s._ray(phi, theta)
+    p = O + s.camera_distance * z
+    r = s._model.project(phi, theta, p, tool=tool)
+    u, v = float(np.asarray(r.u).reshape(-1)[0]), float(np.asarray(r.v).reshape(-1)[0])
+    if not (math.isfinite(u) and math.isfinite(v)):
+        raise Reply(RC.NA)
+    return u, v
+
+
+def _write_image(s, cam: int) -> None:
+    tool, intr = camera(s, cam)
+    if s.output_dir is None:
+        raise Reply(RC.NA)
+    w, h = int(intr.width), int(intr.height)
+    if w <= 0 or h <= 0 or w * h > MAX_IMAGE_PIXELS:
+        raise Reply(RC.NA)
+    image = np.zeros((h, w), dtype=np.uint8)
+    if len(s.scene):
+        phi, theta = s._pointing()
+        r = s._model.project(phi, theta, s.scene.coordinates_at(s._motion.time.now), tool=tool)
+        for u, v, ok in zip(np.atleast_1d(r.u), np.atleast_1d(r.v), np.atleast_1d(r.visible)):
+            if ok:
+                iu, iv = int(round(float(u))), int(round(float(v)))
+                image[max(iv - 1, 0):iv + 2, max(iu - 1, 0):iu + 2] = 255
+    name = f"{s.image_name}_{s.image_number}.pgm"
+    path = os.path.join(s.output_dir, name)  # name is a checked file name, never a path
+    try:
+        with open(path, "xb") as f:
+            f.write(f"P5\n{w} {h}\n255\n".encode("ascii") + image.tobytes())
+    except OSError:
+        raise Reply(RC.NA) from None
+    s.image_number += 1
+
+
+def _zoom_index(s, zoom: int) -> int:
+    """The index of zoom factor `zoom` among the camera's; IVPARAM if it has no such zoom."""
+    if zoom not in _ZOOM_FACTORS or _ZOOM_FACTORS.index(zoom) >= len(s._zoom_tools):
+        raise ParamError(f"zoom {zoom}: this camera has {_ZOOM_FACTORS[:len(s._zoom_tools)]}")
+    return _ZOOM_FACTORS.index(zoom)
+
+
+def rpcs(s) -> dict:
+    """{RPC number: (name, parameter signature, handler)} of the CAM procedures on the
+    `ServedInstrument` s."""
+
+    def set_zoom(cam, zoom):
+        camera(s, cam)
+        s.zoom_level = _zoom_index(s, zoom) + 1
+        return ()
+
+    def get_zoom(cam):
+        camera(s, cam)
+        return (_ZOOM_FACTORS[s.zoom_level - 1],)
+
+    def cam_pos(cam):
+        c, _, _ = _camera_pose(s, cam)
+        return tuple(float(x) for x in c)
+
+    def cam_dir(cam, dist):
+        if not 0.0 < abs(dist) <= 1e5:
+            raise ParamError("viewing distance 0 .. 100 km")
+        _, R, _ = _camera_pose(s, cam)
+        return tuple(float(x) for x in dist * R[:, 2])
+
+    def cam_fov(cam, zoom):
+        k = _zoom_index(s, zoom)
+        camera(s, cam)
+        intr = s._model.cameras[s._zoom_tools[k]]
+        if intr.width <= 0 or intr.height <= 0:
+            raise Reply(RC.NA)
+        return 2.0 * math.atan(intr.width / (2.0 * intr.fu)), 2.0 * math.atan(intr.height / (2.0 * intr.fv))
+
+    def inter_orient(calibrated):
+        _, intr = camera(s, 0)
+        if intr.fu != intr.fv or intr.skew != 0.0:
+            raise Reply(RC.NA)
+        return float(intr.cu), float(intr.cv), float(intr.fu) * PIXEL_SIZE, PIXEL_SIZE
+
+    def exter_orient(calibrated):
+        c, R, _ = _camera_pose(s, 0)
+        roll, pitch, yaw = (float(x) for x in rotation_to_euler_zyx(R))
+        return float(c[0]), float(c[1]), float(c[2]), yaw, pitch, roll
+
+    def chip_size(cam):
+        _, intr = camera(s, cam)
+        return float(intr.width), float(intr.height)
+
+    def set_image_name(cam, name, number):
+        camera(s, cam)
+        if _FILE_NAME.fullmatch(name) is None or not 0 <= number <= 999999:
+            raise ParamError("an image name is a file name (letters, digits, ._-; at most 64), never a path")
+        s.image_name, s.image_number = name, number
+        return ()
+
+    def take_image(cam):
+        _write_image(s, cam)
+        return ()
+
+    def camera_ready(cam):
+        camera(s, cam)
+        return ()
+
+    def camera_properties(cam, resolution, compression, quality):
+        camera(s, cam)
+        if resolution not in (0, 3, 4, 5) or not 0 <= quality <= 100 or compression not in (0, 1):
+            raise ParamError("camera properties: resolution 0, 3, 4 or 5; compression 0/1; quality 0 .. 100")
+        return ()
+
+    def set_cam_distance(dist, face1):
+        if not 0.0 < dist <= 1e5:
+            raise ParamError("distance 0 .. 100 km")
+        s.camera_distance = dist
+        return ()
+
+    def crosshair_int():
+        u, v = _crosshair(s)
+        return int(round(u)), int(round(v))
+
+    return {
+        23608: ("CAM_SetZoomFactor", "ii", set_zoom),
+        23609: ("CAM_GetZoomFactor", "i", get_zoom),
+        23611: ("CAM_GetCamPos", "i", cam_pos),
+        23613: ("CAM_GetCamViewingDir", "if", cam_dir),
+        23619: ("CAM_GetCameraFoV", "ii", cam_fov),
+        23602: ("CAM_OVC_ReadInterOrient", "b", inter_orient),
+        23603: ("CAM_OVC_ReadExterOrient", "b", exter_orient),
+        23624: ("CAM_OVC_GetActCameraCentre", "", lambda: _crosshair(s)),
+        23625: ("CAM_OVC_SetActDistance", "fb", set_cam_distance),
+        23671: ("CAM_OAC_GetCrossHairPos", "", crosshair_int),
+        23668: ("CAM_AF_GetChipWindowSize", "i", chip_size),
+        23622: ("CAM_SetActualImageName", "isi", set_image_name),
+        23623: ("CAM_TakeImage", "i", take_image),
+        23627: ("CAM_IsCameraReady", "i", camera_ready),
+        23633: ("CAM_SetCameraProperties", "iiii", camera_properties),
+    }
