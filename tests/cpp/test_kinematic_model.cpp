@@ -99,3 +99,28 @@ TEST(KinematicModel, BadInputsThrow) {
 }
 
 }  // namespace
+
+// Central differences of naive_pose points up to ~10 m: truncation h^2 |x'''| / 6 ~ 1e-11 m,
+// round-off eps |x| / h ~ 1e-9 m.
+constexpr double kDifferenceStep = 1e-6;
+constexpr double kDifferenceTolerance = 1e-8;
+
+TEST(KinematicModel, PointControlJacobiansMatchCentralDifferences) {
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> ang(-7.0, 7.0), coord(-3.0, 3.0);
+  const KinematicModel m = random_model(rng);
+  for (int i = 0; i < 50; ++i) {
+    const double q[2] = {ang(rng), ang(rng)}, local[3] = {coord(rng), coord(rng), coord(rng)};
+    double jac[6];
+    m.point_control_jacobians("cam", q, local, 1, jac);
+    const Eigen::Vector4d x(local[0], local[1], local[2], 1.0);
+    const double h = kDifferenceStep;
+    const Eigen::Vector4d d_phi = (naive_pose(m, "cam", q[0] + h, q[1]) - naive_pose(m, "cam", q[0] - h, q[1])) * x / (2 * h);
+    const Eigen::Vector4d d_theta =
+        (naive_pose(m, "cam", q[0], q[1] + h) - naive_pose(m, "cam", q[0], q[1] - h)) * x / (2 * h);
+    for (int r = 0; r < 3; ++r) {
+      EXPECT_NEAR(jac[2 * r], d_phi(r), kDifferenceTolerance);
+      EXPECT_NEAR(jac[2 * r + 1], d_theta(r), kDifferenceTolerance);
+    }
+  }
+}

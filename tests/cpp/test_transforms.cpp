@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include "rtsceres/dh.hpp"
+#include "rtsceres/edm_frame.hpp"
+#include "rtsceres/so3.hpp"
 #include "rtsceres/transforms.hpp"
 
 namespace {
@@ -133,6 +135,36 @@ TEST(EulerPose, RoundTrip) {
   const Eigen::Matrix4d T = euler_pose_to_matrix(p);
   EXPECT_TRUE(is_rigid(T));
   EXPECT_LT((matrix_to_euler_pose(T) - p).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+// Rotations near the identity and near a half turn, where sin(angle) ~ 0 hides the axis.
+TEST(So3, LogInvertsExpNearTheIdentityAndTheHalfTurn) {
+  std::mt19937 rng(13);
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (double angle : {0.0, 1e-300, 1e-12, 1e-6, 1e-3, 0.5, kPi / 2, 3.0, kPi - 1e-6, kPi - 1e-12}) {
+    for (int i = 0; i < 20; ++i) {
+      const Eigen::Vector3d axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+      // Eigen's AngleAxis: a second implementation of Rodrigues.
+      const Eigen::Matrix3d R = Eigen::AngleAxisd(angle, axis).toRotationMatrix();
+      EXPECT_LT((so3_exp(angle * axis) - R).cwiseAbs().maxCoeff(), kRoundOff) << angle;
+      EXPECT_LT((so3_log(R) - angle * axis).cwiseAbs().maxCoeff(), kRoundOff) << angle;
+    }
+  }
+}
+
+TEST(EdmFrame, XIsTheCameraXProjectedNormalToTheRay) {
+  std::mt19937 rng(14);
+  Eigen::Matrix4d edm = Eigen::Matrix4d::Identity(), cam = Eigen::Matrix4d::Identity();
+  edm.topLeftCorner<3, 3>() = random_rotation(rng);
+  edm.topRightCorner<3, 1>() = Eigen::Vector3d(0.01, 0.02, -0.03);
+  // The camera x axis is the EDM y axis tilted by 0.3 rad towards the ray.
+  const Eigen::Vector3d y = edm.block<3, 1>(0, 1), z = edm.block<3, 1>(0, 2);
+  cam.block<3, 1>(0, 0) = std::cos(0.3) * y + std::sin(0.3) * z;
+  const Eigen::Matrix4d out = edm_frame_from_camera(edm, cam);
+  EXPECT_LT((out.block<3, 1>(0, 0) - y).cwiseAbs().maxCoeff(), kRoundOff);
+  EXPECT_LT((out.block<3, 1>(0, 1) + edm.block<3, 1>(0, 0)).cwiseAbs().maxCoeff(), kRoundOff);
+  EXPECT_EQ(out.rightCols<2>(), edm.rightCols<2>());
+  EXPECT_THROW(edm_x_axis(z, z), std::invalid_argument);
 }
 
 }  // namespace
