@@ -44,6 +44,9 @@ py::dict from_tools(const std::map<std::string, Eigen::Matrix4d>& tools) {
   return out;
 }
 
+// Thread safety: the computing methods release the GIL, so other Python threads may reassign the
+// same model's base, joints, tools or cameras meanwhile. They therefore take the model by value:
+// pybind11 copies it while the GIL is held, and the computation reads only that copy.
 void require_rts(const KinematicModel& model) {
   if (model.dof() != 2)
     throw py::value_error("this call takes (phi, theta) and needs a 2-joint model; this model has " +
@@ -442,7 +445,7 @@ void bind_model_poses(py::class_<KinematicModel>& cls) {
   cls
       .def(
           "tool_pose",
-          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
+          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
             std::vector<py::ssize_t> shape = b.shape;
@@ -479,7 +482,7 @@ void bind_model_poses(py::class_<KinematicModel>& cls) {
           "`out` (optional) is a float64 array of that shape to write them to.")
       .def(
           "flange_pose",
-          [](const KinematicModel& k, py::object phi, py::object theta) {
+          [](KinematicModel k, py::object phi, py::object theta) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
             const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
@@ -500,7 +503,7 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
   cls
       .def(
           "tool_point",
-          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
+          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object local) {
             require_rts(k);
             const PointArgs a = point_args(phi, theta, local);
             py::array_t<double> out = empty_array(a.shape, {3});
@@ -513,7 +516,7 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
           "Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).")
       .def(
           "point_control_jacobian",
-          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
+          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object local) {
             require_rts(k);
             const PointArgs a = point_args(phi, theta, local);
             py::array_t<double> out = empty_array(a.shape, {3, 2});
@@ -527,7 +530,7 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
           "(..., 3, 2): column k is z_k x (x - o_k) for the axis z_k and origin o_k of joint k.")
       .def(
           "edm_point",
-          [](const KinematicModel& k, py::object phi, py::object theta, py::object d, const std::string& tool) {
+          [](KinematicModel k, py::object phi, py::object theta, py::object d, const std::string& tool) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"d", d}});
             const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
@@ -543,7 +546,7 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
           "error is removed from d and its encoder errors from (phi, theta) first.")
       .def(
           "backproject",
-          [](const KinematicModel& k, py::object phi, py::object theta, py::object u, py::object v, py::object d,
+          [](KinematicModel k, py::object phi, py::object theta, py::object u, py::object v, py::object d,
              const std::string& tool) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"u", u}, {"v", v}, {"d", d}});

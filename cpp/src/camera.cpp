@@ -22,7 +22,9 @@ Eigen::Vector2d CameraIntrinsics::normalized(double u, double v) const {
 Eigen::Vector3d CameraIntrinsics::ray(double u, double v) const {
   const Eigen::Vector2d x_d = normalized(u, v);
   const Eigen::Vector2d x = distortion.is_zero() ? x_d : distortion.undistort(x_d);
-  return Eigen::Vector3d(x.x(), x.y(), 1.0).normalized();
+  const Eigen::Vector3d r(x.x(), x.y(), 1.0);
+  const double n2 = r.squaredNorm();  // >= 1; overflows only for pixels beyond ~1e154 focal lengths
+  return std::isfinite(n2) ? Eigen::Vector3d(r / std::sqrt(n2)) : r.stableNormalized();
 }
 
 Eigen::Vector2d CameraIntrinsics::project(const Eigen::Vector3d& point) const {
