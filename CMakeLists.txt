@@ -10,6 +10,7 @@ endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(Ceres 2.1 REQUIRED)
+find_package(embree 3 REQUIRED)   # ray casting of scene geometry (Debian: libembree-dev)
 
 add_subdirectory(cpp)
 

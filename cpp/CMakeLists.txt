@@ -18,6 +18,8 @@ set(RTSCERES_SOURCES
   src/aiming.cpp
   src/optimize.cpp
   src/optimize_cost.cpp
+  src/scene_geometry.cpp
+  src/ray_caster.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})
@@ -37,7 +39,7 @@ set_target_properties(rtsceres PROPERTIES POSITION_INDEPENDENT_CODE ON CXX_EXTEN
 target_include_directories(rtsceres PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(rtsceres PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres)
+target_link_libraries(rtsceres PUBLIC Eigen3::Eigen PRIVATE Ceres::ceres embree)
 target_compile_options(rtsceres PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic>)
 
 # Installed C++ package: headers, library and an exported config for find_package(rtsceres).

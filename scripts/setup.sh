@@ -6,7 +6,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
-packages=(g++ cmake make libeigen3-dev libceres-dev libgtest-dev)
+packages=(g++ cmake make libeigen3-dev libceres-dev libgtest-dev libembree-dev)
 # URDF consumers the tests load the exported file with: urdfdom's check_urdf and Orocos KDL
 # (PyKDL imports only in Debian's own python3).
 packages+=(liburdfdom-tools python3-pykdl)

@@ -10,6 +10,7 @@ pybind11_add_module(_core MODULE
   bind_extraction.cpp
   bind_aiming.cpp
   bind_optimize.cpp
+  bind_render.cpp
 )
 target_link_libraries(_core PRIVATE rtsceres::rtsceres)
 target_compile_options(_core PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)

@@ -65,9 +65,13 @@ from rtsceres.model_io import from_json, load_model, save_model, to_json
 from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
 from rtsceres.recording import Recording
+from rtsceres.rendering import RenderResult, SensorNoise, render
+from rtsceres.scanning import ScanResult, scan
 from rtsceres.scene import Scene, Target
 from rtsceres.simplify import simplify
+from rtsceres.surfaces import Surface
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
+from rtsceres.textures import Checkerboard, ImageTexture
 from rtsceres.tracking import LockOn, TrackingStream, track
 from rtsceres.urdf import save_urdf, to_urdf
 from rtsceres.virtual_kinematics import CameraMount
@@ -112,6 +116,14 @@ __all__ = [
     "Ry",
     "Rz",
     "Scene",
+    "RenderResult",
+    "ScanResult",
+    "SensorNoise",
+    "Surface",
+    "Checkerboard",
+    "ImageTexture",
+    "render",
+    "scan",
     "Target",
     "Tx",
     "Ty",

@@ -1,12 +1,12 @@
 """
-C++ core of rtsceres: transforms, DH kinematics, geometric extraction and optimisation.
+C++ core of rtsceres: transforms, DH kinematics, geometric extraction, optimisation and ray casting.
 """
 from __future__ import annotations
 import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel']
+__all__: list[str] = ['AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel']
 class DHJoint:
     """
     A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
@@ -551,6 +551,22 @@ class OptimizeResult:
         """
         2 final_cost / (num_residuals - num_parameters): the estimated variance of a residual; ~1 when position_covariances describe the noise (less where directions without noise are floored).
         """
+class RayScene:
+    """
+    An immutable scene of triangle meshes for ray casting (Intel Embree, single precision, with every hit refined in double precision on its triangle). `meshes`: a sequence of (vertices (V, 3) float, triangles (T, 3) int) pairs in the reference frame (m); mesh i is geometry id i.
+    """
+    def __init__(self, meshes: collections.abc.Sequence) -> None:
+        ...
+    def cast(self, origins: typing.Any, directions: typing.Any, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
+        """
+        First hits of rays from `origins` along `directions` (both (N, 3); directions of any non-zero length). Returns (distance (N,) m along the unit direction, +inf for a miss; geometry (N,) int32 mesh index, -1 for a miss; primitive (N,) int32 triangle index, -1 for a miss; barycentric (N, 2) (b1, b2) with x = (1 - b1 - b2) v0 + b1 v1 + b2 v2; cosine (N,) |cos| of the incidence angle). Embree traverses in single precision; each hit is recomputed in double precision on its triangle (Moller-Trumbore), so origin + distance * unit direction lies on the surface to round-off. `threads` <= 0: one per hardware thread. The GIL is released while casting.
+        """
+    @property
+    def mesh_count(self) -> int:
+        ...
+    @property
+    def triangle_count(self) -> int:
+        ...
 def Rx(alpha: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
     """
     Rotation about x (eq. 5), 4x4.

@@ -20,6 +20,17 @@ Example::
     scene.add("wall", (-3.0, 8.0, 2.5), kind="reflectorless")
     driver = rtsceres.VirtualRTS.preset("plt300", scene=scene)
     driver.measure("P1")
+
+Surfaces: beside its point targets a scene holds surfaces (`rtsceres.surfaces.Surface`: triangle
+meshes with a texture, an albedo and an EDM reflectivity) that `rtsceres.render` shows and
+`rtsceres.scan` measures::
+
+    scene.add_quad("board", origin=(-0.5, 10.0, 2.0), u_edge=(1.0, 0.0, 0.0), v_edge=(0.0, 0.0, -0.8),
+                   texture=rtsceres.Checkerboard(10, 8))
+    scene.add_mesh_file("statue", "statue.obj", reflectivity=0.8)    # through trimesh
+
+Surface names are unique among the surfaces (targets and surfaces are looked up apart:
+``scene[name]`` is a target, ``scene.surface(name)`` a surface).
 """
 
 from __future__ import annotations
@@ -29,6 +40,8 @@ import math
 from typing import Callable, Iterable, Iterator, Optional, Tuple, Union
 
 import numpy as np
+
+from rtsceres.surfaces import Surface
 
 __all__ = ["TARGET_KINDS", "Target", "Scene", "UnknownTargetError"]
 
@@ -162,6 +175,8 @@ class Scene:
 
     def __init__(self, targets: Iterable[Union[Target, Tuple]] = ()):
         self._targets: dict = {}
+        self._surfaces: dict = {}
+        self._ray_scene = None
         for t in targets:
             if isinstance(t, Target):
                 self._insert(t)
@@ -222,6 +237,61 @@ class Scene:
         xyz = c + r[:, None] * np.stack([np.sin(hz) * np.sin(v), np.cos(hz) * np.sin(v), np.cos(v)], axis=-1)
         return cls.from_points(xyz, kind=kind, prefix=prefix)
 
+    # -- surfaces -----------------------------------------------------------------------------
+
+    def add_surface(self, surface: Surface) -> Surface:
+        """Add a `Surface`; names are unique among the surfaces."""
+        if not isinstance(surface, Surface):
+            raise TypeError(f"add_surface takes a rtsceres.Surface, got {type(surface).__name__}")
+        if surface.name in self._surfaces:
+            raise ValueError(f"the scene already has a surface {surface.name!r}; remove it first or pick another name")
+        self._surfaces[surface.name] = surface
+        self._ray_scene = None
+        return surface
+
+    def add_quad(self, name: str, origin, u_edge, v_edge, *, texture=None, albedo: float = 1.0,
+                 reflectivity: float = 0.5) -> Surface:
+        """Add the parallelogram origin + s u_edge + t v_edge, (s, t) in [0, 1]^2 (m), with the
+        texture's top-left corner at origin (`Surface.quad`)."""
+        return self.add_surface(Surface.quad(name, origin, u_edge, v_edge, texture=texture, albedo=albedo,
+                                             reflectivity=reflectivity))
+
+    def add_mesh(self, name: str, vertices, triangles, *, uv=None, texture=None, albedo: float = 1.0,
+                 reflectivity: float = 0.5) -> Surface:
+        """Add a triangle mesh: vertices (V, 3) m, triangles (T, 3) indices, optional uv (V, 2)."""
+        return self.add_surface(Surface(name, vertices, triangles, uv, texture, albedo, reflectivity))
+
+    def add_mesh_file(self, name: str, path, *, albedo: float = 1.0, reflectivity: float = 0.5) -> Surface:
+        """Add a mesh file (OBJ, PLY, STL, glTF, ... through trimesh; coordinates in metres)."""
+        return self.add_surface(Surface.from_file(name, path, albedo=albedo, reflectivity=reflectivity))
+
+    def remove_surface(self, name: str) -> Surface:
+        """Remove and return surface `name`."""
+        surface = self.surface(name)
+        del self._surfaces[name]
+        self._ray_scene = None
+        return surface
+
+    def surface(self, name: str) -> Surface:
+        try:
+            return self._surfaces[name]
+        except (KeyError, TypeError):
+            known = ", ".join(map(repr, self._surfaces)) or "(none)"
+            raise UnknownTargetError(f"the scene has no surface {name!r}; it has: {known}") from None
+
+    @property
+    def surfaces(self) -> Tuple[Surface, ...]:
+        """The surfaces in insertion order; surface i is hit id i of `render` and `scan`."""
+        return tuple(self._surfaces.values())
+
+    def ray_scene(self):
+        """The surfaces as a `rtsceres._core.RayScene` (built once, rebuilt after a change)."""
+        if self._ray_scene is None:
+            from rtsceres import _core
+
+            self._ray_scene = _core.RayScene([(s.vertices, s.triangles) for s in self._surfaces.values()])
+        return self._ray_scene
+
     # -- lookup -------------------------------------------------------------------------------
 
     def __getitem__(self, name: str) -> Target:
@@ -273,7 +343,10 @@ class Scene:
     # -- misc ---------------------------------------------------------------------------------
 
     def copy(self) -> "Scene":
-        return Scene(self)
+        scene = Scene(self)
+        for surface in self._surfaces.values():  # immutable: shared
+            scene.add_surface(surface)
+        return scene
 
     def __copy__(self) -> "Scene":
         return self.copy()
@@ -284,9 +357,10 @@ class Scene:
     def __eq__(self, other) -> bool:
         if not isinstance(other, Scene):
             return NotImplemented
-        return list(self) == list(other)
+        return list(self) == list(other) and self.surfaces == other.surfaces
 
     def __repr__(self) -> str:
         shown = ", ".join(f"{t.name}({t.kind})" for t in list(self)[:5])
         more = f", ... ({len(self)} targets)" if len(self) > 5 else ""
-        return f"Scene([{shown}{more}])"
+        surfaces = f", surfaces={list(self._surfaces)}" if self._surfaces else ""
+        return f"Scene([{shown}{more}]{surfaces})"

@@ -13,6 +13,7 @@ set(RTSCERES_GTESTS
   test_extraction
   test_aiming
   test_optimize
+  test_ray_caster
 )
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)

@@ -1,0 +1,47 @@
+// Triangle meshes of a 3D scene, held in double precision and as an Intel Embree BVH (single
+// precision) for ray traversal.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace rtsceres {
+
+/// One triangle mesh: vertices as columns (reference frame, metres) and triangles as columns of
+/// vertex indices (counter-clockwise seen from the front; the ray caster hits both sides).
+struct TriangleMesh {
+  Eigen::Matrix3Xd vertices;
+  Eigen::Matrix<std::int32_t, 3, Eigen::Dynamic> triangles;
+};
+
+/// An immutable scene of triangle meshes; mesh i is geometry id i of the hits.
+///
+/// The meshes are kept in double precision (the ray caster refines every hit on them) and copied
+/// to single precision into an Embree scene built once here. Safe to cast rays against from any
+/// number of threads at once. Throws std::invalid_argument for non-finite vertices, vertex
+/// indices out of range, or coordinates beyond the single-precision range.
+class SceneGeometry {
+ public:
+  explicit SceneGeometry(std::vector<TriangleMesh> meshes);
+  ~SceneGeometry();
+  SceneGeometry(const SceneGeometry&) = delete;
+  SceneGeometry& operator=(const SceneGeometry&) = delete;
+
+  std::size_t mesh_count() const { return meshes_.size(); }
+  const TriangleMesh& mesh(std::size_t i) const { return meshes_.at(i); }
+  std::size_t triangle_count() const;
+
+  /// The Embree scene (an RTCScene); for the ray caster.
+  void* embree_scene() const;
+
+ private:
+  struct Embree;
+  std::vector<TriangleMesh> meshes_;
+  std::unique_ptr<Embree> embree_;
+};
+
+}  // namespace rtsceres

@@ -1,0 +1,113 @@
+// Python bindings of the ray caster: a scene of triangle meshes (RayScene) and its cast(). The
+// inputs are copied into C++-owned buffers before the GIL is released, so other Python threads
+// may change or free the arrays they passed while the rays are cast.
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "numpy_convert.hpp"
+#include "rtsceres/ray_caster.hpp"
+#include "rtsceres/scene_geometry.hpp"
+
+namespace py = pybind11;
+using namespace pybind11::literals;
+using rtsceres::python::as_double_array;
+using rtsceres::python::shape_string;
+using rtsceres::python::to_points;
+
+namespace {
+
+using IndexArray = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>;
+
+rtsceres::TriangleMesh to_mesh(py::handle item, std::size_t index) {
+  const std::string name = "mesh " + std::to_string(index);
+  py::tuple pair;
+  try {
+    pair = py::tuple(py::reinterpret_borrow<py::object>(item));
+  } catch (py::error_already_set&) {
+    throw py::type_error(name + " must be a pair (vertices (V, 3), triangles (T, 3))");
+  }
+  if (pair.size() != 2) throw py::type_error(name + " must be a pair (vertices (V, 3), triangles (T, 3))");
+  rtsceres::TriangleMesh mesh;
+  mesh.vertices = to_points<3>(pair[0], name + " vertices");
+  py::array raw = py::array::ensure(pair[1]);
+  if (!raw || (raw.dtype().kind() != 'i' && raw.dtype().kind() != 'u'))
+    throw py::type_error(name + " triangles must be an integer array of shape (T, 3)");
+  IndexArray tri = IndexArray::ensure(raw);
+  if (tri.ndim() != 2 || tri.shape(1) != 3)
+    throw py::value_error(name + " triangles must have shape (T, 3), got " + shape_string(tri));
+  mesh.triangles.resize(3, tri.shape(0));
+  const std::int64_t n = mesh.vertices.cols();
+  for (py::ssize_t t = 0; t < tri.shape(0); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t i = tri.data()[3 * t + k];
+      if (i < 0 || i >= n)
+        throw py::value_error(name + ": triangle " + std::to_string(t) + " uses vertex " + std::to_string(i) +
+                              " of " + std::to_string(n) + "; vertex indices must lie in [0, vertex count)");
+      mesh.triangles(k, t) = static_cast<std::int32_t>(i);
+    }
+  return mesh;
+}
+
+/// (N, 3) float64 rows copied out of `obj` (the copy the caster reads without the GIL).
+std::vector<double> copy_rows(py::handle obj, const std::string& name, py::ssize_t& count) {
+  auto a = as_double_array(obj, name);
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    throw py::value_error(name + " must have shape (N, 3), got " + shape_string(a));
+  count = a.shape(0);
+  return std::vector<double>(a.data(), a.data() + a.size());
+}
+
+}  // namespace
+
+void bind_render(py::module_& m) {
+  py::class_<rtsceres::SceneGeometry>(
+      m, "RayScene",
+      "An immutable scene of triangle meshes for ray casting (Intel Embree, single precision, with "
+      "every hit refined in double precision on its triangle). `meshes`: a sequence of (vertices (V, 3) "
+      "float, triangles (T, 3) int) pairs in the reference frame (m); mesh i is geometry id i.")
+      .def(py::init([](py::sequence meshes) {
+             std::vector<rtsceres::TriangleMesh> converted;
+             for (std::size_t i = 0; i < meshes.size(); ++i) converted.push_back(to_mesh(meshes[i], i));
+             py::gil_scoped_release release;
+             return std::make_unique<rtsceres::SceneGeometry>(std::move(converted));
+           }),
+           "meshes"_a)
+      .def_property_readonly("mesh_count", &rtsceres::SceneGeometry::mesh_count)
+      .def_property_readonly("triangle_count", &rtsceres::SceneGeometry::triangle_count)
+      .def(
+          "cast",
+          [](const rtsceres::SceneGeometry& scene, py::object origins, py::object directions, int threads) {
+            py::ssize_t n = 0, n_dir = 0;
+            const std::vector<double> o = copy_rows(origins, "origins", n);
+            const std::vector<double> d = copy_rows(directions, "directions", n_dir);
+            if (n != n_dir)
+              throw py::value_error("origins and directions must hold the same number of rays, got " +
+                                    std::to_string(n) + " and " + std::to_string(n_dir));
+            py::array_t<double> distance({n});
+            py::array_t<std::int32_t> geometry({n}), primitive({n});
+            py::array_t<double> barycentric({n, py::ssize_t{2}});
+            py::array_t<double> cosine({n});
+            const rtsceres::RayHitBuffers out{distance.mutable_data(), geometry.mutable_data(),
+                                              primitive.mutable_data(), barycentric.mutable_data(),
+                                              cosine.mutable_data()};
+            {
+              py::gil_scoped_release release;
+              rtsceres::cast_rays(scene, o.data(), d.data(), static_cast<std::size_t>(n), out, threads);
+            }
+            return py::make_tuple(distance, geometry, primitive, barycentric, cosine);
+          },
+          "origins"_a, "directions"_a, "threads"_a = 0,
+          "First hits of rays from `origins` along `directions` (both (N, 3); directions of any non-zero "
+          "length). Returns (distance (N,) m along the unit direction, +inf for a miss; geometry (N,) int32 "
+          "mesh index, -1 for a miss; primitive (N,) int32 triangle index, -1 for a miss; barycentric (N, 2) "
+          "(b1, b2) with x = (1 - b1 - b2) v0 + b1 v1 + b2 v2; cosine (N,) |cos| of the incidence angle). "
+          "Embree traverses in single precision; each hit is recomputed in double precision on its "
+          "triangle (Moller-Trumbore), so origin + distance * unit direction lies on the surface to "
+          "round-off. `threads` <= 0: one per hardware thread. The GIL is released while casting.");
+}

@@ -1,0 +1,153 @@
+"""Camera images of the surfaces of a `Scene`, rendered through the model's own camera.
+
+``render(model, phi, theta, scene, tool="cam", samples=4)`` casts, for every pixel, `samples`
+view rays from the model's own ``backproject(phi, theta, u, v, d)`` (eq. 12, 96: exactly the
+calibrated camera, whatever the model holds), finds their first surfaces (`rtsceres.ray_casting`)
+and averages what they see (albedo x texture, bilinear for image textures; `background` where
+nothing is hit).
+
+- Pixels: centres at integers (u right, v down), the convention of ``model.project``; the image
+  is (height, width) from the camera's intrinsics (or `size`).
+- Supersampling: `samples` = n^2 rays per pixel sit on a regular n x n grid over the pixel; any
+  other count on the low-discrepancy R2 sequence frac(0.5 + k (1/g, 1/g^2)) - 0.5 (g = 1.3247...,
+  the plastic number), shifted so that its mean is the pixel centre. Averaging them is a box
+  filter over the pixel: edges are anti-aliased, and since the samples' centroid is the pixel
+  centre their position is unbiased (an off-centre pattern would shift every edge by its mean).
+- Exposure: the grey levels are multiplied by `exposure` and clipped to [0, 1].
+- Sensor noise (`SensorNoise`, seeded): shot noise (Poisson in electrons, `full_well` electrons at
+  grey level 1) and Gaussian read noise (electrons), then clipping.
+- Depth: ``distance`` is the ray length from the camera centre to the surface at the pixel centre
+  (what ``backproject`` takes), ``depth`` its component along the principal axis (``project``'s
+  depth); both inf where nothing was hit, ``hit`` -1 there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+
+from rtsceres.png import write_png
+from rtsceres.ray_casting import cast, shade
+
+__all__ = ["RenderResult", "SensorNoise", "render", "sample_offsets"]
+
+_PLASTIC = 1.32471795724474602596   # the real root of x^3 = x + 1
+
+
+def sample_offsets(samples: int) -> np.ndarray:
+    """(samples, 2) sub-pixel offsets (du, dv): a regular n x n grid for samples = n^2, otherwise
+    the R2 sequence shifted so that its mean is (0, 0) (module docstring)."""
+    n = math.isqrt(samples)
+    if n * n == samples:
+        g = (np.arange(n) + 0.5) / n - 0.5
+        du, dv = np.meshgrid(g, g)
+        return np.stack([du.ravel(), dv.ravel()], axis=-1)
+    k = np.arange(samples)[:, None]
+    a = np.array([1.0 / _PLASTIC, 1.0 / _PLASTIC ** 2])
+    offsets = (0.5 + k * a) % 1.0 - 0.5
+    return offsets - offsets.mean(axis=0)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensorNoise:
+    """Shot and read noise of an image sensor: `full_well` electrons at grey level 1 (Poisson
+    shot noise), `read_noise` electrons rms (Gaussian), from a generator seeded with `seed`."""
+
+    full_well: float = 10000.0
+    read_noise: float = 5.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if not (isinstance(self.full_well, (int, float)) and math.isfinite(self.full_well) and self.full_well > 0):
+            raise ValueError(f"SensorNoise full_well must be a positive number of electrons, got {self.full_well!r}")
+        if not (isinstance(self.read_noise, (int, float)) and math.isfinite(self.read_noise) and self.read_noise >= 0):
+            raise ValueError(f"SensorNoise read_noise must be a non-negative number of electrons, got {self.read_noise!r}")
+
+    def apply(self, image: np.ndarray) -> np.ndarray:
+        rng = np.random.default_rng(self.seed)
+        electrons = rng.poisson(image * self.full_well).astype(float)
+        electrons += rng.normal(0.0, self.read_noise, image.shape)
+        return np.clip(electrons / self.full_well, 0.0, 1.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderResult:
+    """A rendered image (module docstring): ``image`` (H, W) grey levels in [0, 1]; ``distance``,
+    ``depth`` (H, W) m; ``hit`` (H, W) int32 index into ``names`` (the scene's surfaces), -1 for
+    background."""
+
+    image: np.ndarray
+    distance: np.ndarray
+    depth: np.ndarray
+    hit: np.ndarray
+    names: tuple
+
+    def to_uint(self, bits: int = 8) -> np.ndarray:
+        """The image quantised to 8 or 16 bits (round to nearest of 2^bits - 1 levels)."""
+        if bits not in (8, 16):
+            raise ValueError(f"bits must be 8 or 16, got {bits!r}")
+        scale = (1 << bits) - 1
+        return np.rint(self.image * scale).astype(np.uint8 if bits == 8 else np.uint16)
+
+    def save_png(self, path, *, bits: int = 8, overwrite: bool = False) -> None:
+        """The image as an 8- or 16-bit grayscale PNG (atomic; no file replaced unless `overwrite`)."""
+        write_png(path, self.to_uint(bits), overwrite=overwrite)
+
+
+def _camera_size(model, tool: str, size) -> Tuple[int, int]:
+    if size is not None:
+        try:
+            w, h = (int(x) for x in size)
+        except (TypeError, ValueError):
+            raise ValueError(f"size must be (width, height) in pixels, got {size!r}") from None
+    else:
+        cameras = model.cameras
+        if tool not in cameras:
+            known = ", ".join(map(repr, cameras)) or "(none)"
+            raise ValueError(f"the model has no camera {tool!r}; its cameras are: {known}")
+        w, h = cameras[tool].width, cameras[tool].height
+        if w <= 0 or h <= 0:
+            raise ValueError(f"camera {tool!r} has no image size; pass size=(width, height)")
+    if w <= 0 or h <= 0:
+        raise ValueError(f"size must be positive pixels, got {(w, h)!r}")
+    return w, h
+
+
+def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples: int = 1,
+           size: Optional[Tuple[int, int]] = None, exposure: float = 1.0, background: float = 0.0,
+           noise: Optional[SensorNoise] = None, threads: int = 0) -> RenderResult:
+    """The image camera `tool` of `model` takes at pointing (phi, theta) (rad) of `scene`'s
+    surfaces, with `samples` rays per pixel (module docstring)."""
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise ValueError(f"samples must be a positive integer (rays per pixel), got {samples!r}")
+    for name, value in (("phi", phi), ("theta", theta), ("exposure", exposure), ("background", background)):
+        if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite number, got {value!r}")
+    if exposure < 0:
+        raise ValueError(f"exposure must be >= 0, got {exposure!r}")
+    if not 0.0 <= background <= 1.0:
+        raise ValueError(f"background must be a grey level in [0, 1], got {background!r}")
+    if noise is not None and not isinstance(noise, SensorNoise):
+        raise TypeError(f"noise must be a rtsceres.SensorNoise or None, got {type(noise).__name__}")
+    w, h = _camera_size(model, tool, size)
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    centre = np.asarray(model.backproject(phi, theta, 0.0, 0.0, 0.0, tool))
+    accumulated = np.zeros((h, w))
+    for du, dv in sample_offsets(int(samples)):
+        direction = model.backproject(phi, theta, u + du, v + dv, 1.0, tool) - centre
+        hits = cast(scene, centre, direction, threads=threads)
+        accumulated += shade(scene, hits, background)
+    if samples > 1 or du != 0.0 or dv != 0.0:   # depth and ids at the pixel centres
+        direction = model.backproject(phi, theta, u, v, 1.0, tool) - centre
+        hits = cast(scene, centre, direction, threads=threads)
+    centre_hits, centre_dirs = hits, direction
+    axis = np.asarray(model.tool_pose(tool, phi, theta))[:3, 2]
+    unit = centre_dirs / np.linalg.norm(centre_dirs, axis=-1, keepdims=True)
+    depth = np.where(centre_hits.hit >= 0, centre_hits.distance * (unit @ axis), np.inf)
+    image = np.clip(accumulated * (exposure / samples), 0.0, 1.0)
+    if noise is not None:
+        image = noise.apply(image)
+    return RenderResult(image, centre_hits.distance, depth, centre_hits.hit, centre_hits.names)

@@ -1,0 +1,154 @@
+"""Surfaces of a scene: triangle meshes with a material, for the camera and the reflectorless EDM.
+
+A `Surface` is a triangle mesh in the reference frame (metres): vertices (V, 3), triangles (T, 3)
+(vertex indices), optional texture coordinates (V, 2) interpolated across each triangle, and its
+material:
+
+- ``texture``: what the camera sees (`rtsceres.textures`), or None for a uniform surface;
+- ``albedo``: the grey level (no texture) or the texture's scale, in [0, 1];
+- ``reflectivity``: the fraction of the EDM's signal the surface returns, in [0, 1] (scan
+  intensity).
+
+`Surface.quad` builds the parallelogram ``origin + s u_edge + t v_edge``, (s, t) in [0, 1]^2,
+with its texture's top-left corner at ``origin`` (s along the columns, t along the rows);
+`Surface.from_file` loads OBJ / PLY / STL / glTF meshes through trimesh.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Optional
+
+import numpy as np
+
+from rtsceres.textures import Texture, as_texture
+
+__all__ = ["Surface"]
+
+
+def _vector(value, what: str) -> np.ndarray:
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a 3-vector of numbers (m), got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{what} must be a finite 3-vector (x, y, z) in metres, got {value!r}")
+    return v
+
+
+def _fraction(value, what: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number in [0, 1], got {value!r}") from None
+    if not 0.0 <= x <= 1.0:
+        raise ValueError(f"{what} must lie in [0, 1], got {value!r}")
+    return x
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Surface:
+    """A named triangle mesh with texture coordinates and a material (module docstring)."""
+
+    name: str
+    vertices: np.ndarray
+    triangles: np.ndarray
+    uv: Optional[np.ndarray] = None
+    texture: Optional[Texture] = None
+    albedo: float = 1.0
+    reflectivity: float = 0.5
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a surface name must be a non-empty string, got {self.name!r}")
+        what = f"surface {self.name!r}"
+        v = np.array(self.vertices, dtype=float)
+        if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
+            raise ValueError(f"{what}: vertices must be finite (V, 3) coordinates (m), got shape {v.shape}")
+        tri = np.asarray(self.triangles)
+        if tri.ndim != 2 or tri.shape[1] != 3 or (tri.size and not np.issubdtype(tri.dtype, np.integer)):
+            raise ValueError(f"{what}: triangles must be integer vertex indices of shape (T, 3), got shape {tri.shape}")
+        tri = tri.astype(np.int64)
+        if tri.size and (tri.min() < 0 or tri.max() >= len(v)):
+            raise ValueError(f"{what}: triangle vertex indices must lie in [0, {len(v)}), got {tri.min()} .. {tri.max()}")
+        object.__setattr__(self, "vertices", _read_only(v))
+        object.__setattr__(self, "triangles", _read_only(tri))
+        if self.uv is not None:
+            uv = np.array(self.uv, dtype=float)
+            if uv.shape != (len(v), 2) or not np.all(np.isfinite(uv)):
+                raise ValueError(f"{what}: uv must be finite texture coordinates of shape ({len(v)}, 2), got {uv.shape}")
+            object.__setattr__(self, "uv", _read_only(uv))
+        if self.texture is not None:
+            if self.uv is None:
+                raise ValueError(f"{what}: a texture needs texture coordinates uv (V, 2)")
+            object.__setattr__(self, "texture", as_texture(self.texture))
+        object.__setattr__(self, "albedo", _fraction(self.albedo, f"{what}: albedo"))
+        object.__setattr__(self, "reflectivity", _fraction(self.reflectivity, f"{what}: reflectivity"))
+
+    @classmethod
+    def quad(cls, name: str, origin, u_edge, v_edge, *, texture=None, albedo: float = 1.0,
+             reflectivity: float = 0.5) -> "Surface":
+        """The parallelogram origin + s u_edge + t v_edge, (s, t) in [0, 1]^2 (two triangles)."""
+        o = _vector(origin, f"surface {name!r}: origin")
+        a = _vector(u_edge, f"surface {name!r}: u_edge")
+        b = _vector(v_edge, f"surface {name!r}: v_edge")
+        if np.linalg.norm(np.cross(a, b)) <= 1e-12 * np.linalg.norm(a) * np.linalg.norm(b) or not a.any() or not b.any():
+            raise ValueError(f"surface {name!r}: u_edge and v_edge must be non-zero and not parallel")
+        vertices = np.stack([o, o + a, o + a + b, o + b])
+        uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+        return cls(name, vertices, np.array([[0, 1, 2], [0, 2, 3]]), uv, texture, albedo, reflectivity)
+
+    @classmethod
+    def from_file(cls, name: str, path, *, albedo: float = 1.0, reflectivity: float = 0.5) -> "Surface":
+        """A mesh file (OBJ, PLY, STL, glTF, ... : whatever trimesh reads; several meshes are
+        concatenated) in the reference frame's metres; needs the ``trimesh`` package."""
+        try:
+            import trimesh
+        except ImportError:
+            raise ImportError("loading mesh files needs trimesh: pip install trimesh") from None
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"no mesh file {path!r}")
+        try:
+            mesh = trimesh.load(path, force="mesh", process=False)
+        except Exception as exc:  # trimesh raises many kinds; say which file
+            raise ValueError(f"could not read the mesh file {path!r}: {exc}") from exc
+        if len(mesh.faces) == 0:
+            raise ValueError(f"the mesh file {path!r} holds no triangles")
+        return cls(name, np.asarray(mesh.vertices), np.asarray(mesh.faces), albedo=albedo, reflectivity=reflectivity)
+
+    def texture_coordinates(self, triangle: np.ndarray, barycentric: np.ndarray) -> np.ndarray:
+        """(..., 2) texture coordinates at barycentric (b1, b2) (..., 2) on triangles (...)."""
+        if self.uv is None:
+            raise ValueError(f"surface {self.name!r} has no texture coordinates")
+        corners = self.uv[self.triangles[triangle]]          # (..., 3, 2)
+        b1, b2 = barycentric[..., 0:1], barycentric[..., 1:2]
+        return (1.0 - b1 - b2) * corners[..., 0, :] + b1 * corners[..., 1, :] + b2 * corners[..., 2, :]
+
+    def shade(self, triangle: np.ndarray, barycentric: np.ndarray) -> np.ndarray:
+        """Grey level seen at the hits (albedo x texture)."""
+        if self.texture is None:
+            return np.full(np.shape(triangle), self.albedo)
+        st = self.texture_coordinates(triangle, barycentric)
+        return self.albedo * self.texture.lookup(st[..., 0], st[..., 1])
+
+    def __eq__(self, other):
+        if not isinstance(other, Surface):
+            return NotImplemented
+        same_uv = (self.uv is None and other.uv is None) or (
+            self.uv is not None and other.uv is not None and np.array_equal(self.uv, other.uv))
+        return (self.name == other.name and np.array_equal(self.vertices, other.vertices)
+                and np.array_equal(self.triangles, other.triangles) and same_uv and self.texture == other.texture
+                and self.albedo == other.albedo and self.reflectivity == other.reflectivity)
+
+    __hash__ = None
+
+    def __repr__(self):
+        return (f"Surface({self.name!r}, {len(self.vertices)} vertices, {len(self.triangles)} triangles, "
+                f"texture={self.texture!r}, albedo={self.albedo}, reflectivity={self.reflectivity})")

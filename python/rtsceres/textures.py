@@ -1,0 +1,126 @@
+"""Textures of scene surfaces: what a camera sees at surface coordinates (s, t) in [0, 1]^2.
+
+A textured surface maps (s, t) to the image laid on it: s runs along the image's columns (left to
+right), t along its rows (top to bottom), so the image's top-left corner sits at (s, t) = (0, 0).
+Values are grey levels in [0, 1] (0 black, 1 white); the surface's albedo scales them.
+
+- `ImageTexture`: an image (H, W) (or (H, W, 3|4), converted to grey by the Rec. 601 weights),
+  uint8/uint16 or float in [0, 1], looked up with bilinear filtering between texel centres
+  (texel (i, j) has its centre at s = (j + 0.5) / W, t = (i + 0.5) / H; clamped at the border).
+- `Checkerboard`: `columns` x `rows` squares, evaluated exactly at every sample (no texels, so
+  its edges are sharp to round-off; the renderer's supersampling anti-aliases them). Square
+  (i, j) (row i, column j) is `dark` where i + j is even. Its inner corners are at
+  (s, t) = (k / columns, l / rows), k = 1 .. columns - 1, l = 1 .. rows - 1: OpenCV's pattern size
+  is (columns - 1, rows - 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["Texture", "ImageTexture", "Checkerboard", "as_texture"]
+
+_REC601 = np.array([0.299, 0.587, 0.114])
+
+
+class Texture:
+    """The interface: ``lookup(s, t) -> grey`` for arrays of surface coordinates."""
+
+    def lookup(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class ImageTexture(Texture):
+    """An image laid on a surface, with bilinear filtering (module docstring)."""
+
+    def __init__(self, image):
+        img = np.asarray(image)
+        if img.ndim == 3 and img.shape[2] in (3, 4):
+            img = img[..., :3]
+            scale = 255.0 if img.dtype == np.uint8 else 65535.0 if img.dtype == np.uint16 else 1.0
+            img = (img.astype(float) / scale) @ _REC601
+        elif img.ndim != 2:
+            raise ValueError(f"a texture image must have shape (H, W), (H, W, 3) or (H, W, 4), got {img.shape}")
+        if img.dtype == np.uint8:
+            img = img / 255.0
+        elif img.dtype == np.uint16:
+            img = img / 65535.0
+        elif img.dtype == bool or not np.issubdtype(img.dtype, np.number):
+            raise TypeError(f"a texture image must be uint8, uint16 or float, got dtype {img.dtype}")
+        img = np.array(img, dtype=float)
+        if img.shape[0] < 1 or img.shape[1] < 1:
+            raise ValueError(f"a texture image needs at least one texel, got shape {img.shape}")
+        if not np.all(np.isfinite(img)) or img.min() < 0.0 or img.max() > 1.0:
+            raise ValueError("a float texture image must hold finite grey levels in [0, 1]")
+        img.setflags(write=False)
+        self.image = img
+
+    def lookup(self, s, t):
+        h, w = self.image.shape
+        x = np.clip(np.asarray(s, dtype=float) * w - 0.5, 0.0, w - 1.0)
+        y = np.clip(np.asarray(t, dtype=float) * h - 0.5, 0.0, h - 1.0)
+        x0 = np.minimum(np.floor(x).astype(np.intp), max(w - 2, 0))
+        y0 = np.minimum(np.floor(y).astype(np.intp), max(h - 2, 0))
+        x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+        fx, fy = x - x0, y - y0
+        img = self.image
+        top = img[y0, x0] * (1.0 - fx) + img[y0, x1] * fx
+        bottom = img[y1, x0] * (1.0 - fx) + img[y1, x1] * fx
+        return top * (1.0 - fy) + bottom * fy
+
+    def __eq__(self, other):
+        return isinstance(other, ImageTexture) and np.array_equal(self.image, other.image)
+
+    def __repr__(self):
+        return f"ImageTexture(shape={self.image.shape})"
+
+
+@dataclasses.dataclass(frozen=True)
+class Checkerboard(Texture):
+    """`columns` x `rows` squares alternating `dark` and `light` (module docstring)."""
+
+    columns: int
+    rows: int
+    dark: float = 0.0
+    light: float = 1.0
+
+    def __post_init__(self):
+        for name in ("columns", "rows"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"Checkerboard {name} must be a positive integer, got {value!r}")
+        for name in ("dark", "light"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.floating, np.integer)) and 0.0 <= value <= 1.0):
+                raise ValueError(f"Checkerboard {name} must be a grey level in [0, 1], got {value!r}")
+
+    @property
+    def pattern_size(self):
+        """OpenCV's pattern size: inner corners per row and per column."""
+        return (self.columns - 1, self.rows - 1)
+
+    def inner_corners(self):
+        """(s, t) of the inner corners, shape ((rows - 1) * (columns - 1), 2), row by row (OpenCV's
+        order for a board seen upright)."""
+        k, l = np.meshgrid(np.arange(1, self.columns) / self.columns, np.arange(1, self.rows) / self.rows)
+        return np.stack([k.ravel(), l.ravel()], axis=-1)
+
+    def lookup(self, s, t):
+        j = np.floor(np.clip(np.asarray(s, dtype=float), 0.0, 1.0) * self.columns)
+        i = np.floor(np.clip(np.asarray(t, dtype=float), 0.0, 1.0) * self.rows)
+        j = np.minimum(j, self.columns - 1)
+        i = np.minimum(i, self.rows - 1)
+        even = (i + j) % 2 == 0
+        return np.where(even, float(self.dark), float(self.light))
+
+
+def as_texture(texture) -> Texture:
+    """A Texture from a Texture or an image array."""
+    if isinstance(texture, Texture):
+        return texture
+    try:
+        return ImageTexture(texture)
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(f"texture must be an ImageTexture, a Checkerboard or an image array: {exc}") from None

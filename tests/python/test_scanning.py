@@ -1,0 +1,102 @@
+"""Reflectorless scans of scene surfaces against closed forms (ray-plane distance), the model's own
+inverse kinematics (aim) and a third-party PLY reader (trimesh)."""
+
+import numpy as np
+import pytest
+
+import rtsceres
+from conftest import EXACT
+
+trimesh = pytest.importorskip("trimesh")
+
+#: A wall 100 m away, oblique to the line of sight (normal 40 deg off it).
+WALL_CENTRE = np.array([35.0, 92.0, 8.0])
+WALL_NORMAL = np.array([0.55, -1.0, 0.25]) / np.linalg.norm([0.55, -1.0, 0.25])
+
+
+def wall_scene():
+    a = np.cross(WALL_NORMAL, [0.0, 0.0, 1.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(WALL_NORMAL, a)
+    scene = rtsceres.Scene()
+    scene.add_quad("wall", WALL_CENTRE - 30 * a - 20 * b, 60 * a, 40 * b, reflectivity=0.8)
+    return scene, a, b
+
+
+@pytest.fixture(scope="module")
+def model():
+    return rtsceres.VirtualRTS.preset("plt300").truth
+
+
+def test_scan_points_lie_on_the_wall_and_match_the_ray_plane_distance(model):
+    scene, a, b = wall_scene()
+    rng = np.random.default_rng(3)
+    targets = WALL_CENTRE + rng.uniform(-25, 25, (400, 1)) * a + rng.uniform(-15, 15, (400, 1)) * b
+    aim = model.aim(targets)
+    result = rtsceres.scan(model, aim.phi, aim.theta, scene)
+    assert np.all(result.hit == 0) and result.names == ("wall",)
+    o = model.edm_point(aim.phi, aim.theta, 0.0)
+    d = model.edm_point(aim.phi, aim.theta, 1.0) - o
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    analytic = ((WALL_CENTRE - o) @ WALL_NORMAL) / (d @ WALL_NORMAL)
+    np.testing.assert_allclose(result.distance, analytic, rtol=0, atol=EXACT)
+    np.testing.assert_allclose((result.points - WALL_CENTRE) @ WALL_NORMAL, 0.0, rtol=0, atol=EXACT)
+    # the inverse kinematics aimed the EDM at these very points
+    np.testing.assert_allclose(result.distance, aim.distance, rtol=0, atol=EXACT)
+    np.testing.assert_allclose(result.points, targets, rtol=0, atol=EXACT)
+    np.testing.assert_allclose(result.intensity, 0.8 * np.abs(d @ WALL_NORMAL), rtol=1e-12)
+
+
+def test_a_grid_scan_broadcasts_and_marks_what_it_misses(model):
+    scene, _, _ = wall_scene()
+    centre = model.aim(WALL_CENTRE)
+    phi = centre.phi + np.linspace(-0.1, 0.1, 5)[:, None]
+    theta = np.array([centre.theta, np.pi - 1.0])        # the second column looks away
+    result = rtsceres.scan(model, phi, theta, scene)
+    assert result.points.shape == (5, 2, 3) and result.distance.shape == (5, 2)
+    assert np.all(result.valid[:, 0]) and not np.any(result.valid[:, 1])
+    assert np.all(np.isnan(result.points[:, 1])) and np.all(np.isinf(result.distance[:, 1]))
+    assert np.all(result.hit[:, 1] == -1) and np.all(result.intensity[:, 1] == 0)
+
+
+def test_edm_noise_is_seeded_and_has_the_instruments_sigma(model):
+    scene, _, _ = wall_scene()
+    centre = model.aim(WALL_CENTRE)
+    n = 20000
+    phi, theta = np.full(n, centre.phi), np.full(n, centre.theta)
+    noise = rtsceres.NoiseModel(distance_mm=2.0, distance_ppm=10.0, seed=5)
+    exact = rtsceres.scan(model, phi, theta, scene)
+    noisy = rtsceres.scan(model, phi, theta, scene, noise=noise)
+    again = rtsceres.scan(model, phi, theta, scene, noise=noise)
+    np.testing.assert_array_equal(noisy.distance, again.distance)
+    sigma = 2e-3 + 10e-6 * exact.distance[0]
+    # sample std of 20000 draws: relative standard error 0.5 %; 4 % is 8 of them
+    assert abs(np.std(noisy.distance - exact.distance) / sigma - 1) < 0.04
+    # the reported points sit on the commanded ray at the measured distance
+    np.testing.assert_allclose(noisy.points, model.edm_point(phi, theta, noisy.distance), atol=1e-12)
+
+
+def test_ply_reads_back_in_trimesh(model, tmp_path):
+    scene, _, _ = wall_scene()
+    centre = model.aim(WALL_CENTRE)
+    phi = centre.phi + np.linspace(-0.1, 0.1, 7)[:, None]
+    theta = centre.theta + np.linspace(-0.05, 0.05, 6)
+    result = rtsceres.scan(model, phi, theta, scene)
+    path = tmp_path / "scan.ply"
+    result.save_ply(path)
+    cloud = trimesh.load(path)
+    np.testing.assert_array_equal(np.asarray(cloud.vertices), result.points.reshape(-1, 3))
+    with pytest.raises(FileExistsError):
+        result.save_ply(path)
+
+
+def test_bad_input_says_what_is_wrong(model):
+    scene, _, _ = wall_scene()
+    with pytest.raises(ValueError, match="finite"):
+        rtsceres.scan(model, np.nan, 1.0, scene)
+    with pytest.raises(ValueError, match="vertex indices"):
+        rtsceres.Scene().add_mesh("m", [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 3]])
+    with pytest.raises(ValueError, match="not parallel"):
+        rtsceres.Scene().add_quad("q", [0, 0, 0], [1, 0, 0], [2, 0, 0])
+    with pytest.raises(ValueError, match="already has a surface"):
+        scene.add_quad("wall", [0, 0, 0], [1, 0, 0], [0, 1, 0])
