@@ -22,6 +22,8 @@ from rtsceres._core import (
     ExtractionResult,
     KinematicModel,
     LineConstellation,
+    OptimizeOptions,
+    OptimizeResult,
     PlaneFit,
     Rx,
     Ry,
@@ -32,6 +34,8 @@ from rtsceres._core import (
     available_pose_kernels,
     correct_normal_sign,
     dh_link,
+    edm_frame_from_camera,
+    edm_x_axis,
     euler_pose_to_matrix,
     euler_zyx_to_rotation,
     fit_circle_2d,
@@ -46,6 +50,8 @@ from rtsceres._core import (
     rigid_inverse,
     rotation_to_euler_zyx,
     set_pose_kernel,
+    so3_exp,
+    so3_log,
 )
 from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.axis_dynamics import AxisDynamics
@@ -57,7 +63,7 @@ from rtsceres.extraction import extract, extract_features
 from rtsceres.geocom import GeoComRTS, GeoComServer
 from rtsceres.instrument import AngleReading, ImagePoints, Measurement, face_of, other_face
 from rtsceres.instrument_body import InstrumentBody
-from rtsceres.instrument_errors import InstrumentErrors, format_instrument_errors, instrument_errors
+from rtsceres.surveying_errors import InstrumentErrors, format_instrument_errors, instrument_errors
 from rtsceres.measurement_covariance import position_covariances
 from rtsceres.measurement_timing import EDM_MODES, EDMMode, MeasurementTiming
 from rtsceres.model_rts import ModelRTS
@@ -68,7 +74,7 @@ from rtsceres.recording import Recording
 from rtsceres.rendering import RenderResult, SensorNoise, render
 from rtsceres.scanning import ScanResult, scan
 from rtsceres.scene import Scene, Target
-from rtsceres.simplify import simplify
+from rtsceres.spherical_model import simplify
 from rtsceres.surfaces import Surface
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
 from rtsceres.textures import Checkerboard, ImageTexture
@@ -109,6 +115,8 @@ __all__ = [
     "Measurement",
     "ModelRTS",
     "NoiseModel",
+    "OptimizeOptions",
+    "OptimizeResult",
     "PlaneFit",
     "RIGID_TOLERANCE",
     "Recording",
@@ -135,6 +143,8 @@ __all__ = [
     "dh_link",
     "dh_table_csv",
     "dh_table_markdown",
+    "edm_frame_from_camera",
+    "edm_x_axis",
     "euler_pose_to_matrix",
     "euler_zyx_to_rotation",
     "evaluation_grid",
@@ -174,6 +184,8 @@ __all__ = [
     "save_urdf",
     "set_pose_kernel",
     "simplify",
+    "so3_exp",
+    "so3_log",
     "to_json",
     "to_urdf",
     "transform_to_dh_rows",

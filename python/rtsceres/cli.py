@@ -288,7 +288,8 @@ def _show(args) -> int:
 # --------------------------------------------------------------------------- parser
 
 
-def _add_instrument(p, *, required: bool = False, preset: str = "plt300", noise: str = "none") -> None:
+def _add_instrument(p, *, required: bool = False, preset: str = "plt300", noise: str = "none"):
+    """The instrument options; returns the group of mutually exclusive instrument sources."""
     g = p.add_argument_group("instrument (virtual)")
     x = g.add_mutually_exclusive_group(required=required)
     x.add_argument("--preset", default=preset, choices=PRESETS,
@@ -302,6 +303,7 @@ def _add_instrument(p, *, required: bool = False, preset: str = "plt300", noise:
                    help=f"named noise: survey (a 1\" instrument, NoiseModel.survey) or none (default {noise})")
     g.add_argument("--noise-seed", type=int, default=0, help="seed of the noise generator")
     p.set_defaults(default_noise=noise)
+    return x
 
 
 def _add_common(p) -> None:
@@ -374,7 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="start model (.json)")
     p.add_argument("recording", help="recording file (.npz or .csv)")
     p.add_argument("--out", required=True, help="optimised model file (.json)")
-    p.add_argument("--method", choices=("A", "B"), default="B", help="which points enter the cost")
+    p.add_argument("--method", choices=rtsceres.evaluation.METHODS, default="B", help="which points enter the cost")
     p.add_argument("--rotations", choices=("manifold", "euler"), default="manifold")
     p.add_argument("--gauge", choices=("fixed", "free"), default="fixed")
     p.add_argument("--loss", choices=("none", "huber", "cauchy"), default="none")
@@ -418,7 +420,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="error heat map of a model against a virtual instrument")
     p.add_argument("model", help="model file (.json)")
     p.add_argument("--out", required=True, help="PNG file")
-    p.add_argument("--method", choices=("A", "B"), default="B")
+    p.add_argument("--method", choices=rtsceres.evaluation.METHODS, default="B")
     _add_instrument(p)
     _add_common(p)
     p.set_defaults(func=_plot)

@@ -17,7 +17,6 @@ range fall-off a receiver's gain control removes), 0 for a miss.
 from __future__ import annotations
 
 import dataclasses
-import struct
 from typing import Optional
 
 import numpy as np

@@ -54,7 +54,7 @@ The classic instrument errors (surveying terms)
 -----------------------------------------------
 Instead of axes and poses an instrument can be described by the errors a surveyor calibrates
 (constructor keywords, radians and metres; definitions, formulas and signs in
-`rtsceres.instrument_errors`): ``collimation`` c, ``tilt_axis`` i, ``vertical_index``,
+`rtsceres.surveying_errors`): ``collimation`` c, ``tilt_axis`` i, ``vertical_index``,
 ``vertical_axis_tilt`` (the compensator's residual) with ``vertical_axis_tilt_direction``,
 ``edm_constant``, ``eccentricity`` (of the line of sight), ``axis_offset`` (of the tilting axis),
 ``camera_offset`` and ``camera_rotation`` (relative to the telescope). Signs: readings = truth +
@@ -89,7 +89,7 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-from rtsceres._core import CameraIntrinsics, KinematicModel
+from rtsceres._core import CameraIntrinsics, KinematicModel, edm_frame_from_camera, so3_exp, so3_log
 from rtsceres._validation import (
     MAX_CONTROL_ANGLE,
     angles,
@@ -103,7 +103,7 @@ from rtsceres._validation import (
     vector,
 )
 from rtsceres.instrument import _InstrumentAPI, copy_camera, zoom_tool
-from rtsceres.instrument_errors import InstrumentErrors, errors_from_geometry
+from rtsceres.surveying_errors import InstrumentErrors, errors_from_geometry
 from rtsceres.noise import GaussianNoise
 from rtsceres.scene import Scene
 from rtsceres.virtual_kinematics import (
@@ -114,15 +114,12 @@ from rtsceres.virtual_kinematics import (
     dh_frames,
     dh_model,
     east_perpendicular,
-    edm_frame_from_camera,
     pose,
     project,
-    rotation_angle,
-    rotation_from_vector,
     telescope_frame,
     tool_pose,
 )
-from rtsceres.virtual_presets import PRESETS, SURVEY_ERRORS, default_camera, survey_zooms
+from rtsceres.virtual_presets import default_camera, preset_keywords, survey_zooms
 
 __all__ = ["VirtualRTS"]
 
@@ -140,7 +137,7 @@ class VirtualRTS(_InstrumentAPI):
     ----------
     The instrument is built in the order standing axis -> tilting axis -> instrument centre ->
     line of sight (EDM) -> camera. Each step is given either physically or by the classic
-    instrument errors (definitions and signs: `rtsceres.instrument_errors`); within one step the two
+    instrument errors (definitions and signs: `rtsceres.surveying_errors`); within one step the two
     spellings exclude each other (ValueError), across steps they combine (e.g. a physical
     `vertical_axis` with a `tilt_axis` error). Everything not given is ideal.
 
@@ -164,7 +161,7 @@ class VirtualRTS(_InstrumentAPI):
     cam_pose0:
         4x4 rigid pose of the camera frame at phi = theta = 0. Or ``camera_offset`` (3 values, m)
         and ``camera_rotation`` (rotation vector, 3 values, rad) relative to the telescope frame
-        [x_T, y_T, z | C] (module docstring of `rtsceres.instrument_errors`). Default: the
+        [x_T, y_T, z | C] (module docstring of `rtsceres.surveying_errors`). Default: the
         camera coaxial with the line of sight at the instrument centre (the identity for the
         ideal instrument).
     camera:
@@ -327,7 +324,7 @@ class VirtualRTS(_InstrumentAPI):
             raise ValueError("a CameraMount relative to the camera is only meaningful for the zoom levels 2 ..")
         else:
             raise ValueError(f"CameraMount.relative_to must be 'telescope' or 'camera', got {mount.relative_to!r}")
-        return frame @ pose(rotation_from_vector(rotation), offset)
+        return frame @ pose(so3_exp(rotation), offset)
 
     def _zoom_levels(self, zooms, cam0: np.ndarray, explicit: bool):
         try:
@@ -370,48 +367,12 @@ class VirtualRTS(_InstrumentAPI):
         `survey_zooms` (the paper's device has seven; zoom 1 is the preset's own camera), or a list
         as for the constructor; `dynamics`, `timing`, `clock` as for the constructor.
 
-        "ideal": both tools exactly spherical (eq. 90/91): axes z and x through the origin, tool
-            poses identity; camera 1280 x 960 px, f = 2600 px, c = (639.5, 479.5).
-        "plt300": shaped after the paper's HILTI PLT 300 (Sec. 4). Assumptions, since the paper
-            publishes no physical parameters:
-            - the EDM is exactly spherical (Table 4: simplified-model EDM error ~1e-17 m, i.e. the
-              device driver converts angles and distance with a spherical model, Sec. 5): ideal
-              axes through the origin, EDM pose identity;
-            - the camera origin sits 0.3 mm from the EDM origin along -x of the tool frames (along
-              the trunnion axis) and 0.3 mm along -y (-v, i.e. above the line of sight when the
-              telescope is horizontal), which in the last DH frame of `truth` is Table 2's camera
-              tool translation (-0.0003, 0, 0.0003) m;
-            - the camera is rotated by Ry(-0.4e-3) Rx(0.12e-3) relative to the EDM (principal ray
-              0.4 mrad towards -x and 0.12 mrad towards -y), chosen so that the simplified model's
-              camera error at ray length 1 m (the principal point, compared with
-              Rz(-phi) Rx(-theta) (0, 0, 1)) is constant and |(-0.7, -0.42, 0)| mm = 0.816 mm
-              (Table 4: 8.14e-4 m). It has no roll about x_EDM: the camera x projected onto the
-              plane normal to the EDM ray is exactly the spherical model's x, so the simplified
-              model's method-B EDM error is round-off, as in Table 4 (3.8e-17 m);
-            - intrinsics 1280 x 960 px, fu = fv = 2600 px, no skew, c = (639.5, 479.5).
-        "survey": a 1" total station with the classic errors at typical magnitudes (`SURVEY_ERRORS`,
-            in the units of a calibration certificate): collimation 12", tilting-axis error -21",
-            vertical index 17", a residual standing-axis tilt of 1.5" towards azimuth 63 deg, EDM
-            constant +2.4 mm, line-of-sight eccentricity (0.3, -0.2) mm, tilting-axis offset 0.1 mm, a
-            coaxial camera 0.3 mm right and 0.3 mm above the line of sight, rotated by
-            (25", -80", 40") (rotation vector). With ``zooms=7`` the seven zoom levels of
-            `survey_zooms` (f = 2600 px to 78000 px, each with its own principal point and camera
-            mount). Noise: e.g. ``noise="survey"`` (`NoiseModel.survey`).
+        The presets are described in `rtsceres.virtual_presets`.
         """
         if zooms is not None and not isinstance(zooms, (list, tuple)):
             zooms = survey_zooms(zooms)
-        timed = dict(dynamics=dynamics, timing=timing, clock=clock)
-        if name == "ideal":
-            drv = cls(name="ideal", noise=noise, scene=scene, zooms=zooms, **timed)
-        elif name == "plt300":
-            R = rotation_from_vector([0.0, -0.4e-3, 0.0]) @ rotation_from_vector([0.12e-3, 0.0, 0.0])
-            drv = cls(cam_pose0=pose(R, [-0.3e-3, -0.3e-3, 0.0]), name="plt300", noise=noise, scene=scene,
-                      zooms=zooms, **timed)
-        elif name == "survey":
-            drv = cls(**SURVEY_ERRORS, name="survey", noise=noise, scene=scene, zooms=zooms, **timed)
-        else:
-            raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")
-        return drv
+        return cls(**preset_keywords(name), name=name, noise=noise, scene=scene, zooms=zooms,
+                   dynamics=dynamics, timing=timing, clock=clock)
 
     @classmethod
     def random(
@@ -479,7 +440,7 @@ class VirtualRTS(_InstrumentAPI):
         pv = pv - (pv @ a) * a  # the axis point nearest the origin
         # trunnion axis: East made perpendicular to a, turned about a by the index, then tilted
         e = np.array([1.0, 0.0, 0.0]) - a[0] * a
-        e = rotation_from_vector(a * rng.uniform(-max_index, max_index)) @ (e / np.linalg.norm(e))
+        e = so3_exp(a * rng.uniform(-max_index, max_index)) @ (e / np.linalg.norm(e))
         c = rng.uniform(-max_nonperpendicularity, max_nonperpendicularity)
         t = math.cos(c) * e + math.sin(c) * a
         # trunnion point = foot of the common normal: pv + h a + ecc n with n perpendicular to a, t
@@ -490,7 +451,7 @@ class VirtualRTS(_InstrumentAPI):
         pt = pv + h_ecc[0] * a + h_ecc[1] * n
 
         def tool():
-            R = rotation_from_vector(direction() * max_tool_rotation * rng.uniform() ** (1.0 / 3.0))
+            R = so3_exp(direction() * max_tool_rotation * rng.uniform() ** (1.0 / 3.0))
             return pose(R, pt + ball(max_offset))
 
         edm, cam = tool(), tool()
@@ -554,7 +515,7 @@ class VirtualRTS(_InstrumentAPI):
 
     @property
     def telescope_pose0(self) -> np.ndarray:
-        """The telescope frame [x_T, y_T, z | C] at phi = theta = 0 (`rtsceres.instrument_errors`)."""
+        """The telescope frame [x_T, y_T, z | C] at phi = theta = 0 (`rtsceres.surveying_errors`)."""
         return self._telescope.copy()
 
     @property
@@ -602,7 +563,7 @@ class VirtualRTS(_InstrumentAPI):
         """The classic instrument errors of this instrument (collimation, tilt_axis,
         vertical_index, vertical_axis_tilt, vertical_axis_tilt_direction, edm_constant,
         eccentricity, axis_offset, camera_offset, camera_rotation, ...; radians and metres),
-        computed from its physical description with the definitions of `rtsceres.instrument_errors`.
+        computed from its physical description with the definitions of `rtsceres.surveying_errors`.
         For an instrument built from these keywords they are the configured values (to round-off)."""
         return errors_from_geometry(self._a, self._pv, self._t, self._pt, self._pose0["edm"], self._pose0["cam"])
 
@@ -708,7 +669,7 @@ class VirtualRTS(_InstrumentAPI):
             T = self._pose0[k]
             tools.append(
                 f"{k}_offset={g(float(np.linalg.norm(T[:3, 3] - self._pt)))} m, "
-                f"{k}_rotation={g(rotation_angle(T[:3, :3]))} rad"
+                f"{k}_rotation={g(float(np.linalg.norm(so3_log(T[:3, :3]))))} rad"
             )
         c = self._cameras[0]
         zooms = f", zoom levels={len(self._cameras)} (current {self._zoom})" if len(self._cameras) > 1 else ""

@@ -16,7 +16,7 @@ from rtsceres.geocom import GeoComServer
 geocompy = pytest.importorskip("geocompy")
 from geocompy.communication import open_socket  # noqa: E402
 from geocompy.geo import GeoCom  # noqa: E402
-from geocompy.geo.gcdata import ATRLock, Controller, Measurement  # noqa: E402
+from geocompy.geo.gcdata import ATRLock, Controller, EDMModeV2, Measurement  # noqa: E402
 from geocompy.geo.gctypes import GeoComCode  # noqa: E402
 
 V, A = 2.0, 3.0  # rad/s, rad/s^2
@@ -24,6 +24,10 @@ STANDARD = rtsceres.EDM_MODES["standard"].duration
 TRACKING = rtsceres.EDM_MODES["tracking"].duration
 # 15 decimals on the wire and a few operations on angles of a few radians.
 EXACT = 1e-12
+# Through the model's aiming (Newton to 1e-12 rad) inside the lock-on loop.
+AIMED = 1e-9
+# Times in floating point may round to just below a whole number of ticks.
+TIME_EPS = 1e-9
 
 
 def serve(sim):
@@ -69,6 +73,12 @@ def test_velocity_control_moves_the_axes_as_time_passes():
         first = float(tps.tmc.get_simple_measurement().params[0])
         second = float(tps.tmc.get_simple_measurement().params[0])
         assert second - first == pytest.approx(0.1 * TRACKING, abs=EXACT)
+        # the EDM mode sets a single measurement's time: fast 0.8 s
+        tps.tmc.do_measurement(Measurement.STOP)
+        assert tps.tmc.set_edm_mode_v2(EDMModeV2.SINGLE_FAST).error == GeoComCode.OK
+        before = angles(tps)[0]
+        tps.tmc.do_measurement()
+        assert angles(tps)[0] - before == pytest.approx(0.1 * rtsceres.EDM_MODES["fast"].duration, abs=EXACT)
         # outside -pi .. pi rad/s (geocompy clamps, so ask on a raw socket)
         with socket.create_connection(("127.0.0.1", server.port), timeout=5) as raw:
             raw.sendall(b"%R1Q,6004:4.0,0.0\r\n")
@@ -104,9 +114,9 @@ def test_lock_follows_a_moving_prism_until_it_outruns_the_axes():
         tps.tmc.do_measurement()  # 2.4 s pass; the axes follow the prism
         hz, v = angles(tps)
         # the loop reports the axes at its last tick, k / 20 s after the lock-in
-        ticks = math.floor((served._motion.time.now - t_lock) * 20 + 1e-9)
-        assert hz == pytest.approx(0.05 * (t_lock + ticks / 20), abs=1e-9)
-        assert v == pytest.approx(math.pi / 2, abs=1e-9)
+        ticks = math.floor((served._motion.time.now - t_lock) * 20 + TIME_EPS)
+        assert hz == pytest.approx(0.05 * (t_lock + ticks / 20), abs=AIMED)
+        assert v == pytest.approx(math.pi / 2, abs=AIMED)
         assert tps.mot.get_lockon_status().params == ATRLock.LOCK
         tps.tmc.do_measurement()
         tps.tmc.do_measurement()  # at 6 s the prism speeds up to 10 rad/s: out of view, predicted, lost
