@@ -135,7 +135,9 @@ void bind_optimize_result(py::module_& m) {
 void bind_optimize_points(py::module_& m) {
   m.def(
       "optimize_points",
-      [](const KinematicModel& model, py::object phi, py::object theta, py::object tool, py::object local,
+      // `model` by value: copied with the GIL held, as the solve runs without it while other Python
+      // threads may reassign the same model's tools (see bind_model.cpp).
+      [](KinematicModel model, py::object phi, py::object theta, py::object tool, py::object local,
          py::object measured, py::object weights, std::optional<OptimizeOptions> options, const py::kwargs& fields) {
         if (model.dof() != 2)
           throw py::value_error("optimize_points takes (phi, theta) and needs a 2-joint model; this model has " +
