@@ -14,6 +14,7 @@ set(RTSCERES_GTESTS
   test_aiming
   test_optimize
   test_sensor_model
+  test_ray_caster
 )
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)
