@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
+__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'EdmError', 'EncoderError', 'EncoderHarmonic', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MAX_SENSOR_ERROR_SLOPE', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'UNDISTORT_TOLERANCE', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
 class DHJoint:
     """
     A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
@@ -47,13 +47,27 @@ class CameraIntrinsics:
     """
     Pinhole intrinsics K = [[fu, skew, cu], [0, fv, cv], [0, 0, 1]] (eq. 63), pixels; pixel centres at integer coordinates; width, height 0 when unknown.
     """
-    def __init__(self, fu: typing.SupportsFloat | typing.SupportsIndex, fv: typing.SupportsFloat | typing.SupportsIndex, cu: typing.SupportsFloat | typing.SupportsIndex, cv: typing.SupportsFloat | typing.SupportsIndex, skew: typing.SupportsFloat | typing.SupportsIndex = 0.0, width: typing.SupportsInt | typing.SupportsIndex = 0, height: typing.SupportsInt | typing.SupportsIndex = 0) -> None:
-        ...
+    def __init__(self, fu: typing.SupportsFloat | typing.SupportsIndex, fv: typing.SupportsFloat | typing.SupportsIndex, cu: typing.SupportsFloat | typing.SupportsIndex, cv: typing.SupportsFloat | typing.SupportsIndex, skew: typing.SupportsFloat | typing.SupportsIndex = 0.0, width: typing.SupportsInt | typing.SupportsIndex = 0, height: typing.SupportsInt | typing.SupportsIndex = 0, distortion: typing.Any = None) -> None:
+        """
+        distortion: (k1, k2, p1, p2, k3) in OpenCV's order (radial k1, k2, k3; tangential p1, p2), default all zero (the pinhole).
+        """
     def __repr__(self) -> str:
         ...
+    def distort(self, x: typing.SupportsFloat | typing.SupportsIndex, y: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Distorted normalised coordinates (x_d, y_d) of ideal ones (x, y) = (X / Z, Y / Z).
+        """
+    def pixel(self, point: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Pixel (u, v) of a camera-frame point with z > 0: K [distort(x / z, y / z), 1].
+        """
     def ray(self, u: typing.SupportsFloat | typing.SupportsIndex, v: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
         """
         Unit view-ray direction of pixel (u, v) in the camera frame (eq. 96).
+        """
+    def undistort(self, x_d: typing.SupportsFloat | typing.SupportsIndex, y_d: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Ideal normalised coordinates (x, y) with distort(x, y) = (x_d, y_d), by damped Newton: |distort(x, y) - (x_d, y_d)| <= UNDISTORT_TOLERANCE on the one-to-one part of the lens's map; ValueError beyond it.
         """
     @property
     def K(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -71,6 +85,14 @@ class CameraIntrinsics:
         ...
     @cv.setter
     def cv(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def distortion(self) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        Lens distortion (k1, k2, p1, p2, k3), OpenCV's order (a copy; assign all five to change it): x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2), y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y on normalised coordinates.
+        """
+    @distortion.setter
+    def distortion(self, arg1: typing.Any) -> None:
         ...
     @property
     def fu(self) -> float:
@@ -105,6 +127,128 @@ class CameraIntrinsics:
     @width.setter
     def width(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
+class EncoderHarmonic:
+    """
+    One harmonic of an encoder error: cos_coefficient cos(h psi) + sin_coefficient sin(h psi) (rad), h = harmonic >= 1.
+    """
+    @staticmethod
+    def from_amplitude_phase(harmonic: typing.SupportsInt | typing.SupportsIndex, amplitude: typing.SupportsFloat | typing.SupportsIndex, phase: typing.SupportsFloat | typing.SupportsIndex) -> EncoderHarmonic:
+        """
+        The harmonic amplitude sin(h psi + phase) (rad, rad).
+        """
+    def __init__(self, harmonic: typing.SupportsInt | typing.SupportsIndex, cos_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.0, sin_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    @property
+    def amplitude(self) -> float:
+        ...
+    @property
+    def cos_coefficient(self) -> float:
+        ...
+    @cos_coefficient.setter
+    def cos_coefficient(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def harmonic(self) -> int:
+        ...
+    @harmonic.setter
+    def harmonic(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def phase(self) -> float:
+        """
+        p of amplitude sin(h psi + p) (rad).
+        """
+    @property
+    def sin_coefficient(self) -> float:
+        ...
+    @sin_coefficient.setter
+    def sin_coefficient(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+class EncoderError:
+    """
+    The reading error of an angle encoder as a function of the true control angle psi: reading = psi + e(psi), e(psi) = sum_h c_h cos(h psi) + s_h sin(h psi) (rad).
+    """
+    def __init__(self, harmonics: collections.abc.Sequence[EncoderHarmonic] = []) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def error(self, psi: typing.Any) -> typing.Any:
+        """
+        e(psi) (rad) at true angles psi (rad).
+        """
+    def reading(self, psi: typing.Any) -> typing.Any:
+        """
+        The readings psi + e(psi) of true angles.
+        """
+    def true_angle(self, reading: typing.Any) -> typing.Any:
+        """
+        The true angles of readings (Newton; exact to round-off).
+        """
+    @property
+    def harmonics(self) -> list[EncoderHarmonic]:
+        """
+        The harmonics (a copy: assign a whole list to change them).
+        """
+    @harmonics.setter
+    def harmonics(self, arg1: collections.abc.Sequence[EncoderHarmonic]) -> None:
+        ...
+    @property
+    def is_zero(self) -> bool:
+        ...
+class EdmError:
+    """
+    The error of an EDM distance reading as a function of the true distance d (m): reading = d + e(d), e(d) = scale_ppm 1e-6 d + cyclic_cos cos(2 pi d / w) + cyclic_sin sin(2 pi d / w), w = cyclic_wavelength.
+    """
+    @staticmethod
+    def from_amplitude_phase(scale_ppm: typing.SupportsFloat | typing.SupportsIndex, amplitude: typing.SupportsFloat | typing.SupportsIndex, wavelength: typing.SupportsFloat | typing.SupportsIndex, phase: typing.SupportsFloat | typing.SupportsIndex) -> EdmError:
+        """
+        The EDM error scale_ppm 1e-6 d + amplitude sin(2 pi d / wavelength + phase) (m).
+        """
+    def __init__(self, scale_ppm: typing.SupportsFloat | typing.SupportsIndex = 0.0, cyclic_wavelength: typing.SupportsFloat | typing.SupportsIndex = 0.0, cyclic_cos: typing.SupportsFloat | typing.SupportsIndex = 0.0, cyclic_sin: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def error(self, d: typing.Any) -> typing.Any:
+        """
+        e(d) (m) at true distances d (m).
+        """
+    def reading(self, d: typing.Any) -> typing.Any:
+        """
+        The readings d + e(d) of true distances.
+        """
+    def true_distance(self, reading: typing.Any) -> typing.Any:
+        """
+        The true distances of readings (Newton; exact to round-off).
+        """
+    @property
+    def cyclic_cos(self) -> float:
+        ...
+    @cyclic_cos.setter
+    def cyclic_cos(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def cyclic_sin(self) -> float:
+        ...
+    @cyclic_sin.setter
+    def cyclic_sin(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def cyclic_wavelength(self) -> float:
+        ...
+    @cyclic_wavelength.setter
+    def cyclic_wavelength(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def is_zero(self) -> bool:
+        ...
+    @property
+    def scale_ppm(self) -> float:
+        ...
+    @scale_ppm.setter
+    def scale_ppm(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
 class KinematicModel:
     """
     Base (6 DOF) + revolute DH joints + named tools (6 DOF each) + camera intrinsics: M_BT(phi, theta) = M_B M_12(phi) M_23(theta) M_T (eq. 9-10).
@@ -118,8 +262,10 @@ class KinematicModel:
         ...
     def __deepcopy__(self, memo: dict) -> KinematicModel:
         ...
-    def __init__(self, base: typing.Any, joints: collections.abc.Sequence[DHJoint], tools: dict, cameras: collections.abc.Mapping[str, CameraIntrinsics] = {}) -> None:
-        ...
+    def __init__(self, base: typing.Any, joints: collections.abc.Sequence[DHJoint], tools: dict, cameras: collections.abc.Mapping[str, CameraIntrinsics] = {}, encoders: collections.abc.Sequence[EncoderError] = [], edm: EdmError = ...) -> None:
+        """
+        encoders: the reading errors of the angle encoders, none or one per joint; edm: the error of EDM distance readings (rtsceres.EncoderError, rtsceres.EdmError; reading = true + error(true)).
+        """
     def __repr__(self) -> str:
         ...
     def aim(self, target: typing.Any, tool: str = 'edm', face: typing.SupportsInt | typing.SupportsIndex = 1, critical_zenith: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> typing.Any:
@@ -131,7 +277,9 @@ class KinematicModel:
         (the critical region of Sec. 5, where phi is ill-conditioned) raise ValueError.
         
         Returns AimResult(phi, theta, distance): floats for one target, arrays of shape (...) otherwise;
-        ``edm_point(phi, theta, distance, tool)`` reproduces the target to round-off.
+        ``edm_point(phi, theta, distance, tool)`` reproduces the target to round-off. With encoder and
+        EDM errors in the model, phi, theta and distance are the readings the instrument shows when it
+        points there (reading = true + error(true)); the ranges below are those of the true angles.
         
         Face convention (docs/design.md, "Conventions"): face II of (phi, theta) is
         (phi + pi, 2 pi - theta) mod 2 pi (Hz + 200 gon, V_II = 400 gon - V_I; the paper's phi - pi,
@@ -156,19 +304,25 @@ class KinematicModel:
         Control angles that bring target(s) onto pixel (u, v) of camera ``tool``.
         
         target: (3,) or (..., 3) reference-frame points (m); u, v: pixels, broadcast with the targets'
-        leading shape; each defaults to the principal point (cu, cv). The view ray is K^-1 [u v 1]
-        (eq. 96); otherwise as ``aim`` (same faces, ranges, options and errors). Returns
-        AimResult(phi, theta, distance) with ``backproject(phi, theta, u, v, distance, tool)`` == target.
+        leading shape; each defaults to the principal point (cu, cv). The view ray is that of
+        ``CameraIntrinsics.ray`` (K^-1 [u v 1], eq. 96, with the lens distortion removed); otherwise as
+        ``aim`` (same faces, ranges, options and errors; phi, theta are control readings, distance is
+        the geometric ray length). Returns AimResult(phi, theta, distance) with
+        ``backproject(phi, theta, u, v, distance, tool)`` == target.
         """
     def backproject(self, phi: typing.Any, theta: typing.Any, u: typing.Any, v: typing.Any, d: typing.Any, tool: str = 'cam') -> numpy.typing.NDArray[numpy.float64]:
         """
-        F_CAM (eq. 12, 96): the point at ray length d (m) from the camera centre on the view ray of pixel (u, v), shape (..., 3).
+        F_CAM (eq. 12, 96): the point at ray length d (m) from the camera centre on the view ray of pixel (u, v) (lens distortion removed), shape (..., 3).
+        """
+    def control_readings(self, phi: typing.Any, theta: typing.Any) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
+        """
+        The control readings psi + e(psi) of true control angles (the inverse of true_controls).
         """
     def copy(self) -> KinematicModel:
         ...
     def edm_point(self, phi: typing.Any, theta: typing.Any, d: typing.Any, tool: str = 'edm') -> numpy.typing.NDArray[numpy.float64]:
         """
-        F_EDM (eq. 11, 74): the point at distance d (m) on the EDM ray, shape (..., 3).
+        F_EDM (eq. 11, 74): the point at distance reading d (m) on the EDM ray, shape (..., 3); the model's EDM error is removed from d and its encoder errors from (phi, theta) first.
         """
     def flange_pose(self, phi: typing.Any, theta: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
         """
@@ -185,7 +339,8 @@ class KinematicModel:
         
         phi, theta and points (..., 3) broadcast together. Returns Projection(u, v, distance, depth,
         in_front, visible), arrays of the broadcast shape (Python scalars for one point):
-        - u, v: pixel coordinates K (l / l_z) of the point l in the camera frame; NaN exactly where
+        - u, v: pixel coordinates K [distort(l_x / l_z, l_y / l_z), 1] of the point l in the camera
+          frame (OpenCV's projection; phi, theta are control readings); NaN exactly where
           in_front is False (behind the camera or in its centre plane), never projected through the
           camera centre;
         - distance: |l|, the ray length from the camera centre, so that
@@ -206,6 +361,10 @@ class KinematicModel:
     def tool_pose(self, tool: str, phi: typing.Any, theta: typing.Any, out: typing.Any = None) -> numpy.typing.NDArray[numpy.float64]:
         """
         Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together; `out` (optional) is a float64 array of that shape to write them to.
+        """
+    def true_controls(self, phi: typing.Any, theta: typing.Any) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
+        """
+        The true control angles (psi_phi, psi_theta) of control readings (phi, theta): reading = psi + e(psi) inverted per encoder; the readings themselves without encoder errors.
         """
     @property
     def base(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -228,6 +387,22 @@ class KinematicModel:
         """
         Number of joints.
         """
+    @property
+    def edm(self) -> EdmError:
+        """
+        The error of EDM distance readings (a copy).
+        """
+    @edm.setter
+    def edm(self, arg1: EdmError) -> None:
+        ...
+    @property
+    def encoders(self) -> list[EncoderError]:
+        """
+        Encoder reading errors, none or one per joint (a copy: assign a whole list).
+        """
+    @encoders.setter
+    def encoders(self, arg1: collections.abc.Sequence[EncoderError]) -> None:
+        ...
     @property
     def joints(self) -> list[DHJoint]:
         """
@@ -887,6 +1062,8 @@ COLLINEAR_TOLERANCE: float = 1e-09
 LINE_ANGLE_TOLERANCE: float = 1e-09
 LINE_DISTANCE_TOLERANCE: float = 1e-09
 MAX_CIRCLE_RESIDUAL_RATIO: float = 0.05
+MAX_SENSOR_ERROR_SLOPE: float = 0.5
 MIN_EDM_REFERENCE_SINE: float = 1e-06
 RANK_TOLERANCE: float = 1e-10
 RIGID_TOLERANCE: float = 1e-09
+UNDISTORT_TOLERANCE: float = 1e-14
