@@ -1,0 +1,124 @@
+"""Ray casting, rendering and scanning speed: rays/s of the Embree caster, images and scan points/s.
+
+Run: .venv/bin/python benchmarks/bench_render.py [--repeats 5] [--grid 400]
+
+Scene: a checkerboard 8 m in front of the plt300 preset's camera (1280 x 960 px) and a terrain of
+2 x grid^2 triangles (default 320,000) around the instrument, so that the BVH is not trivial.
+Reported, median wall time over repeats:
+- ``RayScene.cast`` alone on the 1,228,800 view rays of one image (coherent) and on as many rays
+  in random directions (incoherent), on 1 thread and on every core: rays/s per core (the goal:
+  >= 5 M rays/s per core);
+- in the same run, a numpy ray-plane intersection of the same view rays with the board's plane
+  only (one plane, no BVH, no hit ids): the floor a vectorised numpy caster could not go below;
+- ``render`` end to end at 1 sample (backproject of every pixel, casting, texture lookup): the
+  goal is < 0.25 s for the image, and its parts;
+- ``scan`` end to end of a 1000 x 1000 grid of pointings (the goal: >= 1 M scan points/s).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import rtsceres  # noqa: E402
+
+
+def median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def terrain(n, half=200.0):
+    """A rolling ground surface of 2 n^2 triangles, 1.6 m below the instrument's axes."""
+    g = np.linspace(-half, half, n + 1)
+    x, y = np.meshgrid(g, g)
+    z = -1.6 + 0.8 * np.sin(x / 17.0) * np.cos(y / 23.0)
+    vertices = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=-1)
+    i = np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]
+    a, b, c, d = i.ravel(), i.ravel() + 1, i.ravel() + n + 2, i.ravel() + n + 1
+    return vertices, np.concatenate([np.stack([a, b, c], -1), np.stack([a, c, d], -1)])
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--grid", type=int, default=400, help="terrain cells per side")
+    args = parser.parse_args()
+    cores = os.cpu_count() or 1
+    print(f"machine: {platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}, "
+          f"numpy {np.__version__}; medians of {args.repeats} repeats")
+
+    model = rtsceres.VirtualRTS.preset("plt300").truth
+    cam = model.cameras["cam"]
+    w, h = cam.width, cam.height
+    scene = rtsceres.Scene()
+    origin, u_edge, v_edge = np.array([-1.1, 8.0, 2.7]), np.array([2.25, 0, 0]), np.array([0, 0, -1.75])
+    scene.add_quad("board", origin, u_edge, v_edge, texture=rtsceres.Checkerboard(9, 7))
+    vertices, triangles = terrain(args.grid)
+    scene.add_mesh("terrain", vertices, triangles)
+    t0 = time.perf_counter()
+    rays = scene.ray_scene()
+    print(f"scene: {rays.triangle_count:,} triangles, BVH built in {time.perf_counter() - t0:.3f} s")
+
+    aim = model.aim_pixel((0.0, 8.0, 1.8), u=640.0, v=300.0)   # board and terrain in view
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    centre = model.backproject(aim.phi, aim.theta, 0.0, 0.0, 0.0)
+    directions = (model.backproject(aim.phi, aim.theta, u, v, 1.0) - centre).reshape(-1, 3)
+    origins = np.broadcast_to(centre, directions.shape).copy()
+    n = len(directions)
+    rng = np.random.default_rng(0)
+    random_dirs = rng.normal(size=(n, 3))
+
+    print(f"\nRayScene.cast, {n:,} rays (a {w} x {h} image):")
+    for label, dirs in (("view rays (coherent)", directions), ("random directions", random_dirs)):
+        for threads in sorted({1, cores}):
+            t = median_time(lambda: rays.cast(origins, dirs, threads), args.repeats)
+            print(f"  {label:22s} {threads} thread(s): {t:.3f} s  {n / t / 1e6:6.1f} M rays/s  "
+                  f"{n / t / threads / 1e6:6.1f} M rays/s per core")
+    normal = np.cross(u_edge, v_edge)
+
+    def numpy_plane():
+        d = directions / np.linalg.norm(directions, axis=-1, keepdims=True)
+        return ((origin - origins) @ normal) / (d @ normal)
+
+    t_np = median_time(numpy_plane, args.repeats)
+    t_c1 = median_time(lambda: rays.cast(origins, directions, 1), args.repeats)
+    print(f"  numpy ray-plane (one plane only) 1 thread: {t_np:.3f} s  {n / t_np / 1e6:6.1f} M rays/s; "
+          f"Embree + refinement against {rays.triangle_count:,} triangles is {t_np / t_c1:.2f}x its speed")
+
+    print(f"\nrender {w} x {h}, 1 sample:")
+    t_bp = median_time(lambda: model.backproject(aim.phi, aim.theta, u, v, 1.0), args.repeats)
+    for threads in sorted({1, cores}):
+        t = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, threads=threads), args.repeats)
+        print(f"  {threads} thread(s): {t:.3f} s  ({n / t / 1e6:.1f} M pixels/s)")
+    print(f"  of which backproject of every pixel: {t_bp:.3f} s")
+    t4 = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, samples=4), max(1, args.repeats // 2))
+    print(f"  4 samples, every core: {t4:.3f} s")
+
+    m = 1000
+    centre_dir = model.aim((0.0, 30.0, -1.6))
+    phi = centre_dir.phi + np.linspace(-0.6, 0.6, m)[:, None]
+    theta = centre_dir.theta + np.linspace(-0.3, 0.3, m)
+    print(f"\nscan {m} x {m} pointings of the terrain:")
+    for threads in sorted({1, cores}):
+        t = median_time(lambda: rtsceres.scan(model, phi, theta, scene, threads=threads), max(1, args.repeats // 2))
+        print(f"  {threads} thread(s): {t:.3f} s  {m * m / t / 1e6:.2f} M points/s")
+    t_edm = median_time(lambda: model.edm_point(phi, theta, 1.0), max(1, args.repeats // 2))
+    print(f"  of which one edm_point call on the grid: {t_edm:.3f} s (scan makes three)")
+
+
+if __name__ == "__main__":
+    main()
