@@ -394,6 +394,26 @@ class _InstrumentAPI:
             uv = uv + self._rng.normal(0.0, nm.pixel, size=uv.shape)
         return ImagePoints(tuple(n for n, ok in zip(names, visible) if ok), uv, distance, exposure)
 
+    def image(self, phi=None, theta=None, *, samples: int = 4, exposure: float = 1.0, background: float = 0.0,
+              sensor_noise=None):
+        """The camera's picture of the scene's surfaces at (phi, theta) (default: the current
+        pointing), rendered through the instrument's own kinematics (`rtsceres.render`, the
+        current zoom level's camera): a `RenderResult`. With noise the pointing is perturbed (one
+        error pair, as `image_points`); `sensor_noise` (`SensorNoise`) adds shot and read noise.
+        With timing, the image is the camera's next frame."""
+        from rtsceres.rendering import render
+
+        if (phi is None) != (theta is None):
+            raise ValueError("pass both phi and theta, or neither for the current pointing")
+        self._time.next_frame()
+        if phi is None:
+            phi, theta = self.pointing
+        phi, theta = scalar_angle(phi, "phi"), scalar_angle(theta, "theta")
+        phi_n, theta_n = self._pointing_noise(np.float64(phi), np.float64(theta))
+        model, tool = self._rendering_camera()
+        return render(model, float(phi_n), float(theta_n), self._scene, tool=tool, samples=samples,
+                      exposure=exposure, background=background, noise=sensor_noise)
+
     # -- copies --------------------------------------------------------------------------------
 
     def with_noise(self, noise):

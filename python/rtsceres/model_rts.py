@@ -61,6 +61,10 @@ class ModelRTS(_InstrumentAPI):
         """The kinematic model (a copy)."""
         return self._model.copy()
 
+    def _rendering_camera(self):
+        """(model, camera tool) that `image` renders with."""
+        return self._model, self._cam
+
     @property
     def edm_tool(self) -> str:
         """The name of the model's tool that `measure_edm` and `aim` use."""

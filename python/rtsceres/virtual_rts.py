@@ -555,6 +555,10 @@ class VirtualRTS(_InstrumentAPI):
         """The intrinsics of zoom `level` (a copy)."""
         return copy_camera(self._cameras[self._check_zoom(level) - 1])
 
+    def _rendering_camera(self):
+        """(model, camera tool) that `image` renders with: the truth, the current zoom's camera."""
+        return self.truth, self._camera_tool(self._zoom)
+
     def _camera_tool(self, level: int) -> str:
         return "cam" if level == 1 else zoom_tool(level)
 

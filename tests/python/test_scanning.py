@@ -100,3 +100,37 @@ def test_bad_input_says_what_is_wrong(model):
         rtsceres.Scene().add_quad("q", [0, 0, 0], [1, 0, 0], [2, 0, 0])
     with pytest.raises(ValueError, match="already has a surface"):
         scene.add_quad("wall", [0, 0, 0], [1, 0, 0], [0, 1, 0])
+
+
+def test_a_mesh_file_written_by_trimesh_is_scanned_on_its_faces(model, tmp_path):
+    # a 4 m box 20 m north, written as STL by trimesh, read back through Scene.add_mesh_file
+    box = trimesh.creation.box(extents=(4.0, 4.0, 4.0))
+    box.apply_translation((0.0, 20.0, 0.5))
+    path = tmp_path / "box.stl"
+    box.export(path)
+    scene = rtsceres.Scene()
+    scene.add_mesh_file("box", path, reflectivity=0.3)
+    rng = np.random.default_rng(8)
+    targets = np.stack([rng.uniform(-1.9, 1.9, 300), np.full(300, 18.0), rng.uniform(-1.4, 2.4, 300)], axis=-1)
+    aim = model.aim(targets)
+    result = rtsceres.scan(model, aim.phi, aim.theta, scene)
+    assert np.all(result.hit == 0)
+    np.testing.assert_allclose(result.points[:, 1], 18.0, rtol=0, atol=EXACT)   # the face y = 18 m
+    np.testing.assert_allclose(result.points, targets, rtol=0, atol=EXACT)
+    with pytest.raises(FileNotFoundError):
+        scene.add_mesh_file("none", tmp_path / "missing.obj")
+
+
+def test_casts_from_several_threads_at_once_agree(model):
+    from concurrent.futures import ThreadPoolExecutor
+
+    scene, _, _ = wall_scene()
+    centre = model.aim(WALL_CENTRE)
+    phi = centre.phi + np.linspace(-0.1, 0.1, 200)[:, None]
+    theta = centre.theta + np.linspace(-0.05, 0.05, 100)
+    reference = rtsceres.scan(model, phi, theta, scene)
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(lambda _: rtsceres.scan(model, phi, theta, scene, threads=1), range(8)))
+    for r in results:
+        np.testing.assert_array_equal(r.distance, reference.distance)
+        np.testing.assert_array_equal(r.hit, reference.hit)
