@@ -1,6 +1,8 @@
 """Shared tolerances and helpers of the Python tests (``from conftest import EXACT, perturb``). Each tolerance is justified here once;
 a test file that needs a different bound defines its own, with its own justification."""
 
+import os
+
 import numpy as np
 
 import rtsceres
@@ -49,3 +51,12 @@ def perturb(model, rng, *, length, angle, joints=True):
                                    tools={k: T @ small_pose() for k, T in model.tools.items()},
                                    cameras=model.cameras)
 
+
+
+def child_env(**extra):
+    """The environment for a child interpreter that must import the same rtsceres as this test
+    process: the source tree in development (PYTHONPATH=python), the installed package in CI.
+    The source tree alone is not enough: the compiled extension lives in the installed package."""
+    package_parent = os.path.dirname(os.path.dirname(os.path.abspath(rtsceres.__file__)))
+    path = os.pathsep.join(p for p in (package_parent, os.environ.get("PYTHONPATH")) if p)
+    return dict(os.environ, PYTHONPATH=path, **extra)

@@ -3,7 +3,6 @@ its completed positions and --resume finishes it."""
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -15,9 +14,10 @@ import pytest
 import rtsceres
 from rtsceres.geocom.recorder import completed_positions
 
+from conftest import child_env
+
 pytest.importorskip("geocompy")
 
-PYTHONPATH = os.path.join(os.path.dirname(__file__), "..", "..", "python")
 # Points at the reported controls: 15 decimals on the wire, DH model against physical kinematics.
 POINT_TOLERANCE = 1e-12
 N_PER_JOINT = 150  # 300 positions: long enough (~2 s) to be killed in the middle
@@ -25,7 +25,7 @@ DEADLINE = 30.0  # s: every wait below is bounded
 
 
 def _run(*args, **kwargs):
-    env = dict(os.environ, PYTHONPATH=PYTHONPATH)
+    env = child_env()
     return subprocess.Popen([sys.executable, "-m", "rtsceres", *args], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kwargs)
 

@@ -22,7 +22,8 @@ import pytest
 import rtsceres
 from rtsceres import atomic_files
 
-ROOT = Path(__file__).resolve().parents[2]
+from conftest import child_env
+
 # A limit far below the size of any file written in these tests, far above what Python's start needs.
 FILE_SIZE_LIMIT = 2048
 CHILD_TIMEOUT_S = 120
@@ -40,7 +41,7 @@ def _run_cli_limited(args, cwd, kill: bool):
     child dies at that byte (SIGXFSZ's default action) instead of getting EFBIG."""
     prologue = "import signal; signal.signal(signal.SIGXFSZ, signal.SIG_DFL); " if kill else ""
     code = prologue + "import sys; from rtsceres.cli import main; sys.exit(main(sys.argv[1:]))"
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "python"), PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
+    env = child_env(PYTHONDONTWRITEBYTECODE="1", MPLBACKEND="Agg")
     return subprocess.run([sys.executable, "-c", code, *args], cwd=cwd, env=env, capture_output=True, text=True,
                           timeout=CHILD_TIMEOUT_S, preexec_fn=_limited(kill))
 

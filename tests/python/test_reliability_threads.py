@@ -7,15 +7,14 @@ hammering is bounded in iterations and in time."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
+from conftest import child_env
+
 CHILD_TIMEOUT_S = 120
 
 CHILD = textwrap.dedent(r'''
@@ -85,7 +84,7 @@ CHILD = textwrap.dedent(r'''
 
 @pytest.mark.parametrize("iterations, seconds", [(300, 10.0)])
 def test_threads_reassigning_tools_while_others_compute(iterations, seconds):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+    env = child_env()
     done = subprocess.run([sys.executable, "-c", CHILD, str(iterations), str(seconds)], env=env, capture_output=True,
                           text=True, timeout=CHILD_TIMEOUT_S)
     assert done.returncode == 0, f"exit {done.returncode}: {done.stdout[-2000:]} {done.stderr[-2000:]}"
