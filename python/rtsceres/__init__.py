@@ -85,6 +85,7 @@ from rtsceres.recording import Recording
 from rtsceres.rendering import RenderResult, SensorNoise, render
 from rtsceres.scanning import ScanResult, scan
 from rtsceres.scene import Scene, Target
+from rtsceres.scene_file import load_scene, save_scene
 from rtsceres.spherical_model import simplify
 from rtsceres.surfaces import Surface
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
@@ -146,6 +147,8 @@ __all__ = [
     "ImageTexture",
     "render",
     "scan",
+    "load_scene",
+    "save_scene",
     "Target",
     "Tx",
     "Ty",

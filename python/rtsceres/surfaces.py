@@ -63,6 +63,9 @@ class Surface:
     texture: Optional[Texture] = None
     albedo: float = 1.0
     reflectivity: float = 0.5
+    #: How the surface was made, for scene files: ("quad", origin, u_edge, v_edge) or
+    #: ("file", path); None for a mesh given as arrays.
+    source: Optional[tuple] = dataclasses.field(default=None, repr=False)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -102,7 +105,8 @@ class Surface:
             raise ValueError(f"surface {name!r}: u_edge and v_edge must be non-zero and not parallel")
         vertices = np.stack([o, o + a, o + a + b, o + b])
         uv = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-        return cls(name, vertices, np.array([[0, 1, 2], [0, 2, 3]]), uv, texture, albedo, reflectivity)
+        return cls(name, vertices, np.array([[0, 1, 2], [0, 2, 3]]), uv, texture, albedo, reflectivity,
+                   source=("quad", tuple(o.tolist()), tuple(a.tolist()), tuple(b.tolist())))
 
     @classmethod
     def from_file(cls, name: str, path, *, albedo: float = 1.0, reflectivity: float = 0.5) -> "Surface":
@@ -121,7 +125,8 @@ class Surface:
             raise ValueError(f"could not read the mesh file {path!r}: {exc}") from exc
         if len(mesh.faces) == 0:
             raise ValueError(f"the mesh file {path!r} holds no triangles")
-        return cls(name, np.asarray(mesh.vertices), np.asarray(mesh.faces), albedo=albedo, reflectivity=reflectivity)
+        return cls(name, np.asarray(mesh.vertices), np.asarray(mesh.faces), albedo=albedo, reflectivity=reflectivity,
+                   source=("file", os.path.abspath(path)))
 
     def texture_coordinates(self, triangle: np.ndarray, barycentric: np.ndarray) -> np.ndarray:
         """(..., 2) texture coordinates at barycentric (b1, b2) (..., 2) on triangles (...)."""

@@ -56,6 +56,29 @@ class ImageTexture(Texture):
             raise ValueError("a float texture image must hold finite grey levels in [0, 1]")
         img.setflags(write=False)
         self.image = img
+        self.path = None  # the image file it was read from, if any (for scene files)
+
+    @classmethod
+    def from_file(cls, path) -> "ImageTexture":
+        """The image file `path` (PNG, JPEG, ... : whatever OpenCV reads; 8 or 16 bit, grey or
+        colour), needs the ``opencv-python`` package."""
+        import os
+
+        try:
+            import cv2
+        except ImportError:
+            raise ImportError("reading texture images needs OpenCV: pip install opencv-python-headless") from None
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"no texture image {path!r}")
+        img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise ValueError(f"could not read the texture image {path!r} (not an image OpenCV reads)")
+        if img.ndim == 3:  # OpenCV's BGR(A) to RGB
+            img = img[..., [2, 1, 0]]
+        texture = cls(img)
+        texture.path = os.path.abspath(path)
+        return texture
 
     def lookup(self, s, t):
         h, w = self.image.shape

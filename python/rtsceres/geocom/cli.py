@@ -1,10 +1,7 @@
 """The GeoCOM parts of the command line: ``rtsceres serve`` and ``rtsceres record --geocom``.
 
-Scene files (``--scene``): JSON, either a list of targets ``[{"name": "P1", "xyz": [x, y, z],
-"kind": "prism"}, ...]`` (kind optional: "prism" or "reflectorless") or an object
-``{"P1": [x, y, z], ...}`` of prisms; coordinates in the instrument's reference frame (m). A
-moving target gives its sampled trajectory: ``{"name": "rover", "t": [t0, t1, ...], "xyz":
-[[x, y, z], ...]}`` (seconds; linear in between, `rtsceres.scene`).
+Scene files (``--scene``): JSON with targets and surfaces, `rtsceres.scene_file` and
+docs/scene-file.md; coordinates in the instrument's reference frame (m).
 
 ``serve --real-time``: the instrument's motors and EDM take the typical times of
 `rtsceres.AxisDynamics.typical` and `rtsceres.MeasurementTiming`, paced by the wall clock.
@@ -12,7 +9,6 @@ moving target gives its sampled trajectory: ``{"name": "rover", "t": [t0, t1, ..
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 
@@ -20,25 +16,10 @@ __all__ = ["add_serve_parser", "add_record_options", "record_from_instrument", "
 
 
 def load_scene(path: str):
-    """The `rtsceres.Scene` of a scene JSON file (see the module docstring)."""
-    import rtsceres
+    """The `rtsceres.Scene` of a scene JSON file (`rtsceres.scene_file`)."""
+    from rtsceres.scene_file import load_scene as load
 
-    with open(path) as f:
-        try:
-            spec = json.load(f)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not valid JSON ({e})") from None
-    scene = rtsceres.Scene()
-    if isinstance(spec, dict):
-        spec = [{"name": k, "xyz": v} for k, v in spec.items()]
-    if not isinstance(spec, list):
-        raise ValueError(f"{path}: expected a list of targets or an object of name: [x, y, z]")
-    for k, item in enumerate(spec):
-        if not isinstance(item, dict) or "name" not in item or "xyz" not in item:
-            raise ValueError(f"{path}: target {k} needs 'name' and 'xyz' (and optionally 'kind')")
-        xyz = (item["t"], item["xyz"]) if "t" in item else item["xyz"]
-        scene.add(item["name"], xyz, kind=item.get("kind", "prism"))
-    return scene
+    return load(path)
 
 
 def _serve(args, instrument_of) -> int:
