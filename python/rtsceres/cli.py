@@ -9,6 +9,8 @@
   rtsceres export model.json --urdf rts.urdf --dh dh.csv
   rtsceres plot model.json --preset plt300 --out errors.png
   rtsceres show model.json --angle-unit deg
+  rtsceres render --scene scene.json --phi 0 --theta 90 --angle-unit deg --out shot.png
+  rtsceres scan --scene scene.json --phi -5 5 --theta 85 95 --angle-unit deg --out cloud.ply
   rtsceres serve --preset survey --tcp 127.0.0.1:1212   a simulator behind GeoCOM
   rtsceres record --geocom tcp://HOST:PORT --out rec.csv [--resume]
 
@@ -28,6 +30,7 @@ import numpy as np
 
 import rtsceres
 from rtsceres.geocom.cli import add_record_options, add_serve_parser
+from rtsceres.imaging_cli import add_imaging_parsers
 from rtsceres.units import ANGLE_UNITS, to_radians
 from rtsceres.virtual_presets import PRESETS
 
@@ -429,7 +432,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="model file (.json)")
     _add_common(p)
     p.set_defaults(func=_show)
-    add_serve_parser(sub, _add_instrument, _add_common, types.SimpleNamespace(instrument=_instrument, noise=_noise))
+    instrument_of = types.SimpleNamespace(instrument=_instrument, noise=_noise)
+    add_serve_parser(sub, _add_instrument, _add_common, instrument_of)
+    add_imaging_parsers(sub, _add_instrument, _add_common, instrument_of)
     return parser
 
 

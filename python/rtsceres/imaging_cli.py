@@ -1,0 +1,123 @@
+"""The imaging parts of the command line: ``rtsceres render`` and ``rtsceres scan``.
+
+  rtsceres render --preset plt300 --scene scene.json --phi 0 --theta 90 --angle-unit deg --out shot.png
+  rtsceres scan --model refined.json --scene scene.json --phi -10 10 --theta 80 100 --steps 200 100 \\
+      --angle-unit deg --out cloud.ply
+
+Both take the instrument like the other commands (a model file or a virtual instrument with its
+noise) and a scene file with surfaces (`rtsceres.scene_file`); neither replaces a file without
+--overwrite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+import numpy as np
+
+__all__ = ["add_imaging_parsers"]
+
+
+def _driver(args, instrument_of):
+    """The instrument of --model or the virtual-instrument options, holding the --scene."""
+    import rtsceres
+    from rtsceres.scene_file import load_scene
+
+    scene = load_scene(args.scene)
+    if not scene.surfaces:
+        raise ValueError(f"{args.scene}: the scene has no surfaces to {args.command}")
+    if args.model:
+        return rtsceres.ModelRTS(rtsceres.load_model(args.model), noise=instrument_of.noise(args), scene=scene,
+                                 name=os.path.basename(args.model))
+    driver = instrument_of.instrument(args)
+    driver.scene = scene
+    return driver
+
+
+def _angle(value: float, unit: str, what: str) -> float:
+    from rtsceres.units import to_radians
+
+    angle = float(to_radians(value, unit))
+    if not np.isfinite(angle):
+        raise ValueError(f"{what} must be a finite angle, got {value!r}")
+    return angle
+
+
+def _render(args, instrument_of) -> int:
+    from rtsceres.atomic_files import check_new
+
+    check_new(args.out, args.overwrite, "image")
+    if not args.out.lower().endswith(".png"):
+        raise ValueError(f"--out {args.out}: images are written as .png files")
+    driver = _driver(args, instrument_of)
+    shot = driver.image(_angle(args.phi, args.angle_unit, "--phi"), _angle(args.theta, args.angle_unit, "--theta"),
+                        samples=args.samples)
+    shot.save_png(args.out, bits=args.bits, overwrite=args.overwrite)
+    height, width = shot.image.shape
+    print(f"wrote {args.out} ({width} x {height}, {args.bits} bit, {int(np.count_nonzero(shot.hit >= 0))} pixels on surfaces)")
+    return 0
+
+
+def _scan(args, instrument_of) -> int:
+    import rtsceres
+    from rtsceres.atomic_files import check_new
+
+    check_new(args.out, args.overwrite, "point cloud")
+    if not args.out.lower().endswith(".ply"):
+        raise ValueError(f"--out {args.out}: point clouds are written as .ply files")
+    driver = _driver(args, instrument_of)
+    phi = np.linspace(_angle(args.phi[0], args.angle_unit, "--phi"), _angle(args.phi[1], args.angle_unit, "--phi"),
+                      args.steps[0])
+    theta = np.linspace(_angle(args.theta[0], args.angle_unit, "--theta"),
+                        _angle(args.theta[1], args.angle_unit, "--theta"), args.steps[1])
+    phi_grid, theta_grid = np.meshgrid(phi, theta)
+    if isinstance(driver, rtsceres.ModelRTS):
+        model, tool = driver.model, driver.edm_tool
+    else:
+        model, tool = driver.truth, "edm"
+    cloud = rtsceres.scan(model, phi_grid, theta_grid, driver.scene, tool=tool, noise=instrument_of.noise(args))
+    cloud.save_ply(args.out, overwrite=args.overwrite)
+    print(f"wrote {args.out} ({int(np.count_nonzero(cloud.valid))} of {phi_grid.size} pointings hit a surface)")
+    return 0
+
+
+def _count(lo: int, hi: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} is not in {lo}..{hi}")
+        return value
+    return parse
+
+
+def add_imaging_parsers(sub, add_instrument, add_common, instrument_of) -> None:
+    """The ``render`` and ``scan`` subcommands; instrument_of has ``instrument(args)`` and ``noise(args)``."""
+    p = sub.add_parser("render", help="the camera's image of a scene's surfaces, as a PNG")
+    sources = add_instrument(p)
+    sources.add_argument("--model", help="render with this model file (.json) instead of a virtual instrument")
+    p.add_argument("--scene", required=True, help="scene file with surfaces (JSON, docs/scene-file.md)")
+    p.add_argument("--phi", type=float, required=True, help="horizontal pointing, in --angle-unit")
+    p.add_argument("--theta", type=float, required=True, help="vertical pointing, in --angle-unit")
+    p.add_argument("--samples", type=_count(1, 1024), default=4, help="rays per pixel (a square number is exact; 4)")
+    p.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth (8)")
+    p.add_argument("--out", required=True, help="image file (.png)")
+    add_common(p)
+    p.set_defaults(func=lambda args: _render(args, instrument_of))
+
+    p = sub.add_parser("scan", help="reflectorless EDM point cloud of a scene's surfaces, as a PLY")
+    sources = add_instrument(p)
+    sources.add_argument("--model", help="scan with this model file (.json) instead of a virtual instrument")
+    p.add_argument("--scene", required=True, help="scene file with surfaces (JSON, docs/scene-file.md)")
+    p.add_argument("--phi", type=float, nargs=2, required=True, metavar=("FROM", "TO"),
+                   help="horizontal range of the grid, in --angle-unit")
+    p.add_argument("--theta", type=float, nargs=2, required=True, metavar=("FROM", "TO"),
+                   help="vertical range of the grid, in --angle-unit")
+    p.add_argument("--steps", type=_count(1, 100_000), nargs=2, default=(100, 100), metavar=("N_PHI", "N_THETA"),
+                   help="grid points along phi and theta, ends included (100 100)")
+    p.add_argument("--out", required=True, help="point cloud file (.ply)")
+    add_common(p)
+    p.set_defaults(func=lambda args: _scan(args, instrument_of))
