@@ -61,7 +61,7 @@ def add_serve_parser(sub, add_instrument, add_common, instrument_of) -> None:
     sources = add_instrument(p)
     # One instrument source: --model excludes --preset / --seed / --instrument.
     sources.add_argument("--model", help="serve this model file (.json) instead of a virtual instrument")
-    p.add_argument("--scene", help="targets to measure: JSON [{\"name\", \"xyz\", \"kind\"}, ...]")
+    p.add_argument("--scene", help="scene file: targets to measure, surfaces CAM_TakeImage renders (JSON)")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--tcp", metavar="HOST:PORT", help="listen on TCP, e.g. 127.0.0.1:1212")
     where.add_argument("--serial", metavar="PATH", help="a pseudo-terminal linked at PATH (like /dev/ttyUSB0)")

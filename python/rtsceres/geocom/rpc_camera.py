@@ -17,9 +17,12 @@ ray of pixel (u, v) is then C + d R normalize([(u - cu) / fu, (v - cv) / fu, 1])
 ``CAM_GetCameraFoV`` 2 atan(W / 2 fu), 2 atan(H / 2 fv), ``CAM_AF_GetChipWindowSize`` the image
 size W, H [px]; ``CAM_OVC_GetActCameraCentre`` / ``CAM_OAC_GetCrossHairPos`` the pixel of the EDM
 point at the distance of ``CAM_OVC_SetActDistance`` (default `DEFAULT_CAMERA_DISTANCE`).
-``CAM_TakeImage`` writes a PGM image of the scene's visible targets into the server's output
-directory, named ``<name>_<number>.pgm`` after ``CAM_SetActualImageName`` (a file name: letters,
-digits, ``._-``, never a path); without an output directory it answers NA. Without camera
+``CAM_TakeImage`` writes the camera's picture at the served pointing and zoom into the server's
+output directory: the scene's surfaces rendered through the served model (`rtsceres.render`,
+`TAKE_IMAGE_SAMPLES` rays per pixel, black background) with the visible targets marked as 3 x 3
+white dots, an 8-bit PGM named ``<name>_<number>.pgm`` after ``CAM_SetActualImageName`` (a file
+name: letters, digits, ``._-``, not starting with a dot, at most 64; never a path), never
+replacing a file; without an output directory it answers NA. Without camera
 intrinsics every CAM procedure answers NA.
 """
 
@@ -37,7 +40,8 @@ from rtsceres.geocom.codes import Reply
 from rtsceres.geocom.codes import ReturnCode as RC
 from rtsceres.geocom.wire import ParamError
 
-__all__ = ["rpcs", "camera", "zoom_tools", "PIXEL_SIZE", "DEFAULT_CAMERA_DISTANCE", "MAX_IMAGE_PIXELS"]
+__all__ = ["rpcs", "camera", "zoom_tools", "PIXEL_SIZE", "DEFAULT_CAMERA_DISTANCE", "MAX_IMAGE_PIXELS",
+           "TAKE_IMAGE_SAMPLES"]
 
 #: Pixel size (m/px) of the served camera's sensor: the interior orientation's focal length in
 #: metres is fu times this.
@@ -46,6 +50,8 @@ PIXEL_SIZE = 1.4e-6
 DEFAULT_CAMERA_DISTANCE = 10.0
 #: Largest image CAM_TakeImage writes (pixels).
 MAX_IMAGE_PIXELS = 4096 * 4096
+#: Rays per pixel of CAM_TakeImage's rendering (2 x 2: anti-aliased edges at a quarter of 16's cost).
+TAKE_IMAGE_SAMPLES = 4
 _FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}")
 _ZOOM_FACTORS = (1, 2, 4, 8)
 
@@ -103,9 +109,14 @@ def _write_image(s, cam: int) -> None:
     w, h = int(intr.width), int(intr.height)
     if w <= 0 or h <= 0 or w * h > MAX_IMAGE_PIXELS:
         raise Reply(RC.NA)
-    image = np.zeros((h, w), dtype=np.uint8)
+    phi, theta = s._pointing()
+    if s.scene.surfaces:
+        from rtsceres.rendering import render
+
+        image = render(s._model, phi, theta, s.scene, tool=tool, samples=TAKE_IMAGE_SAMPLES).to_uint(8)
+    else:
+        image = np.zeros((h, w), dtype=np.uint8)
     if len(s.scene):
-        phi, theta = s._pointing()
         r = s._model.project(phi, theta, s.scene.coordinates_at(s._motion.time.now), tool=tool)
         for u, v, ok in zip(np.atleast_1d(r.u), np.atleast_1d(r.v), np.atleast_1d(r.visible)):
             if ok:
