@@ -77,7 +77,7 @@ import dataclasses
 import math
 import os
 import zipfile
-from typing import Dict, List, Optional, Union
+from typing import Dict, Optional, Union
 
 import numpy as np
 
@@ -88,23 +88,22 @@ from rtsceres._validation import MAX_CONTROL_ANGLE
 __all__ = ["Recording", "CSV_FORMAT_VERSION", "NPZ_FORMAT_VERSION", "CSV_COLUMNS", "CSV_COLUMNS_V2", "FACES"]
 
 #: The newest formats (older versions are read too, and written when they hold the data).
-CSV_FORMAT_VERSION = 2
 NPZ_FORMAT_VERSION = 2
-_CSV_VERSIONS = (1, 2)
-_NPZ_VERSIONS = (1, 2)
+CSV_FORMAT_VERSION = 2
+CSV_VERSIONS = (1, 2)
 #: Column line of CSV format version 1 (face-I recordings).
 CSV_COLUMNS = ("position", "sweep", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
 #: Column line of CSV format version 2 (with the face of each position).
 CSV_COLUMNS_V2 = ("position", "sweep", "face", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
-_CSV_MAGIC = "rtsceres recording, format version:"
+CSV_MAGIC = "rtsceres recording, format version:"
+_NPZ_VERSIONS = (1, 2)
 #: Camera width and height are C++ ints: larger values are refused as they are read.
 MAX_IMAGE_SIZE = 2**31 - 1
 #: Deflate expands its input at most ~1032-fold: the members of an .npz cannot honestly hold more.
 NPZ_MAX_EXPANSION = 1100
-# Integer fields longer than this are refused unparsed (int() of n digits costs O(n^2)).
-_MAX_INT_DIGITS = 20
 _CAMERA_KEYS = ("fu", "fv", "skew", "cu", "cv", "width", "height")
-_SWEEPS = (0, 1, 2)
+#: Sweep labels: 1 = joint-1 sweep, 2 = joint-2 sweep, 0 = any other position.
+SWEEPS = (0, 1, 2)
 #: Face labels: 1 = face I, 2 = face II.
 FACES = (1, 2)
 
@@ -195,7 +194,7 @@ class Recording:
         n = self.phi.shape[0]
         if self.theta.shape != (n,):
             raise ValueError(f"Recording.theta has {self.theta.shape[0]} values but phi has {n}")
-        self.sweep = _int_labels(self.sweep, "sweep", n, _SWEEPS,
+        self.sweep = _int_labels(self.sweep, "sweep", n, SWEEPS,
                                  "1 (joint-1 sweep), 2 (joint-2 sweep) or 0 (other)", default=0)
         self.face = _int_labels(self.face, "face", n, FACES, "1 (face I) or 2 (face II)", default=1)
         if self.zoom is not None:
@@ -248,7 +247,7 @@ class Recording:
     def sweep_indices(self, k: int, face: Optional[int] = None) -> np.ndarray:
         """Indices of the positions of sweep k (1: joint 1, 2: joint 2, 0: other), of one face
         (1, 2) or of both (None)."""
-        if k not in _SWEEPS:
+        if k not in SWEEPS:
             raise ValueError(f"sweep must be 1 (joint 1), 2 (joint 2) or 0 (other), got {k!r}")
         mask = self.sweep == k
         if face is not None:
@@ -297,7 +296,7 @@ class Recording:
         )
 
     def __repr__(self) -> str:
-        counts = ", ".join(f"sweep {k}: {int(np.sum(self.sweep == k))}" for k in _SWEEPS if np.any(self.sweep == k))
+        counts = ", ".join(f"sweep {k}: {int(np.sum(self.sweep == k))}" for k in SWEEPS if np.any(self.sweep == k))
         if np.any(self.face == 2):
             counts += f"; face II: {int(np.sum(self.face == 2))}"
         zoom = f", zoom={self.zoom}" if self.zoom is not None else ""
@@ -409,31 +408,9 @@ class Recording:
 
     def save_csv(self, path: PathLike, overwrite: bool = False) -> None:
         """Write the long CSV format of the module docstring (exact floats via repr)."""
-        _require_pinhole(self.camera, "save_csv")
-        r = repr
-        c = self.camera
-        v2 = self._needs_version_2()
-        lines: List[str] = [f"# {_CSV_MAGIC} {2 if v2 else 1}"]
-        lines += [f"# {k}: {r(float(getattr(c, k)))}" for k in ("fu", "fv", "skew", "cu", "cv")]
-        lines += [f"# width: {int(c.width)}", f"# height: {int(c.height)}"]
-        lines.append(f"# positions: {self.n_positions}")
-        lines.append("# edm_distances: " + " ".join(r(float(d)) for d in self.edm_distances))
-        lines.append("# pixels: " + " ".join(r(float(x)) for x in self.pixels.reshape(-1)))
-        lines.append(f"# cam_distance: {r(self.cam_distance)}")
-        if self.zoom is not None:
-            lines.append(f"# zoom: {self.zoom}")
-        lines.append(",".join(CSV_COLUMNS_V2 if v2 else CSV_COLUMNS))
-        cd = r(self.cam_distance)
-        for i in range(self.n_positions):
-            face = f",{int(self.face[i])}" if v2 else ""
-            head = f"{i},{int(self.sweep[i])}{face},{r(float(self.phi[i]))},{r(float(self.theta[i]))}"
-            for j, d in enumerate(self.edm_distances):
-                x, y, z = (r(float(v)) for v in self.edm_points[i, j])
-                lines.append(f"{head},edm,,,{r(float(d))},{x},{y},{z}")
-            for j, (u, v) in enumerate(self.pixels):
-                x, y, z = (r(float(w)) for w in self.cam_points[i, j])
-                lines.append(f"{head},cam,{r(float(u))},{r(float(v))},{cd},{x},{y},{z}")
-        text = "\n".join(lines) + "\n"
+        from rtsceres.recording_csv import format_csv
+
+        text = format_csv(self)
         with _open_for_writing(path, overwrite, binary=False) as f:
             f.write(text)
 
@@ -449,7 +426,13 @@ class Recording:
             raise ValueError(f"{name} is not a UTF-8 text file ({exc})") from None
         except IsADirectoryError:
             raise ValueError(f"{name} is a directory, not a recording CSV file") from None
-        return _parse_csv(text, name)
+        from rtsceres.recording_csv import parse_csv
+
+        fields = parse_csv(text, name)
+        try:
+            return cls(**fields)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
 
 
 def _check_npz_members(archive: zipfile.ZipFile, name: str) -> None:
@@ -483,11 +466,6 @@ def _check_npz_members(archive: zipfile.ZipFile, name: str) -> None:
                              f"{info.file_size} bytes; truncated or malformed archive")
 
 
-# ---------------------------------------------------------------------------------------------
-# CSV parsing
-# ---------------------------------------------------------------------------------------------
-
-
 def _camera_from_values(values: Dict[str, float], where: str) -> CameraIntrinsics:
     for k in ("width", "height"):
         if values[k] != int(values[k]) or not 0 <= values[k] <= MAX_IMAGE_SIZE:
@@ -500,245 +478,3 @@ def _camera_from_values(values: Dict[str, float], where: str) -> CameraIntrinsic
         )
     except ValueError as exc:
         raise ValueError(f"{where}: invalid camera intrinsics: {exc}") from None
-
-
-def _parse_float(text: str, where: str, field: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"{where}: field {field} = {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise ValueError(f"{where}: field {field} = {text!r} is not finite")
-    return value
-
-
-def _parse_int(text: str, where: str, field: str) -> int:
-    text = text.strip()
-    if len(text) > _MAX_INT_DIGITS:  # int() of a long digit string costs time quadratic in its length
-        raise ValueError(f"{where}: field {field} = {text[:20]!r}... is not an integer of at most {_MAX_INT_DIGITS} digits")
-    try:
-        return int(text)
-    except ValueError:
-        raise ValueError(f"{where}: field {field} = {text!r} is not an integer") from None
-
-
-def _unquoted(cell: str) -> str:
-    """A CSV cell without surrounding white space and the double quotes a spreadsheet may add."""
-    cell = cell.strip()
-    if len(cell) >= 2 and cell[0] == cell[-1] == '"':
-        cell = cell[1:-1].strip()
-    return cell
-
-
-def _parse_csv(text: str, name: str) -> Recording:
-    if not text.strip():
-        raise ValueError(f"{name} is empty; expected an rtsceres recording CSV (see rtsceres.recording)")
-    header: Dict[str, tuple] = {}  # key -> (value text, line number)
-    version_line = None
-    columns_line = None
-    rows = []  # (line number, fields)
-    all_lines = text.splitlines()
-    n_lines = len(all_lines)
-    for lineno, raw in enumerate(all_lines, start=1):
-        line = raw.strip()
-        if line.startswith(("#", '"#')) or not line.strip(","):
-            # A spreadsheet splits a header line at its commas, pads every line with empty cells
-            # to the width of the table and may quote text cells: join the cells back.
-            cells = [_unquoted(c) for c in line.split(",")]
-            while cells and not cells[-1]:
-                cells.pop()
-            line = ", ".join(cells)
-        if not line:
-            continue
-        if line.startswith("#"):
-            if columns_line is not None:
-                continue  # comments between rows are allowed
-            body = line[1:].strip()
-            if body.startswith(_CSV_MAGIC):
-                version_line = (body[len(_CSV_MAGIC):].strip(), lineno)
-            elif ":" in body:
-                key, _, value = body.partition(":")
-                key = key.strip()
-                if key in header:
-                    raise ValueError(
-                        f"{name}, line {lineno}: header key {key!r} repeated (first on line {header[key][1]})"
-                    )
-                header[key] = (value.strip(), lineno)
-            continue
-        if columns_line is None:
-            columns = tuple(_unquoted(c) for c in line.split(","))
-            version = version_line[0] if version_line is not None else None
-            expected = {"1": [CSV_COLUMNS], "2": [CSV_COLUMNS_V2]}.get(version, [CSV_COLUMNS, CSV_COLUMNS_V2])
-            if columns not in expected:
-                raise ValueError(
-                    f"{name}, line {lineno}: expected the column line "
-                    f"{' or '.join(repr(','.join(c)) for c in expected)}, got {line!r}"
-                )
-            columns_line = lineno
-            continue
-        fields = [_unquoted(c) for c in line.split(",")]
-        if len(fields) != len(columns):
-            raise ValueError(
-                f"{name}, line {lineno}: {len(fields)} fields, expected {len(columns)} ({','.join(columns)}); "
-                "truncated or malformed row"
-            )
-        rows.append((lineno, fields))
-        if lineno == n_lines and not text.endswith("\n"):
-            raise ValueError(
-                f"{name}, line {lineno}: the last row is not terminated by a newline; truncated file? "
-                "(add a final newline if the file is complete)"
-            )
-
-    if version_line is None:
-        raise ValueError(f"{name}: missing the header line '# {_CSV_MAGIC} {CSV_FORMAT_VERSION}'")
-    if version_line[0] not in {str(v) for v in _CSV_VERSIONS}:
-        raise ValueError(
-            f"{name}, line {version_line[1]}: format version {version_line[0]!r} is not supported "
-            f"(this reader knows versions {', '.join(map(str, _CSV_VERSIONS))})"
-        )
-    cam_values = {}
-    for k in _CAMERA_KEYS:
-        if k not in header:
-            raise ValueError(
-                f"{name}: missing the camera header line '# {k}: <value>' (need {', '.join(_CAMERA_KEYS)})"
-            )
-        value, lineno = header[k]
-        cam_values[k] = _parse_float(value, f"{name}, line {lineno}", k)
-    camera = _camera_from_values(cam_values, name)
-    if columns_line is None:
-        raise ValueError(f"{name}: missing the column line {','.join(CSV_COLUMNS)!r}; truncated file?")
-
-    def header_floats(key):
-        if key not in header:
-            return None
-        value, lineno = header[key]
-        return [_parse_float(t, f"{name}, line {lineno}", key) for t in value.split()]
-
-    h_edm = header_floats("edm_distances")
-    h_pix = header_floats("pixels")
-    if h_pix is not None and len(h_pix) % 2:
-        raise ValueError(f"{name}, line {header['pixels'][1]}: pixels must be u v pairs, got {len(h_pix)} numbers")
-    h_cd = header_floats("cam_distance")
-    if h_cd is not None and len(h_cd) != 1:
-        raise ValueError(f"{name}, line {header['cam_distance'][1]}: cam_distance must be one number")
-    h_n = None
-    if "positions" in header:
-        value, lineno = header["positions"]
-        h_n = _parse_int(value, f"{name}, line {lineno}", "positions")
-
-    # group rows by position
-    col = {c: k for k, c in enumerate(columns)} if columns_line is not None else {}
-    has_face = "face" in col
-    positions: Dict[int, dict] = {}
-    for lineno, f in rows:
-        where = f"{name}, line {lineno}"
-
-        def field(key):
-            return f[col[key]]
-
-        i = _parse_int(field("position"), where, "position")
-        if i < 0:
-            raise ValueError(f"{where}: field position = {i} must be >= 0")
-        # every position has a row, so an index beyond the row count (or the announced count) is
-        # an error found here, before any work in proportion to the index
-        limit = h_n if h_n is not None else len(rows)
-        if i >= limit:
-            source = f"the header's {h_n} positions" if h_n is not None else f"the file's {len(rows)} data rows"
-            raise ValueError(f"{where}: field position = {i} is beyond {source}; positions are numbered 0..N-1")
-        sweep = _parse_int(field("sweep"), where, "sweep")
-        if sweep not in _SWEEPS:
-            raise ValueError(f"{where}: field sweep = {sweep} must be 0, 1 or 2")
-        face = 1
-        if has_face:
-            face = _parse_int(field("face"), where, "face")
-            if face not in FACES:
-                raise ValueError(f"{where}: field face = {face} must be 1 (face I) or 2 (face II)")
-        phi = _parse_float(field("phi"), where, "phi")
-        theta = _parse_float(field("theta"), where, "theta")
-        tool = field("tool")
-        d = _parse_float(field("d"), where, "d")
-        xyz = [_parse_float(field(k), where, k) for k in "xyz"]
-        p = positions.setdefault(
-            i, {"sweep": sweep, "face": face, "phi": phi, "theta": theta, "line": lineno, "edm": [], "cam": []}
-        )
-        if (p["sweep"], p["face"], p["phi"], p["theta"]) != (sweep, face, phi, theta):
-            what = "sweep/face/phi/theta" if has_face else "sweep/phi/theta"
-            raise ValueError(f"{where}: {what} differ from the first row of position {i} (line {p['line']})")
-        if tool == "edm":
-            if field("u") or field("v"):
-                raise ValueError(f"{where}: fields u, v must be empty on an edm row")
-            p["edm"].append((d, xyz, lineno))
-        elif tool == "cam":
-            u = _parse_float(field("u"), where, "u")
-            v = _parse_float(field("v"), where, "v")
-            p["cam"].append((u, v, d, xyz, lineno))
-        else:
-            raise ValueError(f"{where}: field tool = {tool!r} must be 'edm' or 'cam'")
-
-    n = len(positions)
-    if h_n is not None and h_n != n:
-        raise ValueError(f"{name}: the header announces {h_n} positions but the file has {n}; truncated file?")
-    if sorted(positions) != list(range(n)):
-        missing = [k for k in range(n) if k not in positions][:5]  # bounded by the row count
-        raise ValueError(f"{name}: positions must be numbered 0..{n - 1}; missing {missing[:5]}")
-    if n == 0 and (h_edm is None or h_pix is None or h_cd is None):
-        raise ValueError(
-            f"{name}: no data rows, and the header lacks edm_distances/pixels/cam_distance; empty or truncated file"
-        )
-
-    first = positions[0] if n else None
-    edm_distances = h_edm if h_edm is not None else [e[0] for e in first["edm"]]
-    pixels = (
-        [h_pix[k : k + 2] for k in range(0, len(h_pix), 2)]
-        if h_pix is not None
-        else [[c[0], c[1]] for c in first["cam"]]
-    )
-    if h_cd is not None:
-        cam_distance = h_cd[0]
-    elif first["cam"]:
-        cam_distance = first["cam"][0][2]
-    else:
-        cam_distance = 1.0  # no camera rows anywhere: the value is irrelevant
-
-    zoom = None
-    if "zoom" in header:
-        value, lineno = header["zoom"]
-        zoom = _parse_int(value, f"{name}, line {lineno}", "zoom")
-        if zoom < 1:
-            raise ValueError(f"{name}, line {lineno}: zoom = {zoom} must be a zoom level >= 1")
-    phi, theta, sweep = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
-    face = np.ones(n, dtype=np.int64)
-    edm_points = np.empty((n, len(edm_distances), 3))
-    cam_points = np.empty((n, len(pixels), 3))
-    for i in range(n):
-        p = positions[i]
-        phi[i], theta[i], sweep[i], face[i] = p["phi"], p["theta"], p["sweep"], p["face"]
-        ds = [e[0] for e in p["edm"]]
-        if ds != list(edm_distances):
-            raise ValueError(
-                f"{name}, line {p['line']}: position {i} has EDM distances {ds}, expected {list(edm_distances)} "
-                "(every position needs the same distances in the same order)"
-            )
-        uv = [[c[0], c[1]] for c in p["cam"]]
-        if uv != [list(q) for q in pixels]:
-            raise ValueError(
-                f"{name}, line {p['line']}: position {i} has pixels {uv}, expected {[list(q) for q in pixels]} "
-                "(every position needs the same pixels in the same order)"
-            )
-        for c in p["cam"]:
-            if c[2] != cam_distance:
-                raise ValueError(
-                    f"{name}, line {c[4]}: field d = {c[2]!r} on a cam row differs from the ray length {cam_distance!r}"
-                )
-        for j, e in enumerate(p["edm"]):
-            edm_points[i, j] = e[1]
-        for j, c in enumerate(p["cam"]):
-            cam_points[i, j] = c[3]
-    try:
-        return Recording(
-            phi=phi, theta=theta, sweep=sweep, edm_distances=np.array(edm_distances, dtype=float),
-            edm_points=edm_points, pixels=np.array(pixels, dtype=float).reshape(-1, 2), cam_distance=cam_distance,
-            cam_points=cam_points, camera=camera, face=face, zoom=zoom,
-        )
-    except ValueError as exc:
-        raise ValueError(f"{name}: {exc}") from None

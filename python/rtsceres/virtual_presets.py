@@ -42,6 +42,8 @@ from __future__ import annotations
 import math
 import types
 
+import numpy as np
+
 from rtsceres._core import CameraIntrinsics, so3_exp
 from rtsceres._validation import is_integer
 from rtsceres.units import RADIANS_PER_UNIT
@@ -141,3 +143,78 @@ def preset_keywords(name: str) -> dict:
     if name == "imaging":
         return dict(SURVEY_ERRORS, **IMAGING_ERRORS)
     raise ValueError(f"unknown preset {name!r}; choose one of {', '.join(map(repr, PRESETS))}")
+
+
+def random_instrument(seed: int, *, max_tilt: float, max_nonperpendicularity: float, max_index: float,
+                      max_offset: float, max_tool_rotation: float, focal_range, max_skew: float,
+                      max_principal_offset: float) -> dict:
+    """The physical description (VirtualRTS keyword arguments) of `VirtualRTS.random`'s instrument:
+    the bounds are documented there. The draws are made in a fixed order from ``seed``, so an
+    instrument is reproducible from its seed."""
+    named = dict(
+        max_tilt=max_tilt,
+        max_nonperpendicularity=max_nonperpendicularity,
+        max_index=max_index,
+        max_offset=max_offset,
+        max_tool_rotation=max_tool_rotation,
+        max_skew=max_skew,
+        max_principal_offset=max_principal_offset,
+    )
+    for key, value in named.items():
+        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value >= 0):
+            raise ValueError(f"{key} must be a finite number >= 0, got {value!r}")
+    lo, hi = (float(f) for f in focal_range)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise ValueError(f"focal_range must be (low, high) with 0 < low <= high pixels, got {focal_range!r}")
+    rng = np.random.default_rng(seed)
+
+    def direction():
+        v = rng.normal(size=3)
+        return v / np.linalg.norm(v)
+
+    def ball(radius):
+        return direction() * radius * rng.uniform() ** (1.0 / 3.0)
+
+    # standing axis
+    tilt, azimuth = rng.uniform(0.0, max_tilt), rng.uniform(0.0, 2.0 * math.pi)
+    a = np.array([math.sin(tilt) * math.cos(azimuth), math.sin(tilt) * math.sin(azimuth), math.cos(tilt)])
+    pv = ball(max_offset)
+    pv = pv - (pv @ a) * a  # the axis point nearest the origin
+    # trunnion axis: East made perpendicular to a, turned about a by the index, then tilted
+    e = np.array([1.0, 0.0, 0.0]) - a[0] * a
+    e = so3_exp(a * rng.uniform(-max_index, max_index)) @ (e / np.linalg.norm(e))
+    c = rng.uniform(-max_nonperpendicularity, max_nonperpendicularity)
+    t = math.cos(c) * e + math.sin(c) * a
+    # trunnion point = foot of the common normal: pv + h a + ecc n with n perpendicular to a, t
+    n = np.cross(a, t)
+    n /= np.linalg.norm(n)
+    h_ecc = rng.normal(size=2)
+    h_ecc *= max_offset * rng.uniform() ** 0.5 / np.linalg.norm(h_ecc)
+    pt = pv + h_ecc[0] * a + h_ecc[1] * n
+
+    def tool():
+        R = so3_exp(direction() * max_tool_rotation * rng.uniform() ** (1.0 / 3.0))
+        return pose(R, pt + ball(max_offset))
+
+    edm, cam = tool(), tool()
+    sizes = [(640, 480), (1024, 768), (1280, 960), (1600, 1200), (1920, 1080), (2048, 1536), (2592, 1944)]
+    W, H = sizes[rng.integers(len(sizes))]
+    fu = rng.uniform(lo, hi)
+    camera = CameraIntrinsics(
+        fu=fu,
+        fv=fu * rng.uniform(0.995, 1.005),
+        cu=(W - 1) / 2.0 + rng.uniform(-1.0, 1.0) * max_principal_offset * W,
+        cv=(H - 1) / 2.0 + rng.uniform(-1.0, 1.0) * max_principal_offset * H,
+        skew=rng.uniform(-max_skew, max_skew),
+        width=W,
+        height=H,
+    )
+    return dict(
+        vertical_axis=a,
+        vertical_axis_point=pv,
+        tilting_axis=t,
+        tilting_axis_point=pt,
+        edm_pose0=edm,
+        cam_pose0=cam,
+        camera=camera,
+    )

@@ -63,8 +63,9 @@ def _serve(args, instrument_of) -> int:
         server = GeoComServer(instrument, host=host or "127.0.0.1", port=int(port), **options)
     else:
         server = GeoComServer(instrument, serial=args.serial, **options)
-    print(f"serving {server.instrument.name} at {server.address} (Ctrl-C stops)", flush=True)
     try:
+        # Announced inside the try: a client may send Ctrl-C as soon as it has read this line.
+        print(f"serving {server.instrument.name} at {server.address} (Ctrl-C stops)", flush=True)
         server.serve_forever()
     except KeyboardInterrupt:
         pass
