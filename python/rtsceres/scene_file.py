@@ -80,7 +80,7 @@ def _surface_from(spec: Any, k: int, base: str, where: _Where) -> Surface:
         raise where.error(field, "give exactly one of 'quad', 'mesh_file' or 'vertices' (with 'triangles')")
     material = {key: spec[key] for key in ("albedo", "reflectivity") if key in spec}
     for key, value in material.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
             raise where.error(f"{field}.{key}", f"expected a number in [0, 1], got {value!r}")
     name = spec["name"]
     try:
@@ -150,7 +150,7 @@ def load_scene(path) -> Scene:
     return scene_from_dict(spec, base=os.path.dirname(os.path.abspath(path)), path=path)
 
 
-def _relative(path: str, base: str, what: str) -> str:
+def _relative(path: str, base: str) -> str:
     return os.path.relpath(path, base).replace(os.sep, "/")
 
 
@@ -161,7 +161,7 @@ def _texture_to(texture, base: str, name: str) -> Optional[dict]:
         return {"checkerboard": {"columns": int(texture.columns), "rows": int(texture.rows),
                                  "dark": float(texture.dark), "light": float(texture.light)}}
     if isinstance(texture, ImageTexture) and texture.path is not None:
-        return {"image": _relative(texture.path, base, "texture")}
+        return {"image": _relative(texture.path, base)}
     raise ValueError(f"surface {name!r}: its texture was not read from a file, so a scene file cannot name it; "
                      "save the image and use ImageTexture.from_file")
 
@@ -186,7 +186,7 @@ def _surface_to(surface: Surface, base: str) -> dict:
     if source is not None and source[0] == "quad":
         item["quad"] = {"origin": list(source[1]), "u_edge": list(source[2]), "v_edge": list(source[3])}
     elif source is not None and source[0] == "file":
-        item["mesh_file"] = _relative(source[1], base, "mesh_file")
+        item["mesh_file"] = _relative(source[1], base)
     else:
         item["vertices"] = surface.vertices.tolist()
         item["triangles"] = surface.triangles.tolist()

@@ -94,8 +94,9 @@ def test_the_older_forms_still_load(tmp_path):
 
 @pytest.mark.parametrize("surface, field", [
     ({"name": "q", "quad": {"origin": [0, 0, 0], "u_edge": [1, 0, 0]}}, "surfaces[0].quad"),
-    ({"name": "q", "quad": {"origin": [0, 0, 0], "u_edge": [1, 0, 0], "v_edge": [0, 0, 1]}, "albedo": 2},
-     "surfaces[0]"),
+    ({"name": "q", "quad": {"origin": [0, 0, 0], "u_edge": [1, 0, 0], "v_edge": [0, 0, 1]}, "reflectivity": 2},
+     "surfaces[0].reflectivity"),
+    ({"name": "q", "quad": {"origin": [0, 0, 0], "u_edge": [1, 0, 0], "v_edge": [2, 0, 0]}}, "surfaces[0]"),
     ({"name": "q", "quad": {"origin": [0, 0, 0], "u_edge": [1, 0, 0], "v_edge": [0, 0, 1]}, "albedo": "x"},
      "surfaces[0].albedo"),
     ({"name": "q", "quad": {"origin": [0, 0, 0], "u_edge": [1, 0, 0], "v_edge": [0, 0, 1]},
