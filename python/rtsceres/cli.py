@@ -30,6 +30,7 @@ import numpy as np
 
 import rtsceres
 from rtsceres.geocom.cli import add_record_options, add_serve_parser
+from rtsceres.cli_arguments import int_in
 from rtsceres.imaging_cli import add_imaging_parsers
 from rtsceres.units import ANGLE_UNITS, to_radians
 from rtsceres.virtual_presets import PRESETS
@@ -322,18 +323,6 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _int_in(lo: int, hi: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{value} is not in {lo}..{hi}")
-        return value
-    return parse
-
-
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
@@ -352,14 +341,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="the whole workflow on a virtual instrument, with a report")
     p.add_argument("--out", default="rtsceres-demo", help="output directory (default rtsceres-demo)")
-    p.add_argument("--n-per-joint", type=_int_in(3, 10_000), default=15, help="control positions per joint sweep (15)")
+    p.add_argument("--n-per-joint", type=int_in(3, 10_000), default=15, help="control positions per joint sweep (15)")
     _add_instrument(p, preset="survey", noise="survey")
     _add_common(p)
     p.set_defaults(func=_demo)
 
     p = sub.add_parser("record", help="record the paper's protocol from a virtual or a GeoCOM instrument")
     p.add_argument("--out", required=True, help="recording file (.npz or .csv)")
-    p.add_argument("--n-per-joint", type=_int_in(3, 10_000), default=15)
+    p.add_argument("--n-per-joint", type=int_in(3, 10_000), default=15)
     p.add_argument("--faces", choices=("1", "2", "1,2"), default="1", help="faces to record (1; 1,2: both)")
     p.add_argument("--pixel-offset", type=_positive_float, default=1.0,
                    help="shift of the camera's second and third pixels [px] (1; larger with pixel noise)")
@@ -384,7 +373,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gauge", choices=("fixed", "free"), default="fixed")
     p.add_argument("--loss", choices=("none", "huber", "cauchy"), default="none")
     p.add_argument("--loss-scale", type=float, default=1e-3, help="robust loss scale [m]")
-    p.add_argument("--max-iterations", type=_int_in(0, 1_000_000), default=100)
+    p.add_argument("--max-iterations", type=int_in(0, 1_000_000), default=100)
     p.add_argument("--translation-bound", type=_positive_float,
                    help="every translation parameter stays within +-this [m] (default: the API's 0.01; widen it "
                         "for an instrument with larger offsets)")

@@ -11,10 +11,11 @@ noise) and a scene file with surfaces (`rtsceres.scene_file`); neither replaces 
 
 from __future__ import annotations
 
-import argparse
 import os
 
 import numpy as np
+
+from rtsceres.cli_arguments import int_in
 
 __all__ = ["add_imaging_parsers"]
 
@@ -82,18 +83,6 @@ def _scan(args, instrument_of) -> int:
     return 0
 
 
-def _count(lo: int, hi: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{value} is not in {lo}..{hi}")
-        return value
-    return parse
-
-
 def add_imaging_parsers(sub, add_instrument, add_common, instrument_of) -> None:
     """The ``render`` and ``scan`` subcommands; instrument_of has ``instrument(args)`` and ``noise(args)``."""
     p = sub.add_parser("render", help="the camera's image of a scene's surfaces, as a PNG")
@@ -102,7 +91,7 @@ def add_imaging_parsers(sub, add_instrument, add_common, instrument_of) -> None:
     p.add_argument("--scene", required=True, help="scene file with surfaces (JSON, docs/scene-file.md)")
     p.add_argument("--phi", type=float, required=True, help="horizontal pointing, in --angle-unit")
     p.add_argument("--theta", type=float, required=True, help="vertical pointing, in --angle-unit")
-    p.add_argument("--samples", type=_count(1, 1024), default=4, help="rays per pixel (a square number is exact; 4)")
+    p.add_argument("--samples", type=int_in(1, 1024), default=4, help="rays per pixel (a square number is exact; 4)")
     p.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth (8)")
     p.add_argument("--out", required=True, help="image file (.png)")
     add_common(p)
@@ -116,7 +105,7 @@ def add_imaging_parsers(sub, add_instrument, add_common, instrument_of) -> None:
                    help="horizontal range of the grid, in --angle-unit")
     p.add_argument("--theta", type=float, nargs=2, required=True, metavar=("FROM", "TO"),
                    help="vertical range of the grid, in --angle-unit")
-    p.add_argument("--steps", type=_count(1, 100_000), nargs=2, default=(100, 100), metavar=("N_PHI", "N_THETA"),
+    p.add_argument("--steps", type=int_in(1, 100_000), nargs=2, default=(100, 100), metavar=("N_PHI", "N_THETA"),
                    help="grid points along phi and theta, ends included (100 100)")
     p.add_argument("--out", required=True, help="point cloud file (.ply)")
     add_common(p)
