@@ -16,6 +16,7 @@ Values are grey levels in [0, 1] (0 black, 1 white); the surface's albedo scales
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 
 import numpy as np
@@ -25,11 +26,12 @@ __all__ = ["Texture", "ImageTexture", "Checkerboard", "as_texture"]
 _REC601 = np.array([0.299, 0.587, 0.114])
 
 
-class Texture:
+class Texture(abc.ABC):
     """The interface: ``lookup(s, t) -> grey`` for arrays of surface coordinates."""
 
-    def lookup(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
-        raise NotImplementedError
+    @abc.abstractmethod
+    def lookup(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Grey values in [0, 1] at the surface coordinates (s, t)."""
 
 
 class ImageTexture(Texture):
