@@ -29,7 +29,8 @@ const double kPi = std::acos(-1.0);
 constexpr double kGradientRelativePrecision = 1e-8;
 // Analytic and automatic Jacobians compute the same products in a different order.
 constexpr double kJacobianRoundOff = 1e-12;
-// The acceptance bound of the brief: model points match the truth to this over a full grid.
+// The exactness goal (docs/design.md, "Exactness"): a refined model reproduces the truth to 1e-9 m
+// over a full grid, far above the ~1e-12 m round-off of the point chain at these distances.
 constexpr double kConvergedPointError = 1e-9;
 // Start perturbation of every parameter (uniform), like a geometric extraction's error.
 constexpr double kStartTranslation = 2e-3;
