@@ -21,14 +21,13 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 import rtsceres  # noqa: E402
 from rtsceres.axis_dynamics import AxisDynamics  # noqa: E402
 from rtsceres.tracking import LockOn, LockOnServo, track  # noqa: E402
+from timing import median_time  # noqa: E402
 
 RADIUS, RATE = 50.0, 0.05
 
@@ -47,15 +46,6 @@ def driver(trajectory):
     scene = rtsceres.Scene()
     scene.add("prism", trajectory)
     return rtsceres.VirtualRTS.preset("plt300", scene=scene, noise="survey")
-
-
-def median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:
