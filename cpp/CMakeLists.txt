@@ -24,6 +24,7 @@ set(RTSCERES_SOURCES
   src/optimize_cost.cpp
   src/scene_geometry.cpp
   src/ray_caster.cpp
+  src/camera_rays.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})

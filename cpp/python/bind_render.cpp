@@ -11,6 +11,8 @@
 #include <pybind11/stl.h>
 
 #include "numpy_convert.hpp"
+#include "rtsceres/camera_rays.hpp"
+#include "rtsceres/kinematic_model.hpp"
 #include "rtsceres/ray_caster.hpp"
 #include "rtsceres/scene_geometry.hpp"
 
@@ -32,9 +34,16 @@ rtsceres::TriangleMesh to_mesh(py::handle item, std::size_t index) {
   } catch (py::error_already_set&) {
     throw py::type_error(name + " must be a pair (vertices (V, 3), triangles (T, 3))");
   }
-  if (pair.size() != 2) throw py::type_error(name + " must be a pair (vertices (V, 3), triangles (T, 3))");
+  if (pair.size() != 2 && pair.size() != 3)
+    throw py::type_error(name + " must be a pair (vertices (V, 3), triangles (T, 3)) or a triple with uv (V, 2)");
   rtsceres::TriangleMesh mesh;
   mesh.vertices = to_points<3>(pair[0], name + " vertices");
+  if (pair.size() == 3 && !pair[2].is_none()) {
+    mesh.uv = to_points<2>(pair[2], name + " uv");
+    if (mesh.uv.cols() != mesh.vertices.cols())
+      throw py::value_error(name + " has " + std::to_string(mesh.uv.cols()) + " texture coordinates for " +
+                            std::to_string(mesh.vertices.cols()) + " vertices; give one (s, t) per vertex");
+  }
   py::array raw = py::array::ensure(pair[1]);
   if (!raw || (raw.dtype().kind() != 'i' && raw.dtype().kind() != 'u'))
     throw py::type_error(name + " triangles must be an integer array of shape (T, 3)");
@@ -70,7 +79,8 @@ void bind_render(py::module_& m) {
       m, "RayScene",
       "An immutable scene of triangle meshes for ray casting (Intel Embree, single precision, with "
       "every hit refined in double precision on its triangle). `meshes`: a sequence of (vertices (V, 3) "
-      "float, triangles (T, 3) int) pairs in the reference frame (m); mesh i is geometry id i.")
+      "float, triangles (T, 3) int) pairs, or (vertices, triangles, uv (V, 2) or None) triples with "
+      "texture coordinates, in the reference frame (m); mesh i is geometry id i.")
       .def(py::init([](py::sequence meshes) {
              std::vector<rtsceres::TriangleMesh> converted;
              for (std::size_t i = 0; i < meshes.size(); ++i) converted.push_back(to_mesh(meshes[i], i));
@@ -109,5 +119,49 @@ void bind_render(py::module_& m) {
           "(b1, b2) with x = (1 - b1 - b2) v0 + b1 v1 + b2 v2; cosine (N,) |cos| of the incidence angle). "
           "Embree traverses in single precision; each hit is recomputed in double precision on its "
           "triangle (Moller-Trumbore), so origin + distance * unit direction lies on the surface to "
-          "round-off. `threads` <= 0: one per hardware thread. The GIL is released while casting.");
+          "round-off. `threads` <= 0: one per hardware thread. The GIL is released while casting.")
+      .def(
+          "cast_camera",
+          [](const rtsceres::SceneGeometry& scene, const rtsceres::KinematicModel& model, double phi, double theta,
+             const std::string& tool, int width, int height, double du, double dv, bool normals, int threads) {
+            if (model.dof() != 2)
+              throw py::value_error("cast_camera takes (phi, theta) and needs a 2-joint model; this model has " +
+                                    std::to_string(model.dof()) + " joints");
+            if (width <= 0 || height <= 0)
+              throw py::value_error("cast_camera: the image size must be positive pixels, got " +
+                                    std::to_string(width) + " x " + std::to_string(height));
+            const double controls[2] = {phi, theta};
+            // Made while the GIL is held: the rays read only this copy of the camera.
+            const rtsceres::CameraView camera = rtsceres::CameraView::of(model, tool, controls);
+            const py::ssize_t h = height, w = width;
+            py::array_t<double> distance({h, w}), barycentric({h, w, py::ssize_t{2}}), cosine({h, w});
+            py::array_t<std::int32_t> geometry({h, w}), primitive({h, w});
+            py::array_t<double> texture({h, w, py::ssize_t{2}}), axial({h, w});
+            py::object normal = py::none();
+            double* normal_data = nullptr;
+            if (normals) {
+              py::array_t<double> n({h, w, py::ssize_t{3}});
+              normal_data = n.mutable_data();
+              normal = n;
+            }
+            const rtsceres::RayHitBuffers out{distance.mutable_data(), geometry.mutable_data(),
+                                              primitive.mutable_data(), barycentric.mutable_data(),
+                                              cosine.mutable_data(), texture.mutable_data(), normal_data};
+            double* axial_data = axial.mutable_data();
+            {
+              py::gil_scoped_release release;
+              rtsceres::cast_pixel_rays(scene, camera, width, height, du, dv, out, axial_data, threads);
+            }
+            return py::make_tuple(distance, geometry, primitive, barycentric, cosine, texture, normal, axial);
+          },
+          "model"_a, "phi"_a, "theta"_a, "tool"_a, "width"_a, "height"_a, "du"_a = 0.0, "dv"_a = 0.0,
+          "normals"_a = false, "threads"_a = 0,
+          "First hits of the view rays of camera `tool` of the 2-joint `model` at control readings (phi, theta) "
+          "(rad), one per pixel of a width x height image, through pixel (column + du, row + dv): from the "
+          "camera centre along the ray of backproject (eq. 12, 96; lens distortion removed), made in C++ while "
+          "they are cast. Returns, each (height, width, ...): distance (m, +inf for a miss), geometry (int32, "
+          "-1), primitive (int32, -1), barycentric (.., 2), cosine (|cos| of the incidence angle), texture "
+          "(.., 2) the mesh's (s, t) at the hit (NaN for a miss or a mesh without uv), normal (.., 3) the unit "
+          "triangle normal facing the camera if `normals` else None, axial (cosine of the ray to the principal "
+          "axis: depth = distance * axial). The GIL is released while casting.");
 }

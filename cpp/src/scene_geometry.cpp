@@ -37,6 +37,10 @@ void validate(const TriangleMesh& mesh, std::size_t index) {
   require(mesh.vertices.size() == 0 || mesh.vertices.cwiseAbs().maxCoeff() < 1e18,
           name + " has coordinates beyond 1e18 m; shift the scene towards the instrument");
   const auto n = static_cast<std::int64_t>(mesh.vertices.cols());
+  require(mesh.uv.cols() == 0 || mesh.uv.cols() == n,
+          name + " has " + std::to_string(mesh.uv.cols()) + " texture coordinates for " + std::to_string(n) +
+              " vertices; give one (s, t) per vertex or none");
+  require_finite(mesh.uv, name + " texture coordinates");
   for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t)
     for (int k = 0; k < 3; ++k) {
       const std::int64_t i = mesh.triangles(k, t);

@@ -15,6 +15,7 @@ set(RTSCERES_GTESTS
   test_optimize
   test_sensor_model
   test_ray_caster
+  test_camera_rays
 )
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)

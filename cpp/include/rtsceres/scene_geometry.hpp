@@ -12,10 +12,12 @@
 namespace rtsceres {
 
 /// One triangle mesh: vertices as columns (reference frame, metres) and triangles as columns of
-/// vertex indices (counter-clockwise seen from the front; the ray caster hits both sides).
+/// vertex indices (counter-clockwise seen from the front; the ray caster hits both sides), and
+/// optionally texture coordinates (s, t) per vertex (2 x V; empty: none).
 struct TriangleMesh {
   Eigen::Matrix3Xd vertices;
   Eigen::Matrix<std::int32_t, 3, Eigen::Dynamic> triangles;
+  Eigen::Matrix2Xd uv;
 };
 
 /// An immutable scene of triangle meshes; mesh i is geometry id i of the hits.
