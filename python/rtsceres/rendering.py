@@ -1,10 +1,11 @@
 """Camera images of the surfaces of a `Scene`, rendered through the model's own camera.
 
 ``render(model, phi, theta, scene, tool="cam", samples=4)`` casts, for every pixel, `samples`
-view rays from the model's own ``backproject(phi, theta, u, v, d)`` (eq. 12, 96: exactly the
-calibrated camera, whatever the model holds), finds their first surfaces (`rtsceres.ray_casting`)
-and averages what they see (albedo x texture, bilinear for image textures; `background` where
-nothing is hit).
+view rays of the model's own camera: from the camera centre along the ray of
+``model.backproject(phi, theta, u, v, d)`` (eq. 12, 96: exactly the calibrated camera, lens
+distortion included, whatever the model holds). The C++ core makes these rays from the model and
+casts them on every core (`rtsceres.ray_casting.cast_camera`); each pixel then averages what its
+rays see (albedo x texture, bilinear for image textures; `background` where nothing is hit).
 
 - Pixels: centres at integers (u right, v down), the convention of ``model.project``; the image
   is (height, width) from the camera's intrinsics (or `size`).
@@ -30,7 +31,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from rtsceres.png import write_png
-from rtsceres.ray_casting import cast, shade
+from rtsceres.ray_casting import cast_camera, shade
 
 __all__ = ["RenderResult", "SensorNoise", "render", "sample_offsets"]
 
@@ -133,21 +134,16 @@ def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples
     if noise is not None and not isinstance(noise, SensorNoise):
         raise TypeError(f"noise must be a rtsceres.SensorNoise or None, got {type(noise).__name__}")
     w, h = _camera_size(model, tool, size)
-    v, u = np.mgrid[0:h, 0:w].astype(float)
-    centre = np.asarray(model.backproject(phi, theta, 0.0, 0.0, 0.0, tool))
     accumulated = np.zeros((h, w))
-    for du, dv in sample_offsets(int(samples)):
-        direction = model.backproject(phi, theta, u + du, v + dv, 1.0, tool) - centre
-        hits = cast(scene, centre, direction, threads=threads)
+    offsets = sample_offsets(int(samples))
+    for du, dv in offsets:
+        hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), (du, dv), threads=threads)
         accumulated += shade(scene, hits, background)
-    if samples > 1 or du != 0.0 or dv != 0.0:   # depth and ids at the pixel centres
-        direction = model.backproject(phi, theta, u, v, 1.0, tool) - centre
-        hits = cast(scene, centre, direction, threads=threads)
-    centre_hits, centre_dirs = hits, direction
-    axis = np.asarray(model.tool_pose(tool, phi, theta))[:3, 2]
-    unit = centre_dirs / np.linalg.norm(centre_dirs, axis=-1, keepdims=True)
-    depth = np.where(centre_hits.hit >= 0, centre_hits.distance * (unit @ axis), np.inf)
-    image = np.clip(accumulated * (exposure / samples), 0.0, 1.0)
+    if samples > 1 or offsets[0].any():   # depth and ids at the pixel centres
+        hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), threads=threads)
+    depth = np.where(hits.hit >= 0, hits.distance * axial, np.inf)
+    accumulated *= exposure / samples
+    image = np.clip(accumulated, 0.0, 1.0, out=accumulated)
     if noise is not None:
         image = noise.apply(image)
-    return RenderResult(image, centre_hits.distance, depth, centre_hits.hit, centre_hits.names)
+    return RenderResult(image, hits.distance, depth, hits.hit, hits.names)

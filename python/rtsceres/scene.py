@@ -289,7 +289,7 @@ class Scene:
         if self._ray_scene is None:
             from rtsceres import _core
 
-            self._ray_scene = _core.RayScene([(s.vertices, s.triangles) for s in self._surfaces.values()])
+            self._ray_scene = _core.RayScene([(s.vertices, s.triangles, s.uv) for s in self._surfaces.values()])
         return self._ray_scene
 
     # -- lookup -------------------------------------------------------------------------------

@@ -136,11 +136,13 @@ class Surface:
         b1, b2 = barycentric[..., 0:1], barycentric[..., 1:2]
         return (1.0 - b1 - b2) * corners[..., 0, :] + b1 * corners[..., 1, :] + b2 * corners[..., 2, :]
 
-    def shade(self, triangle: np.ndarray, barycentric: np.ndarray) -> np.ndarray:
-        """Grey level seen at the hits (albedo x texture)."""
+    def shade(self, triangle: np.ndarray, barycentric: np.ndarray, st: Optional[np.ndarray] = None) -> np.ndarray:
+        """Grey level seen at the hits (albedo x texture); `st` (..., 2): their texture coordinates
+        if already known (the ray caster interpolates them), else from `texture_coordinates`."""
         if self.texture is None:
             return np.full(np.shape(triangle), self.albedo)
-        st = self.texture_coordinates(triangle, barycentric)
+        if st is None:
+            st = self.texture_coordinates(triangle, barycentric)
         return self.albedo * self.texture.lookup(st[..., 0], st[..., 1])
 
     def __eq__(self, other):

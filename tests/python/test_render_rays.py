@@ -1,0 +1,76 @@
+"""The rays `render` casts are the model's own camera: checked against ``model.backproject`` (the
+calibrated camera, lens distortion and encoder errors included) and the ray-plane closed form."""
+
+import numpy as np
+import pytest
+
+import rtsceres
+from rtsceres.ray_casting import cast, cast_camera
+
+#: Hit points at 5-15 m from two constructions of the same ray (the C++ camera's rotation times
+#: the camera ray, and backproject(1) - backproject(0)): a few ulps of 15 m (3e-15 m) times the
+#: ~20 operations of the chain, the undistortion and the refinement; the single-precision
+#: traversal alone would err by ~1e-6 m.
+RAY_TOL_M = 1e-11
+#: The cosine to the principal axis from the same two constructions (unit vectors).
+COSINE_TOL = 1e-13
+
+
+@pytest.fixture(scope="module")
+def model():
+    m = rtsceres.VirtualRTS.preset("plt300").truth
+    cam = rtsceres.CameraIntrinsics(fu=820.0, fv=800.0, cu=317.3, cv=243.8, skew=1.5, width=64, height=48)
+    cam.distortion = [-0.12, 0.03, 4e-4, -3e-4, -0.005]     # strong barrel: undistortion matters
+    m.cameras = {"cam": cam}
+    m.encoders = [rtsceres.EncoderError([rtsceres.EncoderHarmonic(1, 2e-5, -1e-5)]),
+                  rtsceres.EncoderError([rtsceres.EncoderHarmonic(2, -1e-5, 3e-5)])]
+    return m
+
+
+def oblique_wall(model, phi, theta):
+    """A wall 10 m ahead, turned 40 deg about the camera's vertical: fills the image obliquely."""
+    pose = model.tool_pose("cam", phi, theta)
+    x, y, z = pose[:3, 0], pose[:3, 1], pose[:3, 2]
+    a = 30.0 * (np.cos(0.7) * x + np.sin(0.7) * z)
+    b = 20.0 * y
+    origin = pose[:3, 3] + 10.0 * z - a / 2 - b / 2
+    scene = rtsceres.Scene()
+    scene.add_quad("wall", origin, a, b)
+    return scene, origin, np.cross(a, b) / np.linalg.norm(np.cross(a, b))
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.3, -0.45)])
+def test_camera_rays_are_backproject_rays(model, offset):
+    phi, theta = 0.4, 1.45
+    scene, origin, normal = oblique_wall(model, phi, theta)
+    hits, axial = cast_camera(scene, model, phi, theta, "cam", (64, 48), offset)
+    assert np.all(hits.hit == 0)
+    v, u = np.mgrid[0:48, 0:64].astype(float)
+    u, v = u + offset[0], v + offset[1]
+    centre = model.backproject(phi, theta, 0.0, 0.0, 0.0)
+    ray = model.backproject(phi, theta, u, v, 1.0) - centre
+    # the ray-plane distance along backproject's ray (closed form) is the caster's distance ...
+    expected = ((origin - centre) @ normal) / (ray @ normal)
+    np.testing.assert_allclose(hits.distance, expected, rtol=0, atol=RAY_TOL_M)
+    # ... and backproject's point at that distance is where the caster's texture coordinates put it
+    st = hits.texture
+    wall = scene.surface("wall")
+    a, b = wall.vertices[1] - wall.vertices[0], wall.vertices[3] - wall.vertices[0]
+    on_wall = origin + st[..., :1] * a + st[..., 1:] * b
+    np.testing.assert_allclose(on_wall, model.backproject(phi, theta, u, v, hits.distance), rtol=0, atol=RAY_TOL_M)
+    axis = model.tool_pose("cam", phi, theta)[:3, 2]
+    np.testing.assert_allclose(axial, ray @ axis, rtol=0, atol=COSINE_TOL)
+    # the same hits as casting backproject's rays given from Python
+    given = cast(scene, centre, ray)
+    np.testing.assert_array_equal(given.triangle, hits.triangle)
+    np.testing.assert_allclose(given.cosine, hits.cosine, rtol=0, atol=COSINE_TOL)
+
+
+def test_camera_rays_say_what_is_wrong(model):
+    scene, _, _ = oblique_wall(model, 0.4, 1.45)
+    with pytest.raises(ValueError, match="size"):
+        cast_camera(scene, model, 0.4, 1.45, "cam", (0, 48))
+    with pytest.raises(ValueError, match="tool"):
+        cast_camera(scene, model, 0.4, 1.45, "nope", (64, 48))
+    with pytest.raises(ValueError):
+        cast_camera(scene, model, float("nan"), 1.45, "cam", (64, 48))
