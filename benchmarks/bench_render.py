@@ -10,8 +10,10 @@ Reported, median wall time over repeats:
   >= 5 M rays/s per core);
 - in the same run, a numpy ray-plane intersection of the same view rays with the board's plane
   only (one plane, no BVH, no hit ids): the floor a vectorised numpy caster could not go below;
-- ``render`` end to end at 1 sample (backproject of every pixel, casting, texture lookup): the
-  goal is < 0.25 s for the image, and its parts;
+- ``render`` end to end at 1 sample (view rays made and cast in C++, texture lookup in numpy):
+  the goal is < 0.25 s for the image, with its rays/s; the baseline, measured in the same run, is
+  the numpy path render took before (``backproject`` of every pixel, ``RayScene.cast`` of those
+  rays, barycentric texture lookup in numpy), and the ratio between them;
 - ``scan`` end to end of a 1000 x 1000 grid of pointings (the goal: >= 1 M scan points/s).
 """
 
@@ -50,7 +52,8 @@ def main():
     args = parser.parse_args()
     cores = os.cpu_count() or 1
     print(f"machine: {platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}, "
-          f"numpy {np.__version__}; medians of {args.repeats} repeats")
+          f"numpy {np.__version__}; load average {os.getloadavg()[0]:.1f} (other work on the cores slows "
+          f"every timing below alike); medians of {args.repeats} repeats")
 
     model = rtsceres.VirtualRTS.preset("plt300").truth
     cam = model.cameras["cam"]
@@ -90,14 +93,28 @@ def main():
     print(f"  numpy ray-plane (one plane only) 1 thread: {t_np:.3f} s  {n / t_np / 1e6:6.1f} M rays/s; "
           f"Embree + refinement against {rays.triangle_count:,} triangles is {t_np / t_c1:.2f}x its speed")
 
-    print(f"\nrender {w} x {h}, 1 sample:")
+    def numpy_path_render():
+        """The baseline: rays from backproject in numpy, cast from Python, shaded per surface."""
+        ray = model.backproject(aim.phi, aim.theta, u, v, 1.0) - centre
+        hits = rays.cast(np.broadcast_to(centre, (n, 3)), ray.reshape(-1, 3), 0)
+        hit, triangle, barycentric = hits[1].reshape(h, w), hits[2].reshape(h, w), hits[3].reshape(h, w, 2)
+        image = np.zeros((h, w))
+        for i, surface in enumerate(scene.surfaces):
+            mask = hit == i
+            image[mask] = surface.shade(triangle[mask], barycentric[mask])
+        return np.clip(image, 0.0, 1.0)
+
+    print(f"\nrender {w} x {h}, 1 sample ({n:,} rays):")
+    t_base = median_time(numpy_path_render, args.repeats)
     t_bp = median_time(lambda: model.backproject(aim.phi, aim.theta, u, v, 1.0), args.repeats)
+    print(f"  baseline, the numpy path (backproject + cast + numpy shading), every core: {t_base:.3f} s  "
+          f"{n / t_base / 1e6:.1f} M rays/s (of which backproject of every pixel: {t_bp:.3f} s)")
     for threads in sorted({1, cores}):
         t = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, threads=threads), args.repeats)
-        print(f"  {threads} thread(s): {t:.3f} s  ({n / t / 1e6:.1f} M pixels/s)")
-    print(f"  of which backproject of every pixel: {t_bp:.3f} s")
+        print(f"  render, {threads} thread(s): {t:.3f} s  {n / t / 1e6:.1f} M rays/s  "
+              f"({t_base / t:.1f}x the baseline; goal < 0.25 s)")
     t4 = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, samples=4), max(1, args.repeats // 2))
-    print(f"  4 samples, every core: {t4:.3f} s")
+    print(f"  4 samples, every core: {t4:.3f} s  {4 * n / t4 / 1e6:.1f} M rays/s")
 
     m = 1000
     centre_dir = model.aim((0.0, 30.0, -1.6))
