@@ -45,8 +45,9 @@ def test_take_image_stores_the_rendered_scene_in_the_output_directory(tmp_path):
             assert tps.cam.set_actual_image_name("board", 3).error == GeoComCode.OK
             assert tps.cam.take_image().error == GeoComCode.OK
         phi, theta = server.instrument.phi, server.instrument.theta   # where the motors went
-    assert os.listdir(tmp_path) == ["board_3.pgm"]
-    image = cv2.imread(str(tmp_path / "board_3.pgm"), cv2.IMREAD_UNCHANGED)
+    assert os.listdir(tmp_path) == ["board_3.png"]
+    assert (tmp_path / "board_3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"   # a PNG, whatever its name
+    image = cv2.imread(str(tmp_path / "board_3.png"), cv2.IMREAD_UNCHANGED)
     assert image.dtype == np.uint8 and image.shape == (CAMERA.height, CAMERA.width)
     found, detected = cv2.findChessboardCorners(image, board.pattern_size)
     assert found

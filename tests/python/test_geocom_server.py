@@ -230,9 +230,14 @@ def test_take_image_writes_only_file_names_into_the_output_directory(session):
         assert tps.cam.set_actual_image_name(bad, 0).error == GeoComCode.IVPARAM
     assert tps.cam.set_actual_image_name("shot", 7).error == GeoComCode.OK
     assert tps.cam.take_image().error == GeoComCode.OK
-    assert os.listdir(out) == ["shot_7.pgm"]
-    with open(out / "shot_7.pgm", "rb") as f:
-        assert f.read(2) == b"P5"
+    assert os.listdir(out) == ["shot_7.png"]
+    with open(out / "shot_7.png", "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"   # the PNG signature (ISO/IEC 15948)
+    # an existing file is never replaced: the same name again answers NA and leaves it as it was
+    before = (out / "shot_7.png").read_bytes()
+    assert tps.cam.set_actual_image_name("shot", 7).error == GeoComCode.OK
+    assert tps.cam.take_image().error == GeoComCode.NA
+    assert (out / "shot_7.png").read_bytes() == before and os.listdir(out) == ["shot_7.png"]
 
 
 def test_instrument_without_motors_or_camera():

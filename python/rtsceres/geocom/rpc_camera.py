@@ -20,9 +20,9 @@ point at the distance of ``CAM_OVC_SetActDistance`` (default `DEFAULT_CAMERA_DIS
 ``CAM_TakeImage`` writes the camera's picture at the served pointing and zoom into the server's
 output directory: the scene's surfaces rendered through the served model (`rtsceres.render`,
 `TAKE_IMAGE_SAMPLES` rays per pixel, black background) with the visible targets marked as 3 x 3
-white dots, an 8-bit PGM named ``<name>_<number>.pgm`` after ``CAM_SetActualImageName`` (a file
-name: letters, digits, ``._-``, not starting with a dot, at most 64; never a path), never
-replacing a file; without an output directory it answers NA. Without camera
+white dots, an 8-bit grayscale PNG named ``<name>_<number>.png`` after ``CAM_SetActualImageName`` (a
+file name: letters, digits, ``._-``, not starting with a dot, at most 64; never a path), written
+atomically and never replacing a file; without an output directory it answers NA. Without camera
 intrinsics every CAM procedure answers NA.
 """
 
@@ -39,6 +39,7 @@ from rtsceres._core import CameraIntrinsics, rotation_to_euler_zyx
 from rtsceres.geocom.codes import Reply
 from rtsceres.geocom.codes import ReturnCode as RC
 from rtsceres.geocom.wire import ParamError
+from rtsceres.png import write_png
 
 __all__ = ["rpcs", "camera", "zoom_tools", "PIXEL_SIZE", "DEFAULT_CAMERA_DISTANCE", "MAX_IMAGE_PIXELS",
            "TAKE_IMAGE_SAMPLES"]
@@ -122,11 +123,10 @@ def _write_image(s, cam: int) -> None:
             if ok:
                 iu, iv = int(round(float(u))), int(round(float(v)))
                 image[max(iv - 1, 0):iv + 2, max(iu - 1, 0):iu + 2] = 255
-    name = f"{s.image_name}_{s.image_number}.pgm"
+    name = f"{s.image_name}_{s.image_number}.png"
     path = os.path.join(s.output_dir, name)  # name is a checked file name, never a path
     try:
-        with open(path, "xb") as f:
-            f.write(f"P5\n{w} {h}\n255\n".encode("ascii") + image.tobytes())
+        write_png(path, image)   # atomic: a client never reads half an image; FileExistsError is an OSError
     except OSError:
         raise Reply(RC.NA) from None
     s.image_number += 1
