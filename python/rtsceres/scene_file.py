@@ -10,7 +10,9 @@ Three forms (the full format is in docs/scene-file.md):
   quads ``{"name", "quad": {"origin", "u_edge", "v_edge"}, "texture"}``, mesh files ``{"name",
   "mesh_file": "statue.obj"}`` or inline meshes ``{"name", "vertices", "triangles", "uv",
   "texture"}``, each with optional ``"albedo"`` and ``"reflectivity"`` in [0, 1]. A texture is
-  ``{"checkerboard": {"columns", "rows", "dark", "light"}}`` or ``{"image": "board.png"}``.
+  ``{"checkerboard": {"columns", "rows", "dark", "light"}}``, ``{"image": "board.png"}`` or a
+  marker board ``{"aruco": {"dictionary", "markers_x", "markers_y", "marker_length",
+  "separation", "margin", "first_id", "border_bits", "dark", "light"}}`` (`rtsceres.markers`).
 
 File names (mesh files, texture images) are relative to the scene file's folder. Numbers are
 written with Python's shortest round-trip repr, so `save_scene` then `load_scene` gives back an
@@ -24,6 +26,7 @@ import os
 from typing import Any, Optional
 
 from rtsceres.atomic_files import write_text
+from rtsceres.markers import ArucoBoard
 from rtsceres.scene import Scene
 from rtsceres.surfaces import Surface
 from rtsceres.textures import Checkerboard, ImageTexture
@@ -49,12 +52,29 @@ def _resolve(base: str, name: Any, where: _Where, field: str) -> str:
     return os.path.normpath(os.path.join(base, name))
 
 
+_ARUCO_REQUIRED = {"dictionary", "markers_x", "markers_y", "marker_length", "separation"}
+_ARUCO_KEYS = _ARUCO_REQUIRED | {"margin", "first_id", "border_bits", "dark", "light"}
+
+
+def _aruco_from(value: Any, where: _Where, field: str):
+    if not isinstance(value, dict) or not _ARUCO_REQUIRED <= set(value) or not set(value) <= _ARUCO_KEYS:
+        raise where.error(field, f"expected an object with {', '.join(sorted(_ARUCO_REQUIRED))} "
+                                 f"(and optionally margin, first_id, border_bits, dark, light)")
+    try:
+        return ArucoBoard(**value)
+    except ValueError as exc:
+        raise where.error(field, str(exc)) from None
+
+
 def _texture_from(spec: Any, base: str, where: _Where, field: str):
     if spec is None:
         return None
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("checkerboard", "image"):
-        raise where.error(field, 'expected {"checkerboard": {"columns": C, "rows": R}} or {"image": "file.png"}')
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("checkerboard", "image", "aruco"):
+        raise where.error(field, 'expected {"checkerboard": {"columns": C, "rows": R}}, {"image": "file.png"} '
+                                 'or {"aruco": {"dictionary": "DICT_4X4_50", ...}}')
     (kind, value), = spec.items()
+    if kind == "aruco":
+        return _aruco_from(value, where, f"{field}.aruco")
     if kind == "image":
         try:
             return ImageTexture.from_file(_resolve(base, value, where, f"{field}.image"))
@@ -160,6 +180,11 @@ def _texture_to(texture, base: str, name: str) -> Optional[dict]:
     if isinstance(texture, Checkerboard):
         return {"checkerboard": {"columns": int(texture.columns), "rows": int(texture.rows),
                                  "dark": float(texture.dark), "light": float(texture.light)}}
+    if isinstance(texture, ArucoBoard):
+        return {"aruco": {"dictionary": texture.dictionary, "markers_x": texture.markers_x,
+                          "markers_y": texture.markers_y, "marker_length": texture.marker_length,
+                          "separation": texture.separation, "margin": texture.margin, "first_id": texture.first_id,
+                          "border_bits": texture.border_bits, "dark": texture.dark, "light": texture.light}}
     if isinstance(texture, ImageTexture) and texture.path is not None:
         return {"image": _relative(texture.path, base)}
     raise ValueError(f"surface {name!r}: its texture was not read from a file, so a scene file cannot name it; "

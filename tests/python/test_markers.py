@@ -1,0 +1,170 @@
+"""Marker boards checked by OpenCV, which we did not write: its own drawing of the board, its
+ArucoDetector on rendered images, and solvePnP on the detected corners against the camera pose
+the model says it has."""
+
+import sys
+
+import numpy as np
+import pytest
+
+import rtsceres
+from rtsceres.camera_export import opencv_camera
+from rtsceres.markers import ArucoBoard
+from rtsceres.scene_file import load_scene, save_scene
+
+cv2 = pytest.importorskip("cv2")
+
+#: Corner scatter assumed for the pose tolerances: the detector's sub-pixel refinement of a
+#: marker's outer (L-shaped) corners on these 2 x 2 supersampled renderings, measured at
+#: 0.35-0.39 px rms, much of it a pull towards the marker's centre that cornerSubPix has on
+#: L corners (the same renderer's chessboard X corners come out at 0.003 px mean,
+#: test_rendering.py; 4 x 4 samples bring the markers' corners to 0.27 px rms).
+CORNER_SIGMA_PX = 0.4
+#: Every detected corner against the model's projection of the true corner: that scatter's tail
+#: (measured 0.85 px worst of 48 corners per view).
+CORNER_TOLERANCE_PX = 1.0
+#: The mean corner error of a view: the inward pulls of a marker's four corners cancel (measured
+#: 0.02-0.08 px); a half-pixel shift of the pixel convention fails.
+CORNER_BIAS_PX = 0.15
+#: Pose errors allowed, in standard deviations of the pose that CORNER_SIGMA_PX gives through
+#: OpenCV's own projection Jacobian (cv2.projectPoints): 3 sigma per view (measured at most 0.9;
+#: a 1 m board at 6 m pins the camera centre to ~2 cm, its rotation to ~4 mrad at 1 sigma).
+POSE_SIGMAS = 3.0
+
+#: A 640 x 480 camera with the lens of the "imaging" preset (about half a pixel of distortion at
+#: these image positions), so that solvePnP must use the model's distortion vector.
+IMAGING = rtsceres.VirtualRTS.preset("imaging").truth.cameras["cam"]
+CAMERA = rtsceres.CameraIntrinsics(fu=1300.0, fv=1300.0, cu=319.5, cv=239.5, skew=0.0, width=640, height=480,
+                                   distortion=list(IMAGING.distortion))
+#: Where the board's centre is put in the image: the centre and two opposite corners.
+VIEWS = [(320.0, 240.0), (150.0, 115.0), (490.0, 365.0)]
+
+
+@pytest.fixture(scope="module")
+def model():
+    m = rtsceres.VirtualRTS.preset("imaging").truth
+    m.cameras = {"cam": CAMERA}
+    return m
+
+
+def board_scene(board, centre=(0.5, 6.0, 1.8)):
+    """The board turned 35 deg about the vertical and tilted 20 deg back, at its own size."""
+    yaw, tilt = np.radians(35.0), np.radians(20.0)
+    right = np.array([np.cos(yaw), -np.sin(yaw), 0.0])
+    facing = np.array([np.sin(yaw), np.cos(yaw), 0.0])
+    down = np.cos(tilt) * np.array([0.0, 0.0, -1.0]) + np.sin(tilt) * facing
+    u_edge, v_edge = board.quad_edges(right, down)
+    origin = np.asarray(centre) - u_edge / 2 - v_edge / 2
+    scene = rtsceres.Scene()
+    scene.add_quad("board", origin, u_edge, v_edge, texture=board)
+    return scene, board.corners_3d(origin, u_edge, v_edge), np.asarray(centre)
+
+
+def detector(board):
+    parameters = cv2.aruco.DetectorParameters()
+    parameters.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, board.dictionary))
+    return cv2.aruco.ArucoDetector(dictionary, parameters)
+
+
+def pose_sigmas(obj, rvec, tvec, K, dist):
+    """(rotation sigma rad, centre sigma m) of solvePnP's pose for CORNER_SIGMA_PX on every
+    corner: (J^T J)^-1 sigma^2 with OpenCV's Jacobian, carried to the centre C = -R^T t."""
+    _, J = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    cov = np.linalg.inv(J[:, :6].T @ J[:, :6]) * CORNER_SIGMA_PX ** 2
+
+    def centre(x):
+        return -cv2.Rodrigues(x[:3])[0].T @ x[3:]
+
+    x0 = np.concatenate([rvec.ravel(), tvec.ravel()])
+    G = np.stack([(centre(x0 + e) - centre(x0 - e)) / 2e-7 for e in np.eye(6) * 1e-7], axis=1)
+    return float(np.sqrt(np.trace(cov[:3, :3]))), float(np.sqrt(np.trace(G @ cov @ G.T)))
+
+
+def test_the_texture_is_opencvs_own_drawing_of_the_board():
+    # 10 px per marker cell: OpenCV's GridBoard.generateImage lands every cell on whole pixels
+    board = ArucoBoard("DICT_4X4_50", 4, 3, 0.06, 0.02, first_id=5)
+    scale = 1000.0   # px per m
+    w, h = round(board.width * scale), round(board.height * scale)
+    drawn = board.opencv_board().generateImage((w, h), marginSize=round(board.margin * scale), borderBits=1)
+    v, u = np.mgrid[0:h, 0:w]
+    ours = board.lookup((u + 0.5) / w, (v + 0.5) / h)
+    np.testing.assert_array_equal(ours * 255, drawn)
+    # corners: OpenCV's object points shifted by the margin, marker by marker in id order
+    assert board.ids.tolist() == list(range(5, 17))
+    np.testing.assert_allclose(board.marker_corners()[5], [[0.1, 0.1], [0.16, 0.1], [0.16, 0.16], [0.1, 0.16]],
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("dictionary, marker_length, views", [
+    ("DICT_4X4_50", 0.24, VIEWS),
+    ("DICT_APRILTAG_36h11", 0.3, VIEWS[:1]),
+])
+def test_opencv_detects_the_markers_and_solvepnp_recovers_the_camera_pose(model, dictionary, marker_length, views):
+    board = ArucoBoard(dictionary, 4, 3, marker_length, marker_length / 4, first_id=7)
+    scene, corners, centre = board_scene(board)
+    K, dist = opencv_camera(model.cameras["cam"])
+    for u, v in views:
+        aim = model.aim_pixel(centre, u=u, v=v)
+        image = rtsceres.render(model, aim.phi, aim.theta, scene, samples=4, background=0.5).to_uint(8)
+        found, ids, _ = detector(board).detectMarkers(image)
+        ids = ids.ravel()
+        assert sorted(ids.tolist()) == board.ids.tolist()        # every marker, with its own id
+        detected = np.array(found, dtype=float).reshape(-1, 4, 2)
+        truth = corners[ids - board.first_id]
+        p = model.project(aim.phi, aim.theta, truth.reshape(-1, 3))
+        errors = detected.reshape(-1, 2) - np.stack([p.u, p.v], axis=-1)
+        assert np.linalg.norm(errors, axis=1).max() < CORNER_TOLERANCE_PX
+        assert np.linalg.norm(errors.mean(axis=0)) < CORNER_BIAS_PX
+        obj = truth.reshape(-1, 3)
+        ok, rvec, tvec = cv2.solvePnP(obj, detected.reshape(-1, 2), K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+        assert ok
+        pose = np.asarray(model.tool_pose("cam", aim.phi, aim.theta))   # camera to reference frame
+        R = cv2.Rodrigues(rvec)[0]                                      # reference to camera
+        rotation_error = np.linalg.norm(cv2.Rodrigues(R @ pose[:3, :3])[0])
+        centre_error = np.linalg.norm(-R.T @ tvec.ravel() - pose[:3, 3])
+        sigma_rotation, sigma_centre = pose_sigmas(obj, rvec, tvec, K, dist)
+        assert rotation_error < POSE_SIGMAS * sigma_rotation, (u, v, rotation_error, sigma_rotation)
+        assert centre_error < POSE_SIGMAS * sigma_centre, (u, v, centre_error, sigma_centre)
+
+
+def test_a_scene_file_keeps_the_board(tmp_path, model):
+    board = ArucoBoard("DICT_5X5_100", 3, 2, 0.1, 0.03, margin=0.05, first_id=11, dark=0.1, light=0.9)
+    scene, _, centre = board_scene(board)
+    save_scene(scene, tmp_path / "s.json")
+    loaded = load_scene(tmp_path / "s.json")
+    assert loaded == scene and loaded.surface("board").texture == board
+    aim = model.aim_pixel(centre)
+    a = rtsceres.render(model, aim.phi, aim.theta, scene, size=(200, 150))
+    b = rtsceres.render(model, aim.phi, aim.theta, loaded, size=(200, 150))
+    np.testing.assert_array_equal(a.image, b.image)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(dictionary="DICT_9X9_1"), "unknown marker dictionary"),
+    (dict(markers_x=8, markers_y=7), "has 50 markers"),
+    (dict(marker_length=0.0), "marker_length must be a positive length"),
+    (dict(separation=-0.01), "separation must be a non-negative length"),
+    (dict(markers_x=2.0), "markers_x must be an integer"),
+    (dict(dark=1.5), "dark must be a grey level"),
+])
+def test_bad_boards_say_what_is_wrong(kwargs, match):
+    args = dict(dictionary="DICT_4X4_50", markers_x=2, markers_y=2, marker_length=0.1, separation=0.02)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        ArucoBoard(**args)
+
+
+def test_a_scene_file_names_a_bad_board_field(tmp_path):
+    path = tmp_path / "s.json"
+    path.write_text('{"surfaces": [{"name": "b", "quad": {"origin": [0, 5, 0], "u_edge": [1, 0, 0], '
+                    '"v_edge": [0, 0, -1]}, "texture": {"aruco": {"dictionary": "DICT_4X4_50", "markers_x": 0, '
+                    '"markers_y": 2, "marker_length": 0.1, "separation": 0.02}}}]}')
+    with pytest.raises(ValueError, match=r"surfaces\[0\]\.texture\.aruco: ArucoBoard markers_x"):
+        load_scene(path)
+
+
+def test_without_opencv_the_error_says_what_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "cv2", None)     # import cv2 now raises ImportError
+    with pytest.raises(ImportError, match="pip install opencv-python-headless"):
+        ArucoBoard("DICT_4X4_50", 2, 2, 0.1, 0.02)
