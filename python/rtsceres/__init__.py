@@ -82,6 +82,7 @@ from rtsceres.model_io import from_json, load_model, save_model, to_json
 from rtsceres.markers import ArucoBoard
 from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
+from rtsceres.prisms import Prism
 from rtsceres.recording import Recording
 from rtsceres.rendering import RenderResult, SensorNoise, render
 from rtsceres.scanning import ScanResult, scan
@@ -145,6 +146,7 @@ __all__ = [
     "SensorNoise",
     "Surface",
     "ArucoBoard",
+    "Prism",
     "Checkerboard",
     "ImageTexture",
     "render",

@@ -12,6 +12,12 @@ error ``a + b ppm`` is added to the distance, both from the noise's seeded gener
 
 Intensity: ``reflectivity x |cos(incidence)|`` of the surface hit (a Lambertian return, without the
 range fall-off a receiver's gain control removes), 0 for a miss.
+
+Prisms (`rtsceres.prisms`): a ray that crosses a prism's aperture before any surface measures the
+prism: the distance along the ray to its reference point plus ``prism_constant - prism.constant``
+(the instrument's prism-constant setting against the prism's, Leica's convention; 0: set for the
+standard circular prism), intensity `rtsceres.prisms.PRISM_INTENSITY`, and the hit id of the
+prism's aperture surface (named like the prism).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from typing import Optional
 import numpy as np
 
 from rtsceres.atomic_files import atomic_open
+from rtsceres.prisms import PRISM_INTENSITY, prism_hits
 from rtsceres.ray_casting import cast
 
 __all__ = ["ScanResult", "scan"]
@@ -71,10 +78,14 @@ def _names_safe(names):
 
 
 def scan(model, phi, theta, scene, *, tool: str = "edm", noise=None, seed: Optional[int] = None,
-         threads: int = 0) -> ScanResult:
-    """Reflectorless EDM measurements of `scene`'s surfaces at pointings (phi, theta) (rad,
+         prism_constant: float = 0.0, threads: int = 0) -> ScanResult:
+    """EDM measurements of `scene`'s surfaces and prisms at pointings (phi, theta) (rad,
     broadcast together) with `model`'s EDM `tool` (module docstring). `noise`: a `NoiseModel`
-    (its angle and distance terms; `seed` overrides its seed), None for exact measurements."""
+    (its angle and distance terms; `seed` overrides its seed), None for exact measurements;
+    `prism_constant`: the instrument's prism-constant setting (m, Leica's convention)."""
+    if isinstance(prism_constant, bool) or not isinstance(prism_constant, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(prism_constant) or abs(prism_constant) > 1.0:
+        raise ValueError(f"prism_constant must be the instrument's setting in metres (e.g. 0.0231), got {prism_constant!r}")
     phi_a, theta_a = np.broadcast_arrays(np.asarray(phi, dtype=float), np.asarray(theta, dtype=float))
     if not (np.all(np.isfinite(phi_a)) and np.all(np.isfinite(theta_a))):
         raise ValueError("phi and theta must be finite angles (rad)")
@@ -94,12 +105,39 @@ def scan(model, phi, theta, scene, *, tool: str = "edm", noise=None, seed: Optio
     _names_safe(hits.names)
     valid = hits.hit >= 0
     distance = hits.distance.copy()
+    hit, cosine = hits.hit.copy(), hits.cosine.copy()
+    reflectivity = np.array([s.reflectivity for s in scene.surfaces] + [0.0])
+    intensity = reflectivity[hit] * cosine
+    prisms = scene.prisms
+    if prisms:
+        unit = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
+        k, plane, along = prism_hits(prisms, origin, unit)
+        index = {name: i for i, name in enumerate(hits.names)}
+        surface_of = np.array([index[p.name] for p in prisms])
+        # the caster's polygon is inscribed in the exact disc, but it finds hits in single
+        # precision: a ray it sees on a polygon that misses every exact disc goes on past it
+        on_disc = np.isin(hit, surface_of)
+        for _ in range(len(prisms)):
+            past = on_disc & (k < 0)
+            if not past.any():
+                break
+            step = distance[past] * (1 + 1e-6) + 1e-6     # beyond the polygon, before anything else
+            again = cast(scene, origin[past] + step[:, None] * unit[past], direction[past], threads=threads)
+            distance[past] = np.where(again.hit >= 0, step + again.distance, np.inf)
+            hit[past] = again.hit
+            cosine[past] = again.cosine
+            on_disc = np.isin(hit, surface_of)
+        intensity = reflectivity[hit] * cosine
+        wins = (k >= 0) & ((plane < distance) | on_disc)
+        measured = along + (float(prism_constant) - np.array([p.constant for p in prisms] + [0.0])[k])
+        distance = np.where(wins, measured, distance)
+        hit = np.where(wins, surface_of[np.maximum(k, 0)], hit).astype(hits.hit.dtype)
+        intensity = np.where(wins, PRISM_INTENSITY, intensity)
+        valid = hit >= 0
     if rng is not None and (noise.distance > 0 or noise.distance_ppm > 0):
         sigma = noise.distance + 1e-6 * noise.distance_ppm * np.abs(np.where(valid, distance, 0.0))
         distance = np.where(valid, distance + rng.normal(0.0, 1.0, distance.shape) * sigma, distance)
     points = np.full(phi_a.shape + (3,), np.nan)
     if valid.any():
         points[valid] = model.edm_point(phi_a[valid], theta_a[valid], distance[valid], tool)
-    reflectivity = np.array([s.reflectivity for s in scene.surfaces] + [0.0])
-    intensity = reflectivity[hits.hit] * hits.cosine
-    return ScanResult(phi_a, theta_a, points, distance, intensity, hits.hit, hits.names)
+    return ScanResult(phi_a, theta_a, points, distance, intensity, hit, hits.names)

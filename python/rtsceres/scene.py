@@ -31,6 +31,14 @@ meshes with a texture, an albedo and an EDM reflectivity) that `rtsceres.render`
 
 Surface names are unique among the surfaces (targets and surfaces are looked up apart:
 ``scene[name]`` is a target, ``scene.surface(name)`` a surface).
+
+Prisms (`rtsceres.prisms.Prism`: retro-reflectors of a given aperture and prism constant) are what
+a scan measures on its reference point and an image shows as a white disc::
+
+    scene.add_prism("P7", (2.0, 30.0, 1.6), diameter=0.062, constant=0.0231)   # a 360 deg prism
+
+A prism's aperture is also a surface of the same name (``scene.surfaces``: the disc images show;
+scans see the exact disc and report the prism's distance).
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ from typing import Callable, Iterable, Iterator, Optional, Tuple, Union
 
 import numpy as np
 
+from rtsceres.prisms import Prism
 from rtsceres.surfaces import Surface
 
 __all__ = ["TARGET_KINDS", "Target", "Scene", "UnknownTargetError"]
@@ -176,6 +185,7 @@ class Scene:
     def __init__(self, targets: Iterable[Union[Target, Tuple]] = ()):
         self._targets: dict = {}
         self._surfaces: dict = {}
+        self._prisms: dict = {}
         self._ray_scene = None
         for t in targets:
             if isinstance(t, Target):
@@ -268,6 +278,8 @@ class Scene:
     def remove_surface(self, name: str) -> Surface:
         """Remove and return surface `name`."""
         surface = self.surface(name)
+        if name in self._prisms:
+            raise ValueError(f"surface {name!r} is the aperture of prism {name!r}; remove it with remove_prism")
         del self._surfaces[name]
         self._ray_scene = None
         return surface
@@ -281,15 +293,52 @@ class Scene:
 
     @property
     def surfaces(self) -> Tuple[Surface, ...]:
-        """The surfaces in insertion order; surface i is hit id i of `render` and `scan`."""
-        return tuple(self._surfaces.values())
+        """The surfaces in insertion order, then the prisms' apertures in theirs (so a scene file
+        gives them back in the same order); surface i is hit id i of `render` and `scan`."""
+        return (tuple(v for k, v in self._surfaces.items() if k not in self._prisms)
+                + tuple(self._surfaces[k] for k in self._prisms))
+
+    # -- prisms -------------------------------------------------------------------------------
+
+    def add_prism(self, name: str, centre, diameter: float, *, constant: float = 0.0,
+                  facing=(0.0, 0.0, 0.0)) -> Prism:
+        """Add a prism (`rtsceres.prisms`): reference point `centre` (m), aperture `diameter` (m),
+        prism `constant` (m, Leica's convention: 0 circular, +0.0231 a 360 deg prism), its
+        aperture facing the point `facing`; its disc becomes a surface of the same name."""
+        if isinstance(name, str) and name in self._surfaces:
+            raise ValueError(f"the scene already has a surface {name!r}; a prism's aperture is a surface of its "
+                             "name: pick another name")
+        prism = Prism(name, centre, diameter, constant, facing)
+        self.add_surface(prism.disc())
+        self._prisms[name] = prism
+        return prism
+
+    def remove_prism(self, name: str) -> Prism:
+        """Remove and return prism `name` (and its aperture surface)."""
+        prism = self.prism(name)
+        del self._prisms[name]
+        del self._surfaces[name]
+        self._ray_scene = None
+        return prism
+
+    def prism(self, name: str) -> Prism:
+        try:
+            return self._prisms[name]
+        except (KeyError, TypeError):
+            known = ", ".join(map(repr, self._prisms)) or "(none)"
+            raise UnknownTargetError(f"the scene has no prism {name!r}; it has: {known}") from None
+
+    @property
+    def prisms(self) -> Tuple[Prism, ...]:
+        """The prisms in insertion order."""
+        return tuple(self._prisms.values())
 
     def ray_scene(self):
         """The surfaces as a `rtsceres._core.RayScene` (built once, rebuilt after a change)."""
         if self._ray_scene is None:
             from rtsceres import _core
 
-            self._ray_scene = _core.RayScene([(s.vertices, s.triangles) for s in self._surfaces.values()])
+            self._ray_scene = _core.RayScene([(s.vertices, s.triangles) for s in self.surfaces])
         return self._ray_scene
 
     # -- lookup -------------------------------------------------------------------------------
@@ -345,7 +394,8 @@ class Scene:
     def copy(self) -> "Scene":
         scene = Scene(self)
         for surface in self._surfaces.values():  # immutable: shared
-            scene.add_surface(surface)
+            scene._surfaces[surface.name] = surface
+        scene._prisms = dict(self._prisms)
         return scene
 
     def __copy__(self) -> "Scene":
@@ -357,7 +407,7 @@ class Scene:
     def __eq__(self, other) -> bool:
         if not isinstance(other, Scene):
             return NotImplemented
-        return list(self) == list(other) and self.surfaces == other.surfaces
+        return list(self) == list(other) and self.surfaces == other.surfaces and self.prisms == other.prisms
 
     def __repr__(self) -> str:
         shown = ", ".join(f"{t.name}({t.kind})" for t in list(self)[:5])

@@ -6,7 +6,9 @@ Three forms (the full format is in docs/scene-file.md):
   "prism" or "reflectorless"; a moving target gives samples ``"t": [...]`` with ``"xyz": [[x, y,
   z], ...]``);
 - an object of prisms ``{"P1": [x, y, z], ...}``;
-- an object ``{"targets": [...], "surfaces": [...]}`` (either may be left out) whose surfaces are
+- an object ``{"targets": [...], "surfaces": [...], "prisms": [...]}`` (any may be left out) whose
+  prisms are ``{"name", "centre", "diameter", "constant", "facing"}`` (`rtsceres.prisms`; constant
+  and facing optional) and whose surfaces are
   quads ``{"name", "quad": {"origin", "u_edge", "v_edge"}, "texture"}``, mesh files ``{"name",
   "mesh_file": "statue.obj"}`` or inline meshes ``{"name", "vertices", "triangles", "uv",
   "texture"}``, each with optional ``"albedo"`` and ``"reflectivity"`` in [0, 1]. A texture is
@@ -127,13 +129,32 @@ def _surface_from(spec: Any, k: int, base: str, where: _Where) -> Surface:
         raise where.error(field, str(exc)) from None
 
 
+_PRISM_KEYS = {"name", "centre", "diameter", "constant", "facing"}
+
+
+def _prism_into(scene: Scene, spec: Any, k: int, where: _Where) -> None:
+    field = f"prisms[{k}]"
+    if not isinstance(spec, dict) or not {"name", "centre", "diameter"} <= set(spec):
+        raise where.error(field, "expected an object with name, centre (m) and diameter (m), "
+                                 "optionally constant (m) and facing (m)")
+    unknown = sorted(set(spec) - _PRISM_KEYS)
+    if unknown:
+        raise where.error(f"{field}.{unknown[0]}", f"unknown field; known: {', '.join(sorted(_PRISM_KEYS))}")
+    options = {key: spec[key] for key in ("constant", "facing") if key in spec}
+    try:
+        scene.add_prism(spec["name"], spec["centre"], spec["diameter"], **options)
+    except ValueError as exc:
+        raise where.error(field, str(exc)) from None
+
+
 def scene_from_dict(spec: Any, *, base: str = ".", path: str = "<scene>") -> Scene:
     """The Scene of a parsed scene file (module docstring); file names relative to `base`."""
     where = _Where(path)
     surfaces: list = []
-    if isinstance(spec, dict) and set(spec) <= {"targets", "surfaces"} and all(
+    prisms: list = []
+    if isinstance(spec, dict) and set(spec) <= {"targets", "surfaces", "prisms"} and all(
             isinstance(v, list) and all(isinstance(x, dict) for x in v) for v in spec.values()):
-        targets, surfaces = spec.get("targets", []), spec.get("surfaces", [])
+        targets, surfaces, prisms = spec.get("targets", []), spec.get("surfaces", []), spec.get("prisms", [])
     elif isinstance(spec, dict):
         targets = [{"name": k, "xyz": v} for k, v in spec.items()]
     elif isinstance(spec, list):
@@ -156,6 +177,8 @@ def scene_from_dict(spec: Any, *, base: str = ".", path: str = "<scene>") -> Sce
             scene.add_surface(surface)
         except ValueError as exc:
             raise where.error(f"surfaces[{k}].name", str(exc)) from None
+    for k, item in enumerate(prisms):
+        _prism_into(scene, item, k, where)
     return scene
 
 
@@ -230,7 +253,13 @@ def scene_to_dict(scene: Scene, *, base: str = ".") -> dict:
     if not isinstance(scene, Scene):
         raise TypeError(f"scene_to_dict takes a rtsceres.Scene, got {type(scene).__name__}")
     base = os.path.abspath(base)
-    return {"targets": [_target_to(t) for t in scene], "surfaces": [_surface_to(s, base) for s in scene.surfaces]}
+    prisms = {p.name for p in scene.prisms}
+    spec = {"targets": [_target_to(t) for t in scene],
+            "surfaces": [_surface_to(s, base) for s in scene.surfaces if s.name not in prisms]}
+    if scene.prisms:   # a prism's aperture surface is written as the prism
+        spec["prisms"] = [{"name": p.name, "centre": p.centre.tolist(), "diameter": p.diameter,
+                           "constant": p.constant, "facing": p.facing.tolist()} for p in scene.prisms]
+    return spec
 
 
 def save_scene(scene: Scene, path, *, overwrite: bool = False) -> None:
