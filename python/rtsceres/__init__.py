@@ -84,6 +84,7 @@ from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
 from rtsceres.prisms import Prism
 from rtsceres.recording import Recording
+from rtsceres.lighting import Lighting
 from rtsceres.rendering import RenderResult, SensorNoise, render
 from rtsceres.scanning import ScanResult, scan
 from rtsceres.scene import Scene, Target
@@ -141,6 +142,7 @@ __all__ = [
     "Ry",
     "Rz",
     "Scene",
+    "Lighting",
     "RenderResult",
     "ScanResult",
     "SensorNoise",

@@ -67,16 +67,22 @@ def cast_camera(scene, model, phi: float, theta: float, tool: str, size: Tuple[i
                    texture, normal), axial
 
 
-def shade(scene, hits: RayHits, background: float) -> np.ndarray:
-    """Grey level of each hit (albedo x texture of its surface), `background` for a miss."""
+def shade(scene, hits: RayHits, background, *, color: bool = False) -> np.ndarray:
+    """What each hit shows, unlit (albedo x texture of its surface), `background` for a miss: grey
+    levels of shape S, or with `color` RGB of shape S + (3,) (`background` a grey level or RGB)."""
     surfaces = scene.surfaces
-    # An untextured surface is one grey level: a table lookup by hit id (-1, a miss, is the last).
-    out = np.array([s.albedo for s in surfaces] + [float(background)])[hits.hit]
+    # An untextured surface is one value: a table lookup by hit id (-1, a miss, is the last row).
+    if color:
+        rows = [s.rgb_albedo for s in surfaces] + [np.broadcast_to(np.asarray(background, dtype=float), (3,))]
+        out = np.array(rows).reshape(-1, 3)[hits.hit]
+    else:
+        out = np.array([s.grey_albedo for s in surfaces] + [float(background)])[hits.hit]
     for i, surface in enumerate(surfaces):
         if surface.texture is None:
             continue
         mask = hits.hit == i
         if mask.any():
             st = None if hits.texture is None else hits.texture[mask]
-            out[mask] = surface.shade(hits.triangle[mask], hits.barycentric[mask], st)
+            look = surface.shade_rgb if color else surface.shade
+            out[mask] = look(hits.triangle[mask], hits.barycentric[mask], st)
     return out

@@ -5,7 +5,8 @@ view rays of the model's own camera: from the camera centre along the ray of
 ``model.backproject(phi, theta, u, v, d)`` (eq. 12, 96: exactly the calibrated camera, lens
 distortion included, whatever the model holds). The C++ core makes these rays from the model and
 casts them on every core (`rtsceres.ray_casting.cast_camera`); each pixel then averages what its
-rays see (albedo x texture, bilinear for image textures; `background` where nothing is hit).
+rays see: its reflectance (albedo x texture, bilinear for image textures; `background` where
+nothing is hit), times the irradiance of the `lighting` if one is given.
 
 - Pixels: centres at integers (u right, v down), the convention of ``model.project``; the image
   is (height, width) from the camera's intrinsics (or `size`).
@@ -14,9 +15,19 @@ rays see (albedo x texture, bilinear for image textures; `background` where noth
   the plastic number), shifted so that its mean is the pixel centre. Averaging them is a box
   filter over the pixel: edges are anti-aliased, and since the samples' centroid is the pixel
   centre their position is unbiased (an off-centre pattern would shift every edge by its mean).
-- Exposure: the grey levels are multiplied by `exposure` and clipped to [0, 1].
+- Lighting (`rtsceres.lighting.Lighting`): None (the default) is the unlit image, reflectance
+  only, as if every surface were lit to make white grey level 1. A `Lighting` multiplies the
+  reflectance of each hit by the Lambertian irradiance E = ambient + sun max(0, n . s) + headlight
+  |n . r| (optionally with inverse-square falloff), n the normal facing the camera, s the
+  direction towards the sun, r the view ray; no cast shadows. The background is not lit.
+- Colour: grey by default, an image (H, W). With ``color=True`` the image is linear RGB (H, W, 3):
+  RGB albedos and colour image textures in colour, grey ones in every channel, `background` a
+  grey level or an RGB triple; the lighting is white (the same E in every channel). A grey
+  render shows colour surfaces in their Rec. 601 grey (0.299 R + 0.587 G + 0.114 B of the
+  albedo, and of the texture), as before colour existed.
+- Exposure: the values are multiplied by `exposure` and clipped to [0, 1].
 - Sensor noise (`SensorNoise`, seeded): shot noise (Poisson in electrons, `full_well` electrons at
-  grey level 1) and Gaussian read noise (electrons), then clipping.
+  level 1) and Gaussian read noise (electrons), then clipping; independent per channel.
 - Depth: ``distance`` is the ray length from the camera centre to the surface at the pixel centre
   (what ``backproject`` takes), ``depth`` its component along the principal axis (``project``'s
   depth); both inf where nothing was hit, ``hit`` -1 there.
@@ -30,6 +41,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from rtsceres.lighting import Lighting
 from rtsceres.png import write_png
 from rtsceres.ray_casting import cast_camera, shade
 
@@ -76,9 +88,9 @@ class SensorNoise:
 
 @dataclasses.dataclass(frozen=True)
 class RenderResult:
-    """A rendered image (module docstring): ``image`` (H, W) grey levels in [0, 1]; ``distance``,
-    ``depth`` (H, W) m; ``hit`` (H, W) int32 index into ``names`` (the scene's surfaces), -1 for
-    background."""
+    """A rendered image (module docstring): ``image`` (H, W) grey levels in [0, 1] (or (H, W, 3)
+    RGB for ``color=True``); ``distance``, ``depth`` (H, W) m; ``hit`` (H, W) int32 index into
+    ``names`` (the scene's surfaces), -1 for background."""
 
     image: np.ndarray
     distance: np.ndarray
@@ -94,7 +106,8 @@ class RenderResult:
         return np.rint(self.image * scale).astype(np.uint8 if bits == 8 else np.uint16)
 
     def save_png(self, path, *, bits: int = 8, overwrite: bool = False) -> None:
-        """The image as an 8- or 16-bit grayscale PNG (atomic; no file replaced unless `overwrite`)."""
+        """The image as an 8- or 16-bit grayscale (or RGB) PNG (atomic; no file replaced unless
+        `overwrite`)."""
         write_png(path, self.to_uint(bits), overwrite=overwrite)
 
 
@@ -117,28 +130,59 @@ def _camera_size(model, tool: str, size) -> Tuple[int, int]:
     return w, h
 
 
+def _background(background, color: bool):
+    """The background as a grey level, or for `color` an RGB (3,) array, checked to lie in [0, 1]."""
+    if color and isinstance(background, (tuple, list, np.ndarray)):
+        try:
+            rgb = np.array(background, dtype=float)
+        except (TypeError, ValueError):
+            rgb = np.zeros(0)
+        if rgb.shape != (3,) or not np.all(np.isfinite(rgb)) or rgb.min() < 0.0 or rgb.max() > 1.0:
+            raise ValueError(f"background must be a grey level or an RGB triple in [0, 1], got {background!r}")
+        return rgb
+    if isinstance(background, (tuple, list, np.ndarray)):
+        raise ValueError(f"background must be a grey level in [0, 1] for a grey render (an RGB triple needs "
+                         f"color=True), got {background!r}")
+    if not isinstance(background, (int, float, np.floating, np.integer)) or not math.isfinite(background):
+        raise ValueError(f"background must be a finite number, got {background!r}")
+    if not 0.0 <= background <= 1.0:
+        raise ValueError(f"background must be a grey level in [0, 1], got {background!r}")
+    return float(background)
+
+
 def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples: int = 1,
-           size: Optional[Tuple[int, int]] = None, exposure: float = 1.0, background: float = 0.0,
-           noise: Optional[SensorNoise] = None, threads: int = 0) -> RenderResult:
+           size: Optional[Tuple[int, int]] = None, exposure: float = 1.0, background=0.0,
+           noise: Optional[SensorNoise] = None, threads: int = 0, lighting: Optional[Lighting] = None,
+           color: bool = False) -> RenderResult:
     """The image camera `tool` of `model` takes at pointing (phi, theta) (rad) of `scene`'s
-    surfaces, with `samples` rays per pixel (module docstring)."""
+    surfaces, with `samples` rays per pixel, unlit or under `lighting`, grey or (`color`) RGB
+    (module docstring)."""
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ValueError(f"samples must be a positive integer (rays per pixel), got {samples!r}")
-    for name, value in (("phi", phi), ("theta", theta), ("exposure", exposure), ("background", background)):
+    for name, value in (("phi", phi), ("theta", theta), ("exposure", exposure)):
         if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
             raise ValueError(f"{name} must be a finite number, got {value!r}")
     if exposure < 0:
         raise ValueError(f"exposure must be >= 0, got {exposure!r}")
-    if not 0.0 <= background <= 1.0:
-        raise ValueError(f"background must be a grey level in [0, 1], got {background!r}")
+    if not isinstance(color, (bool, np.bool_)):
+        raise ValueError(f"color must be True (RGB) or False (grey), got {color!r}")
+    background = _background(background, bool(color))
     if noise is not None and not isinstance(noise, SensorNoise):
         raise TypeError(f"noise must be a rtsceres.SensorNoise or None, got {type(noise).__name__}")
+    if lighting is not None and not isinstance(lighting, Lighting):
+        raise TypeError(f"lighting must be a rtsceres.Lighting or None, got {type(lighting).__name__}")
     w, h = _camera_size(model, tool, size)
-    accumulated = np.zeros((h, w))
+    normals = lighting is not None and lighting.needs_normals
+    accumulated = np.zeros((h, w, 3) if color else (h, w))
     offsets = sample_offsets(int(samples))
     for du, dv in offsets:
-        hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), (du, dv), threads=threads)
-        accumulated += shade(scene, hits, background)
+        hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), (du, dv), normals=normals,
+                                  threads=threads)
+        seen = shade(scene, hits, background, color=bool(color))
+        if lighting is not None:
+            e = lighting.irradiance(hits.hit, hits.normal, hits.cosine, hits.distance)
+            seen *= e[..., None] if color else e
+        accumulated += seen
     if samples > 1 or offsets[0].any():   # depth and ids at the pixel centres
         hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), threads=threads)
     depth = np.where(hits.hit >= 0, hits.distance * axial, np.inf)

@@ -11,8 +11,8 @@ Three forms (the full format is in docs/scene-file.md):
   and facing optional) and whose surfaces are
   quads ``{"name", "quad": {"origin", "u_edge", "v_edge"}, "texture"}``, mesh files ``{"name",
   "mesh_file": "statue.obj"}`` or inline meshes ``{"name", "vertices", "triangles", "uv",
-  "texture"}``, each with optional ``"albedo"`` and ``"reflectivity"`` in [0, 1]. A texture is
-  ``{"checkerboard": {"columns", "rows", "dark", "light"}}``, ``{"image": "board.png"}`` or a
+  "texture"}``, each with optional ``"albedo"`` (a number or an RGB triple) and
+  ``"reflectivity"`` in [0, 1]. A texture is ``{"checkerboard": {"columns", "rows", "dark", "light"}}``, ``{"image": "board.png"}`` or a
   marker board ``{"aruco": {"dictionary", "markers_x", "markers_y", "marker_length",
   "separation", "margin", "first_id", "border_bits", "dark", "light"}}`` (`rtsceres.markers`).
 
@@ -102,8 +102,11 @@ def _surface_from(spec: Any, k: int, base: str, where: _Where) -> Surface:
         raise where.error(field, "give exactly one of 'quad', 'mesh_file' or 'vertices' (with 'triangles')")
     material = {key: spec[key] for key in ("albedo", "reflectivity") if key in spec}
     for key, value in material.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= 1.0:
-            raise where.error(f"{field}.{key}", f"expected a number in [0, 1], got {value!r}")
+        values = value if key == "albedo" and isinstance(value, list) and len(value) == 3 else [value]
+        for x in values:   # an albedo may be an RGB triple
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0.0 <= x <= 1.0:
+                expected = "a number in [0, 1]" + (" or an RGB triple of them" if key == "albedo" else "")
+                raise where.error(f"{field}.{key}", f"expected {expected}, got {value!r}")
     name = spec["name"]
     try:
         if "mesh_file" in spec:
@@ -243,7 +246,7 @@ def _surface_to(surface: Surface, base: str) -> dict:
     texture = _texture_to(surface.texture, base, surface.name)
     if texture is not None:
         item["texture"] = texture
-    item["albedo"] = surface.albedo
+    item["albedo"] = list(surface.albedo) if isinstance(surface.albedo, tuple) else surface.albedo
     item["reflectivity"] = surface.reflectivity
     return item
 

@@ -5,7 +5,9 @@ A `Surface` is a triangle mesh in the reference frame (metres): vertices (V, 3),
 material:
 
 - ``texture``: what the camera sees (`rtsceres.textures`), or None for a uniform surface;
-- ``albedo``: the grey level (no texture) or the texture's scale, in [0, 1];
+- ``albedo``: the grey level (no texture) or the texture's scale, in [0, 1]; or an RGB triple
+  of them (a coloured surface: ``render(..., color=True)`` shows it in colour, a grey render
+  its Rec. 601 grey, 0.299 R + 0.587 G + 0.114 B);
 - ``reflectivity``: the fraction of the EDM's signal the surface returns, in [0, 1] (scan
   intensity).
 
@@ -45,6 +47,18 @@ def _fraction(value, what: str) -> float:
     if not 0.0 <= x <= 1.0:
         raise ValueError(f"{what} must lie in [0, 1], got {value!r}")
     return x
+
+
+_REC601 = np.array([0.299, 0.587, 0.114])
+
+
+def _albedo(value, what: str):
+    """A grey albedo (float) or an RGB one (tuple of 3 floats), each in [0, 1]."""
+    if isinstance(value, (tuple, list, np.ndarray)) and np.ndim(value) == 1:
+        if len(value) != 3:
+            raise ValueError(f"{what} must be a number in [0, 1] or an RGB triple of them, got {value!r}")
+        return tuple(_fraction(x, what) for x in value)
+    return _fraction(value, what)
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -91,7 +105,7 @@ class Surface:
             if self.uv is None:
                 raise ValueError(f"{what}: a texture needs texture coordinates uv (V, 2)")
             object.__setattr__(self, "texture", as_texture(self.texture))
-        object.__setattr__(self, "albedo", _fraction(self.albedo, f"{what}: albedo"))
+        object.__setattr__(self, "albedo", _albedo(self.albedo, f"{what}: albedo"))
         object.__setattr__(self, "reflectivity", _fraction(self.reflectivity, f"{what}: reflectivity"))
 
     @classmethod
@@ -136,14 +150,38 @@ class Surface:
         b1, b2 = barycentric[..., 0:1], barycentric[..., 1:2]
         return (1.0 - b1 - b2) * corners[..., 0, :] + b1 * corners[..., 1, :] + b2 * corners[..., 2, :]
 
+    @property
+    def channels(self) -> int:
+        """3 for a colour surface (an RGB albedo or a colour texture), else 1."""
+        colour = isinstance(self.albedo, tuple) or (self.texture is not None and self.texture.channels == 3)
+        return 3 if colour else 1
+
+    @property
+    def grey_albedo(self) -> float:
+        """The albedo as a grey level (Rec. 601 weights of an RGB albedo)."""
+        return float(np.dot(self.albedo, _REC601)) if isinstance(self.albedo, tuple) else self.albedo
+
+    @property
+    def rgb_albedo(self) -> np.ndarray:
+        """The albedo as RGB (3,) (a grey albedo in every channel)."""
+        return np.array(self.albedo if isinstance(self.albedo, tuple) else (self.albedo,) * 3)
+
     def shade(self, triangle: np.ndarray, barycentric: np.ndarray, st: Optional[np.ndarray] = None) -> np.ndarray:
         """Grey level seen at the hits (albedo x texture); `st` (..., 2): their texture coordinates
         if already known (the ray caster interpolates them), else from `texture_coordinates`."""
         if self.texture is None:
-            return np.full(np.shape(triangle), self.albedo)
+            return np.full(np.shape(triangle), self.grey_albedo)
         if st is None:
             st = self.texture_coordinates(triangle, barycentric)
-        return self.albedo * self.texture.lookup(st[..., 0], st[..., 1])
+        return self.grey_albedo * self.texture.lookup(st[..., 0], st[..., 1])
+
+    def shade_rgb(self, triangle: np.ndarray, barycentric: np.ndarray, st: Optional[np.ndarray] = None) -> np.ndarray:
+        """RGB (..., 3) seen at the hits (albedo x texture, per channel); `st` as for `shade`."""
+        if self.texture is None:
+            return np.broadcast_to(self.rgb_albedo, np.shape(triangle) + (3,)).copy()
+        if st is None:
+            st = self.texture_coordinates(triangle, barycentric)
+        return self.rgb_albedo * self.texture.lookup_rgb(st[..., 0], st[..., 1])
 
     def __eq__(self, other):
         if not isinstance(other, Surface):

@@ -2,7 +2,9 @@
 
 A textured surface maps (s, t) to the image laid on it: s runs along the image's columns (left to
 right), t along its rows (top to bottom), so the image's top-left corner sits at (s, t) = (0, 0).
-Values are grey levels in [0, 1] (0 black, 1 white); the surface's albedo scales them.
+Values are grey levels in [0, 1] (0 black, 1 white); the surface's albedo scales them. A colour
+texture (``channels == 3``) also gives linear RGB values in [0, 1] (``lookup_rgb``), which
+``render(..., color=True)`` uses; ``lookup`` gives its grey (Rec. 601 weights) for grey images.
 
 - `ImageTexture`: an image (H, W) (or (H, W, 3|4), converted to grey by the Rec. 601 weights),
   uint8/uint16 or float in [0, 1], looked up with bilinear filtering between texel centres
@@ -26,12 +28,37 @@ __all__ = ["Texture", "ImageTexture", "Checkerboard", "as_texture"]
 _REC601 = np.array([0.299, 0.587, 0.114])
 
 
+def _bilinear(img: np.ndarray, s, t) -> np.ndarray:
+    """Bilinear lookup of texels (H, W) or (H, W, C) at (s, t), clamped at the border."""
+    h, w = img.shape[:2]
+    x = np.clip(np.asarray(s, dtype=float) * w - 0.5, 0.0, w - 1.0)
+    y = np.clip(np.asarray(t, dtype=float) * h - 0.5, 0.0, h - 1.0)
+    x0 = np.minimum(np.floor(x).astype(np.intp), max(w - 2, 0))
+    y0 = np.minimum(np.floor(y).astype(np.intp), max(h - 2, 0))
+    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+    fx, fy = x - x0, y - y0
+    if img.ndim == 3:
+        fx, fy = fx[..., None], fy[..., None]
+    top = img[y0, x0] * (1.0 - fx) + img[y0, x1] * fx
+    bottom = img[y1, x0] * (1.0 - fx) + img[y1, x1] * fx
+    return top * (1.0 - fy) + bottom * fy
+
+
 class Texture(abc.ABC):
-    """The interface: ``lookup(s, t) -> grey`` for arrays of surface coordinates."""
+    """The interface: ``lookup(s, t) -> grey`` for arrays of surface coordinates; colour textures
+    set ``channels = 3`` and override ``lookup_rgb``."""
+
+    #: 1 for a grey texture, 3 for a colour one.
+    channels = 1
 
     @abc.abstractmethod
     def lookup(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Grey values in [0, 1] at the surface coordinates (s, t)."""
+
+    def lookup_rgb(self, s: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """RGB values in [0, 1], shape (..., 3), at (s, t): the grey value in every channel."""
+        grey = np.asarray(self.lookup(s, t), dtype=float)
+        return np.repeat(grey[..., None], 3, axis=-1)
 
 
 class ImageTexture(Texture):
@@ -39,10 +66,12 @@ class ImageTexture(Texture):
 
     def __init__(self, image):
         img = np.asarray(image)
+        rgb = None
         if img.ndim == 3 and img.shape[2] in (3, 4):
             img = img[..., :3]
             scale = 255.0 if img.dtype == np.uint8 else 65535.0 if img.dtype == np.uint16 else 1.0
-            img = (img.astype(float) / scale) @ _REC601
+            rgb = img.astype(float) / scale
+            img = rgb @ _REC601
         elif img.ndim != 2:
             raise ValueError(f"a texture image must have shape (H, W), (H, W, 3) or (H, W, 4), got {img.shape}")
         if img.dtype == np.uint8:
@@ -57,7 +86,13 @@ class ImageTexture(Texture):
         if not np.all(np.isfinite(img)) or img.min() < 0.0 or img.max() > 1.0:
             raise ValueError("a float texture image must hold finite grey levels in [0, 1]")
         img.setflags(write=False)
+        if rgb is not None:   # the grey image's checks cover it only through the weights
+            if not np.all(np.isfinite(rgb)) or rgb.min() < 0.0 or rgb.max() > 1.0:
+                raise ValueError("a float texture image must hold finite colour values in [0, 1]")
+            rgb.setflags(write=False)
         self.image = img
+        #: The colour image (H, W, 3) in [0, 1] for a colour texture, else None.
+        self.rgb = rgb
         self.path = None  # the image file it was read from, if any (for scene files)
 
     @classmethod
@@ -82,21 +117,20 @@ class ImageTexture(Texture):
         texture.path = os.path.abspath(path)
         return texture
 
+    @property
+    def channels(self) -> int:
+        return 1 if self.rgb is None else 3
+
     def lookup(self, s, t):
-        h, w = self.image.shape
-        x = np.clip(np.asarray(s, dtype=float) * w - 0.5, 0.0, w - 1.0)
-        y = np.clip(np.asarray(t, dtype=float) * h - 0.5, 0.0, h - 1.0)
-        x0 = np.minimum(np.floor(x).astype(np.intp), max(w - 2, 0))
-        y0 = np.minimum(np.floor(y).astype(np.intp), max(h - 2, 0))
-        x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-        fx, fy = x - x0, y - y0
-        img = self.image
-        top = img[y0, x0] * (1.0 - fx) + img[y0, x1] * fx
-        bottom = img[y1, x0] * (1.0 - fx) + img[y1, x1] * fx
-        return top * (1.0 - fy) + bottom * fy
+        return _bilinear(self.image, s, t)
+
+    def lookup_rgb(self, s, t):
+        return super().lookup_rgb(s, t) if self.rgb is None else _bilinear(self.rgb, s, t)
 
     def __eq__(self, other):
-        return isinstance(other, ImageTexture) and np.array_equal(self.image, other.image)
+        return (isinstance(other, ImageTexture) and np.array_equal(self.image, other.image)
+                and (self.rgb is None) == (other.rgb is None)
+                and (self.rgb is None or np.array_equal(self.rgb, other.rgb)))
 
     def __repr__(self):
         return f"ImageTexture(shape={self.image.shape})"
