@@ -51,12 +51,25 @@ def _render(args, instrument_of) -> int:
     check_new(args.out, args.overwrite, "image")
     if not args.out.lower().endswith(".png"):
         raise ValueError(f"--out {args.out}: images are written as .png files")
+    if not 0.0 <= args.ambient <= 1.0:
+        raise ValueError(f"--ambient must lie in [0, 1] (the sun gets 1 - ambient), got {args.ambient!r}")
+    lighting = None
+    if args.sun is not None or args.headlight > 0:
+        import rtsceres
+
+        azimuth, elevation = (0.0, 90.0) if args.sun is None else args.sun
+        lighting = rtsceres.Lighting.from_sun(_angle(azimuth, args.angle_unit, "--sun azimuth"),
+                                              _angle(elevation, args.angle_unit, "--sun elevation"),
+                                              sun=0.0 if args.sun is None else 1.0 - args.ambient,
+                                              ambient=args.ambient, headlight=args.headlight)
     driver = _driver(args, instrument_of)
     shot = driver.image(_angle(args.phi, args.angle_unit, "--phi"), _angle(args.theta, args.angle_unit, "--theta"),
-                        samples=args.samples)
+                        samples=args.samples, lighting=lighting, color=args.color)
     shot.save_png(args.out, bits=args.bits, overwrite=args.overwrite)
-    height, width = shot.image.shape
-    print(f"wrote {args.out} ({width} x {height}, {args.bits} bit, {int(np.count_nonzero(shot.hit >= 0))} pixels on surfaces)")
+    height, width = shot.image.shape[:2]
+    kind = "RGB" if args.color else "grey"
+    print(f"wrote {args.out} ({width} x {height}, {args.bits} bit {kind}, "
+          f"{int(np.count_nonzero(shot.hit >= 0))} pixels on surfaces)")
     return 0
 
 
@@ -93,6 +106,14 @@ def add_imaging_parsers(sub, add_instrument, add_common, instrument_of) -> None:
     p.add_argument("--theta", type=float, required=True, help="vertical pointing, in --angle-unit")
     p.add_argument("--samples", type=int_in(1, 1024), default=4, help="rays per pixel (a square number is exact; 4)")
     p.add_argument("--bits", type=int, choices=(8, 16), default=8, help="PNG bit depth (8)")
+    p.add_argument("--color", action="store_true", help="an RGB image (colour albedos and textures); default grey")
+    p.add_argument("--sun", type=float, nargs=2, metavar=("AZIMUTH", "ELEVATION"),
+                   help="light the scene by a sun at this azimuth (from North to East) and elevation, in "
+                        "--angle-unit (Lambertian, rtsceres.Lighting); default unlit")
+    p.add_argument("--ambient", type=float, default=0.2,
+                   help="with --sun or --headlight: the ambient light; the sun is 1 - ambient (0.2)")
+    p.add_argument("--headlight", type=float, default=0.0,
+                   help="irradiance of a light at the camera on a surface facing it (0: none)")
     p.add_argument("--out", required=True, help="image file (.png)")
     add_common(p)
     p.set_defaults(func=lambda args: _render(args, instrument_of))

@@ -394,13 +394,14 @@ class _InstrumentAPI:
             uv = uv + self._rng.normal(0.0, nm.pixel, size=uv.shape)
         return ImagePoints(tuple(n for n, ok in zip(names, visible) if ok), uv, distance, exposure)
 
-    def image(self, phi=None, theta=None, *, samples: int = 4, exposure: float = 1.0, background: float = 0.0,
-              sensor_noise=None):
+    def image(self, phi=None, theta=None, *, samples: int = 4, exposure: float = 1.0, background=0.0,
+              sensor_noise=None, lighting=None, color: bool = False):
         """The camera's picture of the scene's surfaces at (phi, theta) (default: the current
         pointing), rendered through the instrument's own kinematics (`rtsceres.render`, the
         current zoom level's camera): a `RenderResult`. With noise the pointing is perturbed (one
-        error pair, as `image_points`); `sensor_noise` (`SensorNoise`) adds shot and read noise.
-        With timing, the image is the camera's next frame."""
+        error pair, as `image_points`); `sensor_noise` (`SensorNoise`) adds shot and read noise;
+        `lighting` (`Lighting`) and `color` as for `render`. With timing, the image is the
+        camera's next frame."""
         from rtsceres.rendering import render
 
         if (phi is None) != (theta is None):
@@ -412,7 +413,8 @@ class _InstrumentAPI:
         phi_n, theta_n = self._pointing_noise(np.float64(phi), np.float64(theta))
         model, tool = self._rendering_camera()
         return render(model, float(phi_n), float(theta_n), self._scene, tool=tool, samples=samples,
-                      exposure=exposure, background=background, noise=sensor_noise)
+                      exposure=exposure, background=background, noise=sensor_noise, lighting=lighting,
+                      color=color)
 
     # -- copies --------------------------------------------------------------------------------
 

@@ -155,3 +155,24 @@ def test_usage_errors_exit_2(files, capsys):
             main([str(a) for a in argv])
         assert info.value.code == 2
         assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_render_writes_a_lit_rgb_png(files, capsys):
+    tmp, scene, instrument = files
+    albedo = [0.5, 0.8, 1.0]
+    # a wall facing the instrument (normal -y), under a sun in the south 30 deg up
+    scene.write_text(json.dumps({"surfaces": [{"name": "wall", "albedo": albedo,
+                                               "quad": {"origin": [-3, 9, 4], "u_edge": [6, 0, 0], "v_edge": [0, 0, -5]}}]}))
+    model = rtsceres.VirtualRTS(camera=rtsceres.CameraIntrinsics(**CAMERA)).truth
+    aim = model.aim_pixel([0.0, 9.0, 1.5], u=320.0, v=240.0)
+    argv = ["render", "--instrument", instrument, "--scene", scene, "--angle-unit", "deg",
+            "--phi", repr(float(np.degrees(aim.phi))), "--theta", repr(float(np.degrees(aim.theta))), "--samples", "1",
+            "--color", "--sun", "180", "30", "--ambient", "0.25", "--out", tmp / "rgb.png"]
+    code, out, _ = run(capsys, *argv)
+    assert code == 0 and "RGB" in out
+    img = cv2.imread(str(tmp / "rgb.png"), cv2.IMREAD_UNCHANGED)[..., ::-1]     # OpenCV reads BGR
+    assert img.shape == (480, 640, 3)
+    irradiance = 0.25 + 0.75 * np.cos(np.radians(30.0))                       # Lambert: cos of incidence
+    np.testing.assert_array_equal(img[240, 320], np.rint(np.array(albedo) * irradiance * 255))
+    code, _, err = run(capsys, *argv[:-1], tmp / "bad.png", "--ambient", "1.5")
+    assert code != 0 and "--ambient" in err
