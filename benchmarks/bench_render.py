@@ -13,7 +13,8 @@ Reported, median wall time over repeats:
 - ``render`` end to end at 1 sample (view rays made and cast in C++, texture lookup in numpy):
   the goal is < 0.25 s for the image, with its rays/s; the baseline, measured in the same run, is
   the numpy path render took before (``backproject`` of every pixel, ``RayScene.cast`` of those
-  rays, barycentric texture lookup in numpy), and the ratio between them;
+  rays, barycentric texture lookup in numpy), and the ratio between them; then the same render
+  lit (sun + headlight) and in colour;
 - ``scan`` end to end of a 1000 x 1000 grid of pointings (the goal: >= 1 M scan points/s).
 """
 
@@ -113,6 +114,10 @@ def main():
         t = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, threads=threads), args.repeats)
         print(f"  render, {threads} thread(s): {t:.3f} s  {n / t / 1e6:.1f} M rays/s  "
               f"({t_base / t:.1f}x the baseline; goal < 0.25 s)")
+    lighting = rtsceres.Lighting.from_sun(np.radians(135.0), np.radians(40.0), headlight=0.3)
+    t_lit = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, lighting=lighting), args.repeats)
+    t_rgb = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, color=True), args.repeats)
+    print(f"  lit (sun + headlight): {t_lit:.3f} s; colour (H, W, 3): {t_rgb:.3f} s")
     t4 = median_time(lambda: rtsceres.render(model, aim.phi, aim.theta, scene, samples=4), max(1, args.repeats // 2))
     print(f"  4 samples, every core: {t4:.3f} s  {4 * n / t4 / 1e6:.1f} M rays/s")
 
