@@ -79,7 +79,7 @@ from rtsceres.measurement_covariance import position_covariances
 from rtsceres.measurement_timing import EDM_MODES, EDMMode, MeasurementTiming
 from rtsceres.model_rts import ModelRTS
 from rtsceres.model_io import from_json, load_model, save_model, to_json
-from rtsceres.markers import ArucoBoard
+from rtsceres.markers import ArucoBoard, CharucoBoard
 from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
 from rtsceres.prisms import Prism
@@ -146,6 +146,7 @@ __all__ = [
     "SensorNoise",
     "Surface",
     "ArucoBoard",
+    "CharucoBoard",
     "Prism",
     "Checkerboard",
     "ImageTexture",

@@ -15,7 +15,14 @@ height * down, texture=board)``, `ArucoBoard.quad_edges`), board coordinates are
 quad's plane and `ArucoBoard.corners_3d` gives every marker corner in the reference frame, in
 OpenCV's corner order (top-left, top-right, bottom-right, bottom-left, as seen from the front).
 
-As a `Texture` the board is evaluated exactly at every sample (like `Checkerboard`: no texels,
+``CharucoBoard(dictionary, squares_x, squares_y, square_length, marker_length)`` is OpenCV's
+``cv2.aruco.CharucoBoard``: a chessboard of `squares_x` x `squares_y` squares (the top-left one
+black) with a marker in every white square, ids from `first_id` row by row. Its inner chessboard
+corners (`chessboard_corners`, `chessboard_corners_3d`: OpenCV's charuco ids in order) are
+X corners, which a detector finds far more precisely than a marker's outer corners. A white
+`margin` (default half a square) surrounds it.
+
+As a `Texture` a board is evaluated exactly at every sample (like `Checkerboard`: no texels,
 edges sharp to round-off, anti-aliased by the renderer's supersampling). The bit patterns come
 from OpenCV (``cv2.aruco.generateImageMarker``), which is only needed to build a board: OpenCV
 is imported when a board is made, with a message saying how to install it if it is missing.
@@ -31,7 +38,7 @@ import numpy as np
 
 from rtsceres.textures import Texture
 
-__all__ = ["ArucoBoard", "aruco_module", "aruco_dictionary"]
+__all__ = ["ArucoBoard", "CharucoBoard", "aruco_module", "aruco_dictionary"]
 
 
 def aruco_module():
@@ -181,3 +188,125 @@ class ArucoBoard(Texture):
         j = np.clip(np.floor(lx / self.marker_length * n), 0, n - 1).astype(np.intp)
         light = ~inside | self.cells[marker, i, j]
         return np.where(light, self.light, self.dark)
+
+
+@dataclasses.dataclass(frozen=True)
+class CharucoBoard(Texture):
+    """A ChArUco board: a chessboard with markers in its white squares (module docstring)."""
+
+    dictionary: str
+    squares_x: int
+    squares_y: int
+    square_length: float
+    marker_length: float
+    margin: float = None
+    first_id: int = 0
+    border_bits: int = 1
+    dark: float = 0.0
+    light: float = 1.0
+    #: The markers' cells, (M, n, n) bool (True: light), and each square's marker (-1: black).
+    cells: np.ndarray = dataclasses.field(default=None, init=False, repr=False, compare=False)
+    square_marker: np.ndarray = dataclasses.field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
+        set_("squares_x", _count(self.squares_x, "squares_x", 2))
+        set_("squares_y", _count(self.squares_y, "squares_y", 2))
+        set_("first_id", _count(self.first_id, "first_id", 0))
+        set_("border_bits", _count(self.border_bits, "border_bits", 1))
+        set_("square_length", _length(self.square_length, "square_length", positive=True))
+        set_("marker_length", _length(self.marker_length, "marker_length", positive=True))
+        if self.marker_length >= self.square_length:
+            raise ValueError(f"CharucoBoard marker_length ({self.marker_length!r} m) must be smaller than "
+                             f"square_length ({self.square_length!r} m): a marker sits inside a white square")
+        set_("margin", self.square_length / 2 if self.margin is None else _length(self.margin, "margin", positive=False))
+        for name in ("dark", "light"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not 0.0 <= value <= 1.0:
+                raise ValueError(f"CharucoBoard {name} must be a grey level in [0, 1], got {value!r}")
+            set_(name, float(value))
+        dictionary = aruco_dictionary(self.dictionary)
+        count = (self.squares_x * self.squares_y) // 2
+        available = dictionary.bytesList.shape[0]
+        if self.first_id + count > available:
+            raise ValueError(f"CharucoBoard needs ids {self.first_id} .. {self.first_id + count - 1}, but "
+                             f"{self.dictionary} has {available} markers (ids 0 .. {available - 1}); use fewer "
+                             "squares, a smaller first_id or a larger dictionary")
+        n = dictionary.markerSize + 2 * self.border_bits
+        aruco = aruco_module()
+        cells = np.stack([aruco.generateImageMarker(dictionary, int(i), n, borderBits=self.border_bits) > 127
+                          for i in self.ids])
+        cells.setflags(write=False)
+        set_("cells", cells)
+        # each marker's square, from OpenCV's object points (the square its centre lies in)
+        centres = np.array(self.opencv_board().getObjPoints(), dtype=float)[:, :, :2].mean(axis=1)
+        square_marker = np.full((self.squares_y, self.squares_x), -1, dtype=np.intp)
+        rows, columns = np.floor(centres[:, 1] / self.square_length), np.floor(centres[:, 0] / self.square_length)
+        square_marker[rows.astype(np.intp), columns.astype(np.intp)] = np.arange(len(centres))
+        square_marker.setflags(write=False)
+        set_("square_marker", square_marker)
+
+    @property
+    def ids(self) -> np.ndarray:
+        """The marker ids, row by row from the top-left (OpenCV's CharucoBoard order)."""
+        return np.arange(self.first_id, self.first_id + (self.squares_x * self.squares_y) // 2)
+
+    @property
+    def width(self) -> float:
+        """Board width (m), margins included."""
+        return 2 * self.margin + self.squares_x * self.square_length
+
+    @property
+    def height(self) -> float:
+        """Board height (m), margins included."""
+        return 2 * self.margin + self.squares_y * self.square_length
+
+    def opencv_board(self):
+        """The same board as OpenCV's ``cv2.aruco.CharucoBoard`` (its object points lack the margin)."""
+        aruco = aruco_module()
+        return aruco.CharucoBoard((self.squares_x, self.squares_y), self.square_length, self.marker_length,
+                                  aruco_dictionary(self.dictionary), self.ids.reshape(-1, 1).astype(np.int32))
+
+    def marker_corners(self) -> np.ndarray:
+        """(M, 4, 2) board coordinates (m) of every marker's corners, OpenCV's order, margin included."""
+        return np.array(self.opencv_board().getObjPoints(), dtype=float)[:, :, :2] + self.margin
+
+    def chessboard_corners(self) -> np.ndarray:
+        """((squares_x - 1) (squares_y - 1), 2) board coordinates (m) of the inner chessboard
+        corners, in the order of OpenCV's charuco ids (row by row from the top-left)."""
+        return np.array(self.opencv_board().getChessboardCorners(), dtype=float)[:, :2] + self.margin
+
+    quad_edges = ArucoBoard.quad_edges
+
+    def _on_quad(self, points, origin, u_edge, v_edge) -> np.ndarray:
+        o, a, b = (np.asarray(x, dtype=float) for x in (origin, u_edge, v_edge))
+        st = points / np.array([self.width, self.height])
+        return o + st[..., :1] * a + st[..., 1:] * b
+
+    def corners_3d(self, origin, u_edge, v_edge) -> np.ndarray:
+        """(M, 4, 3) reference-frame corners of the markers on the quad that shows the board."""
+        return self._on_quad(self.marker_corners(), origin, u_edge, v_edge)
+
+    def chessboard_corners_3d(self, origin, u_edge, v_edge) -> np.ndarray:
+        """(N, 3) reference-frame chessboard corners (charuco id order) on the quad that shows the board."""
+        return self._on_quad(self.chessboard_corners(), origin, u_edge, v_edge)
+
+    def lookup(self, s, t):
+        x = np.asarray(s, dtype=float) * self.width - self.margin
+        y = np.asarray(t, dtype=float) * self.height - self.margin
+        column, row = np.floor(x / self.square_length), np.floor(y / self.square_length)
+        on_board = (column >= 0) & (column < self.squares_x) & (row >= 0) & (row < self.squares_y)
+        c = np.clip(column, 0, self.squares_x - 1).astype(np.intp)
+        r = np.clip(row, 0, self.squares_y - 1).astype(np.intp)
+        black = on_board & ((r + c) % 2 == 0)
+        marker = np.where(on_board, self.square_marker[r, c], -1)
+        inset = (self.square_length - self.marker_length) / 2
+        lx = x - c * self.square_length - inset
+        ly = y - r * self.square_length - inset
+        in_marker = (marker >= 0) & (lx >= 0) & (lx < self.marker_length) & (ly >= 0) & (ly < self.marker_length)
+        n = self.cells.shape[1]
+        i = np.clip(np.floor(ly / self.marker_length * n), 0, n - 1).astype(np.intp)
+        j = np.clip(np.floor(lx / self.marker_length * n), 0, n - 1).astype(np.intp)
+        dark = black | (in_marker & ~self.cells[np.maximum(marker, 0), i, j])
+        return np.where(dark, self.dark, self.light)

@@ -14,7 +14,9 @@ Three forms (the full format is in docs/scene-file.md):
   "texture"}``, each with optional ``"albedo"`` and ``"reflectivity"`` in [0, 1]. A texture is
   ``{"checkerboard": {"columns", "rows", "dark", "light"}}``, ``{"image": "board.png"}`` or a
   marker board ``{"aruco": {"dictionary", "markers_x", "markers_y", "marker_length",
-  "separation", "margin", "first_id", "border_bits", "dark", "light"}}`` (`rtsceres.markers`).
+  "separation", "margin", "first_id", "border_bits", "dark", "light"}}`` or ``{"charuco":
+  {"dictionary", "squares_x", "squares_y", "square_length", "marker_length", ...}}``
+  (`rtsceres.markers`).
 
 File names (mesh files, texture images) are relative to the scene file's folder. Numbers are
 written with Python's shortest round-trip repr, so `save_scene` then `load_scene` gives back an
@@ -28,7 +30,7 @@ import os
 from typing import Any, Optional
 
 from rtsceres.atomic_files import write_text
-from rtsceres.markers import ArucoBoard
+from rtsceres.markers import ArucoBoard, CharucoBoard
 from rtsceres.scene import Scene
 from rtsceres.surfaces import Surface
 from rtsceres.textures import Checkerboard, ImageTexture
@@ -58,12 +60,18 @@ _ARUCO_REQUIRED = {"dictionary", "markers_x", "markers_y", "marker_length", "sep
 _ARUCO_KEYS = _ARUCO_REQUIRED | {"margin", "first_id", "border_bits", "dark", "light"}
 
 
-def _aruco_from(value: Any, where: _Where, field: str):
-    if not isinstance(value, dict) or not _ARUCO_REQUIRED <= set(value) or not set(value) <= _ARUCO_KEYS:
-        raise where.error(field, f"expected an object with {', '.join(sorted(_ARUCO_REQUIRED))} "
+_CHARUCO_REQUIRED = {"dictionary", "squares_x", "squares_y", "square_length", "marker_length"}
+_CHARUCO_KEYS = _CHARUCO_REQUIRED | {"margin", "first_id", "border_bits", "dark", "light"}
+
+
+def _board_from(kind: str, value: Any, where: _Where, field: str):
+    board, required, known = ((ArucoBoard, _ARUCO_REQUIRED, _ARUCO_KEYS) if kind == "aruco"
+                              else (CharucoBoard, _CHARUCO_REQUIRED, _CHARUCO_KEYS))
+    if not isinstance(value, dict) or not required <= set(value) or not set(value) <= known:
+        raise where.error(field, f"expected an object with {', '.join(sorted(required))} "
                                  f"(and optionally margin, first_id, border_bits, dark, light)")
     try:
-        return ArucoBoard(**value)
+        return board(**value)
     except ValueError as exc:
         raise where.error(field, str(exc)) from None
 
@@ -71,12 +79,13 @@ def _aruco_from(value: Any, where: _Where, field: str):
 def _texture_from(spec: Any, base: str, where: _Where, field: str):
     if spec is None:
         return None
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("checkerboard", "image", "aruco"):
-        raise where.error(field, 'expected {"checkerboard": {"columns": C, "rows": R}}, {"image": "file.png"} '
-                                 'or {"aruco": {"dictionary": "DICT_4X4_50", ...}}')
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("checkerboard", "image", "aruco",
+                                                                                 "charuco"):
+        raise where.error(field, 'expected {"checkerboard": {"columns": C, "rows": R}}, {"image": "file.png"}, '
+                                 '{"aruco": {"dictionary": "DICT_4X4_50", ...}} or {"charuco": {...}}')
     (kind, value), = spec.items()
-    if kind == "aruco":
-        return _aruco_from(value, where, f"{field}.aruco")
+    if kind in ("aruco", "charuco"):
+        return _board_from(kind, value, where, f"{field}.{kind}")
     if kind == "image":
         try:
             return ImageTexture.from_file(_resolve(base, value, where, f"{field}.image"))
@@ -203,6 +212,12 @@ def _texture_to(texture, base: str, name: str) -> Optional[dict]:
     if isinstance(texture, Checkerboard):
         return {"checkerboard": {"columns": int(texture.columns), "rows": int(texture.rows),
                                  "dark": float(texture.dark), "light": float(texture.light)}}
+    if isinstance(texture, CharucoBoard):
+        return {"charuco": {"dictionary": texture.dictionary, "squares_x": texture.squares_x,
+                            "squares_y": texture.squares_y, "square_length": texture.square_length,
+                            "marker_length": texture.marker_length, "margin": texture.margin,
+                            "first_id": texture.first_id, "border_bits": texture.border_bits,
+                            "dark": texture.dark, "light": texture.light}}
     if isinstance(texture, ArucoBoard):
         return {"aruco": {"dictionary": texture.dictionary, "markers_x": texture.markers_x,
                           "markers_y": texture.markers_y, "marker_length": texture.marker_length,

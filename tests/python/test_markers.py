@@ -9,7 +9,7 @@ import pytest
 
 import rtsceres
 from rtsceres.camera_export import opencv_camera
-from rtsceres.markers import ArucoBoard
+from rtsceres.markers import ArucoBoard, CharucoBoard
 from rtsceres.scene_file import load_scene, save_scene
 
 cv2 = pytest.importorskip("cv2")
@@ -30,6 +30,14 @@ CORNER_BIAS_PX = 0.15
 #: OpenCV's own projection Jacobian (cv2.projectPoints): 3 sigma per view (measured at most 0.9;
 #: a 1 m board at 6 m pins the camera centre to ~2 cm, its rotation to ~4 mrad at 1 sigma).
 POSE_SIGMAS = 3.0
+
+#: ChArUco corners (X corners between two black squares) from OpenCV's CharucoDetector on the same
+#: renderings: measured 0.075-0.10 px rms, 0.17 px worst of 24 per view, mean 0.01-0.02 px.
+CHARUCO_SIGMA_PX = 0.1
+CHARUCO_TOLERANCE_PX = 0.3
+CHARUCO_BIAS_PX = 0.05
+#: Their pose errors were at most 0.8 sigma (sigma: 11 mm and 1.9 mrad for this 1.2 m board at 6 m).
+CHARUCO_POSE_SIGMAS = 3.0
 
 #: A 640 x 480 camera with the lens of the "imaging" preset (about half a pixel of distortion at
 #: these image positions), so that solvePnP must use the model's distortion vector.
@@ -67,11 +75,11 @@ def detector(board):
     return cv2.aruco.ArucoDetector(dictionary, parameters)
 
 
-def pose_sigmas(obj, rvec, tvec, K, dist):
-    """(rotation sigma rad, centre sigma m) of solvePnP's pose for CORNER_SIGMA_PX on every
-    corner: (J^T J)^-1 sigma^2 with OpenCV's Jacobian, carried to the centre C = -R^T t."""
+def pose_sigmas(obj, rvec, tvec, K, dist, sigma_px=CORNER_SIGMA_PX):
+    """(rotation sigma rad, centre sigma m) of solvePnP's pose for `sigma_px` on every corner:
+    (J^T J)^-1 sigma^2 with OpenCV's Jacobian, carried to the centre C = -R^T t."""
     _, J = cv2.projectPoints(obj, rvec, tvec, K, dist)
-    cov = np.linalg.inv(J[:, :6].T @ J[:, :6]) * CORNER_SIGMA_PX ** 2
+    cov = np.linalg.inv(J[:, :6].T @ J[:, :6]) * sigma_px ** 2
 
     def centre(x):
         return -cv2.Rodrigues(x[:3])[0].T @ x[3:]
@@ -103,7 +111,6 @@ def test_the_texture_is_opencvs_own_drawing_of_the_board():
 def test_opencv_detects_the_markers_and_solvepnp_recovers_the_camera_pose(model, dictionary, marker_length, views):
     board = ArucoBoard(dictionary, 4, 3, marker_length, marker_length / 4, first_id=7)
     scene, corners, centre = board_scene(board)
-    K, dist = opencv_camera(model.cameras["cam"])
     for u, v in views:
         aim = model.aim_pixel(centre, u=u, v=v)
         image = rtsceres.render(model, aim.phi, aim.theta, scene, samples=4, background=0.5).to_uint(8)
@@ -116,24 +123,63 @@ def test_opencv_detects_the_markers_and_solvepnp_recovers_the_camera_pose(model,
         errors = detected.reshape(-1, 2) - np.stack([p.u, p.v], axis=-1)
         assert np.linalg.norm(errors, axis=1).max() < CORNER_TOLERANCE_PX
         assert np.linalg.norm(errors.mean(axis=0)) < CORNER_BIAS_PX
-        obj = truth.reshape(-1, 3)
-        ok, rvec, tvec = cv2.solvePnP(obj, detected.reshape(-1, 2), K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
-        assert ok
-        pose = np.asarray(model.tool_pose("cam", aim.phi, aim.theta))   # camera to reference frame
-        R = cv2.Rodrigues(rvec)[0]                                      # reference to camera
-        rotation_error = np.linalg.norm(cv2.Rodrigues(R @ pose[:3, :3])[0])
-        centre_error = np.linalg.norm(-R.T @ tvec.ravel() - pose[:3, 3])
-        sigma_rotation, sigma_centre = pose_sigmas(obj, rvec, tvec, K, dist)
-        assert rotation_error < POSE_SIGMAS * sigma_rotation, (u, v, rotation_error, sigma_rotation)
-        assert centre_error < POSE_SIGMAS * sigma_centre, (u, v, centre_error, sigma_centre)
+        assert_pose(model, aim, truth.reshape(-1, 3), detected.reshape(-1, 2), CORNER_SIGMA_PX, POSE_SIGMAS)
+
+
+def assert_pose(model, aim, obj, detected, sigma_px, sigmas):
+    """solvePnP on the detected corners gives the model's camera pose within `sigmas` sigma."""
+    K, dist = opencv_camera(model.cameras["cam"])
+    ok, rvec, tvec = cv2.solvePnP(obj, detected, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+    assert ok
+    pose = np.asarray(model.tool_pose("cam", aim.phi, aim.theta))   # camera to reference frame
+    R = cv2.Rodrigues(rvec)[0]                                      # reference to camera
+    rotation_error = np.linalg.norm(cv2.Rodrigues(R @ pose[:3, :3])[0])
+    centre_error = np.linalg.norm(-R.T @ tvec.ravel() - pose[:3, 3])
+    sigma_rotation, sigma_centre = pose_sigmas(obj, rvec, tvec, K, dist, sigma_px)
+    assert rotation_error < sigmas * sigma_rotation, (rotation_error, sigma_rotation)
+    assert centre_error < sigmas * sigma_centre, (centre_error, sigma_centre)
+
+
+def test_the_charuco_texture_is_opencvs_own_drawing_of_the_board():
+    board = CharucoBoard("DICT_5X5_100", 7, 5, 0.05, 0.035, first_id=3)
+    scale = 1200.0   # px per m: 6 px per marker cell, 60 per square
+    w, h = round(board.width * scale), round(board.height * scale)
+    drawn = board.opencv_board().generateImage((w, h), marginSize=round(board.margin * scale), borderBits=1)
+    v, u = np.mgrid[0:h, 0:w]
+    np.testing.assert_array_equal(board.lookup((u + 0.5) / w, (v + 0.5) / h) * 255, drawn)
+    assert board.ids.tolist() == list(range(3, 20)) and board.chessboard_corners().shape == (24, 2)
+    np.testing.assert_allclose(board.chessboard_corners()[:2], [[0.075, 0.075], [0.125, 0.075]], atol=1e-12)
+
+
+def test_opencv_finds_the_charuco_corners_and_solvepnp_recovers_the_camera_pose(model):
+    board = CharucoBoard("DICT_4X4_50", 7, 5, 0.16, 0.096)
+    scene, _, centre = board_scene(board)
+    _, origin, u_edge, v_edge = scene.surface("board").source
+    corners = board.chessboard_corners_3d(origin, u_edge, v_edge)
+    for u, v in VIEWS:
+        aim = model.aim_pixel(centre, u=u, v=v)
+        image = rtsceres.render(model, aim.phi, aim.theta, scene, samples=4, background=0.5).to_uint(8)
+        found, ids, _, marker_ids = cv2.aruco.CharucoDetector(board.opencv_board()).detectBoard(image)
+        assert sorted(marker_ids.ravel().tolist()) == board.ids.tolist()
+        ids = ids.ravel()
+        assert sorted(ids.tolist()) == list(range(len(corners)))
+        detected = found.reshape(-1, 2).astype(float)
+        p = model.project(aim.phi, aim.theta, corners[ids])
+        errors = detected - np.stack([p.u, p.v], axis=-1)
+        assert np.linalg.norm(errors, axis=1).max() < CHARUCO_TOLERANCE_PX
+        assert np.linalg.norm(errors.mean(axis=0)) < CHARUCO_BIAS_PX
+        assert_pose(model, aim, corners[ids], detected, CHARUCO_SIGMA_PX, CHARUCO_POSE_SIGMAS)
 
 
 def test_a_scene_file_keeps_the_board(tmp_path, model):
     board = ArucoBoard("DICT_5X5_100", 3, 2, 0.1, 0.03, margin=0.05, first_id=11, dark=0.1, light=0.9)
     scene, _, centre = board_scene(board)
+    charuco = CharucoBoard("DICT_APRILTAG_36h11", 5, 4, 0.08, 0.06, margin=0.02, first_id=4)
+    scene.add_quad("charuco", (0.0, 7.0, 1.0), *charuco.quad_edges((1, 0, 0), (0, 0, -1)), texture=charuco)
     save_scene(scene, tmp_path / "s.json")
     loaded = load_scene(tmp_path / "s.json")
     assert loaded == scene and loaded.surface("board").texture == board
+    assert loaded.surface("charuco").texture == charuco
     aim = model.aim_pixel(centre)
     a = rtsceres.render(model, aim.phi, aim.theta, scene, size=(200, 150))
     b = rtsceres.render(model, aim.phi, aim.theta, loaded, size=(200, 150))
@@ -153,6 +199,13 @@ def test_bad_boards_say_what_is_wrong(kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         ArucoBoard(**args)
+
+
+def test_a_charuco_marker_must_fit_its_square():
+    with pytest.raises(ValueError, match="must be smaller than square_length"):
+        CharucoBoard("DICT_4X4_50", 5, 4, 0.05, 0.05)
+    with pytest.raises(ValueError, match="has 50 markers"):
+        CharucoBoard("DICT_4X4_50", 11, 10, 0.05, 0.03)
 
 
 def test_a_scene_file_names_a_bad_board_field(tmp_path):
