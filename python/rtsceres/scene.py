@@ -412,5 +412,7 @@ class Scene:
     def __repr__(self) -> str:
         shown = ", ".join(f"{t.name}({t.kind})" for t in list(self)[:5])
         more = f", ... ({len(self)} targets)" if len(self) > 5 else ""
-        surfaces = f", surfaces={list(self._surfaces)}" if self._surfaces else ""
-        return f"Scene([{shown}{more}]{surfaces})"
+        surfaces = [s.name for s in self.surfaces if s.name not in self._prisms]
+        surfaces = f", surfaces={surfaces}" if surfaces else ""
+        prisms = f", prisms={list(self._prisms)}" if self._prisms else ""
+        return f"Scene([{shown}{more}]{surfaces}{prisms})"

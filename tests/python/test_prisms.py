@@ -126,6 +126,7 @@ def test_a_scene_file_keeps_the_prisms(tmp_path):
     save_scene(scene, tmp_path / "s.json")
     loaded = load_scene(tmp_path / "s.json")
     assert loaded == scene and loaded.surfaces == scene.surfaces
+    assert repr(loaded).endswith("surfaces=['wall'], prisms=['P', 'Q'])")
     spec = json.loads((tmp_path / "s.json").read_text())
     assert [s["name"] for s in spec["surfaces"]] == ["wall"]      # the apertures are the prisms
     assert spec["prisms"][0] == {"name": "P", "centre": CENTRE.tolist(), "diameter": DIAMETER,
