@@ -77,7 +77,8 @@ def _scan(args, instrument_of) -> int:
         model, tool = driver.model, driver.edm_tool
     else:
         model, tool = driver.truth, "edm"
-    cloud = rtsceres.scan(model, phi_grid, theta_grid, driver.scene, tool=tool, noise=instrument_of.noise(args))
+    cloud = rtsceres.scan(model, phi_grid, theta_grid, driver.scene, tool=tool, noise=instrument_of.noise(args),
+                          prism_constant=args.prism_constant * 1e-3)
     cloud.save_ply(args.out, overwrite=args.overwrite)
     print(f"wrote {args.out} ({int(np.count_nonzero(cloud.valid))} of {phi_grid.size} pointings hit a surface)")
     return 0
@@ -107,6 +108,9 @@ def add_imaging_parsers(sub, add_instrument, add_common, instrument_of) -> None:
                    help="vertical range of the grid, in --angle-unit")
     p.add_argument("--steps", type=int_in(1, 100_000), nargs=2, default=(100, 100), metavar=("N_PHI", "N_THETA"),
                    help="grid points along phi and theta, ends included (100 100)")
+    p.add_argument("--prism-constant", type=float, default=0.0, metavar="MM",
+                   help="the instrument's prism-constant setting, mm, Leica's convention (0: circular prism; "
+                        "23.1: 360 deg prism)")
     p.add_argument("--out", required=True, help="point cloud file (.ply)")
     add_common(p)
     p.set_defaults(func=lambda args: _scan(args, instrument_of))

@@ -113,6 +113,26 @@ def test_scan_writes_a_ply_of_the_closed_form_hits(files, capsys):
                                atol=PLANE_TOLERANCE_M, rtol=0)
 
 
+def test_scan_reads_a_prism_with_the_instruments_prism_constant(files, capsys):
+    tmp, scene, instrument = files
+    centre = np.array([0.5, 6.0, 1.6])   # in front of the board
+    spec = json.loads(scene.read_text())
+    spec["prisms"] = [{"name": "P", "centre": centre.tolist(), "diameter": 0.062, "constant": 0.0231}]
+    scene.write_text(json.dumps(spec))
+    model = rtsceres.VirtualRTS(camera=rtsceres.CameraIntrinsics(**CAMERA)).truth
+    aim = model.aim(centre)
+    for setting_mm in (0.0, 23.1):
+        out = tmp / f"prism{setting_mm}.ply"
+        code, _, _ = run(capsys, "scan", "--instrument", instrument, "--scene", scene, "--phi", repr(aim.phi),
+                         repr(aim.phi), "--theta", repr(aim.theta), repr(aim.theta), "--steps", 1, 1,
+                         "--prism-constant", setting_mm, "--out", out)
+        assert code == 0
+        # the distance to the reference point plus the setting less the 360 degree prism's 23.1 mm
+        reading = np.linalg.norm(centre - model.edm_point(aim.phi, aim.theta, 0.0)) + setting_mm * 1e-3 - 0.0231
+        np.testing.assert_allclose(np.asarray(trimesh.load(out).vertices),
+                                   [model.edm_point(aim.phi, aim.theta, reading)], atol=PLANE_TOLERANCE_M, rtol=0)
+
+
 def test_no_file_is_replaced_without_overwrite(files, capsys):
     tmp, scene, instrument = files
     args = ["--instrument", instrument, "--scene", scene, "--phi", "0", "--theta", "1.4", "--samples", "1"]
