@@ -100,6 +100,17 @@ py::object map_array(py::object x, const std::string& name, F&& f) {
   return std::move(out);
 }
 
+/// Applies a batched f(in, n, out) to a float array (any shape; a scalar gives a float).
+template <typename F>
+py::object map_array_batched(py::object x, const std::string& name, F&& f) {
+  DoubleArray a = as_double_array(x, name);
+  require_finite_array(a, name);
+  py::array_t<double> out(std::vector<py::ssize_t>(a.shape(), a.shape() + a.ndim()));
+  f(a.data(), static_cast<std::size_t>(a.size()), out.mutable_data());
+  if (a.ndim() == 0) return py::float_(out.data()[0]);
+  return std::move(out);
+}
+
 /// (phi, theta) and tool-frame points local (..., 3) broadcast together, as the C++ API takes them.
 struct PointArgs {
   std::vector<py::ssize_t> shape;
@@ -265,7 +276,7 @@ void bind_sensor_errors(py::module_& m) {
            "psi"_a, "e(psi) (rad) at true angles psi (rad).")
       .def("reading", [](const EncoderError& e, py::object psi) { return map_array(psi, "psi", [&](double x) { return e.reading(x); }); },
            "psi"_a, "The readings psi + e(psi) of true angles.")
-      .def("true_angle", [](const EncoderError& e, py::object q) { return map_array(q, "reading", [&](double x) { return e.true_angle(x); }); },
+      .def("true_angle", [](const EncoderError& e, py::object q) { return map_array_batched(q, "reading", [&](const double* in, std::size_t n, double* out) { e.true_angles(in, n, out); }); },
            "reading"_a, "The true angles of readings (Newton; exact to round-off).")
       .def("__repr__", [](const EncoderError& e) {
         std::string h;
@@ -303,7 +314,7 @@ void bind_sensor_errors(py::module_& m) {
            "d"_a, "e(d) (m) at true distances d (m).")
       .def("reading", [](const EdmError& e, py::object d) { e.validate(); return map_array(d, "d", [&](double x) { return e.reading(x); }); },
            "d"_a, "The readings d + e(d) of true distances.")
-      .def("true_distance", [](const EdmError& e, py::object r) { e.validate(); return map_array(r, "reading", [&](double x) { return e.true_distance(x); }); },
+      .def("true_distance", [](const EdmError& e, py::object r) { e.validate(); return map_array_batched(r, "reading", [&](const double* in, std::size_t n, double* out) { e.true_distances(in, n, out); }); },
            "reading"_a, "The true distances of readings (Newton; exact to round-off).")
       .def("__repr__", [](const EdmError& e) {
         return "EdmError(scale_ppm=" + repr_float(e.scale_ppm) + ", cyclic_wavelength=" + repr_float(e.cyclic_wavelength) +

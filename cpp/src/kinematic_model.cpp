@@ -220,8 +220,11 @@ bool KinematicModel::has_encoder_errors() const {
 
 void KinematicModel::true_controls(const double* readings, std::size_t n, double* out) const {
   const std::size_t J = dof();
-  for (std::size_t i = 0; i < n * J; ++i)
-    out[i] = encoders.empty() ? readings[i] : encoders[i % J].true_angle(readings[i]);
+  if (encoders.empty()) {
+    if (out != readings) std::copy(readings, readings + n * J, out);
+    return;
+  }
+  for (std::size_t k = 0; k < J; ++k) encoders[k].true_angles(readings + k, n, out + k, J);
 }
 
 void KinematicModel::control_readings(const double* true_angles, std::size_t n, double* out) const {
@@ -379,10 +382,14 @@ void KinematicModel::edm_points(const std::string& name, const double* controls,
   std::vector<double> buffer;
   controls = true_angles(*this, controls, n, buffer);
   const Chain chain(*this, tool(name));
-  const bool exact = edm.is_zero();
+  std::vector<double> true_distance;
+  if (!edm.is_zero()) {
+    true_distance.resize(n);
+    edm.true_distances(distance, n, true_distance.data());
+    distance = true_distance.data();
+  }
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
-    const double d = exact ? distance[i] : edm.true_distance(distance[i]);
-    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, Eigen::Vector3d(0.0, 0.0, d));
+    Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, Eigen::Vector3d(0.0, 0.0, distance[i]));
   });
 }
 

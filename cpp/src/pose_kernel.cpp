@@ -3,6 +3,7 @@
 #include <atomic>
 #include <stdexcept>
 
+#include "reading_inverse.hpp"
 #include "two_joint_kernel.hpp"
 
 namespace rtsceres {
@@ -11,6 +12,7 @@ namespace {
 struct Variant {
   const char* name;
   detail::TwoJointKernel kernel;
+  detail::ReadingInverseKernel inverse;
   bool (*runs_here)();
 };
 
@@ -22,18 +24,19 @@ bool has_avx2_fma() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }
+// The avx512 variants are compiled with -mavx2 -mfma too.
 bool has_avx512f() {
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx512f");
+  return has_avx2_fma() && __builtin_cpu_supports("avx512f");
 }
 #endif
 
-/// Worst to best.
+/// Worst to best. The reading inversion has no AVX-512 variant of its own (none could be tested
+/// on the project's machines): the avx512 choice runs the AVX2 one.
 constexpr Variant kVariants[] = {
-    {"generic", &detail::two_joint_poses_generic, &always},
+    {"generic", &detail::two_joint_poses_generic, &detail::invert_readings_generic, &always},
 #if defined(RTSCERES_X86_KERNELS)
-    {"avx2", &detail::two_joint_poses_avx2, &has_avx2_fma},
-    {"avx512", &detail::two_joint_poses_avx512, &has_avx512f},
+    {"avx2", &detail::two_joint_poses_avx2, &detail::invert_readings_avx2, &has_avx2_fma},
+    {"avx512", &detail::two_joint_poses_avx512, &detail::invert_readings_avx2, &has_avx512f},
 #endif
 };
 
@@ -83,6 +86,7 @@ void set_pose_kernel(const std::string& name) {
 
 namespace detail {
 TwoJointKernel selected_two_joint_kernel() { return active().kernel; }
+ReadingInverseKernel selected_reading_inverse() { return active().inverse; }
 }  // namespace detail
 
 }  // namespace rtsceres

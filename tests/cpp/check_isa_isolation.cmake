@@ -1,5 +1,6 @@
-# The instruction-set variants of the pose kernel (cpp/src/two_joint_kernel_avx*.cpp) may define
-# one external symbol each: their entry point. Anything else with external linkage (an inline
+# The instruction-set variants of the pose kernel (cpp/src/two_joint_kernel_avx*.cpp) and of the
+# reading inversion (cpp/src/reading_inverse_avx2.cpp) may define one external symbol each: their
+# entry point. Anything else with external linkage (an inline
 # function or template instance emitted as a weak/COMDAT symbol) compiled for AVX2 or AVX-512
 # could be chosen by the linker for every caller, which would then crash on CPUs without those
 # instructions. Called by ctest (isa_variants_export_only_their_entry) with NM and LIBRARY.
@@ -16,11 +17,15 @@ foreach(line IN LISTS lines)
     set(member "${CMAKE_MATCH_1}")
     continue()
   endif()
-  if(NOT member MATCHES "two_joint_kernel_(avx2|avx512)")
+  if(member MATCHES "two_joint_kernel_(avx2|avx512)")
+    set(entry "two_joint_poses_${CMAKE_MATCH_1}")
+    list(APPEND found "two_joint_kernel_${CMAKE_MATCH_1}")
+  elseif(member MATCHES "reading_inverse_(avx2)")
+    set(entry "invert_readings_${CMAKE_MATCH_1}")
+    list(APPEND found "reading_inverse_${CMAKE_MATCH_1}")
+  else()
     continue()
   endif()
-  set(isa "${CMAKE_MATCH_1}")
-  list(APPEND found "${isa}")
   # "<address> <type> <name>": lower-case types are local, except the GNU unique 'u' and the
   # weak 'v' / 'w'.
   if(line MATCHES "^[0-9a-fA-F]* *([A-Za-z]) (.+)$")
@@ -28,19 +33,19 @@ foreach(line IN LISTS lines)
     set(name "${CMAKE_MATCH_2}")
     # DW.ref.__gxx_personality_v0: the exception-handling personality pointer, data that is the
     # same in every translation unit.
-    if(type MATCHES "^[A-Zuvw]$" AND NOT name MATCHES "two_joint_poses_${isa}" AND NOT name MATCHES "^DW\\.ref\\.")
+    if(type MATCHES "^[A-Zuvw]$" AND NOT name MATCHES "${entry}" AND NOT name MATCHES "^DW\\.ref\\.")
       list(APPEND bad "${member}: ${type} ${name}")
     endif()
   endif()
 endforeach()
 list(REMOVE_DUPLICATES found)
-foreach(isa avx2 avx512)
-  if(NOT isa IN_LIST found)
-    message(FATAL_ERROR "no two_joint_kernel_${isa} object in ${LIBRARY}; was it renamed?")
+foreach(object two_joint_kernel_avx2 two_joint_kernel_avx512 reading_inverse_avx2)
+  if(NOT object IN_LIST found)
+    message(FATAL_ERROR "no ${object} object in ${LIBRARY}; was it renamed?")
   endif()
 endforeach()
 if(bad)
   list(JOIN bad "\n  " text)
   message(FATAL_ERROR "ISA variants define external symbols besides their entry point:\n  ${text}")
 endif()
-message(STATUS "two_joint_kernel_avx2 / avx512 export only their entry points")
+message(STATUS "two_joint_kernel_avx2 / avx512 and reading_inverse_avx2 export only their entry points")

@@ -6,6 +6,8 @@
 #include <memory>
 #include <random>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include <Eigen/Dense>
 #include <gtest/gtest.h>
@@ -13,10 +15,12 @@
 #include "rtsceres/aiming.hpp"
 #include "rtsceres/kinematic_model.hpp"
 #include "rtsceres/lens_distortion.hpp"
+#include "rtsceres/pose_kernel.hpp"
 #include "rtsceres/sensor_corrections.hpp"
 #include "rtsceres/spherical_model.hpp"
 #include "rtsceres/transforms.hpp"
 #include "random_models.hpp"
+#include "reading_inverse.hpp"
 
 namespace {
 
@@ -29,6 +33,9 @@ constexpr double kPolynomialRoundOff = 1e-15;
 // Chains of 4-5 rigid products with mm offsets and ray lengths up to 100 m (kinematics tests use
 // 1e-13 at 10 m).
 constexpr double kPointRoundOff = 1e-12;
+// Two roots of x + e(x) = q found by different methods: each is within the residual's round-off
+// (~eps |q|) over the smallest slope 1 - kMaxSensorErrorSlope = 0.5 of the exact root, with margin 2.
+constexpr double kInverseAgreement = 8 * kEps;
 // Pixels of a 4000 px focal length after a round trip at round-off of the normalised
 // coordinates (kUndistortTolerance times the focal length, with margin).
 constexpr double kPixelRoundOff = 1e-9;
@@ -134,6 +141,99 @@ TEST(EncoderError, IsTheFourierSeriesAndInvertsToRoundOff) {
   EncoderError ap;
   ap.harmonics = {{3, A * std::sin(p), A * std::cos(p)}};
   EXPECT_NEAR(ap.error(psi), A * std::sin(3 * psi + p), 1e-20);
+}
+
+/// Root of x + e(x) = q by bisection on the libm series (|e| <= 0.5 for any valid error).
+double bisect_true_angle(const EncoderError& e, double q) {
+  return bisect([&](double x) { return e.reading(x) - q; }, q - 1.0, q + 1.0);
+}
+
+/// true_angles on every instruction-set variant this CPU runs, against bisection and the
+/// contract |reading(psi) - q| at round-off, for readings spread over [-lim, lim].
+void expect_batched_inverse(const EncoderError& e, double lim, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-lim, lim);
+  std::vector<double> q(1000);  // not a multiple of the 64-value block
+  for (double& v : q) v = u(rng);
+  for (const std::string& kernel : available_pose_kernels()) {
+    set_pose_kernel(kernel);
+    std::vector<double> psi(q.size());
+    e.true_angles(q.data(), q.size(), psi.data());
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      const double scale = 1.0 + std::abs(q[i]);
+      EXPECT_NEAR(psi[i], bisect_true_angle(e, q[i]), kInverseAgreement * scale) << kernel << " q = " << q[i];
+      EXPECT_NEAR(e.reading(psi[i]), q[i], kInverseAgreement * scale) << kernel << " q = " << q[i];
+      EXPECT_NEAR(psi[i], e.true_angle(q[i]), kInverseAgreement * scale) << kernel << " q = " << q[i];
+    }
+  }
+  set_pose_kernel("auto");
+}
+
+TEST(EncoderError, BatchedInverseOfARealEncoder) {
+  std::mt19937 rng(41);
+  expect_batched_inverse(encoder(rng, 2e-5), 20.0, 42);
+}
+
+TEST(EncoderError, BatchedInverseOfLargeErrorsTakesTheStepsItsBoundProves) {
+  // far above real encoders: the a priori bound asks for two and three Newton steps
+  std::mt19937 rng(46);
+  expect_batched_inverse(encoder(rng, 1e-3), 20.0, 47);
+  expect_batched_inverse(encoder(rng, 1e-2), 20.0, 48);
+}
+
+TEST(EncoderError, NewtonStepBound) {
+  // |x_0 - x*| <= slope amplitude, then d -> C d^2 with C = curvature / (2 (1 - slope))
+  EXPECT_EQ(rtsceres::detail::newton_steps_needed(0.0, 0.0, 0.0), 0);
+  EXPECT_EQ(rtsceres::detail::newton_steps_needed(1e-5, 1e-5, 1e-5), 1);  // 1e-10, then 5e-26
+  EXPECT_EQ(rtsceres::detail::newton_steps_needed(1e-2, 1e-2, 1.0), 2);   // 1e-4, 5e-9, 1.3e-17
+  EXPECT_EQ(rtsceres::detail::newton_steps_needed(0.3, 0.45, 1.0), -1);   // 0.135, 0.017, 2.5e-4, ...
+  EXPECT_EQ(rtsceres::detail::newton_steps_needed(1e-5, 1.0, 1.0), -1);   // no contraction
+}
+
+TEST(EncoderError, BatchedInverseAtTheSlopeBound) {
+  // sum_h h |c_h| = 0.45: Newton needs more than the fixed steps, so the per-value path is run.
+  EncoderError e;
+  e.harmonics = {{1, 0.12, -0.09}, {2, 0.0, 0.07}, {3, 0.03, 0.02}, {5, -0.01, 0.0}};
+  e.validate("test");
+  expect_batched_inverse(e, 7.0, 43);
+}
+
+TEST(EncoderError, BatchedInverseOfHarmonicsBeyondTheRecurrence) {
+  // orders above kRecurrenceHarmonics (graduation errors) take their own sine and cosine
+  EncoderError e;
+  e.harmonics = {{1, 2e-5, 1e-5}, {16, 1e-6, -2e-6}, {17, -3e-6, 1e-6}, {360, 4e-7, 2e-7}, {4096, 1e-8, -1e-8}};
+  e.validate("test");
+  expect_batched_inverse(e, 7.0, 44);
+}
+
+TEST(EncoderError, BatchedInverseStridedInPlaceAndNonFinite) {
+  std::mt19937 rng(45);
+  const EncoderError e = encoder(rng, 3e-5);
+  std::vector<double> q = {0.3, 99.0, -2.0, 99.0, 5.5, 99.0, std::nan(""), 99.0,
+                           std::numeric_limits<double>::infinity(), 99.0};
+  const std::vector<double> original = q;
+  e.true_angles(q.data(), 5, q.data(), 2);
+  for (std::size_t i = 0; i < 6; i += 2)
+    EXPECT_NEAR(q[i], bisect_true_angle(e, original[i]), kInverseAgreement * (1 + std::abs(original[i])));
+  EXPECT_TRUE(std::isnan(q[6]));
+  EXPECT_TRUE(std::isnan(q[8]));
+  for (std::size_t i = 1; i < q.size(); i += 2) EXPECT_EQ(q[i], 99.0);  // the other column untouched
+}
+
+TEST(EdmError, BatchedInverseAgreesWithBisection) {
+  const EdmError e{-35.0, 1.5, 4e-4, -7e-4};
+  std::vector<double> r;
+  for (int i = 0; i < 700; ++i) r.push_back(0.2 + 2.0 * i);  // up to 1.4 km
+  for (const std::string& kernel : available_pose_kernels()) {
+    set_pose_kernel(kernel);
+    std::vector<double> d(r.size());
+    e.true_distances(r.data(), r.size(), d.data());
+    for (std::size_t i = 0; i < r.size(); ++i) {
+      const double expected = bisect([&](double x) { return e.reading(x) - r[i]; }, r[i] - 0.1, r[i] + 0.1);
+      EXPECT_NEAR(d[i], expected, kInverseAgreement * (1 + r[i])) << kernel << " r = " << r[i];
+    }
+  }
+  set_pose_kernel("auto");
 }
 
 TEST(EncoderError, ValidateRejectsWhatIsNoReadingError) {

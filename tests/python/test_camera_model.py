@@ -187,6 +187,49 @@ def test_encoder_error_is_its_fourier_series_and_inverts():
         rtsceres.EncoderError([rtsceres.EncoderHarmonic(1, 1.0, 0.0)])
 
 
+# A root of x + e(x) = q from brentq (stops within xtol + 4 eps |x|) against the model's: each is
+# within the residual's round-off (~eps |q|) over the smallest slope 1 - 0.5 of the exact root;
+# 12 eps (1 + |q|) covers both with margin.
+INVERSE_AGREEMENT = 12 * np.finfo(float).eps
+
+
+def fourier_error(harmonics, x):
+    """e(x) = sum_h c_h cos(h x) + s_h sin(h x), written out here (not the model's evaluation)."""
+    return sum(c * math.cos(h * x) + s * math.sin(h * x) for h, c, s in harmonics)
+
+
+@pytest.mark.parametrize("harmonics", [
+    [(1, 2e-5, -1e-5), (2, 5e-6, 3e-6), (3, -2e-6, 1e-6), (7, 1e-6, 0.0)],  # eccentricity and graduation
+    [(1, 8e-3, -5e-3), (2, 4e-3, 2e-3), (3, -1e-3, 3e-3), (7, 2e-3, 1e-3)],  # large: more Newton steps
+    [(1, 0.12, -0.09), (2, 0.0, 0.07), (3, 0.03, 0.02), (5, -0.01, 0.0)],  # slope 0.45, near the bound
+    [(1, 2e-5, 0.0), (16, 1e-6, -2e-6), (17, -3e-6, 1e-6), (360, 4e-7, 2e-7)],  # orders past the recurrence
+], ids=["real", "large", "steep", "high-orders"])
+def test_batched_true_angles_are_brentq_roots_on_every_kernel(harmonics):
+    rng = np.random.default_rng(RNG_SEED)
+    q = rng.uniform(-10.0, 10.0, 301)  # several 64-value blocks and a partial one
+    e = rtsceres.EncoderError([rtsceres.EncoderHarmonic(h, c, s) for h, c, s in harmonics])
+    model = rtsceres.KinematicModel.spherical()
+    model.encoders = [e, rtsceres.EncoderError([rtsceres.EncoderHarmonic(h, -s, c) for h, c, s in harmonics])]
+    other = [(h, -s, c) for h, c, s in harmonics]
+    roots = np.array([brentq(lambda x, qi=qi: x + fourier_error(harmonics, x) - qi, qi - 1.0, qi + 1.0, xtol=1e-16)
+                      for qi in q])
+    roots_2 = np.array([brentq(lambda x, qi=qi: x + fourier_error(other, x) - qi, qi - 1.0, qi + 1.0, xtol=1e-16)
+                        for qi in q[::-1]])
+    tolerance = INVERSE_AGREEMENT * (1 + np.abs(q))
+    try:
+        for kernel in rtsceres.available_pose_kernels():
+            rtsceres.set_pose_kernel(kernel)
+            psi = e.true_angle(q)
+            assert np.all(np.abs(psi - roots) <= tolerance), kernel
+            readings = psi + np.array([fourier_error(harmonics, x) for x in psi])
+            assert np.all(np.abs(readings - q) <= tolerance), kernel
+            phi, theta = model.true_controls(q, q[::-1])
+            assert np.all(np.abs(phi - roots) <= tolerance), kernel
+            assert np.all(np.abs(theta - roots_2) <= tolerance[::-1]), kernel
+    finally:
+        rtsceres.set_pose_kernel("auto")
+
+
 def test_edm_error_is_scale_and_cyclic_and_inverts():
     e = rtsceres.EdmError.from_amplitude_phase(scale_ppm=15.0, amplitude=8e-4, wavelength=1.5, phase=-0.3)
     d = np.linspace(0.5, 100.0, 37)

@@ -32,8 +32,9 @@ std::vector<std::string> available_pose_kernels();
 /// The variant tool_poses uses now: the best available unless set_pose_kernel chose another.
 std::string pose_kernel();
 
-/// Selects the variant by name, or "auto" for the best available (the default). For comparisons
-/// and benchmarks; process-wide and thread-safe. Throws std::invalid_argument for a name that is
+/// Selects the variant by name, or "auto" for the best available (the default); the batched
+/// inversion of encoder and EDM readings (sensor_corrections.hpp) follows the same choice. For
+/// comparisons and benchmarks; process-wide and thread-safe. Throws std::invalid_argument for a name that is
 /// unknown or that this CPU cannot run, naming the available ones.
 void set_pose_kernel(const std::string& name);
 

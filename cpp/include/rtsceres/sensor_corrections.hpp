@@ -8,6 +8,8 @@
 // it produces readings (aiming) it applies the error forward.
 #pragma once
 
+#include <cstddef>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -19,6 +21,12 @@ namespace rtsceres {
 constexpr double kMaxSensorErrorSlope = 0.5;
 /// Newton iterations allowed when inverting a reading (2-4 are needed for real errors).
 constexpr int kSensorInverseMaxIterations = 30;
+/// The inversion stops at a Newton step of at most this times (1 + |x|): the residual
+/// x + e(x) - r of an exact root still rounds to ~eps |x| (two roundings of eps / 2 (|x| + |r|))
+/// plus eps |e| from the series, and 1 + e' >= 1 - kMaxSensorErrorSlope halves the slope at
+/// worst, so steps at round-off are <= 2 eps (1 + |x|); twice that is the margin. By then the
+/// iterate is exact to round-off: Newton's error after a step of size s is ~|e''| s^2.
+constexpr double kSensorInverseStepTolerance = 4.0 * std::numeric_limits<double>::epsilon();
 
 /// One harmonic of an encoder error: cos_coefficient cos(h psi) + sin_coefficient sin(h psi)
 /// (radians), h = harmonic >= 1. Amplitude A and phase p of A sin(h psi + p) are
@@ -45,6 +53,10 @@ struct EncoderError {
   /// The psi with reading(psi) = q: Newton from psi = q - e(q). Contract: |reading(psi) - q| is at
   /// round-off (a few ulp of |q|), guaranteed by validate()'s slope bound.
   double true_angle(double q) const;
+  /// true_angle of out[i * stride] = readings[i * stride], i < n, in vectorised blocks (one
+  /// sine and cosine per value and Newton step, the harmonics by angle addition); same contract,
+  /// within round-off of true_angle. May alias; a non-finite reading gives NaN.
+  void true_angles(const double* readings, std::size_t n, double* out, std::size_t stride = 1) const;
   /// Throws std::invalid_argument (naming `what`) unless harmonics are >= 1 and distinct, the
   /// coefficients finite and the slope bound sum_h h |c_h| <= kMaxSensorErrorSlope holds.
   void validate(const std::string& what) const;
@@ -67,6 +79,8 @@ struct EdmError {
   double reading(double d) const { return d + error(d); }
   /// The true distance of a reading: Newton from d = reading; same contract as EncoderError.
   double true_distance(double reading) const;
+  /// true_distance of out[i] = readings[i], i < n, vectorised like EncoderError::true_angles.
+  void true_distances(const double* readings, std::size_t n, double* out) const;
   /// Throws std::invalid_argument unless finite, cyclic_wavelength > 0 where a cyclic term is
   /// given (>= 0 otherwise) and the slope bound |scale| 1e-6 + 2 pi |c| / w <= kMaxSensorErrorSlope.
   void validate() const;
