@@ -10,7 +10,8 @@ Per control position i = 0..N-1 (angles in rad, lengths in m, pixels in px):
                                  with the paper's typo u_3 = c + (1, 0) corrected)
     cam_distance                 ray length of the back-projections (protocol: 1)
     cam_points (N, Dp, 3)        F_CAM(phi_i, theta_i, u_j, v_j, cam_distance)   (eq. 12, 96)
-    camera                       the rtsceres.CameraIntrinsics the device API reports
+    camera                       the rtsceres.CameraIntrinsics the device API reports, with its
+                                 lens distortion
     face (N,) int                1 = face I, 2 = face II (default all 1; `record(..., faces=(1, 2))`
                                  adds the face-II positions (phi + pi, 2 pi - theta) of both sweeps,
                                  keeping their sweep label)
@@ -23,8 +24,12 @@ Files
 -----
 ``save_npz`` / ``load_npz``: one numpy archive with the arrays above (plus ``format_version`` and
 ``camera`` = [fu, fv, skew, cu, cv, width, height]); no pickles. Format version 2 adds ``face``
-and ``zoom`` (0 = None); a recording with only face-I positions and no zoom is written as version 1,
-which older readers understand, and version-1 archives load with face = 1, zoom = None.
+and ``zoom`` (0 = None); version 3 adds ``distortion`` = [k1, k2, p1, p2, k3], the camera's lens
+distortion in OpenCV's order (rtsceres.CameraIntrinsics.distortion). Each file is written in the
+lowest version that holds its data, which older readers understand: version 1 for face-I
+positions, no zoom and a pinhole camera, version 3 only for a camera with lens distortion (an
+older reader then refuses the file by its version instead of loading the camera without its
+lens). Version-1 archives load with face = 1, zoom = None, versions 1 and 2 with no distortion.
 
 ``save_csv`` / ``load_csv``: a long format with one row per measured point, meant also for
 recordings exported from a real instrument's SDK. Example::
@@ -49,7 +54,9 @@ recordings exported from a real instrument's SDK. Example::
 Format version 2 (written when a position is in face II or a zoom level is set) has the column
 line ``position,sweep,face,phi,theta,tool,u,v,d,x,y,z`` (face = 1 or 2, the same on all rows of a
 position) and an optional header line ``# zoom: k``; version-1 files (no face column) load with
-face = 1.
+face = 1. Format version 3 (written when the camera has lens distortion) is version 2 with the
+required header line ``# distortion: k1 k2 p1 p2 k3`` (OpenCV's order); versions 1 and 2 hold a
+pinhole camera and refuse a distortion line, which their readers would take for a comment.
 
 Header lines start with ``#`` and hold ``key: value`` pairs. Required: the format version line and
 the camera intrinsics fu, fv, skew, cu, cv, width, height (pixels; width/height 0 = unknown).
@@ -88,20 +95,22 @@ from rtsceres._validation import MAX_CONTROL_ANGLE
 __all__ = ["Recording", "CSV_FORMAT_VERSION", "NPZ_FORMAT_VERSION", "CSV_COLUMNS", "CSV_COLUMNS_V2", "FACES"]
 
 #: The newest formats (older versions are read too, and written when they hold the data).
-NPZ_FORMAT_VERSION = 2
-CSV_FORMAT_VERSION = 2
-CSV_VERSIONS = (1, 2)
+NPZ_FORMAT_VERSION = 3
+CSV_FORMAT_VERSION = 3
+CSV_VERSIONS = (1, 2, 3)
 #: Column line of CSV format version 1 (face-I recordings).
 CSV_COLUMNS = ("position", "sweep", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
 #: Column line of CSV format version 2 (with the face of each position).
 CSV_COLUMNS_V2 = ("position", "sweep", "face", "phi", "theta", "tool", "u", "v", "d", "x", "y", "z")
 CSV_MAGIC = "rtsceres recording, format version:"
-_NPZ_VERSIONS = (1, 2)
+_NPZ_VERSIONS = (1, 2, 3)
 #: Camera width and height are C++ ints: larger values are refused as they are read.
 MAX_IMAGE_SIZE = 2**31 - 1
 #: Deflate expands its input at most ~1032-fold: the members of an .npz cannot honestly hold more.
 NPZ_MAX_EXPANSION = 1100
 _CAMERA_KEYS = ("fu", "fv", "skew", "cu", "cv", "width", "height")
+#: The lens distortion coefficients of format version 3, in OpenCV's order.
+DISTORTION_KEYS = ("k1", "k2", "p1", "p2", "k3")
 #: Sweep labels: 1 = joint-1 sweep, 2 = joint-2 sweep, 0 = any other position.
 SWEEPS = (0, 1, 2)
 #: Face labels: 1 = face I, 2 = face II.
@@ -147,12 +156,8 @@ def _copy_camera(c: CameraIntrinsics) -> CameraIntrinsics:
                             distortion=c.distortion)
 
 
-def _require_pinhole(c: CameraIntrinsics, what: str) -> None:
-    """The file formats hold a pinhole camera: refuse to drop a lens distortion silently."""
-    if np.any(np.asarray(c.distortion) != 0.0):
-        raise ValueError(f"{what}: the recording's camera has lens distortion {tuple(c.distortion)}, which this file "
-                         "format cannot hold; save the model (rtsceres.save_model keeps the distortion) or the "
-                         "camera (rtsceres.save_camera_info) beside it")
+def _has_distortion(c: CameraIntrinsics) -> bool:
+    return bool(np.any(np.asarray(c.distortion) != 0.0))
 
 
 def _open_for_writing(path: PathLike, overwrite: bool, binary: bool):
@@ -311,14 +316,16 @@ class Recording:
     def save_npz(self, path: PathLike, overwrite: bool = False) -> None:
         """Write a numpy archive at `path` exactly (the name is used as given; no suffix added)."""
         c = self.camera
-        _require_pinhole(c, "save_npz")
+        version = self._format_version()
         extra = {}
-        if self._needs_version_2():
+        if version >= 2:
             extra = dict(face=self.face, zoom=np.int64(0 if self.zoom is None else self.zoom))
+        if version >= 3:
+            extra["distortion"] = np.array(c.distortion, dtype=float)
         with _open_for_writing(path, overwrite, binary=True) as f:
             np.savez(
                 f,
-                format_version=np.int64(2 if extra else 1),
+                format_version=np.int64(version),
                 **extra,
                 phi=self.phi,
                 theta=self.theta,
@@ -378,12 +385,24 @@ class Recording:
             if z.shape != () or z.dtype.kind not in "iu" or int(z) < 0:
                 raise ValueError(f"{name}: field zoom must be an integer scalar >= 0 (0 = no zoom level)")
             face, zoom = data["face"], (int(z) or None)
+        distortion = None
+        if int(version) >= 3:
+            if "distortion" not in data:
+                raise ValueError(f"{name}: format version 3 needs the field distortion")
+            distortion = data["distortion"]
+            if distortion.shape != (5,) or distortion.dtype.kind not in "fiu" or not np.all(np.isfinite(distortion)):
+                raise ValueError(f"{name}: field distortion must be 5 finite numbers [{', '.join(DISTORTION_KEYS)}] "
+                                 f"(OpenCV's order), got shape {distortion.shape}")
+            distortion = distortion.tolist()
+        elif "distortion" in data:
+            raise ValueError(f"{name}: field distortion needs format_version 3 (versions 1 and 2 hold a pinhole "
+                             "camera); set format_version to 3")
         cam = data["camera"]
         if cam.shape != (7,) or cam.dtype.kind not in "fiu" or not np.all(np.isfinite(cam)):
             raise ValueError(f"{name}: field camera must be 7 finite numbers [fu, fv, skew, cu, cv, width, height]")
         if data["cam_distance"].shape != () or data["cam_distance"].dtype.kind not in "fiu":
             raise ValueError(f"{name}: field cam_distance must be a scalar")
-        camera = _camera_from_values(dict(zip(_CAMERA_KEYS, cam.tolist())), name)
+        camera = _camera_from_values(dict(zip(_CAMERA_KEYS, cam.tolist())), name, distortion)
         try:
             return cls(
                 phi=data["phi"],
@@ -401,8 +420,11 @@ class Recording:
         except ValueError as exc:
             raise ValueError(f"{name}: {exc}") from None
 
-    def _needs_version_2(self) -> bool:
-        return bool(np.any(self.face != 1)) or self.zoom is not None
+    def _format_version(self) -> int:
+        """The lowest file format version that holds this recording (the same for npz and CSV)."""
+        if _has_distortion(self.camera):
+            return 3
+        return 2 if bool(np.any(self.face != 1)) or self.zoom is not None else 1
 
     # -- csv -------------------------------------------------------------------------------------
 
@@ -466,7 +488,8 @@ def _check_npz_members(archive: zipfile.ZipFile, name: str) -> None:
                              f"{info.file_size} bytes; truncated or malformed archive")
 
 
-def _camera_from_values(values: Dict[str, float], where: str) -> CameraIntrinsics:
+def _camera_from_values(values: Dict[str, float], where: str, distortion=None) -> CameraIntrinsics:
+    """The camera of a file's values; `distortion` (k1, k2, p1, p2, k3) or None for a pinhole."""
     for k in ("width", "height"):
         if values[k] != int(values[k]) or not 0 <= values[k] <= MAX_IMAGE_SIZE:
             raise ValueError(f"{where}: camera {k} must be an integer number of pixels in 0..{MAX_IMAGE_SIZE}, "
@@ -475,6 +498,7 @@ def _camera_from_values(values: Dict[str, float], where: str) -> CameraIntrinsic
         return CameraIntrinsics(
             fu=values["fu"], fv=values["fv"], cu=values["cu"], cv=values["cv"], skew=values["skew"],
             width=int(values["width"]), height=int(values["height"]),
+            **({} if distortion is None else {"distortion": tuple(distortion)}),
         )
     except ValueError as exc:
         raise ValueError(f"{where}: invalid camera intrinsics: {exc}") from None

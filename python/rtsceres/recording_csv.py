@@ -11,8 +11,8 @@ from typing import Dict, List
 import numpy as np
 
 from rtsceres.recording import (
-    _CAMERA_KEYS, CSV_COLUMNS, CSV_COLUMNS_V2, CSV_FORMAT_VERSION, CSV_MAGIC, CSV_VERSIONS, FACES, SWEEPS,
-    _camera_from_values, _require_pinhole,
+    _CAMERA_KEYS, CSV_COLUMNS, CSV_COLUMNS_V2, CSV_FORMAT_VERSION, CSV_MAGIC, CSV_VERSIONS, DISTORTION_KEYS, FACES,
+    SWEEPS, _camera_from_values,
 )
 
 # Integer fields longer than this are refused unparsed (int() of n digits costs O(n^2)).
@@ -20,15 +20,18 @@ _MAX_INT_DIGITS = 20
 
 
 def format_csv(recording) -> str:
-    """The long CSV text of `recording` (exact floats via repr), version 1 when it holds only
-    face-I positions and no zoom level."""
-    _require_pinhole(recording.camera, "save_csv")
+    """The long CSV text of `recording` (exact floats via repr), in the lowest format version that
+    holds it: 1 for face-I positions, no zoom level and a pinhole camera, 3 for a camera with lens
+    distortion."""
     r = repr
     c = recording.camera
-    v2 = recording._needs_version_2()
-    lines: List[str] = [f"# {CSV_MAGIC} {2 if v2 else 1}"]
+    version = recording._format_version()
+    v2 = version >= 2  # the face column
+    lines: List[str] = [f"# {CSV_MAGIC} {version}"]
     lines += [f"# {k}: {r(float(getattr(c, k)))}" for k in ("fu", "fv", "skew", "cu", "cv")]
     lines += [f"# width: {int(c.width)}", f"# height: {int(c.height)}"]
+    if version >= 3:
+        lines.append("# distortion: " + " ".join(r(float(k)) for k in c.distortion))
     lines.append(f"# positions: {recording.n_positions}")
     lines.append("# edm_distances: " + " ".join(r(float(d)) for d in recording.edm_distances))
     lines.append("# pixels: " + " ".join(r(float(x)) for x in recording.pixels.reshape(-1)))
@@ -115,7 +118,8 @@ def parse_csv(text: str, name: str) -> dict:
         if columns_line is None:
             columns = tuple(_unquoted(c) for c in line.split(","))
             version = version_line[0] if version_line is not None else None
-            expected = {"1": [CSV_COLUMNS], "2": [CSV_COLUMNS_V2]}.get(version, [CSV_COLUMNS, CSV_COLUMNS_V2])
+            expected = {"1": [CSV_COLUMNS], "2": [CSV_COLUMNS_V2], "3": [CSV_COLUMNS_V2]}.get(
+                version, [CSV_COLUMNS, CSV_COLUMNS_V2])
             if columns not in expected:
                 raise ValueError(
                     f"{name}, line {lineno}: expected the column line "
@@ -151,7 +155,21 @@ def parse_csv(text: str, name: str) -> dict:
             )
         value, lineno = header[k]
         cam_values[k] = _parse_float(value, f"{name}, line {lineno}", k)
-    camera = _camera_from_values(cam_values, name)
+    distortion = None
+    if version_line[0] == "3":
+        if "distortion" not in header:
+            raise ValueError(f"{name}: format version 3 needs the header line "
+                             f"'# distortion: {' '.join(DISTORTION_KEYS)}' (the lens distortion, OpenCV's order)")
+        value, lineno = header["distortion"]
+        distortion = [_parse_float(t, f"{name}, line {lineno}", "distortion") for t in value.split()]
+        if len(distortion) != len(DISTORTION_KEYS):
+            raise ValueError(f"{name}, line {lineno}: distortion must be {len(DISTORTION_KEYS)} numbers "
+                             f"{' '.join(DISTORTION_KEYS)} (OpenCV's order), got {len(distortion)}")
+    elif "distortion" in header:
+        raise ValueError(f"{name}, line {header['distortion'][1]}: a lens distortion needs format version 3 "
+                         f"(versions 1 and 2 hold a pinhole camera); change the version line to "
+                         f"'# {CSV_MAGIC} 3'")
+    camera = _camera_from_values(cam_values, name, distortion)
     if columns_line is None:
         raise ValueError(f"{name}: missing the column line {','.join(CSV_COLUMNS)!r}; truncated file?")
 

@@ -281,14 +281,28 @@ def test_optimize_holds_the_sensor_errors_and_reproduces_the_readings():
                                    rtol=0, atol=1e-9)
 
 
-def test_recording_files_refuse_to_drop_a_lens_distortion(tmp_path):
+def test_recording_files_keep_the_lens_distortion(tmp_path):
+    """A recording of a camera with a lens round-trips through both formats (version 3): the
+    coefficients come back exactly, in OpenCV's order, and back-project as OpenCV undistorts."""
     model = rtsceres.VirtualRTS.preset("plt300").truth
     cameras = model.cameras
     cameras["cam"] = camera("overview")
     model.cameras = cameras
     recording = rtsceres.record(rtsceres.ModelRTS(model))
     np.testing.assert_array_equal(recording.camera.distortion, LENSES["overview"][1])  # carried, not dropped
-    for save in (recording.save_npz, recording.save_csv):
-        with pytest.raises(ValueError, match="lens distortion"):
-            save(tmp_path / "rec")
-    assert not (tmp_path / "rec").exists()
+    recording.save_npz(tmp_path / "rec.npz")
+    recording.save_csv(tmp_path / "rec.csv")
+    assert (tmp_path / "rec.csv").read_text().splitlines()[0] == "# rtsceres recording, format version: 3"
+    with np.load(tmp_path / "rec.npz") as z:
+        assert int(z["format_version"]) == 3
+    pixels = np.array([[3.0, 4.0], [641.3, 478.9], [1270.0, 950.0]])
+    for back in (rtsceres.Recording.load_npz(tmp_path / "rec.npz"), rtsceres.Recording.load_csv(tmp_path / "rec.csv")):
+        assert tuple(back.camera.distortion) == LENSES["overview"][1]  # exact: repr / binary floats
+        np.testing.assert_array_equal(back.cam_points, recording.cam_points)
+        c = back.camera
+        K = np.array([[c.fu, c.skew, c.cu], [0.0, c.fv, c.cv], [0.0, 0.0, 1.0]])
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)  # to OpenCV's EPS stop
+        ideal = cv2.undistortPoints(pixels.reshape(-1, 1, 2), K, np.array(LENSES["overview"][1]),
+                                    criteria=criteria)[:, 0, :]
+        rays = np.array([c.ray(u, v) for u, v in pixels])
+        np.testing.assert_allclose(rays[:, :2] / rays[:, 2:], ideal, rtol=0, atol=NORMALISED_ROUND_OFF)

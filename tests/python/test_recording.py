@@ -24,6 +24,7 @@ def assert_recordings_equal(a, b):
     assert a.cam_distance == b.cam_distance
     for k in ("fu", "fv", "skew", "cu", "cv", "width", "height"):
         assert getattr(a.camera, k) == getattr(b.camera, k), k
+    assert tuple(a.camera.distortion) == tuple(b.camera.distortion)
 
 
 def make(**overrides):
@@ -302,7 +303,7 @@ def test_version_2_files_are_checked(rec, tmp_path):
         Recording.load_npz(tmp_path / "noface.npz")
     future = dict(fields, format_version=np.int64(9))
     np.savez(tmp_path / "future.npz", **future)
-    with pytest.raises(ValueError, match="format_version 9 is not supported.*versions 1, 2"):
+    with pytest.raises(ValueError, match="format_version 9 is not supported.*versions 1, 2, 3"):
         Recording.load_npz(tmp_path / "future.npz")
     # CSV: a position whose rows disagree on the face, and a v1 header with a v2 column line
     two.save_csv(tmp_path / "two.csv")
@@ -321,3 +322,80 @@ def test_version_2_files_are_checked(rec, tmp_path):
     assert Recording.load_csv(tmp_path / "two.csv").zoom == 2
     with pytest.raises(ValueError, match="directory"):
         Recording.load_csv(tmp_path)
+
+
+LENS = (-0.28, 0.09, 1.2e-3, -8e-4, -0.012)  # a wide-angle lens (OpenCV k1, k2, p1, p2, k3)
+
+
+def with_lens(rec, **overrides):
+    c = rec.camera
+    camera = rtsceres.CameraIntrinsics(fu=c.fu, fv=c.fv, cu=c.cu, cv=c.cv, skew=c.skew, width=c.width,
+                                       height=c.height, distortion=LENS)
+    fields = {f: getattr(rec, f) for f in ("phi", "theta", "sweep", "edm_distances", "edm_points", "pixels",
+                                            "cam_distance", "cam_points", "face", "zoom")}
+    return Recording(**{**fields, "camera": camera, **overrides})
+
+
+@pytest.mark.parametrize("faces_and_zoom", [{}, {"face": np.where(np.arange(12) < 6, 1, 2), "zoom": 3}],
+                         ids=["face-I", "faces-and-zoom"])
+def test_version_3_holds_the_lens_distortion(rec, tmp_path, faces_and_zoom):
+    lens = with_lens(rec, **faces_and_zoom)
+    lens.save_npz(tmp_path / "lens.npz")
+    lens.save_csv(tmp_path / "lens.csv")
+    for back in (Recording.load_npz(tmp_path / "lens.npz"), Recording.load_csv(tmp_path / "lens.csv")):
+        assert_recordings_equal(back, lens)
+        assert tuple(back.camera.distortion) == LENS
+        np.testing.assert_array_equal(back.face, lens.face)
+        assert back.zoom == lens.zoom
+    lines = (tmp_path / "lens.csv").read_text().splitlines()
+    assert lines[0] == "# rtsceres recording, format version: 3"
+    assert "# distortion: -0.28 0.09 0.0012 -0.0008 -0.012" in lines
+    with np.load(tmp_path / "lens.npz") as z:
+        assert int(z["format_version"]) == 3
+        np.testing.assert_array_equal(z["distortion"], LENS)
+
+
+def test_pinhole_recordings_keep_the_versions_older_readers_know(rec, tmp_path):
+    rec.save_npz(tmp_path / "one.npz")
+    rec.save_csv(tmp_path / "one.csv")
+    with np.load(tmp_path / "one.npz") as z:
+        assert int(z["format_version"]) == 1 and "distortion" not in z.files
+    assert (tmp_path / "one.csv").read_text().startswith("# rtsceres recording, format version: 1\n")
+    for back in (Recording.load_npz(tmp_path / "one.npz"), Recording.load_csv(tmp_path / "one.csv")):
+        assert tuple(back.camera.distortion) == (0.0,) * 5
+
+
+def test_version_3_files_are_checked(rec, tmp_path):
+    lens = with_lens(rec)
+    lens.save_npz(tmp_path / "lens.npz")
+    with np.load(tmp_path / "lens.npz") as z:
+        fields = {k: z[k] for k in z.files}
+    np.savez(tmp_path / "nolens.npz", **{k: v for k, v in fields.items() if k != "distortion"})
+    with pytest.raises(ValueError, match="format version 3 needs the field distortion"):
+        Recording.load_npz(tmp_path / "nolens.npz")
+    np.savez(tmp_path / "short.npz", **{**fields, "distortion": np.array(LENS[:4])})
+    with pytest.raises(ValueError, match="distortion must be 5 finite numbers \\[k1, k2, p1, p2, k3\\]"):
+        Recording.load_npz(tmp_path / "short.npz")
+    np.savez(tmp_path / "nan.npz", **{**fields, "distortion": np.array([np.nan, 0, 0, 0, 0])})
+    with pytest.raises(ValueError, match="distortion must be 5 finite numbers"):
+        Recording.load_npz(tmp_path / "nan.npz")
+    np.savez(tmp_path / "v2lens.npz", **{**fields, "format_version": np.int64(2)})
+    with pytest.raises(ValueError, match="field distortion needs format_version 3"):
+        Recording.load_npz(tmp_path / "v2lens.npz")
+    lens.save_csv(tmp_path / "lens.csv")
+    text = (tmp_path / "lens.csv").read_text()
+    line = next(x for x in text.splitlines() if x.startswith("# distortion:"))
+    (tmp_path / "missing.csv").write_text(text.replace(line + "\n", ""))
+    with pytest.raises(ValueError, match="format version 3 needs the header line '# distortion: k1 k2 p1 p2 k3'"):
+        Recording.load_csv(tmp_path / "missing.csv")
+    (tmp_path / "four.csv").write_text(text.replace(line, "# distortion: 0.1 0.2 0.3 0.4"))
+    with pytest.raises(ValueError, match="line 9: distortion must be 5 numbers k1 k2 p1 p2 k3.*got 4"):
+        Recording.load_csv(tmp_path / "four.csv")
+    (tmp_path / "word.csv").write_text(text.replace(line, "# distortion: 0.1 x 0 0 0"))
+    with pytest.raises(ValueError, match="field distortion = 'x' is not a number"):
+        Recording.load_csv(tmp_path / "word.csv")
+    # a version-2 reader would take the line for a comment: in a version-2 file it is refused
+    two = text.replace("format version: 3", "format version: 2")
+    (tmp_path / "two.csv").write_text(two)
+    with pytest.raises(ValueError, match="a lens distortion needs format version 3"):
+        Recording.load_csv(tmp_path / "two.csv")
