@@ -149,6 +149,21 @@ def _number(value, name: str, what: str) -> float:
     return x
 
 
+def non_negative(value, name: str, what: str = "number") -> float:
+    """A finite float >= 0; `what` names the quantity in the message ("number of seconds",
+    "standard deviation"). A bool is refused: True is no quantity."""
+    message = f"{name} must be a finite, non-negative {what}, got {value!r}"
+    if isinstance(value, bool):
+        raise ValueError(message)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(message) from None
+    if not (math.isfinite(x) and x >= 0.0):
+        raise ValueError(message)
+    return x
+
+
 def error_angle(value, name: str, limit: float = MAX_ERROR_ANGLE) -> float:
     """An instrument error angle (rad; None is 0), |value| <= limit."""
     if value is None:

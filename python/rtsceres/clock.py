@@ -22,17 +22,13 @@ from __future__ import annotations
 import math
 import time as _time
 
+from rtsceres._validation import non_negative
+
 __all__ = ["VirtualClock", "RealTimeClock", "as_clock"]
 
 
 def _seconds(value, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number of seconds, got {value!r}") from None
-    if not math.isfinite(x) or x < 0.0:
-        raise ValueError(f"{name} must be a finite, non-negative number of seconds, got {value!r}")
-    return x
+    return non_negative(value, name, "number of seconds")
 
 
 class VirtualClock:

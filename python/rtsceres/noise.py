@@ -16,10 +16,9 @@ description only, no simulator.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Dict, Optional
 
-from rtsceres._validation import is_integer
+from rtsceres._validation import is_integer, non_negative
 from rtsceres.units import RADIANS_PER_UNIT
 
 __all__ = ["GaussianNoise", "NoiseModel"]
@@ -32,14 +31,7 @@ _MAX_LENGTH_NOISE = 1.0
 
 
 def _noise_number(value, name: str, *, limit: Optional[float] = None, hint: str = "") -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"NoiseModel.{name} must be a number, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"NoiseModel.{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x) or x < 0.0:
-        raise ValueError(f"NoiseModel.{name} must be finite and >= 0, got {x}")
+    x = non_negative(value, f"NoiseModel.{name}")
     if limit is not None and x > limit:
         raise ValueError(f"NoiseModel.{name} = {x} is implausibly large (> {limit}){hint}")
     return x
@@ -87,13 +79,7 @@ class GaussianNoise:
 
     def __post_init__(self):
         for name in ("angle", "distance", "pixel"):
-            value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"GaussianNoise.{name} must be a number, got {value!r}") from None
-            if not math.isfinite(value) or value < 0.0:
-                raise ValueError(f"GaussianNoise.{name} must be a finite standard deviation >= 0, got {value}")
+            value = non_negative(getattr(self, name), f"GaussianNoise.{name}", "standard deviation")
             if name == "angle" and value > _MAX_ANGLE_STD:
                 raise ValueError(
                     f"GaussianNoise.angle = {value} rad is implausibly large (> {_MAX_ANGLE_STD} rad): arc seconds, "

@@ -10,8 +10,10 @@ from rtsceres.clock import RealTimeClock, VirtualClock, as_clock
 def test_virtual_clock_adds_up_and_never_goes_back():
     clock = VirtualClock(1.5)
     assert clock.advance(0.25) == 1.75 and clock.advance_to(1.0) == 1.75 and clock.advance_to(3.0) == 3.0
-    with pytest.raises(ValueError, match="non-negative"):
+    with pytest.raises(ValueError, match="^seconds must be a finite, non-negative number of seconds, got -1.0$"):
         clock.advance(-1.0)
+    with pytest.raises(ValueError, match="^start must be a finite, non-negative number of seconds, got 'soon'$"):
+        VirtualClock("soon")
     assert isinstance(as_clock(None), VirtualClock) and not as_clock("virtual").real_time
     with pytest.raises(ValueError, match="clock must be"):
         as_clock("fast")

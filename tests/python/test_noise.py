@@ -74,6 +74,12 @@ def test_gaussian_noise_validation():
     for kw in (dict(angle=-1.0), dict(distance=float("nan")), dict(pixel="x"), dict(seed=-1), dict(seed=1.5)):
         with pytest.raises(ValueError):
             GaussianNoise(**kw)
+    for kw, value in ((dict(angle=-1.0), "-1.0"), (dict(distance=float("nan")), "nan"), (dict(pixel="x"), "'x'"),
+                      (dict(pixel=True), "True")):
+        name = next(iter(kw))
+        with pytest.raises(ValueError, match=f"^GaussianNoise.{name} must be a finite, non-negative standard "
+                                             f"deviation, got {value}$"):
+            GaussianNoise(**kw)
 
 
 def test_noise_model_units_are_explicit():
@@ -104,7 +110,7 @@ def test_noise_model_units_are_explicit():
         (dict(distance=2.0), "did you pass millimetres as metres"),
         (dict(outlier_rate=5.0), "probability"),
         (dict(outlier_rate=0.05), "needs the size"),
-        (dict(pixel=-1.0), ">= 0"),
+        (dict(pixel=-1.0), "NoiseModel.pixel must be a finite, non-negative number, got -1.0"),
         (dict(distance_mm=float("nan")), "finite"),
         (dict(seed=-1), "seed"),
         (dict(angle="1\""), "number"),
