@@ -187,6 +187,49 @@ def test_encoder_error_is_its_fourier_series_and_inverts():
         rtsceres.EncoderError([rtsceres.EncoderHarmonic(1, 1.0, 0.0)])
 
 
+# A root of x + e(x) = q from brentq (stops within xtol + 4 eps |x|) against the model's: each is
+# within the residual's round-off (~eps |q|) over the smallest slope 1 - 0.5 of the exact root;
+# 12 eps (1 + |q|) covers both with margin.
+INVERSE_AGREEMENT = 12 * np.finfo(float).eps
+
+
+def fourier_error(harmonics, x):
+    """e(x) = sum_h c_h cos(h x) + s_h sin(h x), written out here (not the model's evaluation)."""
+    return sum(c * math.cos(h * x) + s * math.sin(h * x) for h, c, s in harmonics)
+
+
+@pytest.mark.parametrize("harmonics", [
+    [(1, 2e-5, -1e-5), (2, 5e-6, 3e-6), (3, -2e-6, 1e-6), (7, 1e-6, 0.0)],  # eccentricity and graduation
+    [(1, 8e-3, -5e-3), (2, 4e-3, 2e-3), (3, -1e-3, 3e-3), (7, 2e-3, 1e-3)],  # large: more Newton steps
+    [(1, 0.12, -0.09), (2, 0.0, 0.07), (3, 0.03, 0.02), (5, -0.01, 0.0)],  # slope 0.45, near the bound
+    [(1, 2e-5, 0.0), (16, 1e-6, -2e-6), (17, -3e-6, 1e-6), (360, 4e-7, 2e-7)],  # orders past the recurrence
+], ids=["real", "large", "steep", "high-orders"])
+def test_batched_true_angles_are_brentq_roots_on_every_kernel(harmonics):
+    rng = np.random.default_rng(RNG_SEED)
+    q = rng.uniform(-10.0, 10.0, 301)  # several 64-value blocks and a partial one
+    e = rtsceres.EncoderError([rtsceres.EncoderHarmonic(h, c, s) for h, c, s in harmonics])
+    model = rtsceres.KinematicModel.spherical()
+    model.encoders = [e, rtsceres.EncoderError([rtsceres.EncoderHarmonic(h, -s, c) for h, c, s in harmonics])]
+    other = [(h, -s, c) for h, c, s in harmonics]
+    roots = np.array([brentq(lambda x, qi=qi: x + fourier_error(harmonics, x) - qi, qi - 1.0, qi + 1.0, xtol=1e-16)
+                      for qi in q])
+    roots_2 = np.array([brentq(lambda x, qi=qi: x + fourier_error(other, x) - qi, qi - 1.0, qi + 1.0, xtol=1e-16)
+                        for qi in q[::-1]])
+    tolerance = INVERSE_AGREEMENT * (1 + np.abs(q))
+    try:
+        for kernel in rtsceres.available_pose_kernels():
+            rtsceres.set_pose_kernel(kernel)
+            psi = e.true_angle(q)
+            assert np.all(np.abs(psi - roots) <= tolerance), kernel
+            readings = psi + np.array([fourier_error(harmonics, x) for x in psi])
+            assert np.all(np.abs(readings - q) <= tolerance), kernel
+            phi, theta = model.true_controls(q, q[::-1])
+            assert np.all(np.abs(phi - roots) <= tolerance), kernel
+            assert np.all(np.abs(theta - roots_2) <= tolerance[::-1]), kernel
+    finally:
+        rtsceres.set_pose_kernel("auto")
+
+
 def test_edm_error_is_scale_and_cyclic_and_inverts():
     e = rtsceres.EdmError.from_amplitude_phase(scale_ppm=15.0, amplitude=8e-4, wavelength=1.5, phase=-0.3)
     d = np.linspace(0.5, 100.0, 37)
@@ -238,14 +281,28 @@ def test_optimize_holds_the_sensor_errors_and_reproduces_the_readings():
                                    rtol=0, atol=1e-9)
 
 
-def test_recording_files_refuse_to_drop_a_lens_distortion(tmp_path):
+def test_recording_files_keep_the_lens_distortion(tmp_path):
+    """A recording of a camera with a lens round-trips through both formats (version 3): the
+    coefficients come back exactly, in OpenCV's order, and back-project as OpenCV undistorts."""
     model = rtsceres.VirtualRTS.preset("plt300").truth
     cameras = model.cameras
     cameras["cam"] = camera("overview")
     model.cameras = cameras
     recording = rtsceres.record(rtsceres.ModelRTS(model))
     np.testing.assert_array_equal(recording.camera.distortion, LENSES["overview"][1])  # carried, not dropped
-    for save in (recording.save_npz, recording.save_csv):
-        with pytest.raises(ValueError, match="lens distortion"):
-            save(tmp_path / "rec")
-    assert not (tmp_path / "rec").exists()
+    recording.save_npz(tmp_path / "rec.npz")
+    recording.save_csv(tmp_path / "rec.csv")
+    assert (tmp_path / "rec.csv").read_text().splitlines()[0] == "# rtsceres recording, format version: 3"
+    with np.load(tmp_path / "rec.npz") as z:
+        assert int(z["format_version"]) == 3
+    pixels = np.array([[3.0, 4.0], [641.3, 478.9], [1270.0, 950.0]])
+    for back in (rtsceres.Recording.load_npz(tmp_path / "rec.npz"), rtsceres.Recording.load_csv(tmp_path / "rec.csv")):
+        assert tuple(back.camera.distortion) == LENSES["overview"][1]  # exact: repr / binary floats
+        np.testing.assert_array_equal(back.cam_points, recording.cam_points)
+        c = back.camera
+        K = np.array([[c.fu, c.skew, c.cu], [0.0, c.fv, c.cv], [0.0, 0.0, 1.0]])
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)  # to OpenCV's EPS stop
+        ideal = cv2.undistortPoints(pixels.reshape(-1, 1, 2), K, np.array(LENSES["overview"][1]),
+                                    criteria=criteria)[:, 0, :]
+        rays = np.array([c.ray(u, v) for u, v in pixels])
+        np.testing.assert_allclose(rays[:, :2] / rays[:, 2:], ideal, rtol=0, atol=NORMALISED_ROUND_OFF)
