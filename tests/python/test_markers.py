@@ -15,29 +15,30 @@ from rtsceres.scene_file import load_scene, save_scene
 cv2 = pytest.importorskip("cv2")
 
 #: Corner scatter assumed for the pose tolerances: the detector's sub-pixel refinement of a
-#: marker's outer (L-shaped) corners on these 2 x 2 supersampled renderings, measured at
-#: 0.35-0.39 px rms, much of it a pull towards the marker's centre that cornerSubPix has on
+#: marker's outer (L-shaped) corners on these 4 x 4 supersampled renderings, measured at
+#: 0.24-0.28 px rms, much of it a pull towards the marker's centre that cornerSubPix has on
 #: L corners (the same renderer's chessboard X corners come out at 0.003 px mean,
-#: test_rendering.py; 4 x 4 samples bring the markers' corners to 0.27 px rms).
-CORNER_SIGMA_PX = 0.4
+#: test_rendering.py; with 2 x 2 samples the markers' corners scatter 0.37 px rms).
+CORNER_SIGMA_PX = 0.3
 #: Every detected corner against the model's projection of the true corner: that scatter's tail
-#: (measured 0.85 px worst of 48 corners per view).
-CORNER_TOLERANCE_PX = 1.0
+#: (measured 0.49 px worst of 48 corners per view).
+CORNER_TOLERANCE_PX = 0.7
 #: The mean corner error of a view: the inward pulls of a marker's four corners cancel (measured
-#: 0.02-0.08 px); a half-pixel shift of the pixel convention fails.
-CORNER_BIAS_PX = 0.15
+#: 0.011-0.03 px); a half-pixel shift of the pixel convention fails.
+CORNER_BIAS_PX = 0.08
 #: Pose errors allowed, in standard deviations of the pose that CORNER_SIGMA_PX gives through
-#: OpenCV's own projection Jacobian (cv2.projectPoints): 3 sigma per view (measured at most 0.9;
-#: a 1 m board at 6 m pins the camera centre to ~2 cm, its rotation to ~4 mrad at 1 sigma).
+#: OpenCV's own projection Jacobian (cv2.projectPoints): 3 sigma per view (measured at most 0.8;
+#: a 1 m board at 6 m pins the camera centre to ~1.7 cm, its rotation to ~3 mrad at 1 sigma).
 POSE_SIGMAS = 3.0
-
 #: ChArUco corners (X corners between two black squares) from OpenCV's CharucoDetector on the same
-#: renderings: measured 0.075-0.10 px rms, 0.17 px worst of 24 per view, mean 0.01-0.02 px.
-CHARUCO_SIGMA_PX = 0.1
-CHARUCO_TOLERANCE_PX = 0.3
+#: renderings: measured 0.056-0.070 px rms, 0.16 px worst of 24 per view, mean 0.006-0.022 px.
+CHARUCO_SIGMA_PX = 0.08
+CHARUCO_TOLERANCE_PX = 0.25
 CHARUCO_BIAS_PX = 0.05
-#: Their pose errors were at most 0.8 sigma (sigma: 11 mm and 1.9 mrad for this 1.2 m board at 6 m).
+#: Their pose errors were at most 0.7 sigma (sigma: 9 mm and 1.5 mrad for this 1.2 m board at 6 m).
 CHARUCO_POSE_SIGMAS = 3.0
+#: Rays per pixel of the renderings (4 x 4: edges anti-aliased to 1/16 of a pixel).
+SAMPLES = 16
 
 #: A 640 x 480 camera with the lens of the "imaging" preset (about half a pixel of distortion at
 #: these image positions), so that solvePnP must use the model's distortion vector.
@@ -113,7 +114,7 @@ def test_opencv_detects_the_markers_and_solvepnp_recovers_the_camera_pose(model,
     scene, corners, centre = board_scene(board)
     for u, v in views:
         aim = model.aim_pixel(centre, u=u, v=v)
-        image = rtsceres.render(model, aim.phi, aim.theta, scene, samples=4, background=0.5).to_uint(8)
+        image = rtsceres.render(model, aim.phi, aim.theta, scene, samples=SAMPLES, background=0.5).to_uint(8)
         found, ids, _ = detector(board).detectMarkers(image)
         ids = ids.ravel()
         assert sorted(ids.tolist()) == board.ids.tolist()        # every marker, with its own id
@@ -158,7 +159,7 @@ def test_opencv_finds_the_charuco_corners_and_solvepnp_recovers_the_camera_pose(
     corners = board.chessboard_corners_3d(origin, u_edge, v_edge)
     for u, v in VIEWS:
         aim = model.aim_pixel(centre, u=u, v=v)
-        image = rtsceres.render(model, aim.phi, aim.theta, scene, samples=4, background=0.5).to_uint(8)
+        image = rtsceres.render(model, aim.phi, aim.theta, scene, samples=SAMPLES, background=0.5).to_uint(8)
         found, ids, _, marker_ids = cv2.aruco.CharucoDetector(board.opencv_board()).detectBoard(image)
         assert sorted(marker_ids.ravel().tolist()) == board.ids.tolist()
         ids = ids.ravel()
