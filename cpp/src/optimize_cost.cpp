@@ -1,5 +1,7 @@
 #include "optimize_cost.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <utility>
 
@@ -8,6 +10,7 @@
 #include <ceres/rotation.h>
 
 #include "rtsceres/errors.hpp"
+#include "sensor_terms.hpp"
 #include "so3_series.hpp"
 
 namespace rtsceres {
@@ -59,6 +62,15 @@ Mat3 RotationChart::rotation(const double* omega) const {
   return origin * so3_exp(w);
 }
 
+bool SensorLayout::empty() const {
+  for (const auto& h : encoder_harmonics)
+    if (!h.empty()) return false;
+  if (edm) return false;
+  for (char d : distortion)
+    if (d) return false;
+  return true;
+}
+
 int rotation_block_size(Rotations rotations, const RotationChart& chart) {
   return rotations == Rotations::kManifold ? chart.dim : 3;
 }
@@ -94,6 +106,41 @@ PositionCost::PositionCost(PositionBlock block) : block_(std::move(block)) {
     sizes->push_back(rotation_block_size(block_.rotations, manifold ? block_.tool_charts[t] : full));
     sizes->push_back(kTranslationBlockSize);
   }
+  // The sensor blocks (SensorLayout order).
+  const SensorLayout& S = block_.sensors;
+  require(S.encoder_harmonics.empty() || static_cast<int>(S.encoder_harmonics.size()) == J,
+          "a position block's encoder harmonics are given for every joint or for none");
+  index_.harmonic.resize(S.encoder_harmonics.size());
+  for (std::size_t k = 0; k < S.encoder_harmonics.size(); ++k)
+    for (int h : S.encoder_harmonics[k]) {
+      require(h >= 1, "encoder harmonics are >= 1");
+      index_.harmonic[k].push_back(static_cast<int>(sizes->size()));
+      sizes->push_back(kHarmonicBlockSize);
+    }
+  if (S.edm) {
+    index_.edm_scale = static_cast<int>(sizes->size());
+    sizes->push_back(kEdmScaleBlockSize);
+    if (S.cyclic_wavelength > 0.0) {
+      index_.edm_cyclic = static_cast<int>(sizes->size());
+      sizes->push_back(kEdmCyclicBlockSize);
+    }
+  }
+  require(S.distortion.empty() || static_cast<int>(S.distortion.size()) == block_.num_tools,
+          "a position block's distortion flags are given for every tool or for none");
+  index_.radial.assign(block_.num_tools, -1);
+  index_.tangential.assign(block_.num_tools, -1);
+  for (int t = 0; t < static_cast<int>(S.distortion.size()); ++t) {
+    if (!S.distortion[t]) continue;
+    index_.radial[t] = static_cast<int>(sizes->size());
+    sizes->push_back(kRadialBlockSize);
+    index_.tangential[t] = static_cast<int>(sizes->size());
+    sizes->push_back(kTangentialBlockSize);
+  }
+  for (const PointObservation& pt : block_.points) {
+    if (pt.source == PointSource::kEdmReading) require(S.edm, "an EDM-reading point needs the block's EDM terms");
+    if (pt.source == PointSource::kPixel)
+      require(index_.radial[pt.tool] >= 0, "a pixel point needs the lens terms of its tool");
+  }
 }
 
 bool PositionCost::Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
@@ -102,6 +149,21 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
   const int rows = 3 * n;
   const RotationChart identity_chart;
   const std::vector<int32_t>& sizes = parameter_block_sizes();
+  const SensorLayout& S = block_.sensors;
+
+  // True control angles: the readings inverted by the encoder terms, with 1 + e_k'(psi_k).
+  std::array<double, kMaxJoints> psi{}, psi_denominator{};
+  for (int k = 0; k < J; ++k) {
+    psi[k] = block_.controls[k];
+    psi_denominator[k] = 1.0;
+    if (index_.harmonic.empty() || index_.harmonic[k].empty()) continue;
+    std::array<const double*, 64> c{};
+    const std::vector<int>& hb = index_.harmonic[k];
+    if (hb.size() > c.size()) return false;
+    for (std::size_t i = 0; i < hb.size(); ++i) c[i] = parameters[hb[i]];
+    if (!encoder_true_angle(S.encoder_harmonics[k], c.data(), block_.controls[k], &psi[k], &psi_denominator[k]))
+      return false;
+  }
 
   // Base.
   Mat3 R_base, G_base;
@@ -109,7 +171,7 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
                          parameters[0], &R_base, jacobians ? &G_base : nullptr);
   const Vec3 t_base = Eigen::Map<const Vec3>(parameters[1]);
 
-  // Forward pass over the joints, world frame: M_{k} = M_{k-1} Tz(d) Rz(q + o) Tx(a) Rx(alpha).
+  // Forward pass over the joints, world frame: M_{k} = M_{k-1} Tz(d) Rz(psi + o) Tx(a) Rx(alpha).
   // For the Jacobian keep, per joint, the axis z_k and origin of Tz/Rz and the axis x_k and
   // origin of Tx/Rx (the common normal after the joint rotation).
   Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxJoints> z_axis(3, J), z_origin(3, J), x_axis(3, J),
@@ -121,7 +183,7 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
     const double* xs = parameters[3 + 2 * k];  // (a, alpha)
     const Vec3 z = R.col(2);
     const Vec3 oz = t + zs[0] * z;
-    const double g = block_.controls[k] + zs[1];
+    const double g = psi[k] + zs[1];
     const double cg = std::cos(g), sg = std::sin(g);
     const Vec3 x = cg * R.col(0) + sg * R.col(1);
     const Vec3 y = cg * R.col(1) - sg * R.col(0);
@@ -140,11 +202,14 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
   const Vec3& t_flange = t;
 
   if (jacobians) {
-    // Tool blocks only see their own points: clear them first.
-    for (int tool = 0; tool < block_.num_tools; ++tool)
-      for (int b = 2 + 2 * J + 2 * tool; b < 4 + 2 * J + 2 * tool; ++b)
-        if (double* jac = jacobians[b]) std::fill(jac, jac + rows * sizes[b], 0.0);
+    // Tool and sensor blocks only see some of the points: clear them first.
+    for (int b = 2 + 2 * J; b < static_cast<int>(sizes.size()); ++b)
+      if (double* jac = jacobians[b]) std::fill(jac, jac + rows * sizes[b], 0.0);
   }
+
+  // The EDM's true distances need its terms once per point; the cyclic block may be absent.
+  const double* edm_scale = index_.edm_scale >= 0 ? parameters[index_.edm_scale] : nullptr;
+  const double* edm_cyclic = index_.edm_cyclic >= 0 ? parameters[index_.edm_cyclic] : nullptr;
 
   for (int tool = 0; tool < block_.num_tools; ++tool) {
     const int rot_block = 2 + 2 * J + 2 * tool;
@@ -162,7 +227,21 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
       const PointObservation& pt = block_.points[j];
       if (pt.tool != tool) continue;
       const double s = pt.sqrt_weight;
-      const Vec3 u_tool = R_world * pt.local;  // tool origin -> point
+      // The tool-frame point of the readings, and its derivatives by the sensor terms.
+      Vec3 local = pt.local;
+      double edm_denominator = 1.0;
+      Eigen::Matrix<double, 3, 5> d_local_lens;
+      if (pt.source == PointSource::kEdmReading) {
+        double d;
+        if (!edm_true_distance(edm_scale, edm_cyclic, S.cyclic_wavelength, pt.distance, &d, &edm_denominator))
+          return false;
+        local = Vec3(0.0, 0.0, d);
+      } else if (pt.source == PointSource::kPixel) {
+        if (!pixel_point(parameters[index_.radial[tool]], parameters[index_.tangential[tool]], pt.normalized,
+                         pt.distance, &local, jacobians ? &d_local_lens : nullptr))
+          return false;
+      }
+      const Vec3 u_tool = R_world * local;  // tool origin -> point
       const Vec3 p = t_world + u_tool;
       Eigen::Map<Vec3>(residuals + 3 * j) = s * (p - pt.measured);
       if (!jacobians) continue;
@@ -179,11 +258,12 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
       }
       if (jacobians[1]) rows_of(1, 3) = s * Mat3::Identity();
       for (int k = 0; k < J; ++k) {
+        const Vec3 z = z_axis.col(k);
+        const Vec3 turn = z.cross(p - z_origin.col(k));  // d p / d psi_k: rotation about z_k
         if (jacobians[2 + 2 * k]) {
           auto Jz = rows_of(2 + 2 * k, 2);
-          const Vec3 z = z_axis.col(k);
-          Jz.col(0) = s * z;                             // d: translation along z_k
-          Jz.col(1) = s * z.cross(p - z_origin.col(k));  // gamma_offset: rotation about z_k
+          Jz.col(0) = s * z;     // d: translation along z_k
+          Jz.col(1) = s * turn;  // gamma_offset: rotation about z_k
         }
         if (jacobians[3 + 2 * k]) {
           auto Jx = rows_of(3 + 2 * k, 2);
@@ -191,12 +271,38 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
           Jx.col(0) = s * x;                             // a: translation along x_k
           Jx.col(1) = s * x.cross(p - x_origin.col(k));  // alpha: rotation about x_k
         }
+        // Encoder harmonic h: d psi / d(cos, sin) = -(cos h psi, sin h psi) / (1 + e'(psi)).
+        if (index_.harmonic.empty()) continue;
+        for (std::size_t i = 0; i < index_.harmonic[k].size(); ++i) {
+          const int b = index_.harmonic[k][i];
+          if (!jacobians[b]) continue;
+          const double a = S.encoder_harmonics[k][i] * psi[k];
+          auto Jh = rows_of(b, kHarmonicBlockSize);
+          Jh.col(0) = (-s * std::cos(a) / psi_denominator[k]) * turn;
+          Jh.col(1) = (-s * std::sin(a) / psi_denominator[k]) * turn;
+        }
       }
       if (jacobians[rot_block]) {
         auto Jr = rows_of(rot_block, sizes[rot_block]);
         for (int c = 0; c < sizes[rot_block]; ++c) Jr.col(c) = s * H_tool.col(c).cross(u_tool);
       }
       if (jacobians[rot_block + 1]) rows_of(rot_block + 1, 3) = s * R_flange;
+      if (pt.source == PointSource::kEdmReading) {
+        // d d / d c = -(d e / d c) / (1 + e'(d)); the point moves along the tool's z.
+        const Vec3 along = (-s / edm_denominator) * R_world.col(2);
+        const double d_true = local.z();
+        if (jacobians[index_.edm_scale]) rows_of(index_.edm_scale, 1) = along * (kPpm * d_true);
+        if (index_.edm_cyclic >= 0 && jacobians[index_.edm_cyclic]) {
+          const double a = 2.0 * M_PI * d_true / S.cyclic_wavelength;
+          auto Jc = rows_of(index_.edm_cyclic, 2);
+          Jc.col(0) = along * std::cos(a);
+          Jc.col(1) = along * std::sin(a);
+        }
+      } else if (pt.source == PointSource::kPixel) {
+        const Eigen::Matrix<double, 3, 5> Jl = s * R_world * d_local_lens;
+        if (jacobians[index_.radial[tool]]) rows_of(index_.radial[tool], 3) = Jl.leftCols<3>();
+        if (jacobians[index_.tangential[tool]]) rows_of(index_.tangential[tool], 2) = Jl.rightCols<2>();
+      }
     }
   }
   return true;
@@ -209,7 +315,7 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
 namespace {
 
 struct PositionResidual {
-  explicit PositionResidual(PositionBlock block) : block_(std::move(block)) {}
+  PositionResidual(PositionBlock block, SensorBlockIndex index) : block_(std::move(block)), index_(std::move(index)) {}
 
   template <typename T>
   Eigen::Matrix<T, 3, 3> rotation(const RotationChart& chart, const T* p) const {
@@ -238,6 +344,27 @@ struct PositionResidual {
     const int J = static_cast<int>(block_.controls.size());
     const RotationChart identity_chart;
     const bool manifold = block_.rotations == Rotations::kManifold;
+    const SensorLayout& S = block_.sensors;
+    // True control angles: Newton in double, then one Newton step in T (sensor_terms.hpp).
+    std::vector<T> psi(J);
+    for (int k = 0; k < J; ++k) {
+      psi[k] = T(block_.controls[k]);
+      if (index_.harmonic.empty() || index_.harmonic[k].empty()) continue;
+      const std::vector<int>& hb = index_.harmonic[k];
+      std::vector<const T*> c(hb.size());
+      std::vector<std::array<double, 2>> c0(hb.size());
+      std::vector<const double*> c0p(hb.size());
+      for (std::size_t i = 0; i < hb.size(); ++i) {
+        c[i] = parameters[hb[i]];
+        c0[i] = {plain(c[i][0]), plain(c[i][1])};
+        c0p[i] = c0[i].data();
+      }
+      double x0, den;
+      if (!encoder_true_angle(S.encoder_harmonics[k], c0p.data(), block_.controls[k], &x0, &den)) return false;
+      psi[k] = T(x0) - (T(x0) + encoder_error(S.encoder_harmonics[k], c.data(), x0) - T(block_.controls[k])) / den;
+    }
+    const T* edm_scale = index_.edm_scale >= 0 ? parameters[index_.edm_scale] : nullptr;
+    const T* edm_cyclic = index_.edm_cyclic >= 0 ? parameters[index_.edm_cyclic] : nullptr;
     const Eigen::Matrix<T, 3, 3> R_base = rotation(manifold ? block_.base_chart : identity_chart, parameters[0]);
     const Eigen::Map<const Vec> t_base(parameters[1]);
     for (std::size_t j = 0; j < block_.points.size(); ++j) {
@@ -245,8 +372,30 @@ struct PositionResidual {
       const int rot_block = 2 + 2 * J + 2 * pt.tool;
       const Eigen::Matrix<T, 3, 3> R_tool =
           rotation(manifold ? block_.tool_charts[pt.tool] : identity_chart, parameters[rot_block]);
-      // Eq. 10 right to left: v <- M_T x, then v <- Tz(d) Rz(q + o) Tx(a) Rx(alpha) v per joint.
-      Vec v = R_tool * pt.local.cast<T>() + Eigen::Map<const Vec>(parameters[rot_block + 1]);
+      Vec local = pt.local.cast<T>();
+      if (pt.source == PointSource::kEdmReading) {
+        const double s0 = plain(edm_scale[0]);
+        const double cyc0[2] = {edm_cyclic ? plain(edm_cyclic[0]) : 0.0, edm_cyclic ? plain(edm_cyclic[1]) : 0.0};
+        double d0, den;
+        if (!edm_true_distance(&s0, edm_cyclic ? cyc0 : nullptr, S.cyclic_wavelength, pt.distance, &d0, &den))
+          return false;
+        local = Vec(T(0.0), T(0.0),
+                    T(d0) - (T(d0) + edm_error(edm_scale, edm_cyclic, S.cyclic_wavelength, d0) - T(pt.distance)) / den);
+      } else if (pt.source == PointSource::kPixel) {
+        const T* radial = parameters[index_.radial[pt.tool]];
+        const T* tangential = parameters[index_.tangential[pt.tool]];
+        const double r0[3] = {plain(radial[0]), plain(radial[1]), plain(radial[2])};
+        const double t0[2] = {plain(tangential[0]), plain(tangential[1])};
+        const LensDistortion L = lens(r0, t0);
+        Eigen::Vector2d x0;
+        if (!L.try_undistort(pt.normalized, &x0)) return false;
+        const Eigen::Matrix<T, 2, 1> x =
+            x0.cast<T>() - L.jacobian(x0).inverse().cast<T>() * (distort(radial, tangential, x0) - pt.normalized.cast<T>());
+        const Vec v(x(0), x(1), T(1.0));
+        local = (T(pt.distance) / v.norm()) * v;
+      }
+      // Eq. 10 right to left: v <- M_T x, then v <- Tz(d) Rz(psi + o) Tx(a) Rx(alpha) v per joint.
+      Vec v = R_tool * local + Eigen::Map<const Vec>(parameters[rot_block + 1]);
       for (int k = J - 1; k >= 0; --k) {
         const T* zs = parameters[2 + 2 * k];  // (d, gamma_offset)
         const T* xs = parameters[3 + 2 * k];  // (a, alpha)
@@ -254,7 +403,7 @@ struct PositionResidual {
         const T y = ca * v.y() - sa * v.z();
         const T z = sa * v.y() + ca * v.z();
         const T x = v.x() + xs[0];
-        const T g = T(block_.controls[k]) + zs[1];
+        const T g = psi[k] + zs[1];
         const T cg = cos(g), sg = sin(g);
         v = Vec(cg * x - sg * y, sg * x + cg * y, z + zs[0]);
       }
@@ -264,6 +413,7 @@ struct PositionResidual {
   }
 
   const PositionBlock block_;
+  const SensorBlockIndex index_;
 };
 
 }  // namespace
@@ -273,7 +423,7 @@ std::unique_ptr<ceres::CostFunction> make_position_cost(PositionBlock block, Der
   // Validate through the analytic class (same rules), then build the autodiff twin.
   const PositionCost check(block);
   auto cost = std::make_unique<ceres::DynamicAutoDiffCostFunction<PositionResidual, kAutodiffStride>>(
-      new PositionResidual(std::move(block)));
+      new PositionResidual(std::move(block), check.sensor_blocks()));
   for (const int32_t size : check.parameter_block_sizes()) cost->AddParameterBlock(size);
   cost->SetNumResiduals(check.num_residuals());
   return cost;

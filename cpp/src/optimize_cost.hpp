@@ -46,6 +46,25 @@ struct PointObservation {
   Eigen::Vector3d measured = Eigen::Vector3d::Zero();
   /// sqrt of the weight of the point; the residual is sqrt_weight * (model point - measured).
   double sqrt_weight = 1.0;
+  /// kToolPoint: `local` as given. kEdmReading: (0, 0, true distance of the reading `distance`)
+  /// from the block's EDM terms. kPixel: the point at ray length `distance` on the ray of the
+  /// normalised distorted coordinates `normalized` (K^-1 [u v 1]) from the tool's lens terms.
+  PointSource source = PointSource::kToolPoint;
+  double distance = 0.0;
+  Eigen::Vector2d normalized = Eigen::Vector2d::Zero();
+};
+
+/// The sensor parameter blocks of a position block (sensor_terms.hpp), after the tools, in order:
+///   for each joint k, one (cos, sin) block per harmonic in encoder_harmonics[k];
+///   if edm: (scale_ppm), then (cyclic_cos, cyclic_sin) if cyclic_wavelength > 0;
+///   for each tool t with distortion[t]: (k1, k2, k3), (p1, p2).
+/// With encoder_harmonics empty the controls are the true angles; otherwise they are readings.
+struct SensorLayout {
+  std::vector<std::vector<int>> encoder_harmonics;
+  bool edm = false;
+  double cyclic_wavelength = 0.0;
+  std::vector<char> distortion;  // per tool of the block (empty: none)
+  bool empty() const;
 };
 
 /// Everything constant in the residual block of one control position.
@@ -58,7 +77,10 @@ struct PositionBlock {
   std::vector<RotationChart> tool_charts;
   /// Number of tools referenced by `points` (their parameter blocks follow the joints).
   int num_tools = 0;
+  /// The caller's index of each of those tools (bookkeeping only; the cost does not read it).
+  std::vector<int> global_tool;
   std::vector<PointObservation> points;
+  SensorLayout sensors;
 };
 
 /// The residual block of one control position (one or more points of one or more tools):
@@ -69,18 +91,28 @@ struct PositionBlock {
 /// the chain of eq. 10 applied right to left as matrix-vector products. Parameter blocks, in order:
 ///   [0] base rotation (rotation_block_size), [1] base translation (3),
 ///   [2 + 2k] joint k+1 (d, gamma_offset), [3 + 2k] joint k+1 (a, alpha), k = 0 .. J-1,
-///   then for each tool t = 0 .. num_tools-1: rotation (rotation_block_size), translation (3).
+///   then for each tool t = 0 .. num_tools-1: rotation (rotation_block_size), translation (3),
+///   then the sensor blocks of `sensors` (SensorLayout).
 /// Every point depends on each parameter through one translation along, or one rotation about, a
 /// known axis, so the analytic Jacobian column of a parameter is n or n x (p - c): a few flops per
 /// parameter and point on top of one pass over the chain per position.
+/// Parameter block index of each sensor block of a PositionCost (-1: absent).
+struct SensorBlockIndex {
+  std::vector<std::vector<int>> harmonic;  // per joint (or none), per harmonic
+  int edm_scale = -1, edm_cyclic = -1;
+  std::vector<int> radial, tangential;  // per tool
+};
+
 class PositionCost final : public ceres::CostFunction {
  public:
   explicit PositionCost(PositionBlock block);
+  const SensorBlockIndex& sensor_blocks() const { return index_; }
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
   const PositionBlock& block() const { return block_; }
 
  private:
   const PositionBlock block_;
+  SensorBlockIndex index_;
 };
 
 /// The cost function of a block with the requested derivatives: PositionCost (analytic) or a

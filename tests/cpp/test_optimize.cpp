@@ -29,6 +29,11 @@ const double kPi = std::acos(-1.0);
 constexpr double kGradientRelativePrecision = 1e-8;
 // Analytic and automatic Jacobians compute the same products in a different order.
 constexpr double kJacobianRoundOff = 1e-12;
+// The sensor terms have Jacobian entries down to ~1e-8 (a ppm of EDM scale moves a point by 1e-6
+// d, k3 by |x|^7 d, then projected on the axes) while the residuals are O(1) m, so the finite
+// differences carry an absolute error ~1e-15 (round-off of the residuals over the step, after
+// Ridders' extrapolation): ~1e-7 relative on those entries. A wrong derivative is off by O(1).
+constexpr double kSensorGradientRelativePrecision = 1e-5;
 // The exactness goal (docs/design.md, "Exactness"): a refined model reproduces the truth to 1e-9 m
 // over a full grid, far above the ~1e-12 m round-off of the point chain at these distances.
 constexpr double kConvergedPointError = 1e-9;
@@ -266,14 +271,15 @@ BlockFixture random_block(std::mt19937& rng, Rotations mode, int num_tools, int 
   return f;
 }
 
-void expect_gradients_match(const ceres::CostFunction& cost, const BlockFixture& f, const std::string& what) {
+void expect_gradients_match(const ceres::CostFunction& cost, const BlockFixture& f, const std::string& what,
+                            double precision = kGradientRelativePrecision) {
   ceres::NumericDiffOptions nd;
   nd.ridders_relative_initial_step_size = 1e-3;
   const std::vector<const ceres::Manifold*>* euclidean = nullptr;
   const ceres::GradientChecker checker(&cost, euclidean, nd);
   ceres::GradientChecker::ProbeResults results;
   const std::vector<const double*> p = f.pointers();
-  EXPECT_TRUE(checker.Probe(p.data(), kGradientRelativePrecision, &results)) << what << "\n" << results.error_log;
+  EXPECT_TRUE(checker.Probe(p.data(), precision, &results)) << what << "\n" << results.error_log;
 }
 
 TEST(PositionCost, AnalyticJacobiansPassGradientChecker) {
@@ -318,6 +324,76 @@ TEST(PositionCost, AutomaticJacobiansPassGradientCheckerAndMatchAnalytic) {
       for (std::size_t b = 0; b < sizes.size(); ++b)
         for (std::size_t i = 0; i < ja[b].size(); ++i) EXPECT_NEAR(ja[b][i], jb[b][i], kJacobianRoundOff) << b;
     }
+}
+
+/// `f` with the sensor blocks of SensorLayout: encoder harmonics on both joints, EDM scale and
+/// cyclic error, lens distortion on every tool; its points become a mix of tool points, EDM
+/// readings and pixels. Magnitudes are larger than real ones (milliradians, 50 ppm, k ~ 0.1) so
+/// that every derivative is well above the finite differences' noise, yet inside the slope bound.
+void add_random_sensors(std::mt19937& rng, BlockFixture& f) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  SensorLayout& S = f.block.sensors;
+  S.encoder_harmonics = {{1, 2}, {1, 3}};
+  for (const auto& joint : S.encoder_harmonics)
+    for (std::size_t i = 0; i < joint.size(); ++i) f.values.push_back({1e-3 * u(rng), 1e-3 * u(rng)});
+  S.edm = true;
+  S.cyclic_wavelength = 1.5;
+  f.values.push_back({50.0 * u(rng)});
+  f.values.push_back({1e-3 * u(rng), 1e-3 * u(rng)});
+  S.distortion.assign(f.block.num_tools, 1);
+  for (int t = 0; t < f.block.num_tools; ++t) {
+    f.values.push_back({0.1 * u(rng), 0.05 * u(rng), 0.02 * u(rng)});
+    f.values.push_back({0.01 * u(rng), 0.01 * u(rng)});
+  }
+  for (std::size_t j = 0; j < f.block.points.size(); ++j) {
+    PointObservation& p = f.block.points[j];
+    if (j % 3 == 1) {
+      p.source = PointSource::kEdmReading;
+      p.distance = 2.0 + 1.5 * u(rng);
+    } else if (j % 3 == 2) {
+      p.source = PointSource::kPixel;
+      p.normalized = Eigen::Vector2d(0.3 * u(rng), 0.3 * u(rng));
+      p.distance = 2.0 + u(rng);
+    }
+  }
+}
+
+TEST(PositionCost, SensorTermJacobiansPassGradientCheckerAnalyticAndAutomatic) {
+  std::mt19937 rng(13);
+  for (Rotations mode : {Rotations::kManifold, Rotations::kEuler})
+    for (int trial = 0; trial < 4; ++trial) {
+      BlockFixture f = random_block(rng, mode, 1 + trial % 2, 6);
+      add_random_sensors(rng, f);
+      const auto analytic = make_position_cost(f.block, Derivatives::kAnalytic);
+      const auto automatic = make_position_cost(f.block, Derivatives::kAutomatic);
+      expect_gradients_match(*analytic, f, "analytic with sensors, trial " + std::to_string(trial),
+                             kSensorGradientRelativePrecision);
+      expect_gradients_match(*automatic, f, "automatic with sensors, trial " + std::to_string(trial),
+                             kSensorGradientRelativePrecision);
+    }
+}
+
+TEST(PositionCost, SensorTermsAtZeroAreTheRigidCost) {
+  // With every sensor coefficient zero, EDM readings and pixels are the tool points (0, 0, d) and
+  // d [x, y, 1] / |[x, y, 1]|: the residuals equal those of the plain cost on those points.
+  std::mt19937 rng(14);
+  BlockFixture f = random_block(rng, Rotations::kManifold, 2, 6);
+  const BlockFixture rigid = f;
+  add_random_sensors(rng, f);
+  for (std::size_t b = rigid.values.size(); b < f.values.size(); ++b) std::fill(f.values[b].begin(), f.values[b].end(), 0.0);
+  BlockFixture plain = rigid;
+  for (std::size_t j = 0; j < f.block.points.size(); ++j) {
+    const PointObservation& p = f.block.points[j];
+    if (p.source == PointSource::kEdmReading) plain.block.points[j].local = Vec3(0.0, 0.0, p.distance);
+    if (p.source == PointSource::kPixel)
+      plain.block.points[j].local = p.distance * Vec3(p.normalized.x(), p.normalized.y(), 1.0).normalized();
+  }
+  const PositionCost with_sensors(f.block), without(plain.block);
+  const int m = with_sensors.num_residuals();
+  std::vector<double> ra(m), rb(m);
+  ASSERT_TRUE(with_sensors.Evaluate(f.pointers().data(), ra.data(), nullptr));
+  ASSERT_TRUE(without.Evaluate(plain.pointers().data(), rb.data(), nullptr));
+  for (int i = 0; i < m; ++i) EXPECT_NEAR(ra[i], rb[i], kJacobianRoundOff) << i;
 }
 
 TEST(WhitenedCost, IsTheMatrixTimesResidualsAndJacobiansAndPassesGradientChecker) {
@@ -415,11 +491,19 @@ Case paper_case(unsigned seed) {
 // sweeps: 29 distinct positions).
 constexpr int kPaperResiduals = 30 * 5 * 3;
 
+/// The options of the paper's rigid model: these tests are about the geometry of eq. 99 (its
+/// gauge, bounds, parametrisations); the sensor terms have their own tests.
+OptimizeOptions rigid() {
+  OptimizeOptions o;
+  o.sensors = SensorTerms::kNone;
+  return o;
+}
+
 TEST(Optimize, ManifoldFixedGaugeRecoversTheInstrument) {
   for (unsigned seed : {1u, 2u, 3u, 4u}) {
     const Case c = paper_case(seed);
     ASSERT_GT(grid_error(c.start, c.truth), 1e-3);
-    const OptimizeResult r = optimize(c.start, c.obs);
+    const OptimizeResult r = optimize(c.start, c.obs, rigid());
     print("manifold fixed", r);
     EXPECT_EQ(r.termination, "CONVERGENCE") << r.message;
     EXPECT_LE(grid_error(r.model, c.truth), kConvergedPointError) << "seed " << seed;
@@ -447,7 +531,7 @@ TEST(Optimize, ManifoldFixedGaugeRecoversTheInstrument) {
 TEST(Optimize, ManifoldFreeGaugeRecoversTheInstrument) {
   for (unsigned seed : {1u, 2u, 3u}) {
     const Case c = paper_case(seed);
-    OptimizeOptions o;
+    OptimizeOptions o = rigid();
     o.gauge = Gauge::kFree;
     const OptimizeResult r = optimize(c.start, c.obs, o);
     print("manifold free", r);
@@ -473,7 +557,7 @@ TEST(Optimize, TwentyParametersAreIdentifiableWhenBothToolPosesAreObserved) {
         c.truth.tool_points("edm", off.controls.data(), off.local.data(), 1, off.measured.data());
         c.obs.push_back(off);
       }
-    OptimizeOptions opt;
+    OptimizeOptions opt = rigid();
     opt.gauge = gauge;
     const OptimizeResult r = optimize(c.start, c.obs, opt);
     print(gauge == Gauge::kFixed ? "full poses, fixed" : "full poses, free", r);
@@ -492,8 +576,8 @@ TEST(Optimize, EulerAnglesConvergeSlowlyAndIllConditionedNextToTheGimbalLock) {
     const Case c = paper_case(seed);
     const Vec3 e = rotation_to_euler_zyx(c.truth.tools.at("edm").topLeftCorner<3, 3>());
     ASSERT_LT(std::abs(std::abs(e(1)) - kPi / 2), 0.02) << "tool rotation next to the gimbal lock";
-    const OptimizeResult manifold = optimize(c.start, c.obs);
-    OptimizeOptions o;
+    const OptimizeResult manifold = optimize(c.start, c.obs, rigid());
+    OptimizeOptions o = rigid();
     o.rotations = Rotations::kEuler;
     o.rotation_bound = 2 * kPi;
     const OptimizeResult euler = optimize(c.start, c.obs, o);
@@ -532,7 +616,7 @@ TEST(Optimize, EulerBoundAtPiPinsABaseRotationNearRxPi) {
   c.start = perturb(c.truth, rng);
   c.start.base.topLeftCorner<3, 3>() = euler_zyx_to_rotation(kPi + 2e-3, 1e-3, 2e-3);
   ASSERT_LT(rotation_to_euler_zyx(c.start.base.topLeftCorner<3, 3>())(0), 0.0);
-  OptimizeOptions o;
+  OptimizeOptions o = rigid();
   const OptimizeResult manifold = optimize(c.start, c.obs, o);
   o.rotations = Rotations::kEuler;
   const OptimizeResult pinned = optimize(c.start, c.obs, o);
@@ -556,7 +640,7 @@ TEST(Optimize, EulerAnglesLoseRankExactlyAtTheGimbalLock) {
   c.truth.base = perturb_pose(c.truth.base, rng, 2e-3, 2e-3);
   for (auto& [name, T] : c.truth.tools) T.topRightCorner<3, 1>() += Vec3(1e-3, -2e-3, 1.5e-3);
   c.obs = observe(c.truth, two_sweeps(), Protocol(c.truth.camera("cam")));
-  OptimizeOptions o;
+  OptimizeOptions o = rigid();
   o.max_iterations = 0;  // evaluate at the truth
   const OptimizeResult manifold = optimize(c.truth, c.obs, o);
   o.rotations = Rotations::kEuler;
@@ -572,7 +656,7 @@ TEST(Optimize, EulerAnglesLoseRankExactlyAtTheGimbalLock) {
 TEST(Optimize, AutomaticDerivativesGiveTheSameSolution) {
   const Case c = paper_case(6);
   for (Rotations mode : {Rotations::kManifold, Rotations::kEuler}) {
-    OptimizeOptions o;
+    OptimizeOptions o = rigid();
     o.rotations = mode;
     const OptimizeResult analytic = optimize(c.start, c.obs, o);
     o.derivatives = Derivatives::kAutomatic;
@@ -589,7 +673,7 @@ TEST(Optimize, AutomaticDerivativesGiveTheSameSolution) {
 
 TEST(Optimize, ThreadsGiveTheSameSolution) {
   const Case c = paper_case(7);
-  OptimizeOptions o;
+  OptimizeOptions o = rigid();
   const OptimizeResult one = optimize(c.start, c.obs, o);
   o.num_threads = 2;
   const OptimizeResult two = optimize(c.start, c.obs, o);
@@ -613,20 +697,20 @@ std::string error_of(const std::function<void()>& f) {
 TEST(Optimize, StartOutsideTheBoundsIsRejectedNamingTheParameter) {
   Case c = paper_case(8);
   c.start.joints[0].a = 0.012;
-  EXPECT_NE(error_of([&] { optimize(c.start, c.obs); }).find("joint1.a = 0.012 m is outside the bound [-0.01, 0.01] m"),
+  EXPECT_NE(error_of([&] { optimize(c.start, c.obs, rigid()); }).find("joint1.a = 0.012 m is outside the bound [-0.01, 0.01] m"),
             std::string::npos)
-      << error_of([&] { optimize(c.start, c.obs); });
+      << error_of([&] { optimize(c.start, c.obs, rigid()); });
   // A held (gauge) parameter is not bounded: joint2.a outside is fine in the fixed gauge...
   c = paper_case(8);
   c.start.joints[1].a = 0.012;
-  EXPECT_NO_THROW(optimize(c.start, c.obs));
+  EXPECT_NO_THROW(optimize(c.start, c.obs, rigid()));
   // ... but not in the free gauge.
-  OptimizeOptions free_gauge;
+  OptimizeOptions free_gauge = rigid();
   free_gauge.gauge = Gauge::kFree;
   EXPECT_NE(error_of([&] { optimize(c.start, c.obs, free_gauge); }).find("joint2.a"), std::string::npos);
   // Euler bounds only in Euler mode; DH angles in both.
   c = paper_case(8);
-  OptimizeOptions tight;
+  OptimizeOptions tight = rigid();
   tight.rotation_bound = 1.7;  // the tool's gamma ~ pi is outside, joint alpha ~ pi/2 inside
   EXPECT_NO_THROW(optimize(c.start, c.obs, tight));
   tight.rotations = Rotations::kEuler;
@@ -651,7 +735,7 @@ TEST(Optimize, ATruthOutsideTheBoundEndsAtTheBound) {
   c.start.joints[0].gamma_offset = c.truth.joints[0].gamma_offset;
   c.start.joints[1] = c.truth.joints[1];
   c.start.tools["edm"](0, 3) = 0.008;
-  const OptimizeResult r = optimize(c.start, c.obs);
+  const OptimizeResult r = optimize(c.start, c.obs, rigid());
   print("truth outside bound", r);
   EXPECT_EQ(r.model.tools.at("edm")(0, 3), 0.01);
   EXPECT_GT(r.final_cost, 1e-8);
@@ -678,7 +762,7 @@ TEST(Optimize, RobustLossesResistGrossOutliers) {
   std::normal_distribution<double> n(0.0, 1.0);
   const std::size_t outliers = c.obs.size() / 20;  // 5 %
   for (std::size_t k = 0; k < outliers; ++k) c.obs[pick(rng)].measured += 0.02 * Vec3(n(rng), n(rng), n(rng));
-  OptimizeOptions o;
+  OptimizeOptions o = rigid();
   const OptimizeResult plain = optimize(c.start, c.obs, o);
   o.loss = Loss::kHuber;
   o.loss_scale = 1e-4;
@@ -704,7 +788,7 @@ TEST(Optimize, CovarianceMatchesCeresAndDoesNotDependOnTheParametrisation) {
   c.truth = instrument(rng);
   c.start = perturb(c.truth, rng);
   c.obs = observe(c.truth, two_sweeps(), Protocol(c.truth.camera("cam")), 1e-5, &rng);
-  OptimizeOptions o;
+  OptimizeOptions o = rigid();
   const OptimizeResult qr = optimize(c.start, c.obs, o);
   o.covariance = CovarianceAlgorithm::kCeres;
   const OptimizeResult cer = optimize(c.start, c.obs, o);
@@ -750,7 +834,7 @@ TEST(Optimize, MethodAHoldsTheRotationOfASinglePointTool) {
   for (const Observation& o : c.obs)
     if (o.tool == "edm" || (o.local - cam.ray(cam.cu, cam.cv)).norm() == 0.0) a.push_back(o);
   ASSERT_EQ(a.size(), 30u * 3);
-  const OptimizeResult r = optimize(c.start, a);
+  const OptimizeResult r = optimize(c.start, a, rigid());
   print("method A", r);
   EXPECT_EQ(r.num_parameters, 16);  // 19 - the camera rotation (3)
   EXPECT_EQ(r.rank, 16);
@@ -776,7 +860,7 @@ TEST(Optimize, MethodAHoldsTheRotationOfASinglePointTool) {
 
 TEST(Optimize, ConstantGroupsAndToolWeights) {
   const Case c = paper_case(16);
-  OptimizeOptions o;
+  OptimizeOptions o = rigid();
   o.constant = {"tool.cam.translation", "base.tz"};
   const OptimizeResult r = optimize(c.start, c.obs, o);
   EXPECT_EQ(r.num_parameters, 19 - 4);
@@ -791,7 +875,7 @@ TEST(Optimize, ConstantGroupsAndToolWeights) {
   EXPECT_NE(error_of([&] { optimize(c.start, c.obs, o); }).find("unknown parameter or group 'joint7'"),
             std::string::npos);
   // A tool of weight 0 has no observations: it is not optimised and not reported.
-  OptimizeOptions w;
+  OptimizeOptions w = rigid();
   w.tool_weights["cam"] = 0.0;
   const OptimizeResult edm_only = optimize(c.start, c.obs, w);
   EXPECT_EQ(edm_only.parameter_names.size(), 20u);
@@ -804,7 +888,7 @@ TEST(Optimize, BadInputIsRejectedWithClearMessages) {
   auto with = [&](auto edit) {
     std::vector<Observation> obs = c.obs;
     edit(obs);
-    return error_of([&] { optimize(c.start, obs); });
+    return error_of([&] { optimize(c.start, obs, rigid()); });
   };
   EXPECT_NE(with([](auto& o) { o[3].tool = "prism"; }).find("observation 3: unknown tool 'prism'; this model has tools: cam, edm"),
             std::string::npos);
@@ -823,7 +907,7 @@ TEST(Optimize, BadInputIsRejectedWithClearMessages) {
             }).find("weight 0"),
             std::string::npos);
   auto with_options = [&](auto edit) {
-    OptimizeOptions o;
+    OptimizeOptions o = rigid();
     edit(o);
     return error_of([&] { optimize(c.start, c.obs, o); });
   };
@@ -850,7 +934,7 @@ struct CallbackAbort : std::runtime_error {
 
 TEST(Optimize, CallbackSeesEveryIterationCanStopAndCanAbort) {
   const Case c = paper_case(18);
-  OptimizeOptions o;
+  OptimizeOptions o = rigid();
   std::vector<std::pair<int, double>> calls;
   o.callback = [&](int it, double cost) {
     calls.emplace_back(it, cost);
