@@ -18,6 +18,7 @@
 #include <glog/logging.h>
 
 #include "optimize_cost.hpp"
+#include "sensor_terms.hpp"
 #include "rtsceres/errors.hpp"
 #include "rtsceres/transforms.hpp"
 
@@ -40,6 +41,22 @@ constexpr int kQrChunkRows = 256;
 /// few roundings of the products it is assembled from (J Sigma J^T), far below any asymmetry
 /// that would be a mistake.
 constexpr double kCovarianceSymmetryTolerance = 1e-12;
+/// Highest encoder harmonic optimize() accepts as a candidate: a sweep of N positions resolves
+/// harmonics below N / 2, and the protocols record at most a few hundred per axis.
+constexpr int kMaxEncoderHarmonic = 64;
+/// Geometric Jacobian columns with less than this relative norm outside the span of the earlier
+/// ones are exact dependences (the gauge): they do not enter the basis of the identification.
+constexpr double kDependentColumnTolerance = 1e-10;
+/// A sensor column is accepted only if its independent part exceeds the rank test's zero
+/// (kRankTolerance times the largest singular value) by this factor, so that accepting it
+/// cannot make the final Jacobian rank deficient (Gram-Schmidt residuals bound the smallest
+/// singular value only up to a modest factor).
+constexpr double kIdentificationMargin = 10.0;
+/// The lens terms of a camera are candidates (sensors 'identified') only when its observed pixels
+/// reach at least this fraction of the image corners' distance from the principal point: the
+/// distortion polynomial grows up to r^6, and fitted near the centre alone (the paper's pixels
+/// one pixel apart) it would be extrapolated to corners it never saw, by (1 / fraction)^6.
+constexpr double kLensCoverage = 0.5;
 
 /// glog is initialised once, silently: Ceres logs nothing unless `verbose` asks for the
 /// per-iteration table (which goes to stdout). A host that initialised glog itself keeps its
@@ -63,13 +80,17 @@ std::string fmt(double v) {
   return s.str();
 }
 
-/// Rotation (Euler angles or chart coordinates), translation, and the two screws of a DH link.
-enum class Kind { kRotation, kTranslation, kZScrew, kXScrew };
+/// Rotation (Euler angles or chart coordinates), translation, the two screws of a DH link, and
+/// the sensor terms (sensor_terms.hpp): one encoder harmonic, EDM scale and cyclic error, radial
+/// and tangential lens distortion.
+enum class Kind { kRotation, kTranslation, kZScrew, kXScrew, kHarmonic, kEdmScale, kEdmCyclic, kRadial, kTangential };
+
+bool is_sensor(Kind k) { return k >= Kind::kHarmonic; }
 
 /// One Ceres parameter block with its reporting names, held components and bounds.
 struct Block {
-  std::string prefix;  // "base", "joint1", "tool.cam"
-  std::string name;    // "base.rotation", "joint1.z", "tool.cam.translation"
+  std::string prefix;  // "base", "joint1", "tool.cam", "encoder.joint1", "edm", "camera.cam"
+  std::string name;    // "base.rotation", "joint1.z", "tool.cam.translation", "encoder.joint1.h2", "edm.scale"
   Kind kind = Kind::kTranslation;
   int size = 3;  // Ceres block size: 3, 2 for screws and for a chart with a held direction
   std::array<double, 3> values{};
@@ -88,16 +109,44 @@ const char* const kTranslationNames[3] = {"tx", "ty", "tz"};
 const char* const kZScrewNames[2] = {"d", "gamma_offset"};
 const char* const kXScrewNames[2] = {"a", "alpha"};
 
+const char* const kHarmonicNames[2] = {"cos", "sin"};
+const char* const kEdmScaleNames[1] = {"scale_ppm"};
+const char* const kEdmCyclicNames[2] = {"cyclic_cos", "cyclic_sin"};
+const char* const kRadialNames[3] = {"k1", "k2", "k3"};
+const char* const kTangentialNames[2] = {"p1", "p2"};
+
 std::string component_name(const Block& b, int i) {
-  const char* c = b.kind == Kind::kRotation ? kRotationNames[i]
-                  : b.kind == Kind::kZScrew ? kZScrewNames[i]
-                  : b.kind == Kind::kXScrew ? kXScrewNames[i]
-                                            : kTranslationNames[i];
-  return b.prefix + "." + c;
+  switch (b.kind) {
+    case Kind::kRotation: return b.prefix + "." + kRotationNames[i];
+    case Kind::kZScrew: return b.prefix + "." + kZScrewNames[i];
+    case Kind::kXScrew: return b.prefix + "." + kXScrewNames[i];
+    case Kind::kHarmonic: return b.name + "." + kHarmonicNames[i];
+    case Kind::kEdmScale: return b.prefix + "." + kEdmScaleNames[i];
+    case Kind::kEdmCyclic: return b.prefix + "." + kEdmCyclicNames[i];
+    case Kind::kRadial: return b.prefix + "." + kRadialNames[i];
+    case Kind::kTangential: return b.prefix + "." + kTangentialNames[i];
+    default: return b.prefix + "." + kTranslationNames[i];
+  }
 }
 
-bool is_length(const Block& b, int i) {
-  return b.kind == Kind::kTranslation || ((b.kind == Kind::kZScrew || b.kind == Kind::kXScrew) && i == 0);
+/// Unit of component i of a block, and the option that bounds it.
+struct ComponentUnit {
+  const char* unit;
+  const char* bound_option;
+};
+
+ComponentUnit component_unit(const Block& b, int i) {
+  switch (b.kind) {
+    case Kind::kTranslation: return {"m", "translation_bound"};
+    case Kind::kZScrew:
+    case Kind::kXScrew: return i == 0 ? ComponentUnit{"m", "translation_bound"} : ComponentUnit{"rad", "rotation_bound"};
+    case Kind::kHarmonic: return {"rad", "encoder_bound"};
+    case Kind::kEdmScale: return {"ppm", "edm_scale_bound"};
+    case Kind::kEdmCyclic: return {"m", "edm_cyclic_bound"};
+    case Kind::kRadial:
+    case Kind::kTangential: return {"", "distortion_bound"};
+    default: return {"rad", "rotation_bound"};
+  }
 }
 
 /// Parent-frame generator of ZYX Euler angles: d(alpha, beta, gamma) turns the frame by the
@@ -172,6 +221,16 @@ void validate_options(const OptimizeOptions& o) {
     if (!(std::isfinite(v) && v >= 0.0))
       throw std::invalid_argument(std::string(name) + " must be finite and >= 0, got " + fmt(v));
   };
+  if (o.encoder_harmonics < 0 || o.encoder_harmonics > kMaxEncoderHarmonic)
+    throw std::invalid_argument("encoder_harmonics must be in 0.." + std::to_string(kMaxEncoderHarmonic) + ", got " +
+                                std::to_string(o.encoder_harmonics));
+  if (!(std::isfinite(o.edm_cyclic_wavelength) && o.edm_cyclic_wavelength >= 0.0))
+    throw std::invalid_argument("edm_cyclic_wavelength must be a finite length >= 0 m (0: the start model's), got " +
+                                fmt(o.edm_cyclic_wavelength));
+  positive(o.encoder_bound, "encoder_bound", "rad");
+  positive(o.edm_scale_bound, "edm_scale_bound", "ppm");
+  positive(o.edm_cyclic_bound, "edm_cyclic_bound", "m");
+  positive(o.distortion_bound, "distortion_bound", "");
   tolerance(o.function_tolerance, "function_tolerance");
   tolerance(o.gradient_tolerance, "gradient_tolerance");
   tolerance(o.parameter_tolerance, "parameter_tolerance");
@@ -236,6 +295,17 @@ std::string to_string(Loss loss) {
 std::string to_string(Derivatives derivatives) {
   return derivatives == Derivatives::kAutomatic ? "automatic" : "analytic";
 }
+SensorTerms sensors_from_string(const std::string& name) {
+  if (name == "identified") return SensorTerms::kIdentified;
+  if (name == "all") return SensorTerms::kAll;
+  if (name == "none") return SensorTerms::kNone;
+  throw std::invalid_argument("sensors must be 'identified', 'all' or 'none', got '" + name + "'");
+}
+
+std::string to_string(SensorTerms sensors) {
+  return sensors == SensorTerms::kAll ? "all" : sensors == SensorTerms::kNone ? "none" : "identified";
+}
+
 std::string to_string(CovarianceAlgorithm covariance) {
   return covariance == CovarianceAlgorithm::kCeres ? "ceres" : "qr";
 }
@@ -322,6 +392,16 @@ WeightedObservations weigh_observations(const KinematicModel& start, const std::
       }
     }
     if (!o.local.allFinite()) fail("local point contains NaN or Inf");
+    if (o.source == PointSource::kEdmReading && !(std::isfinite(o.distance) && o.distance > 0.0))
+      fail("an EDM reading must be a finite distance > 0 m, got " + fmt(o.distance));
+    if (o.source == PointSource::kPixel) {
+      if (!(std::isfinite(o.distance) && o.distance > 0.0))
+        fail("a pixel's ray length must be a finite distance > 0 m, got " + fmt(o.distance));
+      if (!o.pixel.allFinite()) fail("pixel contains NaN or Inf");
+      if (start.cameras.find(o.tool) == start.cameras.end())
+        fail("a pixel observation of tool '" + o.tool + "' needs the model's camera of that name; the model has "
+             "none (give it CameraIntrinsics, or pass the tool-frame point)");
+    }
     if (!o.measured.allFinite()) fail("measured point contains NaN or Inf");
     if (!(std::isfinite(o.weight) && o.weight >= 0.0)) fail("weight must be finite and >= 0, got " + fmt(o.weight));
     const auto tw = options.tool_weights.find(o.tool);
@@ -336,13 +416,120 @@ WeightedObservations weigh_observations(const KinematicModel& start, const std::
   return weighted;
 }
 
+/// Which sensor terms get parameter blocks (OptimizeOptions::sensors): none with kNone, else
+/// every candidate; each starts at the start model's value.
+struct SensorPlan {
+  std::vector<std::vector<int>> harmonics;  // per joint (empty vector: no encoder blocks at all)
+  bool edm = false;                         // scale (and cyclic if cyclic_wavelength > 0)
+  double cyclic_wavelength = 0.0;
+  std::vector<char> distortion;             // per weighted tool: a camera seen through pixels
+  std::vector<std::string> notes;           // why a term is not a candidate
+  bool has_encoders() const { return !harmonics.empty(); }
+};
+
+SensorPlan plan_sensor_terms(const KinematicModel& start, const std::vector<Observation>& observations,
+                             const WeightedObservations& weighted, const OptimizeOptions& options) {
+  SensorPlan plan;
+  plan.distortion.assign(weighted.tools.size(), 0);
+  if (options.sensors == SensorTerms::kNone) return plan;
+  const std::size_t J = start.dof();
+  std::vector<std::vector<int>> harmonics(J);
+  bool any = false;
+  for (std::size_t k = 0; k < J; ++k) {
+    std::vector<int>& h = harmonics[k];
+    for (int i = 1; i <= options.encoder_harmonics; ++i) h.push_back(i);
+    if (!start.encoders.empty())
+      for (const EncoderHarmonic& e : start.encoders[k].harmonics) h.push_back(e.harmonic);
+    std::sort(h.begin(), h.end());
+    h.erase(std::unique(h.begin(), h.end()), h.end());
+    any = any || !h.empty();
+  }
+  if (any) plan.harmonics = std::move(harmonics);
+  // A camera's lens terms are candidates when its observed pixels reach towards the image
+  // corners (image_coverage).
+  std::vector<double> reach(weighted.tools.size(), 0.0);
+  for (std::size_t i = 0; i < observations.size(); ++i) {
+    if (!(weighted.weight[i] > 0.0)) continue;
+    const Observation& o = observations[i];
+    if (o.source == PointSource::kEdmReading) plan.edm = true;
+    if (o.source == PointSource::kPixel) {
+      const int t = weighted.tool_index.at(o.tool);
+      reach[t] = std::max(reach[t], start.camera(o.tool).normalized(o.pixel.x(), o.pixel.y()).norm());
+    }
+  }
+  for (std::size_t t = 0; t < weighted.tools.size(); ++t) {
+    if (reach[t] == 0.0) continue;
+    const CameraIntrinsics& camera = start.camera(weighted.tools[t]);
+    double corner = 0.0;
+    for (double u : {0.0, camera.width - 1.0})
+      for (double v : {0.0, camera.height - 1.0}) corner = std::max(corner, camera.normalized(u, v).norm());
+    plan.distortion[t] = options.sensors == SensorTerms::kAll ||
+                         (camera.width > 0 && camera.height > 0 && reach[t] >= kLensCoverage * corner);
+    if (!plan.distortion[t]) {
+      std::ostringstream why;
+      why.precision(2);
+      why << "lens distortion of '" << weighted.tools[t] << "' not estimated: ";
+      if (camera.width > 0 && camera.height > 0)
+        why << "its pixels reach " << reach[t] / corner << " of the way to the image corners (needs " << kLensCoverage
+            << "); record a pixel grid over the image (record(..., image_grid=(nu, nv)))";
+      else
+        why << "the camera has no image size";
+      plan.notes.push_back(why.str());
+    }
+  }
+  if (plan.edm) {
+    const EdmError& e = start.edm;
+    plan.cyclic_wavelength = options.edm_cyclic_wavelength > 0.0 ? options.edm_cyclic_wavelength : e.cyclic_wavelength;
+    const bool start_cyclic = e.cyclic_cos != 0.0 || e.cyclic_sin != 0.0;
+    if (start_cyclic && plan.cyclic_wavelength != e.cyclic_wavelength)
+      throw std::invalid_argument("edm_cyclic_wavelength = " + fmt(options.edm_cyclic_wavelength) +
+                                  " m differs from the start model's cyclic error wavelength " +
+                                  fmt(e.cyclic_wavelength) + " m; pass 0 to keep the model's");
+  }
+  return plan;
+}
+
+/// The observations with what the plan does not estimate resolved at the start model's sensor
+/// values: true control angles (no encoder blocks), the tool-frame point of an EDM reading (no
+/// EDM blocks) or of a pixel (no lens blocks of its tool), which then count as kToolPoint.
+/// `local` is also filled in for the points that stay readings (the start's value), for the gauge.
+std::vector<Observation> resolve_readings(const KinematicModel& start, const std::vector<Observation>& observations,
+                                          const WeightedObservations& weighted, const SensorPlan& plan) {
+  std::vector<Observation> resolved = observations;
+  for (std::size_t i = 0; i < resolved.size(); ++i) {
+    Observation& o = resolved[i];
+    if (!plan.has_encoders() && start.has_encoder_errors())
+      start.true_controls(o.controls.data(), 1, o.controls.data());
+    if (o.source == PointSource::kEdmReading) {
+      o.local = Vec3(0.0, 0.0, start.edm.true_distance(o.distance));
+      if (!plan.edm) o.source = PointSource::kToolPoint;
+    } else if (o.source == PointSource::kPixel) {
+      const CameraIntrinsics& camera = start.camera(o.tool);
+      try {
+        o.local = o.distance * camera.ray(o.pixel.x(), o.pixel.y());
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument("observation " + std::to_string(i) + ": " + e.what());
+      }
+      const auto t = weighted.tool_index.find(o.tool);
+      if (t == weighted.tool_index.end() || !plan.distortion[t->second]) o.source = PointSource::kToolPoint;
+    }
+  }
+  return resolved;
+}
+
 /// The parameter blocks of eq. 99 in their Ceres order: base rotation and translation, the two
-/// screws of each joint, then rotation and translation of each observed tool. Ceres keeps
-/// pointers into `blocks`: it is never resized after make_parameter_blocks.
+/// screws of each joint, then rotation and translation of each observed tool, then the sensor
+/// blocks of the plan (encoder harmonics by joint, EDM scale and cyclic, lens radial and
+/// tangential by tool). Ceres keeps pointers into `blocks`: it is never resized after
+/// make_parameter_blocks.
 struct ParameterBlocks {
   std::vector<Block> blocks;
   std::size_t num_joints = 0;
   std::size_t first_tool = 0;
+  std::size_t first_sensor = 0;
+  std::vector<std::vector<int>> harmonic;  // block index per joint and harmonic of the plan
+  int edm_scale = -1, edm_cyclic = -1;
+  std::vector<int> radial, tangential;  // per weighted tool, -1 without lens blocks
   Block& z_screw(std::size_t k) { return blocks[2 + 2 * k]; }
   Block& x_screw(std::size_t k) { return blocks[3 + 2 * k]; }
   const Block& z_screw(std::size_t k) const { return blocks[2 + 2 * k]; }
@@ -378,11 +565,66 @@ void add_pose_blocks(std::vector<Block>& blocks, const std::string& prefix, cons
   blocks.push_back(t);
 }
 
+Block sensor_block(Kind kind, const std::string& prefix, const std::string& name, int size,
+                   std::array<double, 3> values, double bound) {
+  Block b;
+  b.kind = kind;
+  b.prefix = prefix;
+  b.name = name;
+  b.size = size;
+  b.values = values;
+  b.bound = {bound, bound, bound};
+  return b;
+}
+
+void add_sensor_blocks(ParameterBlocks& pb, const KinematicModel& start, const std::vector<std::string>& tools,
+                       const SensorPlan& plan, const OptimizeOptions& options) {
+  pb.first_sensor = pb.blocks.size();
+  pb.harmonic.assign(plan.harmonics.size(), {});
+  for (std::size_t k = 0; k < plan.harmonics.size(); ++k) {
+    const std::string prefix = "encoder.joint" + std::to_string(k + 1);
+    for (int h : plan.harmonics[k]) {
+      std::array<double, 3> v{};
+      if (!start.encoders.empty())
+        for (const EncoderHarmonic& e : start.encoders[k].harmonics)
+          if (e.harmonic == h) v = {e.cos_coefficient, e.sin_coefficient, 0.0};
+      pb.harmonic[k].push_back(static_cast<int>(pb.blocks.size()));
+      pb.blocks.push_back(sensor_block(Kind::kHarmonic, prefix, prefix + ".h" + std::to_string(h), kHarmonicBlockSize,
+                                       v, options.encoder_bound));
+    }
+  }
+  if (plan.edm) {
+    pb.edm_scale = static_cast<int>(pb.blocks.size());
+    pb.blocks.push_back(sensor_block(Kind::kEdmScale, "edm", "edm.scale", kEdmScaleBlockSize,
+                                     {start.edm.scale_ppm, 0.0, 0.0}, options.edm_scale_bound));
+    if (plan.cyclic_wavelength > 0.0) {
+      pb.edm_cyclic = static_cast<int>(pb.blocks.size());
+      pb.blocks.push_back(sensor_block(Kind::kEdmCyclic, "edm", "edm.cyclic", kEdmCyclicBlockSize,
+                                       {start.edm.cyclic_cos, start.edm.cyclic_sin, 0.0}, options.edm_cyclic_bound));
+    }
+  }
+  pb.radial.assign(tools.size(), -1);
+  pb.tangential.assign(tools.size(), -1);
+  for (std::size_t t = 0; t < tools.size(); ++t) {
+    if (!plan.distortion[t]) continue;
+    const LensDistortion& L = start.camera(tools[t]).distortion;
+    const std::string prefix = "camera." + tools[t];
+    pb.radial[t] = static_cast<int>(pb.blocks.size());
+    pb.blocks.push_back(sensor_block(Kind::kRadial, prefix, prefix + ".radial", kRadialBlockSize, {L.k1, L.k2, L.k3},
+                                     options.distortion_bound));
+    pb.tangential[t] = static_cast<int>(pb.blocks.size());
+    pb.blocks.push_back(sensor_block(Kind::kTangential, prefix, prefix + ".tangential", kTangentialBlockSize,
+                                     {L.p1, L.p2, 0.0}, options.distortion_bound));
+  }
+}
+
 ParameterBlocks make_parameter_blocks(const KinematicModel& start, const std::vector<std::string>& tools,
-                                      const OptimizeOptions& options) {
+                                      const SensorPlan& plan, const OptimizeOptions& options) {
   ParameterBlocks pb;
   pb.num_joints = start.dof();
-  pb.blocks.reserve(2 + 2 * pb.num_joints + 2 * tools.size());
+  std::size_t num_sensor = 2 + 2 * tools.size();
+  for (const auto& h : plan.harmonics) num_sensor += h.size();
+  pb.blocks.reserve(2 + 2 * pb.num_joints + 2 * tools.size() + num_sensor);
   add_pose_blocks(pb.blocks, "base", start.base, options);
   for (std::size_t k = 0; k < pb.num_joints; ++k) {
     const DHJoint& j = start.joints[k];
@@ -401,6 +643,7 @@ ParameterBlocks make_parameter_blocks(const KinematicModel& start, const std::ve
   }
   pb.first_tool = pb.blocks.size();
   for (const std::string& t : tools) add_pose_blocks(pb.blocks, "tool." + t, start.tool(t), options);
+  add_sensor_blocks(pb, start, tools, plan, options);
   return pb;
 }
 
@@ -479,9 +722,14 @@ std::vector<std::string> fix_gauge(ParameterBlocks& pb, const std::vector<Observ
 void hold_constants(ParameterBlocks& pb, const OptimizeOptions& options, const std::vector<std::string>& tools,
                     std::vector<std::string>& held) {
   for (const std::string& name : options.constant) {
-    bool found = false;
+    // The sensor families hold every block of their kind; with no such block (sensors='none',
+    // no pixels, no EDM readings) there is nothing to hold, which is not an error.
+    const bool family = name == "encoders" || name == "distortion" || name == "edm";
+    bool found = family;
     for (Block& b : pb.blocks) {
-      if (name == b.prefix || name == b.name) {
+      const bool in_family = (name == "encoders" && b.kind == Kind::kHarmonic) ||
+                             (name == "distortion" && (b.kind == Kind::kRadial || b.kind == Kind::kTangential));
+      if (in_family || name == b.prefix || name == b.name) {
         b.hold();
         found = true;
         continue;
@@ -498,6 +746,10 @@ void hold_constants(ParameterBlocks& pb, const OptimizeOptions& options, const s
     if (!found) {
       std::string known = "base, base.rotation, base.translation, base.tx, joint1, joint1.d, joint1.alpha";
       for (const std::string& t : tools) known += ", tool." + t + ", tool." + t + ".rotation, tool." + t + ".tz";
+      known += ", and for the sensor terms encoders, encoder.joint1, encoder.joint1.h1, encoder.joint1.h1.cos, edm, "
+               "edm.scale, edm.cyclic, distortion";
+      for (const Block& b : pb.blocks)
+        if (b.kind == Kind::kRadial) known += ", " + b.prefix + ", " + b.prefix + ".k1";
       throw std::invalid_argument("constant: unknown parameter or group '" + name +
                                   "'; use names like " + known + " (tools must have observations)");
     }
@@ -509,11 +761,11 @@ void require_start_inside_bounds(const ParameterBlocks& pb) {
   for (const Block& b : pb.blocks)
     for (int i = 0; i < b.size; ++i) {
       if (b.held[i] || !(std::abs(b.values[i]) > b.bound[i])) continue;
-      const bool length = is_length(b, i);
-      throw std::invalid_argument(
-          "start model: " + component_name(b, i) + " = " + fmt(b.values[i]) + (length ? " m" : " rad") +
-          " is outside the bound [" + fmt(-b.bound[i]) + ", " + fmt(b.bound[i]) + "]" + (length ? " m" : " rad") +
-          "; start inside the bounds or widen " + (length ? "translation_bound" : "rotation_bound"));
+      const ComponentUnit u = component_unit(b, i);
+      const std::string unit = *u.unit ? std::string(" ") + u.unit : std::string();
+      throw std::invalid_argument("start model: " + component_name(b, i) + " = " + fmt(b.values[i]) + unit +
+                                  " is outside the bound [" + fmt(-b.bound[i]) + ", " + fmt(b.bound[i]) + "]" + unit +
+                                  "; start inside the bounds or widen " + u.bound_option);
     }
 }
 
@@ -565,13 +817,45 @@ struct ResidualBlock {
 
 /// Everything add_residual_blocks reads besides the problem it fills.
 struct ResidualInputs {
-  const std::vector<Observation>& observations;
+  const KinematicModel& start;
+  const SensorPlan& plan;
+  const std::vector<Observation>& observations;  // readings resolved (resolve_readings)
   const WeightedObservations& weighted;
   const std::vector<std::vector<std::size_t>>& positions;
   const std::vector<Eigen::MatrixXd>& whitening;
   ceres::LossFunction* loss;
   const OptimizeOptions& options;
 };
+
+/// The sensor blocks a position's points see (SensorLayout), appended to its block `index`.
+void add_sensor_layout(PositionBlock& block, const ParameterBlocks& pb, const SensorPlan& plan, std::vector<int>& index) {
+  SensorLayout& S = block.sensors;
+  if (!pb.harmonic.empty()) {
+    S.encoder_harmonics = plan.harmonics;
+    for (const std::vector<int>& joint : pb.harmonic) index.insert(index.end(), joint.begin(), joint.end());
+  }
+  bool edm_points = false;
+  std::vector<char> pixel_points(block.num_tools, 0);
+  for (const PointObservation& pt : block.points) {
+    edm_points = edm_points || pt.source == PointSource::kEdmReading;
+    if (pt.source == PointSource::kPixel) pixel_points[pt.tool] = 1;
+  }
+  if (edm_points) {
+    S.edm = true;
+    index.push_back(pb.edm_scale);
+    if (pb.edm_cyclic >= 0) {
+      S.cyclic_wavelength = plan.cyclic_wavelength;
+      index.push_back(pb.edm_cyclic);
+    }
+  }
+  S.distortion = pixel_points;
+  for (int t = 0; t < block.num_tools; ++t) {
+    if (!pixel_points[t]) continue;
+    const int global = block.global_tool[t];
+    index.push_back(pb.radial[global]);
+    index.push_back(pb.tangential[global]);
+  }
+}
 
 /// One PositionCost over the observations `members` (all at `controls`), whitened if
 /// `sqrt_information` is given, added to `problem`.
@@ -594,12 +878,18 @@ ResidualBlock add_residual_block(ceres::Problem& problem, ParameterBlocks& pb, c
     const int t = in.weighted.tool_index.at(o.tool);
     if (local_tool[t] < 0) {
       local_tool[t] = block.num_tools++;
+      block.global_tool.push_back(t);
       block.tool_charts.push_back(pb.tool_rotation(t).chart);
       index.push_back(static_cast<int>(pb.tool_rotation_index(t)));
       index.push_back(static_cast<int>(pb.tool_rotation_index(t) + 1));
     }
-    block.points.push_back({local_tool[t], o.local, o.measured, std::sqrt(in.weighted.weight[i])});
+    PointObservation pt{local_tool[t], o.local, o.measured, std::sqrt(in.weighted.weight[i])};
+    pt.source = o.source;
+    pt.distance = o.distance;
+    if (o.source == PointSource::kPixel) pt.normalized = in.start.camera(o.tool).normalized(o.pixel.x(), o.pixel.y());
+    block.points.push_back(pt);
   }
+  add_sensor_layout(block, pb, in.plan, index);
   std::vector<double*> params(index.size());
   for (std::size_t k = 0; k < index.size(); ++k) params[k] = pb.blocks[index[k]].values.data();
   std::unique_ptr<ceres::CostFunction> cost = make_position_cost(std::move(block), in.options.derivatives);
@@ -699,7 +989,7 @@ ceres::Solver::Summary solve(ceres::Problem& problem, const OptimizeOptions& opt
 }
 
 KinematicModel refined_model(const KinematicModel& start, const ParameterBlocks& pb,
-                             const std::vector<std::string>& tools, Rotations mode) {
+                             const std::vector<std::string>& tools, Rotations mode, double plan_wavelength) {
   auto pose = [&](std::size_t rot) {
     Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
     M.topLeftCorner<3, 3>() = block_rotation(pb.blocks[rot], mode);
@@ -713,6 +1003,35 @@ KinematicModel refined_model(const KinematicModel& start, const ParameterBlocks&
     model.joints[k] = DHJoint{z[0], z[1], x[0], x[1]};
   }
   for (int t = 0; t < static_cast<int>(tools.size()); ++t) model.tools[tools[t]] = pose(pb.tool_rotation_index(t));
+  // Sensor terms: harmonics estimated or held at zero and still zero are left out of the model.
+  if (!pb.harmonic.empty()) {
+    model.encoders.assign(pb.num_joints, EncoderError{});
+    for (std::size_t k = 0; k < pb.num_joints; ++k)
+      for (int bi : pb.harmonic[k]) {
+        const Block& b = pb.blocks[bi];
+        if (b.values[0] == 0.0 && b.values[1] == 0.0) continue;
+        model.encoders[k].harmonics.push_back({std::stoi(b.name.substr(b.name.rfind(".h") + 2)), b.values[0], b.values[1]});
+      }
+    if (!model.has_encoder_errors()) model.encoders.clear();
+  }
+  if (pb.edm_scale >= 0) model.edm.scale_ppm = pb.blocks[pb.edm_scale].values[0];
+  if (pb.edm_cyclic >= 0) {
+    const Block& c = pb.blocks[pb.edm_cyclic];
+    model.edm.cyclic_cos = c.values[0];
+    model.edm.cyclic_sin = c.values[1];
+    model.edm.cyclic_wavelength = plan_wavelength;
+  }
+  for (std::size_t t = 0; t < tools.size(); ++t) {
+    if (pb.radial[t] < 0) continue;
+    const auto& r = pb.blocks[pb.radial[t]].values;
+    const auto& p = pb.blocks[pb.tangential[t]].values;
+    LensDistortion& L = model.cameras.at(tools[t]).distortion;
+    L.k1 = r[0];
+    L.k2 = r[1];
+    L.k3 = r[2];
+    L.p1 = p[0];
+    L.p2 = p[1];
+  }
   return model;
 }
 
@@ -898,6 +1217,103 @@ Eigen::VectorXd standard_deviations(const ParameterBlocks& pb, const BlockCovari
   return deviations;
 }
 
+/// The Jacobian columns of the free components (FreeParameters::column and ::count), as
+/// hold_and_bound will number them, without touching the problem.
+FreeParameters free_columns(const ParameterBlocks& pb) {
+  FreeParameters free;
+  free.column.assign(pb.blocks.size(), {-1, -1, -1});
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi)
+    for (int i = 0; i < pb.blocks[bi].size; ++i)
+      if (!pb.blocks[bi].held[i]) free.column[bi][i] = free.count++;
+  return free;
+}
+
+/// Which candidate sensor parameters the observations identify (SensorTerms), from the Jacobian
+/// J = Q R at the start: the columns are taken in parameter order, the geometry's first, each
+/// normalised and projected onto the orthogonal complement of the accepted ones (Gram-Schmidt
+/// on the columns of R, since J^T J = R^T R); what is left of a sensor column is its
+/// independence. With kIdentified a column below kIdentificationTolerance is held (and does not
+/// enter the basis). Returns one entry per sensor component; appends the held ones to `held`.
+std::vector<ParameterIdentification> identify_sensor_terms(ParameterBlocks& pb,
+                                                           const std::vector<ResidualBlock>& residual_blocks,
+                                                           const ceres::LossFunction* loss,
+                                                           const OptimizeOptions& options,
+                                                           std::vector<std::string>& held) {
+  std::vector<ParameterIdentification> report;
+  const FreeParameters free = free_columns(pb);
+  const int n = free.count;
+  std::vector<std::pair<int, int>> component_of(n);  // column -> (block, component)
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi)
+    for (int i = 0; i < pb.blocks[bi].size; ++i)
+      if (free.column[bi][i] >= 0) component_of[free.column[bi][i]] = {static_cast<int>(bi), i};
+  std::map<std::pair<int, int>, double> independence;
+  std::map<std::pair<int, int>, bool> identified;
+  if (n > 0) {
+    const Eigen::MatrixXd R = jacobian_r_factor(residual_blocks, pb, free, loss);
+    // What the final rank test (kRankTolerance) would call zero, with a margin: a column whose
+    // independent part is smaller would leave the Jacobian numerically rank deficient.
+    const double sigma_max = Eigen::JacobiSVD<Eigen::MatrixXd>(R).singularValues()(0);
+    const double floor = kIdentificationMargin * kRankTolerance * sigma_max;
+    Eigen::MatrixXd basis(n, n);
+    int q = 0;
+    for (int c = 0; c < n; ++c) {
+      const auto [bi, i] = component_of[c];
+      Eigen::VectorXd v = R.col(c);
+      const double norm0 = v.norm();
+      for (int pass = 0; pass < 2; ++pass) v -= basis.leftCols(q) * (basis.leftCols(q).transpose() * v);
+      const double left = norm0 > 0.0 ? v.norm() / norm0 : 0.0;
+      Block& b = pb.blocks[bi];
+      bool accept = true;
+      if (is_sensor(b.kind)) {
+        independence[{bi, i}] = left;
+        const bool dependent = left < kIdentificationTolerance;
+        const bool too_small = left * norm0 < floor;
+        identified[{bi, i}] = !(dependent || too_small);
+        accept = options.sensors == SensorTerms::kAll || identified[{bi, i}];
+        if (!accept) {
+          b.held[i] = true;
+          std::ostringstream why;
+          why.precision(3);
+          why << component_name(b, i) << " (not identified by the observations: ";
+          if (dependent)
+            why << "independence " << left << " < " << kIdentificationTolerance;
+          else
+            why << "its independent effect " << left * norm0 << " is below the rank tolerance (" << floor << ")";
+          why << "; held at its start value)";
+          held.push_back(why.str());
+        }
+      }
+      if (accept && left > kDependentColumnTolerance) basis.col(q++) = v / v.norm();
+    }
+  }
+  for (std::size_t bi = pb.first_sensor; bi < pb.blocks.size(); ++bi) {
+    const Block& b = pb.blocks[bi];
+    for (int i = 0; i < b.size; ++i) {
+      ParameterIdentification entry;
+      entry.name = component_name(b, i);
+      const auto it = independence.find({static_cast<int>(bi), i});
+      if (it == independence.end()) {
+        entry.independence = std::numeric_limits<double>::quiet_NaN();
+        entry.reason = "constant";
+      } else {
+        entry.independence = it->second;
+        entry.estimated = !b.held[i];
+        const bool seen = identified[{static_cast<int>(bi), i}];
+        entry.reason = seen ? "identified" : entry.estimated ? "sensors='all'" : "not identified by the observations";
+      }
+      report.push_back(entry);
+    }
+  }
+  return report;
+}
+
+std::vector<std::string> sensor_parameter_names(const ParameterBlocks& pb) {
+  std::vector<std::string> names;
+  for (std::size_t bi = pb.first_sensor; bi < pb.blocks.size(); ++bi)
+    for (int i = 0; i < pb.blocks[bi].size; ++i) names.push_back(component_name(pb.blocks[bi], i));
+  return names;
+}
+
 ceres::Problem::Options problem_options() {
   ceres::Problem::Options o;
   o.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
@@ -924,24 +1340,31 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   validate_problem(start, observations, options);
   const WeightedObservations weighted = weigh_observations(start, observations, options);
 
-  // The parameters of eq. 99, what the gauge and the user hold, and the paper's bounds.
-  ParameterBlocks pb = make_parameter_blocks(start, weighted.tools, options);
+  // The sensor terms to estimate, and the readings of those held resolved at the start's values.
+  const SensorPlan plan = plan_sensor_terms(start, observations, weighted, options);
+  const std::vector<Observation> resolved = resolve_readings(start, observations, weighted, plan);
+
+  // The parameters of eq. 99 and the sensor terms, what the gauge and the user hold, the bounds.
+  ParameterBlocks pb = make_parameter_blocks(start, weighted.tools, plan, options);
   std::vector<std::string> held;
-  if (options.gauge == Gauge::kFixed) held = fix_gauge(pb, observations, weighted, options.rotations);
+  if (options.gauge == Gauge::kFixed) held = fix_gauge(pb, resolved, weighted, options.rotations);
   hold_constants(pb, options, weighted.tools, held);
   require_start_inside_bounds(pb);
 
   // The residuals: one block per control position, whitened for generalised least squares.
-  const std::vector<std::vector<std::size_t>> positions = group_positions(observations, weighted.weight);
+  const std::vector<std::vector<std::size_t>> positions = group_positions(resolved, weighted.weight);
   const std::vector<Eigen::MatrixXd> whitening = whitening_matrices(options, positions);
   ceres::Problem problem(problem_options());
   for (Block& b : pb.blocks) problem.AddParameterBlock(b.values.data(), b.size);
   const std::unique_ptr<ceres::LossFunction> loss = make_loss(options);
   const std::vector<ResidualBlock> residual_blocks =
-      add_residual_blocks(problem, pb, {observations, weighted, positions, whitening, loss.get(), options});
+      add_residual_blocks(problem, pb, {start, plan, resolved, weighted, positions, whitening, loss.get(), options});
+  OptimizeResult result;
+  result.notes = plan.notes;
+  if (options.sensors != SensorTerms::kNone)
+    result.identification = identify_sensor_terms(pb, residual_blocks, loss.get(), options, held);
   const FreeParameters free = hold_and_bound(problem, pb);
 
-  OptimizeResult result;
   const ceres::Solver::Summary summary = solve(problem, options);
   report_solve(summary, result);
   result.held = held;
@@ -949,8 +1372,9 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   for (const std::vector<std::size_t>& members : positions) result.num_points += static_cast<int>(members.size());
   result.num_residuals = 3 * result.num_points;
   result.num_positions = static_cast<int>(positions.size());
-  result.model = refined_model(start, pb, weighted.tools, options.rotations);
+  result.model = refined_model(start, pb, weighted.tools, options.rotations, plan.cyclic_wavelength);
   result.parameter_names = parameter_names(start, weighted.tools);
+  for (std::string& name : sensor_parameter_names(pb)) result.parameter_names.push_back(std::move(name));
   const EulerTable table = euler_table(pb, options.rotations, static_cast<int>(result.parameter_names.size()));
   result.parameters = table.parameters;
 

@@ -27,17 +27,32 @@ enum class Rotations { kManifold, kEuler };
 /// Analytic Jacobians (default) or Ceres automatic differentiation of the same residuals.
 enum class Derivatives { kAnalytic, kAutomatic };
 
-/// One measured point: at controls q (length dof, radians) the point `local` of tool `tool`
-/// (tool coordinates, metres) was measured at `measured` (reference frame, metres). The caller
-/// decides which points enter the cost (the paper's methods A/B): an EDM point is (0, 0, d), a
-/// camera point d K^-1 [u v 1] / |K^-1 [u v 1]| with the fixed intrinsics (paper footnote 10).
+/// What an observation's tool-frame point is made of, and so which sensor terms it sees.
+///  - kToolPoint: the point `local` as given (no EDM or lens term).
+///  - kEdmReading: the EDM point (0, 0, d) of the distance reading `distance`, d = the true
+///    distance of that reading under the model's EdmError.
+///  - kPixel: the point at ray length `distance` on the view ray of pixel `pixel` (u, v) of the
+///    tool's camera (eq. 96): d [x, y, 1] / |[x, y, 1]|, (x, y) = undistort(K^-1 [u, v, 1]), with
+///    the K of the model's camera (fixed, paper footnote 10) and its lens distortion.
+enum class PointSource { kToolPoint, kEdmReading, kPixel };
+
+/// One measured point: at control readings q (length dof, radians) a point of tool `tool` was
+/// measured at `measured` (reference frame, metres). The caller decides which points enter the
+/// cost (the paper's methods A/B). The controls are encoder readings: the model's EncoderError
+/// turns them into true angles (none: they are the angles).
 struct Observation {
   std::vector<double> controls;
   std::string tool;
+  /// The tool-frame point (metres) for kToolPoint; ignored otherwise.
   Eigen::Vector3d local = Eigen::Vector3d::Zero();
   Eigen::Vector3d measured = Eigen::Vector3d::Zero();
   /// Weight of the point (>= 0); its residual is sqrt(weight * tool_weight) (model - measured).
   double weight = 1.0;
+  PointSource source = PointSource::kToolPoint;
+  /// kEdmReading: the distance reading (m); kPixel: the ray length from the camera centre (m).
+  double distance = 0.0;
+  /// kPixel: the pixel (u, v).
+  Eigen::Vector2d pixel = Eigen::Vector2d::Zero();
 };
 
 /// Which parameters the solver sees.
@@ -60,6 +75,28 @@ enum class Loss { kNone, kHuber, kCauchy };
 ///  - kCeres: ceres::Covariance with DENSE_SVD (the same quantity; it also forms the thin U of
 ///    the m x n Jacobian, ~50 ms on a 2000-position grid, several times the whole solve).
 enum class CovarianceAlgorithm { kQr, kCeres };
+
+/// Which sensor terms optimize() estimates besides the geometry. Candidates: the lens distortion
+/// of a camera seen through kPixel points that reach at least half-way to the image corners (an
+/// image grid; the paper's three pixels one pixel apart do not), the encoder harmonics of every
+/// joint (OptimizeOptions::encoder_harmonics), EDM scale and, with a known unit length, cyclic
+/// error, seen through kEdmReading points.
+///  - kIdentified (default): every candidate term the observations identify (see
+///    kIdentificationTolerance); the others are held at their start values and named in
+///    OptimizeResult::held and ::identification.
+///  - kAll: every candidate term, and every camera seen through pixels; one the observations do
+///    not determine leaves the Jacobian rank deficient (and no standard deviations).
+///  - kNone: none, the rigid model of the paper; the start model's sensor errors apply as they are.
+enum class SensorTerms { kIdentified, kAll, kNone };
+
+/// A candidate sensor parameter counts as identified when its Jacobian column, normalised, keeps
+/// at least this norm after projection onto the span of the geometry's and the previously
+/// accepted columns (the sine of its angle to that span), and what it keeps is well above what
+/// the rank test calls zero (kRankTolerance of the largest singular value; the paper's one-pixel
+/// offsets move a point by ~1e-9 m per unit of k1). Below it the parameter's standard deviation
+/// would exceed that of an orthogonal one by 1e6 or more: nothing a measurement fixes. Exact
+/// linear dependences (k2 and k3 against k1 on pixels of one radius) sit at ~1e-16.
+constexpr double kIdentificationTolerance = 1e-6;
 
 /// Singular values below this fraction of the largest count as zero in `OptimizeResult::rank`
 /// (and make the covariance unavailable). Genuine directions of the RTS problem sit at
@@ -117,6 +154,34 @@ struct OptimizeOptions {
   /// rescaled by the residual variance. Each Sigma_p must be symmetric positive definite. Needs
   /// loss kNone (a robust loss acts on single points). Empty (default): ordinary least squares.
   std::vector<Eigen::MatrixXd> position_covariances;
+
+  /// Sensor terms to estimate (see SensorTerms); each block can also be held by name with
+  /// `constant`: "distortion" (every camera), "camera.cam" (one camera: k1, k2, k3, p1, p2),
+  /// "camera.cam.radial", "camera.cam.k1", "encoders", "encoder.joint1", "encoder.joint1.h2",
+  /// "encoder.joint1.h2.cos", "edm", "edm.scale", "edm.cyclic".
+  SensorTerms sensors = SensorTerms::kIdentified;
+  /// Encoder harmonics 1 .. encoder_harmonics are candidates on every joint, besides those the
+  /// start model already has (0: only those).
+  int encoder_harmonics = 2;
+  /// Unit length (m) of the EDM's cyclic error: its cyclic_cos, cyclic_sin are candidates when it
+  /// is known: > 0 here, or the start model's cyclic_wavelength (0: that one, or no cyclic term).
+  double edm_cyclic_wavelength = 0.0;
+  /// Bounds of the sensor terms: each encoder coefficient (rad; real errors are arc seconds),
+  /// the EDM scale (ppm), each cyclic coefficient (m), each distortion coefficient.
+  double encoder_bound = 1e-3;
+  double edm_scale_bound = 1000.0;
+  double edm_cyclic_bound = 1e-2;
+  double distortion_bound = 10.0;
+};
+
+/// Whether a candidate sensor parameter was estimated, and why (kIdentificationTolerance).
+struct ParameterIdentification {
+  std::string name;        ///< as in OptimizeResult::parameter_names, e.g. "camera.cam.k1"
+  bool estimated = false;  ///< free in the fit
+  /// Sine of the angle between its Jacobian column and the span of the geometry's and the
+  /// earlier accepted columns, at the start (0 .. 1; below kIdentificationTolerance: not identified).
+  double independence = 0.0;
+  std::string reason;      ///< "identified", "not identified by the observations", "constant", "sensors='all'"
 };
 
 struct OptimizeResult {
@@ -142,6 +207,9 @@ struct OptimizeResult {
   /// (alpha, beta, gamma, tx, ty, tz), joint k (d, gamma_offset, a, alpha), then each observed
   /// tool in name order (alpha, beta, gamma, tx, ty, tz), rotations as ZYX Euler angles
   /// R = Rz(gamma) Ry(beta) Rx(alpha). Names like "base.alpha", "joint1.d", "tool.cam.tx".
+  /// Then the sensor parameters (unless sensors kNone): per joint and harmonic h the encoder
+  /// coefficients "encoder.joint1.h1.cos", ".sin" (rad, sensor_corrections.hpp), "edm.scale_ppm"
+  /// (ppm), "edm.cyclic_cos", "edm.cyclic_sin" (m), per camera "camera.cam.k1", k2, k3, p1, p2.
   /// With kEuler the Euler angles are the optimised ones; with kManifold those of
   /// rotation_to_euler_zyx of the optimised rotation.
   std::vector<std::string> parameter_names;
@@ -155,6 +223,8 @@ struct OptimizeResult {
   /// Near the gimbal lock the Euler alpha and gamma of a rotation are ill-determined, and their
   /// deviations large, whatever the parametrisation; exactly at it they are infinite.
   Eigen::VectorXd standard_deviations;
+  /// One entry per candidate sensor parameter (empty with sensors kNone), parameter order.
+  std::vector<ParameterIdentification> identification;
   /// Human-readable list of what was held (gauge and `constant`).
   std::vector<std::string> held;
   /// Remarks, e.g. why no standard deviations were computed.
@@ -193,12 +263,14 @@ Rotations rotations_from_string(const std::string& name);   ///< "manifold", "eu
 Gauge gauge_from_string(const std::string& name);           ///< "fixed", "free"
 Loss loss_from_string(const std::string& name);             ///< "none", "huber", "cauchy"
 Derivatives derivatives_from_string(const std::string& name);  ///< "analytic", "automatic"
+SensorTerms sensors_from_string(const std::string& name);  ///< "identified", "all", "none"
 CovarianceAlgorithm covariance_from_string(const std::string& name);  ///< "qr", "ceres"
 /// The names those parsers accept.
 std::string to_string(Rotations rotations);
 std::string to_string(Gauge gauge);
 std::string to_string(Loss loss);
 std::string to_string(Derivatives derivatives);
+std::string to_string(SensorTerms sensors);
 std::string to_string(CovarianceAlgorithm covariance);
 
 }  // namespace rtsceres
