@@ -37,20 +37,21 @@ DoubleArray points_arg(py::handle obj, const std::string& name, py::ssize_t n) {
   return a;
 }
 
-std::vector<std::string> tool_arg(py::handle obj, py::ssize_t n) {
+/// One name per point (a str repeats for every point): the tools, or the point sources.
+std::vector<std::string> names_arg(py::handle obj, py::ssize_t n, const std::string& what, const std::string& item_kind) {
   if (py::isinstance<py::str>(obj)) return std::vector<std::string>(static_cast<std::size_t>(n), obj.cast<std::string>());
   if (!py::isinstance<py::sequence>(obj) || py::isinstance<py::bytes>(obj))
-    throw py::value_error("tool must be a tool name or a sequence of " + std::to_string(n) + " tool names");
+    throw py::value_error(what + " must be a " + item_kind + " or a sequence of " + std::to_string(n) + " of them");
   const py::sequence seq = py::reinterpret_borrow<py::sequence>(obj);
   if (static_cast<py::ssize_t>(seq.size()) != n)
-    throw py::value_error("tool must hold one name per point: got " + std::to_string(seq.size()) + " names for " +
-                          std::to_string(n) + " points");
+    throw py::value_error(what + " must hold one " + item_kind + " per point: got " + std::to_string(seq.size()) +
+                          " for " + std::to_string(n) + " points");
   std::vector<std::string> names;
   names.reserve(seq.size());
   for (std::size_t i = 0; i < seq.size(); ++i) {
     const py::object item = seq[i];
     if (!py::isinstance<py::str>(item))
-      throw py::value_error("tool[" + std::to_string(i) + "] must be a str, got " +
+      throw py::value_error(what + "[" + std::to_string(i) + "] must be a str, got " +
                             py::str(py::type::handle_of(item).attr("__name__")).cast<std::string>());
     names.push_back(item.cast<std::string>());
   }
@@ -61,9 +62,14 @@ const char* kOptimizeDoc = R"doc(
 Refine `model` against measured points (paper Sec. 4.3, eq. 98-99): bounded Levenberg-Marquardt
 (Ceres) over the base, DH and tool parameters, residual = model point - measured point.
 
-Point i was measured at controls (phi[i], theta[i]) as `measured[i]` (reference frame, m); it is
-the point `local[i]` (m) of tool `tool[i]`: (0, 0, d) for the EDM, d K^-1 [u v 1] / |K^-1 [u v 1]|
-for a camera (the intrinsics stay fixed). Points with equal controls form one residual block.
+Point i was measured at control readings (phi[i], theta[i]) as `measured[i]` (reference frame,
+m); it is the point `local[i]` (m) of tool `tool[i]`, or, by `sources[i]`: "point" (that local
+point), "edm" (the EDM point of the distance reading `distances[i]`, through the model's EDM
+error), "pixel" (the point at ray length `distances[i]` on the view ray of pixel `pixels[i]` of
+the tool's camera, through its K and lens distortion). The model's encoder errors turn the
+readings into angles. With sensors='identified' (default) the lens distortion, encoder harmonics
+and EDM scale / cyclic error that the points identify are estimated too (result.identification).
+Points with equal controls form one residual block.
 
 options: an OptimizeOptions (default: its defaults); further keyword arguments set its fields
     for this call, e.g. gauge="free", loss="huber", constant=["joint1"], callback=f (see
@@ -113,7 +119,21 @@ void bind_optimize_result(py::module_& m) {
           },
           "Standard deviations of `parameters` (0 for held ones), or None (gauge 'free', rank deficient, no "
           "redundancy; see `notes`).")
-      .def_readonly("held", &OptimizeResult::held, "What was held constant (gauge and `constant`).")
+      .def_readonly("held", &OptimizeResult::held,
+                    "What was held constant (gauge, `constant`, sensor terms the observations do not identify).")
+      .def_property_readonly(
+          "identification",
+          [](const OptimizeResult& r) {
+            py::list out;
+            for (const ParameterIdentification& e : r.identification)
+              out.append(py::dict("name"_a = e.name, "estimated"_a = e.estimated, "independence"_a = e.independence,
+                                  "reason"_a = e.reason));
+            return out;
+          },
+          "One dict per candidate sensor parameter (name, estimated, independence, reason): whether the "
+          "observations identify it (independence = sine of the angle of its Jacobian column to the span of the "
+          "others, at the start; >= IDENTIFICATION_TOLERANCE to be estimated). Its standard deviation is in "
+          "standard_deviations under the same name.")
       .def_readonly("notes", &OptimizeResult::notes, "Remarks, e.g. why there are no standard deviations.")
       .def_readonly("num_residuals", &OptimizeResult::num_residuals, "3 per point.")
       .def_readonly("num_parameters", &OptimizeResult::num_parameters, "Free parameters seen by the solver.")
@@ -138,7 +158,8 @@ void bind_optimize_points(py::module_& m) {
       // `model` by value: copied with the GIL held, as the solve runs without it while other Python
       // threads may reassign the same model's tools (see bind_model.cpp).
       [](KinematicModel model, py::object phi, py::object theta, py::object tool, py::object local,
-         py::object measured, py::object weights, std::optional<OptimizeOptions> options, const py::kwargs& fields) {
+         py::object measured, py::object weights, py::object sources, py::object distances, py::object pixels,
+         std::optional<OptimizeOptions> options, const py::kwargs& fields) {
         if (model.dof() != 2)
           throw py::value_error("optimize_points takes (phi, theta) and needs a 2-joint model; this model has " +
                                 std::to_string(model.dof()) + " joints");
@@ -151,8 +172,31 @@ void bind_optimize_points(py::module_& m) {
         const bool weighted = !weights.is_none();
         DoubleArray w;
         if (weighted) w = vector_arg(weights, "weights", n);
-        const std::vector<std::string> names = tool_arg(tool, n);
+        const std::vector<std::string> names = names_arg(tool, n, "tool", "tool name");
         const OptimizeOptions o = with_fields(options ? *options : OptimizeOptions{}, fields);
+        std::vector<PointSource> source(static_cast<std::size_t>(n), PointSource::kToolPoint);
+        DoubleArray dist, pix;
+        if (!sources.is_none()) {
+          const std::vector<std::string> kinds = names_arg(sources, n, "sources", "source name");
+          for (std::size_t i = 0; i < kinds.size(); ++i) {
+            if (kinds[i] == "edm") source[i] = PointSource::kEdmReading;
+            else if (kinds[i] == "pixel") source[i] = PointSource::kPixel;
+            else if (kinds[i] != "point")
+              throw py::value_error("sources[" + std::to_string(i) + "] must be 'point', 'edm' or 'pixel', got '" +
+                                    kinds[i] + "'");
+          }
+          dist = vector_arg(distances, "distances", n);
+          if (!pixels.is_none()) {
+            pix = as_double_array(pixels, "pixels");
+            if (pix.ndim() != 2 || pix.shape(0) != n || pix.shape(1) != 2)
+              throw py::value_error("pixels must have shape (" + std::to_string(n) + ", 2), got " + shape_string(pix));
+          }
+          for (std::size_t i = 0; i < source.size(); ++i)
+            if (source[i] == PointSource::kPixel && pixels.is_none())
+              throw py::value_error("sources has 'pixel' points: pass pixels=(n, 2) pixel coordinates");
+        } else if (!distances.is_none() || !pixels.is_none()) {
+          throw py::value_error("distances and pixels need sources=['point' | 'edm' | 'pixel', ...]");
+        }
 
         std::vector<Observation> obs(static_cast<std::size_t>(n));
         for (py::ssize_t i = 0; i < n; ++i) {
@@ -162,6 +206,9 @@ void bind_optimize_points(py::module_& m) {
           ob.local = Eigen::Map<const Eigen::Vector3d>(x.data() + 3 * i);
           ob.measured = Eigen::Map<const Eigen::Vector3d>(y.data() + 3 * i);
           ob.weight = weighted ? w.data()[i] : 1.0;
+          ob.source = source[static_cast<std::size_t>(i)];
+          if (ob.source != PointSource::kToolPoint) ob.distance = dist.data()[i];
+          if (ob.source == PointSource::kPixel) ob.pixel = Eigen::Map<const Eigen::Vector2d>(pix.data() + 2 * i);
         }
         OptimizeResult result;
         {
@@ -172,7 +219,8 @@ void bind_optimize_points(py::module_& m) {
         return result;
       },
       kOptimizeDoc, "model"_a, "phi"_a, "theta"_a, "tool"_a, "local"_a, "measured"_a, "weights"_a = py::none(),
-      py::kw_only(), "options"_a = py::none());
+      py::kw_only(), "sources"_a = py::none(), "distances"_a = py::none(), "pixels"_a = py::none(),
+      "options"_a = py::none());
 }
 
 }  // namespace
@@ -180,6 +228,7 @@ void bind_optimize_points(py::module_& m) {
 void bind_optimize(py::module_& m) {
   m.attr("RANK_TOLERANCE") = kRankTolerance;
   m.attr("COLLINEAR_TOLERANCE") = kCollinearTolerance;
+  m.attr("IDENTIFICATION_TOLERANCE") = kIdentificationTolerance;
   bind_optimize_options(m);
   bind_optimize_result(m);
   bind_optimize_points(m);

@@ -88,7 +88,18 @@ void def_numbers(py::class_<OptimizeOptions>& cls) {
       .def_readwrite("compute_covariance", &OptimizeOptions::compute_covariance,
                      "Compute standard deviations (gauge 'fixed' only).")
       .def_readwrite("num_threads", &OptimizeOptions::num_threads,
-                     "Threads for Ceres's residual and Jacobian evaluation.");
+                     "Threads for Ceres's residual and Jacobian evaluation.")
+      .def_readwrite("encoder_harmonics", &OptimizeOptions::encoder_harmonics,
+                     "Encoder harmonics 1..encoder_harmonics are candidates on every axis, besides the start model's "
+                     "(0: only those).")
+      .def_readwrite("edm_cyclic_wavelength", &OptimizeOptions::edm_cyclic_wavelength,
+                     "Unit length (m) of the EDM's cyclic error, which makes its coefficients candidates (0: the start "
+                     "model's, if it has one).")
+      .def_readwrite("encoder_bound", &OptimizeOptions::encoder_bound, "Bound on each encoder coefficient, rad.")
+      .def_readwrite("edm_scale_bound", &OptimizeOptions::edm_scale_bound, "Bound on the EDM scale, ppm.")
+      .def_readwrite("edm_cyclic_bound", &OptimizeOptions::edm_cyclic_bound, "Bound on each cyclic coefficient, m.")
+      .def_readwrite("distortion_bound", &OptimizeOptions::distortion_bound,
+                     "Bound on each lens distortion coefficient (k1, k2, k3, p1, p2).");
 }
 
 void def_objects(py::class_<OptimizeOptions>& cls) {
@@ -163,6 +174,10 @@ void bind_optimize_options(py::module_& m) {
              "residual block).");
   def_choice(cls, "covariance", &OptimizeOptions::covariance, &covariance_from_string,
              "'qr' (from the QR of the Jacobian at the solution) or 'ceres' (ceres::Covariance, DENSE_SVD).");
+  def_choice(cls, "sensors", &OptimizeOptions::sensors, &sensors_from_string,
+             "Sensor terms estimated besides the geometry (lens distortion of cameras seen through pixels, encoder "
+             "harmonics, EDM scale and cyclic error): 'identified' (every candidate the observations identify; "
+             "see result.identification), 'all', or 'none' (the paper's rigid model).");
   def_numbers(cls);
   def_objects(cls);
   cls.def("__repr__", [](py::object self) {

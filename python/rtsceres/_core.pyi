@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'EdmError', 'EncoderError', 'EncoderHarmonic', 'ExtractionResult', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MAX_SENSOR_ERROR_SLOPE', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'UNDISTORT_TOLERANCE', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
+__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'EdmError', 'EncoderError', 'EncoderHarmonic', 'ExtractionResult', 'IDENTIFICATION_TOLERANCE', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MAX_SENSOR_ERROR_SLOPE', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'UNDISTORT_TOLERANCE', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
 class DHJoint:
     """
     A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
@@ -679,6 +679,54 @@ class OptimizeOptions:
     def derivatives(self, arg1: str) -> None:
         ...
     @property
+    def distortion_bound(self) -> float:
+        """
+        Bound on each lens distortion coefficient (k1, k2, k3, p1, p2).
+        """
+    @distortion_bound.setter
+    def distortion_bound(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def edm_cyclic_bound(self) -> float:
+        """
+        Bound on each cyclic coefficient, m.
+        """
+    @edm_cyclic_bound.setter
+    def edm_cyclic_bound(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def edm_cyclic_wavelength(self) -> float:
+        """
+        Unit length (m) of the EDM's cyclic error, which makes its coefficients candidates (0: the start model's, if it has one).
+        """
+    @edm_cyclic_wavelength.setter
+    def edm_cyclic_wavelength(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def edm_scale_bound(self) -> float:
+        """
+        Bound on the EDM scale, ppm.
+        """
+    @edm_scale_bound.setter
+    def edm_scale_bound(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def encoder_bound(self) -> float:
+        """
+        Bound on each encoder coefficient, rad.
+        """
+    @encoder_bound.setter
+    def encoder_bound(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def encoder_harmonics(self) -> int:
+        """
+        Encoder harmonics 1..encoder_harmonics are candidates on every axis, besides the start model's (0: only those).
+        """
+    @encoder_harmonics.setter
+    def encoder_harmonics(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
     def function_tolerance(self) -> float:
         """
         Ceres's relative cost-change convergence test.
@@ -767,6 +815,14 @@ class OptimizeOptions:
     def rotations(self, arg1: str) -> None:
         ...
     @property
+    def sensors(self) -> str:
+        """
+        Sensor terms estimated besides the geometry (lens distortion of cameras seen through pixels, encoder harmonics, EDM scale and cyclic error): 'identified' (every candidate the observations identify; see result.identification), 'all', or 'none' (the paper's rigid model).
+        """
+    @sensors.setter
+    def sensors(self, arg1: str) -> None:
+        ...
+    @property
     def tool_weights(self) -> dict[str, float]:
         """
         {tool: weight} multiplying each point's weight; missing tools weigh 1 (assign a whole dict).
@@ -809,7 +865,12 @@ class OptimizeResult:
     @property
     def held(self) -> list[str]:
         """
-        What was held constant (gauge and `constant`).
+        What was held constant (gauge, `constant`, sensor terms the observations do not identify).
+        """
+    @property
+    def identification(self) -> list:
+        """
+        One dict per candidate sensor parameter (name, estimated, independence, reason): whether the observations identify it (independence = sine of the angle of its Jacobian column to the span of the others, at the start; >= IDENTIFICATION_TOLERANCE to be estimated). Its standard deviation is in standard_deviations under the same name.
         """
     @property
     def initial_cost(self) -> float:
@@ -1008,14 +1069,19 @@ def matrix_to_euler_pose(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """
     (alpha, beta, gamma, tx, ty, tz) of a rigid 4x4 transform, as in Tables 2 and 7.
     """
-def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, options: OptimizeOptions | None = None, **kwargs) -> OptimizeResult:
+def optimize_points(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, sources: typing.Any = None, distances: typing.Any = None, pixels: typing.Any = None, options: OptimizeOptions | None = None, **kwargs) -> OptimizeResult:
     """
     Refine `model` against measured points (paper Sec. 4.3, eq. 98-99): bounded Levenberg-Marquardt
     (Ceres) over the base, DH and tool parameters, residual = model point - measured point.
     
-    Point i was measured at controls (phi[i], theta[i]) as `measured[i]` (reference frame, m); it is
-    the point `local[i]` (m) of tool `tool[i]`: (0, 0, d) for the EDM, d K^-1 [u v 1] / |K^-1 [u v 1]|
-    for a camera (the intrinsics stay fixed). Points with equal controls form one residual block.
+    Point i was measured at control readings (phi[i], theta[i]) as `measured[i]` (reference frame,
+    m); it is the point `local[i]` (m) of tool `tool[i]`, or, by `sources[i]`: "point" (that local
+    point), "edm" (the EDM point of the distance reading `distances[i]`, through the model's EDM
+    error), "pixel" (the point at ray length `distances[i]` on the view ray of pixel `pixels[i]` of
+    the tool's camera, through its K and lens distortion). The model's encoder errors turn the
+    readings into angles. With sensors='identified' (default) the lens distortion, encoder harmonics
+    and EDM scale / cyclic error that the points identify are estimated too (result.identification).
+    Points with equal controls form one residual block.
     
     options: an OptimizeOptions (default: its defaults); further keyword arguments set its fields
         for this call, e.g. gauge="free", loss="huber", constant=["joint1"], callback=f (see
@@ -1059,6 +1125,7 @@ AIM_RESIDUAL_FLOOR_ULPS: float = 64.0
 AIM_RESIDUAL_TOLERANCE: float = 1e-12
 AIM_STEP_TOLERANCE: float = 1e-09
 COLLINEAR_TOLERANCE: float = 1e-09
+IDENTIFICATION_TOLERANCE: float = 1e-06
 LINE_ANGLE_TOLERANCE: float = 1e-09
 LINE_DISTANCE_TOLERANCE: float = 1e-09
 MAX_CIRCLE_RESIDUAL_RATIO: float = 0.05

@@ -11,14 +11,22 @@ Which points enter the cost is the paper's evaluation method (Sec. 4.2, Table 3)
 * method ``"B"`` (default): every recorded point: the shifted camera pixels also constrain the
   camera's rotation about its principal ray.
 
-Tool-frame points: EDM ``(0, 0, d_j)``; camera ``cam_distance * r(u_j, v_j)`` with
-``r = K^-1 [u, v, 1] / |K^-1 [u, v, 1]|`` from ``recording.camera`` (the intrinsics are fixed, not
-optimised: paper footnote 10; the recording's camera includes its lens distortion, which the rays
-remove). The model's encoder and EDM errors are held fixed: the recorded control angles and EDM
-distances are readings, turned into the true angles and distances of the start model before the
-fit (``KinematicModel.true_controls``, ``EdmError.true_distance``), so that the refined model,
-which keeps those errors, reproduces the readings. The recording is read by attribute (phi, theta, edm_distances,
-edm_points, pixels, cam_distance, cam_points, camera), so any object with those fields works.
+Tool-frame points: EDM ``(0, 0, d_j)`` of the distance reading d_j; camera ``cam_distance * r(u_j,
+v_j)`` on the view ray of pixel (u_j, v_j), ``r = [x, y, 1] / |[x, y, 1]|`` with ``(x, y) =
+undistort(K^-1 [u, v, 1])`` (eq. 96) through the model's camera: its K is fixed (paper footnote 10),
+its lens distortion is part of the model. The recorded control angles and EDM distances are
+readings; the model's encoder and EDM errors turn them into true angles and distances.
+
+Beyond the rigid model of the paper, ``sensors="identified"`` (default) estimates with the
+geometry every sensor term the recording identifies: the lens distortion (k1, k2, k3, p1, p2) of
+the camera (a pixel grid over the image identifies it: ``record(..., image_grid=(nu, nv))``), the
+encoder harmonics 1..``encoder_harmonics`` of each axis, the EDM scale (two or more distances)
+and its cyclic error (when its unit length is known: ``edm_cyclic_wavelength``). Terms the
+recording cannot see are held at the start's values and listed in ``result.identification``
+(with each term's independence) and ``result.held``; ``constant=["distortion"]`` (or "encoders",
+"edm", "camera.cam.k3", "encoder.joint2.h2", ...) holds one by name; ``sensors="none"`` is the
+paper's model. The recording is read by attribute (phi, theta, edm_distances, edm_points, pixels,
+cam_distance, cam_points, camera), so any object with those fields works.
 """
 
 from __future__ import annotations
@@ -123,6 +131,7 @@ def observations_from_recording(
                 )
         local = float(_field(recording, "cam_distance")) * rays[keep]
         per_tool.append(("cam", local, pts[:, keep, :]))
+        cam_pixels = pixels[keep]
 
     counts = [local.shape[0] for _, local, _ in per_tool]
     k = sum(counts)
@@ -132,6 +141,16 @@ def observations_from_recording(
     local = np.tile(np.concatenate([loc for _, loc, _ in per_tool], axis=0), (n, 1))
     names = [name for name, loc, _ in per_tool for _ in range(loc.shape[0])]
     point_weights = np.array([float(weights_by_tool.get(name, 1.0)) for name in names])
+    # The readings behind each tool-frame point (Observations.source): EDM distances, pixels.
+    source, distance, pixel = [], [], []
+    for name, loc, _ in per_tool:
+        source += ["edm" if name == "edm" else "pixel"] * loc.shape[0]
+        if name == "edm":
+            distance.append(loc[:, 2])
+            pixel.append(np.zeros((loc.shape[0], 2)))
+        else:
+            distance.append(np.full(loc.shape[0], float(_field(recording, "cam_distance"))))
+            pixel.append(cam_pixels)
     return Observations(
         phi=np.repeat(phi, k),
         theta=np.repeat(theta, k),
@@ -140,6 +159,9 @@ def observations_from_recording(
         measured=measured,
         weights=np.tile(point_weights, n),
         row=np.repeat(np.arange(n), k),
+        source=source * n,
+        distance=np.tile(np.concatenate(distance), n),
+        pixel=np.tile(np.concatenate(pixel, axis=0), (n, 1)),
     )
 
 
@@ -162,18 +184,15 @@ def _d1_into_base(model):
     return moved
 
 
-def _true_values(model, obs: Observations) -> Observations:
-    """`obs` with control readings and EDM distance readings replaced by the true values of
-    `model`'s encoder and EDM errors (unchanged for a model without them)."""
-    changes = {}
-    if any(not e.is_zero for e in model.encoders):
-        changes["phi"], changes["theta"] = (np.asarray(x, dtype=float) for x in model.true_controls(obs.phi, obs.theta))
-    if not model.edm.is_zero:
-        local = np.array(obs.local, dtype=float)
-        edm = np.array([t == "edm" for t in obs.tool])
-        local[edm, 2] = model.edm.true_distance(local[edm, 2])
-        changes["local"] = local
-    return dataclasses.replace(obs, **changes) if changes else obs
+def solve(model, obs: Observations, options: OptimizeOptions) -> OptimizeResult:
+    """`optimize_points` on `obs`, its pixel points through the model's camera of their tool (a
+    tool without one in the model takes them as the tool-frame points the recording's camera gave)."""
+    cameras = model.cameras
+    source = ["point" if s == "pixel" and t not in cameras else s for s, t in zip(obs.source, obs.tool)]
+    if source != list(obs.source):
+        obs = dataclasses.replace(obs, source=source)
+    return optimize_points(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
+                           options=options, **obs.solver_arguments())
 
 
 def solver_options(options: Optional[OptimizeOptions] = None, fields: Optional[Mapping[str, object]] = None
@@ -226,7 +245,8 @@ def optimize(
         Default: ordinary least squares, every point isotropic and independent.
     options: the solver's `OptimizeOptions` (default: its defaults); further keyword arguments
         set its fields for this call, e.g. gauge="free", loss="huber", constant=["joint1"] (see
-        `OptimizeOptions` for every field, its meaning and its default); and undetermined
+        `OptimizeOptions` for every field, its meaning and its default; sensors="none" for the paper's
+        rigid model, see the module docstring); and undetermined
         ("refuse": ValueError when the data cannot determine every free parameter, see
         `require_determined`; "accept").
 
@@ -240,9 +260,8 @@ def optimize(
     opts = solver_options(options, fields)
     if opts.gauge == "fixed":
         model = _d1_into_base(model)
-    obs = _true_values(model, obs)
     opts = with_noise_covariances(opts, model, obs, noise)
-    result = optimize_points(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights, options=opts)
+    result = solve(model, obs, opts)
     return require_determined(result, opts.gauge, undetermined)
 
 

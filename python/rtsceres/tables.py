@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Mapping, Sequence
 
 from rtsceres import _core
-from rtsceres.parameters import ANGLE_COMPONENTS, in_gauge_of, parameter_errors, parameter_values
+from rtsceres.parameters import ANGLE_COMPONENTS, in_gauge_of, is_angle, parameter_errors, parameter_unit, parameter_values
 from rtsceres.units import from_radians
 
 CONTROL_NAMES = ("phi", "theta")
@@ -81,7 +81,8 @@ def format_uncertainty_table(results: Mapping[str, object], truth=None, digits: 
     instrument's ``.truth``) also its value in each refinement's gauge and |error| / std, which
     should rarely exceed 3 when the deviations are right. A tool whose rotation about its ray is
     held (the EDM: not observable) has Euler angles that mix the held roll in, so they are not
-    compared ("n/a"). Angles in `angle_unit`, lengths in m."""
+    compared ("n/a"). Angles (and encoder coefficients) in `angle_unit`, lengths in m, the EDM
+    scale in ppm, lens coefficients unitless."""
     labels = list(results)
     if not labels:
         raise ValueError("results is empty; pass {label: OptimizeResult}")
@@ -101,14 +102,14 @@ def format_uncertainty_table(results: Mapping[str, object], truth=None, digits: 
         reference = parameter_values(in_gauge_of(truth, first.model), names)
 
     def value(i: int, x: float) -> float:
-        return from_radians(x, angle_unit) if names[i].rpartition(".")[2] in ANGLE_COMPONENTS else x
+        return from_radians(x, angle_unit) if is_angle(names[i]) else x
 
     header = ["parameter"] + (["truth"] if truth is not None else [])
     for label in labels:
         header += [f"{label}", f"std ({label})"] + ([f"|error| / std ({label})"] if truth is not None else [])
     rows = []
     for i in free:
-        unit = angle_unit if names[i].rpartition(".")[2] in ANGLE_COMPONENTS else "m"
+        unit = parameter_unit(names[i], angle_unit)
         row = [f"{names[i]} [{unit}]"] + ([_fmt(value(i, reference[i]), digits + 4)] if truth is not None else [])
         for label in labels:
             r = results[label]

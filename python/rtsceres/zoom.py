@@ -34,7 +34,7 @@ from rtsceres.acquisition import record
 from rtsceres.extraction import extract
 from rtsceres.instrument import zoom_tool
 from rtsceres.observations import Observations
-from rtsceres.optimization import (observations_from_recording, require_determined, solver_options,
+from rtsceres.optimization import (observations_from_recording, require_determined, solve, solver_options,
                                    with_noise_covariances)
 from rtsceres.recording import Recording
 from rtsceres.virtual_kinematics import CameraMount
@@ -179,8 +179,7 @@ def optimize_zooms(model, recordings: Recordings, *, method: str = "B", noise=No
     undetermined = fields.pop("undetermined", "refuse")
     opts = solver_options(options, fields)
     opts = with_noise_covariances(opts, model, joined, noise)
-    result = _core.optimize_points(model, joined.phi, joined.theta, joined.tool, joined.local, joined.measured,
-                                   joined.weights, options=opts)
+    result = solve(model, joined, opts)
     require_determined(result, opts.gauge, undetermined)
     zoom1 = zoom_tool(1)
     if 1 in levels and "cam" in model.tools:
