@@ -225,6 +225,14 @@ def _optimize(args) -> int:
     if noise is not None:
         print(f"generalised least squares for {noise}: variance factor {result.variance_factor:.3g} "
               "(~1 when the noise model fits the data, below 1 where directions are noise-free)")
+    estimated = [e["name"] for e in result.identification if e["estimated"]]
+    unseen = [e["name"] for e in result.identification if not e["estimated"]]
+    if result.identification:
+        print(f"sensor terms estimated: {', '.join(estimated) or 'none'}")
+        if unseen:
+            print(f"sensor terms held (not identified or constant): {', '.join(unseen)}")
+    for note in result.notes:
+        print(f"note: {note}")
     _print_errors(errors, "errors on the recording")
     print(f"wrote {args.out}")
     return 0
@@ -239,6 +247,9 @@ def _bounds(args) -> dict:
         bounds["rotation_bound"] = to_radians(args.rotation_bound, args.angle_unit)
     if args.constant:
         bounds["constant"] = args.constant
+    for name in ("sensors", "encoder_harmonics", "edm_cyclic_wavelength"):
+        if getattr(args, name, None) is not None:
+            bounds[name] = getattr(args, name)
     return bounds
 
 
@@ -380,7 +391,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rotation-bound", type=_positive_float,
                    help="every rotation parameter stays within +-this, in --angle-unit (default: the API's)")
     p.add_argument("--constant", action="append", metavar="PARAMETER",
-                   help="hold a parameter or group fixed, e.g. base.tz or tool.cam.translation (repeatable)")
+                   help="hold a parameter or group fixed, e.g. base.tz, tool.cam.translation, distortion, encoders, "
+                        "edm.cyclic, camera.cam.k3 (repeatable)")
+    p.add_argument("--sensors", choices=("identified", "all", "none"), default="identified",
+                   help="sensor terms estimated with the geometry (lens distortion, encoder harmonics, EDM scale and "
+                        "cyclic error): those the recording identifies (default), all, or none (the paper's model)")
+    p.add_argument("--encoder-harmonics", type=int_in(0, 64), default=2,
+                   help="encoder harmonics 1..N are candidates on each axis (default 2)")
+    p.add_argument("--edm-cyclic-wavelength", type=_positive_float,
+                   help="the EDM's unit length [m], which makes its cyclic error a candidate")
     g = p.add_argument_group("the instrument's noise, for generalised least squares (default: ordinary)")
     g.add_argument("--sigma-angle", type=float, default=0.0, help="pointing std per axis, in --angle-unit")
     g.add_argument("--sigma-distance", type=float, default=0.0, help="EDM std, constant part [m]")

@@ -74,6 +74,9 @@ def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30),
     pixel_offset: the camera points' shift (px); default 1 (the paper) for a noise-free
     instrument, NOISY_PIXEL_OFFSET with noise."""
     options = dict(optimize_options or {})
+    # The paper's story is its rigid DH model; the sensor terms (rtsceres.optimize's default)
+    # need the protocols that identify them (docs/design.md, "Sensor terms").
+    options.setdefault("sensors", "none")
     noise = getattr(driver, "noise", None)
     if pixel_offset is None:
         pixel_offset = 1.0 if noise is None else NOISY_PIXEL_OFFSET

@@ -88,9 +88,13 @@ def test_gls_cost_is_the_whitened_residual_norm(setting):
     covs = rtsceres.position_covariances(model, data, noise)
     fit = result.model
     cost = 0.0
+    def model_point(i):  # through the device API: the refined model's sensor terms included
+        if data.source[i] == "edm":
+            return fit.edm_point(data.phi[i], data.theta[i], data.distance[i])
+        return fit.backproject(data.phi[i], data.theta[i], *data.pixel[i], data.distance[i])
+
     for members, C in zip(positions_of(data), covs):
-        r = np.concatenate([fit.tool_point(data.tool[i], data.phi[i], data.theta[i], data.local[i])
-                            - data.measured[i] for i in members])
+        r = np.concatenate([model_point(i) - data.measured[i] for i in members])
         cost += 0.5 * r @ np.linalg.solve(C, r)
     assert result.final_cost == pytest.approx(cost, rel=1e-8)
     assert 0.5 < result.variance_factor < 1.5

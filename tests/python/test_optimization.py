@@ -127,7 +127,7 @@ def test_optimize_points_recovers_the_instrument(case):
     truth, start, rec = case
     obs = points_of(rec)
     assert grid_error(start, truth) > 1e-3
-    r = _core.optimize_points(start, obs.phi, obs.theta, obs.tool, obs.local, obs.measured)
+    r = _core.optimize_points(start, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, sensors="none")
     assert r.termination == "CONVERGENCE", r.message
     assert grid_error(r.model, truth) <= CONVERGED_POINT_ERROR
     assert isinstance(r.model, _core.KinematicModel)
@@ -153,7 +153,7 @@ def test_every_mode_converges(case, rotations, gauge):
     truth, start, rec = case
     # Euler: wide rotation bounds, since the paper's +-pi bound cuts through the base's alpha ~ pi
     # (see test_euler_bound_at_pi_pins_the_base_rotation).
-    r = optimize(start, rec, rotations=rotations, gauge=gauge, rotation_bound=2 * PI)
+    r = optimize(start, rec, rotations=rotations, gauge=gauge, rotation_bound=2 * PI, sensors="none")
     assert grid_error(r.model, truth) <= CONVERGED_POINT_ERROR, (rotations, gauge, r)
     assert r.num_parameters == (19 if gauge == "fixed" else 26)
     assert r.rank == 19
@@ -162,8 +162,8 @@ def test_every_mode_converges(case, rotations, gauge):
 
 def test_euler_near_the_gimbal_lock_is_slower_and_worse_conditioned(case):
     truth, start, rec = case
-    manifold = optimize(start, rec)
-    euler = optimize(start, rec, rotations="euler", rotation_bound=2 * PI)
+    manifold = optimize(start, rec, sensors="none")
+    euler = optimize(start, rec, rotations="euler", rotation_bound=2 * PI, sensors="none")
     assert euler.iterations > 2 * manifold.iterations
     assert euler.condition > 10 * manifold.condition
 
@@ -186,7 +186,7 @@ def test_method_a_uses_the_points_on_the_rays(case):
     obs = points_of(rec, "A")
     assert len(obs.tool) == 30 * 3 and obs.tool[:3] == ["edm", "edm", "cam"]
     np.testing.assert_array_equal(obs.local[2], [0.0, 0.0, 1.0])
-    r = optimize(start, rec, method="A")
+    r = optimize(start, rec, method="A", sensors="none")
     assert r.num_parameters == 16 and r.rank == 16  # the camera rotation is held: one point per position
     assert any("tool.cam.rotation" in h for h in r.held)
     phi, theta = np.meshgrid(np.linspace(0, 2 * PI, 10), np.linspace(0, PI, 7))
@@ -223,7 +223,7 @@ def test_single_tool_name_and_weights(case):
     truth, start, rec = case
     obs = observations_from_recording(rec, tools=("edm",))
     r = _core.optimize_points(start, obs.phi, obs.theta, "edm", obs.local, obs.measured,
-                              np.ones(len(obs.phi)))
+                              np.ones(len(obs.phi)), sensors="none")
     assert r.parameter_names[-6:] == [f"tool.edm.{c}" for c in ("alpha", "beta", "gamma", "tx", "ty", "tz")]
     assert len(r.parameters) == 20
     np.testing.assert_array_equal(r.model.tools["cam"], start.tools["cam"])  # not observed: unchanged
@@ -246,7 +246,7 @@ def test_bad_input_raises_value_error(case):
         call(o.phi, o.theta[:-1], *args[2:])
     with pytest.raises(ValueError, match=r"local must have shape \(150, 3\)"):
         call(*args[:3], o.local[:, :2], o.measured)
-    with pytest.raises(ValueError, match="one name per point"):
+    with pytest.raises(ValueError, match="one tool name per point"):
         call(*args[:2], ["edm"] * 3, *args[3:])
     with pytest.raises(ValueError, match="observation 0: unknown tool 'prism'; this model has tools: cam, edm"):
         call(*args[:2], "prism", *args[3:])
@@ -411,8 +411,8 @@ def test_standard_deviations_are_consistent_with_the_noise():
         rng = np.random.default_rng(100 + seed)
         truth = instrument(rng)
         start = perturb(truth, rng, length=START_TRANSLATION, angle=START_ROTATION)
-        exact = optimize(start, recording_of(truth, *two_sweeps())).parameters
-        r = optimize(start, recording_of(truth, *two_sweeps(), noise=sigma, rng=rng))
+        exact = optimize(start, recording_of(truth, *two_sweeps()), sensors="none").parameters
+        r = optimize(start, recording_of(truth, *two_sweeps(), noise=sigma, rng=rng), sensors="none")
         free = r.standard_deviations > 0
         # 26 - joint1.d, joint1.gamma_offset - joint2 (4); the EDM's two free rotation directions
         # show in all three of its Euler angles.

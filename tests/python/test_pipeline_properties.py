@@ -58,8 +58,10 @@ def grid_error(model, driver):
 def compare_errors(got, expected):
     for name, value in expected.as_dict().items():
         g, e = np.asarray(getattr(got, name)), np.asarray(value)
-        if g.size == 0 or e.size == 0:  # encoder errors: none on either side
-            assert g.shape == e.shape, (name, g, e)
+        if g.size == 0 or e.size == 0:  # encoder errors: none on one side, at most round-off on the other
+            for other in (g, e):
+                if other.size:  # rows (harmonic, amplitude, phase)
+                    assert np.max(np.abs(other.reshape(-1, 3)[:, 1])) <= READBACK_ANGLE, (name, g, e)
             continue
         if name == "vertical_axis_tilt_direction":
             # the direction of a tilt tau is determined to ~eps / tau

@@ -77,15 +77,19 @@ def test_refining_on_data_that_cannot_determine_the_model_is_refused(noisy, subs
     part = {"one position": rec.select([0]), "joint-1 sweep only": rec.select(rec.sweep == 1),
             "joint-2 sweep only": rec.select(rec.sweep == 2)}[subset]
     with pytest.raises(ValueError, match=r"determine only \d+ of the 19 free parameters"):
-        rtsceres.optimize(model, part)
+        rtsceres.optimize(model, part, sensors="none")  # the paper's model: 19 free in the fixed gauge
+    with pytest.raises(ValueError, match=r"determine only \d+ of the \d+ free parameters"):
+        rtsceres.optimize(model, part)  # and with the sensor terms the recording is no better
     accepted = rtsceres.optimize(model, part, undetermined="accept")
     assert accepted.rank < accepted.num_parameters  # the refusal said the truth about the rank
 
 
 def test_refining_on_both_sweeps_is_not_refused(noisy):
     driver, rec, model = noisy
-    result = rtsceres.optimize(model, rec)
+    result = rtsceres.optimize(model, rec, sensors="none")
     assert result.rank == result.num_parameters == 19
+    result = rtsceres.optimize(model, rec)  # the encoder harmonics and the EDM scale join them
+    assert result.rank == result.num_parameters > 19
 
 
 def test_the_cli_refuses_an_undetermined_refinement_with_one_line(noisy, tmp_path, capsys):
