@@ -7,7 +7,14 @@ Data: the virtual PLT 300 (`VirtualRTS.preset("plt300")`), recorded with the pap
 regions included: "grid", 2040 positions x 5 points). Start: the instrument's true model with
 every parameter moved by up to 2 mm / 5 mrad (fixed seed), kept with base alpha < pi so that the
 paper's +-pi bound on Euler angles does not pin it (tests/cpp/test_optimize.cpp, EulerBoundAtPi).
-Method B (all points), unit weights.
+Method B (all points), unit weights. These contenders fit the paper's rigid model (sensors="none"),
+the one scipy's residuals implement.
+
+"sensors": the imaging total station (`VirtualRTS.preset("imaging")`: lens distortion, encoder
+harmonics, EDM scale and cyclic error) on the full grid with a 3 x 3 image grid (corners, edge
+centres, centre) and EDM readings at 0.5-3 m, reporting a pinhole camera; start: the geometric
+extraction (every sensor term zero). rtsceres with the sensor terms (sensors="identified",
+the default) against the rigid fit of the same data (sensors="none") in the same run.
 
 Contenders (all start from the same model, the paper's bounds: |t| <= 1e-2 m, |angle| <= pi):
 - rtsceres.optimization.optimize, each rotations/gauge mode (analytic Jacobians) and
@@ -195,7 +202,7 @@ def run(problem: str, rec, grid_rec, start, truth, repeats: int, quick: bool):
                                           ("manifold", "fixed", "automatic")):
         reps = many if derivatives == "analytic" else max(3, many // 4)
         seconds, r = median_time(lambda: optimize(start, rec, rotations=rotations, gauge=gauge,
-                                                  derivatives=derivatives), reps)
+                                                  derivatives=derivatives, sensors="none"), reps)
         summarise(f"rtsceres {rotations}/{gauge}" + (" autodiff" if derivatives == "automatic" else ""), seconds,
                   model_to_vector(r.model), f"{r.iterations} it", f"{r.termination}, rank {r.rank}/{r.num_parameters}, "
                   f"cond {r.condition:.2g}")
@@ -248,6 +255,40 @@ def main():
     print("Start: the PLT 300 truth moved by up to 2 mm / 5 mrad per parameter; noise-free data; method B.")
     run("paper", paper, grid, start, truth, args.repeats, args.quick)
     run("grid", grid, grid, start, truth, max(3, args.repeats // 3), args.quick)
+    run_sensors(phi, theta, max(3, args.repeats // 3))
+
+
+def run_sensors(phi, theta, repeats: int):
+    from rtsceres import CameraIntrinsics, VirtualRTS, extract
+    from rtsceres.acquisition import record, record_grid
+
+    driver = VirtualRTS.preset("imaging")
+    c = driver.camera
+    pinhole = CameraIntrinsics(fu=c.fu, fv=c.fv, skew=c.skew, cu=c.cu, cv=c.cv, width=c.width, height=c.height)
+    distances = tuple(np.linspace(0.5, 3.0, 6))
+    rec = record_grid(driver, phi, theta, image_grid=(3, 3), camera=pinhole, edm_distances=distances)
+    start = extract(record(driver, camera=pinhole, image_grid=(3, 3), edm_distances=distances))
+    rng = np.random.default_rng(0)
+    p, t = rng.uniform(-np.pi, np.pi, 200), rng.uniform(0.05, np.pi - 0.05, 200)
+
+    def worst(model):
+        e = [np.abs(model.edm_point(p, t, d) - driver.measure_edm(p, t, d)).max() for d in (0.5, 100.0)]
+        e += [np.abs(model.backproject(p, t, u, v, d) - driver.backproject(p, t, u, v, d)).max()
+              for d in (0.5, 100.0) for u, v in ((0, 0), (c.width - 1, c.height - 1), (c.cu, c.cv))]
+        return max(e)
+
+    rows = []
+    for label, sensors in (("rigid (sensors='none')", "none"), ("with sensor terms (sensors='identified')", "identified")):
+        seconds, r = median_time(lambda: optimize(start, rec, sensors=sensors, edm_cyclic_wavelength=1.5), repeats)
+        rows.append((label, seconds, r, worst(r.model)))
+    base = rows[0][1][0]
+    print(f"\n## sensors: imaging preset, {rows[0][2].num_positions} positions, {rows[0][2].num_points} points\n")
+    print("| fit | median wall time | (CPU) | vs rigid | iterations | parameters | final cost [m^2] | max error vs "
+          "instrument, 0.5-100 m [m] |")
+    print("| :--- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for label, (wall, cpu), r, err in rows:
+        print(f"| {label} | {wall * 1e3:.1f} ms | {cpu * 1e3:.1f} ms | {wall / base:.3g}x | {r.iterations} | "
+              f"{r.num_parameters} | {r.final_cost:.3e} | {err:.3e} |")
 
 
 if __name__ == "__main__":
