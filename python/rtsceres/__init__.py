@@ -79,8 +79,10 @@ from rtsceres.measurement_covariance import position_covariances
 from rtsceres.measurement_timing import EDM_MODES, EDMMode, MeasurementTiming
 from rtsceres.model_rts import ModelRTS
 from rtsceres.model_io import from_json, load_model, save_model, to_json
+from rtsceres.markers import ArucoBoard, CharucoBoard
 from rtsceres.noise import GaussianNoise, NoiseModel
 from rtsceres.optimization import optimize
+from rtsceres.prisms import Prism
 from rtsceres.recording import Recording
 from rtsceres.rendering import RenderResult, SensorNoise, render
 from rtsceres.scanning import ScanResult, scan
@@ -143,6 +145,9 @@ __all__ = [
     "ScanResult",
     "SensorNoise",
     "Surface",
+    "ArucoBoard",
+    "CharucoBoard",
+    "Prism",
     "Checkerboard",
     "ImageTexture",
     "render",

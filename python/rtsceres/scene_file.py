@@ -6,11 +6,17 @@ Three forms (the full format is in docs/scene-file.md):
   "prism" or "reflectorless"; a moving target gives samples ``"t": [...]`` with ``"xyz": [[x, y,
   z], ...]``);
 - an object of prisms ``{"P1": [x, y, z], ...}``;
-- an object ``{"targets": [...], "surfaces": [...]}`` (either may be left out) whose surfaces are
+- an object ``{"targets": [...], "surfaces": [...], "prisms": [...]}`` (any may be left out) whose
+  prisms are ``{"name", "centre", "diameter", "constant", "facing"}`` (`rtsceres.prisms`; constant
+  and facing optional) and whose surfaces are
   quads ``{"name", "quad": {"origin", "u_edge", "v_edge"}, "texture"}``, mesh files ``{"name",
   "mesh_file": "statue.obj"}`` or inline meshes ``{"name", "vertices", "triangles", "uv",
   "texture"}``, each with optional ``"albedo"`` and ``"reflectivity"`` in [0, 1]. A texture is
-  ``{"checkerboard": {"columns", "rows", "dark", "light"}}`` or ``{"image": "board.png"}``.
+  ``{"checkerboard": {"columns", "rows", "dark", "light"}}``, ``{"image": "board.png"}`` or a
+  marker board ``{"aruco": {"dictionary", "markers_x", "markers_y", "marker_length",
+  "separation", "margin", "first_id", "border_bits", "dark", "light"}}`` or ``{"charuco":
+  {"dictionary", "squares_x", "squares_y", "square_length", "marker_length", ...}}``
+  (`rtsceres.markers`).
 
 File names (mesh files, texture images) are relative to the scene file's folder. Numbers are
 written with Python's shortest round-trip repr, so `save_scene` then `load_scene` gives back an
@@ -24,6 +30,7 @@ import os
 from typing import Any, Optional
 
 from rtsceres.atomic_files import write_text
+from rtsceres.markers import ArucoBoard, CharucoBoard
 from rtsceres.scene import Scene
 from rtsceres.surfaces import Surface
 from rtsceres.textures import Checkerboard, ImageTexture
@@ -49,12 +56,36 @@ def _resolve(base: str, name: Any, where: _Where, field: str) -> str:
     return os.path.normpath(os.path.join(base, name))
 
 
+_ARUCO_REQUIRED = {"dictionary", "markers_x", "markers_y", "marker_length", "separation"}
+_ARUCO_KEYS = _ARUCO_REQUIRED | {"margin", "first_id", "border_bits", "dark", "light"}
+
+
+_CHARUCO_REQUIRED = {"dictionary", "squares_x", "squares_y", "square_length", "marker_length"}
+_CHARUCO_KEYS = _CHARUCO_REQUIRED | {"margin", "first_id", "border_bits", "dark", "light"}
+
+
+def _board_from(kind: str, value: Any, where: _Where, field: str):
+    board, required, known = ((ArucoBoard, _ARUCO_REQUIRED, _ARUCO_KEYS) if kind == "aruco"
+                              else (CharucoBoard, _CHARUCO_REQUIRED, _CHARUCO_KEYS))
+    if not isinstance(value, dict) or not required <= set(value) or not set(value) <= known:
+        raise where.error(field, f"expected an object with {', '.join(sorted(required))} "
+                                 f"(and optionally margin, first_id, border_bits, dark, light)")
+    try:
+        return board(**value)
+    except ValueError as exc:
+        raise where.error(field, str(exc)) from None
+
+
 def _texture_from(spec: Any, base: str, where: _Where, field: str):
     if spec is None:
         return None
-    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("checkerboard", "image"):
-        raise where.error(field, 'expected {"checkerboard": {"columns": C, "rows": R}} or {"image": "file.png"}')
+    if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in ("checkerboard", "image", "aruco",
+                                                                                 "charuco"):
+        raise where.error(field, 'expected {"checkerboard": {"columns": C, "rows": R}}, {"image": "file.png"}, '
+                                 '{"aruco": {"dictionary": "DICT_4X4_50", ...}} or {"charuco": {...}}')
     (kind, value), = spec.items()
+    if kind in ("aruco", "charuco"):
+        return _board_from(kind, value, where, f"{field}.{kind}")
     if kind == "image":
         try:
             return ImageTexture.from_file(_resolve(base, value, where, f"{field}.image"))
@@ -107,13 +138,32 @@ def _surface_from(spec: Any, k: int, base: str, where: _Where) -> Surface:
         raise where.error(field, str(exc)) from None
 
 
+_PRISM_KEYS = {"name", "centre", "diameter", "constant", "facing"}
+
+
+def _prism_into(scene: Scene, spec: Any, k: int, where: _Where) -> None:
+    field = f"prisms[{k}]"
+    if not isinstance(spec, dict) or not {"name", "centre", "diameter"} <= set(spec):
+        raise where.error(field, "expected an object with name, centre (m) and diameter (m), "
+                                 "optionally constant (m) and facing (m)")
+    unknown = sorted(set(spec) - _PRISM_KEYS)
+    if unknown:
+        raise where.error(f"{field}.{unknown[0]}", f"unknown field; known: {', '.join(sorted(_PRISM_KEYS))}")
+    options = {key: spec[key] for key in ("constant", "facing") if key in spec}
+    try:
+        scene.add_prism(spec["name"], spec["centre"], spec["diameter"], **options)
+    except ValueError as exc:
+        raise where.error(field, str(exc)) from None
+
+
 def scene_from_dict(spec: Any, *, base: str = ".", path: str = "<scene>") -> Scene:
     """The Scene of a parsed scene file (module docstring); file names relative to `base`."""
     where = _Where(path)
     surfaces: list = []
-    if isinstance(spec, dict) and set(spec) <= {"targets", "surfaces"} and all(
+    prisms: list = []
+    if isinstance(spec, dict) and set(spec) <= {"targets", "surfaces", "prisms"} and all(
             isinstance(v, list) and all(isinstance(x, dict) for x in v) for v in spec.values()):
-        targets, surfaces = spec.get("targets", []), spec.get("surfaces", [])
+        targets, surfaces, prisms = spec.get("targets", []), spec.get("surfaces", []), spec.get("prisms", [])
     elif isinstance(spec, dict):
         targets = [{"name": k, "xyz": v} for k, v in spec.items()]
     elif isinstance(spec, list):
@@ -136,6 +186,8 @@ def scene_from_dict(spec: Any, *, base: str = ".", path: str = "<scene>") -> Sce
             scene.add_surface(surface)
         except ValueError as exc:
             raise where.error(f"surfaces[{k}].name", str(exc)) from None
+    for k, item in enumerate(prisms):
+        _prism_into(scene, item, k, where)
     return scene
 
 
@@ -160,6 +212,17 @@ def _texture_to(texture, base: str, name: str) -> Optional[dict]:
     if isinstance(texture, Checkerboard):
         return {"checkerboard": {"columns": int(texture.columns), "rows": int(texture.rows),
                                  "dark": float(texture.dark), "light": float(texture.light)}}
+    if isinstance(texture, CharucoBoard):
+        return {"charuco": {"dictionary": texture.dictionary, "squares_x": texture.squares_x,
+                            "squares_y": texture.squares_y, "square_length": texture.square_length,
+                            "marker_length": texture.marker_length, "margin": texture.margin,
+                            "first_id": texture.first_id, "border_bits": texture.border_bits,
+                            "dark": texture.dark, "light": texture.light}}
+    if isinstance(texture, ArucoBoard):
+        return {"aruco": {"dictionary": texture.dictionary, "markers_x": texture.markers_x,
+                          "markers_y": texture.markers_y, "marker_length": texture.marker_length,
+                          "separation": texture.separation, "margin": texture.margin, "first_id": texture.first_id,
+                          "border_bits": texture.border_bits, "dark": texture.dark, "light": texture.light}}
     if isinstance(texture, ImageTexture) and texture.path is not None:
         return {"image": _relative(texture.path, base)}
     raise ValueError(f"surface {name!r}: its texture was not read from a file, so a scene file cannot name it; "
@@ -205,7 +268,13 @@ def scene_to_dict(scene: Scene, *, base: str = ".") -> dict:
     if not isinstance(scene, Scene):
         raise TypeError(f"scene_to_dict takes a rtsceres.Scene, got {type(scene).__name__}")
     base = os.path.abspath(base)
-    return {"targets": [_target_to(t) for t in scene], "surfaces": [_surface_to(s, base) for s in scene.surfaces]}
+    prisms = {p.name for p in scene.prisms}
+    spec = {"targets": [_target_to(t) for t in scene],
+            "surfaces": [_surface_to(s, base) for s in scene.surfaces if s.name not in prisms]}
+    if scene.prisms:   # a prism's aperture surface is written as the prism
+        spec["prisms"] = [{"name": p.name, "centre": p.centre.tolist(), "diameter": p.diameter,
+                           "constant": p.constant, "facing": p.facing.tolist()} for p in scene.prisms]
+    return spec
 
 
 def save_scene(scene: Scene, path, *, overwrite: bool = False) -> None:
