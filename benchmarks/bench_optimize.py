@@ -11,7 +11,7 @@ Method B (all points), unit weights. These contenders fit the paper's rigid mode
 the one scipy's residuals implement.
 
 "sensors": the imaging total station (`VirtualRTS.preset("imaging")`: lens distortion, encoder
-harmonics, EDM scale and cyclic error) on the full grid with a 3 x 3 image grid (corners, edge
+harmonics, EDM scale and cyclic error) on the full grid (60 x 34, and 30 x 17) with a 3 x 3 image grid (corners, edge
 centres, centre) and EDM readings at 0.5-3 m, reporting a pinhole camera; start: the geometric
 extraction (every sensor term zero). rtsceres with the sensor terms (sensors="identified",
 the default) against the rigid fit of the same data (sensors="none") in the same run.
@@ -256,6 +256,7 @@ def main():
     run("paper", paper, grid, start, truth, args.repeats, args.quick)
     run("grid", grid, grid, start, truth, max(3, args.repeats // 3), args.quick)
     run_sensors(phi, theta, max(3, args.repeats // 3))
+    run_sensors(*evaluation_grid(30, 17, exclude_critical=False), max(3, args.repeats // 3))
 
 
 def run_sensors(phi, theta, repeats: int):

@@ -57,6 +57,10 @@ constexpr double kIdentificationMargin = 10.0;
 /// distortion polynomial grows up to r^6, and fitted near the centre alone (the paper's pixels
 /// one pixel apart) it would be extrapolated to corners it never saw, by (1 / fraction)^6.
 constexpr double kLensCoverage = 0.5;
+/// Ulps of a point's magnitude that a residual at round-off may differ by: the chain of eq. 10
+/// composes ~10 rotations and translations, each rounding once, and the measured point itself is
+/// rounded (random-walk growth ~sqrt(10) ulp; 8 leaves a margin). The solve stops below it.
+constexpr double kRoundOffUlps = 8.0;
 
 /// glog is initialised once, silently: Ceres logs nothing unless `verbose` asks for the
 /// per-iteration table (which goes to stdout). A host that initialised glog itself keeps its
@@ -960,7 +964,42 @@ FreeParameters hold_and_bound(ceres::Problem& problem, ParameterBlocks& pb) {
   return free;
 }
 
-ceres::Solver::Summary solve(ceres::Problem& problem, const OptimizeOptions& options) {
+/// Stops the solve once the cost is at the round-off of the measured points: beyond it Ceres's
+/// relative tests see only rounding noise (cost changes of the order of the cost itself, steps
+/// of the conditioning times eps) and would shrink the trust region through a dozen rejected
+/// steps before they hold.
+class RoundOffStop final : public ceres::IterationCallback {
+ public:
+  explicit RoundOffStop(double floor) : floor_(floor) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (!(s.cost <= floor_)) return ceres::SOLVER_CONTINUE;
+    reached_ = true;
+    return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+  }
+  bool reached() const { return reached_; }
+
+ private:
+  const double floor_;
+  bool reached_ = false;
+};
+
+/// The cost of residuals at round-off: each of the 3 components of a point of magnitude |x|
+/// (at least 1 m) off by kRoundOffUlps ulp of |x|, times its weight, 1/2 sum of squares. 0 (no
+/// test) with position covariances, whose whitened residuals have other units.
+double round_off_cost(const std::vector<Observation>& observations, const WeightedObservations& weighted,
+                      const OptimizeOptions& options) {
+  if (!options.position_covariances.empty()) return 0.0;
+  double cost = 0.0;
+  for (std::size_t i = 0; i < observations.size(); ++i) {
+    const double r = kRoundOffUlps * std::numeric_limits<double>::epsilon() *
+                     std::max(1.0, observations[i].measured.norm());
+    cost += 0.5 * 3.0 * weighted.weight[i] * r * r;
+  }
+  return cost;
+}
+
+ceres::Solver::Summary solve(ceres::Problem& problem, const OptimizeOptions& options, double round_off,
+                             bool* at_round_off) {
   ceres::Solver::Options so;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
@@ -981,9 +1020,12 @@ ceres::Solver::Summary solve(ceres::Problem& problem, const OptimizeOptions& opt
     callback = std::make_unique<ForwardingCallback>(options.callback);
     so.callbacks.push_back(callback.get());
   }
+  RoundOffStop stop(round_off);
+  so.callbacks.push_back(&stop);  // after the user's, which sees every iteration first
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   if (callback && callback->error()) std::rethrow_exception(callback->error());
+  *at_round_off = stop.reached() && summary.termination_type == ceres::USER_SUCCESS;
   if (options.verbose) std::cout << summary.BriefReport() << std::endl;
   return summary;
 }
@@ -1365,8 +1407,14 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     result.identification = identify_sensor_terms(pb, residual_blocks, loss.get(), options, held);
   const FreeParameters free = hold_and_bound(problem, pb);
 
-  const ceres::Solver::Summary summary = solve(problem, options);
+  bool at_round_off = false;
+  const ceres::Solver::Summary summary =
+      solve(problem, options, round_off_cost(resolved, weighted, options), &at_round_off);
   report_solve(summary, result);
+  if (at_round_off) {
+    result.termination = "CONVERGENCE";
+    result.message = "the cost reached the round-off of the measured points";
+  }
   result.held = held;
   result.num_parameters = free.count;
   for (const std::vector<std::size_t>& members : positions) result.num_points += static_cast<int>(members.size());

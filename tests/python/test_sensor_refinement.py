@@ -118,7 +118,10 @@ def test_analytic_and_automatic_derivatives_give_the_same_refinement():
     a = refine(drv)
     b = refine(drv, derivatives="automatic")
     assert worst_error(b.model, drv, 5) <= EXACT
-    np.testing.assert_allclose(a.parameters, b.parameters, rtol=0, atol=1e-10)
+    # Both stop at the round-off of the points; a condition number ~1e7 (k3 against k1, k2) puts
+    # the parameters' round-off at ~1e7 eps ~ 2e-9 relative.
+    assert max(a.condition, b.condition) < 1e8
+    np.testing.assert_allclose(a.parameters, b.parameters, rtol=1e-8, atol=1e-12)
 
 
 def test_the_papers_protocol_does_not_estimate_the_lens_and_says_so():

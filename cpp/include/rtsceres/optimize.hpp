@@ -190,7 +190,9 @@ struct OptimizeResult {
   double initial_cost = 0.0;  ///< 1/2 sum of squared (robustified) residuals at the start
   double final_cost = 0.0;    ///< ... at the solution
   int iterations = 0;         ///< minimizer iterations after the start (= callback calls - 1)
-  std::string termination;    ///< CONVERGENCE, NO_CONVERGENCE, USER_SUCCESS, FAILURE, ...
+  /// CONVERGENCE (Ceres's tests, or the cost reached the round-off of the measured points),
+  /// NO_CONVERGENCE, USER_SUCCESS (the callback stopped it), FAILURE, ...
+  std::string termination;
   std::string message;        ///< Ceres's explanation of the termination
   double time_s = 0.0;        ///< wall time of optimize(), set-up and diagnostics included
   double solve_time_s = 0.0;  ///< wall time of ceres::Solve alone
