@@ -15,7 +15,10 @@ Reported, median wall time over repeats:
   the numpy path render took before (``backproject`` of every pixel, ``RayScene.cast`` of those
   rays, barycentric texture lookup in numpy), and the ratio between them; then the same render
   lit (sun + headlight) and in colour;
-- ``scan`` end to end of a 1000 x 1000 grid of pointings (the goal: >= 1 M scan points/s).
+- ``scan`` end to end of a 1000 x 1000 grid of pointings (the goal: >= 1 M scan points/s);
+- memory: the peak resident memory a one-sample render adds (VmHWM after minus VmRSS before,
+  each size in a fresh process) for images of 0.08 to 4.9 Mpx, per pixel: constant bytes per
+  pixel is memory linear in the image.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import platform  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -44,6 +49,34 @@ def terrain(n, half=200.0):
     i = np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]
     a, b, c, d = i.ravel(), i.ravel() + 1, i.ravel() + n + 2, i.ravel() + n + 1
     return vertices, np.concatenate([np.stack([a, b, c], -1), np.stack([a, c, d], -1)])
+
+
+# Run in a fresh interpreter per size: builds the board scene, then renders one image of the
+# given size; prints the resident memory before and the peak after, in kB (/proc/self/status).
+_MEMORY_CHILD = """
+import sys, numpy as np, rtsceres
+def status(key):
+    return int(next(l for l in open('/proc/self/status') if l.startswith(key)).split()[1])
+w, h = int(sys.argv[1]), int(sys.argv[2])
+model = rtsceres.VirtualRTS.preset('plt300').truth
+scene = rtsceres.Scene()
+scene.add_quad('board', np.array([-1.1, 8.0, 2.7]), np.array([2.25, 0, 0]), np.array([0, 0, -1.75]),
+               texture=rtsceres.Checkerboard(9, 7))
+aim = model.aim_pixel((0.0, 8.0, 1.8), u=640.0, v=300.0)
+rtsceres.render(model, aim.phi, aim.theta, scene, size=(64, 48))  # warm: imports, BVH, first allocations
+before = status('VmRSS:')
+rtsceres.render(model, aim.phi, aim.theta, scene, size=(w, h))
+print(before, status('VmHWM:'))
+"""
+
+
+def render_memory():
+    print("\nmemory of one render (1 sample), each size in a fresh process:")
+    for w, h in ((320, 240), (640, 480), (1280, 960), (2560, 1920)):
+        out = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(w), str(h)], capture_output=True, text=True,
+                             check=True).stdout.split()
+        extra = (int(out[1]) - int(out[0])) * 1024
+        print(f"  {w} x {h}: {extra / 2**20:7.1f} MiB peak above the set-up, {extra / (w * h):6.0f} bytes per pixel")
 
 
 def main():
@@ -131,6 +164,7 @@ def main():
         print(f"  {threads} thread(s): {t:.3f} s  {m * m / t / 1e6:.2f} M points/s")
     t_edm = median_time(lambda: model.edm_point(phi, theta, 1.0), max(1, args.repeats // 2))
     print(f"  of which one edm_point call on the grid: {t_edm:.3f} s (scan makes three)")
+    render_memory()
 
 
 if __name__ == "__main__":
