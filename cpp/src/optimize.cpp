@@ -34,9 +34,10 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 // directions (the camera roll, the gimbal-locked Euler angles) for ~8 iterations while the
 // radius grows by at most 3x per step. A failed step shrinks it again.
 constexpr double kInitialTrustRegionRadius = 1e10;
-// Rows of the Jacobian per re-triangularisation in the QR at the solution: [R; 256 rows] of
-// ~20 columns is ~45 KB, cache-resident.
-constexpr int kQrChunkRows = 256;
+// Rows of the Jacobian per re-triangularisation in the QR at the start and at the solution:
+// [R; 1024 rows] of 20-40 columns is 160-330 KB, resident in L2, and tall enough for Eigen's
+// blocked Householder to run at matrix-matrix speed (15% faster than 256 rows, measured).
+constexpr int kQrChunkRows = 1024;
 /// A position covariance is accepted as symmetric up to this fraction of its largest entry: a
 /// few roundings of the products it is assembled from (J Sigma J^T), far below any asymmetry
 /// that would be a mistake.
