@@ -22,7 +22,7 @@ import numpy as np
 from rtsceres.atomic_files import check_new, figure_path, save_figure
 from rtsceres.evaluation import TOOLS, point_distances
 
-_TOOL_TITLES = {"edm": "EDM", "cam": "camera", "compound": "compound"}
+_TOOL_TITLES = {"edm": "EDM", "cam": "camera", "corners": "image corners", "compound": "compound"}
 # Colour scales switch to logarithmic when max/min of the positive errors exceeds this.
 LOG_SCALE_DYNAMIC_RANGE = 100.0
 
@@ -68,31 +68,37 @@ def error_grid(model, driver, phi: np.ndarray, theta: np.ndarray, tool: str, met
 
 def plot_error_heatmaps(models: Mapping[str, object], driver, path: str, *, phi: Sequence[float] | None = None,
                         theta: Sequence[float] | None = None, method: str = "B", overwrite: bool = False,
-                        title: str | None = None) -> str:
+                        title: str | None = None, rows: Sequence[str] | None = None, grid=error_grid) -> str:
     """Heat maps of the model error over the control space (Figs. 10, 11). Returns `path`."""
     _check_output(path, overwrite)
     plt = _pyplot()
-    fig = error_heatmap_figure(models, driver, phi=phi, theta=theta, method=method, title=title)
+    fig = error_heatmap_figure(models, driver, phi=phi, theta=theta, method=method, title=title, rows=rows,
+                               grid=grid)
     path = save_figure(fig, path, overwrite=overwrite, dpi=110)
     plt.close(fig)
     return path
 
 
 def error_heatmap_figure(models: Mapping[str, object], driver, *, phi: Sequence[float] | None = None,
-                         theta: Sequence[float] | None = None, method: str = "B", title: str | None = None):
-    """The matplotlib Figure of :func:`plot_error_heatmaps` (close it with pyplot.close)."""
+                         theta: Sequence[float] | None = None, method: str = "B", title: str | None = None,
+                         rows: Sequence[str] | None = None, grid=error_grid):
+    """The matplotlib Figure of :func:`plot_error_heatmaps` (close it with pyplot.close).
+
+    rows: the error rows (default EDM, camera, compound); grid(model, driver, phi, theta, row,
+    method) gives a row's map, shape (theta.size, phi.size): :func:`error_grid` by default,
+    `rtsceres.sensor_study.reading_error_grid` for models with sensor terms."""
     plt = _pyplot()
     from matplotlib.colors import LogNorm, Normalize
     from matplotlib.ticker import FuncFormatter, NullFormatter
 
     phi = np.linspace(0, 2 * np.pi, 73) if phi is None else np.asarray(phi, dtype=float)
     theta = np.linspace(np.radians(5), 0.75 * np.pi, 31) if theta is None else np.asarray(theta, dtype=float)
-    rows = TOOLS + ("compound",)
+    rows = TOOLS + ("compound",) if rows is None else tuple(rows)
     fig, axes = plt.subplots(len(rows), len(models), figsize=(4.2 * len(models) + 1, 2.6 * len(rows)),
                              squeeze=False, constrained_layout=True)
     for c, (name, model) in enumerate(models.items()):
         for r, tool in enumerate(rows):
-            err = error_grid(model, driver, phi, theta, tool, method)
+            err = grid(model, driver, phi, theta, tool, method)
             scale, unit = error_unit(float(err.max()))
             err = err * scale
             positive = err[err > 0]
