@@ -155,6 +155,12 @@ def _demo(args) -> int:
               f"noise model; variance factor {result.optimized_gls.variance_factor:.3g})\n")
         print(rtsceres.format_uncertainty_table({"OLS": result.optimized_full, "GLS": result.optimized_gls},
                                                 getattr(driver, "truth", None), angle_unit=u))
+    if result.sensor_study is not None:
+        from rtsceres.sensor_study import format_study_errors
+
+        print("\nbeyond the rigid pinhole: the noise-free imaging preset, rigid (sensors='none') vs with the "
+              "sensor terms (errors over the control space, method B and the image corners)\n")
+        print(format_study_errors(result.sensor_study))
     truth = getattr(driver, "truth", None)
     print("\ninstrument errors of the optimised model, in surveying terms"
           + (" (difference: from the instrument's own)\n" if truth is not None else "\n"))

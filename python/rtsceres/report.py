@@ -12,6 +12,8 @@ from rtsceres.evaluation import format_comparison
 from rtsceres.surveying_errors import format_instrument_errors, instrument_errors
 from rtsceres.model_io import save_model
 from rtsceres.plots import plot_error_heatmaps, plot_model_frames, plot_residual_history
+from rtsceres.sensor_study import (HEATMAP_PHI, HEATMAP_THETA, ROWS, format_sensor_table, format_study_errors,
+                                   reading_error_grid)
 from rtsceres.tables import format_dh_table, format_transform_table, format_uncertainty_table
 from rtsceres.urdf import save_urdf
 from rtsceres.workflow import WorkflowResult, format_table5
@@ -30,6 +32,7 @@ OUTPUT_FILES = (
     "fig9a_residuals.png",
     "fig10_errors_simplified_dh.png",
     "fig11_errors_optimized.png",
+    "fig_sensor_terms_errors.png",
 )
 
 
@@ -57,6 +60,48 @@ def _uncertainty_section(result) -> list:
         f"variance factor {result.optimized_gls.variance_factor:.3g}. |error| / std above 3 means a "
         "deviation that is too small.", "",
         table, "",
+    ]
+
+
+SENSOR_FIGURE = "fig_sensor_terms_errors.png"
+
+
+def _sensor_section(result: WorkflowResult, out_dir: str) -> list:
+    """Beyond the rigid pinhole: the rigid model's systematic errors on the "imaging" preset and
+    their removal by the sensor terms (rtsceres.sensor_study); writes its figure."""
+    study = result.sensor_study
+    if study is None:
+        return []
+    plot_error_heatmaps({"rigid (sensors='none')": study.rigid.model, "with sensor terms": study.refined.model},
+                        study.driver, os.path.join(out_dir, SENSOR_FIGURE), phi=HEATMAP_PHI, theta=HEATMAP_THETA,
+                        rows=ROWS, grid=reading_error_grid, overwrite=True,
+                        title="imaging preset, noise-free: error per control position (eq. 92, method B, "
+                              "through the reading functions)")
+    rigid, refined = study.errors["rigid"]["compound"], study.errors["sensor terms"]["compound"]
+    rec = study.recording
+    return [
+        "## Beyond the rigid pinhole", "",
+        f"Instrument: `{study.driver!r}` without noise, whatever the instrument above: lens distortion, encoder "
+        "harmonics, EDM scale and cyclic error on top of the survey errors. Recorded by the protocol that identifies "
+        f"every sensor term: {rec.n_positions} control positions (the paper's sweeps), a 9 x 7 pixel grid over the "
+        "image, EDM distances 0.5-3 m; the geometric extraction refined rigid (`sensors='none'`, the paper's "
+        "eq. 99) and with the sensor terms (`sensors='identified'`, docs/design.md, section Sensor terms). "
+        "Noise-free so that the rigid model's errors are its systematic structure alone.", "",
+        "Errors (eq. 92/93 and maximum, metres) over the maps' grid of "
+        f"{HEATMAP_PHI.size} x {HEATMAP_THETA.size} control positions: method B's points and the rays through the "
+        "four image corners at 1 m, the instrument's and the model's both built through their reading functions "
+        "(`edm_point`, `backproject`): the rigid tool poses carry no sensor terms, and distortion vanishes at the "
+        "principal point where method B takes its camera points.", "",
+        format_study_errors(study), "",
+        f"The rigid model leaves {rigid.mean:.2g} m (max {rigid.max:.2g} m): the lens in the image corners, the "
+        "encoder harmonics as structure over phi and theta, the EDM's scale and cyclic error as an offset at 1 m "
+        f"that no rigid EDM offset fits at every distance. With the sensor terms: {refined.mean:.2g} m "
+        f"(max {refined.max:.2g} m), round-off.", "",
+        f"![Rigid model vs sensor terms]({SENSOR_FIGURE})", "",
+        "Sensor terms estimated against the instrument's. Standard deviations: a priori, of the same refinement "
+        f"weighed by the noise `{study.deviation_noise}` (`optimize(noise=...)`): how well this protocol "
+        "determines each term on a noisy instrument; encoder coefficients in arc seconds.", "",
+        format_sensor_table(study), "",
     ]
 
 
@@ -158,6 +203,7 @@ def _write_files(result: WorkflowResult, out_dir: str, title: str) -> None:
         "## Table 7 analogue: base and tool transforms after optimisation (full grid)",
         "", format_transform_table(opt.model), "",
         *_uncertainty_section(result),
+        *_sensor_section(result, out_dir),
         "## Instrument errors in surveying terms (optimised model)",
         "", *(["Difference: from the instrument's own errors.", ""] if truth_model is not None else []),
         format_instrument_errors(instrument_errors(opt.model),
@@ -173,6 +219,8 @@ def _write_files(result: WorkflowResult, out_dir: str, title: str) -> None:
         "- `dh_table.csv`, `dh_table.md`: the optimised model's DH table (Tables 1 and 2 layout)",
         "- `dh_table_pure.csv`, `dh_table_pure.md`: the same model as DH rows alone, base and tools as fixed rows "
         "(for simulators without base and tool transforms)",
+        *([f"- `{SENSOR_FIGURE}`: the imaging preset's errors, rigid vs with the sensor terms"]
+          if result.sensor_study is not None else []),
         "",
     ]
     write_text(path("report.md"), "\n".join(parts), overwrite=True)

@@ -1,7 +1,9 @@
 """The whole workflow of the paper on an instrument, as one call (the demo and the report use it).
 
 record (Sec. 3.1.2, 4) -> extract (Sec. 3.1) -> simplify (Sec. 4.1) -> optimise on the two
-sweeps and on a full grid (Sec. 4.3) -> evaluate (Sec. 4.2, 5): Tables 1, 2, 4, 5, 6, 7.
+sweeps and on a full grid (Sec. 4.3) -> evaluate (Sec. 4.2, 5): Tables 1, 2, 4, 5, 6, 7; and,
+beyond the paper, the rigid model against the sensor terms on the noise-free "imaging" preset
+(rtsceres.sensor_study, whatever instrument the workflow runs on).
 
 Noisy instruments: the protocol's camera points one pixel apart give the camera's rotation about
 its axis from a 1 px baseline, so 0.1 px of pixel noise turns it by ~0.1 rad and every method-B
@@ -22,6 +24,7 @@ from rtsceres.acquisition import evaluation_grid, record, record_grid
 from rtsceres.evaluation import METHODS, TOOLS, ErrorStats, compare, model_errors
 from rtsceres.extraction import extract, extract_features
 from rtsceres.optimization import optimize
+from rtsceres.sensor_study import SensorStudy, run_sensor_study
 from rtsceres.spherical_model import simplify
 
 
@@ -47,6 +50,8 @@ class WorkflowResult:
     # over the grid (round-off); None for an instrument that cannot be made noise-free.
     noise_free: Optional[ErrorStats] = None
     pixel_offset: float = 1.0  # the camera points' pixel shift of the recordings (px)
+    # Beyond the rigid pinhole: the "imaging" preset, rigid vs with sensor terms (None if not asked).
+    sensor_study: Optional[SensorStudy] = None
 
     @property
     def geometric(self):
@@ -69,10 +74,12 @@ NOISY_PIXEL_OFFSET = 400.0
 
 def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30), method: str = "B",
                  verbose: bool = False, optimize_options: Optional[dict] = None,
-                 pixel_offset: Optional[float] = None) -> WorkflowResult:
+                 pixel_offset: Optional[float] = None, sensor_study: bool = True) -> WorkflowResult:
     """Runs the paper's workflow on `driver` (a VirtualRTS or anything with its device API).
     pixel_offset: the camera points' shift (px); default 1 (the paper) for a noise-free
-    instrument, NOISY_PIXEL_OFFSET with noise."""
+    instrument, NOISY_PIXEL_OFFSET with noise. sensor_study: also run
+    rtsceres.sensor_study.run_sensor_study, its a-priori deviations under `driver`'s noise
+    (NoiseModel.survey's if `driver` has none)."""
     options = dict(optimize_options or {})
     # The paper's story is its rigid DH model; the sensor terms (rtsceres.optimize's default)
     # need the protocols that identify them (docs/design.md, "Sensor terms").
@@ -106,10 +113,11 @@ def run_workflow(driver, *, n_per_joint: int = 15, grid_shape: tuple = (60, 30),
         "optimized,cross": model_errors(reduced.model, truth, phi, theta, method),
         "optimized,full": model_errors(full.model, truth, phi, theta, method),
     }
+    study = run_sensor_study(deviation_noise=noise if noise is not None else "survey") if sensor_study else None
     return WorkflowResult(driver=driver, recording=recording, grid_recording=grid_recording, extraction=extraction,
                           simplified=simplified, optimized=reduced, optimized_full=full, grid=(phi, theta),
                           sweeps=sweeps, costs=costs, table4=table4, table5=table5, optimized_gls=gls,
-                          noise_free=noise_free, pixel_offset=float(pixel_offset))
+                          noise_free=noise_free, pixel_offset=float(pixel_offset), sensor_study=study)
 
 
 def format_table5(table5: dict, method: str = "B") -> str:
