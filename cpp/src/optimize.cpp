@@ -1066,14 +1066,8 @@ KinematicModel refined_model(const KinematicModel& start, const ParameterBlocks&
   }
   for (std::size_t t = 0; t < tools.size(); ++t) {
     if (pb.radial[t] < 0) continue;
-    const auto& r = pb.blocks[pb.radial[t]].values;
-    const auto& p = pb.blocks[pb.tangential[t]].values;
-    LensDistortion& L = model.cameras.at(tools[t]).distortion;
-    L.k1 = r[0];
-    L.k2 = r[1];
-    L.k3 = r[2];
-    L.p1 = p[0];
-    L.p2 = p[1];
+    model.cameras.at(tools[t]).distortion =
+        lens(pb.blocks[pb.radial[t]].values.data(), pb.blocks[pb.tangential[t]].values.data());
   }
   return model;
 }

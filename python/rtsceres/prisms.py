@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from rtsceres.surfaces import Surface
+from rtsceres.surfaces import Surface, metres_vector
 
 __all__ = ["Prism", "PRISM_INTENSITY", "DISC_SEGMENTS", "LEICA_CONSTANTS", "prism_hits"]
 
@@ -51,12 +51,7 @@ LEICA_CONSTANTS = {"circular": 0.0, "360": 0.0231}
 
 
 def _vector(value, what: str) -> np.ndarray:
-    try:
-        v = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a 3-vector of numbers (m), got {value!r}") from None
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{what} must be a finite 3-vector (x, y, z) in metres, got {value!r}")
+    v = metres_vector(value, what)
     v.setflags(write=False)
     return v
 

@@ -29,7 +29,8 @@ from rtsceres.textures import Texture, as_texture
 __all__ = ["Surface"]
 
 
-def _vector(value, what: str) -> np.ndarray:
+def metres_vector(value, what: str) -> np.ndarray:
+    """A finite 3-vector in metres (a copy); ValueError naming `what` otherwise."""
     try:
         v = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -112,9 +113,9 @@ class Surface:
     def quad(cls, name: str, origin, u_edge, v_edge, *, texture=None, albedo: float = 1.0,
              reflectivity: float = 0.5) -> "Surface":
         """The parallelogram origin + s u_edge + t v_edge, (s, t) in [0, 1]^2 (two triangles)."""
-        o = _vector(origin, f"surface {name!r}: origin")
-        a = _vector(u_edge, f"surface {name!r}: u_edge")
-        b = _vector(v_edge, f"surface {name!r}: v_edge")
+        o = metres_vector(origin, f"surface {name!r}: origin")
+        a = metres_vector(u_edge, f"surface {name!r}: u_edge")
+        b = metres_vector(v_edge, f"surface {name!r}: v_edge")
         if np.linalg.norm(np.cross(a, b)) <= 1e-12 * np.linalg.norm(a) * np.linalg.norm(b) or not a.any() or not b.any():
             raise ValueError(f"surface {name!r}: u_edge and v_edge must be non-zero and not parallel")
         vertices = np.stack([o, o + a, o + a + b, o + b])
