@@ -13,7 +13,6 @@
 #pragma once
 
 #include <cmath>
-#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -39,12 +38,6 @@ auto plain(const J& x) -> decltype(x.a) {
   return x.a;
 }
 
-/// Newton's stopping test: a step below a few ulp of the iterate (quadratic convergence makes
-/// the next one zero).
-inline bool newton_converged(double step, double x) {
-  return std::abs(step) <= 4.0 * std::numeric_limits<double>::epsilon() * std::max(1.0, std::abs(x));
-}
-
 /// e(psi) = sum_i c_i[0] cos(h_i psi) + c_i[1] sin(h_i psi) for coefficient blocks c_i (any scalar).
 template <typename T>
 T encoder_error(const std::vector<int>& harmonics, const T* const* c, double psi) {
@@ -56,36 +49,25 @@ T encoder_error(const std::vector<int>& harmonics, const T* const* c, double psi
   return e;
 }
 
-/// The true angle psi of reading q (psi + e(psi) = q) and *denominator = 1 + e'(psi). False if
-/// the coefficients break the slope bound (kMaxSensorErrorSlope: then the inverse may not be
-/// unique) or Newton does not converge: the solver then rejects the step.
+/// The EncoderError of harmonics `h` with coefficient blocks c_i = (cos, sin).
+inline EncoderError encoder(const std::vector<int>& harmonics, const double* const* c) {
+  EncoderError e;
+  for (std::size_t i = 0; i < harmonics.size(); ++i) e.harmonics.push_back({harmonics[i], c[i][0], c[i][1]});
+  return e;
+}
+
+/// The true angle psi of reading q (psi + e(psi) = q, EncoderError::true_angle) and
+/// *denominator = 1 + e'(psi). False if the coefficients break the slope bound
+/// (kMaxSensorErrorSlope: then the inverse may not be unique): the solver then rejects the step.
 inline bool encoder_true_angle(const std::vector<int>& harmonics, const double* const* c, double q, double* psi,
                                double* denominator) {
   double slope_bound = 0.0;
   for (std::size_t i = 0; i < harmonics.size(); ++i) slope_bound += harmonics[i] * std::hypot(c[i][0], c[i][1]);
   if (!(slope_bound <= kMaxSensorErrorSlope)) return false;
-  double x = q;
-  for (int it = 0; it < kSensorInverseMaxIterations; ++it) {
-    double e = 0.0, de = 0.0;
-    for (std::size_t i = 0; i < harmonics.size(); ++i) {
-      const double h = harmonics[i], ca = std::cos(h * x), sa = std::sin(h * x);
-      e += c[i][0] * ca + c[i][1] * sa;
-      de += h * (c[i][1] * ca - c[i][0] * sa);
-    }
-    const double step = (x + e - q) / (1.0 + de);
-    x -= step;
-    if (newton_converged(step, x)) {
-      double slope = 0.0;
-      for (std::size_t i = 0; i < harmonics.size(); ++i) {
-        const double h = harmonics[i];
-        slope += h * (c[i][1] * std::cos(h * x) - c[i][0] * std::sin(h * x));
-      }
-      *psi = x;
-      *denominator = 1.0 + slope;
-      return true;
-    }
-  }
-  return false;
+  const EncoderError e = encoder(harmonics, c);
+  *psi = e.true_angle(q);
+  *denominator = 1.0 + e.slope(*psi);
+  return std::isfinite(*psi);
 }
 
 /// The EDM error e(d) = scale 1e-6 d + cc cos(2 pi d / w) + cs sin(2 pi d / w) (any scalar);
@@ -100,28 +82,23 @@ T edm_error(const T* scale, const T* cyclic, double wavelength, double d) {
   return e;
 }
 
-/// The true distance d of an EDM reading (d + e(d) = reading) and *denominator = 1 + e'(d).
+/// The true distance d of an EDM reading (d + e(d) = reading, EdmError::true_distance) and
+/// *denominator = 1 + e'(d); false as encoder_true_angle.
 inline bool edm_true_distance(const double* scale, const double* cyclic, double wavelength, double reading, double* d,
                               double* denominator) {
-  const double w = cyclic ? 2.0 * M_PI / wavelength : 0.0;
-  const double slope_bound = std::abs(scale[0]) * kPpm + (cyclic ? w * std::hypot(cyclic[0], cyclic[1]) : 0.0);
-  if (!(slope_bound <= kMaxSensorErrorSlope)) return false;
-  auto slope = [&](double x) {
-    double s = scale[0] * kPpm;
-    if (cyclic) s += w * (cyclic[1] * std::cos(w * x) - cyclic[0] * std::sin(w * x));
-    return s;
-  };
-  double x = reading;
-  for (int it = 0; it < kSensorInverseMaxIterations; ++it) {
-    const double step = (x + edm_error(scale, cyclic, wavelength, x) - reading) / (1.0 + slope(x));
-    x -= step;
-    if (newton_converged(step, x)) {
-      *d = x;
-      *denominator = 1.0 + slope(x);
-      return true;
-    }
+  EdmError e;
+  e.scale_ppm = scale[0];
+  if (cyclic) {
+    e.cyclic_wavelength = wavelength;
+    e.cyclic_cos = cyclic[0];
+    e.cyclic_sin = cyclic[1];
   }
-  return false;
+  const double slope_bound =
+      std::abs(e.scale_ppm) * kPpm + (cyclic ? 2.0 * M_PI / wavelength * std::hypot(cyclic[0], cyclic[1]) : 0.0);
+  if (!(slope_bound <= kMaxSensorErrorSlope)) return false;
+  *d = e.true_distance(reading);
+  *denominator = 1.0 + e.slope(*d);
+  return std::isfinite(*d);
 }
 
 /// distort(x) of lens_distortion.hpp with coefficients radial = (k1, k2, k3), tangential =
