@@ -501,10 +501,16 @@ SensorPlan plan_sensor_terms(const KinematicModel& start, const std::vector<Obse
 std::vector<Observation> resolve_readings(const KinematicModel& start, const std::vector<Observation>& observations,
                                           const WeightedObservations& weighted, const SensorPlan& plan) {
   std::vector<Observation> resolved = observations;
+  if (!plan.has_encoders() && start.has_encoder_errors()) {
+    // One batched inversion of every control reading (n x dof, row-major).
+    const std::size_t J = start.dof();
+    std::vector<double> q(resolved.size() * J);
+    for (std::size_t i = 0; i < resolved.size(); ++i) std::copy_n(resolved[i].controls.data(), J, q.data() + i * J);
+    start.true_controls(q.data(), resolved.size(), q.data());
+    for (std::size_t i = 0; i < resolved.size(); ++i) std::copy_n(q.data() + i * J, J, resolved[i].controls.data());
+  }
   for (std::size_t i = 0; i < resolved.size(); ++i) {
     Observation& o = resolved[i];
-    if (!plan.has_encoders() && start.has_encoder_errors())
-      start.true_controls(o.controls.data(), 1, o.controls.data());
     if (o.source == PointSource::kEdmReading) {
       o.local = Vec3(0.0, 0.0, start.edm.true_distance(o.distance));
       if (!plan.edm) o.source = PointSource::kToolPoint;
