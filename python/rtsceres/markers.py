@@ -78,6 +78,31 @@ def _count(value, what: str, minimum: int) -> int:
     return int(value)
 
 
+def _set_grey_levels(board, kind: str) -> None:
+    """The board's dark and light grey levels as floats in [0, 1]; ValueError otherwise."""
+    for name in ("dark", "light"):
+        value = getattr(board, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not 0.0 <= value <= 1.0:
+            raise ValueError(f"{kind} {name} must be a grey level in [0, 1], got {value!r}")
+        object.__setattr__(board, name, float(value))  # frozen
+
+
+def _marker_cells(kind: str, dictionary_name: str, ids: np.ndarray, border_bits: int, fewer: str) -> np.ndarray:
+    """The cells (M, n, n) bool (True: light) of markers `ids` of an OpenCV dictionary, n = bits +
+    2 border_bits; ValueError when the dictionary has too few markers (suggesting fewer `fewer`)."""
+    dictionary = aruco_dictionary(dictionary_name)
+    available = dictionary.bytesList.shape[0]
+    if ids[-1] >= available:
+        raise ValueError(f"{kind} needs ids {ids[0]} .. {ids[-1]}, but {dictionary_name} has {available} markers "
+                         f"(ids 0 .. {available - 1}); use fewer {fewer}, a smaller first_id or a larger dictionary")
+    n = dictionary.markerSize + 2 * border_bits
+    aruco = aruco_module()
+    cells = np.stack([aruco.generateImageMarker(dictionary, int(i), n, borderBits=border_bits) > 127 for i in ids])
+    cells.setflags(write=False)
+    return cells
+
+
 @dataclasses.dataclass(frozen=True)
 class ArucoBoard(Texture):
     """A grid board of ArUco / AprilTag markers (module docstring)."""
@@ -104,25 +129,8 @@ class ArucoBoard(Texture):
         set_("marker_length", _length(self.marker_length, "marker_length", positive=True))
         set_("separation", _length(self.separation, "separation", positive=False))
         set_("margin", self.separation if self.margin is None else _length(self.margin, "margin", positive=False))
-        for name in ("dark", "light"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not 0.0 <= value <= 1.0:
-                raise ValueError(f"ArucoBoard {name} must be a grey level in [0, 1], got {value!r}")
-            set_(name, float(value))
-        dictionary = aruco_dictionary(self.dictionary)
-        count = self.markers_x * self.markers_y
-        available = dictionary.bytesList.shape[0]
-        if self.first_id + count > available:
-            raise ValueError(f"ArucoBoard needs ids {self.first_id} .. {self.first_id + count - 1}, but "
-                             f"{self.dictionary} has {available} markers (ids 0 .. {available - 1}); use fewer "
-                             "markers, a smaller first_id or a larger dictionary")
-        n = dictionary.markerSize + 2 * self.border_bits
-        aruco = aruco_module()
-        cells = np.stack([aruco.generateImageMarker(dictionary, int(i), n, borderBits=self.border_bits) > 127
-                          for i in self.ids])
-        cells.setflags(write=False)
-        set_("cells", cells)
+        _set_grey_levels(self, "ArucoBoard")
+        set_("cells", _marker_cells("ArucoBoard", self.dictionary, self.ids, self.border_bits, "markers"))
 
     # -- geometry -----------------------------------------------------------------------------
 
@@ -220,25 +228,8 @@ class CharucoBoard(Texture):
             raise ValueError(f"CharucoBoard marker_length ({self.marker_length!r} m) must be smaller than "
                              f"square_length ({self.square_length!r} m): a marker sits inside a white square")
         set_("margin", self.square_length / 2 if self.margin is None else _length(self.margin, "margin", positive=False))
-        for name in ("dark", "light"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not 0.0 <= value <= 1.0:
-                raise ValueError(f"CharucoBoard {name} must be a grey level in [0, 1], got {value!r}")
-            set_(name, float(value))
-        dictionary = aruco_dictionary(self.dictionary)
-        count = (self.squares_x * self.squares_y) // 2
-        available = dictionary.bytesList.shape[0]
-        if self.first_id + count > available:
-            raise ValueError(f"CharucoBoard needs ids {self.first_id} .. {self.first_id + count - 1}, but "
-                             f"{self.dictionary} has {available} markers (ids 0 .. {available - 1}); use fewer "
-                             "squares, a smaller first_id or a larger dictionary")
-        n = dictionary.markerSize + 2 * self.border_bits
-        aruco = aruco_module()
-        cells = np.stack([aruco.generateImageMarker(dictionary, int(i), n, borderBits=self.border_bits) > 127
-                          for i in self.ids])
-        cells.setflags(write=False)
-        set_("cells", cells)
+        _set_grey_levels(self, "CharucoBoard")
+        set_("cells", _marker_cells("CharucoBoard", self.dictionary, self.ids, self.border_bits, "squares"))
         # each marker's square, from OpenCV's object points (the square its centre lies in)
         centres = np.array(self.opencv_board().getObjPoints(), dtype=float)[:, :, :2].mean(axis=1)
         square_marker = np.full((self.squares_y, self.squares_x), -1, dtype=np.intp)
