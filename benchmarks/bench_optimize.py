@@ -260,12 +260,13 @@ def main():
 
 
 def run_sensors(phi, theta, repeats: int):
-    from rtsceres import CameraIntrinsics, VirtualRTS, extract
+    from rtsceres import VirtualRTS, extract
     from rtsceres.acquisition import record, record_grid
+    from rtsceres.sensor_study import pinhole as reported
 
     driver = VirtualRTS.preset("imaging")
     c = driver.camera
-    pinhole = CameraIntrinsics(fu=c.fu, fv=c.fv, skew=c.skew, cu=c.cu, cv=c.cv, width=c.width, height=c.height)
+    pinhole = reported(c)
     distances = tuple(np.linspace(0.5, 3.0, 6))
     rec = record_grid(driver, phi, theta, image_grid=(3, 3), camera=pinhole, edm_distances=distances)
     start = extract(record(driver, camera=pinhole, image_grid=(3, 3), edm_distances=distances))

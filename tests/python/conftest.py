@@ -53,6 +53,19 @@ def perturb(model, rng, *, length, angle, joints=True):
 
 
 
+def sensor_truth(model) -> dict:
+    """The sensor terms of `model` by their refinement names, read off its own attributes (lens
+    in OpenCV's order, encoder (cos, sin) per harmonic, EDM scale and cyclic terms)."""
+    values = dict(zip(("camera.cam." + k for k in ("k1", "k2", "p1", "p2", "k3")), model.cameras["cam"].distortion))
+    for j, enc in enumerate(model.encoders, start=1):
+        for h in enc.harmonics:
+            values[f"encoder.joint{j}.h{h.harmonic}.cos"] = h.cos_coefficient
+            values[f"encoder.joint{j}.h{h.harmonic}.sin"] = h.sin_coefficient
+    values.update({"edm.scale_ppm": model.edm.scale_ppm, "edm.cyclic_cos": model.edm.cyclic_cos,
+                   "edm.cyclic_sin": model.edm.cyclic_sin})
+    return values
+
+
 def child_env(**extra):
     """The environment for a child interpreter that must import the same rtsceres as this test
     process: the source tree in development (PYTHONPATH=python), the installed package in CI.

@@ -15,10 +15,11 @@ import pytest
 from scipy import stats
 
 import rtsceres
-from rtsceres import CameraIntrinsics, VirtualRTS
+from rtsceres import VirtualRTS
+from rtsceres.sensor_study import pinhole  # the camera as the instrument reports it
 from rtsceres.virtual_presets import random_instrument
 
-from conftest import ARCSEC, EXACT
+from conftest import ARCSEC, EXACT, sensor_truth
 
 # The instrument's EDM unit length (m): a known constant of the EDM, like its modulation frequency.
 CYCLIC_WAVELENGTH = 1.5
@@ -30,12 +31,6 @@ EDM_DISTANCES = tuple(np.linspace(0.5, 3.0, 11))
 # on a wide image: a strong but one-to-one lens), tangential up to this many normalised units.
 MAX_RADIAL_AT_CORNER = 0.02
 MAX_TANGENTIAL = 1e-3
-
-
-def pinhole(camera):
-    """The camera as the instrument reports it: the same K, no distortion."""
-    return CameraIntrinsics(fu=camera.fu, fv=camera.fv, skew=camera.skew, cu=camera.cu, cv=camera.cv,
-                            width=camera.width, height=camera.height)
 
 
 def random_sensors(seed, camera):
@@ -217,14 +212,7 @@ FAMILY_ALPHA = 1e-3
 
 def test_sensor_standard_deviations_are_consistent_with_the_errors():
     drv = VirtualRTS.preset("imaging")
-    truth = drv.truth
-    true_values = {"camera.cam." + k: v for k, v in zip(("k1", "k2", "p1", "p2", "k3"), truth.cameras["cam"].distortion)}
-    for j, enc in enumerate(truth.encoders, start=1):
-        for h in enc.harmonics:
-            true_values[f"encoder.joint{j}.h{h.harmonic}.cos"] = h.cos_coefficient
-            true_values[f"encoder.joint{j}.h{h.harmonic}.sin"] = h.sin_coefficient
-    true_values.update({"edm.scale_ppm": truth.edm.scale_ppm, "edm.cyclic_cos": truth.edm.cyclic_cos,
-                        "edm.cyclic_sin": truth.edm.cyclic_sin})
+    true_values = sensor_truth(drv.truth)
     compared = sorted(true_values)
     zs = []
     for seed in range(N_SEEDS):

@@ -15,6 +15,8 @@ import rtsceres
 from rtsceres.evaluation import point_distances
 from rtsceres.sensor_study import ROWS, reading_distances, run_sensor_study
 
+from conftest import sensor_truth
+
 pytest.importorskip("matplotlib")
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -56,13 +58,7 @@ def test_the_estimated_sensor_terms_are_the_instruments(study):
     truth = study.driver.truth
     names = list(study.refined.parameter_names)
     got = dict(zip(names, np.asarray(study.refined.parameters)))
-    want = dict(zip(("camera.cam." + k for k in ("k1", "k2", "p1", "p2", "k3")), truth.cameras["cam"].distortion))
-    for j, enc in enumerate(truth.encoders, start=1):
-        for h in enc.harmonics:
-            want[f"encoder.joint{j}.h{h.harmonic}.cos"] = h.cos_coefficient
-            want[f"encoder.joint{j}.h{h.harmonic}.sin"] = h.sin_coefficient
-    want.update({"edm.scale_ppm": truth.edm.scale_ppm, "edm.cyclic_cos": truth.edm.cyclic_cos,
-                 "edm.cyclic_sin": truth.edm.cyclic_sin})
+    want = sensor_truth(truth)
     assert len(want) == 16 and set(want) <= set(got)
     for name, value in want.items():
         # relative 1e-6 of order-1 lens terms, 1e-12 of arc-second (rad) and sub-mm (m) terms:
