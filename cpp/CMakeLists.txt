@@ -14,6 +14,7 @@ set(RTSCERES_SOURCES
   src/pose_kernel.cpp
   src/two_joint_kernel_generic.cpp
   src/reading_inverse_generic.cpp
+  src/gram_update_generic.cpp
   src/spherical_model.cpp
   src/plane_fit.cpp
   src/circle_fit.cpp
@@ -31,13 +32,16 @@ set(RTSCERES_SOURCES
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})
 add_library(rtsceres::rtsceres ALIAS rtsceres)
 
-# Instruction-set variants of the two-joint pose kernel and of the reading inversion, each
-# compiled for its ISA and called only on CPUs that run it (pose_kernel.cpp asks the CPU at run
-# time), so the library stays portable to any x86-64 while using AVX2 / AVX-512 where present.
+# Instruction-set variants of the two-joint pose kernel, the reading inversion and the Gram
+# update, each compiled for its ISA and called only on CPUs that run it (pose_kernel.cpp asks the
+# CPU at run time), so the library stays portable to any x86-64 while using AVX2 / AVX-512 where
+# present.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$")
-  target_sources(rtsceres PRIVATE src/two_joint_kernel_avx2.cpp src/two_joint_kernel_avx512.cpp src/reading_inverse_avx2.cpp)
+  target_sources(rtsceres PRIVATE src/two_joint_kernel_avx2.cpp src/two_joint_kernel_avx512.cpp src/reading_inverse_avx2.cpp
+                                  src/gram_update_avx2.cpp)
   # fp-contract: the series' multiply-adds become FMAs (the standard mode, -std=c++17, keeps them apart).
   set_source_files_properties(src/reading_inverse_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-ffp-contract=fast")
+  set_source_files_properties(src/gram_update_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-ffp-contract=fast")
   set_source_files_properties(src/two_joint_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
   set_source_files_properties(src/two_joint_kernel_avx512.cpp PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
   target_compile_definitions(rtsceres PRIVATE RTSCERES_X86_KERNELS=1)

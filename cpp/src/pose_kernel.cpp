@@ -3,6 +3,7 @@
 #include <atomic>
 #include <stdexcept>
 
+#include "gram_update.hpp"
 #include "reading_inverse.hpp"
 #include "two_joint_kernel.hpp"
 
@@ -13,6 +14,7 @@ struct Variant {
   const char* name;
   detail::TwoJointKernel kernel;
   detail::ReadingInverseKernel inverse;
+  detail::GramUpdateKernel gram;
   bool (*runs_here)();
 };
 
@@ -30,13 +32,13 @@ bool has_avx512f() {
 }
 #endif
 
-/// Worst to best. The reading inversion has no AVX-512 variant of its own (none could be tested
-/// on the project's machines): the avx512 choice runs the AVX2 one.
+/// Worst to best. The reading inversion and the Gram update have no AVX-512 variant of their own
+/// (none could be tested on the project's machines): the avx512 choice runs the AVX2 ones.
 constexpr Variant kVariants[] = {
-    {"generic", &detail::two_joint_poses_generic, &detail::invert_readings_generic, &always},
+    {"generic", &detail::two_joint_poses_generic, &detail::invert_readings_generic, &detail::gram_update_generic, &always},
 #if defined(RTSCERES_X86_KERNELS)
-    {"avx2", &detail::two_joint_poses_avx2, &detail::invert_readings_avx2, &has_avx2_fma},
-    {"avx512", &detail::two_joint_poses_avx512, &detail::invert_readings_avx2, &has_avx512f},
+    {"avx2", &detail::two_joint_poses_avx2, &detail::invert_readings_avx2, &detail::gram_update_avx2, &has_avx2_fma},
+    {"avx512", &detail::two_joint_poses_avx512, &detail::invert_readings_avx2, &detail::gram_update_avx2, &has_avx512f},
 #endif
 };
 
@@ -87,6 +89,7 @@ void set_pose_kernel(const std::string& name) {
 namespace detail {
 TwoJointKernel selected_two_joint_kernel() { return active().kernel; }
 ReadingInverseKernel selected_reading_inverse() { return active().inverse; }
+GramUpdateKernel selected_gram_update() { return active().gram; }
 }  // namespace detail
 
 }  // namespace rtsceres

@@ -33,7 +33,8 @@ std::vector<std::string> available_pose_kernels();
 std::string pose_kernel();
 
 /// Selects the variant by name, or "auto" for the best available (the default); the batched
-/// inversion of encoder and EDM readings (sensor_corrections.hpp) follows the same choice. For
+/// inversion of encoder and EDM readings (sensor_corrections.hpp) and the Gram update of the
+/// refinement's normal equations follow the same choice. For
 /// comparisons and benchmarks; process-wide and thread-safe. Throws std::invalid_argument for a name that is
 /// unknown or that this CPU cannot run, naming the available ones.
 void set_pose_kernel(const std::string& name);
