@@ -24,6 +24,7 @@ set(RTSCERES_SOURCES
   src/aiming.cpp
   src/optimize.cpp
   src/optimize_cost.cpp
+  src/normal_equations.cpp
   src/scene_geometry.cpp
   src/ray_caster.cpp
   src/camera_rays.cpp

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -11,12 +12,14 @@
 #include <mutex>
 #include <optional>
 #include <sstream>
+#include <thread>
 #include <utility>
 
 #include <Eigen/Dense>
 #include <ceres/ceres.h>
 #include <glog/logging.h>
 
+#include "normal_equations.hpp"
 #include "optimize_cost.hpp"
 #include "sensor_terms.hpp"
 #include "rtsceres/errors.hpp"
@@ -38,6 +41,16 @@ constexpr double kInitialTrustRegionRadius = 1e10;
 // [R; 1024 rows] of 20-40 columns is 160-330 KB, resident in L2, and tall enough for Eigen's
 // blocked Householder to run at matrix-matrix speed (15% faster than 256 rows, measured).
 constexpr int kQrChunkRows = 1024;
+// Residual rows per group of positions presented to Ceres by its normal equations
+// (NormalEquationsCost): groups of 4096 rows (~75 positions of an image-grid protocol) are few
+// enough that Ceres's own work on their n + 1 rows each is negligible, and many enough on a
+// grid for Ceres's threads to share them.
+constexpr int kGroupRows = 4096;
+// The R factor at the start and the solution comes from the Gram matrix J^T J (one pass over the
+// rows at matrix-matrix speed, 3-4x faster than Householder's matrix-vector updates) when the
+// column-scaled Jacobian's condition number is below this (gram_r_factor: the smallest singular
+// value then moves by n eps kappa^2 / 2, ~4e-9 relative for 35 parameters), else by Householder QR.
+constexpr double kGramConditionLimit = 1e3;
 /// A position covariance is accepted as symmetric up to this fraction of its largest entry: a
 /// few roundings of the products it is assembled from (J Sigma J^T), far below any asymmetry
 /// that would be a mistake.
@@ -336,11 +349,19 @@ std::vector<std::vector<std::size_t>> group_positions(const std::vector<Observat
               std::to_string(observations.size()) + " observations; pass one weight per observation");
   std::map<std::vector<double>, std::size_t> position_of;  // controls -> index into `positions`
   std::vector<std::vector<std::size_t>> positions;
+  const std::vector<double>* last_controls = nullptr;  // a recording's points come position by position
+  std::size_t last = 0;
   for (std::size_t i = 0; i < observations.size(); ++i) {
     if (!(weights[i] > 0.0)) continue;
+    if (last_controls && *last_controls == observations[i].controls) {
+      positions[last].push_back(i);
+      continue;
+    }
     const auto [it, inserted] = position_of.try_emplace(observations[i].controls, positions.size());
     if (inserted) positions.emplace_back();
     positions[it->second].push_back(i);
+    last_controls = &observations[i].controls;
+    last = it->second;
   }
   return positions;
 }
@@ -547,6 +568,7 @@ struct ParameterBlocks {
   const Block& x_screw(std::size_t k) const { return blocks[3 + 2 * k]; }
   std::size_t tool_rotation_index(int t) const { return first_tool + 2 * static_cast<std::size_t>(t); }
   Block& tool_rotation(int t) { return blocks[tool_rotation_index(t)]; }
+  const Block& tool_rotation(int t) const { return blocks[tool_rotation_index(t)]; }
 };
 
 void add_pose_blocks(std::vector<Block>& blocks, const std::string& prefix, const Eigen::Matrix4d& M,
@@ -819,10 +841,10 @@ std::unique_ptr<ceres::LossFunction> make_loss(const OptimizeOptions& options) {
   return nullptr;
 }
 
-/// A residual block kept for the Jacobian at the solution: its cost function (owned by the
-/// problem) and the indices into ParameterBlocks::blocks of its parameter blocks.
+/// A residual block of one position (or one point, with a robust loss): its cost function and
+/// the indices into ParameterBlocks::blocks of its parameter blocks.
 struct ResidualBlock {
-  const ceres::CostFunction* cost = nullptr;
+  std::unique_ptr<ceres::CostFunction> cost;
   std::vector<int> blocks;
 };
 
@@ -834,7 +856,7 @@ struct ResidualInputs {
   const WeightedObservations& weighted;
   const std::vector<std::vector<std::size_t>>& positions;
   const std::vector<Eigen::MatrixXd>& whitening;
-  ceres::LossFunction* loss;
+  bool per_point;  // a residual block per point (robust loss), else per position
   const OptimizeOptions& options;
 };
 
@@ -869,10 +891,9 @@ void add_sensor_layout(PositionBlock& block, const ParameterBlocks& pb, const Se
 }
 
 /// One PositionCost over the observations `members` (all at `controls`), whitened if
-/// `sqrt_information` is given, added to `problem`.
-ResidualBlock add_residual_block(ceres::Problem& problem, ParameterBlocks& pb, const ResidualInputs& in,
-                                 const std::vector<double>& controls, const std::vector<std::size_t>& members,
-                                 const Eigen::MatrixXd* sqrt_information) {
+/// `sqrt_information` is given.
+ResidualBlock make_residual_block(const ParameterBlocks& pb, const ResidualInputs& in, const std::vector<double>& controls,
+                                  const std::vector<std::size_t>& members, const Eigen::MatrixXd* sqrt_information) {
   const int T = static_cast<int>(in.weighted.tools.size());
   PositionBlock block;
   block.rotations = in.options.rotations;
@@ -901,74 +922,235 @@ ResidualBlock add_residual_block(ceres::Problem& problem, ParameterBlocks& pb, c
     block.points.push_back(pt);
   }
   add_sensor_layout(block, pb, in.plan, index);
-  std::vector<double*> params(index.size());
-  for (std::size_t k = 0; k < index.size(); ++k) params[k] = pb.blocks[index[k]].values.data();
   std::unique_ptr<ceres::CostFunction> cost = make_position_cost(std::move(block), in.options.derivatives);
   if (sqrt_information) cost = whiten(std::move(cost), *sqrt_information);
-  ResidualBlock kept{cost.get(), std::move(index)};
-  problem.AddResidualBlock(cost.release(), in.loss, params);
-  return kept;
+  return {std::move(cost), std::move(index)};
 }
 
 /// One residual block per control position, or per point with a robust loss (so one gross point
 /// does not discount the others of its position).
-std::vector<ResidualBlock> add_residual_blocks(ceres::Problem& problem, ParameterBlocks& pb,
-                                               const ResidualInputs& in) {
+std::vector<ResidualBlock> make_residual_blocks(const ParameterBlocks& pb, const ResidualInputs& in) {
   std::vector<ResidualBlock> residual_blocks;
   for (std::size_t p = 0; p < in.positions.size(); ++p) {
     const std::vector<std::size_t>& members = in.positions[p];
     const std::vector<double>& controls = in.observations[members.front()].controls;
-    if (in.loss) {
-      for (std::size_t i : members) residual_blocks.push_back(add_residual_block(problem, pb, in, controls, {i}, nullptr));
+    if (in.per_point) {
+      for (std::size_t i : members) residual_blocks.push_back(make_residual_block(pb, in, controls, {i}, nullptr));
     } else {
-      residual_blocks.push_back(add_residual_block(problem, pb, in, controls, members,
-                                                   in.whitening.empty() ? nullptr : &in.whitening[p]));
+      residual_blocks.push_back(
+          make_residual_block(pb, in, controls, members, in.whitening.empty() ? nullptr : &in.whitening[p]));
     }
   }
   return residual_blocks;
 }
 
+ceres::Problem::Options problem_options() {
+  ceres::Problem::Options o;
+  o.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;  // ResidualBlock and the groups own them
+  o.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  o.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  o.enable_fast_removal = false;
+  return o;
+}
+
 /// What the solver moves: the held components as constant blocks or subset manifolds, the bounds
 /// of the others, and the column of each free component in the Jacobian.
 struct FreeParameters {
-  std::vector<std::unique_ptr<ceres::Manifold>> manifolds;  // owned here, used by the problem
+  std::vector<std::unique_ptr<ceres::Manifold>> manifolds;  // owned here, used by the problems
+  std::vector<const ceres::Manifold*> manifold_of;           // per block (nullptr: none)
   std::vector<double*> blocks;                               // non-constant blocks
   int count = 0;                                             // tangent dimensions
   std::vector<std::array<int, 3>> column;                    // per block and component; -1 if held
 };
 
-FreeParameters hold_and_bound(ceres::Problem& problem, ParameterBlocks& pb) {
+/// The Jacobian columns of the free components (FreeParameters::column and ::count): the
+/// components in block order, held ones skipped.
+FreeParameters free_columns(const ParameterBlocks& pb) {
   FreeParameters free;
-  for (Block& b : pb.blocks) {
-    double* p = b.values.data();
-    if (b.constant()) {
-      problem.SetParameterBlockConstant(p);
-      continue;
-    }
+  free.column.assign(pb.blocks.size(), {-1, -1, -1});
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi)
+    for (int i = 0; i < pb.blocks[bi].size; ++i)
+      if (!pb.blocks[bi].held[i]) free.column[bi][i] = free.count++;
+  return free;
+}
+
+FreeParameters free_parameters(ParameterBlocks& pb) {
+  FreeParameters free = free_columns(pb);
+  free.manifold_of.assign(pb.blocks.size(), nullptr);
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    Block& b = pb.blocks[bi];
+    if (b.constant()) continue;
     if (b.num_held() > 0) {
       std::vector<int> fixed;
       for (int i = 0; i < b.size; ++i)
         if (b.held[i]) fixed.push_back(i);
       free.manifolds.push_back(std::make_unique<ceres::SubsetManifold>(b.size, fixed));
-      problem.SetManifold(p, free.manifolds.back().get());
+      free.manifold_of[bi] = free.manifolds.back().get();
     }
+    free.blocks.push_back(b.values.data());
+  }
+  if (free.count == 0)
+    throw std::invalid_argument("every parameter is held (gauge and constant); nothing to optimise. To evaluate "
+                                "a model, pass max_iterations=0");
+  return free;
+}
+
+/// Every parameter block in `problem`, held components constant or on a subset manifold, the
+/// others bounded.
+void add_parameters(ceres::Problem& problem, ParameterBlocks& pb, const FreeParameters& free) {
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    Block& b = pb.blocks[bi];
+    double* p = b.values.data();
+    problem.AddParameterBlock(p, b.size);
+    if (b.constant()) {
+      problem.SetParameterBlockConstant(p);
+      continue;
+    }
+    if (free.manifold_of[bi]) problem.SetManifold(p, const_cast<ceres::Manifold*>(free.manifold_of[bi]));
     for (int i = 0; i < b.size; ++i) {
       if (b.held[i] || !std::isfinite(b.bound[i])) continue;
       problem.SetParameterLowerBound(p, i, -b.bound[i]);
       problem.SetParameterUpperBound(p, i, b.bound[i]);
     }
-    free.blocks.push_back(p);
-    free.count += b.size - b.num_held();
   }
-  if (free.count == 0)
-    throw std::invalid_argument("every parameter is held (gauge and constant); nothing to optimise. To evaluate "
-                                "a model, pass max_iterations=0");
-  free.column.assign(pb.blocks.size(), {-1, -1, -1});
-  int c = 0;
-  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi)
-    for (int i = 0; i < pb.blocks[bi].size; ++i)
-      if (!pb.blocks[bi].held[i]) free.column[bi][i] = c++;
-  return free;
+}
+
+/// Consecutive positions' residual blocks presented to Ceres as one NormalEquationsCost
+/// (normal_equations.hpp) of about kGroupRows residuals: without a robust loss (which acts per
+/// block, so each point keeps its own) the problem sees these groups instead of the positions.
+struct Group {
+  std::vector<int> blocks;                    // ParameterBlocks index of each slot
+  std::vector<GramMember> members;            // moved into `cost` once it is made
+  std::unique_ptr<NormalEquationsCost> cost;  // made when the free parameters are known
+};
+
+std::vector<Group> group_residual_blocks(const ParameterBlocks& pb, const std::vector<ResidualBlock>& residual_blocks) {
+  std::vector<Group> groups;
+  std::size_t next = 0;
+  while (next < residual_blocks.size()) {
+    // The group's slots: the blocks of its members in order of appearance.
+    Group g;
+    std::vector<int> slot_of(pb.blocks.size(), -1);
+    int rows = 0;
+    for (; next < residual_blocks.size() && rows < kGroupRows; ++next) {
+      const ResidualBlock& rb = residual_blocks[next];
+      GramMember m{rb.cost.get(), {}};
+      for (int bi : rb.blocks) {
+        if (slot_of[bi] < 0) {
+          slot_of[bi] = static_cast<int>(g.blocks.size());
+          g.blocks.push_back(bi);
+        }
+        m.slots.push_back(slot_of[bi]);
+      }
+      rows += rb.cost->num_residuals();
+      g.members.push_back(std::move(m));
+    }
+    groups.push_back(std::move(g));
+  }
+  return groups;
+}
+
+/// A group's Gram columns: its slots' free components (by `free`), in slot order.
+GramLayout group_layout(const ParameterBlocks& pb, const FreeParameters& free, const std::vector<int>& blocks) {
+  GramLayout layout;
+  for (int bi : blocks) {
+    const Block& b = pb.blocks[bi];
+    layout.sizes.push_back(b.size);
+    std::vector<int> column(b.size, -1);
+    for (int i = 0; i < b.size; ++i)
+      if (free.column[bi][i] >= 0) column[i] = layout.columns++;
+    layout.column.push_back(std::move(column));
+  }
+  return layout;
+}
+
+std::vector<const double*> slot_values(const ParameterBlocks& pb, const std::vector<int>& blocks) {
+  std::vector<const double*> values;
+  for (int bi : blocks) values.push_back(pb.blocks[bi].values.data());
+  return values;
+}
+
+/// Adds a group's J^T J (`ne`, in its `layout` of `blocks`) to A, in the columns of `free`.
+void add_group_gram(const GramLayout& layout, const std::vector<int>& blocks, const FreeParameters& free,
+                    const NormalEquations& ne, Eigen::MatrixXd& A) {
+  std::vector<int> to_free(layout.columns, -1);
+  for (std::size_t slot = 0; slot < blocks.size(); ++slot)
+    for (int i = 0; i < layout.sizes[slot]; ++i)
+      if (const int c = layout.column[slot][i]; c >= 0) to_free[c] = free.column[blocks[slot]][i];
+  for (int a = 0; a < layout.columns; ++a)
+    for (int b = 0; b < layout.columns; ++b) A(to_free[a], to_free[b]) += ne.A(a, b);
+}
+
+/// The groups' normal equations at the parameters' current values in the columns of `free` (a
+/// superset of the solver's: before the identification holds any), kept to seed the solver's
+/// first evaluation at the same values (seed_groups).
+struct StartNormalEquations {
+  std::vector<GramLayout> layouts;
+  std::vector<NormalEquations> groups;
+  Eigen::MatrixXd A;  // J^T J of all groups, in the columns of `free`
+};
+
+std::optional<StartNormalEquations> start_normal_equations(const std::vector<Group>& groups, const ParameterBlocks& pb,
+                                                           const FreeParameters& free, int num_threads) {
+  if (groups.empty()) return std::nullopt;
+  StartNormalEquations start;
+  const std::size_t G = groups.size();
+  start.layouts.resize(G);
+  start.groups.resize(G);
+  std::vector<char> ok(G, 0);
+  // Groups are independent: `num_threads` threads take them in turn, as Ceres's evaluator does.
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t k; (k = next.fetch_add(1)) < G;) {
+      start.layouts[k] = group_layout(pb, free, groups[k].blocks);
+      ok[k] = accumulate_normal_equations(start.layouts[k], groups[k].members, slot_values(pb, groups[k].blocks).data(),
+                                          nullptr, &start.groups[k]);
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 1; t < std::min<int>(num_threads, static_cast<int>(G)); ++t) threads.emplace_back(work);
+  work();
+  for (std::thread& t : threads) t.join();
+  if (std::find(ok.begin(), ok.end(), 0) != ok.end()) return std::nullopt;
+  start.A = Eigen::MatrixXd::Zero(free.count, free.count);
+  for (std::size_t k = 0; k < G; ++k) add_group_gram(start.layouts[k], groups[k].blocks, free, start.groups[k], start.A);
+  return start;
+}
+
+/// Makes each group's NormalEquationsCost for the solver's free parameters and adds it to
+/// `problem`; with `start` (the groups' normal equations at the current values in columns that
+/// include the solver's), the cost starts from them instead of a pass over the rows.
+void add_groups(ceres::Problem& problem, ParameterBlocks& pb, const FreeParameters& free, std::vector<Group>& groups,
+                const std::optional<StartNormalEquations>& start) {
+  for (std::size_t k = 0; k < groups.size(); ++k) {
+    Group& g = groups[k];
+    GramLayout layout = group_layout(pb, free, g.blocks);
+    std::optional<NormalEquations> seed;
+    if (start) {
+      // Each solver column is a component that was free at the start too: pick its rows.
+      const GramLayout& before = start->layouts[k];
+      std::vector<int> pick(layout.columns);
+      for (std::size_t slot = 0; slot < g.blocks.size(); ++slot)
+        for (int i = 0; i < layout.sizes[slot]; ++i)
+          if (const int c = layout.column[slot][i]; c >= 0) pick[c] = before.column[slot][i];
+      const NormalEquations& all = start->groups[k];
+      seed = NormalEquations{all.A(pick, pick), all.b(pick), all.c};
+    }
+    g.cost = std::make_unique<NormalEquationsCost>(std::move(layout), std::move(g.members));
+    if (seed) g.cost->seed(slot_values(pb, g.blocks).data(), *seed);
+    std::vector<double*> params;
+    for (int bi : g.blocks) params.push_back(pb.blocks[bi].values.data());
+    problem.AddResidualBlock(g.cost.get(), nullptr, params);
+  }
+}
+
+void add_point_blocks(ceres::Problem& problem, ParameterBlocks& pb, const std::vector<ResidualBlock>& residual_blocks,
+                      ceres::LossFunction* loss) {
+  for (const ResidualBlock& rb : residual_blocks) {
+    std::vector<double*> params;
+    for (int bi : rb.blocks) params.push_back(pb.blocks[bi].values.data());
+    problem.AddResidualBlock(rb.cost.get(), loss, params);
+  }
 }
 
 /// Stops the solve once the cost is at the round-off of the measured points: beyond it Ceres's
@@ -1108,12 +1290,10 @@ EulerTable euler_table(const ParameterBlocks& pb, Rotations mode, int num_report
   return table;
 }
 
-/// The R factor of the weighted residuals' Jacobian J at the solution, in the solver's
-/// coordinates, each point's rows scaled by sqrt(rho'(s)) of the robust loss (the reweighting of
-/// iteratively reweighted least squares). Rows are fed in chunks below R and re-triangularised,
-/// so the working set stays in cache and the m x n matrix is never stored.
-Eigen::MatrixXd jacobian_r_factor(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
-                                  const FreeParameters& free, const ceres::LossFunction* loss) {
+/// R by Householder QR: rows are fed in chunks below R and re-triangularised, so the working set
+/// stays in cache and the m x n matrix is never stored.
+Eigen::MatrixXd householder_r_factor(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
+                                     const FreeParameters& free, const ceres::LossFunction* loss) {
   const int n = free.count;
   Eigen::MatrixXd R_factor = Eigen::MatrixXd::Zero(n, n);
   Eigen::MatrixXd chunk(n + kQrChunkRows, n);
@@ -1170,6 +1350,75 @@ Eigen::MatrixXd jacobian_r_factor(const std::vector<ResidualBlock>& residual_blo
   return R_factor;
 }
 
+/// R from the Cholesky factor of J^T J = A with unit columns, J_s = J N^-1 (N the column norms):
+/// R = chol(J_s^T J_s) N, or nothing if J_s is worse conditioned than kGramConditionLimit (or
+/// numerically singular). The Gram matrix's rounding (~n eps) moves the squared singular values
+/// of J_s by that much, i.e. the smallest relatively by n eps kappa^2 / 2 (~4e-9 for 35 parameters at the limit):
+/// rank, identification and standard deviations are then those of the Householder R.
+std::optional<Eigen::MatrixXd> r_factor_from_gram(const Eigen::MatrixXd& A) {
+  const int n = static_cast<int>(A.rows());
+  if (n == 0 || !A.allFinite()) return std::nullopt;
+  const Eigen::VectorXd norms = A.diagonal().cwiseSqrt();
+  if (!(norms.array() > 0.0).all()) return std::nullopt;
+  const Eigen::VectorXd inverse = norms.cwiseInverse();
+  const Eigen::LLT<Eigen::MatrixXd> llt(inverse.asDiagonal() * A * inverse.asDiagonal());
+  if (llt.info() != Eigen::Success) return std::nullopt;
+  const Eigen::MatrixXd Rs = llt.matrixU();
+  const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(Rs).singularValues();
+  if (!(sv(n - 1) > 0.0) || sv(0) > kGramConditionLimit * sv(n - 1)) return std::nullopt;
+  return Eigen::MatrixXd(Rs * norms.asDiagonal());
+}
+
+/// J^T J of all residual blocks at the parameters' current values, in the free columns (one pass
+/// over the rows); nothing if an evaluation fails.
+std::optional<Eigen::MatrixXd> jacobian_gram(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
+                                             const FreeParameters& free, const ceres::LossFunction* loss) {
+  GramLayout layout;
+  std::vector<const double*> parameters;
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    const Block& b = pb.blocks[bi];
+    layout.sizes.push_back(b.size);
+    layout.column.emplace_back(free.column[bi].begin(), free.column[bi].begin() + b.size);
+    parameters.push_back(b.values.data());
+  }
+  layout.columns = free.count;
+  std::vector<GramMember> members;
+  members.reserve(residual_blocks.size());
+  for (const ResidualBlock& rb : residual_blocks) members.push_back({rb.cost.get(), rb.blocks});
+  NormalEquations ne;
+  if (!accumulate_normal_equations(layout, members, parameters.data(), loss, &ne)) return std::nullopt;
+  return ne.A;
+}
+
+/// J^T J at the parameters' current values from the groups' last evaluations (the solver's last
+/// Jacobian is at its solution), in the free columns; nothing without groups or if one was last
+/// evaluated elsewhere.
+std::optional<Eigen::MatrixXd> cached_gram(const std::vector<Group>& groups, const ParameterBlocks& pb,
+                                           const FreeParameters& free) {
+  if (groups.empty()) return std::nullopt;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(free.count, free.count);
+  for (const Group& g : groups) {
+    NormalEquations ne;
+    if (!g.cost->cached(slot_values(pb, g.blocks).data(), &ne)) return std::nullopt;
+    add_group_gram(g.cost->layout(), g.blocks, free, ne, A);
+  }
+  return A;
+}
+
+/// The R factor of the weighted residuals' Jacobian J (J^T J = R^T R) at the parameters' current
+/// values, in the solver's coordinates, each point's rows scaled by sqrt(rho'(s)) of the robust
+/// loss (the reweighting of iteratively reweighted least squares): from the Gram matrix where J
+/// is well conditioned, else by Householder QR.
+/// `gram` is J^T J if the caller has it.
+Eigen::MatrixXd jacobian_r_factor(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
+                                  const FreeParameters& free, const ceres::LossFunction* loss,
+                                  std::optional<Eigen::MatrixXd> gram = std::nullopt) {
+  if (!gram) gram = jacobian_gram(residual_blocks, pb, free, loss);
+  if (gram)
+    if (std::optional<Eigen::MatrixXd> R = r_factor_from_gram(*gram)) return *R;
+  return householder_r_factor(residual_blocks, pb, free, loss);
+}
+
 /// Rank and condition of J from its singular values (those of R).
 void report_singular_values(const Eigen::VectorXd& sv, OptimizeResult& result) {
   result.singular_values.assign(sv.data(), sv.data() + sv.size());
@@ -1218,9 +1467,15 @@ BlockCovariances covariance_from_qr(const Eigen::JacobiSVD<Eigen::MatrixXd>& svd
   return covariances;
 }
 
-/// The same from ceres::Covariance (DENSE_SVD); std::nullopt if it fails.
-std::optional<BlockCovariances> covariance_from_ceres(ceres::Problem& problem, const ParameterBlocks& pb,
-                                                      const FreeParameters& free) {
+/// The same from ceres::Covariance (DENSE_SVD) on a problem of the positions' own residual
+/// blocks (not their normal equations, whose rounding would hide the comparison's point: an
+/// independent factorisation of the same Jacobian); std::nullopt if it fails.
+std::optional<BlockCovariances> covariance_from_ceres(ParameterBlocks& pb, const FreeParameters& free,
+                                                      const std::vector<ResidualBlock>& residual_blocks,
+                                                      ceres::LossFunction* loss) {
+  ceres::Problem problem(problem_options());
+  add_parameters(problem, pb, free);
+  add_point_blocks(problem, pb, residual_blocks, loss);
   ceres::Covariance::Options co;
   co.algorithm_type = ceres::DENSE_SVD;
   co.min_reciprocal_condition_number = kRankTolerance * kRankTolerance;
@@ -1260,16 +1515,6 @@ Eigen::VectorXd standard_deviations(const ParameterBlocks& pb, const BlockCovari
   return deviations;
 }
 
-/// The Jacobian columns of the free components (FreeParameters::column and ::count), as
-/// hold_and_bound will number them, without touching the problem.
-FreeParameters free_columns(const ParameterBlocks& pb) {
-  FreeParameters free;
-  free.column.assign(pb.blocks.size(), {-1, -1, -1});
-  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi)
-    for (int i = 0; i < pb.blocks[bi].size; ++i)
-      if (!pb.blocks[bi].held[i]) free.column[bi][i] = free.count++;
-  return free;
-}
 
 /// Which candidate sensor parameters the observations identify (SensorTerms), from the Jacobian
 /// J = Q R at the start: the columns are taken in parameter order, the geometry's first, each
@@ -1277,13 +1522,14 @@ FreeParameters free_columns(const ParameterBlocks& pb) {
 /// on the columns of R, since J^T J = R^T R); what is left of a sensor column is its
 /// independence. With kIdentified a column below kIdentificationTolerance is held (and does not
 /// enter the basis). Returns one entry per sensor component; appends the held ones to `held`.
+/// `free` is free_columns(pb); `gram` is J^T J in its columns if the caller has it.
 std::vector<ParameterIdentification> identify_sensor_terms(ParameterBlocks& pb,
                                                            const std::vector<ResidualBlock>& residual_blocks,
                                                            const ceres::LossFunction* loss,
-                                                           const OptimizeOptions& options,
+                                                           const OptimizeOptions& options, const FreeParameters& free,
+                                                           std::optional<Eigen::MatrixXd> gram,
                                                            std::vector<std::string>& held) {
   std::vector<ParameterIdentification> report;
-  const FreeParameters free = free_columns(pb);
   const int n = free.count;
   std::vector<std::pair<int, int>> component_of(n);  // column -> (block, component)
   for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi)
@@ -1292,7 +1538,7 @@ std::vector<ParameterIdentification> identify_sensor_terms(ParameterBlocks& pb,
   std::map<std::pair<int, int>, double> independence;
   std::map<std::pair<int, int>, bool> identified;
   if (n > 0) {
-    const Eigen::MatrixXd R = jacobian_r_factor(residual_blocks, pb, free, loss);
+    const Eigen::MatrixXd R = jacobian_r_factor(residual_blocks, pb, free, loss, std::move(gram));
     // What the final rank test (kRankTolerance) would call zero, with a margin: a column whose
     // independent part is smaller would leave the Jacobian numerically rank deficient.
     const double sigma_max = Eigen::JacobiSVD<Eigen::MatrixXd>(R).singularValues()(0);
@@ -1357,13 +1603,6 @@ std::vector<std::string> sensor_parameter_names(const ParameterBlocks& pb) {
   return names;
 }
 
-ceres::Problem::Options problem_options() {
-  ceres::Problem::Options o;
-  o.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  o.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  o.enable_fast_removal = false;
-  return o;
-}
 
 void report_solve(const ceres::Solver::Summary& summary, OptimizeResult& result) {
   result.initial_cost = summary.initial_cost;
@@ -1397,16 +1636,28 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   // The residuals: one block per control position, whitened for generalised least squares.
   const std::vector<std::vector<std::size_t>> positions = group_positions(resolved, weighted.weight);
   const std::vector<Eigen::MatrixXd> whitening = whitening_matrices(options, positions);
-  ceres::Problem problem(problem_options());
-  for (Block& b : pb.blocks) problem.AddParameterBlock(b.values.data(), b.size);
   const std::unique_ptr<ceres::LossFunction> loss = make_loss(options);
   const std::vector<ResidualBlock> residual_blocks =
-      add_residual_blocks(problem, pb, {start, plan, resolved, weighted, positions, whitening, loss.get(), options});
+      make_residual_blocks(pb, {start, plan, resolved, weighted, positions, whitening, loss != nullptr, options});
   OptimizeResult result;
   result.notes = plan.notes;
-  if (options.sensors != SensorTerms::kNone)
-    result.identification = identify_sensor_terms(pb, residual_blocks, loss.get(), options, held);
-  const FreeParameters free = hold_and_bound(problem, pb);
+  std::vector<Group> groups;
+  if (!loss) groups = group_residual_blocks(pb, residual_blocks);
+  // The identification's pass over the rows at the start, by groups, is the solver's first too.
+  std::optional<StartNormalEquations> at_start;
+  if (options.sensors != SensorTerms::kNone) {
+    const FreeParameters candidates = free_columns(pb);
+    at_start = start_normal_equations(groups, pb, candidates, options.num_threads);
+    result.identification = identify_sensor_terms(pb, residual_blocks, loss.get(), options, candidates,
+                                                  at_start ? std::optional(at_start->A) : std::nullopt, held);
+  }
+  const FreeParameters free = free_parameters(pb);
+  ceres::Problem problem(problem_options());
+  add_parameters(problem, pb, free);
+  if (loss)
+    add_point_blocks(problem, pb, residual_blocks, loss.get());
+  else
+    add_groups(problem, pb, free, groups, at_start);
 
   bool at_round_off = false;
   const ceres::Solver::Summary summary =
@@ -1428,8 +1679,8 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   result.parameters = table.parameters;
 
   // Diagnostics from one QR of the Jacobian at the solution: J = Q R, R = U S V^T.
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(jacobian_r_factor(residual_blocks, pb, free, loss.get()),
-                                              Eigen::ComputeFullV);
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(
+      jacobian_r_factor(residual_blocks, pb, free, loss.get(), cached_gram(groups, pb, free)), Eigen::ComputeFullV);
   report_singular_values(svd.singularValues(), result);
   const int dof_residual = result.num_residuals - result.num_parameters;
   if (dof_residual > 0) result.variance_factor = 2.0 * summary.final_cost / dof_residual;
@@ -1438,9 +1689,10 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   if (const std::string why = why_no_standard_deviations(options, result); !why.empty()) {
     result.notes.push_back(why);
   } else {
-    const std::optional<BlockCovariances> covariances = options.covariance == CovarianceAlgorithm::kCeres
-                                                            ? covariance_from_ceres(problem, pb, free)
-                                                            : covariance_from_qr(svd, pb, free);
+    const std::optional<BlockCovariances> covariances =
+        options.covariance == CovarianceAlgorithm::kCeres
+            ? covariance_from_ceres(pb, free, residual_blocks, loss.get())
+            : covariance_from_qr(svd, pb, free);
     const double variance = whitening.empty() ? result.variance_factor : 1.0;
     if (covariances)
       result.standard_deviations = standard_deviations(pb, *covariances, table, options.rotations, variance);

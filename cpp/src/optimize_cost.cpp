@@ -165,6 +165,16 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
       return false;
   }
 
+  // d psi_k / d(cos, sin) of harmonic h is -(cos h psi_k, sin h psi_k) / (1 + e_k'(psi_k)), the
+  // same for every point of the position: once per joint and harmonic.
+  std::array<std::vector<std::array<double, 2>>, kMaxJoints> harmonic_partial;
+  if (jacobians)
+    for (std::size_t k = 0; k < index_.harmonic.size(); ++k)
+      for (std::size_t i = 0; i < index_.harmonic[k].size(); ++i) {
+        const double a = S.encoder_harmonics[k][i] * psi[k];
+        harmonic_partial[k].push_back({-std::cos(a) / psi_denominator[k], -std::sin(a) / psi_denominator[k]});
+      }
+
   // Base.
   Mat3 R_base, G_base;
   rotation_and_generator(block_.rotations, block_.rotations == Rotations::kManifold ? block_.base_chart : identity_chart,
@@ -271,15 +281,14 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
           Jx.col(0) = s * x;                             // a: translation along x_k
           Jx.col(1) = s * x.cross(p - x_origin.col(k));  // alpha: rotation about x_k
         }
-        // Encoder harmonic h: d psi / d(cos, sin) = -(cos h psi, sin h psi) / (1 + e'(psi)).
+        // Encoder harmonics: the point turns about z_k with psi_k.
         if (index_.harmonic.empty()) continue;
         for (std::size_t i = 0; i < index_.harmonic[k].size(); ++i) {
           const int b = index_.harmonic[k][i];
           if (!jacobians[b]) continue;
-          const double a = S.encoder_harmonics[k][i] * psi[k];
           auto Jh = rows_of(b, kHarmonicBlockSize);
-          Jh.col(0) = (-s * std::cos(a) / psi_denominator[k]) * turn;
-          Jh.col(1) = (-s * std::sin(a) / psi_denominator[k]) * turn;
+          Jh.col(0) = (s * harmonic_partial[k][i][0]) * turn;
+          Jh.col(1) = (s * harmonic_partial[k][i][1]) * turn;
         }
       }
       if (jacobians[rot_block]) {

@@ -232,3 +232,34 @@ def test_sensor_standard_deviations_are_consistent_with_the_errors():
     chi2 = np.sum(z ** 2, axis=0)
     bad = [(n, round(c / N_SEEDS, 3)) for n, c in zip(compared, chi2) if not lo <= c <= hi]
     assert not bad, f"mean z^2 outside [{lo / N_SEEDS:.2f}, {hi / N_SEEDS:.2f}]: {bad}"
+
+
+def test_grouped_normal_equations_solve_the_per_point_problem():
+    """Without a robust loss the solver sees groups of positions through their normal equations;
+    with one, every point is its own residual block in Ceres's dense solver. A Huber loss whose
+    scale no residual reaches is the same objective, so both must reach the same least-squares
+    solution, cost and standard deviations on a noisy recording (a real minimum, not a zero
+    residual); threads (groups evaluated in parallel) must not change the result at all."""
+    drv = VirtualRTS.preset("imaging").with_noise(rtsceres.NoiseModel(coordinate=COORDINATE_NOISE, seed=3))
+    rec = rtsceres.record(drv, camera=pinhole(drv.camera), image_grid=IMAGE_GRID, edm_distances=EDM_DISTANCES,
+                          pixel_offset=400.0)
+    start = rtsceres.extract(rec.face_one())
+    grouped = rtsceres.optimize(start, rec, edm_cyclic_wavelength=CYCLIC_WAVELENGTH)
+    # (63 pixels + 11 EDM readings) x 3 residuals at each of 30 positions: more than one group
+    # (about 4096 residuals each).
+    assert grouped.num_residuals > 4096
+    per_point = rtsceres.optimize(start, rec, edm_cyclic_wavelength=CYCLIC_WAVELENGTH, loss="huber", loss_scale=1e3)
+    threaded = rtsceres.optimize(start, rec, edm_cyclic_wavelength=CYCLIC_WAVELENGTH, num_threads=2)
+    for r in (grouped, per_point, threaded):
+        assert r.termination == "CONVERGENCE", r.message
+    assert list(grouped.parameter_names) == list(per_point.parameter_names)
+    std = np.asarray(grouped.standard_deviations)
+    free = std > 0
+    # Both stop where a step no longer lowers the cost (function tolerance): the parameters agree
+    # far inside their noise, the cost and the deviations to the solver's tolerance.
+    delta = np.abs(np.asarray(grouped.parameters) - np.asarray(per_point.parameters))
+    assert np.all(delta[free] <= 1e-4 * std[free])
+    assert grouped.final_cost == pytest.approx(per_point.final_cost, rel=1e-9)
+    np.testing.assert_allclose(std, per_point.standard_deviations, rtol=1e-6, atol=0)
+    np.testing.assert_array_equal(threaded.parameters, grouped.parameters)
+    np.testing.assert_array_equal(threaded.standard_deviations, grouped.standard_deviations)
