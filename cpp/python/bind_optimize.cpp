@@ -48,12 +48,18 @@ std::vector<std::string> names_arg(py::handle obj, py::ssize_t n, const std::str
                           " for " + std::to_string(n) + " points");
   std::vector<std::string> names;
   names.reserve(seq.size());
+  py::object last;  // per-point names repeat a few str objects: convert each run once
   for (std::size_t i = 0; i < seq.size(); ++i) {
-    const py::object item = seq[i];
+    py::object item = seq[i];
+    if (last && item.is(last)) {
+      names.push_back(names.back());
+      continue;
+    }
     if (!py::isinstance<py::str>(item))
       throw py::value_error(what + "[" + std::to_string(i) + "] must be a str, got " +
                             py::str(py::type::handle_of(item).attr("__name__")).cast<std::string>());
     names.push_back(item.cast<std::string>());
+    last = std::move(item);
   }
   return names;
 }

@@ -188,9 +188,10 @@ def solve(model, obs: Observations, options: OptimizeOptions) -> OptimizeResult:
     """`optimize_points` on `obs`, its pixel points through the model's camera of their tool (a
     tool without one in the model takes them as the tool-frame points the recording's camera gave)."""
     cameras = model.cameras
-    source = ["point" if s == "pixel" and t not in cameras else s for s, t in zip(obs.source, obs.tool)]
-    if source != list(obs.source):
-        obs = dataclasses.replace(obs, source=source)
+    if set(obs.tool) - set(cameras):  # a pass over the points only where some tool lacks a camera
+        source = ["point" if s == "pixel" and t not in cameras else s for s, t in zip(obs.source, obs.tool)]
+        if source != list(obs.source):
+            obs = dataclasses.replace(obs, source=source)
     return optimize_points(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
                            options=options, **obs.solver_arguments())
 
