@@ -14,7 +14,10 @@ the one scipy's residuals implement.
 harmonics, EDM scale and cyclic error) on the full grid (60 x 34, and 30 x 17) with a 3 x 3 image grid (corners, edge
 centres, centre) and EDM readings at 0.5-3 m, reporting a pinhole camera; start: the geometric
 extraction (every sensor term zero). rtsceres with the sensor terms (sensors="identified",
-the default) against the rigid fit of the same data (sensors="none") in the same run.
+the default), on one thread and on two, against the rigid fit of the same data (sensors="none")
+in the same run. The target is 150 ms for the 60 x 34 grid (2,040 positions, 36,720 points,
+110,160 residuals, 35 parameters); "vs rigid" is the ratio that a shared machine's changing
+speed leaves alone.
 
 Contenders (all start from the same model, the paper's bounds: |t| <= 1e-2 m, |angle| <= pi):
 - rtsceres.optimization.optimize, each rotations/gauge mode (analytic Jacobians) and
@@ -280,8 +283,11 @@ def run_sensors(phi, theta, repeats: int):
         return max(e)
 
     rows = []
-    for label, sensors in (("rigid (sensors='none')", "none"), ("with sensor terms (sensors='identified')", "identified")):
-        seconds, r = median_time(lambda: optimize(start, rec, sensors=sensors, edm_cyclic_wavelength=1.5), repeats)
+    fits = (("rigid (sensors='none')", "none", 1), ("with sensor terms (sensors='identified')", "identified", 1),
+            ("with sensor terms, num_threads=2", "identified", 2))
+    for label, sensors, threads in fits:
+        seconds, r = median_time(lambda: optimize(start, rec, sensors=sensors, edm_cyclic_wavelength=1.5,
+                                                  num_threads=threads), repeats)
         rows.append((label, seconds, r, worst(r.model)))
     base = rows[0][1][0]
     print(f"\n## sensors: imaging preset, {rows[0][2].num_positions} positions, {rows[0][2].num_points} points\n")
