@@ -65,21 +65,12 @@ double squared_norm(const std::vector<double>& v) {
 
 }  // namespace
 
-bool accumulate_normal_equations(const GramLayout& layout, const std::vector<GramMember>& members,
-                                 double const* const* parameters, const ceres::LossFunction* loss,
-                                 NormalEquations* out) {
+bool stack_rows(const GramLayout& layout, const std::vector<GramMember>& members, double const* const* parameters,
+                const ceres::LossFunction* loss, int batch_rows,
+                const std::function<void(const double* rows, int count)>& consume) {
   const int n = layout.columns;
-  // The lower triangle of [J r]^T [J r] (row-major), one batch of rows at a time.
-  const std::size_t m = static_cast<std::size_t>(n) + 1;
-  std::vector<double> G(m * m, 0.0);
-  RowMajor batch(kBatchRows, m);
+  RowMajor batch(batch_rows, n + 1);
   int filled = 0;
-  const detail::GramUpdateKernel update = detail::selected_gram_update();
-  auto flush = [&] {
-    if (filled == 0) return;
-    update(batch.data(), static_cast<std::size_t>(filled), m, G.data());
-    filled = 0;
-  };
   MemberScratch s;
   for (const GramMember& member : members) {
     if (!evaluate_member(layout, member, parameters, s)) return false;
@@ -115,10 +106,28 @@ bool accumulate_normal_equations(const GramLayout& layout, const std::vector<Gra
         for (int t = 0; t < copy.length; ++t) row[copy.column + t] = scale * source[t];
       }
       row[n] = scale * s.residual[r];
-      if (++filled == kBatchRows) flush();
+      if (++filled == batch_rows) {
+        consume(batch.data(), filled);
+        filled = 0;
+      }
     }
   }
-  flush();
+  if (filled > 0) consume(batch.data(), filled);
+  return true;
+}
+
+bool accumulate_normal_equations(const GramLayout& layout, const std::vector<GramMember>& members,
+                                 double const* const* parameters, const ceres::LossFunction* loss,
+                                 NormalEquations* out) {
+  const int n = layout.columns;
+  // The lower triangle of [J r]^T [J r] (row-major), one batch of rows at a time.
+  const std::size_t m = static_cast<std::size_t>(n) + 1;
+  std::vector<double> G(m * m, 0.0);
+  const detail::GramUpdateKernel update = detail::selected_gram_update();
+  const bool ok = stack_rows(layout, members, parameters, loss, kBatchRows, [&](const double* rows, int count) {
+    update(rows, static_cast<std::size_t>(count), m, G.data());
+  });
+  if (!ok) return false;
   out->A.resize(n, n);
   for (int i = 0; i < n; ++i)
     for (int j = 0; j <= i; ++j) out->A(i, j) = out->A(j, i) = G[i * m + j];

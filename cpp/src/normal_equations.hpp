@@ -12,6 +12,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <vector>
 
@@ -43,9 +44,17 @@ struct GramMember {
   std::vector<int> slots;
 };
 
-/// The normal equations of the members' stacked rows at `parameters` (one pointer per slot).
-/// With `loss`, each member's rows are scaled by sqrt(rho'(|r|^2)) as in the Gauss-Newton
-/// model of a robust cost (no second-order correction). False if a member's evaluation fails.
+/// Passes the members' stacked rows [J r] at `parameters` (one pointer per slot) to `consume`,
+/// `batch_rows` at a time (the last batch may be shorter): `rows` is row-major, count x
+/// (layout.columns + 1), J in the layout's columns, r last. With `loss`, each member's rows are
+/// scaled by sqrt(rho'(|r|^2)) as in the Gauss-Newton model of a robust cost (no second-order
+/// correction). False if a member's evaluation fails (`consume` has then seen only part).
+bool stack_rows(const GramLayout& layout, const std::vector<GramMember>& members, double const* const* parameters,
+                const ceres::LossFunction* loss, int batch_rows,
+                const std::function<void(const double* rows, int count)>& consume);
+
+/// The normal equations of the members' stacked rows (stack_rows). False if a member's
+/// evaluation fails.
 bool accumulate_normal_equations(const GramLayout& layout, const std::vector<GramMember>& members,
                                  double const* const* parameters, const ceres::LossFunction* loss,
                                  NormalEquations* out);

@@ -42,13 +42,13 @@ constexpr double kInitialTrustRegionRadius = 1e10;
 // blocked Householder to run at matrix-matrix speed (15% faster than 256 rows, measured).
 constexpr int kQrChunkRows = 1024;
 // Residual rows per group of positions presented to Ceres by its normal equations
-// (NormalEquationsCost): groups of 4096 rows (~75 positions of an image-grid protocol) are few
-// enough that Ceres's own work on their n + 1 rows each is negligible, and many enough on a
-// grid for Ceres's threads to share them.
+// (NormalEquationsCost): groups of 4096 rows (~90 positions of a 3 x 3 image grid with 6 EDM
+// distances, ~18 of a 9 x 7 one with 11) are few enough that Ceres's own work on their n + 1
+// rows each is negligible, and many enough on a grid for Ceres's threads to share them.
 constexpr int kGroupRows = 4096;
 // The R factor at the start and the solution comes from the Gram matrix J^T J (one pass over the
 // rows at matrix-matrix speed, 3-4x faster than Householder's matrix-vector updates) when the
-// column-scaled Jacobian's condition number is below this (gram_r_factor: the smallest singular
+// column-scaled Jacobian's condition number is below this (r_factor_from_gram: the smallest singular
 // value then moves by n eps kappa^2 / 2, ~4e-9 relative for 35 parameters), else by Householder QR.
 constexpr double kGramConditionLimit = 1e3;
 /// A position covariance is accepted as symmetric up to this fraction of its largest entry: a
@@ -1064,8 +1064,16 @@ GramLayout group_layout(const ParameterBlocks& pb, const FreeParameters& free, c
   return layout;
 }
 
+/// The values of parameter blocks `blocks`, as cost functions read them.
 std::vector<const double*> slot_values(const ParameterBlocks& pb, const std::vector<int>& blocks) {
   std::vector<const double*> values;
+  for (int bi : blocks) values.push_back(pb.blocks[bi].values.data());
+  return values;
+}
+
+/// The same as a problem takes them (it moves them).
+std::vector<double*> slot_values(ParameterBlocks& pb, const std::vector<int>& blocks) {
+  std::vector<double*> values;
   for (int bi : blocks) values.push_back(pb.blocks[bi].values.data());
   return values;
 }
@@ -1137,20 +1145,15 @@ void add_groups(ceres::Problem& problem, ParameterBlocks& pb, const FreeParamete
       seed = NormalEquations{all.A(pick, pick), all.b(pick), all.c};
     }
     g.cost = std::make_unique<NormalEquationsCost>(std::move(layout), std::move(g.members));
-    if (seed) g.cost->seed(slot_values(pb, g.blocks).data(), *seed);
-    std::vector<double*> params;
-    for (int bi : g.blocks) params.push_back(pb.blocks[bi].values.data());
-    problem.AddResidualBlock(g.cost.get(), nullptr, params);
+    const std::vector<double*> values = slot_values(pb, g.blocks);
+    if (seed) g.cost->seed(values.data(), *seed);
+    problem.AddResidualBlock(g.cost.get(), nullptr, values);
   }
 }
 
 void add_point_blocks(ceres::Problem& problem, ParameterBlocks& pb, const std::vector<ResidualBlock>& residual_blocks,
                       ceres::LossFunction* loss) {
-  for (const ResidualBlock& rb : residual_blocks) {
-    std::vector<double*> params;
-    for (int bi : rb.blocks) params.push_back(pb.blocks[bi].values.data());
-    problem.AddResidualBlock(rb.cost.get(), loss, params);
-  }
+  for (const ResidualBlock& rb : residual_blocks) problem.AddResidualBlock(rb.cost.get(), loss, slot_values(pb, rb.blocks));
 }
 
 /// Stops the solve once the cost is at the round-off of the measured points: beyond it Ceres's
@@ -1290,63 +1293,41 @@ EulerTable euler_table(const ParameterBlocks& pb, Rotations mode, int num_report
   return table;
 }
 
+/// Every residual block as one group over all parameter blocks, in the free columns: the rows
+/// of the Jacobian J behind the diagnostics.
+struct AllRows {
+  GramLayout layout;
+  std::vector<GramMember> members;
+  std::vector<const double*> parameters;
+};
+
+AllRows all_rows(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
+                 const FreeParameters& free) {
+  std::vector<int> blocks(pb.blocks.size());
+  for (std::size_t bi = 0; bi < blocks.size(); ++bi) blocks[bi] = static_cast<int>(bi);
+  AllRows all{group_layout(pb, free, blocks), {}, slot_values(pb, blocks)};  // columns: free.column's
+  all.members.reserve(residual_blocks.size());
+  for (const ResidualBlock& rb : residual_blocks) all.members.push_back({rb.cost.get(), rb.blocks});
+  return all;
+}
+
 /// R by Householder QR: rows are fed in chunks below R and re-triangularised, so the working set
-/// stays in cache and the m x n matrix is never stored.
-Eigen::MatrixXd householder_r_factor(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
-                                     const FreeParameters& free, const ceres::LossFunction* loss) {
-  const int n = free.count;
+/// stays in cache and the m x n matrix is never stored. Zero (nothing determined) if a residual
+/// block cannot be evaluated.
+Eigen::MatrixXd householder_r_factor(const AllRows& all, const ceres::LossFunction* loss) {
+  const int n = all.layout.columns;
   Eigen::MatrixXd R_factor = Eigen::MatrixXd::Zero(n, n);
   Eigen::MatrixXd chunk(n + kQrChunkRows, n);
   Eigen::HouseholderQR<Eigen::MatrixXd> qr(n + kQrChunkRows, n);
-  int filled = 0;
-  auto flush = [&] {
-    if (filled == 0) return;
-    chunk.topRows(n) = R_factor;
-    if (filled == kQrChunkRows) {
-      qr.compute(chunk);
-    } else {
-      qr.compute(chunk.topRows(n + filled));
-    }
-    R_factor = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>();
-    filled = 0;
-  };
-  std::vector<std::vector<double>> scratch;
-  std::vector<double*> jac_ptrs;
-  std::vector<double> residuals;
-  std::vector<const double*> params;
-  for (const auto& [cost, index] : residual_blocks) {
-    const int m = cost->num_residuals();
-    scratch.resize(index.size());
-    jac_ptrs.assign(index.size(), nullptr);
-    params.clear();
-    for (std::size_t k = 0; k < index.size(); ++k) {
-      const Block& b = pb.blocks[index[k]];
-      params.push_back(b.values.data());
-      if (b.constant()) continue;
-      scratch[k].resize(static_cast<std::size_t>(m) * b.size);
-      jac_ptrs[k] = scratch[k].data();
-    }
-    residuals.resize(m);
-    cost->Evaluate(params.data(), residuals.data(), jac_ptrs.data());
-    double row_scale = 1.0;
-    if (loss) {
-      double rho[3];
-      loss->Evaluate(Eigen::Map<const Eigen::VectorXd>(residuals.data(), m).squaredNorm(), rho);
-      row_scale = std::sqrt(std::max(0.0, rho[1]));
-    }
-    for (int r = 0; r < m; ++r) {
-      auto row = chunk.row(n + filled);
-      row.setZero();
-      for (std::size_t k = 0; k < index.size(); ++k) {
-        if (!jac_ptrs[k]) continue;
-        const Block& b = pb.blocks[index[k]];
-        for (int i = 0; i < b.size; ++i)
-          if (const int c = free.column[index[k]][i]; c >= 0) row(c) = row_scale * scratch[k][r * b.size + i];
-      }
-      if (++filled == kQrChunkRows) flush();
-    }
-  }
-  flush();
+  using Rows = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const bool ok = stack_rows(all.layout, all.members, all.parameters.data(), loss, kQrChunkRows,
+                             [&](const double* rows, int count) {
+                               chunk.topRows(n) = R_factor;
+                               chunk.middleRows(n, count) = Eigen::Map<const Rows>(rows, count, n + 1).leftCols(n);
+                               qr.compute(chunk.topRows(n + count));
+                               R_factor = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>();
+                             });
+  if (!ok) R_factor.setZero();
   return R_factor;
 }
 
@@ -1369,24 +1350,11 @@ std::optional<Eigen::MatrixXd> r_factor_from_gram(const Eigen::MatrixXd& A) {
   return Eigen::MatrixXd(Rs * norms.asDiagonal());
 }
 
-/// J^T J of all residual blocks at the parameters' current values, in the free columns (one pass
-/// over the rows); nothing if an evaluation fails.
-std::optional<Eigen::MatrixXd> jacobian_gram(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
-                                             const FreeParameters& free, const ceres::LossFunction* loss) {
-  GramLayout layout;
-  std::vector<const double*> parameters;
-  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
-    const Block& b = pb.blocks[bi];
-    layout.sizes.push_back(b.size);
-    layout.column.emplace_back(free.column[bi].begin(), free.column[bi].begin() + b.size);
-    parameters.push_back(b.values.data());
-  }
-  layout.columns = free.count;
-  std::vector<GramMember> members;
-  members.reserve(residual_blocks.size());
-  for (const ResidualBlock& rb : residual_blocks) members.push_back({rb.cost.get(), rb.blocks});
+/// J^T J of all rows at the parameters' current values, in the free columns (one pass over the
+/// rows); nothing if an evaluation fails.
+std::optional<Eigen::MatrixXd> jacobian_gram(const AllRows& all, const ceres::LossFunction* loss) {
   NormalEquations ne;
-  if (!accumulate_normal_equations(layout, members, parameters.data(), loss, &ne)) return std::nullopt;
+  if (!accumulate_normal_equations(all.layout, all.members, all.parameters.data(), loss, &ne)) return std::nullopt;
   return ne.A;
 }
 
@@ -1413,10 +1381,11 @@ std::optional<Eigen::MatrixXd> cached_gram(const std::vector<Group>& groups, con
 Eigen::MatrixXd jacobian_r_factor(const std::vector<ResidualBlock>& residual_blocks, const ParameterBlocks& pb,
                                   const FreeParameters& free, const ceres::LossFunction* loss,
                                   std::optional<Eigen::MatrixXd> gram = std::nullopt) {
-  if (!gram) gram = jacobian_gram(residual_blocks, pb, free, loss);
+  const AllRows all = all_rows(residual_blocks, pb, free);
+  if (!gram) gram = jacobian_gram(all, loss);
   if (gram)
     if (std::optional<Eigen::MatrixXd> R = r_factor_from_gram(*gram)) return *R;
-  return householder_r_factor(residual_blocks, pb, free, loss);
+  return householder_r_factor(all, loss);
 }
 
 /// Rank and condition of J from its singular values (those of R).
@@ -1515,7 +1484,6 @@ Eigen::VectorXd standard_deviations(const ParameterBlocks& pb, const BlockCovari
   return deviations;
 }
 
-
 /// Which candidate sensor parameters the observations identify (SensorTerms), from the Jacobian
 /// J = Q R at the start: the columns are taken in parameter order, the geometry's first, each
 /// normalised and projected onto the orthogonal complement of the accepted ones (Gram-Schmidt
@@ -1602,7 +1570,6 @@ std::vector<std::string> sensor_parameter_names(const ParameterBlocks& pb) {
     for (int i = 0; i < pb.blocks[bi].size; ++i) names.push_back(component_name(pb.blocks[bi], i));
   return names;
 }
-
 
 void report_solve(const ceres::Solver::Summary& summary, OptimizeResult& result) {
   result.initial_cost = summary.initial_cost;
