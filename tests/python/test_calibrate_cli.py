@@ -147,3 +147,19 @@ def test_a_missing_file_and_an_unknown_suffix(tmp_path, capsys):
     (tmp_path / "rec.txt").write_text("x\n")
     code, _, err = run(capsys, "calibrate", tmp_path / "rec.txt", "--out", tmp_path / "o")
     assert code == 2 and "recordings are .npz or .csv files" in one_line(err)
+
+
+def test_camera_points_in_full_precision_are_told_to_drop_their_rounding(tmp_path, capsys):
+    """Camera points a driver computed in full precision (record --geocom) against sigmas that round
+    them: the along-ray directions are called noisy, and the note names --camera-quantum 0."""
+    driver = rtsceres.VirtualRTS.preset(
+        "survey", noise=rtsceres.NoiseModel(angle_arcsec=1.0, quantum_mm=0.1, camera_quantum=0.0, seed=SEED))
+    rtsceres.record(driver, n_per_joint=15, faces=(1, 2), pixel_offset=PIXEL_OFFSET).save_csv(tmp_path / "rec.csv")
+    sigmas = ("--sigma-angle", "1", "--angle-unit", "arcsec", "--quantum", "0.0001")
+    code, stdout, err = run(capsys, "calibrate", tmp_path / "rec.csv", "--out", tmp_path / "a", *sigmas)
+    assert code == 0, err
+    assert "pass --camera-quantum 0" in stdout and "below" in stdout
+    code, stdout, err = run(capsys, "calibrate", tmp_path / "rec.csv", "--out", tmp_path / "b", *sigmas,
+                            "--camera-quantum", "0")
+    assert code == 0, err
+    assert "--camera-quantum" not in stdout and "camera_quantum=0 mm" in (tmp_path / "b" / "report.md").read_text()

@@ -190,3 +190,31 @@ def test_measure_reports_rounded_readings_with_a_plus_b_ppm():
     assert abs(np.std(dv) / ARCSEC - 1) < 0.08
     drv.reset_noise()
     assert drv.measure(p) == ms[0]
+
+
+def test_camera_quantum_rounds_the_camera_points_alone():
+    q = 1e-4
+    same = NoiseModel(quantum=q)
+    full = NoiseModel(quantum=q, camera_quantum=0.0)
+    coarse = NoiseModel(quantum=q, camera_quantum_mm=1.0)
+    assert (same.camera_quantum, full.camera_quantum, coarse.camera_quantum) == (q, 0.0, 1e-3)
+    assert same != full and "camera_quantum=0 mm" in repr(full) and "camera_quantum" not in repr(same)
+    # replace keeps "like quantum" when it was not given, and a given camera quantum when it was
+    assert same.replace(quantum=2e-4).camera_quantum == 2e-4
+    assert full.replace(quantum=2e-4).camera_quantum == 0.0
+    assert NoiseModel(camera_quantum=0.0).is_zero and not NoiseModel(camera_quantum=1e-4).is_zero
+
+    phi, theta = np.linspace(0.1, 6.0, 40), np.linspace(0.3, 2.8, 40)
+    for noise, edm_q, cam_q in ((same, q, q), (full, q, 0.0), (coarse, q, 1e-3)):
+        rts = VirtualRTS.preset("survey", noise=noise)
+        edm = rts.measure_edm(phi, theta, 1.7)
+        cam = rts.backproject(phi, theta, rts.camera.cu + 123.4, rts.camera.cv, 1.3)
+
+        def on_lattice(points, quantum):
+            return bool(np.all(np.abs(points / quantum - np.round(points / quantum)) < 1e-6))
+
+        assert on_lattice(edm, edm_q)
+        if cam_q:
+            assert on_lattice(cam, cam_q)
+        else:  # full precision: no lattice of 1 um or coarser holds them
+            assert not on_lattice(cam, 1e-6)

@@ -10,7 +10,8 @@ isotropically, which is what ordinary least squares (and its standard deviations
   the two sweeps cross, which the refinement treats as one position);
 * EDM: the distance error a + b ppm acts along the ray;
 * camera: the pixel error (``NoiseModel.pixel`` on u and on v) acts across the view ray;
-* coordinate noise and rounding to ``quantum`` (a uniform error, variance q^2 / 12) are
+* coordinate noise and rounding to ``quantum`` (a uniform error, variance q^2 / 12; the camera's
+  points with ``camera_quantum``, 0 where a driver computes them in full precision) are
   isotropic per point. Gross errors and angle rounding are not modelled (use a robust loss for
   the former; the latter applies to ``measure`` only).
 
@@ -97,6 +98,13 @@ def _pointing_and_point_covariance(model, tools, phi, theta, local, nm):
     return pointing, point_cov
 
 
+def _isotropic_variance(model, tools, nm) -> np.ndarray:
+    """(n,) variance (m^2) of each point's isotropic noise: coordinate noise plus the rounding of its
+    tool's coordinates, q^2 / 12 (NoiseModel.tool_quantum)."""
+    q = {tool: nm.tool_quantum(tool in model.cameras) for tool in set(tools)}
+    return nm.coordinate ** 2 + np.array([q[t] for t in tools], dtype=float) ** 2 / 12.0
+
+
 def _inputs(observations, noise):
     """(noise model, phi, theta, tools, local, rows) of `observations`, checked: what both
     covariance builders read."""
@@ -124,14 +132,14 @@ def position_covariances(model, observations: Mapping[str, object], noise) -> Li
     n = phi.shape[0]
 
     pointing, point_cov = _pointing_and_point_covariance(model, tools, phi, theta, local, nm)
-    isotropic = nm.coordinate ** 2 + nm.quantum ** 2 / 12.0
+    isotropic = _isotropic_variance(model, tools, nm)
     largest = max(np.trace(point_cov, axis1=1, axis2=2).max(), nm.angle ** 2 * np.sum(pointing ** 2, axis=(1, 2)).max(),
-                  3 * isotropic)
+                  3 * isotropic.max())
     if largest == 0.0:
         raise ValueError("the noise model has no noise that reaches the points (angle, distance, pixel, coordinate "
                          "and quantum are all 0)")
-    isotropic = max(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
-    point_cov += isotropic * np.eye(3)
+    isotropic = np.maximum(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
+    point_cov += isotropic[:, None, None] * np.eye(3)
 
     # The positions in the order optimize_points forms them (the C++ core owns that order).
     members_of = [list(members) for members in _core.group_positions(phi, theta, weights)]
@@ -168,8 +176,9 @@ NOISE_GROUPS = ("angle", "edm", "pixel", "coordinate", "floor")
 
 class PositionComponents:
     """The covariance of one control position's stacked points (3k) by noise group:
-    Sigma = sum_g F_g F_g^T + (v_coordinate + v_floor) I, with `factors` {"angle", "edm", "pixel":
-    F_g (3k, c_g)} and `isotropic` {"coordinate", "floor": variance v (m^2)}."""
+    Sigma = sum_g F_g F_g^T + diag(v_coordinate + v_floor), with `factors` {"angle", "edm", "pixel":
+    F_g (3k, c_g)} and `isotropic` {"coordinate", "floor": variance v (3k,) of each coordinate,
+    m^2; the three of a point are equal}."""
 
     __slots__ = ("factors", "isotropic")
 
@@ -189,7 +198,7 @@ class PositionComponents:
                 F = self.factors[g]
                 C += F @ F.T
             else:
-                C += self.isotropic[g] * np.eye(self.size)
+                C += np.diag(self.isotropic[g])
         return C
 
 
@@ -226,13 +235,13 @@ def position_covariance_components(model, observations: Observations, noise) -> 
                 raise ValueError(f"an EDM point of tool {tool!r} is at the tool origin; its ray direction is undefined")
             std = nm.distance + 1e-6 * nm.distance_ppm * norm
             edm[idx] = std[:, None] * np.einsum("pij,pj->pi", R, local[idx] / norm[:, None])
-    isotropic = nm.coordinate ** 2 + nm.quantum ** 2 / 12.0
+    isotropic = _isotropic_variance(model, tools, nm)
     point_trace = np.sum(edm ** 2, axis=1) + np.sum(pixel ** 2, axis=(1, 2))
-    largest = max(point_trace.max(), nm.angle ** 2 * np.sum(pointing ** 2, axis=(1, 2)).max(), 3 * isotropic)
+    largest = max(point_trace.max(), nm.angle ** 2 * np.sum(pointing ** 2, axis=(1, 2)).max(), 3 * isotropic.max())
     if largest == 0.0:
         raise ValueError("the noise model has no noise that reaches the points (angle, distance, pixel, coordinate "
                          "and quantum are all 0)")
-    floor = max(0.0, (SINGULARITY_FLOOR ** 2) * largest / 3.0 - isotropic)
+    floor = np.maximum(0.0, (SINGULARITY_FLOOR ** 2) * largest / 3.0 - isotropic)
 
     members_of = [list(members) for members in _core.group_positions(phi, theta, observations.weights)]
     out: List[PositionComponents] = []
@@ -250,7 +259,8 @@ def position_covariance_components(model, observations: Observations, noise) -> 
         keep_edm = np.any(F_edm != 0.0, axis=0)
         keep_pixel = np.any(F_pixel != 0.0, axis=0)
         out.append(PositionComponents({"angle": F_angle, "edm": F_edm[:, keep_edm], "pixel": F_pixel[:, keep_pixel]},
-                                      {"coordinate": isotropic, "floor": floor}))
+                                      {"coordinate": np.repeat(isotropic[members], 3),
+                                       "floor": np.repeat(floor[members], 3)}))
     return out
 
 
@@ -268,11 +278,11 @@ def point_noise(model, observations: Observations, noise):
     local = np.asarray(observations.local, dtype=float)
     n = phi.shape[0]
     pointing, point_cov = _pointing_and_point_covariance(model, tools, phi, theta, local, nm)
-    isotropic = nm.coordinate ** 2 + nm.quantum ** 2 / 12.0
+    isotropic = _isotropic_variance(model, tools, nm)
     largest = max(np.trace(point_cov, axis1=1, axis2=2).max(), nm.angle ** 2 * np.sum(pointing ** 2, axis=(1, 2)).max(),
-                  3 * isotropic)
+                  3 * isotropic.max())
     if largest == 0.0:
         raise ValueError("the noise model has no noise that reaches the points (angle, distance, pixel, coordinate "
                          "and quantum are all 0)")
-    isotropic = max(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
-    return nm.angle * pointing, point_cov + isotropic * np.eye(3)
+    isotropic = np.maximum(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
+    return nm.angle * pointing, point_cov + isotropic[:, None, None] * np.eye(3)

@@ -284,9 +284,10 @@ def _pass(lin, components, groups, scales):
                 F_raw.append(comp.factors[g])
                 C += c * (comp.factors[g] @ comp.factors[g].T)
             else:
-                v = comp.isotropic[g]
-                F_raw.append(math.sqrt(v) * np.eye(comp.size) if v > 0 else np.zeros((comp.size, 0)))
-                C += c * v * np.eye(comp.size)
+                v = comp.isotropic[g]  # (3k,) variance of each coordinate
+                noisy = v > 0
+                F_raw.append(np.diag(np.sqrt(v))[:, noisy])
+                C += c * np.diag(v)
         L = np.linalg.cholesky(C)
         Jw = np.linalg.solve(L, J)
         ew = np.linalg.solve(L, r)

@@ -20,7 +20,8 @@ from rtsceres.common.units import to_radians
 
 __all__ = ["add_calibration_parsers", "noise_from_args"]
 
-_SIGMAS = ("sigma_angle", "sigma_distance", "sigma_ppm", "sigma_pixel", "sigma_coordinate", "quantum")
+_SIGMAS = ("sigma_angle", "sigma_distance", "sigma_ppm", "sigma_pixel", "sigma_coordinate", "quantum",
+           "camera_quantum")
 
 
 def _non_negative(text: str) -> float:
@@ -52,7 +53,7 @@ def noise_from_args(args) -> NoiseModel:
     return NoiseModel(angle=to_radians(given.get("sigma_angle", 0.0), args.angle_unit),
                       distance=given.get("sigma_distance", 0.0), distance_ppm=given.get("sigma_ppm", 0.0),
                       pixel=given.get("sigma_pixel", 0.0), coordinate=given.get("sigma_coordinate", 0.0),
-                      quantum=given.get("quantum", 0.0))
+                      quantum=given.get("quantum", 0.0), camera_quantum=given.get("camera_quantum"))
 
 
 def _refinement_options(args) -> dict:
@@ -69,7 +70,6 @@ def _refinement_options(args) -> dict:
 
 
 def _print_summary(cal, report: str) -> None:
-    from rtsceres.calibration.statistics import variance_factor_check
     from rtsceres.reports.calibration import GROUP_TITLES
     from rtsceres.reports.display_units import format_angle, format_length
 
@@ -77,7 +77,7 @@ def _print_summary(cal, report: str) -> None:
         r = cal.result
         print(f"refined in {r.iterations} iterations ({r.termination}), {1e3 * cal.time_s:.3g} ms with the "
               f"extraction, under {cal.noise!r}")
-        print(variance_factor_check(r))
+        print(cal.variance_check)
         from rtsceres.reports.calibration_report import resolution_note
 
         if resolution_note(cal):
@@ -183,6 +183,9 @@ def add_calibration_parsers(sub, add_common, load_recording) -> None:
                    help="isotropic std of every point [m]: what the instrument model leaves out")
     g.add_argument("--quantum", type=_non_negative,
                    help="the resolution the coordinates were recorded at [m] (rounding; 0.0001 for 0.1 mm)")
+    g.add_argument("--camera-quantum", type=_non_negative,
+                   help="the resolution of the camera points where it differs from --quantum [m]; 0 for camera "
+                        "points a driver computed in full precision (record --geocom)")
     add_common(p)
     p.set_defaults(func=_calibrate, load_recording=load_recording)
 

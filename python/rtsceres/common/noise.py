@@ -122,6 +122,10 @@ class NoiseModel:
     quantum, quantum_mm:
         output quantisation of the API: returned coordinates (and `measure`'s slope distance)
         are rounded to multiples of quantum (e.g. 1e-4 m = 0.1 mm). 0: none.
+    camera_quantum, camera_quantum_mm:
+        the rounding of the camera's points where it differs from quantum: None (default) rounds
+        them like every other coordinate; 0 leaves them in full precision, as camera points
+        computed by a driver from the exterior orientation are (`rtsceres record --geocom`).
     angle_quantum, angle_quantum_arcsec, angle_quantum_mgon:
         rounding of the angles `measure` reports (display resolution). 0: none.
     outlier_rate, outlier_size, outlier_size_mm:
@@ -139,7 +143,7 @@ class NoiseModel:
     """
 
     __slots__ = ("angle", "distance", "distance_ppm", "pixel", "coordinate", "quantum", "angle_quantum",
-                 "outlier_rate", "outlier_size", "seed")
+                 "outlier_rate", "outlier_size", "seed", "_camera_quantum")
 
     def __init__(
         self,
@@ -158,6 +162,8 @@ class NoiseModel:
         angle_quantum: Optional[float] = None,
         angle_quantum_arcsec: Optional[float] = None,
         angle_quantum_mgon: Optional[float] = None,
+        camera_quantum: Optional[float] = None,
+        camera_quantum_mm: Optional[float] = None,
         outlier_rate: float = 0.0,
         outlier_size: Optional[float] = None,
         outlier_size_mm: Optional[float] = None,
@@ -184,6 +190,9 @@ class NoiseModel:
                  angle_quantum_mgon=angle_quantum_mgon),
             dict(angle_quantum=1.0, angle_quantum_arcsec=_ARCSEC, angle_quantum_mgon=_MGON),
             limit=_MAX_ANGLE_STD, hint=angle_hint))
+        s(self, "_camera_quantum", None if camera_quantum is None and camera_quantum_mm is None else _one_of(
+            "camera_quantum", dict(camera_quantum=camera_quantum, camera_quantum_mm=camera_quantum_mm),
+            dict(camera_quantum=1.0, camera_quantum_mm=1e-3), limit=_MAX_LENGTH_NOISE, hint=length_hint))
         rate = _noise_number(outlier_rate, "outlier_rate")
         if rate > 1.0:
             raise ValueError(f"NoiseModel.outlier_rate is a probability in [0, 1], got {rate} (5 % is 0.05)")
@@ -200,6 +209,15 @@ class NoiseModel:
 
     def __setattr__(self, name, value):
         raise AttributeError("NoiseModel is immutable; use NoiseModel.replace(...)")
+
+    @property
+    def camera_quantum(self) -> float:
+        """The rounding of the camera's points (m): camera_quantum if given, else quantum."""
+        return self.quantum if self._camera_quantum is None else self._camera_quantum
+
+    def tool_quantum(self, is_camera: bool) -> float:
+        """The rounding (m) of a point of the camera (is_camera) or of the EDM."""
+        return self.camera_quantum if is_camera else self.quantum
 
     def _values(self) -> tuple:
         return tuple(getattr(self, k) for k in self.__slots__)
@@ -222,6 +240,8 @@ class NoiseModel:
             parts.append(f"coordinate={self.coordinate * 1e3:.4g} mm")
         if self.quantum:
             parts.append(f"quantum={self.quantum * 1e3:.4g} mm")
+        if self._camera_quantum is not None:
+            parts.append(f"camera_quantum={self._camera_quantum * 1e3:.4g} mm")
         if self.angle_quantum:
             parts.append(f"angle_quantum={self.angle_quantum / _ARCSEC:.4g}\"")
         if self.outlier_rate:
@@ -231,8 +251,9 @@ class NoiseModel:
 
     def replace(self, **changes) -> "NoiseModel":
         """A copy with some quantities changed (SI keywords or the unit spellings)."""
-        current = {k: getattr(self, k) for k in self.__slots__}
+        current = {k.lstrip("_"): getattr(self, k) for k in self.__slots__}
         groups = {
+            "camera_quantum": ("camera_quantum_mm",),
             "angle": ("angle_arcsec", "angle_mgon"), "distance": ("distance_mm",),
             "coordinate": ("coordinate_mm",), "quantum": ("quantum_mm",),
             "angle_quantum": ("angle_quantum_arcsec", "angle_quantum_mgon"), "outlier_size": ("outlier_size_mm",),
@@ -246,7 +267,8 @@ class NoiseModel:
     @property
     def is_zero(self) -> bool:
         """True if the model changes nothing (no noise, no quantisation, no outliers)."""
-        return all(getattr(self, k) == 0.0 for k in self.__slots__ if k != "seed")
+        return self.camera_quantum == 0.0 and all(
+            getattr(self, k) == 0.0 for k in self.__slots__ if k not in ("seed", "_camera_quantum"))
 
     @classmethod
     def survey(cls, seed: int = 0) -> "NoiseModel":

@@ -199,8 +199,9 @@ class _InstrumentAPI:
         v = v + self._rng.normal(0.0, nm.pixel, size=v.shape)
         return u, v
 
-    def _output_noise(self, points: np.ndarray) -> np.ndarray:
-        """Coordinate noise, gross errors and quantisation of returned points (..., 3)."""
+    def _output_noise(self, points: np.ndarray, *, camera: bool = False) -> np.ndarray:
+        """Coordinate noise, gross errors and quantisation of returned points (..., 3) of the EDM or
+        of the camera (NoiseModel.camera_quantum)."""
         nm = self._noise_model
         if nm is None:
             return points
@@ -211,8 +212,9 @@ class _InstrumentAPI:
             direction = self._rng.normal(size=points.shape)
             direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-300)
             points = points + np.where(hit[..., None], nm.outlier_size * direction, 0.0)
-        if nm.quantum > 0.0:
-            points = np.round(points / nm.quantum) * nm.quantum
+        quantum = nm.tool_quantum(camera)
+        if quantum > 0.0:
+            points = np.round(points / quantum) * quantum
         return points
 
     def _measurement_noise(self, hz: np.ndarray, v: np.ndarray, distance: np.ndarray):
@@ -264,7 +266,7 @@ class _InstrumentAPI:
         phi_n, theta_n = self._pointing_noise(args["phi"], args["theta"])  # one error pair per pointing
         phi_b, theta_b = np.broadcast_to(phi_n, d_b.shape), np.broadcast_to(theta_n, d_b.shape)
         u_b, v_b = self._pixel_noise(u_b, v_b)
-        return self._output_noise(self._camera_points(camera, phi_b, theta_b, u_b, v_b, d_b))
+        return self._output_noise(self._camera_points(camera, phi_b, theta_b, u_b, v_b, d_b), camera=True)
 
     # -- positioning ---------------------------------------------------------------------------
 

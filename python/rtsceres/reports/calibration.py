@@ -31,6 +31,7 @@ import numpy as np
 from rtsceres.calibration.evaluation import ErrorStats
 from rtsceres.calibration.extraction import extract_features
 from rtsceres.calibration.optimization import optimize
+from rtsceres.calibration.statistics import refinement_statistics, variance_factor_check
 from rtsceres.common.noise import NoiseModel
 
 __all__ = ["GROUPS", "GroupResiduals", "Calibration", "observation_residuals", "check_recording", "calibrate",
@@ -189,10 +190,19 @@ class Calibration:
     geometric_grid_residuals: Optional[Dict[str, GroupResiduals]] = None
     time_s: float = 0.0  # extraction and refinement [s]
     options: dict = field(default_factory=dict)
+    statistics: Optional[object] = None  # rtsceres.calibration.statistics.RefinementStatistics
 
     @property
     def refined(self) -> bool:
         return self.result is not None
+
+    @property
+    def variance_check(self):
+        """The refinement's variance factor with its interval: the honest redundancy of `statistics`
+        (directions without noise left out) where there are statistics, else residuals - parameters."""
+        if self.statistics is not None:
+            return self.statistics.variance_factor
+        return variance_factor_check(self.result)
 
 
 def _noise(noise) -> NoiseModel:
@@ -231,6 +241,10 @@ def calibrate(recording, *, noise="survey", grid=None, sensors: str = "identifie
     calibration.sensors = sensors
     calibration.time_s = elapsed
     calibration.options = {"method": method, "camera_axes": camera_axes, **optimize_options}
+    try:
+        calibration.statistics = refinement_statistics(result)
+    except (ValueError, TypeError):  # e.g. a free gauge: no variance components
+        calibration.statistics = None
     calibration.geometric_residuals = observation_residuals(geometric, recording)
     if grid is not None:
         calibration.geometric_grid_residuals = observation_residuals(geometric, grid)

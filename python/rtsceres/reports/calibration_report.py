@@ -135,14 +135,16 @@ def cross_validation_table(columns: Dict[str, Dict[str, GroupResiduals]]) -> str
 # --------------------------------------------------------------------------- statistics sections
 
 
-def variance_factor_section(result) -> List[str]:
+def variance_factor_section(result, stats=None) -> List[str]:
     """The variance factor of the refinement with its chi-square interval, the variance component
     of each noise group (angle readings, EDM, camera, coordinates) and what they mean
-    (rtsceres.calibration.statistics.refinement_statistics); Markdown lines."""
-    try:
-        stats = refinement_statistics(result)
-    except (ValueError, TypeError):  # e.g. ordinary least squares: no a-priori sigmas to test
-        stats = None
+    (rtsceres.calibration.statistics.refinement_statistics, or `stats` already computed); Markdown
+    lines."""
+    if stats is None:
+        try:
+            stats = refinement_statistics(result)
+        except (ValueError, TypeError):  # e.g. ordinary least squares: no a-priori sigmas to test
+            stats = None
     check = stats.variance_factor if stats is not None else variance_factor_check(result)
     lo, hi = check.interval
     if check.inside:
@@ -175,24 +177,41 @@ def variance_factor_section(result) -> List[str]:
 RESOLUTIONS = (1e-3, 1e-4, 1e-5, 1e-6)
 
 
-def recorded_resolution(recording) -> float:
-    """The coarsest of RESOLUTIONS of which every recorded coordinate is a multiple (to 1e-3 of it,
-    round-off of the decimal file), or 0 if none: the rounding a noise model should know."""
-    points = np.concatenate([np.asarray(recording.edm_points).ravel(), np.asarray(recording.cam_points).ravel()])
+def _resolution(points) -> float:
+    """The coarsest of RESOLUTIONS of which every coordinate of `points` is a multiple (to 1e-3 of
+    it, round-off of the decimal file), or 0 if none."""
+    points = np.asarray(points, dtype=float).ravel()
     for q in RESOLUTIONS:
         if points.size and np.all(np.abs(points / q - np.round(points / q)) < 1e-3):
             return q
     return 0.0
 
 
+def recorded_resolution(recording, tool: str = "all") -> float:
+    """The rounding a noise model should know: the coarsest of RESOLUTIONS of which every recorded
+    coordinate (tool "all"), every EDM point ("edm") or every camera point ("cam") is a multiple,
+    or 0 if none."""
+    points = {"edm": [recording.edm_points], "cam": [recording.cam_points],
+              "all": [recording.edm_points, recording.cam_points]}[tool]
+    return _resolution(np.concatenate([np.asarray(p, dtype=float).ravel() for p in points]))
+
+
 def resolution_note(cal: Calibration) -> str:
-    """A sentence when the recording is rounded and the sigmas leave the rounding out, else ""."""
-    q = recorded_resolution(cal.recording)
-    if not cal.refined or q == 0.0 or cal.noise.quantum > 0.0:
+    """A sentence when the sigmas' rounding and the recording's disagree, else "": a rounding the
+    sigmas leave out, or a rounding of the camera points that the recording's camera points lack."""
+    if not cal.refined:
         return ""
-    return (f"The recorded coordinates are multiples of {q * 1e3:g} mm, a rounding the sigmas leave out: it is "
-            f"the only error of directions the other sigmas call noise-free (e.g. camera points along their "
-            f"ray), so it inflates the variance factor; pass --quantum {q:g} (NoiseModel(quantum={q:g})).")
+    q = recorded_resolution(cal.recording)
+    if q > 0.0 and cal.noise.quantum == 0.0:
+        return (f"The recorded coordinates are multiples of {q * 1e3:g} mm, a rounding the sigmas leave out: it is "
+                f"the only error of directions the other sigmas call noise-free (e.g. camera points along their "
+                f"ray), so it inflates the variance factor; pass --quantum {q:g} (NoiseModel(quantum={q:g})).")
+    if cal.noise.camera_quantum > 0.0 and recorded_resolution(cal.recording, "cam") < cal.noise.camera_quantum:
+        return (f"The camera points are not rounded to {cal.noise.camera_quantum * 1e3:g} mm (a driver computed "
+                f"them in full precision, as record --geocom does), yet the sigmas round them: that calls their "
+                f"along-ray direction noisy and deflates the variance factor; pass --camera-quantum 0 "
+                f"(NoiseModel(camera_quantum=0)).")
+    return ""
 
 
 def _sensor_scale(name: str):
@@ -270,7 +289,7 @@ def _optimizer_summary(result) -> str:
 def _summary(cal: Calibration) -> List[str]:
     lines = []
     if cal.refined:
-        check = variance_factor_check(cal.result)
+        check = cal.variance_check
         lines.append(f"- Variance factor {check.factor:.3g}, {100 * check.confidence:.0f} % interval "
                      f"{check.interval[0]:.3g} .. {check.interval[1]:.3g}: "
                      f"{'inside' if check.inside else 'outside'} (section Variance factor).")
@@ -340,7 +359,7 @@ def _report_text(cal: Calibration, angle_unit_name: str, title: str) -> str:
               "each panel its own colour scale.", "",
               f"![residual maps]({FIGURE})", ""]
     parts += ["## Variance factor", ""]
-    parts += variance_factor_section(cal.result) + (
+    parts += variance_factor_section(cal.result, cal.statistics) + (
         [resolution_note(cal), ""] if resolution_note(cal) else []) if cal.refined else [
         "Not available: the model was not refined here (`rtsceres calibrate` refines one under the instrument's "
         "sigmas).", ""]
@@ -405,7 +424,7 @@ def write_calibration_report(calibration: Calibration, out_dir: str, *, overwrit
         provenance = {"recording": cal.recording_name, "positions": int(cal.recording.n_positions),
                       "errors_on_recording": {k: v.__dict__ for k, v in _stats(cal.residuals).items()}}
         if cal.refined:
-            check = variance_factor_check(cal.result)
+            check = cal.variance_check
             provenance.update({"method": "geometric extraction (Sec. 3.1) and refinement (Sec. 4.3)",
                                "noise": repr(cal.noise), "sensors": cal.sensors,
                                "variance_factor": check.factor, "dof": check.dof,
