@@ -63,9 +63,10 @@ SPAN_TOLERANCE = 1e-3
 #: Refined error / geometric error: measured 0.02 .. 0.4 on these instruments; the geometric
 #: extraction uses the sweeps' circles only, the refinement every point with its sigma.
 RATIO_BOUND = 0.5
-#: The variance factor must lie in its 95 % interval in at least this many of the 20 seeds
-#: (19.0 expected; P(fewer than 17 | binomial(20, 0.95)) = 1.6 %).
-MIN_INSIDE = 17
+#: The variance factor must lie in its 95 % interval in at least this many of the 20 seeds:
+#: 95 %, the expected count. The seeds are fixed, so this is a regression bound (measured: 20 of
+#: 20 over GeoCOM, 19 of 20 from the SDK's CSV, seed 14 at 0.901 against 0.909).
+MIN_INSIDE = 19
 GRID_STEP = 5  # every 5th position of evaluation_grid() for the Jacobian (252 positions)
 
 
