@@ -429,17 +429,36 @@ def _fmt(values, scale: float, digits: int) -> str:
 TILT_DIRECTION_MIN_ARCSEC = 0.0005
 
 
-def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", reference: Optional[InstrumentErrors] = None) -> str:
+def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", reference: Optional[InstrumentErrors] = None,
+                             sigmas: Optional[InstrumentErrors] = None) -> str:
     """A Markdown table of the errors: angles in arc seconds and mgon, lengths in mm (the tilt
     direction in degrees; "n/a" for a tilt below `TILT_DIRECTION_MIN_ARCSEC`). With `reference`
-    (e.g. the driver's configured values) a column of differences is added."""
+    (e.g. the driver's configured values) a column of differences is added; with `sigmas` (their
+    standard deviations, e.g. `rtsceres.reports.instrument_error_sigmas`) a column of those."""
     if not isinstance(errors, InstrumentErrors):
         raise ValueError(f"format_instrument_errors needs an InstrumentErrors, got {type(errors).__name__}")
     if reference is not None and not isinstance(reference, InstrumentErrors):
         raise ValueError(f"reference must be an InstrumentErrors or None, got {type(reference).__name__}")
+    if sigmas is not None and not isinstance(sigmas, InstrumentErrors):
+        raise ValueError(f"sigmas must be an InstrumentErrors or None, got {type(sigmas).__name__}")
     diff = errors.difference(reference) if reference is not None else None
-    head = "| quantity | value | value |" + (" difference |" if diff else "")
-    rule = "| :--- | ---: | ---: |" + (" ---: |" if diff else "")
+    head = "| quantity | value | value |" + (" difference |" if diff else "") + (" std |" if sigmas else "")
+    rule = "| :--- | ---: | ---: |" + (" ---: |" if diff else "") + (" ---: |" if sigmas else "")
+
+    def std(name: str) -> str:
+        if sigmas is None:
+            return ""
+        value = getattr(sigmas, name)
+        if name == "vertical_axis_tilt_direction":
+            cell = f"{math.degrees(value):.3f} deg" if tilted_enough else "n/a"
+        elif name in ANGLE_FIELDS or name == "camera_rotation":
+            cell = f"{_fmt(value, from_radians(1.0, 'arcsec'), 3).replace('+', '')} \""
+        elif name in ("edm_scale_ppm", "edm_cyclic"):
+            cell = "(sensor terms)"
+        else:
+            cell = f"{_fmt(value, 1e3, 4).replace('+', '')} mm"
+        return f" {cell} |"
+    tilted_enough = abs(errors.vertical_axis_tilt) * from_radians(1.0, "arcsec") >= TILT_DIRECTION_MIN_ARCSEC
     lines = ([title, ""] if title else []) + [head, rule]
     arcsec, mgon = from_radians(1.0, "arcsec"), from_radians(1.0, "mgon")
     def present(name):
@@ -458,7 +477,7 @@ def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", refer
                 a, w, p = value
                 cells = [f"{a * 1e3:+.4f} mm", f"{w:.4f} m, {math.degrees(p):+.2f} deg"]
                 extra = f"{float(diff[name]) * 1e6:.4f} um" if diff else ""
-            lines.append(f"| {label} | {cells[0]} | {cells[1]} |" + (f" {extra} |" if diff else ""))
+            lines.append(f"| {label} | {cells[0]} | {cells[1]} |" + (f" {extra} |" if diff else "") + std(name))
             continue
         if name == "vertical_axis_tilt_direction":
             tilted = abs(errors.vertical_axis_tilt) * arcsec >= TILT_DIRECTION_MIN_ARCSEC
@@ -473,7 +492,7 @@ def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", refer
         else:
             cells = [f"{_fmt(value, 1e3, 4)} mm", f"{_fmt(value, 1e6, 1)} um"]
             extra = f"{_fmt(diff[name], 1e6, 4)} um" if diff else ""
-        lines.append(f"| {label} | {cells[0]} | {cells[1]} |" + (f" {extra} |" if diff else ""))
+        lines.append(f"| {label} | {cells[0]} | {cells[1]} |" + (f" {extra} |" if diff else "") + std(name))
     for name, label in _ENCODER_LABELS.items():
         terms = {h: (a, p) for h, a, p in getattr(errors, name)}
         ref = {h for h, _, _ in getattr(reference, name)} if reference is not None else set()
@@ -482,5 +501,5 @@ def format_instrument_errors(errors: InstrumentErrors, *, title: str = "", refer
             cells = [f"{a * arcsec:.3f} \"", f"phase {math.degrees(p):+.2f} deg"]
             extra = f"{diff[name][h] * arcsec:.4f} \"" if diff else ""
             lines.append(f"| {label}, harmonic {h} (amplitude) | {cells[0]} | {cells[1]} |"
-                         + (f" {extra} |" if diff else ""))
+                         + (f" {extra} |" if diff else "") + (" (sensor terms) |" if sigmas else ""))
     return "\n".join(lines)

@@ -33,6 +33,7 @@ from rtsceres.files.tables import (format_dh_table, format_transform_table, form
                                    markdown_cell)
 from rtsceres.files.urdf import save_urdf
 from rtsceres.instrument.surveying_errors import format_instrument_errors, instrument_errors
+from rtsceres.reports.instrument_error_sigmas import instrument_error_sigmas
 from rtsceres.reports.calibration import GROUP_TITLES, GROUPS, Calibration, GroupResiduals, assess, calibrate
 from rtsceres.reports.display_units import angle_unit, length_unit, plain
 from rtsceres.reports.plots import plot_residual_maps
@@ -379,11 +380,13 @@ def _report_text(cal: Calibration, angle_unit_name: str, title: str) -> str:
                   residual_table({"model": cal.grid_residuals}), "",
                   f"![cross-validation residual maps]({GRID_FIGURE})", ""]
     parts += ["## Parameters", "", *_parameter_section(cal, angle_unit_name)]
+    sigmas = instrument_error_sigmas(cal.result) if cal.refined else None
     parts += ["## Instrument errors in surveying terms", "",
-              format_instrument_errors(instrument_errors(cal.model)), "",
-              "Standard deviations: not available. They are functions of several parameters at once, and the "
-              "refinement reports the parameters' standard deviations, not their covariance, which their "
-              "propagation needs.", ""]
+              format_instrument_errors(instrument_errors(cal.model), sigmas=sigmas), ""]
+    parts += ["Standard deviations a priori, under the sigmas above: the parameters' covariance (the inverse of "
+              "the refinement's normal matrix) propagated through each error's function of the parameters.", ""] \
+        if sigmas is not None else ["Standard deviations: not available (the model was not refined here under the "
+                                    "instrument's sigmas; `rtsceres calibrate` gives them).", ""]
     table = sensor_terms_table(cal.result) if cal.refined else None
     if table is not None:
         weak = _insignificant_terms(cal.result)
