@@ -80,7 +80,7 @@ from rtsceres.files import (InstrumentBody, camera_info_yaml, dh_table_csv, dh_t
                             save_urdf, to_json, to_urdf, transform_to_dh_rows)
 from rtsceres.geocom import GeoComRTS, GeoComServer
 from rtsceres.instrument import (AngleReading, CameraMount, ImagePoints, InstrumentErrors, Measurement, ModelRTS,
-                                 VirtualRTS, face_of, format_instrument_errors, instrument_errors, other_face)
+                                 TargetHidden, VirtualRTS, face_of, format_instrument_errors, instrument_errors, other_face)
 from rtsceres.motion import (EDM_MODES, AxisDynamics, EDMMode, LockOn, MeasurementTiming, RealTimeClock, TrackingStream,
                              VirtualClock, track)
 from rtsceres.scene import (ArucoBoard, CharucoBoard, Checkerboard, ImageTexture, Lighting, Prism, RenderResult,
@@ -120,6 +120,7 @@ __all__ = [
     "KinematicModel",
     "LineConstellation",
     "Measurement",
+    "TargetHidden",
     "ModelRTS",
     "NoiseModel",
     "OptimizeOptions",

@@ -63,12 +63,18 @@ from rtsceres.motion.instrument_time import InstrumentTime
 from rtsceres.common.noise import NoiseModel
 from rtsceres.scene.scene import Scene
 
-__all__ = ["Measurement", "AngleReading", "ImagePoints", "other_face", "face_of", "zoom_tool",
+__all__ = ["TargetHidden", "Measurement", "AngleReading", "ImagePoints", "other_face", "face_of", "zoom_tool",
            "MAX_POSITIONING_TOLERANCE"]
 
 #: The largest positioning tolerance accepted (rad): beyond 0.1 rad (6 degrees) a value is an
 #: angle in another unit, not a servo's residual.
 MAX_POSITIONING_TOLERANCE = 0.1
+
+
+class TargetHidden(ValueError):
+    """A target behind a surface of the scene, seen from the instrument: the EDM and the ATR see
+    nothing through a surface (`rtsceres.scene.beam`), as on an instrument, whose prism program
+    then answers without a distance."""
 
 
 class Measurement(NamedTuple):
@@ -417,11 +423,38 @@ class _InstrumentAPI:
         name, xyz = self._scene.resolve(target, self._time.now)
         phi, theta, distance = self._aim(xyz.reshape(1, 3), self._face)
         self._time.position_to(float(phi[0]), float(theta[0]))
-        self._time.wait(self._time.edm_duration())
         self._phi, self._theta = float(phi[0]), float(theta[0])
+        blocked = self._blocked(phi, theta, xyz.reshape(1, 3))
+        if blocked[0] is not None:
+            what = f"target {name!r}" if name is not None else f"the point {np.round(xyz, 4).tolist()}"
+            surface, along = blocked[0]
+            raise TargetHidden(f"{what} is hidden from the instrument by the scene's surface {surface!r} "
+                               f"({along:.3f} m along the line of sight, the target at {float(distance[0]):.3f} m): "
+                               "nothing is measured through a surface; measure it from where it is in view")
+        self._time.wait(self._time.edm_duration())
         hz, v, distance = self._measurement_noise(phi, theta, distance)
         return Measurement(float(wrap(hz[0])), float(wrap(v[0])), float(distance[0]), self._face, name,
                            self._time.now)
+
+    def _blocked(self, phi, theta, points):
+        """Per point (N,): None when nothing stands between the EDM's origin at (phi, theta) (N,)
+        and the point (N, 3), else (the surface's name, its distance along the line of sight)."""
+        from rtsceres.scene.beam import ON_SURFACE, first_surface
+
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        if not self._scene.occluders:
+            return [None] * len(points)
+        phi, theta = (np.asarray(a, dtype=float).reshape(-1) for a in (phi, theta))
+        origin = np.asarray(self._edm_points(phi, theta, np.zeros_like(phi)), dtype=float).reshape(-1, 3)
+        ray = points - origin
+        length = np.linalg.norm(ray, axis=1)
+        along, index, _ = first_surface(self._scene, origin, ray / np.where(length > 0.0, length, 1.0)[:, None])
+        return [None if a >= n - ON_SURFACE else (self._scene.occluders[int(k)].name, float(a))
+                for a, n, k in zip(along, length, index)]
+
+    def _hidden(self, phi, theta, points) -> np.ndarray:
+        """(N,) bool: a surface stands between the instrument and each point (`_blocked`)."""
+        return np.array([b is not None for b in self._blocked(phi, theta, points)], dtype=bool)
 
     def image_points(self, phi=None, theta=None) -> ImagePoints:
         """Pixels of the scene's targets visible in the camera at (phi, theta) (default: the current

@@ -433,7 +433,10 @@ def track(driver, target, duration: float, rate: float = 20.0, *, lock: Optional
     # locked in already following the prism: at its current rate (first difference of its controls)
     rates = ((phi_list[1] - phi_list[0]) / h, (theta_list[1] - theta_list[0]) / h) if n_ticks > 1 else (0.0, 0.0)
     servo = LockOnServo(lock, speed, accel, phi_list[0], theta_list[0], *rates)
-    axis_h, axis_v, states, offsets = servo.run(phi_list, theta_list, np.abs(np.sin(target_theta)).tolist())
+    # the ATR sees the prism only where no surface of the scene stands in front of it
+    hidden = driver._hidden(aim_phi, aim_theta, xyz) if hasattr(driver, "_hidden") else np.zeros(n_ticks, bool)
+    axis_h, axis_v, states, offsets = servo.run(phi_list, theta_list, np.abs(np.sin(target_theta)).tolist(),
+                                                visible=None if not hidden.any() else (~hidden).tolist())
     ph, pv = servo.ph, servo.pv
     pick = slice(0, (n_samples - 1) * decimation + 1, decimation)
     t = ticks[pick]
