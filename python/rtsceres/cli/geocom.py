@@ -149,27 +149,37 @@ def record_from_instrument(args) -> int:
     """``rtsceres record --geocom``: every protocol option of ``record`` applies
     (`rtsceres.cli.protocol`), ``--camera FILE`` goes to the driver; the virtual instrument's
     options are refused."""
+    from rtsceres.calibration.recording_lock import RecordingLocked
     from rtsceres.cli.protocol import protocol_options, refuse
-    from rtsceres.geocom.driver import GeoComError, GeoComRTS
+    from rtsceres.geocom.driver import GeoComConnectionLost, GeoComError, GeoComRTS
     from rtsceres.geocom.recorder import record_geocom
 
     if not args.out.endswith(".csv"):
         raise ValueError(f"{args.out}: a GeoCOM recording is written as it goes, to a .csv file")
-    if os.path.exists(args.out) and not (args.resume or args.overwrite):
+    existed = os.path.exists(args.out)
+    if existed and not (args.resume or args.overwrite):
         raise FileExistsError(f"{args.out} exists; pass --resume to continue it or --overwrite to replace it")
     refuse(args, geocom=True)
     options = protocol_options(args)
     camera = options.pop("camera", None)
+    replacing = existed and args.overwrite and not args.resume
+    kept = (f"{args.out} is as it was (the new recording is discarded); rerun to replace it" if replacing else
+            f"{args.out} keeps every completed position; run the same command with --resume to continue")
     try:
         with GeoComRTS(args.geocom, speed=args.speed, camera=camera) as rts:
             print(f"recording from {rts.name} at {args.geocom} into {args.out}", flush=True)
             try:
                 recording = record_geocom(rts, args.out, resume=args.resume, overwrite=args.overwrite, **options)
             except KeyboardInterrupt:
-                print(f"\ninterrupted: {args.out} keeps every completed position; "
-                      "run the same command with --resume to continue", file=sys.stderr)
+                print(f"\ninterrupted: {kept}", file=sys.stderr)
                 return 130
+    except GeoComConnectionLost as error:
+        print(f"\nrtsceres: error: {error}; {kept}", file=sys.stderr)
+        return 2
     except GeoComError as error:
+        print(f"rtsceres: error: {error}", file=sys.stderr)
+        return 2
+    except RecordingLocked as error:
         print(f"rtsceres: error: {error}", file=sys.stderr)
         return 2
     except ConnectionError as error:

@@ -3,30 +3,44 @@
 `record_geocom` runs the protocol of `rtsceres.record` (the same positions: `protocol_positions`)
 on a `GeoComRTS`, but measures one position at a time and stores, for each, the controls the
 instrument *reports* after positioning. `RecordingWriter` appends every completed position to the
-CSV (format version 2 of `rtsceres.calibration.recording`, without the optional ``positions`` header line)
-and flushes it to disk before the next one, so a recording interrupted by a pulled cable, Ctrl-C
-or SIGKILL keeps every completed position; a half-written position at the end is dropped by
-``resume=True``, which then continues with the next position of the same protocol (the header
-must match: same distances, pixels, camera). The finished file loads with
+CSV (the journal of `rtsceres.calibration.recording_journal`: format version 2 of
+`rtsceres.calibration.recording` plus header lines naming the instrument and the protocol) and
+flushes it to disk before the next one, so a recording interrupted by a pulled cable, Ctrl-C,
+SIGKILL or a dead server keeps every completed position. The finished file loads with
 `rtsceres.Recording.load_csv`.
+
+- ``resume=True`` continues a partial file of the same instrument and protocol: its header must
+  match (`check_partial` names what differs) and every row is checked before anything is
+  measured; only a half-written last position is dropped.
+- ``overwrite=True`` records into a hidden temporary file beside the old one, which is replaced
+  (atomically, `os.replace`) only when the new recording is complete: an interruption leaves the
+  old file byte for byte as it was.
+- One writer per file: `rtsceres.calibration.recording_lock.writer_lock` refuses a second one at
+  once; the kernel releases the lock of a killed writer.
+- The driver bounds every wait on the instrument (`rtsceres.geocom.driver`): a dead server or a
+  pulled cable ends the recording with `GeoComConnectionLost`, not a hang.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
+import tempfile
 import time
 from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from rtsceres.calibration.acquisition import check_options, protocol_controls, protocol_pixels
-from rtsceres.calibration.recording import CSV_COLUMNS_V2, Recording
+from rtsceres.calibration.recording import Recording
+from rtsceres.calibration.recording_journal import check_partial, journal_header, protocol_fields
+from rtsceres.calibration.recording_lock import writer_lock
+from rtsceres.calibration.recording_format import CSV_COLUMNS_V2
 
-__all__ = ["RecordingWriter", "protocol_positions", "record_geocom", "completed_positions"]
+__all__ = ["RecordingWriter", "protocol_positions", "record_geocom", "completed_positions", "instrument_identity"]
 
-_MAGIC = "# rtsceres recording, format version: 2"
 
 
 def protocol_positions(n_per_joint: int = 15, faces: Sequence[int] = (1,), theta_joint1: float = math.pi / 2,
@@ -37,20 +51,6 @@ def protocol_positions(n_per_joint: int = 15, faces: Sequence[int] = (1,), theta
     `rtsceres.record` visits (`rtsceres.calibration.acquisition.protocol_controls`), checked alike."""
     return protocol_controls(n_per_joint, theta_joint1=theta_joint1, phi_joint2=phi_joint2,
                              joint2_range=joint2_range, faces=faces)
-
-
-def _header(camera, edm_distances, pixels, cam_distance, zoom) -> List[str]:
-    r = repr
-    lines = [_MAGIC]
-    lines += [f"# {k}: {r(float(getattr(camera, k)))}" for k in ("fu", "fv", "skew", "cu", "cv")]
-    lines += [f"# width: {int(camera.width)}", f"# height: {int(camera.height)}"]
-    lines.append("# edm_distances: " + " ".join(r(float(d)) for d in edm_distances))
-    lines.append("# pixels: " + " ".join(r(float(x)) for x in np.asarray(pixels, float).reshape(-1)))
-    lines.append(f"# cam_distance: {r(float(cam_distance))}")
-    if zoom is not None:
-        lines.append(f"# zoom: {int(zoom)}")
-    lines.append(",".join(CSV_COLUMNS_V2))
-    return [line + "\n" for line in lines]
 
 
 def completed_positions(path, rows_per_position: int) -> Tuple[List[str], int, int]:
@@ -86,38 +86,55 @@ def completed_positions(path, rows_per_position: int) -> Tuple[List[str], int, i
 
 
 class RecordingWriter:
-    """Appends positions to a recording CSV, each flushed to disk when complete.
+    """Appends positions to a recording CSV, each flushed to disk when complete (see the module
+    docstring).
 
-    New file: refuses to replace an existing one unless overwrite=True. resume=True: continues an
-    existing file whose header matches, after truncating a partial last position; ``done`` is the
-    number of positions already there.
+    New file: refuses to replace an existing one unless overwrite=True (then the new recording
+    goes to a temporary file that replaces the old one when the ``with`` block completes, and is
+    discarded if it raises). resume=True: continues an existing file whose header matches after
+    checking every row, truncating a partial last position; ``done`` is the number of positions
+    already there. identity ({"name", "serial"}) and protocol (`protocol_fields`) go into the
+    header; labels, the protocol's (sweep, face) per position, are checked on resumed rows.
+    Another writer of the same path is refused (`RecordingLocked`).
     """
 
     def __init__(self, path, camera, edm_distances, pixels, cam_distance, *, zoom=None, resume: bool = False,
-                 overwrite: bool = False):
+                 overwrite: bool = False, identity: Optional[dict] = None, protocol: Optional[dict] = None,
+                 labels: Optional[Tuple[np.ndarray, np.ndarray]] = None):
         self.path = os.fspath(path)
         self._rows = len(edm_distances) + len(pixels)
         self._edm_distances = [float(d) for d in edm_distances]
         self._pixels = np.asarray(pixels, float).reshape(-1, 2)
         self._cam_distance = float(cam_distance)
-        header = _header(camera, edm_distances, pixels, cam_distance, zoom)
+        self._tmp: Optional[str] = None
+        header = journal_header(camera, edm_distances, pixels, cam_distance, zoom, identity, protocol)
+        self._lock = contextlib.ExitStack()
+        self._lock.enter_context(writer_lock(self.path))
+        try:
+            self._open(header, resume, overwrite, labels)
+        except BaseException:
+            self._lock.close()
+            raise
+
+    def _open(self, header, resume, overwrite, labels) -> None:
         if resume and os.path.exists(self.path):
-            old_header, keep, self.done = completed_positions(self.path, self._rows)
-            if old_header != header:
-                raise ValueError(
-                    f"{self.path}: its header (camera, EDM distances, pixels, ray length) differs from this "
-                    "recording's; resume with the same options and instrument, or write a new file"
-                )
+            keep, self.done = check_partial(self.path, header, self._edm_distances, self._pixels,
+                                            self._cam_distance, labels)
             self._file = open(self.path, "r+b")
             self._file.truncate(keep)
             self._file.seek(keep)
+            return
+        if os.path.lexists(self.path) and not overwrite:
+            raise FileExistsError(f"{self.path} exists; pass --resume to continue it or --overwrite to replace it")
+        if os.path.lexists(self.path):  # the old recording stays whole until the new one is complete
+            directory, base = os.path.split(os.path.abspath(self.path))
+            fd, self._tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=".tmp", dir=directory)
+            self._file = os.fdopen(fd, "wb")
         else:
-            if os.path.exists(self.path) and not overwrite and not resume:
-                raise FileExistsError(f"{self.path} exists; pass --resume to continue it or --overwrite to replace it")
-            self._file = open(self.path, "wb")
-            self._file.write("".join(header).encode("utf-8"))
-            self._sync()
-            self.done = 0
+            self._file = open(self.path, "xb")
+        self._file.write("".join(header).encode("utf-8"))
+        self._sync()
+        self.done = 0
 
     def _sync(self) -> None:
         self._file.flush()
@@ -139,14 +156,38 @@ class RecordingWriter:
         self._sync()
         self.done += 1
 
-    def close(self) -> None:
-        self._file.close()
+    def close(self, complete: bool = True) -> None:
+        """Closes the file; a temporary one (overwrite) replaces the old file if `complete`, else
+        it is removed and the old file stays."""
+        try:
+            self._file.close()
+            if self._tmp is not None:
+                tmp, self._tmp = self._tmp, None
+                if complete:
+                    with contextlib.suppress(OSError):
+                        os.chmod(tmp, os.stat(self.path).st_mode & 0o7777)
+                    os.replace(tmp, self.path)
+                    _fsync_directory(os.path.dirname(os.path.abspath(self.path)))
+                else:
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(tmp)
+        finally:
+            self._lock.close()
 
     def __enter__(self) -> "RecordingWriter":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(complete=exc_type is None)
+
+
+def _fsync_directory(directory: str) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def _progress_printer(stream=None) -> Callable[[int, int, float], None]:
@@ -185,12 +226,13 @@ def record_geocom(driver, out, n_per_joint: int = 15, *, edm_distances: Sequence
     ed = [float(d) for d in ed]
     camera = driver.camera
     pixels = protocol_pixels(camera, pixel_offset, image_grid)
+    protocol = protocol_fields(n_per_joint, tuple(faces), theta_joint1, phi_joint2, joint2_range, pixel_offset,
+                               image_grid)
     show = _progress_printer() if progress is True else (progress or None)
     start = time.monotonic()
-    with RecordingWriter(out, camera, ed, pixels, cam_distance, resume=resume, overwrite=overwrite) as writer:
+    with RecordingWriter(out, camera, ed, pixels, cam_distance, resume=resume, overwrite=overwrite,
+                         identity=instrument_identity(driver), protocol=protocol, labels=(sweep, face)) as writer:
         first = writer.done
-        if first > len(phi):
-            raise ValueError(f"{out} holds {first} positions, more than the {len(phi)} of this protocol")
         for i in range(first, len(phi)):
             hz, v = driver.position(phi[i], theta[i])
             edm = np.array([driver.edm_point(d) for d in ed])
@@ -199,3 +241,12 @@ def record_geocom(driver, out, n_per_joint: int = 15, *, edm_distances: Sequence
             if show:
                 show(i + 1, len(phi), time.monotonic() - start, i + 1 - first)
     return Recording.load_csv(out)
+
+
+def instrument_identity(driver) -> dict:
+    """{"name", "serial"} of `driver`: its ``identity`` (`GeoComRTS.identity`) if it has one, else
+    its ``name`` (or type) and an unknown serial number."""
+    identity = getattr(driver, "identity", None)
+    if isinstance(identity, dict):
+        return {"name": identity.get("name"), "serial": identity.get("serial")}
+    return {"name": str(getattr(driver, "name", type(driver).__name__)), "serial": None}
