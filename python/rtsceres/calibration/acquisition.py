@@ -45,15 +45,28 @@ from typing import Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
+from rtsceres.common.limits import check_output_bytes
 from rtsceres.common.validation import MAX_CONTROL_ANGLE, wrap
 from rtsceres.calibration.recording import FACES, Recording
 
-__all__ = ["Instrument", "record", "protocol_controls", "protocol_pixels", "check_options", "evaluation_grid", "record_grid", "image_grid_pixels", "DEFAULT_CRITICAL_ZENITH"]
+__all__ = ["Instrument", "record", "protocol_controls", "protocol_pixels", "check_options", "evaluation_grid", "record_grid", "image_grid_pixels", "DEFAULT_CRITICAL_ZENITH",
+           "MAX_N_PER_JOINT", "BYTES_PER_POINT"]
 
 #: Default zenith margin of the critical region (Sec. 5): 5 degrees. Near the zenith Hz is
 #: ill-defined (the spherical model's pole); 5 degrees keeps the first theta row of the default
 #: 30-row grid (6.2 degrees) and drops only the pole row itself.
 DEFAULT_CRITICAL_ZENITH = math.radians(5.0)
+
+#: The most positions per joint sweep `record` and `record_geocom` accept: 10^6 per sweep is far
+#: beyond any calibration (the paper uses 15; a real instrument needs seconds per position, so
+#: 10^6 is weeks) and its control arrays stay small (~100 MB); a larger count is a typing error.
+MAX_N_PER_JOINT = 10**6
+
+#: What one measured point costs `record` / `record_grid` in memory: the (x, y, z) result in
+#: float64 (24 bytes), the broadcast controls, distances and pixels it is computed from and the
+#: simulator's working copies. Counted generously (8 such arrays) so that the estimate bounds the
+#: real use; checked against `rtsceres.common.limits.MAX_OUTPUT_BYTES` before anything is measured.
+BYTES_PER_POINT = 8 * 3 * 8
 
 
 class Instrument(Protocol):
@@ -134,15 +147,23 @@ def _check_faces(faces) -> tuple:
     return tuple(int(f) for f in out)
 
 
-def image_grid_pixels(camera, image_grid) -> np.ndarray:
-    """The (nu nv, 2) pixel centres of an nu x nv grid over the whole image of `camera`, corners
-    included: u = linspace(0, W - 1, nu), v = linspace(0, H - 1, nv), u varying fastest."""
+def _grid_size(image_grid) -> int:
+    """nu nv of an image grid (nu, nv), checked as `image_grid_pixels` checks it."""
     try:
         nu, nv = image_grid
     except (TypeError, ValueError):
         raise ValueError(f"image_grid must be (nu, nv), two integers >= 2, got {image_grid!r}") from None
     if not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 2 for n in (nu, nv)):
         raise ValueError(f"image_grid must be (nu, nv), two integers >= 2 (corners included), got {image_grid!r}")
+    return int(nu) * int(nv)
+
+
+def image_grid_pixels(camera, image_grid) -> np.ndarray:
+    """The (nu nv, 2) pixel centres of an nu x nv grid over the whole image of `camera`, corners
+    included: u = linspace(0, W - 1, nu), v = linspace(0, H - 1, nv), u varying fastest."""
+    check_output_bytes(_grid_size(image_grid), 2 * 8 * 4, f"an image grid of {image_grid[0]} x {image_grid[1]} pixels",
+                       "use a coarser image_grid")
+    nu, nv = image_grid
     if not (camera.width > 0 and camera.height > 0):
         raise ValueError("image_grid needs the camera's image size; its width and height are 0 (unknown)")
     u, v = np.meshgrid(np.linspace(0.0, camera.width - 1.0, int(nu)), np.linspace(0.0, camera.height - 1.0, int(nv)))
@@ -163,6 +184,10 @@ def _measure(driver, phi, theta, sweep, edm_distances, cam_distance, pixel_offse
              zoom=None, image_grid=None) -> Recording:
     _check_driver(driver)
     ed, cd, delta = check_options(edm_distances, cam_distance, pixel_offset)
+    n_pixels = 3 + (_grid_size(image_grid) if image_grid is not None else 0)
+    check_output_bytes(phi.size * (ed.size + n_pixels), BYTES_PER_POINT,
+                       f"a recording of {phi.size} positions x ({ed.size} EDM distances + {n_pixels} pixels)",
+                       "record fewer positions, distances or pixels (a smaller image_grid)")
     extra, cam, noted_zoom = _zoom_options(driver, zoom, camera)
     if cam is None or not hasattr(cam, "principal_point"):
         raise ValueError("the driver reports no camera (with a principal_point); pass camera=CameraIntrinsics(...)")
@@ -199,6 +224,9 @@ def protocol_controls(n_per_joint: int = 15, *, theta_joint1: float = math.pi / 
     positions every route of the protocol visits (`rtsceres.geocom.recorder.record_geocom` too)."""
     if isinstance(n_per_joint, bool) or not isinstance(n_per_joint, (int, np.integer)) or n_per_joint < 3:
         raise ValueError(f"n_per_joint must be an integer >= 3 (a circle needs three points), got {n_per_joint!r}")
+    if n_per_joint > MAX_N_PER_JOINT:
+        raise ValueError(f"n_per_joint = {n_per_joint} is more than MAX_N_PER_JOINT = {MAX_N_PER_JOINT} positions per "
+                         "sweep; a calibration needs tens (the paper: 15)")
     theta_joint1 = _angle(theta_joint1, "theta_joint1")
     phi_joint2 = _angle(phi_joint2, "phi_joint2")
     try:
@@ -289,6 +317,8 @@ def evaluation_grid(
         raise ValueError(f"n_theta must be >= 2 to span [0, pi], got {n_theta}")
     for key, value in (("critical_zenith", critical_zenith), ("critical_nadir", critical_nadir)):
         _angle(value, key)
+    check_output_bytes(float(n_phi) * float(n_theta), 2 * 8 * 4, f"an evaluation grid of {n_phi} x {n_theta} positions",
+                       "use a coarser grid")
     phi1 = 2.0 * math.pi * np.arange(int(n_phi)) / int(n_phi)
     theta1 = np.linspace(0.0, math.pi, int(n_theta))
     if exclude_critical:
