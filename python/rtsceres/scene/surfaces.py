@@ -13,7 +13,8 @@ material:
 
 `Surface.quad` builds the parallelogram ``origin + s u_edge + t v_edge``, (s, t) in [0, 1]^2,
 with its texture's top-left corner at ``origin`` (s along the columns, t along the rows);
-`Surface.from_file` loads OBJ / PLY / STL / glTF meshes through trimesh.
+`Surface.from_file` loads OBJ / OFF / PLY / STL / glTF meshes through trimesh, each checked first
+against the bounds of `rtsceres.scene.mesh_limits` (file size, triangle count).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Optional
 
 import numpy as np
 
+from rtsceres.scene.mesh_limits import check_mesh_file, check_triangles
 from rtsceres.scene.textures import Texture, as_texture
 
 __all__ = ["Surface"]
@@ -126,7 +128,8 @@ class Surface:
     @classmethod
     def from_file(cls, name: str, path, *, albedo: float = 1.0, reflectivity: float = 0.5) -> "Surface":
         """A mesh file (OBJ, PLY, STL, glTF, ... : whatever trimesh reads; several meshes are
-        concatenated) in the reference frame's metres; needs the ``trimesh`` package."""
+        concatenated) in the reference frame's metres; needs the ``trimesh`` package. Its size and
+        triangle count are bounded (`rtsceres.scene.mesh_limits`), checked before loading."""
         try:
             import trimesh
         except ImportError:
@@ -134,10 +137,12 @@ class Surface:
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise FileNotFoundError(f"no mesh file {path!r}")
+        check_mesh_file(path)  # what reading it may cost, before trimesh reads it
         try:
             mesh = trimesh.load(path, force="mesh", process=False)
         except Exception as exc:  # trimesh raises many kinds; say which file
             raise ValueError(f"could not read the mesh file {path!r}: {exc}") from exc
+        check_triangles(path, len(mesh.faces))
         if len(mesh.faces) == 0:
             raise ValueError(f"the mesh file {path!r} holds no triangles")
         return cls(name, np.asarray(mesh.vertices), np.asarray(mesh.faces), albedo=albedo, reflectivity=reflectivity,
