@@ -108,6 +108,8 @@ class _Link:
         self._received = 0
         try:
             return self._sock.send(data, *flags)
+        except (BrokenPipeError, ConnectionResetError):
+            raise self._lose("the instrument closed the connection (sending failed)") from None
         except OSError as exc:
             raise self._lose(f"sending failed ({exc})") from None
 
@@ -123,6 +125,8 @@ class _Link:
             data = self._sock.recv(size, *flags)
         except socket.timeout:
             raise self._lose(f"no complete reply within {self._timeout:g} s", TimeoutError) from None
+        except ConnectionResetError:
+            raise self._lose("the instrument closed the connection (reset)") from None
         except OSError as exc:
             raise self._lose(f"receiving failed ({exc})") from None
         if not data:
