@@ -8,6 +8,10 @@ import pytest
 import rtsceres
 from rtsceres.cli.commands import main
 
+#: A variance factor (chi^2 / dof) within this many of its standard deviations of its mean: a
+#: correct refinement leaves it with probability ~6e-7.
+VARIANCE_FACTOR_SIGMAS = 5.0
+
 
 def run(capsys, *argv):
     code = main(list(argv))
@@ -47,7 +51,15 @@ def test_optimize_with_the_instruments_noise(tmp_path, capsys):
                        "--sigma-coordinate", "1e-6")
     assert code == 0 and "generalised least squares" in out
     factor = float(out.split("variance factor ")[1].split()[0])
-    assert 0.3 < factor < 1.5  # the noise recorded is the noise given (floor-free: coordinate > 0)
+    # The noise recorded is the noise given, except --sigma-coordinate (1e-6 m: it keeps the
+    # covariances floor-free), which the recording does not have: its group's share of the
+    # redundancy carries almost no residual. So 2 cost = chi^2 over the other groups' redundancy
+    # r = dof - r_coordinates, and the factor 2 cost / dof has mean r / dof and standard
+    # deviation sqrt(2 r) / dof (chi^2 with r degrees of freedom).
+    dof = float(out.split("degrees of freedom")[0].rsplit("(", 1)[1])
+    coordinates = float(out.split("coordinates     variance ratio")[1].split("redundancy ")[1].split(",")[0])
+    r = dof - coordinates
+    assert abs(factor - r / dof) < VARIANCE_FACTOR_SIGMAS * np.sqrt(2.0 * r) / dof, (factor, r, dof)
 
 
 def test_demo_writes_the_report(tmp_path, capsys):

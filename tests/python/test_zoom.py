@@ -13,6 +13,11 @@ from rtsceres.calibration.zoom import zoom_tool
 from conftest import EXACT, ROUND_OFF
 
 
+#: See test_optimize_zooms_refines_the_plain_cam_tool_as_zoom_1: the lower bound of the variance
+#: factor of the two zoom levels' joint refinement, not derived (why is said there).
+ZOOM_FACTOR_LOWER = 0.3
+
+
 @pytest.fixture(scope="module")
 def zoom_driver():
     return VirtualRTS.preset("survey", zooms=7)
@@ -30,7 +35,15 @@ def test_optimize_zooms_refines_the_plain_cam_tool_as_zoom_1(zoom_driver):
     # with the noise given (generalised least squares), the same convergence; the zoom levels'
     # recordings share their controls, so each position holds several recordings' rows
     gls = zoom_mod.optimize_zooms(model, recs, noise=noisy.noise)
-    assert gls.termination == "CONVERGENCE" and 0.3 < gls.variance_factor < 1.5
+    assert gls.termination == "CONVERGENCE"
+    # The factor 2 cost / dof is chi^2 / dof if the noise given is the noise recorded. It cannot
+    # be larger, beyond the chi^2 spread: every term of the recording's noise is in the noise
+    # given, so the upper bound is 1 + 5 sd of chi^2 / dof. It is smaller here (0.68 for this
+    # seed, where 5 sd is 0.24): each position holds the rows of both zoom levels' recordings,
+    # and how the noise of such shared positions enters the factor is not derived here, so the
+    # lower bound only says that the fit did not absorb the noise (an overfit gives ~0).
+    dof = gls.num_residuals - gls.rank
+    assert ZOOM_FACTOR_LOWER < gls.variance_factor < 1.0 + 5.0 * np.sqrt(2.0 / dof), (gls.variance_factor, dof)
     np.testing.assert_array_equal(gls.model.tools["cam"], gls.model.tools["cam@zoom1"])
     # without zoom 1 there is nothing to alias: "cam" keeps its start value
     only3 = zoom_mod.optimize_zooms(model, {3: recs[3]}).model
