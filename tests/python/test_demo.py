@@ -86,8 +86,8 @@ def test_colour_bars_read_in_plain_mm_or_um(demo_result):
 
 
 def test_a_constant_map_reads_as_its_value():
-    """The noise-free simplified camera error is constant to round-off (850.187 um): one colour, a
-    scale from zero, and the value in the title instead of ticks that all read the same."""
+    """The noise-free simplified camera error is constant to round-off: one colour, a scale from
+    zero, and the value in the title instead of ticks that all read the same."""
     import matplotlib.pyplot as plt
 
     driver = rtsceres.VirtualRTS.preset("plt300")
@@ -98,7 +98,19 @@ def test_a_constant_map_reads_as_its_value():
         titles = [ax.get_title() for ax in fig.axes]
     finally:
         plt.close(fig)
-    assert any(t.startswith("simplified: camera (constant 850.1") and t.endswith(" um)") for t in titles), titles
+    # the value shown is the camera error eq. 92 gives on this grid (its mean, the map being
+    # constant), to the digits the title prints
+    P, T = np.meshgrid(np.linspace(0, 6, 9), np.linspace(0.2, 2, 5))
+    from rtsceres.calibration.evaluation import point_distances
+
+    per_position = point_distances(simple, driver, P.ravel(), T.ravel(), "cam", "B").mean(axis=1)
+    assert np.ptp(per_position) < 1e-9 * per_position.mean()  # constant to round-off, as the docstring says
+    error = rtsceres.model_error(simple, driver, P, T, "cam", "B")
+    title = next(t for t in titles if t.startswith("simplified: camera (constant "))
+    shown = title[len("simplified: camera (constant "):]
+    assert shown.endswith(" um)"), title
+    digits = shown[:-len(" um)")]
+    assert float(digits) == pytest.approx(error.mean * 1e6, abs=0.5 * 10.0 ** -len(digits.partition(".")[2])), title
     assert min(labels[1][1]) == 0.0
 
 
