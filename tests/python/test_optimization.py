@@ -398,6 +398,15 @@ def test_robust_losses_resist_gross_outliers():
     assert huber < plain / 10 and cauchy < plain / 10
 
 
+#: The free parameters with a standard deviation in the z test below: 26 less joint1.d and
+#: joint1.gamma_offset and joint 2's four, while the rank is 19 (the EDM's two free rotation
+#: directions show in all three of its Euler angles).
+Z2_FREE_PARAMETERS = 20
+#: The band of mean(z^2) over 12 seeds: 1 - 0.4 .. 1 + 0.6, about 2 (below) and 3 (above) of its
+#: measured standard error 0.19 (the test explains it); z^2 is skewed to the right.
+Z2_BAND = (0.6, 1.6)
+
+
 def test_standard_deviations_are_consistent_with_the_noise():
     """(estimate - truth) / std ~ N(0, 1): the noise-free solution from the same start is the
     truth in the fixed gauge (same held parameters); 12 seeds x 20 free parameters.
@@ -415,20 +424,28 @@ def test_standard_deviations_are_consistent_with_the_noise():
         free = r.standard_deviations > 0
         # 26 - joint1.d, joint1.gamma_offset - joint2 (4); the EDM's two free rotation directions
         # show in all three of its Euler angles.
-        assert free.sum() == 20
+        assert free.sum() == Z2_FREE_PARAMETERS
         diff = np.remainder(r.parameters - exact + PI, 2 * PI) - PI  # angles modulo 2 pi
         z.append(diff[free] / r.standard_deviations[free])
         # The residual variance estimates sigma^2 (3 x 150 residuals, 431 degrees of freedom).
         s = np.sqrt(2 * r.final_cost / (r.num_residuals - r.num_parameters))
         assert 0.8 * sigma < s < 1.2 * sigma
+    per_seed = np.array([np.sum(zs**2) for zs in z])  # S_s: independent across seeds
     z = np.concatenate(z)
-    # mean(z^2) over the 240 values has expectation 1 whatever their correlation. Its spread is
-    # sqrt(2 / 240) = 0.09 only if the 20 z of a seed were independent; they are not (the
-    # parameters' estimates are correlated, and the result exposes no covariance to decorrelate
-    # them), and for fully correlated z it is sqrt(2 / 12) = 0.41 (12 independent seeds). The
-    # band is +-1.5 of that worst case, not a tighter claim; |z| beyond 5 has probability ~6e-7
-    # per value.
-    assert 0.6 < np.mean(z**2) < 1.6, np.mean(z**2)
+    # mean(z^2) over the N_SEEDS x N_FREE values has expectation 1 whatever their correlation.
+    # Its spread depends on the correlation of the N_FREE z of one seed (the parameters'
+    # estimates are correlated, 20 standard deviations from rank 19, and the result exposes no
+    # covariance to decorrelate them): between sqrt(2 / 240) = 0.091 (independent) and
+    # sqrt(2 / 12) = 0.41 (fully correlated). The seeds' sums S_s are independent, so their
+    # sample spread measures it: the standard error of mean(z^2) is sd(S_s) / (N_FREE sqrt(12)),
+    # ~0.19 here. Checked: that this spread lies between the two cases (half the first, twice the
+    # second: the sample sd of 12 normal values is within a factor 2 of the truth with
+    # probability 0.994, chi^2 with 11 degrees of freedom), and that mean(z^2) lies within Z2_BAND of 1, which is 2 to 3 of those standard
+    # errors; |z| beyond 5 has probability ~6e-7 per value.
+    n_seeds, n_free = len(per_seed), Z2_FREE_PARAMETERS
+    spread = np.std(per_seed, ddof=1) / (n_free * np.sqrt(n_seeds))
+    assert 0.5 * np.sqrt(2.0 / (n_seeds * n_free)) < spread < 2.0 * np.sqrt(2.0 / n_seeds), spread
+    assert Z2_BAND[0] < np.mean(z**2) < Z2_BAND[1], np.mean(z**2)
     assert np.max(np.abs(z)) < 5.0
     assert abs(np.mean(z)) < 0.3
 
