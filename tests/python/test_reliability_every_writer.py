@@ -112,14 +112,15 @@ COVERED_ELSEWHERE = {
     "reports.report:": "test_reliability_atomic_writes.py::test_a_full_disk_during_the_demo_*",
     "cli.commands:_demo": "test_reliability_atomic_writes.py::test_a_full_disk_during_the_demo_*",
     "geocom.rpc_camera:": "the GeoCOM camera service (geocom/), write_png: covered by RenderResult.save_png",
-    "geocom.recorder:": "the GeoCOM recorder's resumable journal (geocom/recorder.py), not a replace-writer",
+    "geocom.recorder:": "test_reliability_recorder.py: the journal kept whole on a kill, --overwrite renamed in when complete",
     "geocom.image_store:": "the GeoCOM server's image store: atomic_open per image (docs/reliability.md)",
     "cli.geocom:_serve": "serve --camera-out writes through save_camera_info, an entry of WRITERS",
     # The calibration report is, like the demo's, a set of files swapped in together by
-    # atomic_directory (the mechanism the demo's tests kill and limit); its own kill test is to come.
-    "reports.calibration_report:write_calibration_report": "atomic_directory, as the demo report",
+    # atomic_directory; rtsceres calibrate is killed and limited while writing it on its own.
+    "reports.calibration_report:write_calibration_report":
+        "test_reliability_calibration_report.py::test_calibrate_*",
     "reports.plots:plot_residual_maps": "save_figure (atomic_files), called inside the report's atomic_directory",
-    "cli.calibrate:": "rtsceres calibrate / report / plot --recording: write_calibration_report and save_figure",
+    "cli.calibrate:": "test_reliability_calibration_report.py::test_calibrate_* (write_calibration_report)",
 }
 
 # One child runs every writer, each in a process of its own forked from it (cheap: the imports
