@@ -470,3 +470,16 @@ def test_record_geocom_refuses_a_huge_protocol_before_touching_the_driver(tmp_pa
 def test_an_evaluation_grid_beyond_the_memory_bound_is_refused():
     with pytest.raises(ValueError, match="MAX_OUTPUT_BYTES"):
         rtsceres.calibration.acquisition.evaluation_grid(10**6, 10**6)
+
+
+def test_resume_refuses_a_file_that_does_not_identify_its_instrument_and_protocol(partial):
+    path, server, options = partial
+    text = path.read_text()
+    path.write_text("".join(line for line in text.splitlines(keepends=True)
+                            if not line.startswith(("# instrument.", "# protocol."))))  # as rtsceres wrote before
+    before = path.read_bytes()
+    with GeoComRTS(server.address) as driver:
+        counting = Counting(driver)
+        with pytest.raises(ValueError, match="does not say which instrument and protocol.*--overwrite"):
+            record_geocom(counting, path, resume=True, progress=False, **options)
+    assert counting.positions == 0 and path.read_bytes() == before
