@@ -197,6 +197,26 @@ def test_a_server_that_stops_answering_trickles_or_hangs_up_ends_the_recording_i
     assert outcome["at"] - start < 3 * REPLY_TIMEOUT + SLACK + 5.0
 
 
+def test_a_serial_server_that_goes_away_ends_the_recording_at_once(tmp_path):
+    pytest.importorskip("serial")
+    server = GeoComServer(rtsceres.VirtualRTS.preset("ideal"), serial=tmp_path / "tty")
+    try:
+        driver = GeoComRTS(server.address, timeout=REPLY_TIMEOUT)
+
+        def hang_up(done, total, elapsed, fresh):
+            if done == 3:
+                server.close()  # the pseudo-terminal's both ends closed: the line is gone
+
+        start = time.monotonic()
+        with pytest.raises(GeoComConnectionLost, match="serial line failed"):
+            record_geocom(driver, tmp_path / "rec.csv", n_per_joint=5, progress=hang_up)
+        assert time.monotonic() - start < REPLY_TIMEOUT + SLACK
+        driver.close()
+    finally:
+        server.close()
+    assert completed_positions(tmp_path / "rec.csv", ROWS)[2] == 3
+
+
 def test_a_peer_that_sends_an_endless_line_is_refused(tmp_path):
     from rtsceres.geocom.driver import MAX_REPLY_BYTES, _Link
 

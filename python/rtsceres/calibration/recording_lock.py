@@ -71,8 +71,7 @@ def writer_lock(path) -> Iterator[str]:
             os.close(fd)
             raise RecordingLocked(
                 f"{os.fspath(path)} is being written by another rtsceres recorder{holder}: wait for it to "
-                f"finish or stop it (two writers would mix their positions); if no recorder runs, {lock} "
-                "is held by a process that still has it open") from None
+                "finish or stop it, then run again (two writers would mix their positions)") from None
         try:
             same = os.fstat(fd).st_ino == os.stat(lock).st_ino
         except FileNotFoundError:

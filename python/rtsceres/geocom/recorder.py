@@ -218,9 +218,11 @@ def record_geocom(driver, out, n_per_joint: int = 15, *, edm_distances: Sequence
     image_grid (an nu x nv pixel grid over the whole image after the three pixels), theta_joint1,
     phi_joint2, joint2_range. The camera is the driver's (``GeoComRTS(..., camera=...)`` for a
     camera file: the driver computes the camera points with it). The controls stored are the
-    readings ``driver.position`` returns after each positioning. progress: True (a bar with the
-    time left on stderr), False, or a callable (done, total, elapsed s, positions measured in this
-    run). Returns the finished `Recording`."""
+    readings ``driver.position`` returns after each positioning. The header names the instrument
+    (`instrument_identity`) and the protocol; resume refuses a file of another one, and checks
+    every row before the first measurement. progress: True (a bar with the time left on stderr),
+    False, or a callable (done, total, elapsed s, positions measured in this run). Returns the
+    finished `Recording`."""
     phi, theta, sweep, face = protocol_positions(n_per_joint, faces, theta_joint1, phi_joint2, joint2_range)
     ed, cam_distance, pixel_offset = check_options(edm_distances, cam_distance, pixel_offset)
     ed = [float(d) for d in ed]
