@@ -168,6 +168,7 @@ def test_a_server_that_stops_answering_trickles_or_hangs_up_ends_the_recording_i
             def go_quiet(done, total, elapsed, fresh):
                 if done == 3:
                     relay.mode, relay.interval = mode, 0.3 * REPLY_TIMEOUT  # a reply takes ~10 s this way
+                    outcome["quiet"] = time.monotonic()
 
             def record():
                 try:
@@ -177,7 +178,6 @@ def test_a_server_that_stops_answering_trickles_or_hangs_up_ends_the_recording_i
                 outcome["at"] = time.monotonic()
 
             worker = threading.Thread(target=record, daemon=True)
-            start = time.monotonic()
             worker.start()
             worker.join(DEADLINE)
             assert not worker.is_alive(), "the recording hangs"
@@ -193,8 +193,9 @@ def test_a_server_that_stops_answering_trickles_or_hangs_up_ends_the_recording_i
         finally:
             relay.close()
     assert completed_positions(tmp_path / "rec.csv", ROWS)[2] == 3
-    # three positions then one reply's timeout: bounded by the timeout, not by the trickle
-    assert outcome["at"] - start < 3 * REPLY_TIMEOUT + SLACK + 5.0
+    # the next request's reply is due within the timeout from its sending, in total: the error
+    # comes within one timeout of the relay going quiet, however the bytes trickle
+    assert outcome["at"] - outcome["quiet"] < REPLY_TIMEOUT + SLACK
 
 
 def test_a_serial_server_that_goes_away_ends_the_recording_at_once(tmp_path):
