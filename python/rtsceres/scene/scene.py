@@ -227,7 +227,8 @@ class Scene:
         return self.add_surface(Surface(name, vertices, triangles, uv, texture, albedo, reflectivity))
 
     def add_mesh_file(self, name: str, path, *, albedo: float = 1.0, reflectivity: float = 0.5) -> Surface:
-        """Add a mesh file (OBJ, PLY, STL, glTF, ... through trimesh; coordinates in metres)."""
+        """Add a mesh file (OBJ, OFF, PLY, STL, GLB or glTF through trimesh; coordinates in metres),
+        its size and triangle count checked first (`rtsceres.scene.mesh_limits`)."""
         return self.add_surface(Surface.from_file(name, path, albedo=albedo, reflectivity=reflectivity))
 
     def remove_surface(self, name: str) -> Surface:
