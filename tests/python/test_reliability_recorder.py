@@ -219,11 +219,11 @@ def test_a_serial_server_that_goes_away_ends_the_recording_at_once(tmp_path):
 
 
 def test_a_peer_that_sends_an_endless_line_is_refused(tmp_path):
-    from rtsceres.geocom.driver import MAX_REPLY_BYTES, _Link
+    from rtsceres.geocom.driver_link import MAX_REPLY_BYTES, Link
 
     a, b = socket.socketpair()
     try:
-        link = _Link(a, timeout=DEADLINE)
+        link = Link(a, timeout=DEADLINE)
         b.sendall(b"x" * (MAX_REPLY_BYTES + 10))
         link.send(b"%R1Q,0:\r\n")
         with pytest.raises(ConnectionError, match="without a line end"):

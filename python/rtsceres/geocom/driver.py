@@ -45,11 +45,11 @@ needs them (``capabilities`` tells in advance).
 
 The link: every wait is bounded. geocompy reads a TCP reply with ``recv`` in a loop until the line
 end, and ``recv`` returns ``b""`` for ever once the peer is gone (a server killed, an instrument
-switched off): the driver puts `_Link` under it, which turns end of file into a
-`GeoComConnectionLost`, bounds each reply to ``timeout`` seconds in total (not per chunk: a peer
-that trickles bytes cannot stretch it) and to `MAX_REPLY_BYTES`. A serial line is read by
-pyserial's ``read_until``, bounded by the same total timeout; `_Port` bounds its size and notes a
-failure. After a lost connection or a reply that did not come in time, the link is closed to
+switched off): the driver puts `rtsceres.geocom.driver_link.Link` under it, which turns end of
+file into a `GeoComConnectionLost`, bounds each reply to ``timeout`` seconds in total (not per
+chunk: a peer that trickles bytes cannot stretch it) and to `MAX_REPLY_BYTES`. A serial line is
+read by pyserial's ``read_until``, bounded by the same total timeout; `driver_link.Port` bounds
+its size and notes a failure. After a lost connection or a reply that did not come in time, the link is closed to
 further requests (a late reply would answer the wrong request): every later request fails at once
 with the first reason, and `identity` names what is known of the instrument.
 """
@@ -57,23 +57,17 @@ with the first reason, and `identity` names what is known of the instrument.
 from __future__ import annotations
 
 import math
-import socket
-import time
 from typing import Optional, Tuple
 
 import numpy as np
 
 from rtsceres._core import CameraIntrinsics, euler_zyx_to_rotation
+from rtsceres.geocom.driver_link import MAX_REPLY_BYTES, Link, Port
 from rtsceres.instrument.api import ImagePoints, Measurement
 
 __all__ = ["GeoComRTS", "GeoComError", "GeoComConnectionLost", "parse_address", "MAX_REPLY_BYTES"]
 
 _TWO_PI = 2.0 * math.pi
-
-#: The longest reply the driver reads. A GeoCOM reply is one line of a few hundred characters at
-#: most (the longest, an FTR_Download block, is 450 bytes as 900 hex digits plus the reply's
-#: head); a peer that sends 64 KiB without a line end is not answering GeoCOM.
-MAX_REPLY_BYTES = 64 * 1024
 
 
 class GeoComError(RuntimeError):
@@ -83,102 +77,6 @@ class GeoComError(RuntimeError):
 class GeoComConnectionLost(GeoComError, ConnectionError):
     """The link to the instrument is gone (end of file, a reset, no reply in time): no request
     after it is sent."""
-
-
-class _Link:
-    """The socket under geocompy's connection with its waits bounded (see the module docstring):
-    `lost` is None, or why the link is closed to further requests."""
-
-    def __init__(self, sock, timeout: float):
-        self._sock = sock
-        self._timeout = float(timeout)
-        self._deadline = None
-        self._received = 0
-        self.lost: Optional[str] = None
-
-    def _lose(self, reason: str, error: type = ConnectionError):
-        if self.lost is None:
-            self.lost = reason
-        return error(self.lost)
-
-    def send(self, data, *flags):
-        if self.lost is not None:
-            raise ConnectionError(self.lost)
-        self._deadline = time.monotonic() + self._timeout  # one reply's time starts with its request
-        self._received = 0
-        try:
-            return self._sock.send(data, *flags)
-        except (BrokenPipeError, ConnectionResetError):
-            raise self._lose("the instrument closed the connection (sending failed)") from None
-        except OSError as exc:
-            raise self._lose(f"sending failed ({exc})") from None
-
-    def recv(self, size, *flags):
-        if self.lost is not None:
-            raise ConnectionError(self.lost)
-        deadline = self._deadline if self._deadline is not None else time.monotonic() + self._timeout
-        remaining = deadline - time.monotonic()
-        if remaining <= 0.0:
-            raise self._lose(f"no complete reply within {self._timeout:g} s", TimeoutError)
-        self._sock.settimeout(remaining)
-        try:
-            data = self._sock.recv(size, *flags)
-        except socket.timeout:
-            raise self._lose(f"no complete reply within {self._timeout:g} s", TimeoutError) from None
-        except ConnectionResetError:
-            raise self._lose("the instrument closed the connection (reset)") from None
-        except OSError as exc:
-            raise self._lose(f"receiving failed ({exc})") from None
-        if not data:
-            raise self._lose("the instrument closed the connection (end of file)")
-        self._received += len(data)
-        if self._received > MAX_REPLY_BYTES:
-            raise self._lose(f"a reply of more than {MAX_REPLY_BYTES} bytes without a line end: not a GeoCOM peer")
-        return data
-
-    def __getattr__(self, name):
-        return getattr(self._sock, name)
-
-
-class _Port:
-    """The serial port under geocompy's connection: replies bounded in size, failures noted
-    (pyserial bounds the time of ``read_until`` by the port's timeout)."""
-
-    def __init__(self, port):
-        object.__setattr__(self, "_port", port)
-        object.__setattr__(self, "lost", None)
-
-    def _lose(self, reason: str, error: type = ConnectionError):
-        if self.lost is None:
-            object.__setattr__(self, "lost", reason)
-        return error(self.lost)
-
-    def write(self, data):
-        if self.lost is not None:
-            raise ConnectionError(self.lost)
-        try:
-            return self._port.write(data)
-        except Exception as exc:  # pyserial's SerialException and the OS's errors
-            raise self._lose(f"writing to the serial line failed ({exc})") from None
-
-    def read_until(self, expected=b"\n", size=None):
-        if self.lost is not None:
-            raise ConnectionError(self.lost)
-        try:
-            data = self._port.read_until(expected, MAX_REPLY_BYTES)
-        except Exception as exc:
-            raise self._lose(f"reading the serial line failed ({exc})") from None
-        if not data.endswith(expected):
-            reason = (f"a reply of {MAX_REPLY_BYTES} bytes without a line end: not a GeoCOM peer"
-                      if len(data) >= MAX_REPLY_BYTES else f"no complete reply within {self._port.timeout:g} s")
-            raise self._lose(reason, TimeoutError)
-        return data
-
-    def __getattr__(self, name):
-        return getattr(self._port, name)
-
-    def __setattr__(self, name, value):
-        setattr(self._port, name, value)
 
 
 def _hex_block(value: str) -> bytes:
@@ -229,10 +127,10 @@ class GeoComRTS:
             raise ValueError(f"timeout = {timeout!r}: seconds per request, a number in (0, 3600)")
         if kind == "tcp":
             self._conn = open_socket(where[0], where[1], "tcp", timeout=max(1, math.ceil(timeout)))
-            self._conn.socket = self._link = _Link(self._conn.socket, timeout)
+            self._conn.socket = self._link = Link(self._conn.socket, timeout)
         else:
             self._conn = open_serial(where, speed=speed, timeout=max(1, math.ceil(timeout)))
-            self._conn._port = self._link = _Port(self._conn._port)
+            self._conn._port = self._link = Port(self._conn._port)
         self.name = "the instrument"
         self.serial_number: Optional[int] = None
         try:
@@ -303,7 +201,7 @@ class GeoComRTS:
             self._conn.close()
         except OSError:
             pass  # the peer is gone already
-        if isinstance(self._link, _Link):
+        if isinstance(self._link, Link):
             self._link._sock.close()  # geocompy leaves a socket whose peer is gone open
 
     def __enter__(self) -> "GeoComRTS":
