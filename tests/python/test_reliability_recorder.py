@@ -227,7 +227,7 @@ def test_a_peer_that_sends_an_endless_line_is_refused(tmp_path):
         b.sendall(b"x" * (MAX_REPLY_BYTES + 10))
         link.send(b"%R1Q,0:\r\n")
         with pytest.raises(ConnectionError, match="without a line end"):
-            while True:
+            for _ in range(MAX_REPLY_BYTES // 1024 + 2):  # one more chunk than the bound allows
                 link.recv(1024)
         b.close()
         with pytest.raises(ConnectionError, match="without a line end"):  # the first reason stays
