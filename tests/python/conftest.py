@@ -4,9 +4,16 @@ a test file that needs a different bound defines its own, with its own justifica
 import os
 
 import numpy as np
+from hypothesis import settings
 
 import rtsceres
 from rtsceres.common.units import to_radians
+
+# Hypothesis's per-example deadline (200 ms by default) is a timing assert: on a loaded machine
+# (xdist workers beside other work) a 2 ms example took 889 ms and failed as "flaky". Speed is
+# measured in benchmarks/, never asserted in a test.
+settings.register_profile("rtsceres", deadline=None)
+settings.load_profile("rtsceres")
 
 #: Noise-free, extraction and refinement reproduce the instrument to 1e-9 m or better over the
 #: whole control space, at distances up to 100 m (docs/design.md "Exactness"; the paper reports
