@@ -147,10 +147,6 @@ def _ros_velocity(text):  # handleMotorVelocity: RC 1794 (not in OCONST) is "no 
     assert _ros_parse(text).rc in (0, 1794), text
 
 
-_NO_CONTROLLER = ("MOT_StartController(1) answers NA on an instrument served without dynamics "
-                  "(rtsceres.geocom.motion.ServedMotion.start_controller)")
-
-
 def _ros_update_state(locked: int) -> List[Step]:
     return [Step("%R1Q,5039:", _ros_power), Step("%R1Q,6021:", _ros_lock(locked))] + (
         [Step("%R1Q,1004:1", _ros_ok)] if locked != 1 else [])
@@ -161,7 +157,7 @@ def _ros_stop_tracking(locked: int) -> List[Step]:
         Step("%R1Q,6000:0", _ros_ignored),  # its MOT_StopController sends RPC 6000 (the manual's is 6002)
         Step("%R1Q,18005:0", _ros_ignored),
         Step("%R1Q,18007:0", _ros_ok),  # RC != 0: the node gives up here
-        Step("%R1Q,6001:1", _ros_ok, _NO_CONTROLLER),  # MOT_StartController(MOT_OCONST)
+        Step("%R1Q,6001:1", _ros_ok),  # MOT_StartController(MOT_OCONST)
         Step("%R1Q,2008:0,0", _ros_ok),
         Step("%R1Q,1004:1", _ros_ignored),
     ] + _ros_update_state(locked)
@@ -172,7 +168,7 @@ ROS_JOB: List[Step] = [
     Step("%R1Q,5004:", _ros_name),
     Step("%R1Q,5003:", _ros_ok),
 ] + _ros_stop_tracking(0) + [
-    Step("%R1Q,6004:0.1,0.0", _ros_velocity, _NO_CONTROLLER),  # a joystick's cmd_vel (handleMotorVelocity)
+    Step("%R1Q,6004:0.1,0.0", _ros_velocity),  # a joystick's cmd_vel (handleMotorVelocity)
     Step("%R1Q,2113:0", _ros_ok),  # handleSetXAxis: TMC_SetOrientation with its one argument 0
     # handleStartTracking with the default prism type 'mini_lp' (1)
     Step("%R1Q,18007:0", _ros_ignored),

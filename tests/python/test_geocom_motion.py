@@ -85,11 +85,34 @@ def test_velocity_control_moves_the_axes_as_time_passes():
             assert raw.recv(100).startswith(b"%R1P,0,0:2")  # IVPARAM
 
 
-def test_without_dynamics_velocity_control_is_unavailable():
+def test_without_dynamics_velocity_control_starts_and_moves_with_the_clock():
+    """A motorised instrument without a dynamics model starts the constant-speed controller; its
+    axes run at the commanded speeds at once, as far as the clock runs: not at all in virtual time
+    without timing, w * t over a measurement's time with timing (closed form, no ramp)."""
     server, conn, tps = serve(VirtualRTS.preset("ideal"))
     with server, conn:
-        assert tps.mot.start_controller(Controller.MOVE).error == GeoComCode.NA
+        assert tps.mot.start_controller(Controller.MOVE).error == GeoComCode.OK
+        assert tps.mot.set_velocity(0.1, -0.05).error == GeoComCode.OK
+        assert angles(tps) == pytest.approx((0.0, math.pi / 2), abs=EXACT)  # no time passes
+        assert tps.mot.stop_controller().error == GeoComCode.OK
+        assert tps.mot.set_velocity(0.1, 0.0).error == GeoComCode.MOT_NOT_CONFIG
         assert tps.mot.get_lockon_status().params == ATRLock.NONE
+    sim = VirtualRTS.preset("ideal", scene=rtsceres.Scene([("P", (0.0, 30.0, 0.0))]),
+                            timing=MeasurementTiming("standard"))
+    server, conn, tps = serve(sim)
+    with server, conn:
+        assert tps.mot.start_controller(Controller.MOVE).error == GeoComCode.OK
+        assert tps.mot.set_velocity(0.1, -0.05).error == GeoComCode.OK
+        tps.tmc.do_measurement()  # STANDARD seconds pass
+        hz, v = angles(tps)
+        assert hz == pytest.approx(0.1 * STANDARD, abs=EXACT)
+        assert v == pytest.approx(math.pi / 2 - 0.05 * STANDARD, abs=EXACT)
+        assert tps.mot.stop_controller().error == GeoComCode.OK  # stops at once, where it is
+        tps.tmc.do_measurement()
+        assert angles(tps) == pytest.approx((hz, v), abs=EXACT)
+        assert tps.mot.start_controller(Controller.MOVE).error == GeoComCode.OK  # no speed left over
+        tps.tmc.do_measurement()
+        assert angles(tps) == pytest.approx((hz, v), abs=EXACT)
 
 
 def circling(rate, start_fast_at=None):

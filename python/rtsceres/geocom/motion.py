@@ -7,7 +7,16 @@ clock (``clock="real-time"``) a positioning's reply comes when the motors would 
 between requests the clock catches up with the wall, so axes under velocity control and a locked
 instrument move on while the client is not asking. In virtual time the clock moves only by what
 the requests take (positionings, and distance measurements with ``timing``): a client sees the
-same answers in every run. Without dynamics everything answers at once, as before.
+same answers in every run. Without dynamics positionings answer at once, as before.
+
+Velocity control without dynamics: ``MOT_StartController(1)`` starts as on any motorised
+instrument, and the axes run at the commanded speeds at once (no ramp: the motors of an
+instrument without a dynamics model have no acceleration limit), phi(t) = phi0 + w_hz (t - t0),
+theta(t) = theta0 + w_v (t - t0), from the set time t0 on the instrument's clock. So they move as
+far as the clock does: with a real-time clock by the wall, with measurement ``timing`` by what the
+measurements take, and in virtual time without timing not at all (nothing takes time there: the
+axes stay where they are, and every reply is the same in every run). ``MOT_StopController``
+stops them at once.
 
 Lock: ``AUT_LockIn`` aims at the prism (ATR) and starts the lock-on loop of
 `rtsceres.motion.tracking` (its default `LockOn`) on it; each request first runs the loop up to the
@@ -57,6 +66,9 @@ class ServedMotion:
         self._sees = None  # whether the ATR sees the prism at positions (N, 3)
         self._last_target: Tuple[float, float] = (0.0, 0.0)
         self._last_axes: Tuple[float, float] = (phi, theta)
+        # velocity control without dynamics: (t0, phi0, theta0, w_hz, w_v), module docstring
+        self._drift: Optional[Tuple[float, float, float, float, float]] = None
+        self._rest: Optional[Tuple[float, float]] = None
 
     @property
     def timed(self) -> bool:
@@ -67,25 +79,28 @@ class ServedMotion:
     def position(self, phi: float, theta: float) -> float:
         """A positioning (ends velocity control and lock); returns its seconds."""
         self.controller = None
+        self._drift = None
         self.release()
         return self.time.position_to(phi, theta)
 
     def start_controller(self, mode: int) -> Optional[str]:
-        """None if started, else the reason ("busy", "unavailable")."""
+        """None if started, else the reason ("busy")."""
         if self.controller is not None:
             return "busy"
-        if mode == MOVE and not self.timed:
-            return "unavailable"
-        self.controller = mode
+        self.controller, self._drift = mode, None
         return None
 
-    def set_velocity(self, hz: float, v: float) -> Optional[str]:
+    def set_velocity(self, hz: float, v: float, phi: float, theta: float) -> Optional[str]:
+        """Run the axes, now at (phi, theta), at (hz, v) rad/s; None, or the reason it cannot."""
         if self.controller is None:
             return "not started"
         if self.controller != MOVE:
             return "not constant speed"
         self.release()
-        self.time.set_velocity(hz, v)
+        if self.timed:
+            self.time.set_velocity(hz, v)
+        else:
+            self._drift = (self.time.now, phi, theta, float(hz), float(v))
         return None
 
     def stop_controller(self) -> Optional[str]:
@@ -93,8 +108,22 @@ class ServedMotion:
         if self.controller is None:
             return "not busy"
         self.controller = None
+        self._rest = self._drifted() if self._drift is not None else None
+        self._drift = None
         self.time.stop()
         return None
+
+    def _drifted(self) -> Tuple[float, float]:
+        """Where velocity control without dynamics has taken the axes by now (unwrapped rad)."""
+        t0, phi0, theta0, w_hz, w_v = self._drift
+        dt = self.time.now - t0
+        return phi0 + w_hz * dt, theta0 + w_v * dt
+
+    def at_rest(self) -> Optional[Tuple[float, float]]:
+        """Where the axes came to rest after `stop_controller` (unwrapped rad), None if they were
+        not moving."""
+        at = self.time.pointing()
+        return self._rest if at is None else at
 
     def measurement(self, tracking: bool, edm_mode: int) -> None:
         """A distance measurement's time (with timing): by the GeoCOM EDM mode (`EDM_MODE_TIMES`),
@@ -122,7 +151,7 @@ class ServedMotion:
         dyn = self.time.dynamics or (AxisDynamics.typical(), AxisDynamics.typical())
         speed = min(self.lock.max_speed, dyn[0].max_speed, dyn[1].max_speed)
         accel = min(dyn[0].max_acceleration, dyn[1].max_acceleration)
-        self.controller = None
+        self.controller, self._drift = None, None
         self._servo = LockOnServo(self.lock, speed, accel, phi, theta, *rates)
         self._lock_target = (scene, name, model, edm_tool, face, now)
         self._sees = sees
@@ -147,7 +176,7 @@ class ServedMotion:
         if self._servo is not None:
             return self._run_lock(now)
         if self.controller == MOVE:
-            return self.time.pointing()
+            return self._drifted() if self._drift is not None else self.time.pointing()
         return None
 
     def _run_lock(self, now: float) -> Tuple[float, float]:

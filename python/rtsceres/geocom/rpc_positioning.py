@@ -21,10 +21,12 @@ given width and height). None: AUT_NO_TARGET, the motors stay.
 requests answer NA.
 
 Time (`rtsceres.geocom.motion`): the served simulator's axis dynamics and clock apply. With
-dynamics positionings take the motors' time (paced by the wall clock with a real-time clock) and
+dynamics positionings take the motors' time (paced by the wall clock with a real-time clock).
 ``MOT_StartController(1)`` / ``MOT_SetVelocity`` / ``MOT_StopController`` drive the axes at
-constant speeds (errors: MOT_NOT_CONFIG without a started controller, MOT_NOT_OCONST in another
-mode, MOT_BUSY when started twice, MOT_NOT_BUSY stopping none; NA without dynamics).
+constant speeds, with or without dynamics (without, the speeds apply at once and the axes move as
+far as the instrument's clock runs: `rtsceres.geocom.motion`); errors: MOT_NOT_CONFIG without a
+started controller, MOT_NOT_OCONST in another mode, MOT_BUSY when started twice, MOT_NOT_BUSY
+stopping none.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from rtsceres.geocom.wire import ParamError
 __all__ = ["rpcs", "ATR_HALF_FIELD"]
 
 
-_MOTOR_ERRORS = {"busy": RC.MOT_BUSY, "unavailable": RC.NA, "not started": RC.MOT_NOT_CONFIG,
+_MOTOR_ERRORS = {"busy": RC.MOT_BUSY, "not started": RC.MOT_NOT_CONFIG,
                  "not constant speed": RC.MOT_NOT_OCONST, "not busy": RC.MOT_NOT_BUSY}
 
 
@@ -160,7 +162,7 @@ def rpcs(s) -> dict:
     def set_velocity(hz, v):
         if not (abs(hz) <= MAX_COMMANDED_SPEED and abs(v) <= MAX_COMMANDED_SPEED):
             raise ParamError("velocities within -pi .. pi rad/s")
-        error = s._motion.set_velocity(hz, v)
+        error = s._motion.set_velocity(hz, v, s.phi, s.theta)
         s._distance = None
         return _motor(error)
 
@@ -168,7 +170,7 @@ def rpcs(s) -> dict:
         if mode not in (0, 1):
             raise ParamError("stop mode 0 (normal) or 1 (cut-off)")
         error = s._motion.stop_controller()
-        at_rest = s._motion.time.pointing()  # where the axes braked to
+        at_rest = s._motion.at_rest() if error is None else None  # where the axes braked to
         if at_rest is not None:
             s.phi, s.theta, s._distance = wrap(at_rest[0]), wrap(at_rest[1]), None
         return _motor(error)
