@@ -241,7 +241,6 @@ _FULL = (r"(?:%R1P,0,0:)(?P<rcGetValues0>\d+)(?:,(?P<hz0>\d*\.?\d+),(?P<v0>\d*\.
          r"(?P<accuracyAngle0>-?\d*\.?\d+),(?P<crossInclination0>-?\d*\.?\d*),(?P<lengthInclination0>-?\d*\.?\d*),"
          r"(?P<accuracyInclination0>-?\d*\.?\d*),(?P<slopeDist0>\d*\.?\d*),(?P<distTime0>-?\d*))?")
 _FACE = r"(?:%R1P,0,0:)(?P<rcGetFace0>\d+)(?:,(?P<face0>\d+))?"
-_POSMODE_2 = "AUT_MakePositioning position mode 2 (AUT_FAST) is not served yet (rpc_positioning: 0 or 1)"
 
 OPENADMS_JOB: List[Step] = [
     Step("%R1Q,20001:50", _adms(_RC)),  # beepOn
@@ -259,7 +258,7 @@ OPENADMS_JOB: List[Step] = [
     Step("%R1Q,2016:1,1,1,1", _adms(_RC)),  # enableAngleCorrection
     Step("%R1Q,11004:", _adms(_RC)),  # doBeep
     # getP1: both faces of P1
-    Step("%R1Q,9027:0.0,1.5811,2,1,0", _adms(r"(?:%R1P,0,0:)(?P<rcSetDirection>\d+)"), _POSMODE_2),
+    Step("%R1Q,9027:0.0,1.5811,2,1,0", _adms(r"(?:%R1P,0,0:)(?P<rcSetDirection>\d+)")),
     Step("%R1Q,2026:", _adms(_FACE, face0=lambda f: f == "0")),
     Step("%R1Q,2008:1,1", _adms(r"(?:%R1P,0,0:)(?P<rcMeasureDistance0>\d+)")),
     Step("%R1Q,2167:5000,1", _adms(_FULL, hz0=lambda hz: abs(float(hz)) < EXACT or abs(float(hz) - 2 * math.pi) < EXACT,
@@ -365,7 +364,6 @@ def _uly_atr(expected):
     return check
 
 
-_POWERSEARCH = "PowerSearch (AUT_PS_SearchNext, RPC 9051) is not served yet"
 _FACE2_V = 2 * math.pi - math.pi / 2
 
 ULYXES_JOB: List[Step] = [
@@ -407,7 +405,7 @@ ULYXES_JOB: List[Step] = [
     Step("%R1Q,2108:15000,0", _uly_measure),
     Step("%R1Q,9028:", _uly_ok),  # ChangeFace(): no parameters at all
     Step("%R1Q,17020:", _uly_ok),  # SearchTarget(): no parameters at all
-    Step("%R1Q,9051:1,0", _uly_ok, _POWERSEARCH),  # blindorientation.py: PowerSearch(1)
+    Step("%R1Q,9051:1,0", _uly_ok),  # blindorientation.py: PowerSearch(1): the full turn finds P1
 ]
 
 

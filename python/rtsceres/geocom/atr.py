@@ -24,7 +24,7 @@ import numpy as np
 from rtsceres.geocom.angles import wrap_pm
 from rtsceres.scene.beam import line_of_sight
 
-__all__ = ["ATR_HALF_FIELD", "ATR_RANGE", "prism_names", "sees", "find"]
+__all__ = ["ATR_HALF_FIELD", "ATR_RANGE", "prism_names", "sees", "find", "seen_prisms"]
 
 #: Half the ATR field of view (rad), in Hz and in V: about 0.75 degrees, as on current instruments.
 ATR_HALF_FIELD = math.radians(0.75)
@@ -78,3 +78,26 @@ def find(s, half_hz: float, half_v: float) -> Optional[Tuple[float, float, str]]
             if best is None or score < best[0]:
                 best = (score, float(phi), float(theta), name)
     return None if best is None else best[1:]
+
+
+def seen_prisms(s, max_range: float = ATR_RANGE) -> List[Tuple[float, float, str, float]]:
+    """(phi, theta, name, distance) of every prism the ATR of the `ServedInstrument` s sees at the
+    instrument's time in any direction (aimed in the current face) within `max_range` of the EDM
+    origin: what a search that turns the instrument (PowerSearch, `rtsceres.geocom.rpc_search`)
+    can find."""
+    out = []
+    face = s.face
+    O, _ = s._ray(s.phi, s.theta)
+    now = s._motion.time.now
+    for name in prism_names(s.scene):
+        xyz = np.asarray(s.scene[name].at(now), dtype=float)
+        d = float(np.linalg.norm(xyz - O))
+        if d == 0.0 or d > min(max_range, ATR_RANGE):
+            continue
+        try:
+            phi, theta, _ = s._model.aim(xyz, tool=s._edm, face=face)
+        except ValueError:
+            continue
+        if sees(s.scene, name, O, xyz[None])[0]:
+            out.append((float(phi), float(theta), name, d))
+    return out

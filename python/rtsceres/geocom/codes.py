@@ -32,6 +32,7 @@ class ReturnCode(enum.IntEnum):
     COM_PROC_UNAVAIL = 3081  # RC_COM: this instrument has no such procedure
     COM_SRVR_RX_CHECKSUM_ERROR = 3101  # RC_COM: the request's CRC does not match
     AUT_NO_TARGET = 8710  # ATR / search found no prism
+    AUT_NO_WORKING_AREA = 8720  # PowerSearch in a window: no window defined (enabled)
     CAM_NOT_READY = 13824
 
 

@@ -13,7 +13,9 @@ The procedures, by GeoCOM subsystem, each with its conventions in its module's d
 * `rtsceres.geocom.rpc_identity`: COM and CSV (handshake, reply precision, identity);
 * `rtsceres.geocom.rpc_measurement`: TMC, BAP measurement and EDM (angles, distances, coordinates,
   station, corrections);
-* `rtsceres.geocom.rpc_positioning`: AUT, AUS, MOT and BAP search (positioning, ATR, lock, motors);
+* `rtsceres.geocom.rpc_positioning`: AUT, AUS and MOT (positioning, ATR, lock, motors);
+* `rtsceres.geocom.rpc_search`: the search programs (PowerSearch, search window, user spiral,
+  fine-adjust mode);
 * `rtsceres.geocom.rpc_camera`: CAM (zoom, interior and exterior orientation, crosshair, images);
 * `rtsceres.geocom.rpc_file_transfer`: FTR (list, download and delete the images, kept by
   `rtsceres.geocom.image_store`).
@@ -79,7 +81,7 @@ import numpy as np
 from rtsceres._core import KinematicModel
 from rtsceres.common.noise import NoiseModel
 from rtsceres.geocom import (parameters, rpc_camera, rpc_file_transfer, rpc_identity, rpc_measurement,
-                             rpc_positioning, rpc_startup)
+                             rpc_positioning, rpc_search, rpc_startup)
 from rtsceres.geocom.angles import wrap
 from rtsceres.geocom.codes import Reply
 from rtsceres.geocom.codes import ReturnCode as RC
@@ -103,8 +105,8 @@ _logger = logging.getLogger("rtsceres.geocom")
 #: The subsystems' handler tables, {RPC number: (name, parameter signature, handler[, defaults])} of
 #: an instrument; a later table's entry replaces an earlier one's (start-up first: a subsystem that
 #: serves one of its procedures itself wins).
-_SUBSYSTEMS = (rpc_startup.rpcs, rpc_identity.rpcs, rpc_measurement.rpcs, rpc_positioning.rpcs, rpc_camera.rpcs,
-               rpc_file_transfer.rpcs)
+_SUBSYSTEMS = (rpc_startup.rpcs, rpc_identity.rpcs, rpc_measurement.rpcs, rpc_positioning.rpcs, rpc_search.rpcs,
+               rpc_camera.rpcs, rpc_file_transfer.rpcs)
 
 
 def _served_model(instrument) -> Tuple[KinematicModel, str, str, Scene, object, str]:

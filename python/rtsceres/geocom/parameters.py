@@ -49,6 +49,8 @@ ANGLE_PARAMETERS: Dict[int, Tuple[int, ...]] = {
     9037: (0, 1),  # AUT_FineAdjust Hz, V area
     2113: (0,),  # TMC_SetOrientation Hz
     9007: (0, 1),  # AUT_SetTol
+    9043: (0, 1, 2, 3),  # AUT_SetSearchArea centre Hz, V, ranges
+    9041: (0, 1),  # AUT_SetUserSpiral ranges
 }
 
 

@@ -2,7 +2,8 @@
 and the motor controller (only a motorised instrument has them: ``motorized=False`` leaves them
 unavailable).
 
-Positioning: ``AUT_MakePositioning(Hz, V)`` moves the motors to (Hz - o, V) (o the orientation
+Positioning: ``AUT_MakePositioning(Hz, V, posmode, atrmode)`` (posmode `POSITION_MODES`: normal,
+precise, fast; all stop the same way here) moves the motors to (Hz - o, V) (o the orientation
 offset), ``AUT_ChangeFace`` to (phi + pi, 2 pi - theta), each within the simulator's positioning
 tolerance (`rtsceres.geocom.instrument`; ``AUT_SetTol`` / ``AUT_ReadTol`` keep the client's
 setting, which does not change where the simulated motors stop); ``AUT_CAM_PositToPixelCoord``
@@ -10,12 +11,15 @@ turns so that the crosshair looks where that pixel of the camera did (at the dis
 ``CAM_OVC_SetActDistance``). Every motion clears the measured distance.
 
 ATR (automatic target recognition): positioning with ATR (the request's flag or
-``AUS_SetUserAtrState(1)``), ``AUT_FineAdjust``, ``AUT_Search``, ``BAP_SearchTarget`` and
-``AUT_LockIn`` aim, with the model's own ``aim`` in the current face, at the prism nearest the line
-of sight among those the ATR sees (`rtsceres.geocom.atr`: the scene's prisms and point targets
-of kind prism, within range, their apertures facing the instrument, nothing in front of them)
-whose aimed controls lie within the window (ATR: `ATR_HALF_FIELD` in Hz and V; search: half the
-given width and height). None: AUT_NO_TARGET, the motors stay.
+``AUS_SetUserAtrState(1)``), ``AUT_FineAdjust``, ``AUT_Search`` and ``AUT_LockIn`` aim, with the
+model's own ``aim`` in the current face, at the prism nearest the line of sight among those the
+ATR sees (`rtsceres.geocom.atr`: the scene's prisms and point targets of kind prism, within
+range, their apertures facing the instrument, nothing in front of them) whose aimed controls lie
+within the window (ATR: `ATR_HALF_FIELD` in Hz and V; search: half the given width and height).
+``AUT_FineAdjust(Hz range, V range)`` is the manual's: the prism in the ATR's field, and if there is
+none a search in the given range (full widths, as ``AUT_Search``'s window; never less than the
+ATR's field). None: AUT_NO_TARGET, the motors stay. The search programs (PowerSearch, the user
+spiral of ``BAP_SearchTarget``, the fine-adjust mode) are `rtsceres.geocom.rpc_search`'s.
 ``AUT_LockIn`` then keeps following that prism, moving or not (`rtsceres.geocom.motion`);
 ``MOT_ReadLockStatus`` is 0 none / lost, 1 locked, 2 predicting. Without ATR (``atr=False``) ATR
 requests answer NA.
@@ -43,7 +47,13 @@ from rtsceres.geocom.motion import CONTROLLER_MODES, MAX_COMMANDED_SPEED
 from rtsceres.geocom.rpc_camera import camera
 from rtsceres.geocom.wire import ParamError
 
-__all__ = ["rpcs", "ATR_HALF_FIELD"]
+__all__ = ["rpcs", "ATR_HALF_FIELD", "POSITION_MODES", "aim_at", "find_prism", "check_search_window"]
+
+#: AUT_POSMODE: 0 AUT_NORMAL, 1 AUT_PRECISE, 2 AUT_FAST (TM30/TS30 and later; the TPS1200
+#: reference has only 0 and 1, TS/MS instruments accept all three: followed here). The mode
+#: changes how long a real instrument takes to settle, not where it stops within its tolerance;
+#: the simulated motors stop within the simulator's positioning tolerance in every mode.
+POSITION_MODES = (0, 1, 2)
 
 
 _MOTOR_ERRORS = {"busy": RC.MOT_BUSY, "not started": RC.MOT_NOT_CONFIG,
@@ -56,24 +66,45 @@ def find_prism(s, half_hz: float, half_v: float) -> bool:
     found = find(s, half_hz, half_v)
     if found is None:
         return False
-    s._move(found[0], found[1], exact=True)  # ATR ends on the prism
-    s._found = found[2]
-    target = s.scene[found[2]]
+    aim_at(s, *found)
+    return True
+
+
+def aim_at(s, phi: float, theta: float, name: str) -> None:
+    """Aim `s` with its ATR at scene prism `name`, whose controls are (phi, theta) now: the motors
+    end on the prism (on a moving one where it is when they have stopped)."""
+    s._move(phi, theta, exact=True)  # ATR ends on the prism
+    s._found = name
+    target = s.scene[name]
     if target.moving:  # where the prism is when the motors have stopped: the ATR's last correction
         try:
             phi, theta, _ = s._model.aim(target.at(s._motion.time.now), tool=s._edm, face=s.face)
         except ValueError:
-            return True
+            return
         phi = s.phi + wrap_pm(float(phi) - s.phi)
         s._motion.time.place(s._motion.time.now, phi, float(theta))
         s.phi, s.theta = wrap(phi), wrap(float(theta))
-    return True
 
 
 def _atr(s) -> None:
     if not s.atr:
         raise Reply(RC.NA)
     if not find_prism(s, ATR_HALF_FIELD, ATR_HALF_FIELD):
+        raise Reply(RC.AUT_NO_TARGET)
+
+
+def check_search_window(width: float, height: float) -> None:
+    """IVPARAM unless a search window's full width is within 0 .. 2 pi and height 0 .. pi."""
+    if not (0.0 <= width <= TWO_PI and 0.0 <= height <= math.pi):
+        raise ParamError("search window: width 0 .. 2 pi, height 0 .. pi")
+
+
+def search_window(s, width: float, height: float) -> None:
+    """Aim at the prism nearest the line of sight within the window of full width x height
+    around it (at least the ATR's field); AUT_NO_TARGET if there is none (NA without ATR)."""
+    if not s.atr:
+        raise Reply(RC.NA)
+    if not find_prism(s, max(0.5 * width, ATR_HALF_FIELD), max(0.5 * height, ATR_HALF_FIELD)):
         raise Reply(RC.AUT_NO_TARGET)
 
 
@@ -85,8 +116,8 @@ def _motor(error):
 
 
 def _check_modes(posmode, atrmode) -> None:
-    if posmode not in (0, 1) or atrmode not in (0, 1):
-        raise ParamError("position mode and ATR mode are 0 or 1")
+    if posmode not in POSITION_MODES or atrmode not in (0, 1):
+        raise ParamError("position mode 0 (normal), 1 (precise) or 2 (fast); ATR mode 0 or 1")
 
 
 def rpcs(s) -> dict:
@@ -111,16 +142,13 @@ def rpcs(s) -> dict:
         return ()
 
     def fine_adjust(width, height, dummy):
-        _atr(s)
+        check_search_window(width, height)
+        search_window(s, width, height)  # the ATR's field, and beyond it the search range
         return ()
 
     def search(width, height, dummy):
-        if not (0.0 <= width <= TWO_PI and 0.0 <= height <= math.pi):
-            raise ParamError("search window: width 0 .. 2 pi, height 0 .. pi")
-        if not s.atr:
-            raise Reply(RC.NA)
-        if not find_prism(s, max(0.5 * width, ATR_HALF_FIELD), max(0.5 * height, ATR_HALF_FIELD)):
-            raise Reply(RC.AUT_NO_TARGET)
+        check_search_window(width, height)
+        search_window(s, width, height)
         return ()
 
     def lock_in():
@@ -196,5 +224,4 @@ def rpcs(s) -> dict:
         6001: ("MOT_StartController", "i", start_controller),
         6002: ("MOT_StopController", "i", stop_controller),
         6004: ("MOT_SetVelocity", "ff", set_velocity),
-        17020: ("BAP_SearchTarget", "i", lambda dummy: search(0.2, 0.2, 0)),
     }
