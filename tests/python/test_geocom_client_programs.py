@@ -32,6 +32,10 @@ serial = pytest.importorskip("serial")  # pyserial: what ulyxes' SerialIface and
 # the next one aimed at it as a successful one would.
 PRISM = (0.0, 40.0, 0.0)
 DISTANCE = 40.0
+# The ROS node's default prism type is the mini prism (BAP_SetPrismType 1, +17.5 mm): its job
+# measures one, of a mini prism's aperture (m).
+MINI_CONSTANT = 0.0175
+MINI_APERTURE = 0.025
 # Round-off of the reply's 15 decimals and of the ideal model's kinematics.
 EXACT = 1e-9
 # Seconds a program waits for a reply before it gives up (the ROS node's SerialRequest waits 3 s).
@@ -44,14 +48,19 @@ class Step(NamedTuple):
     unserved: Optional[str] = None  # why it fails today: xfail(strict=True)
 
 
-def _scene():
+def _scene(constant: Optional[float] = None):
+    """P1: a point target of kind prism, or (`constant` given) a prism of that constant (m, Leica's)."""
     scene = rtsceres.Scene()
-    scene.add("P1", PRISM)
+    if constant is None:
+        scene.add("P1", PRISM)
+    else:
+        scene.add_prism("P1", PRISM, MINI_APERTURE, constant=constant)
     return scene
 
 
-def _serve_serial(tmp_path, **kw):
-    return GeoComServer(rtsceres.VirtualRTS.preset("ideal", scene=_scene()), serial=str(tmp_path / "ttyGeoCOM"), **kw)
+def _serve_serial(tmp_path, constant: Optional[float] = None, **kw):
+    return GeoComServer(rtsceres.VirtualRTS.preset("ideal", scene=_scene(constant)), serial=str(tmp_path / "ttyGeoCOM"),
+                        **kw)
 
 
 def _run(job: List[Step], send: Callable[[str], str]) -> List[object]:
@@ -192,7 +201,7 @@ ROS_JOB: List[Step] = [
 @pytest.fixture(scope="module")
 def ros_replies(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ros")
-    with _serve_serial(tmp) as server:
+    with _serve_serial(tmp, MINI_CONSTANT) as server:
         ser = serial.Serial(server.path, baudrate=115200, timeout=REPLY_TIMEOUT)  # COM_OpenConnection
 
         def serial_request(request: str) -> str:  # GeoCom.SerialRequest(request)
@@ -334,16 +343,26 @@ def _uly_angles(text):  # GETANGLES: hz [4], v [5], crossincline [8], lengthincl
     float(a[4]), float(a[5]), float(a[8]), float(a[9])
 
 
+# robot.py sets the atmosphere 1013.25 hPa, 12 degC dry and wet: saturated air, whose refractivity
+# is 0.2-0.3 ppm below Leica's reference atmosphere (60 % humidity): its distances read that much
+# long (the instrument applies the ppm it derives), and less than this bound (ppm).
+ULYXES_ATM_PPM_BOUND = 0.5
+
+
+def _uly_long_by_its_ppm(d: float) -> bool:
+    return 0.0 < d - DISTANCE < DISTANCE * 1e-6 * ULYXES_ATM_PPM_BOUND
+
+
 def _uly_measure(text):  # GETMEASURE: hz [4], v [5], distance [6]
     a = _uly(text)
-    assert int(a[3]) == 0 and abs(float(a[6]) - DISTANCE) < EXACT, text
+    assert int(a[3]) == 0 and _uly_long_by_its_ppm(float(a[6])), text
 
 
 def _uly_coords(text):  # COORDS: east [4], north [5], elev [6]
     a = _uly(text)
     assert int(a[3]) == 0, text
     e, n, h = float(a[4]), float(a[5]), float(a[6])
-    assert math.isclose(math.hypot(e, n, h), DISTANCE, abs_tol=1e-6), text
+    assert _uly_long_by_its_ppm(math.hypot(e, n, h)), text
 
 
 def _uly_atm(text):  # GETATMCORR: lambda [4] kept as text, pressure, dry, wet temperatures floats

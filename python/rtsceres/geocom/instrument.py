@@ -175,7 +175,7 @@ class ServedInstrument:
         self.target_height = 0.0
         self.prism_constant = 0.0
         self.ppm = 0.0
-        self.atmosphere = (0.658e-6, 1013.25, 12.0, 12.0)  # wavelength m, hPa, degC dry, degC wet
+        self.atmosphere = (rpc_measurement.CARRIER_WAVELENGTH, 1013.25, 12.0, 12.0)  # wavelength m, hPa, degC dry, wet
         self.precision = 15
         self.edm_mode = 2
         self.incline_switch = 1

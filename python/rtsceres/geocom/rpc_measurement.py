@@ -16,6 +16,15 @@ a user sets act as on a real instrument, right or wrong), with the EDM noise of 
 angle RPCs answer TMC_ANGLE_OK with the angles and a zero distance, coordinate RPCs
 TMC_DIST_ERROR, each with its reason in the log.
 
+Corrections: ``TMC_SetAtmCorr(lambda, pressure, dry, wet temperature)`` sets the atmospheric ppm
+by the IAG formula with Leica's reference atmosphere (`rtsceres.geocom.atmosphere`) at the
+instrument's own carrier wavelength (`CARRIER_WAVELENGTH`; the manual: lambda is the instrument's
+constant, a client reads it with ``TMC_GetAtmCorr``, and the one it sends is not taken), which
+``TMC_GetAtmPpm`` reads and every distance applies; ``TMC_SetAtmPpm`` sets the ppm itself (the
+later of the two wins; until either, 0). ``BAP_SetPrismType`` sets the prism constant of that
+type (`rtsceres.geocom.prism_types`: Leica's constants; a user type keeps the constant set last),
+which ``TMC_GetPrismCorr`` reads and ``TMC_SetPrismCorr`` overrides.
+
 Target type, programs and EDM modes agree as on an instrument: ``BAP_SetTargetType`` switches
 the measurement program to its counterpart of the other type, ``BAP_SetMeasPrg``
 (`MEASUREMENT_PROGRAMS`) sets the target type and the EDM mode, and ``TMC_SetEdmMode`` to a
@@ -65,13 +74,17 @@ from typing import Optional, Tuple
 import numpy as np
 
 from rtsceres.geocom.angles import wrap
+from rtsceres.geocom.atmosphere import atmospheric_ppm
+from rtsceres.geocom.prism_types import PRISM_TYPES, constant_of
 from rtsceres.geocom.codes import ReturnCode as RC
 from rtsceres.geocom.reasons import refused
 from rtsceres.geocom.wire import ParamError
 from rtsceres.scene.beam import POINT_TARGET_RADIUS, BeamReturn, edm_return
 
-__all__ = ["rpcs", "BEAM_RADIUS", "REFLECTORLESS_EDM_MODES", "MEASUREMENT_PROGRAMS", "REFLECTORLESS_NOISE_FACTOR"]
+__all__ = ["rpcs", "CARRIER_WAVELENGTH", "BEAM_RADIUS", "REFLECTORLESS_EDM_MODES", "MEASUREMENT_PROGRAMS", "REFLECTORLESS_NOISE_FACTOR"]
 
+#: The EDM's carrier wavelength (m): 658 nm, TPS1200 and TS instruments' (TMC_GetAtmCorr's lambda).
+CARRIER_WAVELENGTH = 0.658e-6
 #: A point target within this distance (m) of the EDM ray reflects it
 #: (`rtsceres.scene.beam.POINT_TARGET_RADIUS`: half the 63 mm aperture of a round prism).
 BEAM_RADIUS = POINT_TARGET_RADIUS
@@ -325,6 +338,25 @@ def rpcs(s) -> dict:
         s.target_type, s.edm_mode = MEASUREMENT_PROGRAMS[program]
         return ()
 
+    def set_atmosphere(wavelength, pressure, dry, wet):
+        # the wavelength is the instrument's own carrier (the manual: constant, read it with
+        # TMC_GetAtmCorr): kept, whatever the client sends (geocompy sends 6 decimals of it, 1e-6)
+        if not (0.0 < pressure < 2000.0 and -100.0 < dry < 100.0 and -100.0 < wet < 100.0):
+            raise ParamError("atmosphere out of range (pressure hPa, temperatures degC)")
+        carrier = s.atmosphere[0]
+        try:
+            ppm = atmospheric_ppm(carrier, pressure, dry, wet)
+        except ValueError as error:
+            raise ParamError(str(error)) from None
+        s.atmosphere, s.ppm = (carrier, pressure, dry, wet), ppm
+        return ()
+
+    def set_prism_type(kind):
+        if kind not in PRISM_TYPES:
+            raise ParamError(f"prism type {kind}: 0 .. {max(PRISM_TYPES)} (BAP_PRISMTYPE)")
+        s.prism_type, s.prism_constant = kind, constant_of(kind, s.prism_constant)
+        return ()
+
     def laser_pointer(on):
         s.laser_pointer = bool(on)
         return ()
@@ -352,9 +384,7 @@ def rpcs(s) -> dict:
         2023: ("TMC_GetPrismCorr", "", lambda: (s.prism_constant,)),
         2024: ("TMC_SetPrismCorr", "f", s.setter("prism_constant", lambda c: abs(c) <= 1.0,
                                                  "prism constant beyond 1 m (millimetres passed as metres?)")),
-        2028: ("TMC_SetAtmCorr", "ffff", s.setter(
-            "atmosphere", lambda lam, p, t, tw: 0.0 < lam < 1e-5 and 0.0 < p < 2000.0 and -100.0 < t < 100.0
-            and -100.0 < tw < 100.0, "atmosphere out of range (wavelength m, pressure hPa, temperatures degC)")),
+        2028: ("TMC_SetAtmCorr", "ffff", set_atmosphere),
         2029: ("TMC_GetAtmCorr", "", lambda: s.atmosphere),
         2148: ("TMC_SetAtmPpm", "f", s.setter("ppm", lambda ppm: abs(ppm) <= 1e4, "ppm beyond 10000")),
         2151: ("TMC_GetAtmPpm", "", lambda: (s.ppm,)),
@@ -364,7 +394,7 @@ def rpcs(s) -> dict:
         17019: ("BAP_SetMeasPrg", "i", set_program),
         17018: ("BAP_GetMeasPrg", "", lambda: (s.measurement_program,)),
         17022: ("BAP_GetTargetType", "", lambda: (s.target_type,)),
-        17008: ("BAP_SetPrismType", "i", s.choice("prism_type", range(13))),
+        17008: ("BAP_SetPrismType", "i", set_prism_type),
         17009: ("BAP_GetPrismType", "", lambda: (s.prism_type,)),
         1004: ("EDM_Laserpointer", "b", laser_pointer),
     }
