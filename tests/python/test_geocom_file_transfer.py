@@ -13,7 +13,10 @@ from rtsceres.geocom import GeoComServer
 from rtsceres.geocom import image_store
 from rtsceres.scene import rendering
 from rtsceres.geocom.image_store import ImageStore
+from rtsceres.geocom.driver import GeoComRTS
+from rtsceres.geocom.rpc_camera import take_picture
 from rtsceres.geocom.rpc_file_transfer import MAX_BLOCK_SIZE
+from rtsceres.scene.png import encode_png
 from rtsceres.scene.scene_file import load_scene
 
 pytest.importorskip("geocompy")
@@ -41,7 +44,7 @@ def served(tmp_path):
 
 
 def _block(tps, k):
-    return tps.request(23304, [k], (lambda v: bytes.fromhex(v.strip("'")), int))
+    return tps.ftr.download(k)   # geocompy's own decoding of a block
 
 
 def _listing(tps):
@@ -71,7 +74,7 @@ def test_list_download_and_delete_images_kept_in_memory(served):
     assert [n for n, _ in files] == ["img_0.png", "img_1.png", "img_2.png"]
     blocks = tps.ftr.setup_download("img_1.png", MAX_BLOCK_SIZE)
     assert blocks.error == GeoComCode.OK
-    data = b"".join(_block(tps, k).params[0] for k in range(1, blocks.params + 1))
+    data = b"".join(_block(tps, k).params for k in range(1, blocks.params + 1))
     assert len(data) == dict(files)["img_1.png"] and data[:8] == b"\x89PNG\r\n\x1a\n"
     assert data == server.instrument.images.read("img_1.png")
     assert _block(tps, blocks.params + 1).error == GeoComCode.FTR_WRONGFILEBLOCKNUMBER
@@ -173,3 +176,32 @@ def test_a_scene_file_that_declares_a_prism_twice_loads_one_prism(tmp_path):
                                 "prisms": [{"name": "P7", "centre": [2.0, 30.0, 1.6], "diameter": 0.062}]}))
     with pytest.raises(ValueError, match="prisms\\[0\\].*already has a target 'P7'"):
         load_scene(path)
+
+
+@pytest.mark.parametrize("block_size", [1, 97, MAX_BLOCK_SIZE])
+def test_geocompys_own_ftr_download_gets_the_image_byte_exact(served, block_size):
+    """geocompy's setup_download / download / abort_download, its own decoding of every block,
+    give the bytes of the PNG the served camera renders in process at the same pointing."""
+    tps, server, _ = served
+    assert tps.aut.turn_to(0.05, 1.55).error == GeoComCode.OK
+    assert tps.cam.set_actual_image_name("exact", 0).error == GeoComCode.OK
+    assert tps.cam.take_image().error == GeoComCode.OK
+    s = server.instrument
+    expected = encode_png(take_picture(s, s._zoom_tools[0], s._motion.time.now))
+    blocks = tps.ftr.setup_download("exact_0.png", block_size)
+    assert blocks.error == GeoComCode.OK and blocks.params == -(-len(expected) // block_size)
+    data = bytearray()
+    for k in range(1, blocks.params + 1):
+        r = tps.ftr.download(k)
+        assert r.error == GeoComCode.OK and isinstance(r.params, bytes), r.response[:60]
+        data += r.params
+    assert tps.ftr.abort_download().error == GeoComCode.OK
+    assert bytes(data) == expected
+
+
+def test_the_driver_downloads_the_image_byte_exact():
+    sim = rtsceres.VirtualRTS(camera=CAMERA, scene=_scene())
+    with GeoComServer(sim, port=0) as server:
+        with GeoComRTS(f"tcp://127.0.0.1:{server.port}") as rts:
+            png = rts.image("drv", 3, block_size=100)
+        assert png == server.instrument.images.read("drv_3.png") and png[:8] == b"\x89PNG\r\n\x1a\n"

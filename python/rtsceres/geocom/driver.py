@@ -364,11 +364,11 @@ class GeoComRTS:
         try:
             data = bytearray()
             for block in range(1, int(blocks) + 1):
-                value, length = self._check(self._tps.request(23304, [block], (_hex_block, int)),
-                                            f"download block {block} of {filename!r}")
-                if len(value) != length:
+                value = self._check(self._tps.request(23304, [block], _hex_block),
+                                    f"download block {block} of {filename!r}")
+                if not 0 < len(value) <= int(block_size):
                     raise GeoComError(f"{self.name}: block {block} of {filename!r} has {len(value)} bytes, "
-                                      f"the reply says {length}")
+                                      f"not 1 .. {int(block_size)}")
                 data += value
         finally:
             self._tps.request(23305)   # FTR_AbortDownload: end the download, whatever happened

@@ -7,10 +7,14 @@ What a client does to fetch a picture from a real imaging total station (GeoCOM 
    last, file name, size in bytes, modification time hh, mm, ss, centiseconds and date day,
    month, year - 2000 as bytes), then ``FTR_AbortList``;
 2. ``FTR_SetupDownload(device, file type, file name, block size)`` -> the number of blocks, then
-   ``FTR_Download(block)`` for blocks 1 .. n -> the block's bytes as hex digits in single quotes
-   and its length (block 0 ends the download), then ``FTR_AbortDownload``;
+   ``FTR_Download(block)`` for blocks 1 .. n -> the block's bytes as a string of hex digits,
+   ``"89504E47..."`` (block 0 ends the download), then ``FTR_AbortDownload``;
 3. optionally ``FTR_Delete(device, file type, day, month, year, file name)`` -> how many files
    were deleted (wildcards allowed; a date other than 0, 0, 0 deletes only older files).
+
+The block's reply is one value, as geocompy's ``ftr.download`` (1.0.0) reads it: the bytes as a
+string of hex digits, its length their count (the reference lists the length as a second value;
+geocompy decodes a reply with exactly one, and a client that wants the length counts the bytes).
 
 Block size: at most `MAX_BLOCK_SIZE` = 450 bytes (FTR_MAX_BLOCKSIZE of the GeoCOM reference), so
 a file holds at most 65535 blocks. Files are the images of CAM_TakeImage in the instrument's
@@ -94,7 +98,7 @@ def _timestamp(t: datetime.datetime):
 
 
 class HexBlock(bytes):
-    """A block of file bytes, sent as hex digits in single quotes."""
+    """A block of file bytes, sent as a string of hex digits."""
 
 
 def rpcs(s) -> dict:
@@ -166,11 +170,11 @@ def rpcs(s) -> dict:
         session = active("download")
         if block == 0:   # block 0 ends the download
             sessions["download"] = None
-            return HexBlock(b""), 0
+            return (HexBlock(b""),)
         if not 1 <= block <= session.blocks:
             raise refused(FtrCode.FTR_WRONGFILEBLOCKNUMBER, f"block {block}: 1 .. {session.blocks}")
         piece = session.data[(block - 1) * session.size:block * session.size]
-        return HexBlock(piece), len(piece)
+        return (HexBlock(piece),)
 
     def delete(device, file_type, day, month, year, name):
         _where(device, file_type)

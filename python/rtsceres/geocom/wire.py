@@ -16,7 +16,9 @@ Reply::
   (``COM_SetDoublePrecision``, default 15: 5e-16 absolute round-off, enough for an exact loop),
   trailing zeros dropped as an instrument sends them (``1013.25``, ``12.0``, never ``-0.0``);
   requests may also use exponent notation. Integers in decimal (requests also ``0x..``), booleans
-  1/0, strings in double quotes, bytes as two hex digits in single quotes (``'0C'``). Strings in
+  1/0, strings in double quotes, bytes as two hex digits in single quotes (``'0C'``), a block of
+  bytes (FTR_Download) as a string of hex digits (``"89504E47"``, what geocompy's
+  ``ftr.download`` decodes). Strings in
   replies carry the manual's escapes: every character outside printable ASCII, the double quote
   and the backslash as ``\\xHH`` (UTF-8 bytes above U+007F); requests may use ``\\xHH`` or a
   backslash before the character itself.
@@ -207,8 +209,9 @@ def parse_params(params: str, signature: str, defaults: Sequence = ()) -> list:
 
 
 def _format_value(value, precision: int) -> str:
-    if isinstance(value, bytes):   # a block of bytes (FTR_Download): hex digits in single quotes
-        return "'" + value.hex().upper() + "'"
+    if isinstance(value, bytes):   # a block of bytes (FTR_Download): a string of hex digits
+        return '"' + value.hex().upper() + '"'
+
     if isinstance(value, Byte):
         return f"'{int(value):02X}'"
     if isinstance(value, bool):
