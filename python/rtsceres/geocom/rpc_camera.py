@@ -34,8 +34,11 @@ they are points, not things). It is an 8-bit grayscale PNG named ``<name>_<numbe
 64; never a path), kept in the instrument's image store (`rtsceres.geocom.image_store`: the output
 directory, written atomically, or memory), never replacing an image (NA, with the reason); FTR
 lists and downloads it (`rtsceres.geocom.rpc_file_transfer`). ``CAM_SetCameraProperties``' JPEG
-quality sets the rays per pixel (`samples_of_quality`: standard 4, best 16). Without camera intrinsics every CAM procedure
-answers NA.
+quality sets the rays per pixel (`samples_of_quality`: standard 4, best 16). The rendering runs
+outside the instrument's lock (`rtsceres.geocom.deferred`): the other clients' requests are
+answered while it renders, the client that asked gets its reply when the image is stored (a
+second CAM_TakeImage meanwhile answers CAM_NOT_READY, one over `TAKE_IMAGE_BUDGET` seconds
+TIME_OUT and no image). Without camera intrinsics every CAM procedure answers NA.
 """
 
 from __future__ import annotations
@@ -49,13 +52,15 @@ import numpy as np
 from rtsceres._core import CameraIntrinsics, rotation_to_euler_zyx
 from rtsceres.geocom.codes import Reply
 from rtsceres.geocom.codes import ReturnCode as RC
+from rtsceres.geocom.deferred import DEFAULT_BUDGET, Deferred
 from rtsceres.geocom.wire import ParamError
 from rtsceres.geocom.reasons import refused
 from rtsceres.scene.beam import line_of_sight
 from rtsceres.scene.png import encode_png
 
 __all__ = ["rpcs", "camera", "zoom_tools", "nearest_focal_length", "PIXEL_SIZE", "DEFAULT_CAMERA_DISTANCE", "MAX_IMAGE_PIXELS",
-           "TAKE_IMAGE_SAMPLES", "BEST_IMAGE_SAMPLES", "MAX_TAKE_IMAGE_SAMPLES", "check_samples", "samples_of_quality", "take_picture"]
+           "TAKE_IMAGE_SAMPLES", "BEST_IMAGE_SAMPLES", "MAX_TAKE_IMAGE_SAMPLES", "TAKE_IMAGE_BUDGET", "check_samples",
+           "samples_of_quality", "take_picture", "render_picture"]
 
 #: Pixel size (m/px) of the served camera's sensor: the interior orientation's focal length in
 #: metres is fu times this.
@@ -68,6 +73,9 @@ MAX_IMAGE_PIXELS = 4096 * 4096
 #: of 16's cost); ``ServedInstrument.image_samples``, ``rtsceres serve --image-samples`` and
 #: CAM_SetCameraProperties' quality (`samples_of_quality`) change it.
 TAKE_IMAGE_SAMPLES = 4
+#: Seconds CAM_TakeImage's rendering may take before it answers TIME_OUT (the image is dropped):
+#: the deferred work's default, below geocompy's 15 s timeout.
+TAKE_IMAGE_BUDGET = DEFAULT_BUDGET
 #: Rays per pixel of CAM_SetCameraProperties' "best" JPEG quality (4 x 4).
 BEST_IMAGE_SAMPLES = 16
 #: Most rays per pixel CAM_TakeImage renders with (a 5 x 5 grid): bounds what one picture costs.
@@ -147,22 +155,26 @@ def take_picture(s, tool: str, t: float) -> np.ndarray:
     """The 8-bit picture camera `tool` of `s` takes at its true pointing of the scene as it is at
     time `t` (module docstring): moving prisms where they are then, surfaces in front of what they
     hide, point targets with a look as dots where the camera sees them."""
-    intr = s._model.cameras[tool]
+    return render_picture(s._model, s.phi, s.theta, s.scene.snapshot(t), tool, t, s.image_samples)
+
+
+def render_picture(model, phi: float, theta: float, scene, tool: str, t: float, samples: int) -> np.ndarray:
+    """`take_picture` from its inputs alone (model, pointing, the scene at time `t`, rays per
+    pixel): what the deferred work of CAM_TakeImage runs outside the instrument's lock."""
+    intr = model.cameras[tool]
     w, h = int(intr.width), int(intr.height)
-    phi, theta = s.phi, s.theta
-    scene = s.scene.snapshot(t)
     if scene.surfaces:
         from rtsceres.scene.rendering import render
 
-        image = render(s._model, phi, theta, scene, tool=tool, samples=s.image_samples).to_uint(8)
+        image = render(model, phi, theta, scene, tool=tool, samples=samples).to_uint(8)
     else:
         image = np.zeros((h, w), dtype=np.uint8)
     dotted = [x for x in scene if x.look == "dot"]
     if dotted:
         points = np.array([x.at(t) if x.moving else x.xyz for x in dotted])
-        centre = np.asarray(s._model.tool_pose(tool, phi, theta))[:3, 3]
+        centre = np.asarray(model.tool_pose(tool, phi, theta))[:3, 3]
         seen = line_of_sight(scene, centre, points)
-        r = s._model.project(phi, theta, points, tool=tool)
+        r = model.project(phi, theta, points, tool=tool)
         for u, v, ok, clear in zip(np.atleast_1d(r.u), np.atleast_1d(r.v), np.atleast_1d(r.visible), seen):
             if ok and clear:
                 iu, iv = int(round(float(u))), int(round(float(v)))
@@ -170,23 +182,42 @@ def take_picture(s, tool: str, t: float) -> np.ndarray:
     return image
 
 
-def _write_image(s, cam: int) -> None:
+def _take_image(s, cam: int) -> Deferred:
+    """CAM_TakeImage: the checks and a snapshot of what the picture needs under the instrument's
+    lock; the rendering and encoding outside it (`rtsceres.geocom.deferred`: the other clients
+    are answered meanwhile; a second image while one renders answers CAM_NOT_READY); storing the
+    image and counting it under the lock again."""
     tool, intr = camera(s, cam)
     w, h = int(intr.width), int(intr.height)
     if w <= 0 or h <= 0 or w * h > MAX_IMAGE_PIXELS:
         raise refused(RC.NA, f"the camera's image size {w} x {h} is not one CAM_TakeImage renders "
                              f"(1 .. {MAX_IMAGE_PIXELS} pixels)")
     name = f"{s.image_name}_{s.image_number}.png"   # a checked file name, never a path
+    _check_free(s, name)
+    t = s._motion.time.now   # the frame's time stamp: the scene as it is now
+    model, phi, theta = s._model.copy(), s.phi, s.theta   # the work's own copy: no shared state
+    scene, samples, number = s.scene.snapshot(t), s.image_samples, s.image_number
+
+    def work() -> bytes:
+        return encode_png(render_picture(model, phi, theta, scene, tool, t, samples))
+
+    def finish(data: bytes):
+        _check_free(s, name)   # taken meanwhile by another name setting and image: never replaced
+        try:
+            s.images.add(name, data)   # atomic in a directory: a client never reads half an image
+        except OSError as exc:
+            raise refused(RC.NA, f"cannot store {name!r}: {exc}") from None
+        if s.image_number == number:   # a client that set another number meanwhile keeps it
+            s.image_number += 1
+        return ()
+
+    return Deferred(work, finish, budget=TAKE_IMAGE_BUDGET, busy_rc=RC.CAM_NOT_READY)
+
+
+def _check_free(s, name: str) -> None:
     if name in {f.name for f in s.images.files(name)}:
         raise refused(RC.NA, f"an image {name!r} exists already; images are never replaced "
                              "(CAM_SetActualImageName picks another name or number)")
-    t = s._motion.time.now   # the frame's time stamp: the scene as it is now
-    data = encode_png(take_picture(s, tool, t))
-    try:
-        s.images.add(name, data)   # atomic in a directory: a client never reads half an image
-    except OSError as exc:
-        raise refused(RC.NA, f"cannot store {name!r}: {exc}") from None
-    s.image_number += 1
 
 
 def _zoom_index(s, zoom: int) -> int:
@@ -248,8 +279,7 @@ def rpcs(s) -> dict:
         return ()
 
     def take_image(cam):
-        _write_image(s, cam)
-        return ()
+        return _take_image(s, cam)
 
     def camera_ready(cam):
         camera(s, cam)
