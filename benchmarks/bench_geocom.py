@@ -14,7 +14,10 @@ do. Measured:
   queueing at saturation. Goal: p99 < 1 ms (on an otherwise idle machine);
 - baseline, same run: a trivial TCP server that answers every line with a fixed reply of the same
   length (the transport and client floor); the ratio says what the GeoCOM work costs on top;
-- geocompy as the client (one connection): what a geocompy user sees.
+- geocompy as the client (one connection): what a geocompy user sees;
+- the server path in process (`ServedInstrument.handle`, no transport): microseconds per request
+  of TMC_GetSimpleMea, TMC_GetAngle5 and CSV_GetInstrumentNo, the median over repeats of the
+  fastest of several timings (what the request costs the server's core, without the scheduler).
 Goal: >= 5000 requests/s on one connection, p99 < 2 ms (a real instrument takes 10 ms to seconds).
 
 One world (``--triangles``, default 100000): the same request on a scene of a mesh of that many
@@ -187,6 +190,28 @@ def _stats(label: str, rates, latencies) -> None:
     print(f"  {label:38s} {rate:9.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms")
 
 
+IN_PROCESS = {"TMC_GetSimpleMea": b"%R1Q,2108,1:0,1", "TMC_GetAngle5": b"%R1Q,2107,1:0",
+              "CSV_GetInstrumentNo": b"%R1Q,5003,1:"}
+
+
+def _in_process(repeats: int, n: int = 5000) -> None:
+    """Microseconds per request of the server path alone (`ServedInstrument.handle`)."""
+    import timeit
+
+    import rtsceres
+    from rtsceres.geocom.instrument import ServedInstrument
+
+    scene = rtsceres.Scene()
+    scene.add("P1", (0.0, 40.0, 0.0))
+    s = ServedInstrument(rtsceres.VirtualRTS.preset("plt300", scene=scene))
+    for line in SETUPS["held distance (TMC_DoMeasure 1)"].split(b"\r\n")[:-1]:
+        s.handle(line)
+    print("\nserver path in process (ServedInstrument.handle, no transport)")
+    for label, line in IN_PROCESS.items():
+        best = [min(timeit.repeat(lambda: s.handle(line), number=n, repeat=5)) / n for _ in range(repeats)]
+        print(f"  {label:38s} {statistics.median(best) * 1e6:7.1f} us per request")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--requests", type=int, default=20000, help="requests per client and repeat")
@@ -260,6 +285,7 @@ def main() -> None:
     for conn, proc in ((stop, server), (echo_stop, echo)):
         conn.send(None)
         proc.join(5)
+    _in_process(args.repeats)
     if args.triangles:
         print(f"\none world: TMC_GetSimpleMea on a scene of {args.triangles} triangles, 1 client, "
               f"{args.requests // 10} requests x {args.repeats}")

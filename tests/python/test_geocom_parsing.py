@@ -17,7 +17,7 @@ from rtsceres.geocom import ReturnCode
 from rtsceres.geocom.instrument import ServedInstrument
 from rtsceres.geocom.parameters import MAX_ANGLE, MAX_DOUBLE
 from rtsceres.geocom.server import GeoComServer
-from rtsceres.geocom.wire import ParamError, format_double, format_reply, format_string, parse_params
+from rtsceres.geocom.wire import ParamError, crc16_arc, format_double, format_reply, format_string, parse_params
 
 geocompy = pytest.importorskip("geocompy")
 from geocompy.communication import open_socket  # noqa: E402
@@ -176,3 +176,25 @@ def test_a_procedure_that_fails_answers_undefined_and_the_instrument_goes_on(fau
     assert served.handle(b"%R1Q,0,6:") == b"%R1P,0,6:0\r\n"
     served._table[4243] = ("FOREIGN", "", lambda: (object(),))
     assert served.handle(b"%R1Q,4243,7:") == b"%R1P,0,7:27\r\n"  # an unsendable value: NA
+
+
+def test_repeated_lines_answer_as_the_first_and_the_parse_cache_is_bounded():
+    from rtsceres.geocom.instrument import PARSE_CACHE
+
+    s = _served()
+    bad = b"%R1Q,9027:x,1.0"
+    assert s.handle(bad) == s.handle(bad) == b"%R1P,0,0:2\r\n"   # IVPARAM every time
+    assert s.handle(b"%R1Q,9027:0.5,1.5") == b"%R1P,0,0:0\r\n"
+    first = s.handle(b"%R1Q,2107:0")
+    assert s.handle(b"%R1Q,9027:1.0,1.5") == b"%R1P,0,0:0\r\n"
+    assert s.handle(b"%R1Q,2107:0") != first   # the same line reads the new state
+    line = b"%R1Q,5003,7:"
+    body = b"%R1Q,5003,7:"
+    with_crc = b"%R1Q,5003,7," + str(crc16_arc(body)).encode() + b":"
+    replies = {s.handle(with_crc) for _ in range(3)}
+    assert len(replies) == 1 and replies.pop().count(b",") == 4   # %R1P,0,7,CRC:0,<number>
+    assert s.handle(line).count(b",") == 3
+    for k in range(PARSE_CACHE + 10):
+        s.handle(b"%R1Q,2113:" + str(k * 1e-3).encode())
+    assert len(s._parsed) <= PARSE_CACHE
+    assert s.handle(b"%R1Q,65000:") == b"%R1P,3081,0:0\r\n"

@@ -98,7 +98,11 @@ from rtsceres.instrument.model_rts import ModelRTS
 from rtsceres.instrument.virtual_rts import VirtualRTS
 from rtsceres.scene.scene import Scene
 
-__all__ = ["ServedInstrument", "BEAM_RADIUS", "ATR_HALF_FIELD", "PIXEL_SIZE"]
+__all__ = ["ServedInstrument", "BEAM_RADIUS", "ATR_HALF_FIELD", "PIXEL_SIZE", "PARSE_CACHE"]
+
+#: Request lines whose parse (header, procedure, parameter values) is kept: a client polls with the
+#: same lines over and over, and a hit skips the parsing. Bounded: the cache starts over when full.
+PARSE_CACHE = 1024
 
 _logger = logging.getLogger("rtsceres.geocom")
 
@@ -161,6 +165,7 @@ class ServedInstrument:
         self.motorized, self.atr = bool(motorized), bool(atr) and bool(motorized)
         self._zoom_tools = rpc_camera.zoom_tools(model, self._cam)  # camera tools per zoom level
         self.lock = threading.Lock()
+        self._parsed: Dict[bytes, tuple] = {}   # request line -> its parse (`_prepare`)
         self._reset_state()
         self._table = self._build_table()
 
@@ -334,28 +339,23 @@ class ServedInstrument:
         line = line.lstrip(b"\n\r").rstrip(b"\r")
         if not line:
             return None
-        try:
-            request = parse_request(line)
-        except WireError as error:
-            if self.log is not None:
-                self._log(-1, "(not a request)", error.comcode, str(error))
-            return format_reply(error.comcode, error.trid, 0)
-        entry = self._table.get(request.rpc)
-        if entry is None:
-            if self.log is not None:
-                self._log(request.rpc, "(unknown)", RC.COM_PROC_UNAVAIL, "this instrument has no such procedure")
-            return format_reply(RC.COM_PROC_UNAVAIL, request.trid, 0, crc=request.crc)
-        name, signature, handler = entry[:3]
+        prepared = self._parsed.get(line)
+        if prepared is None:
+            prepared = self._prepare(line)
+            if isinstance(prepared, bytes):
+                return prepared   # not a request, or no such procedure: answered at once
+        request, name, handler, values = prepared
         with self.lock:
             self.requests += 1
             reason = ""
             try:
                 self._sync()
-                values = handler(*parameters.check(request.rpc, parse_params(
-                    request.params, signature, parameters.defaults_of(request.rpc, entry))))
+                if isinstance(values, ParamError):
+                    raise ParamError(str(values))   # a fresh one: a cached one would grow its traceback
+                values = handler(*values)
                 if isinstance(values, Deferred):
                     return PendingReply(self, request, name, values)
-                rc = RC.OK
+                rc = 0
             except ParamError as error:
                 rc, values, reason = RC.IVPARAM, (), f"bad parameter: {error}"
             except Reply as reply:
@@ -369,6 +369,33 @@ class ServedInstrument:
             if self.log is not None:
                 self._log(request.rpc, name, rc, reason)
             return out
+
+    def _prepare(self, line: bytes):
+        """(request, name, handler, parameter values or their ParamError) of a request line, kept
+        in the parse cache (`PARSE_CACHE` lines: clients repeat their polls), or the error reply
+        (bytes) of a line that is not a request or names no procedure of this instrument."""
+        try:
+            request = parse_request(line)
+        except WireError as error:
+            if self.log is not None:
+                self._log(-1, "(not a request)", error.comcode, str(error))
+            return format_reply(error.comcode, error.trid, 0)
+        entry = self._table.get(request.rpc)
+        if entry is None:
+            if self.log is not None:
+                self._log(request.rpc, "(unknown)", RC.COM_PROC_UNAVAIL, "this instrument has no such procedure")
+            return format_reply(RC.COM_PROC_UNAVAIL, request.trid, 0, crc=request.crc)
+        name, signature, handler = entry[:3]
+        try:
+            values = tuple(parameters.check(request.rpc, parse_params(
+                request.params, signature, parameters.defaults_of(request.rpc, entry))))
+        except ParamError as error:
+            values = error   # answered IVPARAM, in order, under the lock
+        if len(self._parsed) >= PARSE_CACHE:
+            self._parsed.clear()
+        prepared = (request, name, handler, values)
+        self._parsed[line] = prepared
+        return prepared
 
     def _log(self, rpc: int, name: str, rc: int, reason: str) -> None:
         """One line per request: the procedure, its reply code, and why for an error."""

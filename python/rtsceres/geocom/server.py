@@ -82,6 +82,9 @@ WRITE_TIMEOUT = 30.0
 _CHUNK = 65536
 # Poll interval (s) of the loop's housekeeping (timeouts, slots), i.e. how fast close() takes effect.
 _POLL = 0.1
+# Least interval (s) between two housekeeping passes while requests keep the loop busy: the
+# timeouts are seconds, and a pass over every client per request would be on the request path.
+_HOUSEKEEPING = 0.02
 
 _log = logging.getLogger("rtsceres.geocom")
 
@@ -199,6 +202,8 @@ class _Loop:
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
         self._done: Deque = collections.deque()  # (channel, reply) of finished deferred work
+        self._touched: dict = {}  # fd -> channel with replies or events to update this round
+        self._last_housekeeping = 0.0
         self.selector.register(self._wake_r, selectors.EVENT_READ, "wake")
         if listener is not None:
             listener.setblocking(False)
@@ -229,7 +234,11 @@ class _Loop:
                             self._write(ch)
                         if events & selectors.EVENT_READ and not ch.closed:
                             self._read(ch)
-                self._housekeeping()
+                self._send_replies()
+                now = time.monotonic()
+                if now - self._last_housekeeping >= _HOUSEKEEPING:
+                    self._last_housekeeping = now
+                    self._housekeeping()
         except Exception:  # a fault of the server itself: logged, the server ends cleanly
             _log.exception("the GeoCOM server's loop failed")
         finally:
@@ -378,6 +387,18 @@ class _Loop:
         self._update(ch)
 
     def _update(self, ch: _Channel) -> None:
+        """After this round of events: the channel's replies go out and it waits for what it
+        needs (`_send_replies`)."""
+        self._touched[ch.fd] = ch
+
+    def _send_replies(self) -> None:
+        """Write the replies of this round, once every ready client's requests have been answered:
+        no reply wakes its client (which may take the core) while others wait to be read."""
+        touched, self._touched = self._touched, {}
+        for ch in touched.values():
+            self._select(ch)
+
+    def _select(self, ch: _Channel) -> None:
         """Select what the channel waits for: input unless busy or backed up, output if any."""
         if ch.closed:
             return

@@ -93,14 +93,26 @@ class Request(NamedTuple):
     params: str  # the raw parameter text after the colon
 
 
-def crc16_arc(data: bytes) -> int:
-    """CRC-16/ARC: reflected polynomial 0xA001, initial value 0, no final xor (check value of
-    b"123456789": 0xBB3D)."""
-    crc = 0
-    for byte in data:
-        crc ^= byte
+def _crc_table() -> tuple:
+    table = []
+    for byte in range(256):
+        crc = byte
         for _ in range(8):
             crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+        table.append(crc)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+def crc16_arc(data: bytes) -> int:
+    """CRC-16/ARC: reflected polynomial 0xA001, initial value 0, no final xor (check value of
+    b"123456789": 0xBB3D); a byte at a time by table."""
+    crc = 0
+    table = _CRC_TABLE
+    for byte in data:
+        crc = (crc >> 8) ^ table[(crc ^ byte) & 0xFF]
     return crc
 
 
@@ -208,20 +220,32 @@ def parse_params(params: str, signature: str, defaults: Sequence = ()) -> list:
     return values
 
 
+# printf formats of the doubles' precisions (COM_SetDoublePrecision: 0 .. 15)
+_FIXED = tuple(f"%.{p}f" for p in range(16))
+
+
 def _format_value(value, precision: int) -> str:
+    kind = type(value)
+    if kind is float:   # the common case first: no chain of isinstance on the request path
+        if not math.isfinite(value):
+            raise ValueError(f"a GeoCOM reply cannot carry {value}")
+        return format_double(value, precision)
+    if kind is int:
+        return str(value)
+    if kind is bool:
+        return "1" if value else "0"
     if isinstance(value, bytes):   # a block of bytes (FTR_Download): a string of hex digits
         return '"' + value.hex().upper() + '"'
-
     if isinstance(value, Byte):
         return f"'{int(value):02X}'"
     if isinstance(value, bool):
         return "1" if value else "0"
     if isinstance(value, int):
-        return str(value)
+        return str(int(value))
     if isinstance(value, float):
         if not math.isfinite(value):
             raise ValueError(f"a GeoCOM reply cannot carry {value}")
-        return format_double(value, precision)
+        return format_double(float(value), precision)
     if isinstance(value, str):
         return format_string(value)
     raise TypeError(f"cannot send {type(value).__name__} over GeoCOM")
@@ -230,14 +254,14 @@ def _format_value(value, precision: int) -> str:
 def format_double(value: float, precision: int = 15) -> str:
     """A double as an instrument sends it: rounded to `precision` decimals, trailing zeros
     dropped but one (``1013.25``, ``12.0``, ``0.0``; a negative zero is ``0.0``)."""
-    text = f"{value:.{precision}f}"
-    if "." in text:
+    text = (_FIXED[precision] if 0 <= precision < len(_FIXED) else f"%.{precision}f") % value
+    if precision > 0:
         text = text.rstrip("0")
-        if text.endswith("."):
+        if text[-1] == ".":
             text += "0"
-    else:  # precision 0
+    else:
         text += ".0"
-    if text.lstrip("-").strip("0.") == "":
+    if text[0] == "-" and not text.strip("-0."):   # rounded to zero: never -0.0
         return "0.0"
     return text
 
@@ -257,11 +281,11 @@ def format_string(value: str) -> str:
 def format_reply(comcode: int, trid: int, rc: int, values: Sequence = (), *, precision: int = 15,
                  crc: bool = False) -> bytes:
     """One reply line, with CR LF."""
-    tail = ":" + ",".join([str(int(rc))] + [_format_value(v, precision) for v in values])
-    if crc:
-        checksum = crc16_arc(f"%R1P,{int(comcode)},{int(trid)}{tail}".encode("ascii"))
-        head = f"%R1P,{int(comcode)},{int(trid)},{checksum}"
+    if values:
+        tail = ":%d," % rc + ",".join([_format_value(v, precision) for v in values])
     else:
-        head = f"%R1P,{int(comcode)},{int(trid)}"
+        tail = ":%d" % rc
+    head = "%%R1P,%d,%d" % (comcode, trid)
+    if crc:
+        head += ",%d" % crc16_arc((head + tail).encode("ascii"))
     return (head + tail + "\r\n").encode("ascii")
-
