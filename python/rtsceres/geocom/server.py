@@ -112,6 +112,9 @@ class LineBuffer:
         self._discarding = False
 
     def feed(self, data: bytes) -> List[Optional[bytes]]:
+        if not self._pending and not self._discarding and data.endswith(b"\n") \
+                and data.find(b"\n") == len(data) - 1 and len(data) <= self._limit + 1:
+            return [data[:-1]]   # the common case: one whole line, nothing held
         out: List[Optional[bytes]] = []
         start = 0
         while True:
@@ -176,7 +179,7 @@ class _Channel:
         while self.out:
             head = self.out[0]
             try:
-                n = self.write(memoryview(head)[self.head:])
+                n = self.write(memoryview(head)[self.head:] if self.head else head)
             except (BlockingIOError, InterruptedError):
                 return
             if n <= 0:
