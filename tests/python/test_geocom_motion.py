@@ -115,6 +115,29 @@ def test_without_dynamics_velocity_control_starts_and_moves_with_the_clock():
         assert angles(tps) == pytest.approx((hz, v), abs=EXACT)
 
 
+def test_without_dynamics_velocity_control_in_real_time_moves_by_the_wall_clock():
+    """Real-time clock, no dynamics: the axes run at the commanded speed at once, so a reading
+    lies between w times the shortest and the longest time that can have passed since the speed
+    was set (bracketed by the client's own clock around the requests: no threshold)."""
+    w = 0.05
+    server, conn, tps = serve(VirtualRTS.preset("ideal", clock="real-time"))
+    with server, conn:
+        assert tps.mot.start_controller(Controller.MOVE).error == GeoComCode.OK
+        before_set = time.monotonic()
+        assert tps.mot.set_velocity(w, 0.0).error == GeoComCode.OK
+        after_set = time.monotonic()
+        time.sleep(0.05)
+        before_read = time.monotonic()
+        hz, v = angles(tps)
+        after_read = time.monotonic()
+        assert w * (before_read - after_set) - EXACT <= hz <= w * (after_read - before_set) + EXACT
+        assert v == pytest.approx(math.pi / 2, abs=EXACT)
+        assert tps.mot.stop_controller().error == GeoComCode.OK
+        stopped = angles(tps)
+        time.sleep(0.02)
+        assert angles(tps) == pytest.approx(stopped, abs=EXACT)   # at rest after the stop
+
+
 def circling(rate, start_fast_at=None):
     """A prism circling at 40 m on the horizon from Hz = 0, at `rate` rad/s (10 rad/s from
     `start_fast_at` on: far beyond the lock mode's speed)."""
