@@ -63,8 +63,8 @@ error (a + b ppm) and gross errors, points the coordinate error, then the quanti
 Noise-free simulators with tolerance 0 answer exactly.
 
 Parameters of the wrong count or type, or out of range: RC IVPARAM. Unknown procedures: RC_COM
-COM_PROC_UNAVAIL. Without motors (``motorized=False``) the AUT, AUS, MOT and BAP search procedures
-are unavailable; without ATR (``atr=False``) ATR requests answer NA; without camera intrinsics the
+COM_PROC_UNAVAIL. Without motors (``motorized=False``) the AUT, AUS and MOT procedures and the
+search programs are unavailable; without ATR (``atr=False``) ATR requests answer NA; without camera intrinsics the
 CAM procedures answer NA.
 """
 

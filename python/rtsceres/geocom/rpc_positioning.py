@@ -1,5 +1,5 @@
-"""AUT, AUS, MOT and BAP search procedures of the served instrument: positioning, ATR, search, lock
-and the motor controller (only a motorised instrument has them: ``motorized=False`` leaves them
+"""AUT, AUS and MOT procedures of the served instrument: positioning, ATR, search, lock and the
+motor controller (only a motorised instrument has them: ``motorized=False`` leaves them
 unavailable).
 
 Positioning: ``AUT_MakePositioning(Hz, V, posmode, atrmode)`` (posmode `POSITION_MODES`: normal,
@@ -121,8 +121,8 @@ def _check_modes(posmode, atrmode) -> None:
 
 
 def rpcs(s) -> dict:
-    """{RPC number: (name, parameter signature, handler)} of the AUT, AUS, MOT and BAP search
-    procedures on the `ServedInstrument` s; none without motors."""
+    """{RPC number: (name, parameter signature, handler)} of the AUT, AUS and MOT procedures on
+    the `ServedInstrument` s; none without motors."""
     if not s.motorized:
         return {}
     atr = s.atr  # the capability the instrument was served with
