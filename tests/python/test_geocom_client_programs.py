@@ -32,6 +32,10 @@ serial = pytest.importorskip("serial")  # pyserial: what ulyxes' SerialIface and
 # the next one aimed at it as a successful one would.
 PRISM = (0.0, 40.0, 0.0)
 DISTANCE = 40.0
+# The ROS node's default prism type is the mini prism (BAP_SetPrismType 1, +17.5 mm): its job
+# measures one, of a mini prism's aperture (m).
+MINI_CONSTANT = 0.0175
+MINI_APERTURE = 0.025
 # Round-off of the reply's 15 decimals and of the ideal model's kinematics.
 EXACT = 1e-9
 # Seconds a program waits for a reply before it gives up (the ROS node's SerialRequest waits 3 s).
@@ -44,14 +48,19 @@ class Step(NamedTuple):
     unserved: Optional[str] = None  # why it fails today: xfail(strict=True)
 
 
-def _scene():
+def _scene(constant: Optional[float] = None):
+    """P1: a point target of kind prism, or (`constant` given) a prism of that constant (m, Leica's)."""
     scene = rtsceres.Scene()
-    scene.add("P1", PRISM)
+    if constant is None:
+        scene.add("P1", PRISM)
+    else:
+        scene.add_prism("P1", PRISM, MINI_APERTURE, constant=constant)
     return scene
 
 
-def _serve_serial(tmp_path, **kw):
-    return GeoComServer(rtsceres.VirtualRTS.preset("ideal", scene=_scene()), serial=str(tmp_path / "ttyGeoCOM"), **kw)
+def _serve_serial(tmp_path, constant: Optional[float] = None, **kw):
+    return GeoComServer(rtsceres.VirtualRTS.preset("ideal", scene=_scene(constant)), serial=str(tmp_path / "ttyGeoCOM"),
+                        **kw)
 
 
 def _run(job: List[Step], send: Callable[[str], str]) -> List[object]:
@@ -147,10 +156,6 @@ def _ros_velocity(text):  # handleMotorVelocity: RC 1794 (not in OCONST) is "no 
     assert _ros_parse(text).rc in (0, 1794), text
 
 
-_NO_CONTROLLER = ("MOT_StartController(1) answers NA on an instrument served without dynamics "
-                  "(rtsceres.geocom.motion.ServedMotion.start_controller)")
-
-
 def _ros_update_state(locked: int) -> List[Step]:
     return [Step("%R1Q,5039:", _ros_power), Step("%R1Q,6021:", _ros_lock(locked))] + (
         [Step("%R1Q,1004:1", _ros_ok)] if locked != 1 else [])
@@ -161,7 +166,7 @@ def _ros_stop_tracking(locked: int) -> List[Step]:
         Step("%R1Q,6000:0", _ros_ignored),  # its MOT_StopController sends RPC 6000 (the manual's is 6002)
         Step("%R1Q,18005:0", _ros_ignored),
         Step("%R1Q,18007:0", _ros_ok),  # RC != 0: the node gives up here
-        Step("%R1Q,6001:1", _ros_ok, _NO_CONTROLLER),  # MOT_StartController(MOT_OCONST)
+        Step("%R1Q,6001:1", _ros_ok),  # MOT_StartController(MOT_OCONST)
         Step("%R1Q,2008:0,0", _ros_ok),
         Step("%R1Q,1004:1", _ros_ignored),
     ] + _ros_update_state(locked)
@@ -172,7 +177,7 @@ ROS_JOB: List[Step] = [
     Step("%R1Q,5004:", _ros_name),
     Step("%R1Q,5003:", _ros_ok),
 ] + _ros_stop_tracking(0) + [
-    Step("%R1Q,6004:0.1,0.0", _ros_velocity, _NO_CONTROLLER),  # a joystick's cmd_vel (handleMotorVelocity)
+    Step("%R1Q,6004:0.1,0.0", _ros_velocity),  # a joystick's cmd_vel (handleMotorVelocity)
     Step("%R1Q,2113:0", _ros_ok),  # handleSetXAxis: TMC_SetOrientation with its one argument 0
     # handleStartTracking with the default prism type 'mini_lp' (1)
     Step("%R1Q,18007:0", _ros_ignored),
@@ -196,7 +201,7 @@ ROS_JOB: List[Step] = [
 @pytest.fixture(scope="module")
 def ros_replies(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("ros")
-    with _serve_serial(tmp) as server:
+    with _serve_serial(tmp, MINI_CONSTANT) as server:
         ser = serial.Serial(server.path, baudrate=115200, timeout=REPLY_TIMEOUT)  # COM_OpenConnection
 
         def serial_request(request: str) -> str:  # GeoCom.SerialRequest(request)
@@ -245,7 +250,6 @@ _FULL = (r"(?:%R1P,0,0:)(?P<rcGetValues0>\d+)(?:,(?P<hz0>\d*\.?\d+),(?P<v0>\d*\.
          r"(?P<accuracyAngle0>-?\d*\.?\d+),(?P<crossInclination0>-?\d*\.?\d*),(?P<lengthInclination0>-?\d*\.?\d*),"
          r"(?P<accuracyInclination0>-?\d*\.?\d*),(?P<slopeDist0>\d*\.?\d*),(?P<distTime0>-?\d*))?")
 _FACE = r"(?:%R1P,0,0:)(?P<rcGetFace0>\d+)(?:,(?P<face0>\d+))?"
-_POSMODE_2 = "AUT_MakePositioning position mode 2 (AUT_FAST) is not served yet (rpc_positioning: 0 or 1)"
 
 OPENADMS_JOB: List[Step] = [
     Step("%R1Q,20001:50", _adms(_RC)),  # beepOn
@@ -263,7 +267,7 @@ OPENADMS_JOB: List[Step] = [
     Step("%R1Q,2016:1,1,1,1", _adms(_RC)),  # enableAngleCorrection
     Step("%R1Q,11004:", _adms(_RC)),  # doBeep
     # getP1: both faces of P1
-    Step("%R1Q,9027:0.0,1.5811,2,1,0", _adms(r"(?:%R1P,0,0:)(?P<rcSetDirection>\d+)"), _POSMODE_2),
+    Step("%R1Q,9027:0.0,1.5811,2,1,0", _adms(r"(?:%R1P,0,0:)(?P<rcSetDirection>\d+)")),
     Step("%R1Q,2026:", _adms(_FACE, face0=lambda f: f == "0")),
     Step("%R1Q,2008:1,1", _adms(r"(?:%R1P,0,0:)(?P<rcMeasureDistance0>\d+)")),
     Step("%R1Q,2167:5000,1", _adms(_FULL, hz0=lambda hz: abs(float(hz)) < EXACT or abs(float(hz) - 2 * math.pi) < EXACT,
@@ -339,16 +343,26 @@ def _uly_angles(text):  # GETANGLES: hz [4], v [5], crossincline [8], lengthincl
     float(a[4]), float(a[5]), float(a[8]), float(a[9])
 
 
+# robot.py sets the atmosphere 1013.25 hPa, 12 degC dry and wet: saturated air, whose refractivity
+# is 0.2-0.3 ppm below Leica's reference atmosphere (60 % humidity): its distances read that much
+# long (the instrument applies the ppm it derives), and less than this bound (ppm).
+ULYXES_ATM_PPM_BOUND = 0.5
+
+
+def _uly_long_by_its_ppm(d: float) -> bool:
+    return 0.0 < d - DISTANCE < DISTANCE * 1e-6 * ULYXES_ATM_PPM_BOUND
+
+
 def _uly_measure(text):  # GETMEASURE: hz [4], v [5], distance [6]
     a = _uly(text)
-    assert int(a[3]) == 0 and abs(float(a[6]) - DISTANCE) < EXACT, text
+    assert int(a[3]) == 0 and _uly_long_by_its_ppm(float(a[6])), text
 
 
 def _uly_coords(text):  # COORDS: east [4], north [5], elev [6]
     a = _uly(text)
     assert int(a[3]) == 0, text
     e, n, h = float(a[4]), float(a[5]), float(a[6])
-    assert math.isclose(math.hypot(e, n, h), DISTANCE, abs_tol=1e-6), text
+    assert _uly_long_by_its_ppm(math.hypot(e, n, h)), text
 
 
 def _uly_atm(text):  # GETATMCORR: lambda [4] kept as text, pressure, dry, wet temperatures floats
@@ -369,7 +383,6 @@ def _uly_atr(expected):
     return check
 
 
-_POWERSEARCH = "PowerSearch (AUT_PS_SearchNext, RPC 9051) is not served yet"
 _FACE2_V = 2 * math.pi - math.pi / 2
 
 ULYXES_JOB: List[Step] = [
@@ -411,7 +424,7 @@ ULYXES_JOB: List[Step] = [
     Step("%R1Q,2108:15000,0", _uly_measure),
     Step("%R1Q,9028:", _uly_ok),  # ChangeFace(): no parameters at all
     Step("%R1Q,17020:", _uly_ok),  # SearchTarget(): no parameters at all
-    Step("%R1Q,9051:1,0", _uly_ok, _POWERSEARCH),  # blindorientation.py: PowerSearch(1)
+    Step("%R1Q,9051:1,0", _uly_ok),  # blindorientation.py: PowerSearch(1): the full turn finds P1
 ]
 
 
