@@ -65,6 +65,12 @@ main() {
   # headers_self_contained only compiles (the plain ctest run has it); nothing there to sanitize.
   ctest --test-dir "${build_dir}" --output-on-failure --parallel "${jobs}" --timeout 1800 \
     --exclude-regex '^headers_self_contained$'
+
+  # The sources this pass was clean on (commit .ci/sanitized with them; .ci/run compares).
+  if git -C "${repo}" rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+    bash "${repo}/scripts/cpp_sources_hash.sh" > "${repo}/.ci/sanitized"
+    echo "==> clean; recorded the C++ sources' hash in .ci/sanitized"
+  fi
 }
 
 main "$@"
