@@ -151,6 +151,7 @@ class _Channel:
         self.head = 0  # bytes of out[0] already written
         self.queued = 0  # bytes waiting in out
         self.busy = False  # a deferred reply is being worked on
+        self.pending = b""  # its request line, for the observers
         self.events = selectors.EVENT_READ  # what the selector waits for on it (registered so)
         now = time.monotonic()
         self.last_request = self.last_write = now
@@ -192,6 +193,7 @@ class _Loop:
 
     def __init__(self, instrument: ServedInstrument, stop: threading.Event, *, listener=None, serial_fd=None):
         self.instrument, self._stop = instrument, stop
+        self.observers: List = []  # callables (request line, reply line), GeoComServer.observers
         self.selector = selectors.DefaultSelector()
         self.listener = listener
         self.channels: dict = {}
@@ -258,6 +260,7 @@ class _Loop:
                 continue
             ch.busy = False
             ch.push(reply)
+            self._notify(ch.pending, reply)
             self._process(ch)
             self._update(ch)
 
@@ -337,10 +340,20 @@ class _Loop:
                 ch.last_request = time.monotonic()
             reply = self._begin(line)
             if isinstance(reply, PendingReply):
-                ch.busy = True
+                ch.busy, ch.pending = True, line
                 self._start(ch, reply)
             elif reply is not None:
                 ch.push(reply)
+                self._notify(line, reply)
+
+    def _notify(self, line: bytes, reply: bytes) -> None:
+        """Hand a request and its reply to the observers (after the reply is queued): an observer
+        must return at once (e.g. append to a deque); one that raises is logged, never the client's."""
+        for observer in self.observers:
+            try:
+                observer(line, reply)
+            except Exception:  # noqa: BLE001 - an observer's fault must not break the server
+                _log.exception("a GeoCOM observer failed")
 
     def _begin(self, line: bytes):
         try:
@@ -462,7 +475,9 @@ class GeoComServer:
     TCP: ``GeoComServer(instrument, host="127.0.0.1", port=0)``; serial: ``GeoComServer(instrument,
     serial=PATH)``. Keywords scene, output_dir, motorized, atr as for `ServedInstrument`. Starts at
     once; ``close()`` or the ``with`` block's end stops it. ``address`` is ``"tcp://host:port"`` or
-    ``"serial:PATH"`` (what ``rtsceres record --geocom`` takes).
+    ``"serial:PATH"`` (what ``rtsceres record --geocom`` takes). ``observers``: a list of callables
+    ``f(request_line, reply_line)`` (bytes) called in the server's thread after each reply is
+    queued (a live view, a session log); each must return at once.
     """
 
     def __init__(self, instrument, *, host: str = "127.0.0.1", port: Optional[int] = None,
@@ -504,6 +519,7 @@ class GeoComServer:
             self._serial_fds = (master, slave)  # the slave stays open: no EIO when a client closes
             self.host, self.port = None, None
             self._loop = _Loop(self.instrument, self._stop, serial_fd=master)
+        self.observers = self._loop.observers
         self._thread = threading.Thread(target=self._loop.serve, name="geocom-server", daemon=True)
         self._thread.start()
 
