@@ -9,7 +9,8 @@ Layers (lowest first); a package may import any package of a lower layer:
     3  instrument | calibration         the device API and simulators | protocol, recordings,
                                         extraction, refinement, evaluation (from any instrument)
     4  files                            model files, URDF, DH tables, camera export
-    5  reports | geocom                 workflow, figures, report | the GeoCOM server and driver
+    5  reports | geocom | viewer        workflow, figures, report | the GeoCOM server and driver |
+                                        the live view and session log (a server's observers)
     6  rtsceres (__init__, _moved)      the public API, built from the sub-packages
     7  cli (and rtsceres.__main__)      the command line, which uses the public API
 
@@ -34,7 +35,7 @@ LAYERS = {
     "scene": 2, "motion": 2,
     "instrument": 3, "calibration": 3,
     "files": 4,
-    "reports": 5, "geocom": 5,
+    "reports": 5, "geocom": 5, "viewer": 5,
     "": 6,  # the package's own top-level modules: __init__ and _moved
     "cli": 7,
 }

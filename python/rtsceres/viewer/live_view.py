@@ -1,0 +1,238 @@
+"""`LiveView`: a browser page that shows an instrument as it moves (viser).
+
+The page (http://HOST:PORT/, 127.0.0.1 by default like the GeoCOM server) shows the instrument's
+body turning with its axes (`rtsceres.viewer.body_view`), the scene's surfaces, prisms and
+trajectories (`rtsceres.viewer.scene_view`), the EDM beam to the last measured point (or
+`BEAM_LENGTH` metres long without one), the camera's frustum with its latest image, the trail of
+the last `TRAIL_POINTS` measured points (yellow while locked, grey otherwise) and a panel with the
+angles, the clock, the lock and the last GeoCOM requests (`rtsceres.viewer.panel`).
+
+One background thread updates the page at most `rate` times a second (`DEFAULT_RATE`) from a
+snapshot of the instrument (`rtsceres.viewer.state`): nothing is done on the request path but an
+append to the request log, and a frame whose state did not change sends nothing. viser sends the
+changes to the page over its websocket from its own thread.
+
+Serving::
+
+    server = GeoComServer(instrument, port=0)
+    view = LiveView.for_server(server, port=8080)   # follows the clients' requests
+
+Any instrument from Python::
+
+    view = LiveView(rtsceres.VirtualRTS.preset("plt300"), scene)
+    view.show(phi, theta, distance=12.3)
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import threading
+from typing import Optional
+
+import numpy as np
+
+from rtsceres.viewer.body_view import BodyView
+from rtsceres.files.link_poses import wxyz
+from rtsceres.viewer.panel import Panel
+from rtsceres.viewer.scene_view import SceneView
+from rtsceres.viewer.sources import ManualSource, ServedSource
+from rtsceres.viewer.state import RequestLog, ViewState
+
+__all__ = ["LiveView", "DEFAULT_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE"]
+
+#: Frames a second the page is updated at, at most.
+DEFAULT_RATE = 30.0
+#: Length (m) of the EDM beam drawn when no distance is measured at the pointing.
+BEAM_LENGTH = 20.0
+#: Measured points kept in the trail.
+TRAIL_POINTS = 500
+#: Depth (m) of the camera frustum drawn.
+FRUSTUM_SCALE = 0.08
+# Frames between two looks for a new camera image (listing the store costs more than a pose).
+_IMAGE_EVERY = 5
+_BEAM_COLOR = (255, 30, 30)
+_LOCKED_COLOR = (255, 200, 0)
+_FREE_COLOR = (150, 150, 150)
+
+_log = logging.getLogger("rtsceres.viewer")
+
+
+def _decode_png(data: bytes) -> Optional[np.ndarray]:
+    from PIL import Image
+
+    try:
+        with Image.open(io.BytesIO(data)) as img:
+            return np.asarray(img.convert("RGB"))
+    except (OSError, ValueError):
+        return None
+
+
+class LiveView:
+    """A live view of `instrument` in `scene` (module docstring). host, port: where the page is
+    served (port 0: a free one, ``view.port`` tells which); rate: updates a second at most;
+    title: the panel's heading. ``close()`` or the ``with`` block's end stops it."""
+
+    def __init__(self, instrument, scene=None, *, host: str = "127.0.0.1", port: int = 8080,
+                 rate: float = DEFAULT_RATE, title: Optional[str] = None, source=None):
+        import viser
+
+        if not (isinstance(rate, (int, float)) and 0.0 < rate <= 240.0):
+            raise ValueError(f"rate must be a number of updates a second in (0, 240], got {rate!r}")
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ValueError(f"port must be an integer 0 .. 65535 (0: any free port), got {port!r}")
+        self.source = source if source is not None else ManualSource(instrument)
+        if scene is None:
+            scene = getattr(instrument, "scene", None)
+        self.requests = RequestLog()
+        self.rate = float(rate)
+        self.frames = 0
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        try:
+            self._build(scene, title or getattr(instrument, "name", "instrument"))
+        except BaseException:
+            self.server.stop()
+            raise
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="rtsceres-viewer", daemon=True)
+        self._thread.start()
+
+    @classmethod
+    def for_server(cls, server, **options) -> "LiveView":
+        """A view of what a `GeoComServer` serves, following its clients' requests."""
+        served = server.instrument
+        view = cls(served, served.scene, source=ServedSource(served), **options)
+        server.observers.append(view.requests)
+        return view
+
+    # -- building --------------------------------------------------------------------------------
+
+    def _build(self, scene, title: str) -> None:
+        api = self.server.scene
+        api.set_up_direction("+z")
+        # No share button: sharing opens a tunnel through viser's servers, and the view stays local.
+        self.server.gui.configure_theme(show_share_button=False, control_width="medium")
+        model, self.edm, self.cam = self.source.model, self.source.edm, self.source.cam
+        self.model = model
+        self.body = BodyView(api, model)
+        self.scene_view = SceneView(api, scene) if scene is not None else None
+        self.beam = api.add_line_segments("/instrument_beam", np.zeros((1, 2, 3), np.float32), colors=_BEAM_COLOR,
+                                          thickness=2.0, thickness_units="screen")
+        self.point = api.add_icosphere("/measured_point", radius=0.02, color=_BEAM_COLOR, visible=False)
+        self.trail = api.add_point_cloud("/trail", np.zeros((1, 3), np.float32), colors=_LOCKED_COLOR,
+                                         point_size=0.02, visible=False)
+        self.frustum = None
+        camera = model.cameras.get(self.cam)
+        if camera is not None:
+            fov = 2.0 * np.arctan2(0.5 * camera.height, camera.fv)
+            self.frustum = api.add_camera_frustum("/camera_frustum", fov=float(fov),
+                                                  aspect=float(camera.width) / float(camera.height),
+                                                  scale=FRUSTUM_SCALE, color=(40, 80, 220), thickness=1.5,
+                                                  thickness_units="screen")
+        self.panel = Panel(self.server.gui, title)
+        self._trail = np.zeros((0, 3))
+        self._trail_locked = np.zeros(0, dtype=bool)
+        self._last: Optional[ViewState] = None
+        self._image_name: Optional[str] = None
+        self._point = None
+        self.image: Optional[np.ndarray] = None  # the camera image shown, as the page got it
+
+    # -- the update thread -----------------------------------------------------------------------
+
+    @property
+    def host(self) -> str:
+        return self.server.get_host()
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        host = self.host
+        return f"http://{'[' + host + ']' if ':' in host else host}:{self.port}/"
+
+    def show(self, phi: float, theta: float, **state) -> None:
+        """Set the pose of an instrument driven from Python (`ManualSource.show`)."""
+        if not isinstance(self.source, ManualSource):
+            raise ValueError("this view follows a served instrument: move it through its GeoCOM clients")
+        self.source.show(phi, theta, **state)
+
+    def _run(self) -> None:
+        period = 1.0 / self.rate
+        while not self._stop.wait(period):
+            try:
+                self.update()
+            except Exception:  # noqa: BLE001 - a failing frame is logged; the next one tries again
+                _log.exception("a live view update failed")
+
+    def update(self) -> None:
+        """One frame: take a snapshot and send what changed (the thread calls this)."""
+        state = self.source()
+        self.frames += 1
+        if self.frames % _IMAGE_EVERY == 1 or self._image_name is None:
+            self._refresh_image(state)
+        if state == self._last:
+            return
+        with self.server.atomic():
+            poses = self.body.update(state.phi, state.theta)
+            if self.scene_view is not None:
+                self.scene_view.update(state.time)
+            self._update_beam(poses, state)
+            if self.frustum is not None and self.cam in poses:
+                T = poses[self.cam]
+                self.frustum.wxyz, self.frustum.position = wxyz(T[:3, :3]), T[:3, 3]
+            self.panel.update(state, self.requests.lines())
+        self._last = state
+
+    def _update_beam(self, poses, state: ViewState) -> None:
+        T = poses.get(self.edm)
+        if T is None:
+            return
+        origin, direction = T[:3, 3], T[:3, 2]
+        length = BEAM_LENGTH if state.distance is None else state.distance
+        end = origin + length * direction
+        self.beam.points = np.array([[origin, end]], dtype=np.float32)
+        if state.distance is None:
+            return
+        if self._point is None or not np.allclose(self._point, end):
+            self._point = end
+            self.point.position, self.point.visible = end, True
+            self._trail = np.vstack([self._trail, end])[-TRAIL_POINTS:]
+            self._trail_locked = np.append(self._trail_locked, state.lock == 1)[-TRAIL_POINTS:]
+            colours = np.where(self._trail_locked[:, None], _LOCKED_COLOR, _FREE_COLOR).astype(np.uint8)
+            self.trail.points, self.trail.colors = self._trail.astype(np.float32), colours
+            self.trail.visible = True
+
+    def _refresh_image(self, state: ViewState) -> None:
+        if state.image is None or state.image == self._image_name:
+            return
+        try:
+            image = _decode_png(self.source.image(state.image))
+        except (OSError, KeyError, ValueError):
+            return
+        self._image_name = state.image
+        if image is None:
+            return
+        self.image = image
+        self.panel.show_image(image)
+        if self.frustum is not None:
+            self.frustum.image = image
+
+    # -- life ------------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        self._thread.join(5.0)
+        self.server.stop()
+
+    def __enter__(self) -> "LiveView":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"LiveView({self.url})"
