@@ -15,6 +15,8 @@
   rtsceres scan --scene scene.json --phi -5 5 --theta 85 95 --angle-unit deg --out cloud.ply
   rtsceres serve --preset survey --tcp 127.0.0.1:1212   a simulator behind GeoCOM
   rtsceres record --geocom tcp://HOST:PORT --out rec.csv [--camera cam.yaml] [--resume]
+  rtsceres view model.json --scene scene.json        a live 3D view in the browser (serve --viewer too)
+  rtsceres to-mcap rec.csv --out rec.mcap            a recording as MCAP (serve --log run.mcap: a session)
 
 Angles are radians unless --angle-unit says otherwise (rad, deg, gon, mgon, arcsec).
 """
@@ -37,6 +39,7 @@ from rtsceres.cli.arguments import int_in, mark_defaults, resolve_defaults
 from rtsceres.cli.protocol import add_protocol_options, protocol_options, refuse
 from rtsceres.cli.imaging import add_imaging_parsers
 from rtsceres.cli.calibrate import add_calibration_parsers
+from rtsceres.cli.view import add_mcap_parser, add_view_parser
 from rtsceres.common.units import ANGLE_UNITS, to_radians
 from rtsceres.instrument.presets import PRESETS
 
@@ -443,6 +446,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_serve_parser(sub, functools.partial(_add_instrument, noise=PRESET_NOISE), instrument_of)
     add_imaging_parsers(sub, _add_instrument, _add_common, instrument_of)
     add_calibration_parsers(sub, _add_common, _load_recording)
+    add_view_parser(sub, _add_instrument, instrument_of)
+    add_mcap_parser(sub)
     return parser
 
 

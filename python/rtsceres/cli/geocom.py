@@ -85,6 +85,13 @@ def _serve(args, instrument_of) -> int:
     server.instrument.image_samples = samples
     if args.verbose:   # -v: one line per request on stderr, its reply code and why
         server.instrument.log = lambda line: print(line, file=sys.stderr, flush=True)
+    from rtsceres.cli.view import attach_to_server
+
+    try:
+        close_extras = attach_to_server(server, args)   # --viewer, --log
+    except BaseException:
+        server.close()
+        raise
     # SIGTERM ends the server like Ctrl-C (the serial link is removed), from before the
     # announcement on: a supervisor may stop it as soon as it has read that line.
     main_thread = threading.current_thread() is threading.main_thread()
@@ -97,6 +104,7 @@ def _serve(args, instrument_of) -> int:
         pass
     finally:
         server.close()
+        close_extras()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     print(f"stopped after {server.instrument.requests} requests")
@@ -135,6 +143,9 @@ def add_serve_parser(sub, add_instrument, instrument_of) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing --camera-out file")
     p.add_argument("-v", "--verbose", action="store_true",
                    help="log every request on stderr: the procedure, its reply code and the reason of an error reply")
+    from rtsceres.cli.view import add_serve_view_options
+
+    add_serve_view_options(p)
     p.set_defaults(func=lambda args: _serve(args, instrument_of))
 
 
