@@ -10,6 +10,9 @@ packages=(g++ cmake make libeigen3-dev libceres-dev libgtest-dev libembree-dev)
 # URDF consumers the tests load the exported file with: urdfdom's check_urdf and Orocos KDL
 # (PyKDL imports only in Debian's own python3).
 packages+=(liburdfdom-tools python3-pykdl)
+# The live view's browser tests drive Debian's chromium (Playwright with the system browser: no
+# browser download).
+packages+=(chromium)
 # Debian's own python3 ships venv and the C headers separately.
 python3 -c 'import ensurepip, venv' 2>/dev/null || packages+=(python3-venv)
 python3 - <<'PY' || packages+=(python3-dev)
