@@ -17,6 +17,12 @@ do. Measured:
 - geocompy as the client (one connection): what a geocompy user sees.
 Goal: >= 5000 requests/s on one connection, p99 < 2 ms (a real instrument takes 10 ms to seconds).
 
+Live view (``--viewer``): the one-client rate with and without a `rtsceres.viewer.LiveView` of the
+server (in the server's process, 30 updates a second, every frame changed: the request count is on
+its panel) and, when Debian's chromium and playwright are there, a headless browser showing it;
+the two servers are measured in alternation, median of the repeats. Goal: the view costs the
+client under 10 % of its rate.
+
 One world (``--triangles``, default 100000): the same request on a scene of a mesh of that many
 triangles behind the prism, where every reply makes the ray queries of the EDM (and of the ATR):
 tracking (TMC_DoMeasure 2: a beam cast per request) in prism mode, in reflectorless mode on the
@@ -66,7 +72,8 @@ def _mesh(triangles: int):
     return vertices, triangles_
 
 
-def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"]) -> None:
+def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"],
+                   viewer: bool = False) -> None:
     import rtsceres
     from rtsceres.geocom import GeoComServer
 
@@ -78,14 +85,23 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
         scene.add("P1", (0.0, 40.0, 0.0))
     rts = rtsceres.VirtualRTS.preset("plt300", scene=scene)
     with GeoComServer(rts, port=0) as server:
+        view = None
+        if viewer:
+            from rtsceres.viewer.live_view import LiveView
+
+            view = LiveView.for_server(server, port=0)
         s = socket.create_connection(("127.0.0.1", server.port))
         s.sendall(setup)
         data = b""
         while data.count(b"\r\n") < setup.count(b"\r\n"):
             data += s.recv(4096)
         s.close()
-        conn.send((server.port, server.instrument.scene.ray_scene().triangle_count if triangles else 0))
+        conn.send((server.port, server.instrument.scene.ray_scene().triangle_count if triangles else 0)
+                  + ((view.url,) if view is not None else ()))
         conn.recv()  # wait for the end
+        if view is not None:
+            print(f"    (the view sent {view.frames} frames)")
+            view.close()
 
 
 def _echo_server(conn, reply: bytes) -> None:
@@ -187,16 +203,70 @@ def _stats(label: str, rates, latencies) -> None:
     print(f"  {label:38s} {rate:9.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms")
 
 
+def _browser(url: str):
+    """A headless chromium showing `url` (playwright, the system browser), or None without one."""
+    chromium = "/usr/bin/chromium"
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        return None
+    if not os.path.isfile(chromium):
+        return None
+    p = sync_playwright().start()
+    browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
+    page = browser.new_page(viewport={"width": 1000, "height": 700})
+    page.goto(url)
+    page.wait_for_selector("canvas", timeout=60000)
+    time.sleep(3.0)  # the scene arrives and is drawn
+
+    def close():
+        browser.close()
+        p.stop()
+    return close
+
+
+def _viewer_rows(args) -> None:
+    plain, plain_stop, (plain_port, _) = _start(_geocom_server)
+    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, SETUPS["held distance (TMC_DoMeasure 1)"],
+                                                        True)
+    close_browser = _browser(url)
+    where = "a headless chromium showing it" if close_browser else "no browser (chromium or playwright missing)"
+    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation; "
+          f"view with {where}")
+    rates = {"without the view": [], "with the live view": []}
+    lat = {k: [] for k in rates}
+    for _ in range(args.repeats):
+        for label, port in (("without the view", plain_port), ("with the live view", viewed_port)):
+            t = time.perf_counter()
+            latencies = _client(port, args.requests)
+            rates[label].append(args.requests / (time.perf_counter() - t))
+            lat[label].append(latencies)
+    for label in rates:
+        _stats(f"rtsceres GeoComServer {label}", rates[label], np.concatenate(lat[label]))
+    cost = 1.0 - statistics.median(rates["with the live view"]) / statistics.median(rates["without the view"])
+    print(f"  the live view costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %)")
+    if close_browser:
+        close_browser()
+    for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
+        conn.send(None)
+        proc.join(10)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--requests", type=int, default=20000, help="requests per client and repeat")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--triangles", type=int, default=100000, help="triangles of the one-world scene (0: skip)")
+    parser.add_argument("--viewer", action="store_true", help="only the live view's rows: the rate with and without it")
     args = parser.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, {platform.system()} {platform.release()}, "
           f"load average {os.getloadavg()[0]:.1f} (other processes on the cores lengthen the tail)")
     print(f"{args.requests} requests per client, median of {args.repeats} repeats, TMC_GetSimpleMea\n")
+    if args.viewer:
+        _viewer_rows(args)
+        return
 
     server, stop, (port, _) = _start(_geocom_server)
     probe = socket.create_connection(("127.0.0.1", port))
