@@ -226,28 +226,41 @@ def _browser(url: str):
     return close
 
 
-def _viewer_rows(args) -> None:
-    plain, plain_stop, (plain_port, _) = _start(_geocom_server)
-    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, SETUPS["held distance (TMC_DoMeasure 1)"],
-                                                        True)
-    close_browser = _browser(url)
-    where = "a headless chromium showing it" if close_browser else "no browser (chromium or playwright missing)"
-    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation; "
-          f"view with {where}")
-    rates = {"without the view": [], "with the live view": []}
-    lat = {k: [] for k in rates}
+def _alternating(args, ports: dict) -> dict:
+    """{label: (rates, latencies)} of one client on each port in turn, per repeat."""
+    rates = {label: [] for label in ports}
+    lat = {label: [] for label in ports}
     for _ in range(args.repeats):
-        for label, port in (("without the view", plain_port), ("with the live view", viewed_port)):
+        for label, port in ports.items():
             t = time.perf_counter()
             latencies = _client(port, args.requests)
             rates[label].append(args.requests / (time.perf_counter() - t))
             lat[label].append(latencies)
-    for label in rates:
-        _stats(f"rtsceres GeoComServer {label}", rates[label], np.concatenate(lat[label]))
-    cost = 1.0 - statistics.median(rates["with the live view"]) / statistics.median(rates["without the view"])
-    print(f"  the live view costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %)")
-    if close_browser:
-        close_browser()
+    return {label: (rates[label], np.concatenate(lat[label])) for label in ports}
+
+
+def _viewer_rows(args) -> None:
+    plain, plain_stop, (plain_port, _) = _start(_geocom_server)
+    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, SETUPS["held distance (TMC_DoMeasure 1)"],
+                                                        True)
+    ports = {"without the view": plain_port, "with the live view": viewed_port}
+    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
+    for stage in ("no browser on the page", "a headless chromium showing the page"):
+        close_browser = None
+        if stage.startswith("a headless"):
+            close_browser = _browser(url)
+            if close_browser is None:
+                print("  (no chromium or playwright: the row with a browser is left out)")
+                break
+        results = _alternating(args, ports)
+        print(f"  {stage}:")
+        for label, (rates, lat) in results.items():
+            _stats(f"rtsceres GeoComServer {label}", rates, lat)
+        cost = 1.0 - statistics.median(results["with the live view"][0]) / statistics.median(
+            results["without the view"][0])
+        print(f"  the live view costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %)")
+        if close_browser:
+            close_browser()
     for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
         conn.send(None)
         proc.join(10)

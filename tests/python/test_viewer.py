@@ -109,10 +109,9 @@ def test_a_view_of_a_server_follows_its_clients_off_the_request_path():
         expected = link_poses(joint_origins(rts.truth), phi, theta)["telescope"]
 
         def shown():
-            node = view.body.links["telescope"]
-            return np.allclose(node.position, expected[:3, 3], atol=1e-6) and \
-                np.allclose(quaternion_matrix(node.wxyz), expected[:3, :3], atol=1e-6)
+            return np.allclose(view.body.shown_pose("telescope"), expected, atol=1e-6)
         wait_for(shown, "the telescope at the served pointing")
+        wait_for(lambda: "0.700000 rad" in view.panel.status.content, "the panel's angles")
         assert "0.700000 rad" in view.panel.status.content and "1.200000 rad" in view.panel.status.content
         assert "%R1Q,9027:0.7,1.2,0,0,0 -> %R1P,0,0:0" in view.panel.requests.content
         np.testing.assert_allclose(view.scene_view.moving["runner"].position, (1.0, 5.0, 0.0))  # clock at 0
@@ -126,9 +125,11 @@ def test_a_view_of_a_virtual_instrument_follows_its_own_pointing():
         rts.turn_to(2.0, 1.0)
         phi, theta = rts.pointing
         expected = link_poses(joint_origins(rts.truth), phi, theta)["alidade"]
-        wait_for(lambda: np.allclose(view.body.links["alidade"].position, expected[:3, 3], atol=1e-9) and
-                 np.allclose(quaternion_matrix(view.body.links["alidade"].wxyz), expected[:3, :3], atol=1e-9),
+        wait_for(lambda: np.allclose(view.body.shown_pose("alidade"), expected, atol=1e-9),
                  "the alidade at the instrument's pointing")
+        # The tools hang on the telescope: the page puts the EDM link where the model puts its tool.
+        np.testing.assert_allclose(view.body.shown_pose("edm"), np.asarray(rts.truth.tool_pose("edm", phi, theta)),
+                                   atol=1e-9)
         view.show(0.25, 1.5, distance=3.0)
         edm = link_poses(joint_origins(rts.truth), 0.25, 1.5)["edm"]
         wait_for(lambda: np.allclose(view.point.position, edm[:3, 3] + 3.0 * edm[:3, 2], atol=1e-6),
@@ -199,6 +200,28 @@ def test_serve_with_viewer_and_log_serves_the_page_and_writes_the_session(tmp_pa
     topics = by_topic(read_mcap(log))
     assert [m.message.data.split(" -> ")[0] for m in topics["/geocom"]] == ["%R1Q,9027:0.3,1.4,0,0,0", "%R1Q,2107:1"]
     np.testing.assert_allclose(topics["/joint_states"][0].message.position, [0.3, 1.4], atol=1e-12)
+
+
+def test_view_serves_a_model_in_its_scene_until_stopped(tmp_path):
+    model = tmp_path / "model.json"
+    rtsceres.save_model(rtsceres.VirtualRTS.preset("plt300").truth, str(model))
+    scene = tmp_path / "scene.json"
+    scene.write_text('{"targets": [{"name": "rover", "t": [0.0, 10.0], "xyz": [[0, 20, 0], [40, 60, 0]], '
+                     '"kind": "prism"}], "surfaces": [{"name": "board", "quad": {"origin": [-1.1, 8.0, 2.7], '
+                     '"u_edge": [2.25, 0, 0], "v_edge": [0, 0, -1.75]}, "texture": {"checkerboard": '
+                     '{"columns": 9, "rows": 7}}}]}')
+    proc = _rtsceres("view", str(model), "--scene", str(scene), "--at", "127.0.0.1:0")
+    try:
+        url = _line_with(proc, "live view of model.json at ").split(" at ")[1].split()[0]
+        with urllib.request.urlopen(url, timeout=WAIT) as page:
+            assert page.status == 200 and b"<html" in page.read(4096).lower()
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=WAIT)
+        assert proc.returncode == 0 and "stopped the live view" in out, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
 
 
 def test_view_refuses_a_bad_address_with_a_clear_error():

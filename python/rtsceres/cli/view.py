@@ -11,6 +11,7 @@ The page is served on loopback unless another host is named (docs/live-view.md).
 from __future__ import annotations
 
 import os
+import signal
 import threading
 
 __all__ = ["add_view_parser", "add_mcap_parser", "add_serve_view_options", "attach_to_server"]
@@ -77,14 +78,26 @@ def _view(args, instrument_of) -> int:
 
     host, port = _address(args.at, "--at")
     stop = threading.Event()
-    with LiveView(instrument, scene, host=host, port=port) as view:
-        print(f"live view of {getattr(instrument, 'name', 'the model')} at {view.url} (Ctrl-C stops)", flush=True)
-        try:
-            while not stop.wait(0.5):
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None   # SIGTERM stops like Ctrl-C
+    try:
+        with LiveView(instrument, scene, host=host, port=port) as view:
+            print(f"live view of {getattr(instrument, 'name', 'the model')} at {view.url} (Ctrl-C stops)",
+                  flush=True)
+            try:
+                while not stop.wait(0.5):
+                    pass
+            except KeyboardInterrupt:
                 pass
-        except KeyboardInterrupt:
-            pass
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    print("stopped the live view")
     return 0
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _recording_to_mcap(args) -> int:

@@ -2,9 +2,12 @@
 tribrach, alidade with its standards, telescope tube, a marker rod along each tool's ray) on
 frames that turn with the axes.
 
-Each link is a scene node ``/instrument/<link>`` holding its parts at their poses in the link's
-frame; ``update(phi, theta)`` moves the link nodes to `rtsceres.files.link_poses.link_poses`,
-so one update per frame sets a handful of poses, whatever the parts.
+The links are nested scene nodes as in the URDF: ``/instrument/reference`` (the root link),
+``.../alidade`` (its pose relative to the reference: O_phi Rz(phi)), ``.../alidade/telescope``
+(O_theta Rz(theta)) and ``.../telescope/<tool>`` (the fixed mount), each holding its parts at
+their poses in the link's frame. ``update(phi, theta)`` sets the two joint nodes' poses and
+nothing else: whatever hangs on the telescope (parts, the EDM beam, the camera frustum) moves
+with it in the page.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import numpy as np
 
 from rtsceres.files.instrument_body import MATERIALS, InstrumentBody, link_bodies
 from rtsceres.files.urdf import joint_origins
-from rtsceres.files.link_poses import link_poses, wxyz
+from rtsceres.files.link_poses import link_poses, rz, wxyz
 
 __all__ = ["BodyView", "ROOT"]
 
@@ -52,12 +55,20 @@ class BodyView:
     def __init__(self, scene, model, body: InstrumentBody = InstrumentBody()):
         self.origins = joint_origins(model)
         self.links: Dict[str, object] = {}
+        self.paths: Dict[str, str] = {"reference": f"{ROOT}/reference"}
+        self.paths["alidade"] = self.paths["reference"] + "/alidade"
+        self.paths["telescope"] = self.paths["alidade"] + "/telescope"
+        mounts = {joint[:-len("_mount")]: T for joint, T in self.origins.items() if joint.endswith("_mount")}
+        for tool in mounts:
+            self.paths[tool] = f"{self.paths['telescope']}/{tool}"
         self.bodies = link_bodies(self.origins, sorted(model.tools), body)  # {link: LinkBody}
+        for link in ("reference", "alidade", "telescope", *sorted(mounts)):
+            T = mounts.get(link, np.eye(4))
+            self.links[link] = scene.add_frame(self.paths[link], show_axes=False, wxyz=wxyz(T[:3, :3]),
+                                               position=T[:3, 3])
         for link, link_body in self.bodies.items():
-            node = scene.add_frame(f"{ROOT}/{link}", show_axes=False)
-            self.links[link] = node
             for part in link_body.parts:
-                name = f"{ROOT}/{link}/{part.name}"
+                name = f"{self.paths[link]}/{part.name}"
                 R, p = part.pose[:3, :3], part.pose[:3, 3]
                 color = _rgb(part.material)
                 if part.shape == "box":
@@ -70,13 +81,34 @@ class BodyView:
         self.update(0.0, 0.5 * np.pi)
 
     def poses(self, phi: float, theta: float) -> Dict[str, np.ndarray]:
+        """{link: pose in the reference frame} at (phi, theta)."""
         return link_poses(self.origins, phi, theta)
 
-    def update(self, phi: float, theta: float) -> Dict[str, np.ndarray]:
-        """Move the links to the pointing (phi, theta); returns their poses."""
-        poses = self.poses(phi, theta)
-        for link, node in self.links.items():
-            T = poses[link]
+    def update(self, phi: float, theta: float) -> None:
+        """Turn the two joints to the pointing (phi, theta)."""
+        for node, T in ((self.links["alidade"], self.origins["phi"] @ rz(phi)),
+                        (self.links["telescope"], self.origins["theta"] @ rz(theta))):
             node.wxyz = wxyz(T[:3, :3])
             node.position = T[:3, 3]
-        return poses
+
+    def shown_pose(self, link: str) -> np.ndarray:
+        """The pose of `link` in the reference frame as the page composes it from the nodes'
+        poses (what was sent, not what was computed)."""
+        T = np.eye(4)
+        chain = ["reference", "alidade", "telescope"]
+        if link not in chain:
+            chain.append(link)
+        for name in chain[:chain.index(link) + 1]:
+            node = self.links[name]
+            local = np.eye(4)
+            local[:3, :3] = _matrix(np.asarray(node.wxyz, dtype=float))
+            local[:3, 3] = node.position
+            T = T @ local
+        return T
+
+
+def _matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])

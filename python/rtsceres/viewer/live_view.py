@@ -9,8 +9,11 @@ angles, the clock, the lock and the last GeoCOM requests (`rtsceres.viewer.panel
 
 One background thread updates the page at most `rate` times a second (`DEFAULT_RATE`) from a
 snapshot of the instrument (`rtsceres.viewer.state`): nothing is done on the request path but an
-append to the request log, and a frame whose state did not change sends nothing. viser sends the
-changes to the page over its websocket from its own thread.
+append to the request log. A frame sends only what changed: the two joints' poses when the
+instrument turned (the beam and the camera frustum hang on the telescope's node and turn with
+it), the beam's length and the measured point when the distance changed, and the panel's text at
+most `PANEL_RATE` times a second. viser sends the changes to the page over its websocket from its
+own thread.
 
 Serving::
 
@@ -28,18 +31,18 @@ from __future__ import annotations
 import io
 import logging
 import threading
+import time
 from typing import Optional
 
 import numpy as np
 
 from rtsceres.viewer.body_view import BodyView
-from rtsceres.files.link_poses import wxyz
 from rtsceres.viewer.panel import Panel
 from rtsceres.viewer.scene_view import SceneView
 from rtsceres.viewer.sources import ManualSource, ServedSource
 from rtsceres.viewer.state import RequestLog, ViewState
 
-__all__ = ["LiveView", "DEFAULT_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE"]
+__all__ = ["LiveView", "DEFAULT_RATE", "PANEL_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE"]
 
 #: Frames a second the page is updated at, at most.
 DEFAULT_RATE = 30.0
@@ -47,6 +50,8 @@ DEFAULT_RATE = 30.0
 BEAM_LENGTH = 20.0
 #: Measured points kept in the trail.
 TRAIL_POINTS = 500
+#: Updates a second of the panel's text, at most (its numbers change with every request).
+PANEL_RATE = 5.0
 #: Depth (m) of the camera frustum drawn.
 FRUSTUM_SCALE = 0.08
 # Frames between two looks for a new camera image (listing the store costs more than a pose).
@@ -116,16 +121,19 @@ class LiveView:
         self.model = model
         self.body = BodyView(api, model)
         self.scene_view = SceneView(api, scene) if scene is not None else None
-        self.beam = api.add_line_segments("/instrument_beam", np.zeros((1, 2, 3), np.float32), colors=_BEAM_COLOR,
-                                          thickness=2.0, thickness_units="screen")
+        paths = self.body.paths
+        self.beam = None
+        if self.edm in paths:   # along the EDM link's z axis, turning with the telescope
+            self.beam = api.add_line_segments(f"{paths[self.edm]}/beam", self._beam_points(BEAM_LENGTH),
+                                              colors=_BEAM_COLOR, thickness=2.0, thickness_units="screen")
         self.point = api.add_icosphere("/measured_point", radius=0.02, color=_BEAM_COLOR, visible=False)
         self.trail = api.add_point_cloud("/trail", np.zeros((1, 3), np.float32), colors=_LOCKED_COLOR,
                                          point_size=0.02, visible=False)
         self.frustum = None
         camera = model.cameras.get(self.cam)
-        if camera is not None:
-            fov = 2.0 * np.arctan2(0.5 * camera.height, camera.fv)
-            self.frustum = api.add_camera_frustum("/camera_frustum", fov=float(fov),
+        fov = 0.0 if camera is None else 2.0 * np.arctan2(0.5 * camera.height, camera.fv)
+        if camera is not None and self.cam in paths:   # on the camera link: z along the principal ray
+            self.frustum = api.add_camera_frustum(f"{paths[self.cam]}/frustum", fov=float(fov),
                                                   aspect=float(camera.width) / float(camera.height),
                                                   scale=FRUSTUM_SCALE, color=(40, 80, 220), thickness=1.5,
                                                   thickness_units="screen")
@@ -133,6 +141,10 @@ class LiveView:
         self._trail = np.zeros((0, 3))
         self._trail_locked = np.zeros(0, dtype=bool)
         self._last: Optional[ViewState] = None
+        self._pose = None
+        self._distance = None
+        self._panel_due = 0.0
+        self._panel_state: Optional[ViewState] = None
         self._image_name: Optional[str] = None
         self._point = None
         self.image: Optional[np.ndarray] = None  # the camera image shown, as the page got it
@@ -172,29 +184,42 @@ class LiveView:
         self.frames += 1
         if self.frames % _IMAGE_EVERY == 1 or self._image_name is None:
             self._refresh_image(state)
-        if state == self._last:
-            return
+        now = time.monotonic()
+        pose = (state.phi, state.theta)
+        moved = pose != self._pose
+        clock = self.scene_view is not None and self.scene_view.moving and (
+            self._last is None or state.time != self._last.time)
+        beam = moved or state.distance != self._distance
+        panel = state != self._panel_state and now >= self._panel_due
+        if not (moved or clock or beam or panel):
+            self._last = state
+            return   # nothing to send: not even an empty batch
         with self.server.atomic():
-            poses = self.body.update(state.phi, state.theta)
-            if self.scene_view is not None:
+            if moved:
+                self.body.update(*pose)
+                self._pose = pose
+            if clock:
                 self.scene_view.update(state.time)
-            self._update_beam(poses, state)
-            if self.frustum is not None and self.cam in poses:
-                T = poses[self.cam]
-                self.frustum.wxyz, self.frustum.position = wxyz(T[:3, :3]), T[:3, 3]
-            self.panel.update(state, self.requests.lines())
+            if beam:
+                self._update_beam(state)
+            if panel:
+                self.panel.update(state, self.requests.lines())
+                self._panel_state, self._panel_due = state, now + 1.0 / PANEL_RATE
         self._last = state
 
-    def _update_beam(self, poses, state: ViewState) -> None:
-        T = poses.get(self.edm)
-        if T is None:
+    @staticmethod
+    def _beam_points(length: float) -> np.ndarray:
+        return np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, length]]], dtype=np.float32)
+
+    def _update_beam(self, state: ViewState) -> None:
+        self._distance = state.distance
+        if self.beam is None:
             return
-        origin, direction = T[:3, 3], T[:3, 2]
-        length = BEAM_LENGTH if state.distance is None else state.distance
-        end = origin + length * direction
-        self.beam.points = np.array([[origin, end]], dtype=np.float32)
+        self.beam.points = self._beam_points(BEAM_LENGTH if state.distance is None else state.distance)
         if state.distance is None:
             return
+        T = self.body.poses(state.phi, state.theta)[self.edm]
+        end = T[:3, 3] + state.distance * T[:3, 2]
         if self._point is None or not np.allclose(self._point, end):
             self._point = end
             self.point.position, self.point.visible = end, True
