@@ -28,6 +28,7 @@ Any instrument from Python::
 
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import threading
@@ -92,11 +93,13 @@ class LiveView:
         self.requests = RequestLog()
         self.rate = float(rate)
         self.frames = 0
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):   # viser prints a banner; the caller says the address
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
         try:
             self._build(scene, title or getattr(instrument, "name", "instrument"))
         except BaseException:
-            self.server.stop()
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.server.stop()
             raise
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="rtsceres-viewer", daemon=True)
@@ -251,7 +254,8 @@ class LiveView:
             return
         self._stop.set()
         self._thread.join(5.0)
-        self.server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server.stop()
 
     def __enter__(self) -> "LiveView":
         return self
