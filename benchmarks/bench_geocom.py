@@ -18,10 +18,13 @@ do. Measured:
 Goal: >= 5000 requests/s on one connection, p99 < 2 ms (a real instrument takes 10 ms to seconds).
 
 Live view (``--viewer``): the one-client rate with and without a `rtsceres.viewer.LiveView` of the
-server (in the server's process, 30 updates a second, every frame changed: the request count is on
-its panel) and, when Debian's chromium and playwright are there, a headless browser showing it;
-the two servers are measured in alternation, median of the repeats. Goal: the view costs the
-client under 10 % of its rate.
+server (in the server's process, 30 frames a second; the panel's request count changes with every
+request), the two servers measured in alternation, median of the repeats: the instrument at rest
+without a browser and with a headless chromium showing the page (when Debian's chromium and
+playwright are there), then the instrument turning under velocity control on the wall clock (a
+new pose every frame) with the browser. The browser renders in software (SwiftShader) on the same
+cores as server and client, so its rows are an upper bound of what a browser with a GPU costs.
+Goal: the view costs the client under 10 % of its rate.
 
 One world (``--triangles``, default 100000): the same request on a scene of a mesh of that many
 triangles behind the prism, where every reply makes the ray queries of the EDM (and of the ATR):
@@ -72,8 +75,12 @@ def _mesh(triangles: int):
     return vertices, triangles_
 
 
+#: The turning instrument of the live view's last rows: velocity control at 0.2 rad/s in Hz.
+TURNING = b"%R1Q,6001,1:1\r\n%R1Q,6004,2:0.2,0.0\r\n"
+
+
 def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"],
-                   viewer: bool = False) -> None:
+                   viewer: bool = False, turning: bool = False) -> None:
     import rtsceres
     from rtsceres.geocom import GeoComServer
 
@@ -84,6 +91,9 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
     else:
         scene.add("P1", (0.0, 40.0, 0.0))
     rts = rtsceres.VirtualRTS.preset("plt300", scene=scene)
+    if turning:  # motors on the wall clock, turning: the view draws a new pose every frame
+        rts = rts.with_time(dynamics=rtsceres.AxisDynamics.typical(), clock="real-time")
+        setup = TURNING
     with GeoComServer(rts, port=0) as server:
         view = None
         if viewer:
@@ -239,18 +249,17 @@ def _alternating(args, ports: dict) -> dict:
     return {label: (rates[label], np.concatenate(lat[label])) for label in ports}
 
 
-def _viewer_rows(args) -> None:
-    plain, plain_stop, (plain_port, _) = _start(_geocom_server)
-    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, SETUPS["held distance (TMC_DoMeasure 1)"],
-                                                        True)
+def _viewer_pair(args, stages, turning: bool) -> None:
+    held = SETUPS["held distance (TMC_DoMeasure 1)"]
+    plain, plain_stop, (plain_port, _) = _start(_geocom_server, 0, held, False, turning)
+    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
     ports = {"without the view": plain_port, "with the live view": viewed_port}
-    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
-    for stage in ("no browser on the page", "a headless chromium showing the page"):
+    for stage in stages:
         close_browser = None
-        if stage.startswith("a headless"):
+        if "chromium" in stage:
             close_browser = _browser(url)
             if close_browser is None:
-                print("  (no chromium or playwright: the row with a browser is left out)")
+                print("  (no chromium or playwright: the rows with a browser are left out)")
                 break
         results = _alternating(args, ports)
         print(f"  {stage}:")
@@ -264,6 +273,14 @@ def _viewer_rows(args) -> None:
     for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
         conn.send(None)
         proc.join(10)
+
+
+def _viewer_rows(args) -> None:
+    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
+    _viewer_pair(args, ("instrument at rest, no browser on the page",
+                        "instrument at rest, a headless chromium showing the page"), turning=False)
+    _viewer_pair(args, ("instrument turning (velocity control, real-time clock), a headless chromium showing "
+                        "the page",), turning=True)
 
 
 def main() -> None:
