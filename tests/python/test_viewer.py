@@ -26,6 +26,9 @@ from rtsceres.viewer.scene_view import texture_image  # noqa: E402
 
 #: Products of a few 4x4 rigid transforms of ~1 m: a few ulps.
 ROUND_OFF = 1e-12
+#: viser keeps point clouds as float16: relative spacing 2^-10 = 1e-3, so 2.2e-3 m at the trail's
+#: ~4.4 m; 4e-3 m keeps a margin and still tells the two points (0.5 m apart) from each other.
+FLOAT16_TOL = 4e-3
 #: Seconds a background step (a view frame, a server start) may take on a loaded machine.
 WAIT = 30.0
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -228,3 +231,27 @@ def test_view_refuses_a_bad_address_with_a_clear_error():
     proc = _rtsceres("view", "--at", "localhost")
     out, err = proc.communicate(timeout=WAIT)
     assert proc.returncode == 2 and "--at" in err and "HOST:PORT" in err
+
+
+def test_moving_prisms_the_trail_the_lock_and_the_camera_image_follow_what_a_program_shows():
+    from rtsceres.scene.png import encode_png
+    from rtsceres.viewer.live_view import _FREE_COLOR, _LOCKED_COLOR
+
+    scene = rtsceres.Scene()
+    scene.add_prism("runner", lambda t: (1.0 + 0.1 * t, 5.0, 0.0), 0.06)
+    rts = rtsceres.VirtualRTS.preset("plt300", scene=scene)
+    picture = (np.arange(48 * 64).reshape(48, 64) % 251).astype(np.uint8)
+    with LiveView(rts, port=0, rate=50.0) as view:
+        view.show(0.1, 1.5, time=5.0, lock=1, distance=4.0, image_png=encode_png(picture))
+        wait_for(lambda: np.allclose(view.scene_view.moving["runner"].position, (1.5, 5.0, 0.0)),
+                 "the prism where its trajectory puts it at t = 5 s")
+        wait_for(lambda: view.image is not None, "the camera image")
+        np.testing.assert_array_equal(view.image, np.repeat(picture[..., None], 3, axis=2))
+        view.show(0.2, 1.5, time=6.0, lock=0, distance=4.5)
+        wait_for(lambda: len(view.trail.points) == 2, "two points in the trail")
+        poses = [link_poses(joint_origins(rts.truth), phi, 1.5)["edm"] for phi in (0.1, 0.2)]
+        expected = [T[:3, 3] + d * T[:3, 2] for T, d in zip(poses, (4.0, 4.5))]
+        np.testing.assert_allclose(view.trail.points, expected, atol=FLOAT16_TOL, rtol=0)
+        np.testing.assert_array_equal(view.trail.colors, [_LOCKED_COLOR, _FREE_COLOR])
+        wait_for(lambda: "predicting" not in view.panel.status.content and "lost" in view.panel.status.content,
+                 "the lock state in the panel")
