@@ -21,18 +21,19 @@ import numpy as np
 import pytest
 
 import rtsceres
+from rtsceres.files.link_poses import link_poses
 from rtsceres.geocom.server import GeoComServer
-
-pytest.importorskip("viser", reason="the live view needs viser (pip install .[view])")
-sync_api = pytest.importorskip("playwright.sync_api", reason="the browser tests need playwright (pip install .[test])")
-from PIL import Image  # noqa: E402 (viser's dependency)
-
-from rtsceres.viewer import LiveView  # noqa: E402
-from rtsceres.files.link_poses import link_poses  # noqa: E402
 
 CHROMIUM = os.environ.get("RTSCERES_CHROMIUM", "/usr/bin/chromium")
 if not (os.path.isfile(CHROMIUM) or shutil.which(CHROMIUM)):
     pytest.skip(f"no chromium at {CHROMIUM} (apt-get install chromium; scripts/setup.sh does)", allow_module_level=True)
+
+# With chromium there, the Python side must be too (pip install .[test] brings playwright and
+# viser): a missing one fails, it is not skipped.
+import playwright.sync_api as sync_api  # noqa: E402
+from PIL import Image  # noqa: E402 (viser's dependency)
+
+from rtsceres.viewer import LiveView  # noqa: E402
 
 #: Chromium's flags for WebGL without a GPU: ANGLE on SwiftShader (headless chromium refuses
 #: software WebGL unless told it is wanted).
