@@ -238,3 +238,25 @@ def test_a_geocom_session_log_records_requests_points_and_images(tmp_path):
     expected_alidade = link_poses(joint_origins(rts.truth), phi, theta)["alidade"]
     v = tf["alidade"].transform.translation
     np.testing.assert_allclose([v.x, v.y, v.z], expected_alidade[:3, 3], atol=ROTATION_TOL)
+
+
+def test_to_mcap_writes_a_recording_file_with_the_models_transforms(tmp_path):
+    from rtsceres.cli.commands import main
+
+    rts = rtsceres.VirtualRTS.preset("plt300")
+    model = tmp_path / "model.json"
+    rtsceres.save_model(rts.truth, str(model))
+    csv = tmp_path / "rec.csv"
+    rtsceres.record(rts, n_per_joint=3).save_csv(csv)
+    out = tmp_path / "rec.mcap"
+    assert main(["to-mcap", str(csv), "--model", str(model), "--out", str(out)]) == 0
+    assert main(["to-mcap", str(csv), "--out", str(out)]) == 2   # no silent replacement
+    recording = rtsceres.Recording.load_csv(csv)
+    topics = by_topic(read_mcap(out))
+    assert len(topics["/tf"]) == recording.n_positions and len(topics["/tf_static"]) == 1
+    k = recording.n_positions - 1
+    tf = {t.child_frame_id: t for t in topics["/tf"][k].message.transforms}
+    v = tf["alidade"].transform.translation
+    expected = link_poses(joint_origins(rts.truth), recording.phi[k], recording.theta[k])["alidade"]
+    np.testing.assert_allclose([v.x, v.y, v.z], expected[:3, 3], atol=ROTATION_TOL)
+    assert topics["/joint_states"][k].time == float(k)
