@@ -17,6 +17,11 @@ do. Measured:
 - geocompy as the client (one connection): what a geocompy user sees.
 Goal: >= 5000 requests/s on one connection, p99 < 2 ms (a real instrument takes 10 ms to seconds).
 
+One world (``--triangles``, default 100000): the same request on a scene of a mesh of that many
+triangles behind the prism, where every reply makes the ray queries of the EDM (and of the ATR):
+tracking (TMC_DoMeasure 2: a beam cast per request) in prism mode, in reflectorless mode on the
+mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 1 ms.
+
 Live view (``--viewer``): the one-client rate with and without a `rtsceres.viewer.LiveView` of the
 server (in the server's process, 30 frames a second; the panel's request count changes with every
 request), the two servers measured in alternation, median of the repeats: the instrument at rest
@@ -25,11 +30,6 @@ playwright are there), then the instrument turning under velocity control on the
 new pose every frame) with the browser. The browser renders in software (SwiftShader) on the same
 cores as server and client, so its rows are an upper bound of what a browser with a GPU costs.
 Goal: the view costs the client under 10 % of its rate.
-
-One world (``--triangles``, default 100000): the same request on a scene of a mesh of that many
-triangles behind the prism, where every reply makes the ray queries of the EDM (and of the ATR):
-tracking (TMC_DoMeasure 2: a beam cast per request) in prism mode, in reflectorless mode on the
-mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 1 ms.
 """
 
 from __future__ import annotations
@@ -73,10 +73,6 @@ def _mesh(triangles: int):
     k = np.arange(n * n).reshape(n, n)[:-1, :-1].ravel()
     triangles_ = np.concatenate([np.stack([k, k + 1, k + n], -1), np.stack([k + 1, k + n + 1, k + n], -1)])
     return vertices, triangles_
-
-
-#: The turning instrument of the live view's last rows: velocity control at 0.2 rad/s in Hz.
-TURNING = b"%R1Q,6001,1:1\r\n%R1Q,6004,2:0.2,0.0\r\n"
 
 
 def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"],
@@ -213,76 +209,6 @@ def _stats(label: str, rates, latencies) -> None:
     print(f"  {label:38s} {rate:9.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms")
 
 
-def _browser(url: str):
-    """A headless chromium showing `url` (playwright, the system browser), or None without one."""
-    chromium = "/usr/bin/chromium"
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        return None
-    if not os.path.isfile(chromium):
-        return None
-    p = sync_playwright().start()
-    browser = p.chromium.launch(executable_path=chromium, headless=True,
-                                args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-    page = browser.new_page(viewport={"width": 1000, "height": 700})
-    page.goto(url)
-    page.wait_for_selector("canvas", timeout=60000)
-    time.sleep(3.0)  # the scene arrives and is drawn
-
-    def close():
-        browser.close()
-        p.stop()
-    return close
-
-
-def _alternating(args, ports: dict) -> dict:
-    """{label: (rates, latencies)} of one client on each port in turn, per repeat."""
-    rates = {label: [] for label in ports}
-    lat = {label: [] for label in ports}
-    for _ in range(args.repeats):
-        for label, port in ports.items():
-            t = time.perf_counter()
-            latencies = _client(port, args.requests)
-            rates[label].append(args.requests / (time.perf_counter() - t))
-            lat[label].append(latencies)
-    return {label: (rates[label], np.concatenate(lat[label])) for label in ports}
-
-
-def _viewer_pair(args, stages, turning: bool) -> None:
-    held = SETUPS["held distance (TMC_DoMeasure 1)"]
-    plain, plain_stop, (plain_port, _) = _start(_geocom_server, 0, held, False, turning)
-    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
-    ports = {"without the view": plain_port, "with the live view": viewed_port}
-    for stage in stages:
-        close_browser = None
-        if "chromium" in stage:
-            close_browser = _browser(url)
-            if close_browser is None:
-                print("  (no chromium or playwright: the rows with a browser are left out)")
-                break
-        results = _alternating(args, ports)
-        print(f"  {stage}:")
-        for label, (rates, lat) in results.items():
-            _stats(f"rtsceres GeoComServer {label}", rates, lat)
-        cost = 1.0 - statistics.median(results["with the live view"][0]) / statistics.median(
-            results["without the view"][0])
-        print(f"  the live view costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %)")
-        if close_browser:
-            close_browser()
-    for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
-        conn.send(None)
-        proc.join(10)
-
-
-def _viewer_rows(args) -> None:
-    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
-    _viewer_pair(args, ("instrument at rest, no browser on the page",
-                        "instrument at rest, a headless chromium showing the page"), turning=False)
-    _viewer_pair(args, ("instrument turning (velocity control, real-time clock), a headless chromium showing "
-                        "the page",), turning=True)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--requests", type=int, default=20000, help="requests per client and repeat")
@@ -379,6 +305,80 @@ def main() -> None:
             print(f"    reply {reply!r}")
             stop.send(None)
             proc.join(5)
+
+
+#: The turning instrument of the live view's last rows: velocity control at 0.2 rad/s in Hz.
+TURNING = b"%R1Q,6001,1:1\r\n%R1Q,6004,2:0.2,0.0\r\n"
+
+
+def _browser(url: str):
+    """A headless chromium showing `url` (playwright, the system browser), or None without one."""
+    chromium = "/usr/bin/chromium"
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        return None
+    if not os.path.isfile(chromium):
+        return None
+    p = sync_playwright().start()
+    browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
+    page = browser.new_page(viewport={"width": 1000, "height": 700})
+    page.goto(url)
+    page.wait_for_selector("canvas", timeout=60000)
+    time.sleep(3.0)  # the scene arrives and is drawn
+
+    def close():
+        browser.close()
+        p.stop()
+    return close
+
+
+def _alternating(args, ports: dict) -> dict:
+    """{label: (rates, latencies)} of one client on each port in turn, per repeat."""
+    rates = {label: [] for label in ports}
+    lat = {label: [] for label in ports}
+    for _ in range(args.repeats):
+        for label, port in ports.items():
+            t = time.perf_counter()
+            latencies = _client(port, args.requests)
+            rates[label].append(args.requests / (time.perf_counter() - t))
+            lat[label].append(latencies)
+    return {label: (rates[label], np.concatenate(lat[label])) for label in ports}
+
+
+def _viewer_pair(args, stages, turning: bool) -> None:
+    held = SETUPS["held distance (TMC_DoMeasure 1)"]
+    plain, plain_stop, (plain_port, _) = _start(_geocom_server, 0, held, False, turning)
+    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
+    ports = {"without the view": plain_port, "with the live view": viewed_port}
+    for stage in stages:
+        close_browser = None
+        if "chromium" in stage:
+            close_browser = _browser(url)
+            if close_browser is None:
+                print("  (no chromium or playwright: the rows with a browser are left out)")
+                break
+        results = _alternating(args, ports)
+        print(f"  {stage}:")
+        for label, (rates, lat) in results.items():
+            _stats(f"rtsceres GeoComServer {label}", rates, lat)
+        cost = 1.0 - statistics.median(results["with the live view"][0]) / statistics.median(
+            results["without the view"][0])
+        print(f"  the live view costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %)")
+        if close_browser:
+            close_browser()
+    for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
+        conn.send(None)
+        proc.join(10)
+
+
+def _viewer_rows(args) -> None:
+    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
+    _viewer_pair(args, ("instrument at rest, no browser on the page",
+                        "instrument at rest, a headless chromium showing the page"), turning=False)
+    _viewer_pair(args, ("instrument turning (velocity control, real-time clock), a headless chromium showing "
+                        "the page",), turning=True)
 
 
 if __name__ == "__main__":
