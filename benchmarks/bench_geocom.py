@@ -24,6 +24,15 @@ One world (``--triangles``, default 100000): the same request on a scene of a me
 triangles behind the prism, where every reply makes the ray queries of the EDM (and of the ATR):
 tracking (TMC_DoMeasure 2: a beam cast per request) in prism mode, in reflectorless mode on the
 mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 1 ms.
+
+Live view (``--viewer``): the one-client rate with and without a `rtsceres.viewer.LiveView` of the
+server (in the server's process, 30 frames a second; the panel's request count changes with every
+request), the two servers measured in alternation, median of the repeats: the instrument at rest
+without a browser and with a headless chromium showing the page (when Debian's chromium and
+playwright are there), then the instrument turning under velocity control on the wall clock (a
+new pose every frame) with the browser. The browser renders in software (SwiftShader) on the same
+cores as server and client, so its rows are an upper bound of what a browser with a GPU costs.
+Goal: the view costs the client under 10 % of its rate.
 """
 
 from __future__ import annotations
@@ -69,7 +78,8 @@ def _mesh(triangles: int):
     return vertices, triangles_
 
 
-def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"]) -> None:
+def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"],
+                   viewer: bool = False, turning: bool = False) -> None:
     import rtsceres
     from rtsceres.geocom import GeoComServer
 
@@ -80,15 +90,27 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
     else:
         scene.add("P1", (0.0, 40.0, 0.0))
     rts = rtsceres.VirtualRTS.preset("plt300", scene=scene)
+    if turning:  # motors on the wall clock, turning: the view draws a new pose every frame
+        rts = rts.with_time(dynamics=rtsceres.AxisDynamics.typical(), clock="real-time")
+        setup = TURNING
     with GeoComServer(rts, port=0) as server:
+        view = None
+        if viewer:
+            from rtsceres.viewer.live_view import LiveView
+
+            view = LiveView.for_server(server, port=0)
         s = socket.create_connection(("127.0.0.1", server.port))
         s.sendall(setup)
         data = b""
         while data.count(b"\r\n") < setup.count(b"\r\n"):
             data += s.recv(4096)
         s.close()
-        conn.send((server.port, server.instrument.scene.ray_scene().triangle_count if triangles else 0))
+        conn.send((server.port, server.instrument.scene.ray_scene().triangle_count if triangles else 0)
+                  + ((view.url,) if view is not None else ()))
         conn.recv()  # wait for the end
+        if view is not None:
+            print(f"    (the view sent {view.frames} frames)")
+            view.close()
 
 
 def _echo_server(conn, reply: bytes) -> None:
@@ -217,11 +239,15 @@ def main() -> None:
     parser.add_argument("--requests", type=int, default=20000, help="requests per client and repeat")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--triangles", type=int, default=100000, help="triangles of the one-world scene (0: skip)")
+    parser.add_argument("--viewer", action="store_true", help="only the live view's rows: the rate with and without it")
     args = parser.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, {platform.system()} {platform.release()}, "
           f"load average {os.getloadavg()[0]:.1f} (other processes on the cores lengthen the tail)")
     print(f"{args.requests} requests per client, median of {args.repeats} repeats, TMC_GetSimpleMea\n")
+    if args.viewer:
+        _viewer_rows(args)
+        return
 
     server, stop, (port, _) = _start(_geocom_server)
     probe = socket.create_connection(("127.0.0.1", port))
@@ -305,6 +331,80 @@ def main() -> None:
             print(f"    reply {reply!r}")
             stop.send(None)
             proc.join(5)
+
+
+#: The turning instrument of the live view's last rows: velocity control at 0.2 rad/s in Hz.
+TURNING = b"%R1Q,6001,1:1\r\n%R1Q,6004,2:0.2,0.0\r\n"
+
+
+def _browser(url: str):
+    """A headless chromium showing `url` (playwright, the system browser), or None without one."""
+    chromium = "/usr/bin/chromium"
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        return None
+    if not os.path.isfile(chromium):
+        return None
+    p = sync_playwright().start()
+    browser = p.chromium.launch(executable_path=chromium, headless=True,
+                                args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
+    page = browser.new_page(viewport={"width": 1000, "height": 700})
+    page.goto(url)
+    page.wait_for_selector("canvas", timeout=60000)
+    time.sleep(3.0)  # the scene arrives and is drawn
+
+    def close():
+        browser.close()
+        p.stop()
+    return close
+
+
+def _alternating(args, ports: dict) -> dict:
+    """{label: (rates, latencies)} of one client on each port in turn, per repeat."""
+    rates = {label: [] for label in ports}
+    lat = {label: [] for label in ports}
+    for _ in range(args.repeats):
+        for label, port in ports.items():
+            t = time.perf_counter()
+            latencies = _client(port, args.requests)
+            rates[label].append(args.requests / (time.perf_counter() - t))
+            lat[label].append(latencies)
+    return {label: (rates[label], np.concatenate(lat[label])) for label in ports}
+
+
+def _viewer_pair(args, stages, turning: bool) -> None:
+    held = SETUPS["held distance (TMC_DoMeasure 1)"]
+    plain, plain_stop, (plain_port, _) = _start(_geocom_server, 0, held, False, turning)
+    viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
+    ports = {"without the view": plain_port, "with the live view": viewed_port}
+    for stage in stages:
+        close_browser = None
+        if "chromium" in stage:
+            close_browser = _browser(url)
+            if close_browser is None:
+                print("  (no chromium or playwright: the rows with a browser are left out)")
+                break
+        results = _alternating(args, ports)
+        print(f"  {stage}:")
+        for label, (rates, lat) in results.items():
+            _stats(f"rtsceres GeoComServer {label}", rates, lat)
+        cost = 1.0 - statistics.median(results["with the live view"][0]) / statistics.median(
+            results["without the view"][0])
+        print(f"  the live view costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %)")
+        if close_browser:
+            close_browser()
+    for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
+        conn.send(None)
+        proc.join(10)
+
+
+def _viewer_rows(args) -> None:
+    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
+    _viewer_pair(args, ("instrument at rest, no browser on the page",
+                        "instrument at rest, a headless chromium showing the page"), turning=False)
+    _viewer_pair(args, ("instrument turning (velocity control, real-time clock), a headless chromium showing "
+                        "the page",), turning=True)
 
 
 if __name__ == "__main__":
