@@ -22,6 +22,10 @@ def test_images_and_reflectorless_snippet_runs(capsys, tmp_path, monkeypatch):
     start = text.index("## Images and reflectorless distances over the wire\n")
     end = text.find("\n## ", start + 3)
     (code,) = re.findall(r"```python\n(.*?)```", text[start:end], re.S)
+    # the README's GeoCOM section shows the same snippet
+    readme = (DOCS.parent / "README.md").read_text()
+    section = readme[readme.index("## GeoCOM\n"):readme.index("\n## ", readme.index("## GeoCOM\n") + 3)]
+    assert re.findall(r"```python\n(.*?)```", section, re.S) == [code]
     monkeypatch.chdir(tmp_path)
     exec(compile(code, "docs/geocom.md", "exec"), {})
     d, size = re.fullmatch(r"wall at (\S+) m, image of (\d+) bytes\n", capsys.readouterr().out).groups()
