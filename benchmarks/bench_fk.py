@@ -10,7 +10,10 @@ Contenders, all on the same random 2-joint RTS model and the same N (phi, theta)
   A fresh array costs the OS zeroing 128 bytes per pose on first touch, which no kernel avoids
 - a vectorised numpy implementation of the same chain (eq. 10 as batched 4x4 products)
 - pinocchio (called per pose), where installed
-Reported: median wall time over repeats, M poses/s, ratio against rtsceres, max deviation.
+Reported: median wall time over repeats, M poses/s, ratio against rtsceres, max deviation; then
+the floor ratio (a fill of the reused buffer against tool_pose(out=) into it, the two alternated in
+one loop so that a busy machine slows both alike: 1.0 means tool_pose writes at the speed of the
+fill) and the cost of one call of one pose / one point (median over batches of calls, us a call).
 """
 
 from __future__ import annotations
@@ -85,6 +88,18 @@ def median_time(fn, repeats: int) -> tuple[float, np.ndarray]:
     return statistics.median(times), result
 
 
+def per_call(fn, repeats: int, calls: int = 20_000) -> float:
+    """Median over `repeats` batches of `calls` calls of `fn`: microseconds a call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        times.append((time.perf_counter() - t0) / calls)
+    return 1e6 * statistics.median(times)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--n", type=int, default=1_000_000)
@@ -130,11 +145,31 @@ def main() -> None:
     except ImportError:
         print("(pinocchio not installed: skipped)")
 
+    # The floor ratio: fill and tool_pose(out=) alternated, each the median of its own runs.
+    fills, kernels = [], []
+    for _ in range(max(5, args.repeats)):
+        t0 = time.perf_counter()
+        buffer.fill(1.0)
+        t1 = time.perf_counter()
+        model.tool_pose("edm", phi, theta, out=buffer)
+        t2 = time.perf_counter()
+        fills.append(t1 - t0)
+        kernels.append(t2 - t1)
+    floor_ratio = statistics.median(fills) / statistics.median(kernels)
+    one_pose = per_call(lambda: model.tool_pose("edm", 0.1, 0.2), args.repeats)
+    one = np.empty((4, 4))
+    one_pose_out = per_call(lambda: model.tool_pose("edm", 0.1, 0.2, out=one), args.repeats)
+    one_point = per_call(lambda: model.edm_point(0.1, 0.2, 5.0), args.repeats)
+
     print(f"{'contender':36s} {'time [s]':>10s} {'M poses/s':>10s} {'x slower':>9s} {'max |dev|':>10s}")
     for name, t, dev in rows:
         deviation = "-" if np.isnan(dev) else f"{dev:.1e}"
         print(f"{name:36s} {t:10.4f} {args.n / t / 1e6:10.2f} {t / t_ref:9.1f} {deviation:>10s}")
-    print("\ngoal: >= 25 M poses/s on one core (the (N, 4, 4) output alone is 128 bytes per pose)")
+    print(f"\nfloor ratio, fill of the reused buffer / tool_pose(out=) in one loop: {floor_ratio:.2f} "
+          "(goal >= 0.9)")
+    print(f"one call of one pose: tool_pose {one_pose:.2f} us, tool_pose(out=) {one_pose_out:.2f} us, "
+          f"edm_point of one scalar {one_point:.2f} us (goal < 3 us)")
+    print("goal: >= 25 M poses/s on one core (the (N, 4, 4) output alone is 128 bytes per pose)")
 
 
 if __name__ == "__main__":

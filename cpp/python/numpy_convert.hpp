@@ -2,7 +2,10 @@
 // argument and the expected shape. Shared by the bind_<part>.cpp files of every folder.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <cmath>
 #include <string>
 #include <utility>
@@ -23,20 +26,29 @@ inline std::string shape_string(const py::array& a) {
   return s + (a.ndim() == 1 ? ",)" : ")");
 }
 
-/// A float64 C-contiguous view of `obj`; ValueError naming `name` if it is not numeric.
+/// A float64 C-contiguous view of `obj`; ValueError naming `name` if it is not numeric. Converted
+/// by numpy's C API (no Python-level call): this runs on every argument of every batched call.
 inline DoubleArray as_double_array(py::handle obj, const std::string& name) {
-  py::module_ np = py::module_::import("numpy");
-  try {
-    return DoubleArray::ensure(np.attr("asarray")(obj, py::arg("dtype") = "float64", py::arg("order") = "C"));
-  } catch (py::error_already_set&) {
-    throw py::value_error(name + " must be a number or an array of numbers");
+  DoubleArray a = DoubleArray::ensure(obj);
+  if (!a) throw py::value_error(name + " must be a number or an array of numbers");
+  return a;
+}
+
+/// True if every one of the n values is finite; a bit test that vectorises (no branch per value).
+inline bool all_finite(const double* p, std::size_t n) {
+  constexpr std::uint64_t kExponent = 0x7ff0000000000000ULL;
+  std::uint64_t bad = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t bits;
+    std::memcpy(&bits, p + i, sizeof bits);
+    bad |= static_cast<std::uint64_t>((bits & kExponent) == kExponent);
   }
+  return bad == 0;
 }
 
 inline void require_finite_array(const DoubleArray& a, const std::string& name) {
-  const double* p = a.data();
-  for (py::ssize_t i = 0; i < a.size(); ++i)
-    if (!std::isfinite(p[i])) throw py::value_error(name + " contains NaN or Inf; pass finite values");
+  if (!all_finite(a.data(), static_cast<std::size_t>(a.size())))
+    throw py::value_error(name + " contains NaN or Inf; pass finite values");
 }
 
 /// A fixed-size Eigen matrix from an array of exactly that shape.
@@ -78,38 +90,95 @@ Eigen::Matrix<double, Dim, Eigen::Dynamic> to_points(py::handle obj, const std::
   return Eigen::Map<const Eigen::Matrix<double, Dim, Eigen::Dynamic>>(a.data(), Dim, a.shape(0));
 }
 
-/// Arguments broadcast together the numpy way, each a contiguous float64 array of the common shape.
+/// One argument of a broadcast: `size` float64 values, one per element of the common shape, in C
+/// order. They are the caller's own array when it already has that shape (no copy), else a copy
+/// made in C++ with stride 0 along the dimensions the argument is broadcast over.
+struct BroadcastOperand {
+  py::object owner;             // keeps the caller's array alive while `direct` points into it
+  const double* direct = nullptr;
+  std::vector<double> storage;  // the broadcast copy, when one is needed
+  const double* data() const { return direct ? direct : storage.data(); }
+};
+
+/// Arguments broadcast together the numpy way: the common shape, its element count and one
+/// contiguous operand per argument. Done in C++, without numpy's Python-level broadcast_arrays.
 struct Broadcast {
   std::vector<py::ssize_t> shape;
-  std::vector<DoubleArray> arrays;
+  std::vector<BroadcastOperand> arrays;
   std::size_t size = 0;
 };
 
-inline Broadcast broadcast(const std::vector<std::pair<std::string, py::object>>& args) {
-  py::module_ np = py::module_::import("numpy");
-  py::list converted;
-  std::string names;
-  for (const auto& [name, obj] : args) {
-    converted.append(as_double_array(obj, name));
-    names += (names.empty() ? "" : ", ") + name;
+namespace detail {
+
+/// The values of `a` over `shape` (which `a` broadcasts to) in C order, by element strides.
+inline void broadcast_copy(const py::array& a, const std::vector<py::ssize_t>& shape, std::vector<double>& out) {
+  const auto nd = static_cast<py::ssize_t>(shape.size());
+  const py::ssize_t offset = nd - a.ndim();
+  std::vector<py::ssize_t> strides(shape.size(), 0), index(shape.size(), 0);
+  for (py::ssize_t d = offset; d < nd; ++d)
+    if (a.shape(d - offset) != 1) strides[d] = a.strides(d - offset);
+  const char* base = static_cast<const char*>(a.data());
+  const char* p = base;
+  for (double& value : out) {
+    std::memcpy(&value, p, sizeof value);
+    for (py::ssize_t d = nd - 1; d >= 0; --d) {  // odometer: the last index runs fastest
+      p += strides[d];
+      if (++index[d] < shape[d]) break;
+      p -= strides[d] * shape[d];
+      index[d] = 0;
+    }
   }
-  py::list results;
-  try {
-    results = py::list(np.attr("broadcast_arrays")(*converted));
-  } catch (py::error_already_set&) {
-    std::string shapes;
-    for (const auto& a : converted) shapes += (shapes.empty() ? "" : ", ") + shape_string(py::reinterpret_borrow<py::array>(a));
-    throw py::value_error(names + " cannot be broadcast together: shapes " + shapes);
-  }
+}
+
+}  // namespace detail
+
+/// Broadcasts `args` (name, object) together; ValueError naming the arguments if their shapes do
+/// not broadcast, or naming one that is not numeric or (with `check_finite`) holds NaN or Inf.
+inline Broadcast broadcast(const std::vector<std::pair<std::string, py::object>>& args, bool check_finite = true) {
+  using FloatArray = py::array_t<double, py::array::forcecast>;  // any strides: read through them
+  std::vector<FloatArray> converted;
+  converted.reserve(args.size());
   Broadcast b;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    DoubleArray a = as_double_array(results[i], args[i].first);
-    require_finite_array(a, args[i].first);
-    b.arrays.push_back(a);
+  for (const auto& [name, obj] : args) {
+    FloatArray a = FloatArray::ensure(obj);
+    if (!a) throw py::value_error(name + " must be a number or an array of numbers");
+    const auto nd_a = static_cast<std::size_t>(a.ndim());
+    if (nd_a > b.shape.size()) b.shape.insert(b.shape.begin(), nd_a - b.shape.size(), 1);
+    converted.push_back(std::move(a));
   }
-  const py::array& first = b.arrays.front();
-  b.shape.assign(first.shape(), first.shape() + first.ndim());
-  b.size = static_cast<std::size_t>(first.size());
+  const auto nd = static_cast<py::ssize_t>(b.shape.size());
+  for (const FloatArray& a : converted)
+    for (py::ssize_t d = 0; d < a.ndim(); ++d) {
+      py::ssize_t& common = b.shape[static_cast<std::size_t>(nd - a.ndim() + d)];
+      const py::ssize_t extent = a.shape(d);
+      if (common == 1) {
+        common = extent;
+      } else if (extent != 1 && extent != common) {
+        std::string names, shapes;
+        for (std::size_t i = 0; i < args.size(); ++i) {
+          names += (i ? ", " : "") + args[i].first;
+          shapes += (i ? ", " : "") + shape_string(converted[i]);
+        }
+        throw py::value_error(names + " cannot be broadcast together: shapes " + shapes);
+      }
+    }
+  b.size = 1;
+  for (py::ssize_t extent : b.shape) b.size *= static_cast<std::size_t>(extent);
+  b.arrays.resize(args.size());
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const FloatArray& a = converted[i];
+    BroadcastOperand& operand = b.arrays[i];
+    const bool full = a.ndim() == nd && std::equal(b.shape.begin(), b.shape.end(), a.shape());
+    if (full && (a.flags() & py::array::c_style)) {
+      operand.owner = a;
+      operand.direct = a.data();
+    } else {
+      operand.storage.resize(b.size);
+      if (b.size > 0) detail::broadcast_copy(a, b.shape, operand.storage);
+    }
+    if (check_finite && !all_finite(operand.data(), b.size))
+      throw py::value_error(args[i].first + " contains NaN or Inf; pass finite values");
+  }
   return b;
 }
 

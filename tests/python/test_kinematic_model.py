@@ -89,6 +89,29 @@ def test_broadcasting_shapes(model):
     assert model.tool_point("edm", [0.1, 0.2], 0.3, [[0, 0, 1.0]]).shape == (2, 3)
 
 
+def test_broadcasting_reads_any_layout_like_numpy(model):
+    """Strided, transposed, integer and broadcast (stride-0) arguments give numpy's broadcast of the
+    same values: each element of the result is the call on the broadcast elements one by one."""
+    rng = np.random.default_rng(7)
+    base = rng.uniform(-3, 3, (6, 8))
+    phi = base[::2, ::3]                 # (3, 3), strided
+    theta = rng.uniform(0, 3, (4, 3)).T[:, :1]   # (3, 1), transposed and sliced
+    d = np.broadcast_to(np.arange(1, 4), (3, 3))  # integers, stride 0 along the first dimension
+    got = model.edm_point(phi, theta, d)
+    bp, bt, bd = np.broadcast_arrays(phi, theta, d)
+    expected = np.array([model.edm_point(float(a), float(b), float(c)) for a, b, c in
+                         zip(bp.ravel(), bt.ravel(), bd.ravel())]).reshape(3, 3, 3)
+    np.testing.assert_array_equal(got, expected)
+    poses = model.tool_pose("edm", phi, theta)
+    for idx in np.ndindex(3, 3):
+        np.testing.assert_array_equal(poses[idx], model.tool_pose("edm", bp[idx], bt[idx]))
+    assert model.tool_pose("edm", np.zeros((0, 2)), 1.0).shape == (0, 2, 4, 4)
+    with pytest.raises(ValueError, match="NaN or Inf"):
+        model.tool_pose("edm", np.array([0.1, np.nan]), 0.2)
+    with pytest.raises(ValueError, match=r"phi, theta cannot be broadcast together: shapes \(2,\), \(3,\)"):
+        model.tool_pose("edm", [0.1, 0.2], [0.1, 0.2, 0.3])
+
+
 def test_points_agree_with_poses(model):
     rng = np.random.default_rng(3)
     phi, theta, d = rng.uniform(-3, 3, 50), rng.uniform(0, 3, 50), rng.uniform(0.5, 10, 50)

@@ -44,9 +44,24 @@ py::dict from_tools(const std::map<std::string, Eigen::Matrix4d>& tools) {
   return out;
 }
 
-// Thread safety: the computing methods release the GIL, so other Python threads may reassign the
-// same model's base, joints, tools or cameras meanwhile. They therefore take the model by value:
-// pybind11 copies it while the GIL is held, and the computation reads only that copy.
+// Thread safety: other Python threads may reassign a model's base, joints, tools or cameras while
+// one of its methods computes. A batch of at least kGilFreeBatch elements therefore computes on a
+// copy of the model made while the GIL is held, and releases the GIL; a smaller one, where the
+// copy would cost more than the batch (a few microseconds against tens of nanoseconds a pose),
+// computes on the model itself with the GIL held, so that no other Python thread runs meanwhile.
+constexpr std::size_t kGilFreeBatch = 1024;
+
+template <class Compute>
+void compute_on_model(const KinematicModel& k, std::size_t n, Compute&& compute) {
+  if (n < kGilFreeBatch) {
+    compute(k);
+    return;
+  }
+  const KinematicModel snapshot = k;
+  py::gil_scoped_release release;
+  compute(snapshot);
+}
+
 void require_rts(const KinematicModel& model) {
   if (model.dof() != 2)
     throw py::value_error("this call takes (phi, theta) and needs a 2-joint model; this model has " +
@@ -54,9 +69,9 @@ void require_rts(const KinematicModel& model) {
 }
 
 /// Interleaves broadcast phi, theta into the n x 2 control layout of the C++ API.
-std::vector<double> interleave(const DoubleArray& phi, const DoubleArray& theta) {
-  std::vector<double> q(2 * static_cast<std::size_t>(phi.size()));
-  for (py::ssize_t i = 0; i < phi.size(); ++i) {
+std::vector<double> interleave(const BroadcastOperand& phi, const BroadcastOperand& theta, std::size_t n) {
+  std::vector<double> q(2 * n);
+  for (std::size_t i = 0; i < n; ++i) {
     q[2 * i] = phi.data()[i];
     q[2 * i + 1] = theta.data()[i];
   }
@@ -79,7 +94,7 @@ PointArgs point_args(py::object phi, py::object theta, py::object local) {
              z = p[py::make_tuple(py::ellipsis(), 2)];
   Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"local[..., 0]", x}, {"local[..., 1]", y},
                            {"local[..., 2]", z}});
-  PointArgs a{b.shape, b.size, interleave(b.arrays[0], b.arrays[1]), std::vector<double>(3 * b.size)};
+  PointArgs a{b.shape, b.size, interleave(b.arrays[0], b.arrays[1], b.size), std::vector<double>(3 * b.size)};
   for (std::size_t i = 0; i < b.size; ++i)
     for (int c = 0; c < 3; ++c) a.local[3 * i + c] = b.arrays[2 + c].data()[i];
   return a;
@@ -169,7 +184,7 @@ void bind_model_readings(py::class_<KinematicModel>& cls) {
             require_rts(k);
             k.validate();
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
-            std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            std::vector<double> q = interleave(b.arrays[0], b.arrays[1], b.size);
             for (double x : q)
               if (!std::isfinite(x)) throw py::value_error("control readings must be finite (rad)");
             k.true_controls(q.data(), b.size, q.data());
@@ -189,7 +204,7 @@ void bind_model_readings(py::class_<KinematicModel>& cls) {
             require_rts(k);
             k.validate();
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
-            std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            std::vector<double> q = interleave(b.arrays[0], b.arrays[1], b.size);
             k.control_readings(q.data(), b.size, q.data());
             py::array_t<double> p(b.shape), t(b.shape);
             for (std::size_t i = 0; i < b.size; ++i) {
@@ -229,9 +244,11 @@ void bind_model_poses(py::class_<KinematicModel>& cls) {
   cls
       .def(
           "tool_pose",
-          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object out_arg) {
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta,
+             py::object out_arg) {
             require_rts(k);
-            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
+            // The kernel checks the controls as it reads them (a non-finite one throws).
+            Broadcast b = broadcast({{"phi", phi}, {"theta", theta}}, false);
             std::vector<py::ssize_t> shape = b.shape;
             shape.push_back(4);
             shape.push_back(4);
@@ -257,8 +274,7 @@ void bind_model_poses(py::class_<KinematicModel>& cls) {
             double* o = out.mutable_data();
             const double* q1 = b.arrays[0].data();
             const double* q2 = b.arrays[1].data();
-            py::gil_scoped_release release;
-            k.tool_poses(tool, q1, q2, b.size, o, stores);
+            compute_on_model(k, b.size, [&](const KinematicModel& m) { m.tool_poses(tool, q1, q2, b.size, o, stores); });
             return out;
           },
           "tool"_a, "phi"_a, "theta"_a, "out"_a = py::none(),
@@ -266,15 +282,16 @@ void bind_model_poses(py::class_<KinematicModel>& cls) {
           "`out` (optional) is a float64 array of that shape to write them to.")
       .def(
           "flange_pose",
-          [](KinematicModel k, py::object phi, py::object theta) {
+          [](const KinematicModel& k, py::object phi, py::object theta) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}});
-            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1], b.size);
             py::array_t<double> out = empty_array(b.shape, {4, 4});
             double* o = out.mutable_data();
-            py::gil_scoped_release release;
-            for (std::size_t i = 0; i < b.size; ++i)
-              Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(o + 16 * i) = k.flange_pose(q.data() + 2 * i);
+            compute_on_model(k, b.size, [&](const KinematicModel& m) {
+              for (std::size_t i = 0; i < b.size; ++i)
+                Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(o + 16 * i) = m.flange_pose(q.data() + 2 * i);
+            });
             return out;
           },
           "phi"_a, "theta"_a,
@@ -287,26 +304,28 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
   cls
       .def(
           "tool_point",
-          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object local) {
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
             require_rts(k);
             const PointArgs a = point_args(phi, theta, local);
             py::array_t<double> out = empty_array(a.shape, {3});
             double* o = out.mutable_data();
-            py::gil_scoped_release release;
-            k.tool_points(tool, a.controls.data(), a.local.data(), a.size, o);
+            compute_on_model(k, a.size, [&](const KinematicModel& m) {
+              m.tool_points(tool, a.controls.data(), a.local.data(), a.size, o);
+            });
             return out;
           },
           "tool"_a, "phi"_a, "theta"_a, "local"_a,
           "Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).")
       .def(
           "point_control_jacobian",
-          [](KinematicModel k, const std::string& tool, py::object phi, py::object theta, py::object local) {
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object local) {
             require_rts(k);
             const PointArgs a = point_args(phi, theta, local);
             py::array_t<double> out = empty_array(a.shape, {3, 2});
             double* o = out.mutable_data();
-            py::gil_scoped_release release;
-            k.point_control_jacobians(tool, a.controls.data(), a.local.data(), a.size, o);
+            compute_on_model(k, a.size, [&](const KinematicModel& m) {
+              m.point_control_jacobians(tool, a.controls.data(), a.local.data(), a.size, o);
+            });
             return out;
           },
           "tool"_a, "phi"_a, "theta"_a, "local"_a,
@@ -314,15 +333,14 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
           "(..., 3, 2): column k is z_k x (x - o_k) for the axis z_k and origin o_k of joint k.")
       .def(
           "edm_point",
-          [](KinematicModel k, py::object phi, py::object theta, py::object d, const std::string& tool) {
+          [](const KinematicModel& k, py::object phi, py::object theta, py::object d, const std::string& tool) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"d", d}});
-            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1], b.size);
             py::array_t<double> out = empty_array(b.shape, {3});
             double* o = out.mutable_data();
             const double* dist = b.arrays[2].data();
-            py::gil_scoped_release release;
-            k.edm_points(tool, q.data(), dist, b.size, o);
+            compute_on_model(k, b.size, [&](const KinematicModel& m) { m.edm_points(tool, q.data(), dist, b.size, o); });
             return out;
           },
           "phi"_a, "theta"_a, "d"_a, "tool"_a = "edm",
@@ -330,17 +348,18 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
           "error is removed from d and its encoder errors from (phi, theta) first.")
       .def(
           "backproject",
-          [](KinematicModel k, py::object phi, py::object theta, py::object u, py::object v, py::object d,
+          [](const KinematicModel& k, py::object phi, py::object theta, py::object u, py::object v, py::object d,
              const std::string& tool) {
             require_rts(k);
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"u", u}, {"v", v}, {"d", d}});
-            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1]);
-            const std::vector<double> uv = interleave(b.arrays[2], b.arrays[3]);
+            const std::vector<double> q = interleave(b.arrays[0], b.arrays[1], b.size);
+            const std::vector<double> uv = interleave(b.arrays[2], b.arrays[3], b.size);
             py::array_t<double> out = empty_array(b.shape, {3});
             double* o = out.mutable_data();
             const double* dist = b.arrays[4].data();
-            py::gil_scoped_release release;
-            k.backproject(tool, q.data(), uv.data(), dist, b.size, o);
+            compute_on_model(k, b.size, [&](const KinematicModel& m) {
+              m.backproject(tool, q.data(), uv.data(), dist, b.size, o);
+            });
             return out;
           },
           "phi"_a, "theta"_a, "u"_a, "v"_a, "d"_a, "tool"_a = "cam",
