@@ -71,17 +71,19 @@ void refine(const SceneGeometry& scene, const Eigen::Vector3d& o, const Eigen::V
   out.geometry[i] = static_cast<std::int32_t>(geometry);
   out.primitive[i] = static_cast<std::int32_t>(primitive);
   out.cosine[i] = n_norm > 0.0 ? std::min(1.0, std::abs(d.dot(n)) / n_norm) : 0.0;
-  // A ray grazing the plane (det ~ 0 relative to |e1||e2|) has no better double answer.
-  if (!(std::abs(det) > 1e-14 * e1.norm() * e2.norm())) {
+  // A ray grazing the plane (det ~ 0 relative to |e1||e2|) has no better double answer. The test
+  // compares squares: |det| > 1e-14 |e1| |e2| without the two square roots.
+  if (!(det * det > 1e-28 * e1.squaredNorm() * e2.squaredNorm())) {
     out.distance[i] = t_float;
     out.barycentric[2 * i] = u_float;
     out.barycentric[2 * i + 1] = v_float;
   } else {
     const Eigen::Vector3d s = o - v0;
     const Eigen::Vector3d q = s.cross(e1);
-    out.distance[i] = std::max(0.0, q.dot(e2) / det);
-    out.barycentric[2 * i] = p.dot(s) / det;
-    out.barycentric[2 * i + 1] = q.dot(d) / det;
+    const double inv_det = 1.0 / det;
+    out.distance[i] = std::max(0.0, q.dot(e2) * inv_det);
+    out.barycentric[2 * i] = p.dot(s) * inv_det;
+    out.barycentric[2 * i + 1] = q.dot(d) * inv_det;
   }
   if (out.texture || out.normal) write_surface(mesh, d, n, n_norm, primitive, out, i);
 }
