@@ -38,10 +38,11 @@ set(RTSCERES_SOURCES
   src/refinement/optimize_cost.cpp
   src/refinement/normal_equations.cpp
   src/refinement/gram_update_generic.cpp
-  # rendering: the Embree scene, its ray caster and the rays of camera pixels
+  # rendering: the Embree scene, its ray caster, the rays of camera pixels and depth images
   src/rendering/scene_geometry.cpp
   src/rendering/ray_caster.cpp
   src/rendering/camera_rays.cpp
+  src/rendering/depth_image.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})

@@ -969,8 +969,10 @@ class RayScene:
     """
     An immutable scene of triangle meshes for ray casting (Intel Embree, single precision, with every hit refined in double precision on its triangle). `meshes`: a sequence of (vertices (V, 3) float, triangles (T, 3) int) pairs, or (vertices, triangles, uv (V, 2) or None) triples with texture coordinates, in the reference frame (m); mesh i is geometry id i.
     """
-    def __init__(self, meshes: collections.abc.Sequence) -> None:
-        ...
+    def __init__(self, meshes: collections.abc.Sequence, build_quality: str = 'high') -> None:
+        """
+        build_quality: 'high' (the default: the slowest build, the fastest rays; a scene cast against many times), 'medium' (Embree's default) or 'low' (a quick build of a slower BVH: a scene that changes every frame). The hits are the same whichever is chosen.
+        """
     def cast(self, origins: typing.Any, directions: typing.Any, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
         """
         First hits of rays from `origins` along `directions` (both (N, 3); directions of any non-zero length). Returns (distance (N,) m along the unit direction, +inf for a miss; geometry (N,) int32 mesh index, -1 for a miss; primitive (N,) int32 triangle index, -1 for a miss; barycentric (N, 2) (b1, b2) with x = (1 - b1 - b2) v0 + b1 v1 + b2 v2; cosine (N,) |cos| of the incidence angle). Embree traverses in single precision; each hit is recomputed in double precision on its triangle (Moller-Trumbore), so origin + distance * unit direction lies on the surface to round-off. `threads` <= 0: one per hardware thread. The GIL is released while casting.
@@ -978,6 +980,10 @@ class RayScene:
     def cast_camera(self, model: KinematicModel, phi: typing.SupportsFloat | typing.SupportsIndex, theta: typing.SupportsFloat | typing.SupportsIndex, tool: str, width: typing.SupportsInt | typing.SupportsIndex, height: typing.SupportsInt | typing.SupportsIndex, du: typing.SupportsFloat | typing.SupportsIndex = 0.0, dv: typing.SupportsFloat | typing.SupportsIndex = 0.0, normals: bool = False, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64], typing.Any, numpy.typing.NDArray[numpy.float64]]:
         """
         First hits of the view rays of camera `tool` of the 2-joint `model` at control readings (phi, theta) (rad), one per pixel of a width x height image, through pixel (column + du, row + dv): from the camera centre along the ray of backproject (eq. 12, 96; lens distortion removed), made in C++ while they are cast. Returns, each (height, width, ...): distance (m, +inf for a miss), geometry (int32, -1), primitive (int32, -1), barycentric (.., 2), cosine (|cos| of the incidence angle), texture (.., 2) the mesh's (s, t) at the hit (NaN for a miss or a mesh without uv), normal (.., 3) the unit triangle normal facing the camera if `normals` else None, axial (cosine of the ray to the principal axis: depth = distance * axial). The GIL is released while casting.
+        """
+    def depth_image(self, model: KinematicModel, phi: typing.SupportsFloat | typing.SupportsIndex, theta: typing.SupportsFloat | typing.SupportsIndex, tool: str, width: typing.SupportsInt | typing.SupportsIndex, height: typing.SupportsInt | typing.SupportsIndex, du: typing.SupportsFloat | typing.SupportsIndex = 0.0, dv: typing.SupportsFloat | typing.SupportsIndex = 0.0, threads: typing.SupportsInt | typing.SupportsIndex = 0, out: typing.Any = None, geometry_out: typing.Any = None, geometry: bool = False) -> tuple:
+        """
+        Depth only: (depth (height, width) m along the principal axis, +inf for a miss; geometry (height, width) int32 mesh index, -1 for a miss, if `geometry` or `geometry_out` else None) of the view rays of cast_camera, traced in packets of 4 x 4 pixels. `out` / `geometry_out`: float64 / int32 arrays of shape (height, width) to write into (no allocation). The depth is Embree's single-precision hit distance (relative error ~1e-6): for images; cast_camera refines every hit in double precision. The GIL is released while casting.
         """
     @property
     def mesh_count(self) -> int:

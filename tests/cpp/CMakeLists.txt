@@ -18,6 +18,7 @@ set(RTSCERES_GTESTS
   test_sensor_model
   test_ray_caster
   test_camera_rays
+  test_depth_image
 )
 foreach(name IN LISTS RTSCERES_GTESTS)
   add_executable(${name} ${name}.cpp)

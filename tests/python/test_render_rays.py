@@ -74,3 +74,45 @@ def test_camera_rays_say_what_is_wrong(model):
         cast_camera(scene, model, 0.4, 1.45, "nope", (64, 48))
     with pytest.raises(ValueError):
         cast_camera(scene, model, float("nan"), 1.45, "cam", (64, 48))
+
+
+#: Depth from Embree's single-precision hit distance against the refined one: float's 6e-8
+#: relative rounding of origin, direction and distance through the ~20 operations of the
+#: traversal's intersection test, on an oblique wall (up to ~10x): 1e-5 of the depth.
+DEPTH_SINGLE_REL = 1e-5
+
+
+def test_depth_image_is_the_depth_of_the_camera_rays(model):
+    phi, theta = 0.4, 1.45
+    scene, _, _ = oblique_wall(model, phi, theta)
+    rays = scene.ray_scene()
+    w, h = 37, 23   # partial 4 x 4 packets at the right and bottom
+    hits, axial = cast_camera(scene, model, phi, theta, "cam", (w, h), (0.3, -0.2))
+    depth, ids = rays.depth_image(model, phi, theta, "cam", w, h, 0.3, -0.2, threads=2, geometry=True)
+    np.testing.assert_array_equal(ids, hits.hit)
+    expected = np.where(hits.hit >= 0, hits.distance * axial, np.inf)
+    np.testing.assert_allclose(depth, expected, rtol=DEPTH_SINGLE_REL)
+    # Into the caller's buffers: the same values, the same arrays back.
+    out, ids_out = np.full((h, w), -1.0), np.full((h, w), -9, dtype=np.int32)
+    got, got_ids = rays.depth_image(model, phi, theta, "cam", w, h, 0.3, -0.2, out=out, geometry_out=ids_out)
+    assert got is out and got_ids is ids_out
+    np.testing.assert_array_equal(out, depth)
+    np.testing.assert_array_equal(ids_out, ids)
+    assert rays.depth_image(model, phi, theta, "cam", w, h)[1] is None
+    with pytest.raises(ValueError, match="out must be a writeable, C-contiguous array of shape"):
+        rays.depth_image(model, phi, theta, "cam", w, h, out=np.zeros((h, w + 1)))
+    with pytest.raises(ValueError, match="out must be a numpy array of float64"):
+        rays.depth_image(model, phi, theta, "cam", w, h, out=np.zeros((h, w), dtype=np.float32))
+
+
+def test_every_build_quality_finds_the_same_hits(model):
+    phi, theta = 0.4, 1.45
+    scene, _, _ = oblique_wall(model, phi, theta)
+    meshes = [(s.vertices, s.triangles) for s in scene.surfaces]
+    hits = [rtsceres._core.RayScene(meshes, build_quality=q).cast_camera(model, phi, theta, "cam", 32, 24)
+            for q in ("low", "medium", "high")]
+    for other in hits[:2]:
+        np.testing.assert_array_equal(other[1], hits[2][1])
+        np.testing.assert_allclose(other[0], hits[2][0], rtol=1e-12)
+    with pytest.raises(ValueError, match="build_quality must be 'low', 'medium' or 'high'"):
+        rtsceres._core.RayScene(meshes, build_quality="fastest")

@@ -1,6 +1,8 @@
-// Python bindings of the ray caster: a scene of triangle meshes (RayScene) and its cast(). The
-// inputs are copied into C++-owned buffers before the GIL is released, so other Python threads
-// may change or free the arrays they passed while the rays are cast.
+// Python bindings of the ray caster: a scene of triangle meshes (RayScene), its cast(), camera
+// images and depth images. cast() holds the ray arrays it was given while the GIL is released (no
+// other thread can free them) and checks each ray as the caster copies it into its packet, so a
+// thread writing to those arrays meanwhile cannot slip a bad ray past the check.
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -13,6 +15,7 @@
 #include "numpy_convert.hpp"
 #include "rtsceres/kinematics/kinematic_model.hpp"
 #include "rtsceres/rendering/camera_rays.hpp"
+#include "rtsceres/rendering/depth_image.hpp"
 #include "rtsceres/rendering/ray_caster.hpp"
 #include "rtsceres/rendering/scene_geometry.hpp"
 
@@ -63,13 +66,63 @@ rtsceres::TriangleMesh to_mesh(py::handle item, std::size_t index) {
   return mesh;
 }
 
-/// (N, 3) float64 rows copied out of `obj` (the copy the caster reads without the GIL).
-std::vector<double> copy_rows(py::handle obj, const std::string& name, py::ssize_t& count) {
+rtsceres::BuildQuality to_build_quality(const std::string& name) {
+  if (name == "low") return rtsceres::BuildQuality::low;
+  if (name == "medium") return rtsceres::BuildQuality::medium;
+  if (name == "high") return rtsceres::BuildQuality::high;
+  throw py::value_error("build_quality must be 'low', 'medium' or 'high', got '" + name + "'");
+}
+
+void require_camera_call(const rtsceres::KinematicModel& model, int width, int height, const char* call) {
+  if (model.dof() != 2)
+    throw py::value_error(std::string(call) + " takes (phi, theta) and needs a 2-joint model; this model has " +
+                          std::to_string(model.dof()) + " joints");
+  if (width <= 0 || height <= 0)
+    throw py::value_error(std::string(call) + ": the image size must be positive pixels, got " +
+                          std::to_string(width) + " x " + std::to_string(height));
+}
+
+/// `out` if it is a writeable C-contiguous array of `dtype` T and shape (h, w), else a new one.
+template <typename T>
+py::array_t<T> image_buffer(py::object out, py::ssize_t h, py::ssize_t w, const char* name) {
+  if (out.is_none()) return py::array_t<T>({h, w});
+  if (!py::isinstance<py::array_t<T>>(out))
+    throw py::value_error(std::string(name) + " must be a numpy array of " + py::str(py::dtype::of<T>()).cast<std::string>());
+  auto a = py::reinterpret_borrow<py::array_t<T>>(out);
+  if (a.ndim() != 2 || a.shape(0) != h || a.shape(1) != w || !(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error(std::string(name) + " must be a writeable, C-contiguous array of shape (" + std::to_string(h) +
+                          ", " + std::to_string(w) + "), got " + shape_string(a));
+  return a;
+}
+
+/// RayScene.depth_image: depth (and mesh ids) only, into the caller's buffers if given.
+py::tuple depth_image(const rtsceres::SceneGeometry& scene, const rtsceres::KinematicModel& model, double phi,
+                      double theta, const std::string& tool, int width, int height, double du, double dv, int threads,
+                      py::object out, py::object geometry_out, bool geometry) {
+  require_camera_call(model, width, height, "depth_image");
+  const double controls[2] = {phi, theta};
+  const rtsceres::CameraView camera = rtsceres::CameraView::of(model, tool, controls);
+  py::array_t<double> depth = image_buffer<double>(out, height, width, "out");
+  py::object ids = py::none();
+  rtsceres::DepthBuffers buffers{depth.mutable_data()};
+  if (geometry || !geometry_out.is_none()) {
+    py::array_t<std::int32_t> g = image_buffer<std::int32_t>(geometry_out, height, width, "geometry_out");
+    buffers.geometry = g.mutable_data();
+    ids = g;
+  }
+  {
+    py::gil_scoped_release release;
+    rtsceres::render_depth(scene, camera, width, height, du, dv, buffers, threads);
+  }
+  return py::make_tuple(depth, ids);
+}
+
+/// (N, 3) rows of `obj` as a float64 C-contiguous array (a copy only if `obj` is not one already).
+rtsceres::python::DoubleArray ray_rows(py::handle obj, const std::string& name) {
   auto a = as_double_array(obj, name);
   if (a.ndim() != 2 || a.shape(1) != 3)
     throw py::value_error(name + " must have shape (N, 3), got " + shape_string(a));
-  count = a.shape(0);
-  return std::vector<double>(a.data(), a.data() + a.size());
+  return a;
 }
 
 }  // namespace
@@ -81,24 +134,27 @@ void bind_render(py::module_& m) {
       "every hit refined in double precision on its triangle). `meshes`: a sequence of (vertices (V, 3) "
       "float, triangles (T, 3) int) pairs, or (vertices, triangles, uv (V, 2) or None) triples with "
       "texture coordinates, in the reference frame (m); mesh i is geometry id i.")
-      .def(py::init([](py::sequence meshes) {
+      .def(py::init([](py::sequence meshes, const std::string& build_quality) {
+             const rtsceres::BuildQuality quality = to_build_quality(build_quality);
              std::vector<rtsceres::TriangleMesh> converted;
              for (std::size_t i = 0; i < meshes.size(); ++i) converted.push_back(to_mesh(meshes[i], i));
              py::gil_scoped_release release;
-             return std::make_unique<rtsceres::SceneGeometry>(std::move(converted));
+             return std::make_unique<rtsceres::SceneGeometry>(std::move(converted), quality);
            }),
-           "meshes"_a)
+           "meshes"_a, "build_quality"_a = "high",
+           "build_quality: 'high' (the default: the slowest build, the fastest rays; a scene cast against many "
+           "times), 'medium' (Embree's default) or 'low' (a quick build of a slower BVH: a scene that changes every "
+           "frame). The hits are the same whichever is chosen.")
       .def_property_readonly("mesh_count", &rtsceres::SceneGeometry::mesh_count)
       .def_property_readonly("triangle_count", &rtsceres::SceneGeometry::triangle_count)
       .def(
           "cast",
           [](const rtsceres::SceneGeometry& scene, py::object origins, py::object directions, int threads) {
-            py::ssize_t n = 0, n_dir = 0;
-            const std::vector<double> o = copy_rows(origins, "origins", n);
-            const std::vector<double> d = copy_rows(directions, "directions", n_dir);
-            if (n != n_dir)
+            const rtsceres::python::DoubleArray o = ray_rows(origins, "origins"), d = ray_rows(directions, "directions");
+            const py::ssize_t n = o.shape(0);
+            if (n != d.shape(0))
               throw py::value_error("origins and directions must hold the same number of rays, got " +
-                                    std::to_string(n) + " and " + std::to_string(n_dir));
+                                    std::to_string(n) + " and " + std::to_string(d.shape(0)));
             py::array_t<double> distance({n});
             py::array_t<std::int32_t> geometry({n}), primitive({n});
             py::array_t<double> barycentric({n, py::ssize_t{2}});
@@ -106,9 +162,19 @@ void bind_render(py::module_& m) {
             const rtsceres::RayHitBuffers out{distance.mutable_data(), geometry.mutable_data(),
                                               primitive.mutable_data(), barycentric.mutable_data(),
                                               cosine.mutable_data()};
+            // The rays are read from the arrays themselves (held here, so they stay alive), each
+            // packet checked as it is copied into the caster's own packet: the ray checked is the ray
+            // cast, even if another thread writes to the arrays meanwhile. On a bad ray the new
+            // output arrays are dropped, so no partial result reaches the caller.
+            const double* op = o.data();
+            const double* dp = d.data();
+            const rtsceres::RayGenerator read = [op, dp](std::size_t first, std::size_t count, double* oo, double* dd) {
+              std::copy(op + 3 * first, op + 3 * (first + count), oo);
+              std::copy(dp + 3 * first, dp + 3 * (first + count), dd);
+            };
             {
               py::gil_scoped_release release;
-              rtsceres::cast_rays(scene, o.data(), d.data(), static_cast<std::size_t>(n), out, threads);
+              rtsceres::cast_generated_rays(scene, static_cast<std::size_t>(n), read, out, threads);
             }
             return py::make_tuple(distance, geometry, primitive, barycentric, cosine);
           },
@@ -124,12 +190,7 @@ void bind_render(py::module_& m) {
           "cast_camera",
           [](const rtsceres::SceneGeometry& scene, const rtsceres::KinematicModel& model, double phi, double theta,
              const std::string& tool, int width, int height, double du, double dv, bool normals, int threads) {
-            if (model.dof() != 2)
-              throw py::value_error("cast_camera takes (phi, theta) and needs a 2-joint model; this model has " +
-                                    std::to_string(model.dof()) + " joints");
-            if (width <= 0 || height <= 0)
-              throw py::value_error("cast_camera: the image size must be positive pixels, got " +
-                                    std::to_string(width) + " x " + std::to_string(height));
+            require_camera_call(model, width, height, "cast_camera");
             const double controls[2] = {phi, theta};
             // Made while the GIL is held: the rays read only this copy of the camera.
             const rtsceres::CameraView camera = rtsceres::CameraView::of(model, tool, controls);
@@ -163,5 +224,13 @@ void bind_render(py::module_& m) {
           "-1), primitive (int32, -1), barycentric (.., 2), cosine (|cos| of the incidence angle), texture "
           "(.., 2) the mesh's (s, t) at the hit (NaN for a miss or a mesh without uv), normal (.., 3) the unit "
           "triangle normal facing the camera if `normals` else None, axial (cosine of the ray to the principal "
-          "axis: depth = distance * axial). The GIL is released while casting.");
+          "axis: depth = distance * axial). The GIL is released while casting.")
+      .def("depth_image", &depth_image, "model"_a, "phi"_a, "theta"_a, "tool"_a, "width"_a, "height"_a, "du"_a = 0.0,
+           "dv"_a = 0.0, "threads"_a = 0, "out"_a = py::none(), "geometry_out"_a = py::none(), "geometry"_a = false,
+           "Depth only: (depth (height, width) m along the principal axis, +inf for a miss; geometry (height, width) "
+           "int32 mesh index, -1 for a miss, if `geometry` or `geometry_out` else None) of the view rays of "
+           "cast_camera, traced in packets of 4 x 4 pixels. `out` / `geometry_out`: float64 / int32 arrays of "
+           "shape (height, width) to write into (no allocation). The depth is Embree's single-precision hit "
+           "distance (relative error ~1e-6): for images; cast_camera refines every hit in double precision. The "
+           "GIL is released while casting.");
 }

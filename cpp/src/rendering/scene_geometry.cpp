@@ -50,9 +50,18 @@ void validate(const TriangleMesh& mesh, std::size_t index) {
     }
 }
 
+RTCBuildQuality embree_quality(BuildQuality quality) {
+  switch (quality) {
+    case BuildQuality::low: return RTC_BUILD_QUALITY_LOW;
+    case BuildQuality::medium: return RTC_BUILD_QUALITY_MEDIUM;
+    case BuildQuality::high: break;
+  }
+  return RTC_BUILD_QUALITY_HIGH;
+}
+
 }  // namespace
 
-SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes) : meshes_(std::move(meshes)) {
+SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality quality) : meshes_(std::move(meshes)) {
   for (std::size_t i = 0; i < meshes_.size(); ++i) validate(meshes_[i], i);
   embree_ = std::make_unique<Embree>();
   embree_->device = rtcNewDevice(nullptr);
@@ -60,10 +69,12 @@ SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes) : meshes_(std::mo
   embree_->scene = rtcNewScene(embree_->device);
   // Robust traversal: no triangle is missed through edges shared by two triangles.
   rtcSetSceneFlags(embree_->scene, RTC_SCENE_FLAG_ROBUST);
-  rtcSetSceneBuildQuality(embree_->scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(embree_->scene, embree_quality(quality));
   for (std::size_t i = 0; i < meshes_.size(); ++i) {
     const TriangleMesh& mesh = meshes_[i];
     RTCGeometry geometry = rtcNewGeometry(embree_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    // A low-quality scene is two-level (one BVH per mesh): each mesh's own BVH then builds fast too.
+    if (quality != BuildQuality::high) rtcSetGeometryBuildQuality(geometry, embree_quality(quality));
     // Embree reads vertices with 16-byte loads: one padding float after the last vertex.
     auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
         geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),

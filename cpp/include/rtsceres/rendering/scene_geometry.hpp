@@ -20,6 +20,19 @@ struct TriangleMesh {
   Eigen::Matrix2Xd uv;
 };
 
+/// How long the BVH build may take for how fast a traversal (Embree's build quality). The hits are
+/// the same whichever is chosen; only the time a ray takes to find them differs.
+enum class BuildQuality {
+  /// A quick build (Morton codes) of a slower BVH: for a scene that changes every frame, e.g. a
+  /// moving prism, where the build costs more than the rays cast against it.
+  low,
+  /// Embree's default: a SAH build without spatial splits.
+  medium,
+  /// SAH with spatial splits: the slowest build, the fastest traversal; for a scene cast against
+  /// many times (images, scans of a static scene). The default.
+  high,
+};
+
 /// An immutable scene of triangle meshes; mesh i is geometry id i of the hits.
 ///
 /// The meshes are kept in double precision (the ray caster refines every hit on them) and copied
@@ -28,7 +41,7 @@ struct TriangleMesh {
 /// indices out of range, or coordinates beyond the single-precision range.
 class SceneGeometry {
  public:
-  explicit SceneGeometry(std::vector<TriangleMesh> meshes);
+  explicit SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality quality = BuildQuality::high);
   ~SceneGeometry();
   SceneGeometry(const SceneGeometry&) = delete;
   SceneGeometry& operator=(const SceneGeometry&) = delete;
