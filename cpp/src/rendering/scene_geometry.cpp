@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <string>
 
 #include <embree3/rtcore.h>
@@ -41,12 +42,13 @@ void validate(const TriangleMesh& mesh, std::size_t index) {
           name + " has " + std::to_string(mesh.uv.cols()) + " texture coordinates for " + std::to_string(n) +
               " vertices; give one (s, t) per vertex or none");
   require_finite(mesh.uv, name + " texture coordinates");
+  // The message is built only on failure: this runs on every vertex index of the scene.
   for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t)
     for (int k = 0; k < 3; ++k) {
       const std::int64_t i = mesh.triangles(k, t);
-      require(i >= 0 && i < n, name + ": triangle " + std::to_string(t) + " uses vertex " +
-                                   std::to_string(i) + " of " + std::to_string(n) +
-                                   "; vertex indices must lie in [0, vertex count)");
+      if (i < 0 || i >= n)
+        throw std::invalid_argument(name + ": triangle " + std::to_string(t) + " uses vertex " + std::to_string(i) +
+                                    " of " + std::to_string(n) + "; vertex indices must lie in [0, vertex count)");
     }
 }
 
