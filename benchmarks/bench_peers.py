@@ -1,0 +1,365 @@
+"""rtsceres side by side with its peers: the same work on both sides, agreement checked beside each time.
+
+Run: .venv/bin/python benchmarks/bench_peers.py [--repeats 5] [--grid 405]
+(the peers: pip install '.[bench]'; a row whose peer is missing is skipped with the reason)
+
+Rows, each a peer against rtsceres on the same input, best of `repeats` runs interleaved (rtsceres,
+peer, rtsceres, peer, ...: a busy machine slows both alike), wall time and the process's CPU time
+of that run beside it, the ratio peer / rtsceres (> 1: rtsceres is faster) and what was compared:
+- ray casting: the 1,228,800 view rays of a 1280 x 960 camera (coherent) over a terrain of
+  2 x grid^2 triangles (328,050 by default): ``RayScene.cast`` against Open3D's
+  ``RaycastingScene.cast_rays`` (its thread count set to ours), embreex (one thread, as it runs) and
+  trimesh's own numpy caster (one thread; timed on a subset, scaled per ray). Agreement: hit or
+  miss, the same triangle, the largest difference of hit distance (the peers are single precision);
+- depth image of a four-triangle scene (two quads), 1280 x 960: ``RayScene.depth_image`` (rays made
+  in C++, 4 x 4 pixel packets, depth only) against Open3D's ``create_rays_pinhole`` + ``cast_rays``
+  (its t_hit is the depth: its rays have unit z in the camera frame);
+- BVH build of the terrain: ``RayScene(...)`` (build_quality "high", the default, and "low")
+  against Open3D's ``add_triangles`` and its first cast (Open3D builds on the first query);
+- images 1280 x 960 on one thread: ``rtsceres.render`` of a textured quad and of the terrain
+  against pybullet's TinyRenderer (``getCameraImage``) with the same pinhole camera. Agreement: the
+  pixels both call covered (the same pixels, compared one by one) and their depth.
+"""
+
+from __future__ import annotations
+
+import os
+
+# One BLAS thread unless asked otherwise: the rows say how many threads each side used.
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import datetime  # noqa: E402
+import platform  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import rtsceres  # noqa: E402
+from rtsceres import _core  # noqa: E402
+
+#: Largest hit-distance difference counted as the same hit (m): a single-precision caster rounds
+#: a 30-200 m distance to ~1e-5 m and its rays to ~1e-7 rad (2e-5 m at 200 m), well below 1 mm.
+DISTANCE_TOLERANCE = 1e-3
+#: The share of pixels that must agree for an image to count as the same one: pixels on a
+#: silhouette edge may go either way between two rasterisation / ray conventions.
+PIXEL_AGREEMENT = 0.995
+#: Rays trimesh's numpy caster is timed on (it takes milliseconds a ray on this mesh).
+TRIMESH_RAYS = 256
+
+ROWS = []
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    if os.path.exists("/proc/cpuinfo"):
+        cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
+                   cpu)
+    return (f"{cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, numpy {np.__version__}; "
+            f"load average {os.getloadavg()[0]:.1f}; {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC")
+
+
+def interleaved(contenders: dict, repeats: int) -> dict:
+    """Best wall time of `repeats` runs of each contender, run in turn; (wall, cpu, result) by name."""
+    best = {}
+    for _ in range(repeats):
+        for name, fn in contenders.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            result = fn()
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            if name not in best or wall < best[name][0]:
+                best[name] = (wall, cpu, result)
+    return best
+
+
+def row(task: str, peer: str, threads: str, ours, theirs, agreement: str, scale: float = 1.0) -> None:
+    """One table row: `ours`, `theirs` (wall, cpu, ...) of the same work; `scale` multiplies the peer's time."""
+    ROWS.append((task, peer, threads, ours[0], ours[1], theirs[0] * scale, theirs[1] * scale, agreement))
+    print(f"  {task:26s} {peer:22s} {threads:>3s}  rtsceres {1e3 * ours[0]:8.1f} ms (cpu {1e3 * ours[1]:8.1f})  "
+          f"peer {1e3 * theirs[0] * scale:8.1f} ms (cpu {1e3 * theirs[1] * scale:8.1f})  "
+          f"x{theirs[0] * scale / ours[0]:5.2f}  {agreement}", flush=True)
+
+
+def skip(task: str, peer: str, reason: str) -> None:
+    print(f"  {task:26s} {peer:22s} skipped: {reason}", flush=True)
+
+
+def terrain(n, half=200.0):
+    """A rolling ground surface of 2 n^2 triangles, 1.6 m below the instrument's axes."""
+    g = np.linspace(-half, half, n + 1)
+    x, y = np.meshgrid(g, g)
+    z = -1.6 + 0.8 * np.sin(x / 17.0) * np.cos(y / 23.0)
+    vertices = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=-1)
+    i = np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]
+    a, b, c, d = i.ravel(), i.ravel() + 1, i.ravel() + n + 2, i.ravel() + n + 1
+    return vertices, np.concatenate([np.stack([a, b, c], -1), np.stack([a, c, d], -1)])
+
+
+def hit_agreement(distance, triangle, peer_distance, peer_triangle) -> str:
+    """How far a peer's first hits agree with ours: hit or miss, triangle, distance."""
+    ours_hit, peer_hit = np.isfinite(distance), np.isfinite(peer_distance)
+    both = ours_hit & peer_hit
+    same_triangle = np.mean(triangle[both] == peer_triangle[both]) if both.any() else 1.0
+    dd = np.abs(distance[both] - peer_distance[both]).max() if both.any() else 0.0
+    verdict = "agree" if (np.mean(ours_hit == peer_hit) > 0.9999 and same_triangle > 0.999
+                          and dd < DISTANCE_TOLERANCE) else "DIFFER"
+    return (f"{verdict}: hit/miss same {100 * np.mean(ours_hit == peer_hit):.3f}%, triangle same "
+            f"{100 * same_triangle:.3f}%, max |dt| {dd:.1e} m")
+
+
+def camera_setup():
+    """The spherical model with a 1280 x 960 pinhole camera (no lens distortion: every peer has that
+    camera too), aimed down at the terrain 30 m away."""
+    camera = _core.CameraIntrinsics(fu=2600.0, fv=2600.0, cu=639.5, cv=479.5, skew=0.0, width=1280, height=960)
+    model = _core.KinematicModel.spherical(camera)
+    aim = model.aim((0.0, 30.0, -1.6))
+    return model, float(aim.phi), float(aim.theta), camera
+
+
+def view_rays(model, phi, theta, camera):
+    v, u = np.mgrid[0:camera.height, 0:camera.width].astype(float)
+    centre = model.backproject(phi, theta, 0.0, 0.0, 0.0)
+    directions = (model.backproject(phi, theta, u, v, 1.0) - centre).reshape(-1, 3)
+    return np.broadcast_to(centre, directions.shape).copy(), directions
+
+
+def bench_ray_casting(vertices, triangles, origins, directions, repeats, cores):
+    print(f"\nray casting: {len(origins):,} coherent view rays over {len(triangles):,} triangles")
+    scene = _core.RayScene([(vertices, triangles)])
+    unit = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    o32, d32 = origins.astype(np.float32), unit.astype(np.float32)
+    try:
+        import open3d as o3d
+
+        o3d_scene = o3d.t.geometry.RaycastingScene()
+        o3d_scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)),
+                                o3d.core.Tensor(triangles.astype(np.uint32)))
+        rays = o3d.core.Tensor(np.hstack([o32, d32]))
+        for threads in sorted({1, cores}):
+            best = interleaved({"ours": lambda: scene.cast(origins, directions, threads),
+                                "peer": lambda: o3d_scene.cast_rays(rays, nthreads=threads)}, repeats)
+            ours, peer = best["ours"][2], best["peer"][2]
+            row("ray casting", "open3d cast_rays", str(threads), best["ours"], best["peer"],
+                hit_agreement(ours[0], ours[2], peer["t_hit"].numpy(),
+                              peer["primitive_ids"].numpy().astype(np.int64)))
+    except ImportError as e:
+        skip("ray casting", "open3d cast_rays", f"open3d not installed ({e})")
+    try:
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        e_scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(e_scene, vertices.astype(np.float32)[triangles])
+        best = interleaved({"ours": lambda: scene.cast(origins, directions, 1),
+                            "peer": lambda: e_scene.run(o32, d32, output=1)}, repeats)
+        ours, peer = best["ours"][2], best["peer"][2]
+        peer_t = np.where(peer["geomID"] >= 0, peer["tfar"], np.inf).astype(float)
+        row("ray casting", "embreex", "1", best["ours"], best["peer"],
+            hit_agreement(ours[0], ours[2], peer_t, peer["primID"].astype(np.int64)))
+    except ImportError as e:
+        skip("ray casting", "embreex", f"embreex not installed ({e})")
+    try:
+        import trimesh
+        from trimesh.ray.ray_triangle import RayMeshIntersector
+
+        caster = RayMeshIntersector(trimesh.Trimesh(vertices, triangles, process=False))
+        pick = np.linspace(0, len(origins) - 1, TRIMESH_RAYS).astype(int)
+
+        def peer():
+            return caster.intersects_location(origins[pick], unit[pick], multiple_hits=False)
+
+        best = interleaved({"ours": lambda: scene.cast(origins, directions, 1), "peer": peer}, max(1, repeats // 2))
+        ours = best["ours"][2]
+        locations, index_ray, index_tri = best["peer"][2]
+        peer_t = np.full(len(pick), np.inf)
+        peer_tri = np.full(len(pick), -1)
+        peer_t[index_ray] = np.linalg.norm(locations - origins[pick][index_ray], axis=1)
+        peer_tri[index_ray] = index_tri
+        row("ray casting", f"trimesh (per ray, {TRIMESH_RAYS} rays)", "1", best["ours"], best["peer"],
+            hit_agreement(ours[0][pick], ours[2][pick], peer_t, peer_tri), scale=len(origins) / len(pick))
+    except ImportError as e:
+        skip("ray casting", "trimesh", f"trimesh not installed ({e})")
+    return scene
+
+
+def four_triangles():
+    """Two quads: a board 8 m ahead of the camera and a wall behind it (4 triangles)."""
+    vertices = np.array([[-1.1, 8.0, 0.9], [1.1, 8.0, 0.9], [1.1, 8.0, -0.9], [-1.1, 8.0, -0.9],
+                         [-6.0, 12.0, 4.0], [6.0, 12.0, 4.0], [6.0, 12.0, -4.0], [-6.0, 12.0, -4.0]])
+    return vertices, np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+
+
+def bench_depth(model, camera, repeats, cores):
+    vertices, triangles = four_triangles()
+    aim = model.aim((0.0, 8.0, 0.0))
+    phi, theta = float(aim.phi), float(aim.theta)
+    w, h = camera.width, camera.height
+    print(f"\ndepth image {w} x {h} of a four-triangle scene")
+    scene = _core.RayScene([(vertices, triangles)])
+
+    def ours_depth(threads):
+        return scene.depth_image(model, phi, theta, "cam", w, h, threads=threads)[0]
+
+    try:
+        import open3d as o3d
+    except ImportError as e:
+        skip("depth image", "open3d", f"open3d not installed ({e})")
+        return
+    o3d_scene = o3d.t.geometry.RaycastingScene()
+    o3d_scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(triangles.astype(np.uint32)))
+    pose = model.tool_pose("cam", phi, theta)
+    # Open3D's pinhole rays pass through pixel (column + 1/2, row + 1/2); ours through (column, row).
+    K = o3d.core.Tensor([[camera.fu, 0.0, camera.cu + 0.5], [0.0, camera.fv, camera.cv + 0.5], [0.0, 0.0, 1.0]])
+    extrinsic = o3d.core.Tensor(np.linalg.inv(pose))
+
+    def peer_depth(threads):
+        rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(K, extrinsic, w, h)
+        return o3d_scene.cast_rays(rays, nthreads=threads)["t_hit"].numpy()
+
+    for threads in sorted({1, cores}):
+        best = interleaved({"ours": lambda: ours_depth(threads), "peer": lambda: peer_depth(threads)}, repeats)
+        a, b = best["ours"][2], best["peer"][2]
+        both = np.isfinite(a) & np.isfinite(b)
+        same = np.mean(np.isfinite(a) == np.isfinite(b))
+        dd = np.abs(a[both] - b[both]).max()
+        verdict = "agree" if same >= PIXEL_AGREEMENT and dd < DISTANCE_TOLERANCE else "DIFFER"
+        row("depth image, 4 triangles", "open3d", str(threads), best["ours"], best["peer"],
+            f"{verdict}: pixels covered alike {100 * same:.3f}%, max |d depth| {dd:.1e} m")
+
+
+def bench_build(vertices, triangles, repeats, cores):
+    print(f"\nBVH build of {len(triangles):,} triangles")
+    try:
+        import open3d as o3d
+    except ImportError as e:
+        skip("BVH build", "open3d", f"open3d not installed ({e})")
+        return
+    ray = o3d.core.Tensor(np.array([[0.0, 0.0, 10.0, 0.0, 0.0, -1.0]], dtype=np.float32))
+
+    def peer():
+        s = o3d.t.geometry.RaycastingScene(nthreads=cores)
+        s.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(triangles.astype(np.uint32)))
+        return s.cast_rays(ray)["t_hit"].numpy()[0]
+
+    for quality in ("high", "low"):
+        def ours():
+            s = _core.RayScene([(vertices, triangles)], build_quality=quality)
+            return s.cast(np.array([[0.0, 0.0, 10.0]]), np.array([[0.0, 0.0, -1.0]]), 1)[0][0]
+
+        best = interleaved({"ours": ours, "peer": peer}, repeats)
+        dd = abs(best["ours"][2] - best["peer"][2])
+        row(f"BVH build ({quality})", "open3d", str(cores), best["ours"], best["peer"],
+            f"{'agree' if dd < DISTANCE_TOLERANCE else 'DIFFER'}: the first cast's distance differs by {dd:.1e} m")
+
+
+def gl_matrices(pose, camera, near, far):
+    """pybullet's view and projection matrices (column-major, OpenGL) of the pinhole camera at `pose`:
+    the eye looks along -z with y up where ours looks along z with y down; pixel (column, row) of
+    ours is the centre (column + 1/2, row + 1/2) of a rasterised pixel, rows from the top."""
+    view = np.diag([1.0, -1.0, -1.0, 1.0]) @ np.linalg.inv(pose)
+    w, h = camera.width, camera.height
+    proj = np.zeros((4, 4))
+    proj[0, 0], proj[0, 2] = 2.0 * camera.fu / w, 1.0 - 2.0 * (camera.cu + 0.5) / w
+    proj[1, 1], proj[1, 2] = 2.0 * camera.fv / h, 1.0 - 2.0 * (camera.cv + 0.5) / h
+    proj[2, 2], proj[2, 3], proj[3, 2] = -(far + near) / (far - near), -2.0 * far * near / (far - near), -1.0
+    return view.T.ravel().tolist(), proj.T.ravel().tolist()
+
+
+def write_obj(path, vertices, triangles, uv=None):
+    with open(path, "w") as f:
+        f.write("".join(f"v {x:.9g} {y:.9g} {z:.9g}\n" for x, y, z in vertices))
+        if uv is not None:
+            f.write("".join(f"vt {s:.9g} {t:.9g}\n" for s, t in uv))
+            f.write("".join(f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}\n" for a, b, c in triangles))
+        else:
+            f.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in triangles))
+
+
+def bench_images(model, camera, vertices, triangles, repeats):
+    print(f"\nimages {camera.width} x {camera.height}, one thread")
+    try:
+        import pybullet as pb
+    except ImportError as e:
+        skip("image", "pybullet TinyRenderer", f"pybullet not installed ({e})")
+        return
+    near, far = 5.0, 1000.0
+    quad_aim = model.aim((0.0, 8.0, 0.0))
+    board = np.array([[-1.1, 8.0, 0.9], [1.1, 8.0, 0.9], [1.1, 8.0, -0.9], [-1.1, 8.0, -0.9]])
+    with tempfile.TemporaryDirectory() as tmp:
+        texture_file = os.path.join(tmp, "checker.png")
+        checker = (np.indices((224, 288)).sum(axis=0) // 32 % 2 * 255).astype(np.uint8)
+        from rtsceres.scene.png import write_png
+        from rtsceres.scene.textures import ImageTexture
+
+        write_png(texture_file, checker)
+        cases = []
+        quad = rtsceres.Scene()
+        quad.add_mesh("board", board, np.array([[0, 1, 2], [0, 2, 3]]), uv=np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]),
+                      texture=ImageTexture(checker))
+        # pybullet draws front faces only: the quad's triangles wound to face the camera.
+        write_obj(os.path.join(tmp, "quad.obj"), board, [[0, 2, 1], [0, 3, 2]], [[0, 1], [1, 1], [1, 0], [0, 0]])
+        cases.append(("image, textured quad", quad, os.path.join(tmp, "quad.obj"), texture_file, quad_aim))
+        land = rtsceres.Scene()
+        land.add_mesh("terrain", vertices, triangles)
+        write_obj(os.path.join(tmp, "terrain.obj"), vertices, triangles)
+        cases.append((f"image, {len(triangles) // 1000}k-triangle mesh", land, os.path.join(tmp, "terrain.obj"), None,
+                      model.aim((0.0, 30.0, -1.6))))
+        for task, scene, obj, texture, aim in cases:
+            phi, theta = float(aim.phi), float(aim.theta)
+            client = pb.connect(pb.DIRECT)
+            shape = pb.createVisualShape(pb.GEOM_MESH, fileName=obj, physicsClientId=client)
+            body = pb.createMultiBody(baseVisualShapeIndex=shape, physicsClientId=client)
+            if texture:
+                pb.changeVisualShape(body, -1, textureUniqueId=pb.loadTexture(texture, physicsClientId=client),
+                                     physicsClientId=client)
+            view, proj = gl_matrices(model.tool_pose("cam", phi, theta), camera, near, far)
+
+            def peer():
+                return pb.getCameraImage(camera.width, camera.height, view, proj, renderer=pb.ER_TINY_RENDERER,
+                                         physicsClientId=client)
+
+            def ours():
+                return rtsceres.render(model, phi, theta, scene, threads=1)
+
+            best = interleaved({"ours": ours, "peer": peer}, repeats)
+            pb.disconnect(client)
+            result = best["ours"][2]
+            _, _, _, depth_buffer, segmentation = best["peer"][2]
+            depth_buffer = np.reshape(depth_buffer, (camera.height, camera.width))
+            covered = np.reshape(segmentation, (camera.height, camera.width)) >= 0
+            peer_depth = far * near / (far - (far - near) * depth_buffer)
+            same = np.mean(covered == (result.hit >= 0))
+            both = covered & (result.hit >= 0)
+            close = np.mean(np.abs(peer_depth[both] - result.depth[both]) < 0.01 * result.depth[both]) if both.any() else 0.0
+            verdict = "agree" if same >= PIXEL_AGREEMENT and close >= PIXEL_AGREEMENT else "DIFFER"
+            row(task, "pybullet TinyRenderer", "1", best["ours"], best["peer"],
+                f"{verdict}: pixels covered alike {100 * same:.2f}%, depth within 1% at {100 * close:.2f}%")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--grid", type=int, default=405, help="terrain cells per side (2 grid^2 triangles)")
+    args = parser.parse_args()
+    cores = os.cpu_count() or 1
+    print(f"machine: {machine()}\nbest of {args.repeats} interleaved runs; ratio = peer time / rtsceres time")
+    model, phi, theta, camera = camera_setup()
+    vertices, triangles = terrain(args.grid)
+    origins, directions = view_rays(model, phi, theta, camera)
+    bench_ray_casting(vertices, triangles, origins, directions, args.repeats, cores)
+    bench_depth(model, camera, args.repeats, cores)
+    bench_build(vertices, triangles, args.repeats, cores)
+    bench_images(model, camera, vertices, triangles, max(1, args.repeats // 2))
+    print("\nrefinement against scipy least_squares and pyceres: not in this table yet "
+          "(benchmarks/bench_optimize.py compares the refinement with scipy)")
+    print("\n| task | peer | threads | rtsceres wall (cpu) ms | peer wall (cpu) ms | peer / rtsceres | agreement |")
+    print("|---|---|---|---|---|---|---|")
+    for task, peer, threads, w0, c0, w1, c1, agreement in ROWS:
+        print(f"| {task} | {peer} | {threads} | {1e3 * w0:.1f} ({1e3 * c0:.1f}) | {1e3 * w1:.1f} ({1e3 * c1:.1f}) | "
+              f"{w1 / w0:.2f} | {agreement} |")
+
+
+if __name__ == "__main__":
+    main()
