@@ -46,6 +46,12 @@ DISTANCE_TOLERANCE = 1e-3
 #: The share of pixels that must agree for an image to count as the same one: pixels on a
 #: silhouette edge may go either way between two rasterisation / ray conventions.
 PIXEL_AGREEMENT = 0.995
+#: Relative depth difference counted as the same surface in pybullet's images: its depth buffer,
+#: read back with pybullet's formula far near / (far - (far - near) d), comes out shorter than the
+#: ray-cast depth by about 1.2e-4 of the depth per metre (0.1% at 8 m, 0.35% at 30 m, measured on
+#: this scene), so 2% holds the same surface to ~150 m; the terrain's far part lies beyond.
+PEER_DEPTH_RELATIVE = 0.02
+PEER_DEPTH_RANGE = 150.0  # m
 #: Rays trimesh's numpy caster is timed on (it takes milliseconds a ray on this mesh).
 TRIMESH_RAYS = 256
 
@@ -332,10 +338,15 @@ def bench_images(model, camera, vertices, triangles, repeats):
             peer_depth = far * near / (far - (far - near) * depth_buffer)
             same = np.mean(covered == (result.hit >= 0))
             both = covered & (result.hit >= 0)
-            close = np.mean(np.abs(peer_depth[both] - result.depth[both]) < 0.01 * result.depth[both]) if both.any() else 0.0
-            verdict = "agree" if same >= PIXEL_AGREEMENT and close >= PIXEL_AGREEMENT else "DIFFER"
+            close = (np.mean(np.abs(peer_depth[both] - result.depth[both]) < PEER_DEPTH_RELATIVE * result.depth[both])
+                     if both.any() else 0.0)
+            near_both = both & (result.depth < PEER_DEPTH_RANGE)
+            close_near = (np.mean(np.abs(peer_depth[near_both] - result.depth[near_both])
+                                  < PEER_DEPTH_RELATIVE * result.depth[near_both]) if near_both.any() else 1.0)
+            verdict = "agree" if same >= PIXEL_AGREEMENT and close_near >= PIXEL_AGREEMENT else "DIFFER"
             row(task, "pybullet TinyRenderer", "1", best["ours"], best["peer"],
-                f"{verdict}: pixels covered alike {100 * same:.2f}%, depth within 1% at {100 * close:.2f}%")
+                f"{verdict}: pixels covered alike {100 * same:.2f}%, depth within 2% at {100 * close:.2f}% "
+                f"({100 * close_near:.2f}% of those nearer than {PEER_DEPTH_RANGE:.0f} m)")
 
 
 def main() -> None:
