@@ -88,16 +88,18 @@ def median_time(fn, repeats: int) -> tuple[float, np.ndarray]:
     return statistics.median(times), result
 
 
-def per_call(fn, repeats: int, calls: int = 20_000) -> float:
-    """Median over `repeats` batches of `calls` calls of `fn`: microseconds a call."""
+def per_call(fn, repeats: int, calls: int = 20_000) -> tuple[float, float]:
+    """Median over `repeats` batches of `calls` calls of `fn`: microseconds a call, wall and CPU
+    (the process's CPU time leaves out the time other processes of a shared machine take)."""
     fn()
-    times = []
+    walls, cpus = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(calls):
             fn()
-        times.append((time.perf_counter() - t0) / calls)
-    return 1e6 * statistics.median(times)
+        walls.append((time.perf_counter() - t0) / calls)
+        cpus.append((time.process_time() - c0) / calls)
+    return 1e6 * statistics.median(walls), 1e6 * statistics.median(cpus)
 
 
 def main() -> None:
@@ -160,6 +162,8 @@ def main() -> None:
     one = np.empty((4, 4))
     one_pose_out = per_call(lambda: model.tool_pose("edm", 0.1, 0.2, out=one), args.repeats)
     one_point = per_call(lambda: model.edm_point(0.1, 0.2, 5.0), args.repeats)
+    # The baseline of a call: numpy allocating the (4, 4) array any one-pose call returns.
+    one_empty = per_call(lambda: np.empty((4, 4)), args.repeats)
 
     print(f"{'contender':36s} {'time [s]':>10s} {'M poses/s':>10s} {'x slower':>9s} {'max |dev|':>10s}")
     for name, t, dev in rows:
@@ -167,8 +171,11 @@ def main() -> None:
         print(f"{name:36s} {t:10.4f} {args.n / t / 1e6:10.2f} {t / t_ref:9.1f} {deviation:>10s}")
     print(f"\nfloor ratio, fill of the reused buffer / tool_pose(out=) in one loop: {floor_ratio:.2f} "
           "(goal >= 0.9)")
-    print(f"one call of one pose: tool_pose {one_pose:.2f} us, tool_pose(out=) {one_pose_out:.2f} us, "
-          f"edm_point of one scalar {one_point:.2f} us (goal < 3 us)")
+    print("one call, us wall (CPU):")
+    for label, (wall, cpu) in (("tool_pose of one pose", one_pose), ("tool_pose(out=) of one pose", one_pose_out),
+                               ("edm_point of one scalar", one_point), ("baseline: np.empty((4, 4))", one_empty)):
+        print(f"  {label:30s} {wall:6.2f} ({cpu:.2f})  {wall / one_empty[0]:5.1f}x the baseline")
+    print("  goal: one pose under 3 us")
     print("goal: >= 25 M poses/s on one core (the (N, 4, 4) output alone is 128 bytes per pose)")
 
 

@@ -130,16 +130,27 @@ detail::TwoJointWeights two_joint_weights(const KinematicModel& model, const Eig
   const Eigen::Matrix4d C0 = model.base * Tz(j[0].d) * Rz(j[0].gamma_offset);
   const Eigen::Matrix4d C1 = Tx(j[0].a) * Rx(j[0].alpha) * Tz(j[1].d) * Rz(j[1].gamma_offset);
   const Eigen::Matrix4d C2 = Tx(j[1].a) * Rx(j[1].alpha) * tool;
-  Eigen::Matrix4d Z[3];
-  Z[0] = Eigen::Vector4d(1, 1, 0, 0).asDiagonal();
-  Z[1] = Eigen::Matrix4d::Zero();
-  Z[1](0, 1) = -1.0;
-  Z[1](1, 0) = 1.0;
-  Z[2] = Eigen::Vector4d(0, 0, 1, 1).asDiagonal();
+  // Z_a M keeps or swaps rows of M (Z_0 = diag(1, 1, 0, 0), Z_1 = [[0, -1], [1, 0]] on rows 0-1,
+  // Z_2 = diag(0, 0, 1, 1)), so L_a = C_0 (Z_a C_1) and R_b = Z_b C_2 cost no products, and
+  // W_ab = L_a R_b takes 12 products instead of four for each of the 9 (this runs on every call,
+  // which for one pose is most of the call's arithmetic).
+  const auto z_times = [](int a, const Eigen::Matrix4d& M) {
+    Eigen::Matrix4d out = Eigen::Matrix4d::Zero();
+    if (a == 0) out.topRows<2>() = M.topRows<2>();
+    if (a == 1) out.row(0) = -M.row(1), out.row(1) = M.row(0);
+    if (a == 2) out.bottomRows<2>() = M.bottomRows<2>();
+    return out;
+  };
+  Eigen::Matrix<double, 3, 4> L[3];
+  Eigen::Matrix4d R[3];
+  for (int a = 0; a < 3; ++a) {
+    L[a] = C0.topRows<3>() * z_times(a, C1);
+    R[a] = z_times(a, C2);
+  }
   detail::TwoJointWeights weights{};
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) {
-      const Eigen::Matrix4d W = C0 * Z[a] * C1 * Z[b] * C2;
+      const Eigen::Matrix<double, 3, 4> W = L[a] * R[b];
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 4; ++c) weights.w[3 * a + b][4 * r + c] = W(r, c);
     }
