@@ -18,7 +18,12 @@ of that run beside it, the ratio peer / rtsceres (> 1: rtsceres is faster) and w
   against Open3D's ``add_triangles`` and its first cast (Open3D builds on the first query);
 - images 1280 x 960 on one thread: ``rtsceres.render`` of a textured quad and of the terrain
   against pybullet's TinyRenderer (``getCameraImage``) with the same pinhole camera. Agreement: the
-  pixels both call covered (the same pixels, compared one by one) and their depth.
+  pixels both call covered (the same pixels, compared one by one) and their depth;
+- refinement of the paper's problem (the PLT 300's two sweeps, 26 parameters, method B, from the
+  same perturbed start as bench_optimize.py): ``optimize`` (euler/fixed, analytic Jacobians, one
+  thread) against scipy ``least_squares`` (trf, bounds, OpenBLAS pinned to one thread with
+  threadpoolctl) and pyceres with the same residuals as a Python cost (forward differences).
+  Agreement: the final cost and the parameters.
 """
 
 from __future__ import annotations
@@ -52,6 +57,10 @@ PIXEL_AGREEMENT = 0.995
 #: this scene), so 2% holds the same surface to ~150 m; the terrain's far part lies beyond.
 PEER_DEPTH_RELATIVE = 0.02
 PEER_DEPTH_RANGE = 150.0  # m
+#: Fitted points of two refinements of noise-free data count as the same fit within 1 um: both
+#: converge to the truth to ~1e-7 m or better (each stops at its own tolerance), and the start is
+#: millimetres away.
+FIT_TOLERANCE = 1e-6
 #: Rays trimesh's numpy caster is timed on (it takes milliseconds a ray on this mesh).
 TRIMESH_RAYS = 256
 
@@ -349,6 +358,99 @@ def bench_images(model, camera, vertices, triangles, repeats):
                 f"({100 * close_near:.2f}% of those nearer than {PEER_DEPTH_RANGE:.0f} m)")
 
 
+def bench_refinement(repeats):
+    """The paper's refinement (26 parameters, method B, the PLT 300's two sweeps) from the same start."""
+    import warnings
+
+    from bench_optimize import NumpyResiduals, bounds_of, model_to_vector, perturbed
+    from rtsceres.calibration.acquisition import record
+    from rtsceres.calibration.optimization import observations_from_recording, optimize
+
+    driver = rtsceres.VirtualRTS.preset("plt300")
+    start = perturbed(driver.truth)
+    rec = record(driver)
+    fit = NumpyResiduals(observations_from_recording(rec), sorted(start.tools))
+    x0 = model_to_vector(start)
+    lb, ub = bounds_of(x0)
+    print(f"\nrefinement: {fit.n} points, 26 parameters, from the same start (one thread each)")
+
+    def ours():
+        return optimize(start, rec, rotations="manifold", gauge="fixed", sensors="none", num_threads=1)
+
+    def agreement(x_peer, x_ours):
+        # The same fit: the fitted points (not the parameters, which a gauge or an angle's 2 pi may
+        # tell apart) coincide, and both fit the noise-free data.
+        cost_ours, cost_peer = (0.5 * float(fit.residuals(x) @ fit.residuals(x)) for x in (x_ours, x_peer))
+        gap = float(np.max(np.linalg.norm(fit.points(x_peer) - fit.points(x_ours), axis=1)))
+        worst = max(float(np.max(fit.distances(x))) for x in (x_ours, x_peer))
+        verdict = "agree" if gap < FIT_TOLERANCE and worst < FIT_TOLERANCE else "DIFFER"
+        return (f"{verdict}: fitted points {gap:.1e} m apart, largest residual {worst:.1e} m; final cost "
+                f"{cost_ours:.1e} (rtsceres), {cost_peer:.1e} m^2")
+
+    try:
+        from scipy.optimize import least_squares
+        from threadpoolctl import threadpool_limits
+    except ImportError as e:
+        skip("refinement", "scipy least_squares", f"scipy or threadpoolctl not installed ({e})")
+    else:
+        def peer():
+            with threadpool_limits(limits=1), warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                return least_squares(fit.residuals, x0, bounds=(lb, ub), method="trf", x_scale="jac", ftol=1e-15,
+                                     xtol=1e-15, gtol=1e-15, max_nfev=2000)
+
+        best = interleaved({"ours": ours, "peer": peer}, repeats)
+        row("refinement", "scipy least_squares", "1", best["ours"], best["peer"],
+            agreement(best["peer"][2].x, model_to_vector(best["ours"][2].model)) +
+            " (finite-difference Jacobian: the core exposes none of its parameter Jacobian)")
+    try:
+        import pyceres
+    except ImportError as e:
+        skip("refinement", "pyceres (Python cost)", f"pyceres not installed ({e})")
+        return
+
+    class Residuals(pyceres.CostFunction):
+        """All residuals in one block, the Jacobian by forward differences in numpy."""
+
+        def __init__(self):
+            super().__init__()
+            self.set_num_residuals(3 * fit.n)
+            self.set_parameter_block_sizes([26])
+
+        def Evaluate(self, parameters, residuals, jacobians):
+            x = np.array(parameters[0])
+            r = fit.residuals(x)
+            residuals[:] = r
+            if jacobians is not None and jacobians[0] is not None:
+                h = 1e-8 * np.maximum(1.0, np.abs(x))
+                J = np.empty((r.size, 26))
+                for k in range(26):
+                    step = x.copy()
+                    step[k] += h[k]
+                    J[:, k] = (fit.residuals(step) - r) / h[k]
+                jacobians[0][:] = J.ravel()
+            return True
+
+    def peer_ceres():
+        x = x0.copy()
+        problem = pyceres.Problem()
+        problem.add_residual_block(Residuals(), None, [x])
+        for k in range(26):
+            problem.set_parameter_lower_bound(x, k, lb[k])
+            problem.set_parameter_upper_bound(x, k, ub[k])
+        options = pyceres.SolverOptions()
+        options.num_threads = 1
+        options.function_tolerance = options.gradient_tolerance = options.parameter_tolerance = 1e-15
+        options.max_num_iterations = 200
+        summary = pyceres.SolverSummary()
+        pyceres.solve(options, problem, summary)
+        return x
+
+    best = interleaved({"ours": ours, "peer": peer_ceres}, repeats)
+    row("refinement", "pyceres (Python cost)", "1", best["ours"], best["peer"],
+        agreement(best["peer"][2], model_to_vector(best["ours"][2].model)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
@@ -363,8 +465,7 @@ def main() -> None:
     bench_depth(model, camera, args.repeats, cores)
     bench_build(vertices, triangles, args.repeats, cores)
     bench_images(model, camera, vertices, triangles, max(1, args.repeats // 2))
-    print("\nrefinement against scipy least_squares and pyceres: not in this table yet "
-          "(benchmarks/bench_optimize.py compares the refinement with scipy)")
+    bench_refinement(args.repeats)
     print("\n| task | peer | threads | rtsceres wall (cpu) ms | peer wall (cpu) ms | peer / rtsceres | agreement |")
     print("|---|---|---|---|---|---|---|")
     for task, peer, threads, w0, c0, w1, c1, agreement in ROWS:
