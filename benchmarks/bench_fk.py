@@ -18,16 +18,22 @@ fill) and the cost of one call of one pose / one point (median over batches of c
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
-import statistics
-import time
 
-import numpy as np
-from scipy.spatial.transform import Rotation
+# One BLAS thread: OpenBLAS's idle threads spin after numpy's products and take the core the
+# one-threaded contenders below run on (a 2-core machine showed them in every profile).
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-import rtsceres
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+import rtsceres  # noqa: E402
 
 
 def random_model(seed: int = 0) -> rtsceres.KinematicModel:
