@@ -362,7 +362,11 @@ def bench_refinement(repeats):
     """The paper's refinement (26 parameters, method B, the PLT 300's two sweeps) from the same start."""
     import warnings
 
-    from bench_optimize import NumpyResiduals, bounds_of, model_to_vector, perturbed
+    try:  # bench_optimize.py's numpy residuals need scipy (its other contenders import it)
+        from bench_optimize import NumpyResiduals, bounds_of, model_to_vector, perturbed
+    except ImportError as e:
+        skip("refinement", "scipy least_squares, pyceres", f"scipy not installed ({e})")
+        return
     from rtsceres.calibration.acquisition import record
     from rtsceres.calibration.optimization import observations_from_recording, optimize
 
