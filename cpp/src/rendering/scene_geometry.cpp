@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 #include <string>
 
 #include <embree3/rtcore.h>
@@ -41,18 +42,28 @@ void validate(const TriangleMesh& mesh, std::size_t index) {
           name + " has " + std::to_string(mesh.uv.cols()) + " texture coordinates for " + std::to_string(n) +
               " vertices; give one (s, t) per vertex or none");
   require_finite(mesh.uv, name + " texture coordinates");
+  // The message is built only on failure: this runs on every vertex index of the scene.
   for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t)
     for (int k = 0; k < 3; ++k) {
       const std::int64_t i = mesh.triangles(k, t);
-      require(i >= 0 && i < n, name + ": triangle " + std::to_string(t) + " uses vertex " +
-                                   std::to_string(i) + " of " + std::to_string(n) +
-                                   "; vertex indices must lie in [0, vertex count)");
+      if (i < 0 || i >= n)
+        throw std::invalid_argument(name + ": triangle " + std::to_string(t) + " uses vertex " + std::to_string(i) +
+                                    " of " + std::to_string(n) + "; vertex indices must lie in [0, vertex count)");
     }
+}
+
+RTCBuildQuality embree_quality(BuildQuality quality) {
+  switch (quality) {
+    case BuildQuality::low: return RTC_BUILD_QUALITY_LOW;
+    case BuildQuality::medium: return RTC_BUILD_QUALITY_MEDIUM;
+    case BuildQuality::high: break;
+  }
+  return RTC_BUILD_QUALITY_HIGH;
 }
 
 }  // namespace
 
-SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes) : meshes_(std::move(meshes)) {
+SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality quality) : meshes_(std::move(meshes)) {
   for (std::size_t i = 0; i < meshes_.size(); ++i) validate(meshes_[i], i);
   embree_ = std::make_unique<Embree>();
   embree_->device = rtcNewDevice(nullptr);
@@ -60,10 +71,12 @@ SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes) : meshes_(std::mo
   embree_->scene = rtcNewScene(embree_->device);
   // Robust traversal: no triangle is missed through edges shared by two triangles.
   rtcSetSceneFlags(embree_->scene, RTC_SCENE_FLAG_ROBUST);
-  rtcSetSceneBuildQuality(embree_->scene, RTC_BUILD_QUALITY_HIGH);
+  rtcSetSceneBuildQuality(embree_->scene, embree_quality(quality));
   for (std::size_t i = 0; i < meshes_.size(); ++i) {
     const TriangleMesh& mesh = meshes_[i];
     RTCGeometry geometry = rtcNewGeometry(embree_->device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    // A low-quality scene is two-level (one BVH per mesh): each mesh's own BVH then builds fast too.
+    if (quality != BuildQuality::high) rtcSetGeometryBuildQuality(geometry, embree_quality(quality));
     // Embree reads vertices with 16-byte loads: one padding float after the last vertex.
     auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
         geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
