@@ -1,4 +1,4 @@
-"""Issue 26, class 3 for the calibration report: ``rtsceres calibrate --overwrite`` killed in the
+"""Atomic writes of the calibration report: ``rtsceres calibrate --overwrite`` killed in the
 middle of writing, or on a full disk, leaves the old report directory file for file as it was.
 
 The report (report.md, the model files, the URDF, the figure) is a set of files swapped in

@@ -1,4 +1,4 @@
-"""Issue 26, what a mesh file may cost (`rtsceres.scene.mesh_limits`): its size, its declared
+"""What a mesh file may cost (`rtsceres.scene.mesh_limits`): its size, its declared
 triangle counts and its format are checked before trimesh reads it, and the count read is
 checked before anything is built; each refusal is one line naming the file."""
 

@@ -1,4 +1,4 @@
-"""Issue 26, class 2: the recorder never hangs and never mixes.
+"""The recorder never hangs and never mixes.
 
 - A server that dies mid-recording (SIGKILL of ``rtsceres serve``), goes silent or trickles its
   reply ends ``rtsceres record --geocom`` with one clear error within a bounded time, the
