@@ -87,6 +87,15 @@ WRITERS = {
     "plot_model_frames": ("plots.plot_model_frames(model, path, overwrite=True)", ".png",
                           ["reports.plots:plot_model_frames"]),
     "plot_tracking": ("plots.plot_tracking(stream, path, overwrite=True)", ".png", ["reports.plots:plot_tracking"]),
+    # MCAP runs: every one goes through McapWriter (atomic_open); the session log of a server too
+    "tracking_to_mcap": ("from rtsceres.files.mcap_runs import tracking_to_mcap\n"
+                         "tracking_to_mcap(stream, path, model=model, overwrite=True)", ".mcap",
+                         ["files.mcap_writer:McapWriter.__init__"]),
+    "recording_to_mcap": ("from rtsceres.files.mcap_runs import recording_to_mcap\n"
+                          "recording_to_mcap(rec, path, model=model, overwrite=True)", ".mcap",
+                          ["files.mcap_writer:McapWriter.__init__"]),
+    "scan_to_mcap": ("from rtsceres.files.mcap_runs import scan_to_mcap\nscan_to_mcap(cloud, path, overwrite=True)",
+                     ".mcap", ["files.mcap_writer:McapWriter.__init__"]),
     # the command line: each command that writes a file
     "cli record": (("cli", ["record", "--n-per-joint", "6", "--out", "{out}", "--overwrite"]), ".csv",
                    ["cli.commands:_record", "cli.commands:_save_recording"]),
