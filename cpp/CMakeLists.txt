@@ -43,6 +43,7 @@ set(RTSCERES_SOURCES
   src/rendering/ray_caster.cpp
   src/rendering/camera_rays.cpp
   src/rendering/depth_image.cpp
+  src/rendering/shading.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})

@@ -18,6 +18,7 @@ void bind_extraction(py::module_& m);     // extraction/bind_extraction.cpp
 void bind_aiming(py::module_& m);         // kinematics/bind_aiming.cpp
 void bind_optimize(py::module_& m);       // refinement/bind_optimize.cpp
 void bind_render(py::module_& m);         // rendering/bind_render.cpp
+void bind_shading(py::module_& m);        // rendering/bind_shading.cpp
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "C++ core of rtsceres: transforms, DH kinematics, geometric extraction, optimisation and ray casting.";
@@ -32,4 +33,5 @@ PYBIND11_MODULE(_core, m) {
   bind_aiming(m);
   bind_optimize(m);
   bind_render(m);
+  bind_shading(m);
 }

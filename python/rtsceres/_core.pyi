@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'EdmError', 'EncoderError', 'EncoderHarmonic', 'ExtractionResult', 'IDENTIFICATION_TOLERANCE', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MAX_SENSOR_ERROR_SLOPE', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'UNDISTORT_TOLERANCE', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
+__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'EdmError', 'EncoderError', 'EncoderHarmonic', 'ExtractionResult', 'IDENTIFICATION_TOLERANCE', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MAX_SENSOR_ERROR_SLOPE', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'UNDISTORT_TOLERANCE', 'accumulate_grey', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
 class DHJoint:
     """
     A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
@@ -1014,6 +1014,10 @@ def Ty(b: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[n
 def Tz(d: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
     """
     Translation by d along z (eq. 6), 4x4.
+    """
+def accumulate_grey(out: typing.Any, hit: typing.Any, texture: typing.Any, normal: typing.Any, cosine: typing.Any, distance: typing.Any, surfaces: list, background: typing.SupportsFloat | typing.SupportsIndex, lighting: typing.Any = None) -> None:
+    """
+    out += what each pixel shows, grey: `background` where hit is -1, else the albedo x texture of surfaces[hit], times the irradiance of `lighting` if given (the background is not lit). out: float64 (S) C-ordered, written in place; hit int32 (S); texture (S + (2,)), normal (S + (3,)), cosine and distance (S) float64 as cast_camera returns them, None where nothing needs them. surfaces: one tuple per surface, ("uniform", albedo), ("image", albedo, texels float64 (H, W)) (bilinear between texel centres, clamped) or ("checker", albedo, columns, rows, dark, light). lighting: (ambient, sun, (sx, sy, sz) unit towards the sun, headlight, headlight_distance or None). The same operations as the numpy shading, so both agree to round-off. The GIL is released while shading.
     """
 def available_pose_kernels() -> list[str]:
     """
