@@ -41,10 +41,12 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from rtsceres import _core
 from rtsceres.common.limits import INT_MAX, check_output_bytes, integer_in
 from rtsceres.scene.lighting import Lighting
 from rtsceres.scene.png import write_png
 from rtsceres.scene.ray_casting import cast_camera, shade
+from rtsceres.scene.textures import Checkerboard, ImageTexture
 
 __all__ = ["RenderResult", "SensorNoise", "render", "sample_offsets"]
 
@@ -168,6 +170,33 @@ def _background(background, color: bool):
     return float(background)
 
 
+def _grey_table(surfaces):
+    """Each surface as the C++ grey shading (``_core.accumulate_grey``) takes it, or None if a
+    surface's texture is of a kind only its own Python ``lookup`` shades (a user's Texture subclass);
+    the render then shades in numpy (`shade`, the reference the C++ shading repeats)."""
+    table = []
+    for surface in surfaces:
+        texture = surface.texture
+        if texture is None:
+            table.append(("uniform", surface.grey_albedo))
+        elif type(texture) is ImageTexture:
+            table.append(("image", surface.grey_albedo, texture.image))
+        elif type(texture) is Checkerboard:
+            table.append(("checker", surface.grey_albedo, int(texture.columns), int(texture.rows),
+                          float(texture.dark), float(texture.light)))
+        else:
+            return None
+    return table
+
+
+def _lighting_terms(lighting: Optional[Lighting]):
+    """`lighting` as the C++ shading takes it (None: unlit)."""
+    if lighting is None:
+        return None
+    return (lighting.ambient, lighting.sun, tuple(lighting.sun_direction), lighting.headlight,
+            lighting.headlight_distance)
+
+
 def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples: int = 1,
            size: Optional[Tuple[int, int]] = None, exposure: float = 1.0, background=0.0,
            noise: Optional[SensorNoise] = None, threads: int = 0, lighting: Optional[Lighting] = None,
@@ -204,9 +233,17 @@ def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples
     normals = lighting is not None and lighting.needs_normals
     accumulated = np.zeros((h, w, 3) if color else (h, w))
     offsets = sample_offsets(int(samples))
+    # grey images of the built-in textures are shaded in C++, one pass over the hit buffers into
+    # `accumulated`; colour images and other textures in numpy
+    table = None if color else _grey_table(scene.surfaces)
+    terms = _lighting_terms(lighting)
     for du, dv in offsets:
         hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), (du, dv), normals=normals,
                                   threads=threads)
+        if table is not None:
+            _core.accumulate_grey(accumulated, hits.hit, hits.texture, hits.normal, hits.cosine, hits.distance,
+                                  table, background, terms)
+            continue
         seen = shade(scene, hits, background, color=bool(color))
         if lighting is not None:
             e = lighting.irradiance(hits.hit, hits.normal, hits.cosine, hits.distance)
