@@ -251,7 +251,8 @@ def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples
         accumulated += seen
     if samples > 1 or offsets[0].any():   # depth and ids at the pixel centres
         hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), threads=threads)
-    depth = np.where(hits.hit >= 0, hits.distance * axial, np.inf)
+    depth = np.multiply(hits.distance, axial, out=axial)   # in place: axial is this render's own array
+    depth[hits.hit < 0] = np.inf
     accumulated *= exposure / samples
     image = np.clip(accumulated, 0.0, 1.0, out=accumulated)
     if noise is not None:
