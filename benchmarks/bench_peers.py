@@ -1,6 +1,6 @@
 """rtsceres side by side with its peers: the same work on both sides, agreement checked beside each time.
 
-Run: .venv/bin/python benchmarks/bench_peers.py [--repeats 5] [--grid 405]
+Run: .venv/bin/python benchmarks/bench_peers.py [--repeats 5] [--grid 405] [--only images ...]
 (the peers: pip install '.[bench]'; a row whose peer is missing is skipped with the reason)
 
 Rows, each a peer against rtsceres on the same input, best of `repeats` runs interleaved (rtsceres,
@@ -292,6 +292,22 @@ def write_obj(path, vertices, triangles, uv=None):
             f.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in triangles))
 
 
+def numpy_shading_gap(result, render):
+    """How far the image of `render` (C++ shading) is from the numpy shading of the same scene, the
+    reference it replaces (rendered once more with the C++ shading switched off)."""
+    from rtsceres.scene import rendering
+
+    table = rendering._grey_table
+    rendering._grey_table = lambda surfaces: None
+    try:
+        reference = render()
+    finally:
+        rendering._grey_table = table
+    gap = float(np.max(np.abs(result.image - reference.image)))
+    same = np.array_equal(result.to_uint(8), reference.to_uint(8))
+    return f"image vs the numpy shading: max |d| {gap:.1e}, 8-bit images {'equal' if same else 'DIFFER'}"
+
+
 def bench_images(model, camera, vertices, triangles, repeats):
     print(f"\nimages {camera.width} x {camera.height}, one thread")
     try:
@@ -353,9 +369,10 @@ def bench_images(model, camera, vertices, triangles, repeats):
             close_near = (np.mean(np.abs(peer_depth[near_both] - result.depth[near_both])
                                   < PEER_DEPTH_RELATIVE * result.depth[near_both]) if near_both.any() else 1.0)
             verdict = "agree" if same >= PIXEL_AGREEMENT and close_near >= PIXEL_AGREEMENT else "DIFFER"
+            shading = numpy_shading_gap(result, ours)
             row(task, "pybullet TinyRenderer", "1", best["ours"], best["peer"],
                 f"{verdict}: pixels covered alike {100 * same:.2f}%, depth within 2% at {100 * close:.2f}% "
-                f"({100 * close_near:.2f}% of those nearer than {PEER_DEPTH_RANGE:.0f} m)")
+                f"({100 * close_near:.2f}% of those nearer than {PEER_DEPTH_RANGE:.0f} m); {shading}")
 
 
 def bench_refinement(repeats):
@@ -455,21 +472,33 @@ def bench_refinement(repeats):
         agreement(best["peer"][2], model_to_vector(best["ours"][2].model)))
 
 
+#: The groups of rows, for --only.
+GROUPS = ("rays", "depth", "build", "images", "refinement")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--grid", type=int, default=405, help="terrain cells per side (2 grid^2 triangles)")
+    parser.add_argument("--only", choices=GROUPS, action="append",
+                        help="run only these groups of rows (repeatable; default: all)")
     args = parser.parse_args()
+    groups = set(args.only or GROUPS)
     cores = os.cpu_count() or 1
     print(f"machine: {machine()}\nbest of {args.repeats} interleaved runs; ratio = peer time / rtsceres time")
     model, phi, theta, camera = camera_setup()
     vertices, triangles = terrain(args.grid)
-    origins, directions = view_rays(model, phi, theta, camera)
-    bench_ray_casting(vertices, triangles, origins, directions, args.repeats, cores)
-    bench_depth(model, camera, args.repeats, cores)
-    bench_build(vertices, triangles, args.repeats, cores)
-    bench_images(model, camera, vertices, triangles, max(1, args.repeats // 2))
-    bench_refinement(args.repeats)
+    if "rays" in groups:
+        origins, directions = view_rays(model, phi, theta, camera)
+        bench_ray_casting(vertices, triangles, origins, directions, args.repeats, cores)
+    if "depth" in groups:
+        bench_depth(model, camera, args.repeats, cores)
+    if "build" in groups:
+        bench_build(vertices, triangles, args.repeats, cores)
+    if "images" in groups:
+        bench_images(model, camera, vertices, triangles, max(1, args.repeats // 2))
+    if "refinement" in groups:
+        bench_refinement(args.repeats)
     print("\n| task | peer | threads | rtsceres wall (cpu) ms | peer wall (cpu) ms | peer / rtsceres | agreement |")
     print("|---|---|---|---|---|---|---|")
     for task, peer, threads, w0, c0, w1, c1, agreement in ROWS:
