@@ -113,6 +113,15 @@ def test_accumulate_grey_adds_the_numpy_shading_into_the_callers_image(model):
     np.testing.assert_allclose(out, expected, rtol=0.0, atol=SHADING_TOLERANCE)
 
 
+def test_a_texture_given_transposed_is_shaded_like_numpy(model, monkeypatch):
+    scene = rtsceres.Scene()
+    texels = np.random.default_rng(5).random((41, 29))
+    scene.add_quad("board", (-1.1, 8.0, 0.9), (2.2, 0.0, 0.0), (0.0, 0.0, -1.8), texture=ImageTexture(texels.T))
+    assert not scene.surfaces[0].texture.image.flags.c_contiguous   # the case: strides the C++ cannot read
+    fast, reference = render_both(model, scene, (0.0, 8.0, 0.0), monkeypatch)
+    np.testing.assert_allclose(fast.image, reference.image, rtol=0.0, atol=SHADING_TOLERANCE)
+
+
 class Stripes(Texture):
     """A texture only Python shades: the render falls back to numpy for it."""
 

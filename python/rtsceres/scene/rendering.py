@@ -180,7 +180,8 @@ def _grey_table(surfaces):
         if texture is None:
             table.append(("uniform", surface.grey_albedo))
         elif type(texture) is ImageTexture:
-            table.append(("image", surface.grey_albedo, texture.image))
+            # C order, as the C++ lookup reads it (an image given transposed keeps its strides)
+            table.append(("image", surface.grey_albedo, np.ascontiguousarray(texture.image)))
         elif type(texture) is Checkerboard:
             table.append(("checker", surface.grey_albedo, int(texture.columns), int(texture.rows),
                           float(texture.dark), float(texture.light)))
