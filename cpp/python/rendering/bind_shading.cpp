@@ -40,7 +40,7 @@ const typename Array::value_type* exact(const py::object& obj, const std::vector
 }
 
 rtsceres::SurfaceShading to_surface(py::handle item, std::vector<py::object>& keep) {
-  const py::tuple t = py::reinterpret_borrow<py::tuple>(item);
+  const py::tuple t = py::tuple(py::reinterpret_borrow<py::object>(item));   // any sequence
   const std::string kind = t[0].cast<std::string>();
   rtsceres::SurfaceShading s;
   s.albedo = t[1].cast<double>();
@@ -88,10 +88,10 @@ void accumulate_grey(const py::object& out, const py::object& hit, const py::obj
   rtsceres::LightingTerms terms;
   const bool lit = !lighting.is_none();
   if (lit) {
-    const py::tuple l = py::reinterpret_borrow<py::tuple>(lighting);
+    const py::tuple l = py::tuple(lighting);
     terms.ambient = l[0].cast<double>();
     terms.sun = l[1].cast<double>();
-    const py::tuple sd = py::reinterpret_borrow<py::tuple>(l[2]);
+    const py::tuple sd = py::tuple(py::reinterpret_borrow<py::object>(l[2]));
     for (int k = 0; k < 3; ++k) terms.sun_direction[k] = sd[k].cast<double>();
     terms.headlight = l[3].cast<double>();
     terms.headlight_distance = l[4].is_none() ? 0.0 : l[4].cast<double>();
