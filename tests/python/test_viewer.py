@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 import rtsceres
+
+from conftest import child_env
 from rtsceres.files.link_poses import link_poses, wxyz
 from rtsceres.files.urdf import joint_origins
 from rtsceres.geocom.server import GeoComServer
@@ -31,7 +33,6 @@ ROUND_OFF = 1e-12
 FLOAT16_TOL = 4e-3
 #: Seconds a background step (a view frame, a server start) may take on a loaded machine.
 WAIT = 30.0
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def wait_for(condition, what, timeout=WAIT):
@@ -159,9 +160,9 @@ def test_a_texture_is_sampled_with_row_zero_at_the_quads_origin():
 
 
 def _rtsceres(*args, **kw):
-    env = dict(os.environ, PYTHONPATH=os.path.join(ROOT, "python") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    # the rtsceres this test imports (the installed package in CI, the source tree in development)
     return subprocess.Popen([sys.executable, "-m", "rtsceres", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, **kw)
+                            text=True, env=child_env(), **kw)
 
 
 def _line_with(proc, prefix, timeout=WAIT):
