@@ -105,6 +105,18 @@ def _isotropic_variance(model, tools, nm) -> np.ndarray:
     return nm.coordinate ** 2 + np.array([q[t] for t in tools], dtype=float) ** 2 / 12.0
 
 
+def _floored_isotropic(model, tools, nm, pointing, point_cov) -> np.ndarray:
+    """(n,) isotropic variance of each point (`_isotropic_variance`), raised to the floor: at least
+    SINGULARITY_FLOOR^2 of the largest point variance of the recording, per coordinate."""
+    isotropic = _isotropic_variance(model, tools, nm)
+    largest = max(np.trace(point_cov, axis1=1, axis2=2).max(), nm.angle ** 2 * np.sum(pointing ** 2, axis=(1, 2)).max(),
+                  3 * isotropic.max())
+    if largest == 0.0:
+        raise ValueError("the noise model has no noise that reaches the points (angle, distance, pixel, coordinate "
+                         "and quantum are all 0)")
+    return np.maximum(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
+
+
 def _inputs(observations, noise):
     """(noise model, phi, theta, tools, local, rows) of `observations`, checked: what both
     covariance builders read."""
@@ -132,14 +144,7 @@ def position_covariances(model, observations: Mapping[str, object], noise) -> Li
     n = phi.shape[0]
 
     pointing, point_cov = _pointing_and_point_covariance(model, tools, phi, theta, local, nm)
-    isotropic = _isotropic_variance(model, tools, nm)
-    largest = max(np.trace(point_cov, axis1=1, axis2=2).max(), nm.angle ** 2 * np.sum(pointing ** 2, axis=(1, 2)).max(),
-                  3 * isotropic.max())
-    if largest == 0.0:
-        raise ValueError("the noise model has no noise that reaches the points (angle, distance, pixel, coordinate "
-                         "and quantum are all 0)")
-    isotropic = np.maximum(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
-    point_cov += isotropic[:, None, None] * np.eye(3)
+    point_cov += _floored_isotropic(model, tools, nm, pointing, point_cov)[:, None, None] * np.eye(3)
 
     # The positions in the order optimize_points forms them (the C++ core owns that order).
     members_of = [list(members) for members in _core.group_positions(phi, theta, weights)]
@@ -278,11 +283,5 @@ def point_noise(model, observations: Observations, noise):
     local = np.asarray(observations.local, dtype=float)
     n = phi.shape[0]
     pointing, point_cov = _pointing_and_point_covariance(model, tools, phi, theta, local, nm)
-    isotropic = _isotropic_variance(model, tools, nm)
-    largest = max(np.trace(point_cov, axis1=1, axis2=2).max(), nm.angle ** 2 * np.sum(pointing ** 2, axis=(1, 2)).max(),
-                  3 * isotropic.max())
-    if largest == 0.0:
-        raise ValueError("the noise model has no noise that reaches the points (angle, distance, pixel, coordinate "
-                         "and quantum are all 0)")
-    isotropic = np.maximum(isotropic, (SINGULARITY_FLOOR ** 2) * largest / 3.0)
+    isotropic = _floored_isotropic(model, tools, nm, pointing, point_cov)
     return nm.angle * pointing, point_cov + isotropic[:, None, None] * np.eye(3)
