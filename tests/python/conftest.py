@@ -2,6 +2,7 @@
 a test file that needs a different bound defines its own, with its own justification."""
 
 import os
+import socket
 
 import numpy as np
 from hypothesis import settings
@@ -80,3 +81,21 @@ def child_env(**extra):
     package_parent = os.path.dirname(os.path.dirname(os.path.abspath(rtsceres.__file__)))
     path = os.pathsep.join(p for p in (package_parent, os.environ.get("PYTHONPATH")) if p)
     return dict(os.environ, PYTHONPATH=path, **extra)
+
+
+def geocom_connect(port: int, timeout: float = 5.0):
+    """A raw TCP connection to a GeoCOM server on 127.0.0.1 (no Nagle delay on the requests)."""
+    s = socket.create_connection(("127.0.0.1", port), timeout=timeout)
+    s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    return s
+
+
+def geocom_ask(sock, line: bytes) -> bytes:
+    """Send one request line and read its reply up to CR LF (the socket's timeout bounds the wait)."""
+    sock.sendall(line)
+    data = b""
+    while not data.endswith(b"\r\n"):
+        chunk = sock.recv(4096)
+        assert chunk, "server closed the connection"
+        data += chunk
+    return data

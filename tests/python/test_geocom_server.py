@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import rtsceres
+from conftest import geocom_ask, geocom_connect
 from rtsceres.geocom import GeoComServer, ReturnCode, crc16_arc
 from rtsceres.geocom.server import MAX_CLIENTS
 from rtsceres.geocom.wire import MAX_LINE
@@ -53,20 +54,6 @@ def session(survey, tmp_path_factory):
             yield GeoCom(conn), server, out
 
 
-def _raw(port):
-    s = socket.create_connection(("127.0.0.1", port), timeout=5)
-    s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-    return s
-
-
-def _ask(sock, line: bytes) -> bytes:
-    sock.sendall(line)
-    data = b""
-    while not data.endswith(b"\r\n"):
-        chunk = sock.recv(4096)
-        assert chunk, "server closed the connection"
-        data += chunk
-    return data
 
 
 # --------------------------------------------------------------------------- wire format
@@ -88,9 +75,9 @@ def test_geocompy_with_checksums(survey):
             r = tps.tmc.get_angle()
             assert r.error == GeoComCode.OK, r
             assert re.fullmatch(r"%R1P,0,\d+,\d+:0,.*", r.response)  # answered with a CRC
-        with _raw(server.port) as s:
-            assert _ask(s, b"%R1Q,0,10,57596:\r\n") == b"%R1P,0,10," + str(crc16_arc(b"%R1P,0,10:0")).encode() + b":0\r\n"
-            assert _ask(s, b"%R1Q,0,10,57597:\r\n").startswith(b"%R1P,3101,10:")
+        with geocom_connect(server.port) as s:
+            assert geocom_ask(s, b"%R1Q,0,10,57596:\r\n") == b"%R1P,0,10," + str(crc16_arc(b"%R1P,0,10:0")).encode() + b":0\r\n"
+            assert geocom_ask(s, b"%R1Q,0,10,57597:\r\n").startswith(b"%R1P,3101,10:")
 
 
 # --------------------------------------------------------------------------- semantics via geocompy
@@ -243,28 +230,28 @@ def test_take_image_writes_only_file_names_into_the_output_directory(session):
 def test_instrument_without_motors_or_camera():
     model = rtsceres.VirtualRTS.preset("ideal").truth
     bare = rtsceres.KinematicModel(base=model.base, joints=model.joints, tools={"edm": model.tools["edm"]})
-    with GeoComServer(bare, port=0, motorized=False) as server, _raw(server.port) as s:
-        assert _ask(s, b"%R1Q,9027,1:0.0,1.0,0,0,0\r\n") == b"%R1P,3081,1:0\r\n"  # no motors
-        assert _ask(s, b"%R1Q,23602,2:1\r\n") == b"%R1P,0,2:27\r\n"  # no camera: NA
-        assert _ask(s, b"%R1Q,5035,3:\r\n") == b"%R1P,0,3:0,600,1536\r\n"  # no MOTORIZED / ATR bits
+    with GeoComServer(bare, port=0, motorized=False) as server, geocom_connect(server.port) as s:
+        assert geocom_ask(s, b"%R1Q,9027,1:0.0,1.0,0,0,0\r\n") == b"%R1P,3081,1:0\r\n"  # no motors
+        assert geocom_ask(s, b"%R1Q,23602,2:1\r\n") == b"%R1P,0,2:27\r\n"  # no camera: NA
+        assert geocom_ask(s, b"%R1Q,5035,3:\r\n") == b"%R1P,0,3:0,600,1536\r\n"  # no MOTORIZED / ATR bits
 
 
 # --------------------------------------------------------------------------- faults
 
 
 def test_bad_requests_get_error_replies(survey):
-    with GeoComServer(survey, port=0) as server, _raw(server.port) as s:
-        assert _ask(s, b"hello\r\n") == b"%R1P,3080,0:0\r\n"
-        assert _ask(s, b"%R1Q,2108,5:1\r\n") == b"%R1P,0,5:2\r\n"  # one parameter short: IVPARAM
-        assert _ask(s, b"%R1Q,2108,6:x,1\r\n") == b"%R1P,0,6:2\r\n"  # not an integer
-        assert _ask(s, b"%R1Q,2019,7:nan,0,1\r\n") == b"%R1P,0,7:2\r\n"  # not finite
-        assert _ask(s, b"%R1Q,2019,8:1e-3,0,1\r\n") == b"%R1P,0,8:0\r\n"  # exponent notation is a number
-        assert _ask(s, b"%R1Q,107,9:0x0F\r\n") == b"%R1P,0,9:0\r\n"  # hex integers
-        assert _ask(s, b"%R1Q,70000,1:\r\n") == b"%R1P,3080,0:0\r\n"
-        assert _ask(s, b"\x00\xff\xfe garbage\r\n") == b"%R1P,3080,0:0\r\n"
+    with GeoComServer(survey, port=0) as server, geocom_connect(server.port) as s:
+        assert geocom_ask(s, b"hello\r\n") == b"%R1P,3080,0:0\r\n"
+        assert geocom_ask(s, b"%R1Q,2108,5:1\r\n") == b"%R1P,0,5:2\r\n"  # one parameter short: IVPARAM
+        assert geocom_ask(s, b"%R1Q,2108,6:x,1\r\n") == b"%R1P,0,6:2\r\n"  # not an integer
+        assert geocom_ask(s, b"%R1Q,2019,7:nan,0,1\r\n") == b"%R1P,0,7:2\r\n"  # not finite
+        assert geocom_ask(s, b"%R1Q,2019,8:1e-3,0,1\r\n") == b"%R1P,0,8:0\r\n"  # exponent notation is a number
+        assert geocom_ask(s, b"%R1Q,107,9:0x0F\r\n") == b"%R1P,0,9:0\r\n"  # hex integers
+        assert geocom_ask(s, b"%R1Q,70000,1:\r\n") == b"%R1P,3080,0:0\r\n"
+        assert geocom_ask(s, b"\x00\xff\xfe garbage\r\n") == b"%R1P,3080,0:0\r\n"
         s.sendall(b"\r\n\n\r\n")  # blank lines: no reply
         s.sendall(b"half a line from a vanished client\n")  # a bare LF clears it, unanswered
-        assert _ask(s, b"%R1Q,0,11:\r\n") == b"%R1P,0,11:0\r\n"
+        assert geocom_ask(s, b"%R1Q,0,11:\r\n") == b"%R1P,0,11:0\r\n"
         # an over-long line: one error reply, then the stream goes on
         s.sendall(b"%R1Q,0,1:" + b"1" * (3 * MAX_LINE))
         s.sendall(b"1" * MAX_LINE + b"\r\n%R1Q,0,12:\r\n")
@@ -275,21 +262,21 @@ def test_bad_requests_get_error_replies(survey):
         # a half line waits for its end
         s.sendall(b"%R1Q,0,")
         time.sleep(0.05)
-        assert _ask(s, b"13:\r\n") == b"%R1P,0,13:0\r\n"
+        assert geocom_ask(s, b"13:\r\n") == b"%R1P,0,13:0\r\n"
 
 
 def test_vanishing_and_many_clients_leave_the_server_serving(survey):
     with GeoComServer(survey, port=0) as server:
         for _ in range(5):  # clients that vanish mid-request
-            s = _raw(server.port)
+            s = geocom_connect(server.port)
             s.sendall(b"%R1Q,2108,1:0,")
             s.close()
-        crowd = [_raw(server.port) for _ in range(MAX_CLIENTS + 8)]
+        crowd = [geocom_connect(server.port) for _ in range(MAX_CLIENTS + 8)]
         served = 0
         for s in crowd:
             s.settimeout(0.2)
             try:
-                served += _ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
+                served += geocom_ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
             except socket.timeout:
                 pass
         assert served == MAX_CLIENTS  # the rest wait in the backlog, never cut off mid-request
@@ -312,7 +299,7 @@ def test_fuzz_never_crashes_or_hangs(survey):
     rpcs = [0, 107, 2003, 2008, 2019, 2082, 2108, 2113, 9027, 9028, 9029, 17017, 23603, 23608, 23622, 23623, 9081]
     pieces = ["0", "1", "-1", "1.5", "1e308", "-1e-308", '"x"', '"a,b"', "'0C'", "", "0x7fffffffffffffff", "nan",
               "inf", "99999999999999999999", '"\\"', "\x7f", ",,,"]
-    with GeoComServer(survey, port=0) as server, _raw(server.port) as s:
+    with GeoComServer(survey, port=0) as server, geocom_connect(server.port) as s:
         start = time.monotonic()
         for k in range(FUZZ_LINES):
             if time.monotonic() - start > FUZZ_SECONDS:
@@ -325,9 +312,9 @@ def test_fuzz_never_crashes_or_hangs(survey):
                 line = f"%R1Q,{rng.choice(rpcs)},{k % 65536}:{params}".encode("latin-1")
             if not line.strip(b"\r\n"):
                 continue
-            reply = _ask(s, line + b"\r\n")
+            reply = geocom_ask(s, line + b"\r\n")
             assert REPLY.fullmatch(reply), (line, reply)
-        assert _ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
+        assert geocom_ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
         assert server._thread.is_alive()
 
 

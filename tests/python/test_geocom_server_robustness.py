@@ -21,7 +21,7 @@ from rtsceres.geocom.deferred import Deferred
 from rtsceres.geocom.instrument import ServedInstrument
 from rtsceres.geocom.server import MAX_CLIENTS, GeoComServer, parse_tcp_address
 
-from conftest import child_env
+from conftest import child_env, geocom_ask, geocom_connect
 
 # Seconds a reply may take on this loaded test machine before a test calls it a stall; far above
 # a request's 0.03 ms and far below the seconds of the work that must not stall it.
@@ -39,30 +39,16 @@ def _served():
     return served
 
 
-def _raw(port, timeout=5.0):
-    s = socket.create_connection(("127.0.0.1", port), timeout=timeout)
-    s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-    return s
-
-
-def _ask(sock, line: bytes) -> bytes:
-    sock.sendall(line)
-    data = b""
-    while not data.endswith(b"\r\n"):
-        chunk = sock.recv(4096)
-        assert chunk, "server closed the connection"
-        data += chunk
-    return data
 
 
 # --------------------------------------------------------------------------- procedures that fail
 
 
 def test_a_failing_procedure_answers_and_the_tcp_client_stays_connected():
-    with GeoComServer(_served(), port=0) as server, _raw(server.port) as s:
+    with GeoComServer(_served(), port=0) as server, geocom_connect(server.port) as s:
         for k in range(10):
-            assert _ask(s, b"%%R1Q,4242,%d:%d\r\n" % (k + 1, k)) == b"%%R1P,0,%d:1\r\n" % (k + 1)
-        assert _ask(s, b"%R1Q,0,99:\r\n") == b"%R1P,0,99:0\r\n"
+            assert geocom_ask(s, b"%%R1Q,4242,%d:%d\r\n" % (k + 1, k)) == b"%%R1P,0,%d:1\r\n" % (k + 1)
+        assert geocom_ask(s, b"%R1Q,0,99:\r\n") == b"%R1P,0,99:0\r\n"
 
 
 def test_a_failing_procedure_on_the_serial_line_leaves_the_server_serving(tmp_path):
@@ -102,13 +88,13 @@ def _slow_job(served, seconds: float, log: list, budget: float = 10.0):
 def test_long_work_does_not_stall_the_other_clients():
     served, log = _served(), []
     _slow_job(served, 2.0, log)
-    with GeoComServer(served, port=0) as server, _raw(server.port) as slow, _raw(server.port) as quick:
+    with GeoComServer(served, port=0) as server, geocom_connect(server.port) as slow, geocom_connect(server.port) as quick:
         slow.sendall(b"%R1Q,4300,1:5\r\n%R1Q,0,2:\r\n")  # the second waits for the first: in order
         time.sleep(0.1)
         worst = 0.0
         for k in range(20):
             t = time.perf_counter()
-            assert _ask(quick, b"%%R1Q,2107,%d:1\r\n" % (k + 1)).startswith(b"%%R1P,0,%d:0," % (k + 1))
+            assert geocom_ask(quick, b"%%R1Q,2107,%d:1\r\n" % (k + 1)).startswith(b"%%R1P,0,%d:0," % (k + 1))
             worst = max(worst, time.perf_counter() - t)
             time.sleep(0.02)
         assert worst < STALL
@@ -148,7 +134,7 @@ def test_long_work_that_fails_answers_a_code():
 def test_bare_lfs_do_not_hold_a_slot(monkeypatch):
     monkeypatch.setattr(server_module, "EVICT_IDLE", 0.5)
     with GeoComServer(_served(), port=0) as server:
-        squatters = [_raw(server.port) for _ in range(MAX_CLIENTS)]
+        squatters = [geocom_connect(server.port) for _ in range(MAX_CLIENTS)]
         deadline = time.monotonic() + 2.0
         while server.connections < MAX_CLIENTS and time.monotonic() < deadline:
             time.sleep(0.01)
@@ -166,8 +152,8 @@ def test_bare_lfs_do_not_hold_a_slot(monkeypatch):
         feeder.start()
         try:
             t = time.perf_counter()
-            with _raw(server.port) as newcomer:
-                assert _ask(newcomer, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
+            with geocom_connect(server.port) as newcomer:
+                assert geocom_ask(newcomer, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
             assert time.perf_counter() - t < 0.5 + 3.0  # EVICT_IDLE and a few polls
         finally:
             stop.set()
@@ -179,12 +165,12 @@ def test_bare_lfs_do_not_hold_a_slot(monkeypatch):
 def test_a_working_client_keeps_its_slot_when_the_server_is_full(monkeypatch):
     monkeypatch.setattr(server_module, "EVICT_IDLE", 0.5)
     with GeoComServer(_served(), port=0) as server:
-        workers = [_raw(server.port) for _ in range(MAX_CLIENTS)]
-        waiting = _raw(server.port, timeout=0.2)
+        workers = [geocom_connect(server.port) for _ in range(MAX_CLIENTS)]
+        waiting = geocom_connect(server.port, timeout=0.2)
         waiting.sendall(b"%R1Q,0,7:\r\n")
         for _ in range(15):  # 1.5 s of requests from every worker: none idle for EVICT_IDLE
             for k, s in enumerate(workers):
-                assert _ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n", k
+                assert geocom_ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n", k
             time.sleep(0.1)
         with pytest.raises(socket.timeout):
             waiting.recv(100)  # still in the backlog
@@ -201,14 +187,14 @@ def test_a_working_client_keeps_its_slot_when_the_server_is_full(monkeypatch):
 def test_a_client_that_does_not_read_is_not_read_from_and_costs_bounded_memory():
     n = 30000  # requests sent without reading: replies far beyond MAX_OUTPUT and the socket buffers
     request = b"%R1Q,2107,1:1\r\n"
-    with GeoComServer(_served(), port=0) as server, _raw(server.port) as hog, _raw(server.port) as other:
+    with GeoComServer(_served(), port=0) as server, geocom_connect(server.port) as hog, geocom_connect(server.port) as other:
         sender = threading.Thread(target=hog.sendall, args=(request * n,), daemon=True)
         sender.start()
         most, t0 = 0, time.monotonic()
         while time.monotonic() - t0 < 1.5:  # the hog reads nothing meanwhile
             most = max([most] + [ch.queued for ch in list(server._loop.channels.values())])
             time.sleep(0.01)
-        assert _ask(other, b"%R1Q,0,5:\r\n") == b"%R1P,0,5:0\r\n"  # the others are served meanwhile
+        assert geocom_ask(other, b"%R1Q,0,5:\r\n") == b"%R1P,0,5:0\r\n"  # the others are served meanwhile
         assert 0 < most <= server_module.MAX_OUTPUT + 200  # at most one reply beyond the bound
         got = b""
         hog.settimeout(10)
@@ -266,7 +252,7 @@ def test_tcp_addresses_with_ipv6_brackets():
     with server:
         assert server.address == f"tcp://[::1]:{server.port}"
         with socket.create_connection(("::1", server.port), timeout=5) as s:
-            assert _ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
+            assert geocom_ask(s, b"%R1Q,0,1:\r\n") == b"%R1P,0,1:0\r\n"
 
 
 def test_sigterm_removes_the_serial_link(tmp_path):
@@ -303,7 +289,7 @@ def test_fuzz_the_server_with_faults_squatters_and_slow_readers(monkeypatch):
     lines = [b"%R1Q,4242,1:3\r\n", b"%R1Q,4300,1:1\r\n", b"%R1Q,2107,1:1\r\n", b"%R1Q,9027,1:1e308,1,0,0,0\r\n",
              b"\n", b"junk\r\n", b"%R1Q,2108,1:0,1,9,9,9\r\n", b"%R1Q,0,1:" + b"9" * 3000 + b"\r\n",
              b"%R1Q,2107", b'%R1Q,5004,1:"\\x22"\r\n', b"\x00\xff\r\n", b"%R1Q,9028,1:\r\n"]
-    with GeoComServer(served, port=0) as server, _raw(server.port) as witness:
+    with GeoComServer(served, port=0) as server, geocom_connect(server.port) as witness:
         socks = []
         t0, worst = time.monotonic(), 0.0
         for k in range(FUZZ_ROUNDS):
@@ -312,7 +298,7 @@ def test_fuzz_the_server_with_faults_squatters_and_slow_readers(monkeypatch):
             action = rng.random()
             if action < 0.3 and len(socks) < MAX_CLIENTS + 8:
                 try:
-                    socks.append(_raw(server.port, timeout=0.05))
+                    socks.append(geocom_connect(server.port, timeout=0.05))
                 except OSError:
                     pass
             elif action < 0.45 and socks:
@@ -326,10 +312,10 @@ def test_fuzz_the_server_with_faults_squatters_and_slow_readers(monkeypatch):
                     pass
             if k % 10 == 0:
                 t = time.perf_counter()
-                assert _ask(witness, b"%R1Q,0,2:\r\n") == b"%R1P,0,2:0\r\n"
+                assert geocom_ask(witness, b"%R1Q,0,2:\r\n") == b"%R1P,0,2:0\r\n"
                 worst = max(worst, time.perf_counter() - t)
         for s in socks:
             s.close()
         assert worst < STALL
         assert server._thread.is_alive()
-        assert _ask(witness, b"%R1Q,0,3:\r\n") == b"%R1P,0,3:0\r\n"
+        assert geocom_ask(witness, b"%R1Q,0,3:\r\n") == b"%R1P,0,3:0\r\n"
