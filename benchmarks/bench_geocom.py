@@ -165,8 +165,9 @@ def _paced_client(port: int, n: int, interval: float, seed: int, out=None):
     clock = time.perf_counter
     next_send = clock() + rng.uniform(0.0, interval)
     for k in range(n):
-        while clock() < next_send:
-            time.sleep(max(0.0, min(next_send - clock(), 0.001)))
+        wait = next_send - clock()
+        if wait > 0.0:
+            time.sleep(wait)  # one timed sleep: a client that polls would take the cores it measures
         t = clock()
         s.sendall(REQUEST)
         data = s.recv(4096)
