@@ -51,6 +51,7 @@ from __future__ import annotations
 import collections
 import logging
 import os
+import select
 import selectors
 import signal
 import socket
@@ -145,6 +146,78 @@ def _is_request(line: bytes) -> bool:
     return line.lstrip(b"\n\r").startswith(b"%R1Q,")
 
 
+class _Poller:
+    """What the loop waits on: ``select.epoll`` where there is one (Linux), with the interface of
+    `selectors` (EVENT_READ / EVENT_WRITE, one data object per file); `selectors` elsewhere.
+    ``select`` returns (data, events) pairs. epoll directly saves selectors' per-event wrapping,
+    a few microseconds of every request."""
+
+    def __init__(self):
+        self._epoll = getattr(select, "epoll", None)
+        if self._epoll is not None:
+            self._epoll = self._epoll()
+            self._data: dict = {}   # fd -> (data, registered events)
+        else:
+            self._selector = selectors.DefaultSelector()
+
+    @staticmethod
+    def _fd(target) -> int:
+        return target if isinstance(target, int) else target.fileno()
+
+    @staticmethod
+    def _mask(events: int) -> int:
+        return (select.EPOLLIN if events & selectors.EVENT_READ else 0) | \
+            (select.EPOLLOUT if events & selectors.EVENT_WRITE else 0)
+
+    def register(self, target, events: int, data) -> None:
+        if self._epoll is None:
+            self._selector.register(target, events, data)
+            return
+        fd = self._fd(target)
+        self._epoll.register(fd, self._mask(events))
+        self._data[fd] = (data, events)
+
+    def modify(self, target, events: int, data) -> None:
+        if self._epoll is None:
+            self._selector.modify(target, events, data)
+            return
+        fd = self._fd(target)
+        self._epoll.modify(fd, self._mask(events))
+        self._data[fd] = (data, events)
+
+    def unregister(self, target) -> None:
+        if self._epoll is None:
+            self._selector.unregister(target)
+            return
+        fd = self._fd(target)
+        if self._data.pop(fd, None) is None:
+            raise KeyError(fd)
+        self._epoll.unregister(fd)
+
+    def select(self, timeout: float):
+        if self._epoll is None:
+            return [(key.data, events) for key, events in self._selector.select(timeout)]
+        ready = []
+        for fd, mask in self._epoll.poll(timeout):
+            entry = self._data.get(fd)
+            if entry is None:
+                continue
+            # as selectors does: a hang-up or error wakes whatever the file waits for
+            events = (selectors.EVENT_WRITE if mask & ~select.EPOLLIN else 0) | \
+                (selectors.EVENT_READ if mask & ~select.EPOLLOUT else 0)
+            events &= entry[1]
+            if events:
+                ready.append((entry[0], events))
+        return ready
+
+    def close(self) -> None:
+        if self._epoll is None:
+            self._selector.close()
+        else:
+            self._epoll.close()
+            self._data.clear()
+
+
 class _Channel:
     """One client: a TCP connection or the serial line's master end, its input lines waiting, its
     replies waiting (whole, in order) and what it has done when."""
@@ -177,7 +250,24 @@ class _Channel:
 
     def flush(self) -> None:
         """Write what the peer takes now; a partly written reply stays at the front."""
-        while self.out:
+        out = self.out
+        if len(out) == 1 and not self.head and self.sock is not None:  # the common case: one reply
+            head = out[0]
+            try:
+                n = self.sock.send(head)
+            except (BlockingIOError, InterruptedError):
+                return
+            if n == len(head):
+                self.last_write = time.monotonic()
+                out.clear()
+                self.queued = 0
+                return
+            if n <= 0:
+                return
+            self.last_write = time.monotonic()
+            self.head = n
+            return
+        while out:
             head = self.out[0]
             try:
                 n = self.write(memoryview(head)[self.head:] if self.head else head)
@@ -200,7 +290,7 @@ class _Loop:
     def __init__(self, instrument: ServedInstrument, stop: threading.Event, *, listener=None, serial_fd=None):
         self.instrument, self._stop = instrument, stop
         self.observers: List = []  # callables (request line, reply line), GeoComServer.observers
-        self.selector = selectors.DefaultSelector()
+        self.selector = _Poller()
         self.listener = listener
         self.channels: dict = {}
         self._wake_r, self._wake_w = socket.socketpair()
@@ -228,22 +318,7 @@ class _Loop:
     def serve(self) -> None:
         try:
             while not self._stop.is_set():
-                for key, events in self.selector.select(_POLL):
-                    if key.data == "wake":
-                        self._drain_wake()
-                    elif key.data == "listen":
-                        self._accept()
-                    else:
-                        ch = key.data
-                        if events & selectors.EVENT_WRITE and not ch.closed:
-                            self._write(ch)
-                        if events & selectors.EVENT_READ and not ch.closed:
-                            self._read(ch)
-                self._send_replies()
-                now = time.monotonic()
-                if now - self._last_housekeeping >= _HOUSEKEEPING:
-                    self._last_housekeeping = now
-                    self._housekeeping()
+                self.round(_POLL)
         except Exception:  # a fault of the server itself: logged, the server ends cleanly
             _log.exception("the GeoCOM server's loop failed")
         finally:
@@ -253,6 +328,24 @@ class _Loop:
             self.selector.close()
             self._wake_r.close()
             self._wake_w.close()
+
+    def round(self, timeout: float) -> None:
+        """One round: wait up to `timeout` s for events, answer what came, then write the replies."""
+        for data, events in self.selector.select(timeout):
+            if type(data) is _Channel:
+                if events & selectors.EVENT_WRITE and not data.closed:
+                    self._write(data)
+                if events & selectors.EVENT_READ and not data.closed:
+                    self._read(data)
+            elif data == "wake":
+                self._drain_wake()
+            else:
+                self._accept()
+        self._send_replies()
+        now = time.monotonic()
+        if now - self._last_housekeeping >= _HOUSEKEEPING:
+            self._last_housekeeping = now
+            self._housekeeping()
 
     def wake(self) -> None:
         try:
@@ -338,25 +431,32 @@ class _Loop:
         self._update(ch)
 
     def _process(self, ch: _Channel) -> None:
-        """Answer the channel's waiting lines, in order, until one is deferred."""
-        while ch.lines and not ch.busy and not ch.closed:
+        """Answer the channel's waiting lines, in order, until one is deferred. (The request path:
+        the checks are inlined, since each call here is a share of what a request costs.)"""
+        lines, begin, observers = ch.lines, self.instrument.begin, self.observers
+        while lines and not ch.busy and not ch.closed:
             if not ch.serial and ch.queued > MAX_OUTPUT:
                 return  # the client does not read: neither do we, until it does
-            line = ch.lines.popleft()
+            line = lines.popleft()
             if line is None:
                 ch.push(format_reply(ReturnCode.COM_CANT_DECODE_REQ, 0, 0))
                 continue
             if not line.endswith(b"\r"):
                 continue  # a bare LF clears the receiver buffer: what came before it is no request
-            if _is_request(line):
+            if line.startswith(b"%R1Q,") or _is_request(line):
                 ch.last_request = time.monotonic()
-            reply = self._begin(line)
-            if isinstance(reply, PendingReply):
+            try:
+                reply = begin(line)
+            except Exception:  # ServedInstrument.begin answers every request itself: belt and braces
+                _log.exception("a request failed outside its procedure: %r", line[:80])
+                reply = format_reply(0, 0, ReturnCode.UNDEFINED)
+            if type(reply) is bytes:
+                ch.push(reply)
+                if observers:
+                    self._notify(line, reply)
+            elif isinstance(reply, PendingReply):
                 ch.busy, ch.pending = True, line
                 self._start(ch, reply)
-            elif reply is not None:
-                ch.push(reply)
-                self._notify(line, reply)
 
     def _notify(self, line: bytes, reply: bytes) -> None:
         """Hand a request and its reply to the observers (after the reply is queued): an observer
@@ -366,13 +466,6 @@ class _Loop:
                 observer(line, reply)
             except Exception:  # noqa: BLE001 - an observer's fault must not break the server
                 _log.exception("a GeoCOM observer failed")
-
-    def _begin(self, line: bytes):
-        try:
-            return self.instrument.begin(line)
-        except Exception:  # ServedInstrument.begin answers every request itself: belt and braces
-            _log.exception("a request failed outside its procedure: %r", line[:80])
-            return format_reply(0, 0, ReturnCode.UNDEFINED)
 
     def _start(self, ch: _Channel, pending: PendingReply) -> None:
         def run():
@@ -487,8 +580,6 @@ class _Loop:
 
 
 def select_readable(sock) -> list:
-    import select
-
     return select.select([sock], [], [], 0)[0]
 
 
