@@ -5,14 +5,17 @@ frames that turn with the axes.
 The links are nested scene nodes as in the URDF: ``/instrument/reference`` (the root link),
 ``.../alidade`` (its pose relative to the reference: O_phi Rz(phi)), ``.../alidade/telescope``
 (O_theta Rz(theta)) and ``.../telescope/<tool>`` (the fixed mount), each holding its parts at
-their poses in the link's frame. ``update(phi, theta)`` sets the two joint nodes' poses and
-nothing else: whatever hangs on the telescope (parts, the EDM beam, the camera frustum) moves
-with it in the page.
+their poses in the link's frame. ``update(phi, theta)`` sets the two joint nodes' orientations
+and nothing else: whatever hangs on the telescope (parts, the EDM beam, the camera frustum) moves
+with it in the page. A joint node's position is its origin's (Rz has no translation), sent once;
+its orientation is the origin's quaternion times the joint's turn about z, a product of two
+quaternions computed once per frame (no matrices).
 """
 
 from __future__ import annotations
 
-from typing import Dict
+import math
+from typing import Dict, Optional
 
 import numpy as np
 
@@ -62,8 +65,9 @@ class BodyView:
         for tool in mounts:
             self.paths[tool] = f"{self.paths['telescope']}/{tool}"
         self.bodies = link_bodies(self.origins, sorted(model.tools), body)  # {link: LinkBody}
+        joints = {"alidade": self.origins["phi"], "telescope": self.origins["theta"]}
         for link in ("reference", "alidade", "telescope", *sorted(mounts)):
-            T = mounts.get(link, np.eye(4))
+            T = mounts.get(link, joints.get(link, np.eye(4)))   # a joint's node at its origin
             self.links[link] = scene.add_frame(self.paths[link], show_axes=False, wxyz=wxyz(T[:3, :3]),
                                                position=T[:3, 3])
         for link, link_body in self.bodies.items():
@@ -78,18 +82,24 @@ class BodyView:
                     scene.add_mesh_simple(name, vertices, faces, color=color, wxyz=wxyz(R), position=p)
                 else:
                     scene.add_icosphere(name, radius=float(part.size[0]), color=color, position=p)
+        # The joints' origins as quaternions: a joint node's orientation is q_origin * q_z(angle).
+        self._origin_q = {joint: tuple(float(c) for c in wxyz(self.origins[joint][:3, :3]))
+                          for joint in ("phi", "theta")}
         self.update(0.0, 0.5 * np.pi)
 
     def poses(self, phi: float, theta: float) -> Dict[str, np.ndarray]:
         """{link: pose in the reference frame} at (phi, theta)."""
         return link_poses(self.origins, phi, theta)
 
-    def update(self, phi: float, theta: float) -> None:
-        """Turn the two joints to the pointing (phi, theta)."""
-        for node, T in ((self.links["alidade"], self.origins["phi"] @ rz(phi)),
-                        (self.links["telescope"], self.origins["theta"] @ rz(theta))):
-            node.wxyz = wxyz(T[:3, :3])
-            node.position = T[:3, 3]
+    def update(self, phi: Optional[float] = None, theta: Optional[float] = None) -> None:
+        """Turn the joints to the pointing (phi, theta); a joint given as None is left as it is."""
+        for link, joint, angle in (("alidade", "phi", phi), ("telescope", "theta", theta)):
+            if angle is not None:
+                self.links[link].wxyz = joint_quaternion(self._origin_q[joint], angle)
+
+    def joint_pose(self, joint: str, angle: float) -> np.ndarray:
+        """The 4x4 pose of a joint's child link in its parent's frame: O_joint Rz(angle)."""
+        return self.origins[joint] @ rz(angle)
 
     def shown_pose(self, link: str) -> np.ndarray:
         """The pose of `link` in the reference frame as the page composes it from the nodes'
@@ -105,6 +115,15 @@ class BodyView:
             local[:3, 3] = node.position
             T = T @ local
         return T
+
+
+def joint_quaternion(origin, angle: float):
+    """(w, x, y, z) of O Rz(angle), O's rotation given as the unit quaternion `origin`: the
+    Hamilton product origin * (cos(angle/2), 0, 0, sin(angle/2)), with w >= 0."""
+    w, x, y, z = origin
+    c, s = math.cos(0.5 * angle), math.sin(0.5 * angle)
+    q = (w * c - z * s, x * c + y * s, y * c - x * s, z * c + w * s)
+    return q if q[0] >= 0.0 else tuple(-v for v in q)
 
 
 def _matrix(q: np.ndarray) -> np.ndarray:

@@ -9,11 +9,29 @@ angles, the clock, the lock and the last GeoCOM requests (`rtsceres.viewer.panel
 
 One background thread updates the page at most `rate` times a second (`DEFAULT_RATE`) from a
 snapshot of the instrument (`rtsceres.viewer.state`): nothing is done on the request path but an
-append to the request log. A frame sends only what changed: the two joints' poses when the
-instrument turned (the beam and the camera frustum hang on the telescope's node and turn with
-it), the beam's length and the measured point when the distance changed, and the panel's text at
-most `PANEL_RATE` times a second. viser sends the changes to the page over its websocket from its
-own thread.
+append to the request log. A frame sends only what changed:
+
+- a joint's orientation when its angle moved more than `DISPLAY_TOLERANCE` from what the page
+  shows, or when it came to rest (the same angle two frames running) anywhere else than shown:
+  a turning instrument moves every frame it turns by more than the tolerance, and one at rest is
+  shown exactly. The beam and the camera frustum hang on the telescope's node and turn with it;
+- the beam's length when the distance changed, the measured point when the distance or the
+  shown pose changed;
+- the panel's text when it changed, at most `PANEL_RATE` times a second, the request listing
+  only when a request came in (at most `REQUESTS_SHOWN` lines);
+- the camera image when a new one is in the store (looked for every `_IMAGE_EVERY` frames).
+
+A frame with nothing new sends nothing, not even an empty batch (a software-rendering browser
+redraws on every batch). viser sends the changes to the page over its websocket from its own
+thread.
+
+CPU budget: the view's threads (its own and viser's) take on average at most `CPU_BUDGET` of
+one core. After each frame the thread measures what its threads spent since the last frame
+(``/proc/self/task/*/schedstat`` on Linux, elsewhere its own thread's time) and waits long
+enough that this cost over the wait stays within the budget, never less than ``1 / rate`` and
+never more than ``1 / MIN_RATE`` (`frame_period`). An idle frame costs microseconds, so the view
+keeps its rate when little changes and slows down, rather than slowing the server, when much
+does. ``view.period`` is the wait chosen last.
 
 Serving::
 
@@ -31,6 +49,7 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
+import os
 import threading
 import time
 from typing import Optional
@@ -43,7 +62,8 @@ from rtsceres.viewer.scene_view import SceneView
 from rtsceres.viewer.sources import ManualSource, ServedSource
 from rtsceres.viewer.state import RequestLog, ViewState
 
-__all__ = ["LiveView", "DEFAULT_RATE", "PANEL_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE"]
+__all__ = ["LiveView", "DEFAULT_RATE", "PANEL_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE",
+           "DISPLAY_TOLERANCE", "CPU_BUDGET", "MIN_RATE", "frame_period"]
 
 #: Frames a second the page is updated at, at most.
 DEFAULT_RATE = 30.0
@@ -55,13 +75,50 @@ TRAIL_POINTS = 500
 PANEL_RATE = 5.0
 #: Depth (m) of the camera frustum drawn.
 FRUSTUM_SCALE = 0.08
+#: Least change (rad) of a joint angle that is sent while the instrument turns: it moves the end
+#: of the 20 m beam by 2 mm and the 0.3 m instrument's parts by 30 um, under a pixel of the page
+#: at any zoom that shows the instrument whole. An instrument at rest is shown exactly.
+DISPLAY_TOLERANCE = 1e-4
+#: Share of one core the view's threads (its own and viser's) take on average, at most.
+CPU_BUDGET = 0.02
+#: Frames a second the view keeps to whatever its frames cost (the page never freezes).
+MIN_RATE = 2.0
 # Frames between two looks for a new camera image (listing the store costs more than a pose).
 _IMAGE_EVERY = 5
+# Weight of the newest frame in the running mean of a frame's CPU cost (about ten frames).
+_COST_WEIGHT = 0.1
 _BEAM_COLOR = (255, 30, 30)
 _LOCKED_COLOR = (255, 200, 0)
 _FREE_COLOR = (150, 150, 150)
 
 _log = logging.getLogger("rtsceres.viewer")
+
+
+def frame_period(cost: float, rate: float, budget: float = CPU_BUDGET, min_rate: float = MIN_RATE) -> float:
+    """Seconds from one frame to the next when a frame costs `cost` seconds of CPU: long enough
+    that cost / period <= budget, at least 1 / rate, at most 1 / min_rate."""
+    return min(max(1.0 / rate, cost / budget), max(1.0 / min_rate, 1.0 / rate))
+
+
+class _ThreadsClock:
+    """CPU seconds spent by a set of this process's threads (by native id): Linux's per-thread
+    schedstat (ns on the CPU); elsewhere the calling thread's own time (`time.thread_time`)."""
+
+    def __init__(self, tids):
+        self.paths = [f"/proc/self/task/{tid}/schedstat" for tid in sorted(set(tids))]
+        self.exact = all(os.path.exists(path) for path in self.paths) and bool(self.paths)
+
+    def __call__(self) -> float:
+        if not self.exact:
+            return time.thread_time()
+        total = 0
+        for path in self.paths:
+            try:
+                with open(path, "rb") as f:
+                    total += int(f.read().split(None, 1)[0])
+            except (OSError, ValueError, IndexError):   # a thread that ended: its time is spent
+                pass
+        return 1e-9 * total
 
 
 def _decode_png(data: bytes) -> Optional[np.ndarray]:
@@ -80,11 +137,14 @@ class LiveView:
     title: the panel's heading. ``close()`` or the ``with`` block's end stops it."""
 
     def __init__(self, instrument, scene=None, *, host: str = "127.0.0.1", port: int = 8080,
-                 rate: float = DEFAULT_RATE, title: Optional[str] = None, source=None):
+                 rate: float = DEFAULT_RATE, title: Optional[str] = None, source=None,
+                 cpu_budget: float = CPU_BUDGET):
         import viser
 
         if not (isinstance(rate, (int, float)) and 0.0 < rate <= 240.0):
             raise ValueError(f"rate must be a number of updates a second in (0, 240], got {rate!r}")
+        if isinstance(cpu_budget, bool) or not (isinstance(cpu_budget, (int, float)) and 0.0 < cpu_budget <= 1.0):
+            raise ValueError(f"cpu_budget must be a share of one core in (0, 1], got {cpu_budget!r}")
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
             raise ValueError(f"port must be an integer 0 .. 65535 (0: any free port), got {port!r}")
         self.source = source if source is not None else ManualSource(instrument)
@@ -92,9 +152,14 @@ class LiveView:
             scene = getattr(instrument, "scene", None)
         self.requests = RequestLog()
         self.rate = float(rate)
-        self.frames = 0
+        self.cpu_budget = float(cpu_budget)
+        self.period = 1.0 / self.rate
+        self.frames = 0   # frames looked at
+        self.sent = 0     # frames that sent something to the page
+        before = {t.native_id for t in threading.enumerate()}
         with contextlib.redirect_stdout(io.StringIO()):   # viser prints a banner; the caller says the address
             self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self._viser_threads = [t.native_id for t in threading.enumerate() if t.native_id not in before]
         try:
             self._build(scene, title or getattr(instrument, "name", "instrument"))
         except BaseException:
@@ -144,10 +209,12 @@ class LiveView:
         self._trail = np.zeros((0, 3))
         self._trail_locked = np.zeros(0, dtype=bool)
         self._last: Optional[ViewState] = None
-        self._pose = None
-        self._distance = None
+        self._shown = [0.0, 0.5 * np.pi]   # the joint angles the page shows (BodyView starts there)
+        self._pose = None                  # the pose the measured point was put at
+        self._distance = None              # the distance the beam shows (None: BEAM_LENGTH)
         self._panel_due = 0.0
-        self._panel_state: Optional[ViewState] = None
+        self._panel_key = None
+        self._requests_listed = -1
         self._image_name: Optional[str] = None
         self._point = None
         self.image: Optional[np.ndarray] = None  # the camera image shown, as the page got it
@@ -174,54 +241,80 @@ class LiveView:
         self.source.show(phi, theta, **state)
 
     def _run(self) -> None:
-        period = 1.0 / self.rate
-        while not self._stop.wait(period):
+        clock = _ThreadsClock([threading.get_native_id(), *self._viser_threads])
+        cost, spent = 0.0, clock()
+        while not self._stop.wait(self.period):
             try:
                 self.update()
             except Exception:  # noqa: BLE001 - a failing frame is logged; the next one tries again
                 _log.exception("a live view update failed")
+            # What the view's threads spent since the last frame: this frame's work and what viser
+            # did sending the last one.
+            now = clock()
+            cost, spent = cost + _COST_WEIGHT * ((now - spent) - cost), now
+            self.period = frame_period(cost, self.rate, self.cpu_budget)
 
     def update(self) -> None:
         """One frame: take a snapshot and send what changed (the thread calls this)."""
-        state = self.source()
         self.frames += 1
-        if self.frames % _IMAGE_EVERY == 1 or self._image_name is None:
+        look = self.frames % _IMAGE_EVERY == 1
+        state = self.source(images=look)
+        if look:
             self._refresh_image(state)
+        last, self._last = self._last, state
+        joints = self._joints_to_send(state, last)
+        if joints[0] is not None or joints[1] is not None:
+            self._shown = [a if a is not None else b for a, b in zip(joints, self._shown)]
+        pose = tuple(self._shown)
+        point = state.distance is not None and (pose != self._pose or state.distance != self._distance)
+        beam = state.distance != self._distance
+        clock = self.scene_view is not None and self.scene_view.moving and (last is None or state.time != last.time)
         now = time.monotonic()
-        pose = (state.phi, state.theta)
-        moved = pose != self._pose
-        clock = self.scene_view is not None and self.scene_view.moving and (
-            self._last is None or state.time != self._last.time)
-        beam = moved or state.distance != self._distance
-        panel = state != self._panel_state and now >= self._panel_due
-        if not (moved or clock or beam or panel):
-            self._last = state
+        key = (state.phi, state.theta, state.time, state.lock, state.distance, state.requests)
+        panel = key != self._panel_key and now >= self._panel_due
+        if not (joints != (None, None) or point or beam or clock or panel):
             return   # nothing to send: not even an empty batch
+        self.sent += 1
         with self.server.atomic():
-            if moved:
-                self.body.update(*pose)
-                self._pose = pose
+            if joints != (None, None):
+                self.body.update(*joints)
             if clock:
                 self.scene_view.update(state.time)
             if beam:
-                self._update_beam(state)
+                self._distance = state.distance
+                if self.beam is not None:
+                    self.beam.points = self._beam_points(BEAM_LENGTH if state.distance is None else state.distance)
+            if point:
+                self._update_point(state, pose)
             if panel:
-                self.panel.update(state, self.requests.lines())
-                self._panel_state, self._panel_due = state, now + 1.0 / PANEL_RATE
-        self._last = state
+                listing = None
+                if self.requests.count != self._requests_listed:
+                    self._requests_listed = self.requests.count
+                    listing = self.requests.lines()
+                self.panel.update(state, listing)
+                self._panel_key, self._panel_due = key, now + 1.0 / PANEL_RATE
+
+    def _joints_to_send(self, state: ViewState, last: Optional[ViewState]):
+        """(phi or None, theta or None): the joint angles this frame sends (module docstring)."""
+        out = []
+        for angle, shown, previous in ((state.phi, self._shown[0], None if last is None else last.phi),
+                                       (state.theta, self._shown[1], None if last is None else last.theta)):
+            if angle == shown:
+                out.append(None)
+            elif abs(angle - shown) > DISPLAY_TOLERANCE or angle == previous:   # far, or at rest: exact
+                out.append(angle)
+            else:
+                out.append(None)
+        return tuple(out)
 
     @staticmethod
     def _beam_points(length: float) -> np.ndarray:
         return np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, length]]], dtype=np.float32)
 
-    def _update_beam(self, state: ViewState) -> None:
-        self._distance = state.distance
-        if self.beam is None:
-            return
-        self.beam.points = self._beam_points(BEAM_LENGTH if state.distance is None else state.distance)
-        if state.distance is None:
-            return
-        T = self.body.poses(state.phi, state.theta)[self.edm]
+    def _update_point(self, state: ViewState, pose) -> None:
+        """The measured point `state.distance` along the beam at the shown pose, and the trail."""
+        self._pose = pose
+        T = self.body.poses(*pose)[self.edm]
         end = T[:3, 3] + state.distance * T[:3, 2]
         if self._point is None or not np.allclose(self._point, end):
             self._point = end

@@ -101,7 +101,8 @@ class ManualSource:
                                     None if distance is None else float(distance), image, self._state.requests)
             self._shown = True
 
-    def __call__(self) -> ViewState:
+    def __call__(self, images: bool = True) -> ViewState:
+        """The state now (images: as `ServedSource`; the shown image's name costs nothing here)."""
         if not self._shown and hasattr(self.instrument, "pointing"):
             try:
                 phi, theta = self.instrument.pointing
