@@ -95,7 +95,7 @@ class BodyView:
         """Turn the joints to the pointing (phi, theta); a joint given as None is left as it is."""
         for link, joint, angle in (("alidade", "phi", phi), ("telescope", "theta", theta)):
             if angle is not None:
-                self.links[link].wxyz = joint_quaternion(self._origin_q[joint], angle)
+                _set_orientation(self.links[link], joint_quaternion(self._origin_q[joint], angle))
 
     def joint_pose(self, joint: str, angle: float) -> np.ndarray:
         """The 4x4 pose of a joint's child link in its parent's frame: O_joint Rz(angle)."""
@@ -115,6 +115,24 @@ class BodyView:
             local[:3, 3] = node.position
             T = T @ local
         return T
+
+
+def _set_orientation(node, q) -> None:
+    """node.wxyz = q, sent even when q is within np.allclose's default tolerance of the node's
+    orientation (viser's setter drops such a change: rtol 1e-5, a turn of ~2e-5 rad), so that an
+    instrument at rest is shown exactly. viser's own write path (its setter after that check);
+    the public setter where a viser lacks it."""
+    try:
+        from viser import _messages
+
+        impl = node._impl
+        current, queue = impl.wxyz, impl.api._queue_scene_message
+        message = _messages.SetOrientationMessage(impl.name, q)
+    except (ImportError, AttributeError, TypeError):
+        node.wxyz = q
+        return
+    current[:] = q
+    queue(message)
 
 
 def joint_quaternion(origin, angle: float):
