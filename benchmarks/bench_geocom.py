@@ -26,12 +26,23 @@ tracking (TMC_DoMeasure 2: a beam cast per request) in prism mode, in reflectorl
 mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 1 ms.
 
 Live view (``--viewer``): the one-client rate with and without a `rtsceres.viewer.LiveView` of the
-server (in the server's process, 30 frames a second; the panel's request count changes with every
-request), the two servers measured in alternation, median of the repeats: the instrument at rest
-without a browser and with a headless chromium showing the page (when Debian's chromium and
-playwright are there), then the instrument turning under velocity control on the wall clock (a
-new pose every frame) with the browser. The browser renders in software (SwiftShader) on the same
-cores as server and client, so its rows are an upper bound of what a browser with a GPU costs.
+server (in the server's process, 30 frames a second at most; the panel's request count changes
+with every request), the two servers measured in alternation, median of the repeats. Each row
+also gives the CPU time per request of the server's process (all its threads: the view's cost to
+the server itself, whatever the browser does) and of the client, and a stage with a browser the
+CPU the browser's processes used (share of one core). The stages, first with the instrument at
+rest, then turning under velocity control on the wall clock (a new pose every frame):
+- no browser on the page: what the view's own frames cost;
+- a headless chromium showing the page (when Debian's chromium and playwright are there): the
+  browser renders in software (SwiftShader) on the same cores as server and client, so this row
+  adds the browser's rendering to the view's cost, an upper bound of what a browser with a GPU
+  costs;
+- chromium pinned to core 1, both servers and the client to core 0 (sched_setaffinity on every
+  thread, the same for both servers): the browser's rendering no longer takes the server's or
+  the client's core, so this row is the view's cost with a browser on the page without the
+  software renderer's CPU (one core for client and server makes the rates themselves lower).
+Session log: ``rtsceres serve --log run.mcap`` against the same ``rtsceres serve`` without a log
+(two processes of this checkout, a prism 40 m north, in alternation).
 Goal: the view costs the client under 10 % of its rate.
 """
 
@@ -107,9 +118,10 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
         s.close()
         conn.send((server.port, server.instrument.scene.ray_scene().triangle_count if triangles else 0)
                   + ((view.url,) if view is not None else ()))
-        conn.recv()  # wait for the end
+        while conn.recv() == "view cpu":  # until the end: the view's threads' CPU seconds when asked
+            conn.send(view.cpu_time() if view is not None else 0.0)
         if view is not None:
-            print(f"    (the view sent {view.frames} frames)")
+            print(f"    (the view sent {view.sent} frames of the {view.frames} it looked at)")
             view.close()
 
 
@@ -338,7 +350,8 @@ TURNING = b"%R1Q,6001,1:1\r\n%R1Q,6004,2:0.2,0.0\r\n"
 
 
 def _browser(url: str):
-    """A headless chromium showing `url` (playwright, the system browser), or None without one."""
+    """A headless chromium showing `url` (playwright, the system browser): (close, pids) where
+    pids() lists the browser's processes (chromium's and playwright's driver), or None without one."""
     chromium = "/usr/bin/chromium"
     try:
         from playwright.sync_api import sync_playwright
@@ -346,6 +359,7 @@ def _browser(url: str):
         return None
     if not os.path.isfile(chromium):
         return None
+    before = set(_children(os.getpid()))
     p = sync_playwright().start()
     browser = p.chromium.launch(executable_path=chromium, headless=True,
                                 args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
@@ -357,54 +371,243 @@ def _browser(url: str):
     def close():
         browser.close()
         p.stop()
-    return close
+
+    def pids():
+        return [pid for pid in _children(os.getpid()) if pid not in before]
+    return close, pids
 
 
-def _alternating(args, ports: dict) -> dict:
-    """{label: (rates, latencies)} of one client on each port in turn, per repeat."""
-    rates = {label: [] for label in ports}
-    lat = {label: [] for label in ports}
+def _children(pid: int):
+    """The process ids of `pid`'s descendants (/proc)."""
+    out, todo = [], [pid]
+    while todo:
+        parent = todo.pop()
+        try:
+            with open(f"/proc/{parent}/task/{parent}/children") as f:
+                kids = [int(k) for k in f.read().split()]
+        except OSError:
+            kids = []
+        out.extend(kids)
+        todo.extend(kids)
+    return out
+
+
+def _cpu(pids) -> float:
+    """CPU seconds (user + system, all threads) the processes `pids` have used so far (/proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])
+        except (OSError, IndexError, ValueError):  # a process that ended meanwhile
+            pass
+    return total / tick
+
+
+def _threads_cpu(pid: int) -> float:
+    """CPU seconds of the threads `pid` runs now (/proc/PID/task/*/schedstat, ns: finer than the
+    10 ms ticks of /proc/PID/stat; the servers' threads live as long as the server)."""
+    total = 0
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return 0.0
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/schedstat") as f:
+                total += int(f.read().split()[0])
+        except (OSError, IndexError, ValueError):  # a thread that ended meanwhile
+            pass
+    return 1e-9 * total
+
+
+def _pin(pids, cpus) -> int:
+    """Every thread of the processes `pids` onto `cpus` (threads they start later inherit it);
+    returns the number of threads pinned."""
+    n = 0
+    for pid in pids:
+        try:
+            tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+        except OSError:
+            continue
+        for tid in tids:
+            try:
+                os.sched_setaffinity(tid, cpus)
+                n += 1
+            except OSError:  # a thread that ended meanwhile
+                pass
+    return n
+
+
+def _alternating(args, servers: dict, browser_pids=None) -> dict:
+    """{label: (rates, latencies, server CPU s per request, client CPU s per request, view CPU s
+    per request)} of one client on each server (label: (port, pid, pipe to ask for its view's
+    CPU or None)) in turn, per repeat; with browser_pids, also {"browser": CPU seconds per wall
+    second} of the browser's processes over the whole run."""
+    rates = {label: [] for label in servers}
+    lat = {label: [] for label in servers}
+    server_cpu = {label: 0.0 for label in servers}
+    client_cpu = {label: 0.0 for label in servers}
+    view_cpu = {label: 0.0 for label in servers}
+
+    def view_time(conn):
+        if conn is None:
+            return 0.0
+        conn.send("view cpu")
+        return conn.recv()
+    b0, w0 = (_cpu(browser_pids()), time.perf_counter()) if browser_pids else (0.0, 0.0)
     for _ in range(args.repeats):
-        for label, port in ports.items():
+        for label, (port, pid, conn) in servers.items():
+            v0, c0, t0 = view_time(conn), _threads_cpu(pid), time.thread_time()
             t = time.perf_counter()
             latencies = _client(port, args.requests)
             rates[label].append(args.requests / (time.perf_counter() - t))
+            server_cpu[label] += _threads_cpu(pid) - c0
+            client_cpu[label] += time.thread_time() - t0
+            view_cpu[label] += view_time(conn) - v0
             lat[label].append(latencies)
-    return {label: (rates[label], np.concatenate(lat[label])) for label in ports}
+    n = args.repeats * args.requests
+    out = {label: (rates[label], np.concatenate(lat[label]), server_cpu[label] / n, client_cpu[label] / n,
+                   view_cpu[label] / n) for label in servers}
+    if browser_pids:
+        out["browser"] = (_cpu(browser_pids()) - b0) / (time.perf_counter() - w0)
+    return out
+
+
+def _cost_rows(results: dict, plain: str, other: str, what: str) -> None:
+    """The rows of one stage: rate, latency and CPU per request of both servers, and the cost."""
+    for label in (plain, other):
+        rates, lat, server_cpu, client_cpu, view_cpu = results[label]
+        rate = statistics.median(rates)
+        p50, p99 = np.percentile(lat, [50, 99]) * 1e3
+        print(f"  rtsceres GeoComServer {label:20s} {rate:7.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms   "
+              f"CPU per request: server {server_cpu * 1e6:5.1f} us"
+              + (f" (the view's threads {view_cpu * 1e6:4.1f})" if view_cpu else "")
+              + f", client {client_cpu * 1e6:5.1f} us")
+    cost = 1.0 - statistics.median(results[other][0]) / statistics.median(results[plain][0])
+    extra = results[other][2] - results[plain][2]
+    print(f"  {what} costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %); "
+          f"the server process {extra * 1e6:+.1f} us CPU per request ({100 * extra / results[plain][2]:+.1f} %)")
+    if "browser" in results:
+        print(f"  the browser used {100 * results['browser']:.0f} % of a core meanwhile")
 
 
 def _viewer_pair(args, stages, turning: bool) -> None:
+    """Stages of the two servers (without, with the view): a stage with "chromium" in its name
+    has the browser on the page, one with "pinned" runs the browser on core 1 and both servers
+    and the client on core 0."""
     held = SETUPS["held distance (TMC_DoMeasure 1)"]
     plain, plain_stop, (plain_port, _) = _start(_geocom_server, 0, held, False, turning)
     viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
-    ports = {"without the view": plain_port, "with the live view": viewed_port}
+    servers = {"without the view": (plain_port, plain.pid, None),
+               "with the live view": (viewed_port, viewed.pid, viewed_stop)}
+    everywhere = set(range(os.cpu_count() or 1))
     for stage in stages:
-        close_browser = None
+        browser = None
         if "chromium" in stage:
-            close_browser = _browser(url)
-            if close_browser is None:
+            browser = _browser(url)
+            if browser is None:
                 print("  (no chromium or playwright: the rows with a browser are left out)")
                 break
-        results = _alternating(args, ports)
+        pinned = "pinned" in stage
+        if pinned:
+            if len(everywhere) < 2 or not hasattr(os, "sched_setaffinity"):
+                print("  (fewer than 2 cores or no sched_setaffinity: the pinned rows are left out)")
+                browser[0]()
+                break
+            _pin(browser[1](), {1})
+            _pin([plain.pid, viewed.pid], {0})
+            os.sched_setaffinity(0, {0})  # the client: this thread
+        try:
+            results = _alternating(args, servers, browser[1] if browser else None)
+        finally:
+            if pinned:
+                os.sched_setaffinity(0, everywhere)
+                _pin([plain.pid, viewed.pid], everywhere)
         print(f"  {stage}:")
-        for label, (rates, lat) in results.items():
-            _stats(f"rtsceres GeoComServer {label}", rates, lat)
-        cost = 1.0 - statistics.median(results["with the live view"][0]) / statistics.median(
-            results["without the view"][0])
-        print(f"  the live view costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %)")
-        if close_browser:
-            close_browser()
+        _cost_rows(results, "without the view", "with the live view", "the live view")
+        if browser:
+            browser[0]()
     for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
         conn.send(None)
         proc.join(10)
 
 
+def _serve(*options):
+    """``rtsceres serve`` (this checkout's) in a process of its own: (process, port)."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [os.path.join(root, "python"),
+                                                                     os.environ.get("PYTHONPATH")])))
+    proc = subprocess.Popen([sys.executable, "-m", "rtsceres", "serve", *options], stdout=subprocess.PIPE,
+                            text=True, env=env)
+    for line in proc.stdout:
+        if line.startswith("serving "):
+            return proc, int(line.split(" at ")[1].split()[0].rsplit(":", 1)[1])
+    raise RuntimeError(f"rtsceres serve {' '.join(options)} did not start (exit code {proc.wait()})")
+
+
+def _session_log_rows(args) -> None:
+    """`rtsceres serve --log run.mcap` against the same serve without a log, in alternation."""
+    import signal
+    import tempfile
+
+    try:
+        import rosbags  # noqa: F401 - what --log needs
+    except ImportError:
+        print("\n(rosbags not installed: the session log's rows are left out; pip install .[mcap])")
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        scene = os.path.join(tmp, "scene.json")
+        with open(scene, "w") as f:
+            f.write('{"targets": [{"name": "P1", "xyz": [0.0, 40.0, 0.0]}]}')
+        log = os.path.join(tmp, "run.mcap")
+        common = ("--preset", "plt300", "--scene", scene, "--tcp", "127.0.0.1:0")
+        plain, plain_port = _serve(*common)
+        logged, logged_port = _serve(*common, "--log", log)
+        try:
+            for port in (plain_port, logged_port):
+                _client_setup(port, SETUPS["held distance (TMC_DoMeasure 1)"])
+            servers = {"without a log": (plain_port, plain.pid, None),
+                       "with --log run.mcap": (logged_port, logged.pid, None)}
+            results = _alternating(args, servers)
+            print(f"\nsession log: rtsceres serve --log run.mcap against serve, 1 client, {args.requests} requests x "
+                  f"{args.repeats}, in alternation")
+            _cost_rows(results, "without a log", "with --log run.mcap", "the session log")
+        finally:
+            for proc in (plain, logged):
+                proc.send_signal(signal.SIGTERM)
+            t = time.perf_counter()
+            for proc in (plain, logged):
+                proc.communicate(timeout=300)
+        print(f"  the log: {os.path.getsize(log) / 1e6:.1f} MB, written in {time.perf_counter() - t:.1f} s "
+              f"when the server stopped")
+
+
+def _client_setup(port: int, setup: bytes) -> None:
+    s = socket.create_connection(("127.0.0.1", port))
+    s.sendall(setup)
+    data = b""
+    while data.count(b"\r\n") < setup.count(b"\r\n"):
+        data += s.recv(4096)
+    s.close()
+
+
 def _viewer_rows(args) -> None:
     print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
     _viewer_pair(args, ("instrument at rest, no browser on the page",
-                        "instrument at rest, a headless chromium showing the page"), turning=False)
-    _viewer_pair(args, ("instrument turning (velocity control, real-time clock), a headless chromium showing "
-                        "the page",), turning=True)
+                        "instrument at rest, a headless chromium showing the page",
+                        "instrument at rest, chromium pinned to core 1, servers and client to core 0"),
+                 turning=False)
+    _viewer_pair(args, ("instrument turning (velocity control, real-time clock), no browser on the page",
+                        "instrument turning, a headless chromium showing the page",
+                        "instrument turning, chromium pinned to core 1, servers and client to core 0"),
+                 turning=True)
+    _session_log_rows(args)
 
 
 if __name__ == "__main__":

@@ -168,7 +168,8 @@ class LiveView:
             raise
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="rtsceres-viewer", daemon=True)
-        self._thread.start()
+        self._thread.start()   # returns once the thread runs: its native id is known
+        self._clock = _ThreadsClock([self._thread.native_id, *self._viser_threads])
 
     @classmethod
     def for_server(cls, server, **options) -> "LiveView":
@@ -242,6 +243,8 @@ class LiveView:
 
     def _run(self) -> None:
         clock = _ThreadsClock([threading.get_native_id(), *self._viser_threads])
+        if not clock.exact:
+            clock = time.thread_time   # this thread's own time: what this thread can measure
         cost, spent = 0.0, clock()
         while not self._stop.wait(self.period):
             try:
@@ -341,6 +344,11 @@ class LiveView:
             self.frustum.image = image
 
     # -- life ------------------------------------------------------------------------------------
+
+    def cpu_time(self) -> float:
+        """CPU seconds the view's threads (its update thread and viser's) have used so far, on
+        Linux (elsewhere NaN: no other thread's time is at hand)."""
+        return self._clock() if self._clock.exact else float("nan")
 
     def close(self) -> None:
         if self._stop.is_set():
