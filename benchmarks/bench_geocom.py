@@ -27,7 +27,8 @@ mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 
 
 Live view (``--viewer``): the one-client rate with and without a `rtsceres.viewer.LiveView` of the
 server (in the server's process, 30 frames a second at most; the panel's request count changes
-with every request), the two servers measured in alternation, median of the repeats. Each row
+with every request), the two servers measured in alternation (ABBA: the order swaps every
+repeat; each run starts once both servers are quiet), median of the repeats. Each row
 also gives the CPU time per request of the server's process (all its threads: the view's cost to
 the server itself, whatever the browser does) and of the client, and a stage with a browser the
 CPU the browser's processes used (share of one core). The stages, first with the instrument at
@@ -42,7 +43,9 @@ rest, then turning under velocity control on the wall clock (a new pose every fr
   the client's core, so this row is the view's cost with a browser on the page without the
   software renderer's CPU (one core for client and server makes the rates themselves lower).
 Session log: ``rtsceres serve --log run.mcap`` against the same ``rtsceres serve`` without a log
-(two processes of this checkout, a prism 40 m north, in alternation).
+(two processes of this checkout, a prism 40 m north, in alternation). The log writes once the
+server pauses (`rtsceres.viewer.session_log`), so its server's CPU per request is counted until
+it is quiet again after each run: the rate is what the client sees, the CPU what the log costs.
 Goal: the view costs the client under 10 % of its rate.
 """
 
@@ -423,6 +426,23 @@ def _threads_cpu(pid: int) -> float:
     return 1e-9 * total
 
 
+#: A server is quiet once its threads use less than this share of a core over QUIET_WINDOW s.
+QUIET_SHARE = 0.05
+QUIET_WINDOW = 0.2
+
+
+def _wait_quiet(pids, timeout: float = 120.0) -> None:
+    """Until the processes `pids` are quiet (QUIET_SHARE), at most `timeout` seconds."""
+    deadline = time.perf_counter() + timeout
+    spent = sum(_threads_cpu(pid) for pid in pids)
+    while time.perf_counter() < deadline:
+        time.sleep(QUIET_WINDOW)
+        now = sum(_threads_cpu(pid) for pid in pids)
+        if now - spent < QUIET_SHARE * QUIET_WINDOW:
+            return
+        spent = now
+
+
 def _pin(pids, cpus) -> int:
     """Every thread of the processes `pids` onto `cpus` (threads they start later inherit it);
     returns the number of threads pinned."""
@@ -457,15 +477,20 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
             return 0.0
         conn.send("view cpu")
         return conn.recv()
+    pids = [pid for _, pid, _ in servers.values()]
     b0, w0 = (_cpu(browser_pids()), time.perf_counter()) if browser_pids else (0.0, 0.0)
-    for _ in range(args.repeats):
-        for label, (port, pid, conn) in servers.items():
+    for k in range(args.repeats):
+        order = list(servers.items())
+        for label, (port, pid, conn) in (order if k % 2 == 0 else order[::-1]):  # ABBA: no side always first
+            _wait_quiet(pids)   # what a server defers (a log's writing) is done before the next run
             v0, c0, t0 = view_time(conn), _threads_cpu(pid), time.thread_time()
             t = time.perf_counter()
             latencies = _client(port, args.requests)
             rates[label].append(args.requests / (time.perf_counter() - t))
+            client_done = time.thread_time()
+            _wait_quiet(pids)   # the server's CPU per request includes what it deferred
             server_cpu[label] += _threads_cpu(pid) - c0
-            client_cpu[label] += time.thread_time() - t0
+            client_cpu[label] += client_done - t0
             view_cpu[label] += view_time(conn) - v0
             lat[label].append(latencies)
     n = args.repeats * args.requests
