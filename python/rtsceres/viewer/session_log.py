@@ -1,8 +1,8 @@
 """`SessionLog`: a GeoCOM session recorded as MCAP (``rtsceres serve --log run.mcap``).
 
 An observer of the server (``GeoComServer.observers``): after each reply it takes a snapshot of
-the served instrument (`rtsceres.viewer.sources.ServedSource`, attribute reads only) and appends
-it with the request to a deque; a thread of its own writes the messages
+the served instrument (`rtsceres.viewer.sources.ServedSource.values`, attribute reads only) and
+appends it with the request to a deque; a thread of its own writes the messages
 (`rtsceres.files.mcap_writer`), so the request path pays only the snapshot and an append.
 
 Writing a request's messages takes a few hundred microseconds of Python (the ROS 2 messages,
@@ -80,8 +80,8 @@ class SessionLog:
             self.dropped += 1
             return
         # The image's name now: by the time it is written the store may hold newer ones.
-        image = self._newest_image() if _is_ok(request, reply, _TAKE_IMAGE) else None
-        self._pending.append((request, reply, self.source(images=False), image))
+        image = self._newest_image() if _TAKE_IMAGE in request and _is_ok(request, reply, _TAKE_IMAGE) else None
+        self._pending.append((request, reply, self.source.values(), image))
         self._last_request = time.monotonic()
 
     def _busy(self) -> bool:
@@ -102,16 +102,18 @@ class SessionLog:
             if stopping:
                 return
 
-    def _write(self, request: bytes, reply: bytes, state, image: Optional[str] = None) -> None:
-        w, t = self._writer, state.time
+    def _write(self, request: bytes, reply: bytes, values: tuple, image: Optional[str] = None) -> None:
+        """One request's messages; values: `ServedSource.values` after it."""
+        phi, theta, t, lock, distance, _ = values
+        w = self._writer
         w.geocom(t, f"{request.strip().decode('ascii', 'replace')} -> {reply.strip().decode('ascii', 'replace')}")
-        w.pose(t, state.phi, state.theta)
-        if state.lock != self._lock_state:
-            w.lock_state(t, state.lock)
-            self._lock_state = state.lock
-        if state.distance is not None:
-            T = np.asarray(self.source.model.tool_pose(self.source.edm, state.phi, state.theta))
-            w.point(t, T[:3, 3] + state.distance * T[:3, 2])
+        w.pose(t, phi, theta)
+        if lock != self._lock_state:
+            w.lock_state(t, lock)
+            self._lock_state = lock
+        if distance is not None:
+            T = np.asarray(self.source.model.tool_pose(self.source.edm, phi, theta))
+            w.point(t, T[:3, 3] + distance * T[:3, 2])
         if image is not None:
             self._image(t, image)
 

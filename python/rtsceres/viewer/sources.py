@@ -49,9 +49,9 @@ class ServedSource:
         self.served = served
         self.model, self.edm, self.cam = model_of(served)
 
-    def __call__(self, images: bool = True) -> ViewState:
-        """The state now; images=False leaves out the newest image's name (listing the store is
-        the one read that costs more than an attribute)."""
+    def values(self) -> tuple:
+        """(phi, theta, clock, lock, distance or None, requests) now, as a plain tuple: the
+        cheapest snapshot (the session log takes one per request)."""
         s = self.served
         phi, theta = float(s.phi), float(s.theta)
         motion = s._motion
@@ -62,15 +62,20 @@ class ServedSource:
             clock, lock = 0.0, 0
         measured = s._distance
         distance = float(measured[0]) if measured is not None and not measured[2] else None
+        return phi, theta, clock, lock, distance, int(s.requests)
+
+    def __call__(self, images: bool = True) -> ViewState:
+        """The state now; images=False leaves out the newest image's name (listing the store is
+        the one read that costs more than an attribute)."""
+        phi, theta, clock, lock, distance, requests = self.values()
         image = None
-        try:
-            if not images:
-                raise RuntimeError("not asked for")
-            files = s.images.files()
-            image = files[-1].name if files else None
-        except (RuntimeError, OSError):  # the store changed while being listed
-            pass
-        return ViewState(phi, theta, clock, lock, distance, image, int(s.requests))
+        if images:
+            try:
+                files = self.served.images.files()
+                image = files[-1].name if files else None
+            except (RuntimeError, OSError):  # the store changed while being listed
+                pass
+        return ViewState(phi, theta, clock, lock, distance, image, requests)
 
     def image(self, name: str) -> bytes:
         return self.served.images.read(name)
