@@ -21,7 +21,7 @@ import numpy as np
 
 from rtsceres.files.instrument_body import MATERIALS, InstrumentBody, link_bodies
 from rtsceres.files.urdf import joint_origins
-from rtsceres.files.link_poses import link_poses, rz, wxyz
+from rtsceres.files.link_poses import link_poses, wxyz
 
 __all__ = ["BodyView", "ROOT"]
 
@@ -96,10 +96,6 @@ class BodyView:
         for link, joint, angle in (("alidade", "phi", phi), ("telescope", "theta", theta)):
             if angle is not None:
                 _set_orientation(self.links[link], joint_quaternion(self._origin_q[joint], angle))
-
-    def joint_pose(self, joint: str, angle: float) -> np.ndarray:
-        """The 4x4 pose of a joint's child link in its parent's frame: O_joint Rz(angle)."""
-        return self.origins[joint] @ rz(angle)
 
     def shown_pose(self, link: str) -> np.ndarray:
         """The pose of `link` in the reference frame as the page composes it from the nodes'
