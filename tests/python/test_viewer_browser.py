@@ -259,6 +259,39 @@ def test_a_geocom_turn_moves_the_telescope_in_the_next_frames(page, served):
     assert time.monotonic() - t0 < PAGE_TIMEOUT
 
 
+#: View frames a quiet page must see without a websocket message (about a second at 30 a second).
+QUIET_FRAMES = 30
+
+
+def test_the_page_gets_no_message_while_nothing_changes_and_the_turn_when_it_turns(browser, served):
+    server, view, client = served
+    context = browser.new_context(viewport={"width": WIDTH, "height": HEIGHT})
+    pg = context.new_page()
+    received = []
+    pg.on("websocket", lambda ws: ws.on("framereceived", lambda payload: received.append(len(payload))))
+    try:
+        pg.goto(view.url, timeout=PAGE_TIMEOUT * 1000)
+        pg.wait_for_selector("canvas", timeout=PAGE_TIMEOUT * 1000)
+
+        def quiet():
+            """Whether QUIET_FRAMES view frames pass without a message to the page."""
+            n, frames = len(received), view.frames
+            deadline = time.monotonic() + PAGE_TIMEOUT
+            while view.frames < frames + QUIET_FRAMES and time.monotonic() < deadline:
+                pg.wait_for_timeout(50)   # playwright delivers the page's events while it waits
+            return view.frames >= frames + QUIET_FRAMES and len(received) == n
+        # Once the scene has arrived, an instrument at rest sends nothing, frame after frame.
+        wait_for(quiet, "a stretch of view frames without a message to the page")
+        assert received, "the page got the scene over its websocket"
+        n = len(received)
+        point_to(client, (server.instrument.phi + 0.5) % (2 * math.pi), server.instrument.theta)
+        # (playwright hands over the page's events only while it waits itself)
+        wait_for(lambda: pg.wait_for_timeout(100) or len(received) > n, "the turn and the panel sent to the page")
+        wait_for(quiet, "the page quiet again with the instrument at rest")
+    finally:
+        context.close()
+
+
 def test_the_camera_panel_shows_the_image_the_server_rendered(page, served):
     server, view, client = served
     aimed = view.model.aim(WALL_ORIGIN + 0.3 * WALL_U + 0.6 * WALL_V, tool=view.cam)
