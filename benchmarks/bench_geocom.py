@@ -30,8 +30,10 @@ server (in the server's process, 30 frames a second at most; the panel's request
 with every request), the two servers measured in alternation (ABBA: the order swaps every
 repeat; each run starts once both servers are quiet), median of the repeats. Each row
 also gives the CPU time per request of the server's process (all its threads: the view's cost to
-the server itself, whatever the browser does) and of the client, and a stage with a browser the
-CPU the browser's processes used (share of one core). The stages, first with the instrument at
+the server itself, whatever the browser does), of the view's own threads in it
+(`LiveView.cpu_time`, measured directly: the steadiest of these numbers on a shared machine) and
+of the client, and a stage with a browser the CPU the browser's processes used (share of one
+core). The stages, first with the instrument at
 rest, then turning under velocity control on the wall clock (a new pose every frame):
 - no browser on the page: what the view's own frames cost;
 - a headless chromium showing the page (when Debian's chromium and playwright are there): the
@@ -41,7 +43,8 @@ rest, then turning under velocity control on the wall clock (a new pose every fr
 - chromium pinned to core 1, both servers and the client to core 0 (sched_setaffinity on every
   thread, the same for both servers): the browser's rendering no longer takes the server's or
   the client's core, so this row is the view's cost with a browser on the page without the
-  software renderer's CPU (one core for client and server makes the rates themselves lower).
+  software renderer's CPU (client and server share one core, so the rates themselves differ
+  from the other rows').
 Session log: ``rtsceres serve --log run.mcap`` against the same ``rtsceres serve`` without a log
 (two processes of this checkout, a prism 40 m north, in alternation). The log writes once the
 server pauses (`rtsceres.viewer.session_log`), so its server's CPU per request is counted until
