@@ -19,8 +19,10 @@ constexpr double kFastSinCosMaxAbs = 1e5;
 
 /// s[i] = sin(x[i]), c[i] = cos(x[i]) for |x[i]| <= kFastSinCosMaxAbs, to within 2 ulp of the
 /// correctly rounded values (checked against libm in the tests). Cody-Waite reduction by pi/2
-/// with a three-part constant, then the minimax polynomials of Cephes on [-pi/4, pi/4].
-static inline void sincos_block(const double* x, std::size_t n, double* s, double* c) {
+/// with a three-part constant, then the minimax polynomials of Cephes on [-pi/4, pi/4]. Returns
+/// false if some x[i] lies outside that range or is NaN: their s[i], c[i] are then meaningless
+/// (sincos_block computes them by libm). One vectorised pass, the range check included.
+static inline bool sincos_block_fast(const double* x, std::size_t n, double* s, double* c) {
   constexpr double kTwoOverPi = 0.63661977236758134308;
   // pi/2 = kP1 + kP2 + kP3, kP1 and kP2 with trailing zero bits so j * kP1, j * kP2 are exact.
   constexpr double kP1 = 1.5707963109016418457031250;
@@ -29,7 +31,11 @@ static inline void sincos_block(const double* x, std::size_t n, double* s, doubl
   // Adding and subtracting 1.5 * 2^52 rounds to the nearest integer (round-to-nearest mode),
   // branch-free and vectorisable, unlike a call to nearbyint on baseline x86-64.
   constexpr double kRound = 6755399441055744.0;
+  // Bitwise, not short-circuit, so that the loop stays vectorised (NaN fails both comparisons).
+  int slow = 0;
   for (std::size_t i = 0; i < n; ++i) {
+    slow |= static_cast<int>(x[i] > kFastSinCosMaxAbs) | static_cast<int>(x[i] < -kFastSinCosMaxAbs) |
+            static_cast<int>(x[i] != x[i]);
     const double j = (x[i] * kTwoOverPi + kRound) - kRound;
     const double r = ((x[i] - j * kP1) - j * kP2) - j * kP3;
     const double z = r * r;
@@ -52,6 +58,12 @@ static inline void sincos_block(const double* x, std::size_t n, double* s, doubl
     s[i] = (q & 2) ? -sv : sv;
     c[i] = ((q + 1) & 2) ? -cv : cv;
   }
+  return slow == 0;
+}
+
+/// sincos_block_fast, then libm for the angles outside its range (and NaN): every s[i], c[i].
+static inline void sincos_block(const double* x, std::size_t n, double* s, double* c) {
+  if (sincos_block_fast(x, n, s, c)) return;
   for (std::size_t i = 0; i < n; ++i) {
     if (!(x[i] <= kFastSinCosMaxAbs && x[i] >= -kFastSinCosMaxAbs)) {  // also NaN; no std::abs (see above)
       s[i] = std::sin(x[i]);

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <type_traits>
 
 #include "kinematics/sincos.hpp"
 #include "kinematics/two_joint_kernel.hpp"
@@ -14,8 +15,16 @@ namespace {
 /// Poses per block: the angles, their sines and cosines and the 8 KB of scratch poses stay in L1.
 constexpr std::size_t kPosesPerBlock = 64;
 
+/// Whether `Isa` writes a whole block itself (Isa::block, see run_two_joint_poses).
+template <typename Isa, typename = void>
+struct HasBlock : std::false_type {};
+template <typename Isa>
+struct HasBlock<Isa, std::void_t<decltype(&Isa::block)>> : std::true_type {};
+
 /// `Isa` provides Weights (constructed from TwoJointWeights), pose(w, c1, s1, c2, s2, out16),
-/// kCanStream, stream(dst, src, count) (non-temporal copy) and fence().
+/// kCanStream, stream(dst, src, count) (non-temporal copy) and fence(); optionally
+/// block(w, c1, s1, c2, s2, count, out, streaming), which writes `count` poses to `out` and returns
+/// true, or returns false (nothing written) where it cannot stream to `out` itself.
 template <typename Isa>
 std::size_t run_two_joint_poses(const TwoJointWeights& weights, const TwoJointBatch& batch) {
   alignas(64) double q1[kPosesPerBlock], q2[kPosesPerBlock];
@@ -23,27 +32,47 @@ std::size_t run_two_joint_poses(const TwoJointWeights& weights, const TwoJointBa
   alignas(64) double scratch[16 * kPosesPerBlock];
   const typename Isa::Weights w(weights);
   const bool streaming = Isa::kCanStream && batch.streaming;
+  bool streamed = false;
   for (std::size_t start = 0; start < batch.n; start += kPosesPerBlock) {
     const std::size_t count = batch.n - start < kPosesPerBlock ? batch.n - start : kPosesPerBlock;
-    // Gather the block's angles; x - x is 0 for finite x and NaN for NaN and +-Inf, so one sum
-    // checks the whole block on the way (the angles are read here anyway).
-    double probe = 0.0;
-    for (std::size_t i = 0; i < count; ++i) {
-      q1[i] = batch.q1[(start + i) * batch.stride];
-      q2[i] = batch.q2[(start + i) * batch.stride];
-      probe += (q1[i] - q1[i]) + (q2[i] - q2[i]);
+    // Contiguous angles are read in place; strided ones (interleaved controls) gathered.
+    const double* a1 = batch.q1 + start * batch.stride;
+    const double* a2 = batch.q2 + start * batch.stride;
+    if (batch.stride != 1) {
+      for (std::size_t i = 0; i < count; ++i) {
+        q1[i] = a1[i * batch.stride];
+        q2[i] = a2[i * batch.stride];
+      }
+      a1 = q1;
+      a2 = q2;
     }
-    if (probe != probe) {
-      for (std::size_t i = 0; i < count; ++i)
-        if ((q1[i] - q1[i]) != 0.0 || (q2[i] - q2[i]) != 0.0) return start + i;
+    // The fast sine and cosine check their range on the way (NaN and +-Inf fail it), so finite
+    // angles in range cost no second pass; otherwise find a non-finite one, or take libm's.
+    const bool in_range = sincos_block_fast(a1, count, s1, c1) & sincos_block_fast(a2, count, s2, c2);
+    if (!in_range) {
+      for (std::size_t i = 0; i < count; ++i)  // x - x is 0 for finite x, NaN for NaN and +-Inf
+        if ((a1[i] - a1[i]) != 0.0 || (a2[i] - a2[i]) != 0.0) {
+          if (streamed) Isa::fence();
+          return start + i;
+        }
+      sincos_block(a1, count, s1, c1);
+      sincos_block(a2, count, s2, c2);
     }
-    sincos_block(q1, count, s1, c1);
-    sincos_block(q2, count, s2, c2);
-    double* dst = streaming ? scratch : batch.out + 16 * start;
+    double* out = batch.out + 16 * start;
+    if constexpr (HasBlock<Isa>::value) {
+      if (Isa::block(w, c1, s1, c2, s2, count, out, streaming)) {
+        streamed = streamed || streaming;
+        continue;
+      }
+    }
+    double* dst = streaming ? scratch : out;
     for (std::size_t i = 0; i < count; ++i) Isa::pose(w, c1[i], s1[i], c2[i], s2[i], dst + 16 * i);
-    if (streaming) Isa::stream(batch.out + 16 * start, scratch, 16 * count);
+    if (streaming) {
+      Isa::stream(out, scratch, 16 * count);
+      streamed = true;
+    }
   }
-  if (streaming) Isa::fence();
+  if (streamed) Isa::fence();
   return batch.n;
 }
 
