@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'EdmError', 'EncoderError', 'EncoderHarmonic', 'ExtractionResult', 'IDENTIFICATION_TOLERANCE', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MAX_SENSOR_ERROR_SLOPE', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'UNDISTORT_TOLERANCE', 'accumulate_grey', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
+__all__: list[str] = ['AIM_MAX_HALVINGS', 'AIM_MAX_ITERATIONS', 'AIM_MAX_STEP', 'AIM_MIN_RANGE', 'AIM_RESIDUAL_FLOOR_ULPS', 'AIM_RESIDUAL_TOLERANCE', 'AIM_STEP_TOLERANCE', 'AimResult', 'COLLINEAR_TOLERANCE', 'CameraIntrinsics', 'Circle2D', 'Circle3D', 'DHJoint', 'EdmError', 'EncoderError', 'EncoderHarmonic', 'ExtractionResult', 'IDENTIFICATION_TOLERANCE', 'KinematicModel', 'LINE_ANGLE_TOLERANCE', 'LINE_DISTANCE_TOLERANCE', 'LineConstellation', 'MAX_CIRCLE_RESIDUAL_RATIO', 'MAX_SENSOR_ERROR_SLOPE', 'MIN_EDM_REFERENCE_SINE', 'OptimizeOptions', 'OptimizeResult', 'PlaneFit', 'Projection', 'RANK_TOLERANCE', 'RIGID_TOLERANCE', 'RayScene', 'Rx', 'Ry', 'Rz', 'Tx', 'Ty', 'Tz', 'UNDISTORT_TOLERANCE', 'accumulate_grey', 'available_pose_kernels', 'correct_normal_sign', 'dh_link', 'edm_frame_from_camera', 'edm_x_axis', 'euler_pose_to_matrix', 'euler_zyx_to_rotation', 'extract_protocol', 'fit_circle_2d', 'fit_circle_3d', 'fit_plane', 'group_positions', 'is_rigid', 'kabsch', 'line_constellation', 'matrix_to_euler_pose', 'optimize_points', 'oriented_circle_3d', 'pose_kernel', 'refinement_residuals', 'rigid_inverse', 'rotation_to_euler_zyx', 'set_pose_kernel', 'so3_exp', 'so3_log']
 class DHJoint:
     """
     A revolute DH joint: gamma = control + gamma_offset, M = Tz(d) Rz(gamma) Tx(a) Rx(alpha) (eq. 2-8); metres and radians.
@@ -1110,6 +1110,32 @@ def oriented_circle_3d(points: typing.Any) -> Circle3D:
 def pose_kernel() -> str:
     """
     The variant tool_pose uses now (the best available by default).
+    """
+def refinement_residuals(model: KinematicModel, phi: typing.Any, theta: typing.Any, tool: typing.Any, local: typing.Any, measured: typing.Any, weights: typing.Any = None, *, sources: typing.Any = None, distances: typing.Any = None, pixels: typing.Any = None, parameters: typing.Any = None, options: OptimizeOptions | None = None, **kwargs) -> dict:
+    """
+    The refinement's residuals and their Jacobian by its free parameters: the problem
+    optimize_points would solve for the same arguments (same weighting, gauge, `constant`, sensor
+    terms identified at the start, position_covariances whitening), each control position's cost
+    function of the Ceres refinement (rtsceres' PositionCost, paper Sec. 4.3 eq. 99 with eq. 10
+    applied right to left) evaluated by ceres::CostFunction::Evaluate with Jacobians: analytic, or
+    Ceres's automatic differentiation (Jets) with derivatives="automatic". Nothing is solved.
+    
+    Returns a dict:
+      residuals        (3n,) rows 3i..3i+2 of point i: sqrt(w_i) (model point - measured point)
+                       (whitened within its position with position_covariances; 0 for weight 0;
+                       a robust loss is not applied)
+      jacobian         (3n, k) d residuals / d parameters
+      parameters       (k,) the free parameters where evaluated, solver coordinates in block order:
+                       Euler angles (rotations="euler") or chart coordinates about the start's
+                       rotations ("manifold": 0 at the start), m, rad, the sensor terms' units
+      parameter_names  k names ("base.alpha" or "base.w1", "joint1.d", "tool.cam.tx", "camera.cam.k1")
+      held             what the gauge, `constant` and the identification hold
+    
+    parameters: (k,) values to evaluate at instead of the start's (same order and coordinates), e.g.
+        a least-squares solver's iterate; the start model still defines the problem (its charts,
+        which sensor terms are free). With rotations="euler", gauge="free", sensors="none" the k = 26
+        parameters are eq. 99's (base, joints, tools in name order; Euler angles ZYX).
+    Other arguments as for optimize_points.
     """
 def rigid_inverse(T: typing.Any) -> numpy.typing.NDArray[numpy.float64]:
     """

@@ -84,6 +84,90 @@ options: an OptimizeOptions (default: its defaults); further keyword arguments s
 The GIL is released while Ceres runs (except inside the callback).
 )doc";
 
+/// The observations of optimize_points' arguments (see kOptimizeDoc), ValueError for bad ones.
+std::vector<Observation> observations_arg(const KinematicModel& model, const std::string& caller, py::object phi,
+                                          py::object theta, py::object tool, py::object local, py::object measured,
+                                          py::object weights, py::object sources, py::object distances,
+                                          py::object pixels) {
+  if (model.dof() != 2)
+    throw py::value_error(caller + " takes (phi, theta) and needs a 2-joint model; this model has " +
+                          std::to_string(model.dof()) + " joints");
+  const DoubleArray p = vector_arg(phi, "phi", -1);
+  const py::ssize_t n = p.shape(0);
+  if (n == 0) throw py::value_error("no points: phi, theta, tool, local and measured are empty");
+  const DoubleArray t = vector_arg(theta, "theta", n);
+  const DoubleArray x = points_arg(local, "local", n);
+  const DoubleArray y = points_arg(measured, "measured", n);
+  const bool weighted = !weights.is_none();
+  DoubleArray w;
+  if (weighted) w = vector_arg(weights, "weights", n);
+  const std::vector<std::string> names = names_arg(tool, n, "tool", "tool name");
+  std::vector<PointSource> source(static_cast<std::size_t>(n), PointSource::kToolPoint);
+  DoubleArray dist, pix;
+  if (!sources.is_none()) {
+    const std::vector<std::string> kinds = names_arg(sources, n, "sources", "source name");
+    for (std::size_t i = 0; i < kinds.size(); ++i) {
+      if (kinds[i] == "edm") source[i] = PointSource::kEdmReading;
+      else if (kinds[i] == "pixel") source[i] = PointSource::kPixel;
+      else if (kinds[i] != "point")
+        throw py::value_error("sources[" + std::to_string(i) + "] must be 'point', 'edm' or 'pixel', got '" +
+                              kinds[i] + "'");
+    }
+    dist = vector_arg(distances, "distances", n);
+    if (!pixels.is_none()) {
+      pix = as_double_array(pixels, "pixels");
+      if (pix.ndim() != 2 || pix.shape(0) != n || pix.shape(1) != 2)
+        throw py::value_error("pixels must have shape (" + std::to_string(n) + ", 2), got " + shape_string(pix));
+    }
+    for (std::size_t i = 0; i < source.size(); ++i)
+      if (source[i] == PointSource::kPixel && pixels.is_none())
+        throw py::value_error("sources has 'pixel' points: pass pixels=(n, 2) pixel coordinates");
+  } else if (!distances.is_none() || !pixels.is_none()) {
+    throw py::value_error("distances and pixels need sources=['point' | 'edm' | 'pixel', ...]");
+  }
+
+  std::vector<Observation> obs(static_cast<std::size_t>(n));
+  for (py::ssize_t i = 0; i < n; ++i) {
+    Observation& ob = obs[static_cast<std::size_t>(i)];
+    ob.controls = {p.data()[i], t.data()[i]};
+    ob.tool = names[static_cast<std::size_t>(i)];
+    ob.local = Eigen::Map<const Eigen::Vector3d>(x.data() + 3 * i);
+    ob.measured = Eigen::Map<const Eigen::Vector3d>(y.data() + 3 * i);
+    ob.weight = weighted ? w.data()[i] : 1.0;
+    ob.source = source[static_cast<std::size_t>(i)];
+    if (ob.source != PointSource::kToolPoint) ob.distance = dist.data()[i];
+    if (ob.source == PointSource::kPixel) ob.pixel = Eigen::Map<const Eigen::Vector2d>(pix.data() + 2 * i);
+  }
+  return obs;
+}
+
+
+const char* kResidualJacobianDoc = R"doc(
+The refinement's residuals and their Jacobian by its free parameters: the problem
+optimize_points would solve for the same arguments (same weighting, gauge, `constant`, sensor
+terms identified at the start, position_covariances whitening), each control position's cost
+function of the Ceres refinement (rtsceres' PositionCost, paper Sec. 4.3 eq. 99 with eq. 10
+applied right to left) evaluated by ceres::CostFunction::Evaluate with Jacobians: analytic, or
+Ceres's automatic differentiation (Jets) with derivatives="automatic". Nothing is solved.
+
+Returns a dict:
+  residuals        (3n,) rows 3i..3i+2 of point i: sqrt(w_i) (model point - measured point)
+                   (whitened within its position with position_covariances; 0 for weight 0;
+                   a robust loss is not applied)
+  jacobian         (3n, k) d residuals / d parameters
+  parameters       (k,) the free parameters where evaluated, solver coordinates in block order:
+                   Euler angles (rotations="euler") or chart coordinates about the start's
+                   rotations ("manifold": 0 at the start), m, rad, the sensor terms' units
+  parameter_names  k names ("base.alpha" or "base.w1", "joint1.d", "tool.cam.tx", "camera.cam.k1")
+  held             what the gauge, `constant` and the identification hold
+
+parameters: (k,) values to evaluate at instead of the start's (same order and coordinates), e.g.
+    a least-squares solver's iterate; the start model still defines the problem (its charts,
+    which sensor terms are free). With rotations="euler", gauge="free", sensors="none" the k = 26
+    parameters are eq. 99's (base, joints, tools in name order; Euler angles ZYX).
+Other arguments as for optimize_points.
+)doc";
+
 void bind_optimize_result(py::module_& m) {
   py::class_<OptimizeResult>(m, "OptimizeResult", "Result of optimize_points / rtsceres.optimize.")
       .def_property(
@@ -166,56 +250,9 @@ void bind_optimize_points(py::module_& m) {
       [](KinematicModel model, py::object phi, py::object theta, py::object tool, py::object local,
          py::object measured, py::object weights, py::object sources, py::object distances, py::object pixels,
          std::optional<OptimizeOptions> options, const py::kwargs& fields) {
-        if (model.dof() != 2)
-          throw py::value_error("optimize_points takes (phi, theta) and needs a 2-joint model; this model has " +
-                                std::to_string(model.dof()) + " joints");
-        const DoubleArray p = vector_arg(phi, "phi", -1);
-        const py::ssize_t n = p.shape(0);
-        if (n == 0) throw py::value_error("no points: phi, theta, tool, local and measured are empty");
-        const DoubleArray t = vector_arg(theta, "theta", n);
-        const DoubleArray x = points_arg(local, "local", n);
-        const DoubleArray y = points_arg(measured, "measured", n);
-        const bool weighted = !weights.is_none();
-        DoubleArray w;
-        if (weighted) w = vector_arg(weights, "weights", n);
-        const std::vector<std::string> names = names_arg(tool, n, "tool", "tool name");
+        const std::vector<Observation> obs = observations_arg(model, "optimize_points", phi, theta, tool, local,
+                                                              measured, weights, sources, distances, pixels);
         const OptimizeOptions o = with_fields(options ? *options : OptimizeOptions{}, fields);
-        std::vector<PointSource> source(static_cast<std::size_t>(n), PointSource::kToolPoint);
-        DoubleArray dist, pix;
-        if (!sources.is_none()) {
-          const std::vector<std::string> kinds = names_arg(sources, n, "sources", "source name");
-          for (std::size_t i = 0; i < kinds.size(); ++i) {
-            if (kinds[i] == "edm") source[i] = PointSource::kEdmReading;
-            else if (kinds[i] == "pixel") source[i] = PointSource::kPixel;
-            else if (kinds[i] != "point")
-              throw py::value_error("sources[" + std::to_string(i) + "] must be 'point', 'edm' or 'pixel', got '" +
-                                    kinds[i] + "'");
-          }
-          dist = vector_arg(distances, "distances", n);
-          if (!pixels.is_none()) {
-            pix = as_double_array(pixels, "pixels");
-            if (pix.ndim() != 2 || pix.shape(0) != n || pix.shape(1) != 2)
-              throw py::value_error("pixels must have shape (" + std::to_string(n) + ", 2), got " + shape_string(pix));
-          }
-          for (std::size_t i = 0; i < source.size(); ++i)
-            if (source[i] == PointSource::kPixel && pixels.is_none())
-              throw py::value_error("sources has 'pixel' points: pass pixels=(n, 2) pixel coordinates");
-        } else if (!distances.is_none() || !pixels.is_none()) {
-          throw py::value_error("distances and pixels need sources=['point' | 'edm' | 'pixel', ...]");
-        }
-
-        std::vector<Observation> obs(static_cast<std::size_t>(n));
-        for (py::ssize_t i = 0; i < n; ++i) {
-          Observation& ob = obs[static_cast<std::size_t>(i)];
-          ob.controls = {p.data()[i], t.data()[i]};
-          ob.tool = names[static_cast<std::size_t>(i)];
-          ob.local = Eigen::Map<const Eigen::Vector3d>(x.data() + 3 * i);
-          ob.measured = Eigen::Map<const Eigen::Vector3d>(y.data() + 3 * i);
-          ob.weight = weighted ? w.data()[i] : 1.0;
-          ob.source = source[static_cast<std::size_t>(i)];
-          if (ob.source != PointSource::kToolPoint) ob.distance = dist.data()[i];
-          if (ob.source == PointSource::kPixel) ob.pixel = Eigen::Map<const Eigen::Vector2d>(pix.data() + 2 * i);
-        }
         OptimizeResult result;
         {
           py::gil_scoped_release release;
@@ -229,6 +266,42 @@ void bind_optimize_points(py::module_& m) {
       "options"_a = py::none());
 }
 
+
+void bind_residual_jacobian(py::module_& m) {
+  m.def(
+      "refinement_residuals",
+      [](const KinematicModel& model, py::object phi, py::object theta, py::object tool, py::object local,
+         py::object measured, py::object weights, py::object sources, py::object distances, py::object pixels,
+         py::object parameters, std::optional<OptimizeOptions> options, const py::kwargs& fields) {
+        const std::vector<Observation> obs = observations_arg(model, "refinement_residuals", phi, theta, tool, local,
+                                                              measured, weights, sources, distances, pixels);
+        const OptimizeOptions o = with_fields(options ? *options : OptimizeOptions{}, fields);
+        std::optional<Eigen::VectorXd> at;
+        if (!parameters.is_none()) {
+          const DoubleArray a = vector_arg(parameters, "parameters", -1);
+          at = Eigen::Map<const Eigen::VectorXd>(a.data(), a.shape(0));
+        }
+        ResidualJacobian rj;
+        {
+          // Small problems are evaluated many times by a solver; the copy of the model keeps this
+          // thread-safe without the GIL.
+          const KinematicModel copy = model;
+          py::gil_scoped_release release;
+          rj = residual_jacobian(copy, obs, o, at ? &*at : nullptr);
+        }
+        // Always (3n, k), also for k = 1 (to_numpy makes one column a vector).
+        py::array_t<double> jacobian({static_cast<py::ssize_t>(rj.jacobian.rows()), static_cast<py::ssize_t>(rj.jacobian.cols())});
+        Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+            jacobian.mutable_data(), rj.jacobian.rows(), rj.jacobian.cols()) = rj.jacobian;
+        return py::dict("residuals"_a = to_numpy(rj.residuals), "jacobian"_a = jacobian,
+                        "parameters"_a = to_numpy(rj.parameters), "parameter_names"_a = rj.parameter_names,
+                        "held"_a = rj.held);
+      },
+      kResidualJacobianDoc, "model"_a, "phi"_a, "theta"_a, "tool"_a, "local"_a, "measured"_a, "weights"_a = py::none(),
+      py::kw_only(), "sources"_a = py::none(), "distances"_a = py::none(), "pixels"_a = py::none(),
+      "parameters"_a = py::none(), "options"_a = py::none());
+}
+
 }  // namespace
 
 void bind_optimize(py::module_& m) {
@@ -238,6 +311,7 @@ void bind_optimize(py::module_& m) {
   bind_optimize_options(m);
   bind_optimize_result(m);
   bind_optimize_points(m);
+  bind_residual_jacobian(m);
   m.def(
       "group_positions",
       [](py::object phi, py::object theta, py::object weights) {

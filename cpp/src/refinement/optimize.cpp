@@ -18,6 +18,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,7 @@
 #include "refinement/sensor_identification.hpp"
 #include "refinement/sensor_plan.hpp"
 #include "refinement/weighting.hpp"
+#include "rtsceres/errors.hpp"
 
 namespace rtsceres {
 
@@ -250,6 +252,97 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   }
   result.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;
+}
+
+ResidualJacobian residual_jacobian(const KinematicModel& start, const std::vector<Observation>& observations,
+                                   const OptimizeOptions& options, const Eigen::VectorXd* parameters) {
+  // optimize()'s set-up, stage by stage, up to the residual blocks and the free parameters.
+  init_logging();
+  validate_problem(start, observations, options);
+  const WeightedObservations weighted = weigh_observations(start, observations, options);
+  const SensorPlan plan = plan_sensor_terms(start, observations, weighted, options);
+  const std::vector<Observation> resolved = resolve_readings(start, observations, weighted, plan);
+  ParameterBlocks pb = make_parameter_blocks(start, weighted.tools, plan, options);
+  ResidualJacobian out;
+  if (options.gauge == Gauge::kFixed) out.held = fix_gauge(pb, resolved, weighted, options.rotations);
+  hold_constants(pb, options, weighted.tools, out.held);
+  const std::vector<std::vector<std::size_t>> positions = group_positions(resolved, weighted.weight);
+  const std::vector<Eigen::MatrixXd> whitening = whitening_matrices(options, positions);
+  const std::unique_ptr<ceres::LossFunction> loss = make_loss(options);
+  const std::vector<ResidualBlock> residual_blocks =
+      make_residual_blocks(pb, {start, plan, resolved, weighted, positions, whitening, loss != nullptr, options});
+  if (options.sensors != SensorTerms::kNone) {
+    // The identification holds what optimize() would hold (at the start, as there).
+    std::vector<Group> groups;
+    if (!loss) groups = group_residual_blocks(pb, residual_blocks);
+    const FreeParameters candidates = free_columns(pb);
+    const std::optional<StartNormalEquations> at_start =
+        start_normal_equations(groups, pb, candidates, options.num_threads);
+    identify_sensor_terms(pb, residual_blocks, loss.get(), options, candidates,
+                          at_start ? std::optional(at_start->A) : std::nullopt, out.held);
+  }
+  const FreeParameters free = free_columns(pb);
+  if (free.count == 0) throw std::invalid_argument("every parameter is held (gauge and constant); there is no Jacobian");
+  if (parameters) {  // before any is written
+    require(parameters->size() == free.count, "parameters must hold " + std::to_string(free.count) +
+                                                  " values (the free parameters), got " +
+                                                  std::to_string(parameters->size()));
+    require(parameters->allFinite(), "parameters contain NaN or Inf");
+  }
+  out.parameters.resize(free.count);
+  out.parameter_names.resize(free.count);
+  for (std::size_t bi = 0; bi < pb.blocks.size(); ++bi) {
+    Block& b = pb.blocks[bi];
+    for (int i = 0; i < b.size; ++i) {
+      const int c = free.column[bi][i];
+      if (c < 0) continue;
+      if (parameters) b.values[i] = (*parameters)(c);
+      out.parameters(c) = b.values[i];
+      // A manifold rotation's coordinates are not Euler angles: name them w1, w2, w3.
+      out.parameter_names[c] = b.kind == Kind::kRotation && options.rotations == Rotations::kManifold
+                                   ? b.prefix + ".w" + std::to_string(i + 1)
+                                   : component_name(b, i);
+    }
+  }
+  // Every residual block with the Jacobians of its blocks that have free components; a block's
+  // rows go to its observations' rows.
+  const std::size_t n_obs = observations.size();
+  out.residuals = Eigen::VectorXd::Zero(3 * static_cast<Eigen::Index>(n_obs));
+  out.jacobian = Eigen::MatrixXd::Zero(3 * static_cast<Eigen::Index>(n_obs), free.count);
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  std::size_t next_block = 0;
+  for (const std::vector<std::size_t>& members : positions) {
+    const std::size_t blocks_here = loss ? members.size() : 1;  // per point with a robust loss
+    for (std::size_t k = 0; k < blocks_here; ++k) {
+      const ResidualBlock& rb = residual_blocks[next_block++];
+      const int rows = rb.cost->num_residuals();
+      std::vector<const double*> values;
+      std::vector<RowMajor> jac(rb.blocks.size());
+      std::vector<double*> jac_ptr(rb.blocks.size(), nullptr);
+      for (std::size_t s = 0; s < rb.blocks.size(); ++s) {
+        const Block& b = pb.blocks[rb.blocks[s]];
+        values.push_back(b.values.data());
+        if (b.constant()) continue;
+        jac[s].resize(rows, b.size);
+        jac_ptr[s] = jac[s].data();
+      }
+      Eigen::VectorXd r(rows);
+      if (!rb.cost->Evaluate(values.data(), r.data(), jac_ptr.data()))
+        throw std::invalid_argument("a reading cannot be inverted at these parameters (an encoder, EDM or lens term "
+                                    "too large); evaluate nearer the start");
+      for (int j = 0; j < rows / 3; ++j) {
+        const Eigen::Index row = 3 * static_cast<Eigen::Index>(loss ? members[k] : members[j]);
+        out.residuals.segment<3>(row) = r.segment<3>(3 * j);
+        for (std::size_t s = 0; s < rb.blocks.size(); ++s) {
+          if (!jac_ptr[s]) continue;
+          const int bi = rb.blocks[s];
+          for (int i = 0; i < pb.blocks[bi].size; ++i)
+            if (const int c = free.column[bi][i]; c >= 0) out.jacobian.block<3, 1>(row, c) = jac[s].block<3, 1>(3 * j, i);
+        }
+      }
+    }
+  }
+  return out;
 }
 
 }  // namespace rtsceres

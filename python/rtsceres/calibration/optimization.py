@@ -48,7 +48,7 @@ from rtsceres.calibration.refinement import Refinement
 from rtsceres.calibration import sensor_test
 from rtsceres.calibration.sensor_terms import term_value, with_terms
 
-__all__ = ["optimize", "observations_from_recording", "Observations", "OptimizeOptions", "OptimizeResult", "TOOLS",
+__all__ = ["optimize", "refinement_residuals", "observations_from_recording", "Observations", "OptimizeOptions", "OptimizeResult", "TOOLS",
            "METHODS"]
 
 #: Tools a recording holds, by the model's tool names.
@@ -280,6 +280,46 @@ def optimize(
     if sensor_level is not None and not 0.0 < sensor_level < 1.0:
         raise ValueError(f"sensor_level is a family-wise probability in (0, 1) or None, got {sensor_level!r}")
     return tested_sensor_terms(model, obs, opts, result, noise, sensor_level, undetermined)
+
+
+def refinement_residuals(
+    model,
+    recording,
+    *,
+    tools: Iterable[str] = TOOLS,
+    method: str = "B",
+    tool_weights: Optional[Mapping[str, float]] = None,
+    noise=None,
+    parameters=None,
+    options: Optional[OptimizeOptions] = None,
+    **fields,
+) -> dict:
+    """The residuals of `optimize(model, recording, ...)` and their Jacobian by its free
+    parameters, without solving (`rtsceres._core.refinement_residuals`: the Ceres refinement's own
+    cost functions evaluated with their Jacobians, analytic or, with derivatives="automatic",
+    Ceres's automatic differentiation).
+
+    The same problem as `optimize` with the same arguments: the same points, weights, gauge
+    (the fixed gauge with d_1 moved into the base, as there), held parameters and sensor terms
+    identified at the start (without `optimize`'s significance test of them). Returns a dict:
+    ``residuals`` (3n,), ``jacobian`` (3n, k), ``parameters`` (k,) in the solver's coordinates,
+    ``parameter_names`` and ``held``; `parameters` (k,) evaluates there instead of at the start
+    (e.g. a least-squares solver's iterate), see the core function's docstring for the coordinates.
+    """
+    obs = observations_from_recording(recording, tools=tools, method=method, tool_weights=tool_weights)
+    if "weights" in fields:
+        raise ValueError("refinement_residuals weighs whole tools: pass tool_weights={'cam': ...}; for per-point "
+                         "weights call rtsceres._core.refinement_residuals with observations_from_recording(...)")
+    opts = solver_options(options, fields)
+    if opts.gauge == "fixed":
+        model = _d1_into_base(model)
+    opts = with_noise_covariances(opts, model, obs, noise)
+    cameras = model.cameras
+    if set(obs.tool) - set(cameras):  # as in solve(): a tool without a camera takes tool-frame points
+        source = ["point" if s == "pixel" and t not in cameras else s for s, t in zip(obs.source, obs.tool)]
+        obs = dataclasses.replace(obs, source=source)
+    return _core.refinement_residuals(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
+                                      parameters=parameters, options=opts, **obs.solver_arguments())
 
 
 def _verdicts(result, start, z_crit: float, at_drop=None, first=None) -> list:

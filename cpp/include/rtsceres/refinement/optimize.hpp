@@ -250,6 +250,36 @@ struct OptimizeResult {
 OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
                         const OptimizeOptions& options = {});
 
+/// The refinement's residuals and their Jacobian by the free parameters, as optimize() sets the
+/// problem up for `start`, `observations` and `options` (the same weighting, gauge, held
+/// parameters, sensor terms and their identification at the start, whitening): each control
+/// position's PositionCost (optimize_cost.hpp) evaluated by its CostFunction::Evaluate with
+/// Jacobians (analytic, or Ceres's automatic derivatives with Derivatives::kAutomatic).
+struct ResidualJacobian {
+  /// Rows 3 i .. 3 i + 2 belong to observation i: sqrt(w_i) (model point - measured point),
+  /// whitened within its position with position_covariances; zero rows for weight 0. The robust
+  /// loss is not applied (optimize() applies it to these residuals).
+  Eigen::VectorXd residuals;
+  /// d residuals / d parameters, 3 n x k (n observations, k free parameters).
+  Eigen::MatrixXd jacobian;
+  /// The free parameters where they were evaluated, in the solver's coordinates: Euler angles
+  /// (kEuler) or chart coordinates about the start's rotation (kManifold, 0 at the start),
+  /// metres, radians and the sensor terms' units, in parameter-block order.
+  Eigen::VectorXd parameters;
+  /// One name per column, e.g. "base.alpha" (kEuler) or "base.w1" (a manifold chart), "joint1.d",
+  /// "camera.cam.k1".
+  std::vector<std::string> parameter_names;
+  /// What the gauge, `constant` and the identification hold (as OptimizeResult::held).
+  std::vector<std::string> held;
+};
+
+/// The residuals and Jacobian of the refinement of `start` (see ResidualJacobian), at the start
+/// or, with `parameters` (k values, ResidualJacobian::parameters' order), there. Throws
+/// std::invalid_argument for what optimize() refuses, for `parameters` of the wrong length or
+/// not finite, and if a reading cannot be inverted at `parameters`.
+ResidualJacobian residual_jacobian(const KinematicModel& start, const std::vector<Observation>& observations,
+                                   const OptimizeOptions& options = {}, const Eigen::VectorXd* parameters = nullptr);
+
 /// The control positions of `observations`: for each distinct control vector, the indices of its
 /// observations of positive `weights` (one weight per observation), positions in the order they
 /// first appear, indices increasing. optimize() forms one residual block per position from
