@@ -22,7 +22,8 @@ of that run beside it, the ratio peer / rtsceres (> 1: rtsceres is faster) and w
 - refinement of the paper's problem (the PLT 300's two sweeps, 26 parameters, method B, from the
   same perturbed start as bench_optimize.py): ``optimize`` (euler/fixed, analytic Jacobians, one
   thread) against scipy ``least_squares`` (trf, bounds, OpenBLAS pinned to one thread with
-  threadpoolctl) and pyceres with the same residuals as a Python cost (forward differences).
+  threadpoolctl) and pyceres with the same residuals as a Python cost, both given the core's
+  residuals and analytic Jacobian (``_core.refinement_residuals``).
   Agreement: the final cost and the parameters.
 """
 
@@ -408,6 +409,19 @@ def bench_refinement(repeats):
         return (f"{verdict}: fitted points {gap:.1e} m apart, largest residual {worst:.1e} m; final cost "
                 f"{cost_ours:.1e} (rtsceres), {cost_peer:.1e} m^2")
 
+    # The core's residuals and analytic Jacobian by the same 26 parameters (eq. 99, Euler angles,
+    # every parameter free, tools in name order), at the peer's iterate x; one call gives both.
+    obs = observations_from_recording(rec)
+    fields = dict(rotations="euler", gauge="free", sensors="none", parameters=None)
+    names = _core.refinement_residuals(start, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
+                                       **fields)["parameter_names"]
+    assert len(names) == 26 and names[:3] == ["base.alpha", "base.beta", "base.gamma"], names
+
+    def core_residuals(x):
+        out = _core.refinement_residuals(start, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
+                                         **dict(fields, parameters=x))
+        return out["residuals"], out["jacobian"]
+
     try:
         from scipy.optimize import least_squares
         from threadpoolctl import threadpool_limits
@@ -415,15 +429,22 @@ def bench_refinement(repeats):
         skip("refinement", "scipy least_squares", f"scipy or threadpoolctl not installed ({e})")
     else:
         def peer():
+            last = {}
+
+            def evaluate(x):  # least_squares asks for fun(x) and then jac(x) at the same x
+                if "x" not in last or not np.array_equal(last["x"], x):
+                    last["x"], (last["r"], last["J"]) = x.copy(), core_residuals(x)
+                return last
+
             with threadpool_limits(limits=1), warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                return least_squares(fit.residuals, x0, bounds=(lb, ub), method="trf", x_scale="jac", ftol=1e-15,
-                                     xtol=1e-15, gtol=1e-15, max_nfev=2000)
+                return least_squares(lambda x: evaluate(x)["r"], x0, jac=lambda x: evaluate(x)["J"], bounds=(lb, ub),
+                                     method="trf", x_scale="jac", ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000)
 
         best = interleaved({"ours": ours, "peer": peer}, repeats)
         row("refinement", "scipy least_squares", "1", best["ours"], best["peer"],
             agreement(best["peer"][2].x, model_to_vector(best["ours"][2].model)) +
-            " (finite-difference Jacobian: the core exposes none of its parameter Jacobian)")
+            f" (trf, the core's analytic Jacobian; {best['peer'][2].nfev} evaluations)")
     try:
         import pyceres
     except ImportError as e:
@@ -431,7 +452,7 @@ def bench_refinement(repeats):
         return
 
     class Residuals(pyceres.CostFunction):
-        """All residuals in one block, the Jacobian by forward differences in numpy."""
+        """All residuals in one block, residuals and analytic Jacobian from the core."""
 
         def __init__(self):
             super().__init__()
@@ -439,16 +460,9 @@ def bench_refinement(repeats):
             self.set_parameter_block_sizes([26])
 
         def Evaluate(self, parameters, residuals, jacobians):
-            x = np.array(parameters[0])
-            r = fit.residuals(x)
+            r, J = core_residuals(np.array(parameters[0]))
             residuals[:] = r
             if jacobians is not None and jacobians[0] is not None:
-                h = 1e-8 * np.maximum(1.0, np.abs(x))
-                J = np.empty((r.size, 26))
-                for k in range(26):
-                    step = x.copy()
-                    step[k] += h[k]
-                    J[:, k] = (fit.residuals(step) - r) / h[k]
                 jacobians[0][:] = J.ravel()
             return True
 
@@ -461,6 +475,7 @@ def bench_refinement(repeats):
             problem.set_parameter_upper_bound(x, k, ub[k])
         options = pyceres.SolverOptions()
         options.num_threads = 1
+        options.linear_solver_type = pyceres.LinearSolverType.DENSE_QR
         options.function_tolerance = options.gradient_tolerance = options.parameter_tolerance = 1e-15
         options.max_num_iterations = 200
         summary = pyceres.SolverSummary()
@@ -469,7 +484,7 @@ def bench_refinement(repeats):
 
     best = interleaved({"ours": ours, "peer": peer_ceres}, repeats)
     row("refinement", "pyceres (Python cost)", "1", best["ours"], best["peer"],
-        agreement(best["peer"][2], model_to_vector(best["ours"][2].model)))
+        agreement(best["peer"][2], model_to_vector(best["ours"][2].model)) + " (the core's analytic Jacobian)")
 
 
 #: The groups of rows, for --only.
