@@ -258,7 +258,9 @@ const Eigen::Matrix4d& KinematicModel::tool(const std::string& name) const {
 const CameraIntrinsics& KinematicModel::camera(const std::string& name) const {
   tool(name);
   const auto it = cameras.find(name);
-  require(it != cameras.end(), "tool '" + name + "' has no camera intrinsics; back-projection needs a camera tool");
+  // The message only on failure: the refinement asks once per pixel observation.
+  if (it == cameras.end())
+    require(false, "tool '" + name + "' has no camera intrinsics; back-projection needs a camera tool");
   return it->second;
 }
 

@@ -35,6 +35,7 @@ struct MemberScratch {
   std::vector<double*> jacobian_ptr;
   std::vector<const double*> parameter;
   std::vector<double> residual;
+  std::vector<double> rows;  // the member's stacked rows [J r], row-major
 };
 
 /// Evaluates `m` at the slots' parameters, with the Jacobians of the slots that have a Gram column.
@@ -97,15 +98,44 @@ bool stack_rows(const GramLayout& layout, const std::vector<GramMember>& members
           s.copies.push_back({s.jacobian_ptr[k] + i, layout.sizes[slot], c, 1});
       }
     }
+    // The member's rows [J r], column block by column block (a few long loops of fixed length
+    // instead of one short copy per block and row), then whole rows into the batch.
     const int rows = member.cost->num_residuals();
-    for (int r = 0; r < rows; ++r) {
-      double* row = batch.row(filled).data();
-      if (covered < n) std::fill(row, row + n, 0.0);  // columns the member does not depend on
-      for (const Copy& copy : s.copies) {
-        const double* source = copy.source + static_cast<std::ptrdiff_t>(r) * copy.stride;
-        for (int t = 0; t < copy.length; ++t) row[copy.column + t] = scale * source[t];
+    const int width = n + 1;
+    s.rows.resize(static_cast<std::size_t>(rows) * width);
+    double* M = s.rows.data();
+    if (covered < n) std::fill(M, M + static_cast<std::size_t>(rows) * width, 0.0);  // columns it does not see
+    for (const Copy& copy : s.copies) {
+      const double* src = copy.source;
+      double* dst = M + copy.column;
+      switch (copy.length) {
+        case 1:
+          for (int r = 0; r < rows; ++r) dst[r * width] = scale * src[r * copy.stride];
+          break;
+        case 2:
+          for (int r = 0; r < rows; ++r) {
+            dst[r * width] = scale * src[r * copy.stride];
+            dst[r * width + 1] = scale * src[r * copy.stride + 1];
+          }
+          break;
+        case 3:
+          for (int r = 0; r < rows; ++r) {
+            dst[r * width] = scale * src[r * copy.stride];
+            dst[r * width + 1] = scale * src[r * copy.stride + 1];
+            dst[r * width + 2] = scale * src[r * copy.stride + 2];
+          }
+          break;
+        default:
+          for (int r = 0; r < rows; ++r)
+            for (int t = 0; t < copy.length; ++t) dst[r * width + t] = scale * src[r * copy.stride + t];
       }
-      row[n] = scale * s.residual[r];
+    }
+    for (int r = 0; r < rows; ++r) M[r * width + n] = scale * s.residual[r];
+    int r = 0;
+    if (filled == 0)  // whole batches straight from the member's rows, no copy
+      for (; rows - r >= batch_rows; r += batch_rows) consume(M + static_cast<std::size_t>(r) * width, batch_rows);
+    for (; r < rows; ++r) {
+      std::copy(M + r * width, M + (r + 1) * width, batch.row(filled).data());
       if (++filled == batch_rows) {
         consume(batch.data(), filled);
         filled = 0;

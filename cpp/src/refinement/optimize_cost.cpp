@@ -11,6 +11,7 @@
 
 #include "kinematics/so3_series.hpp"
 #include "rtsceres/errors.hpp"
+#include "refinement/reading_cache.hpp"
 #include "sensors/sensor_terms.hpp"
 
 namespace rtsceres {
@@ -22,6 +23,8 @@ using RowMajorMap = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dyna
 
 // Joints a PositionCost handles on the stack; an RTS has 2.
 constexpr int kMaxJoints = 16;
+// Encoder harmonics per joint a PositionCost handles on the stack.
+constexpr std::size_t kMaxHarmonics = 64;
 // Parameters per pass of the automatic differentiation (Jet width).
 constexpr int kAutodiffStride = 16;
 
@@ -152,7 +155,8 @@ struct PositionChain {
   std::array<double, kMaxJoints> psi{}, psi_denominator{};
   // d psi_k / d(cos, sin) of harmonic h is -(cos h psi_k, sin h psi_k) / (1 + e_k'(psi_k)), the
   // same for every point of the position: once per joint and harmonic.
-  std::array<std::vector<std::array<double, 2>>, kMaxJoints> harmonic_partial;
+  // Fixed storage (no allocation per position): true_controls refuses more than kMaxHarmonics.
+  std::array<std::array<std::array<double, 2>, kMaxHarmonics>, kMaxJoints> harmonic_partial;
   Mat3 R_base, G_base;
   Vec3 t_base;
   // Per joint the axis z_k and origin of Tz/Rz and the axis x_k and origin of Tx/Rx (the common
@@ -172,7 +176,7 @@ bool true_controls(const PositionBlock& block, const SensorBlockIndex& index, do
     c->psi[k] = block.controls[k];
     c->psi_denominator[k] = 1.0;
     if (index.harmonic.empty() || index.harmonic[k].empty()) continue;
-    std::array<const double*, 64> coefficients{};
+    std::array<const double*, kMaxHarmonics> coefficients;  // the first hb.size() are set below
     const std::vector<int>& hb = index.harmonic[k];
     if (hb.size() > coefficients.size()) return false;
     for (std::size_t i = 0; i < hb.size(); ++i) coefficients[i] = parameters[hb[i]];
@@ -184,7 +188,7 @@ bool true_controls(const PositionBlock& block, const SensorBlockIndex& index, do
     for (std::size_t k = 0; k < index.harmonic.size(); ++k)
       for (std::size_t i = 0; i < index.harmonic[k].size(); ++i) {
         const double a = S.encoder_harmonics[k][i] * c->psi[k];
-        c->harmonic_partial[k].push_back({-std::cos(a) / c->psi_denominator[k], -std::sin(a) / c->psi_denominator[k]});
+        c->harmonic_partial[k][i] = {-std::cos(a) / c->psi_denominator[k], -std::sin(a) / c->psi_denominator[k]};
       }
   return true;
 }
@@ -262,12 +266,12 @@ bool reading_point(const PositionBlock& block, const SensorBlockIndex& index, do
     const double* edm_scale = index.edm_scale >= 0 ? parameters[index.edm_scale] : nullptr;
     const double* edm_cyclic = index.edm_cyclic >= 0 ? parameters[index.edm_cyclic] : nullptr;
     double d;
-    if (!edm_true_distance(edm_scale, edm_cyclic, S.cyclic_wavelength, pt.distance, &d, &r->edm_denominator))
+    if (!detail::cached_edm_true_distance(edm_scale, edm_cyclic, S.cyclic_wavelength, pt.distance, &d, &r->edm_denominator))
       return false;
     r->local = Vec3(0.0, 0.0, d);
   } else if (pt.source == PointSource::kPixel) {
-    if (!pixel_point(parameters[index.radial[pt.tool]], parameters[index.tangential[pt.tool]], pt.normalized,
-                     pt.distance, &r->local, jacobians ? &r->d_local_lens : nullptr))
+    if (!detail::cached_pixel_point(parameters[index.radial[pt.tool]], parameters[index.tangential[pt.tool]], pt.normalized,
+                            pt.distance, &r->local, jacobians ? &r->d_local_lens : nullptr))
       return false;
   }
   return true;

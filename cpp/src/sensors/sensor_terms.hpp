@@ -52,6 +52,7 @@ T encoder_error(const std::vector<int>& harmonics, const T* const* c, double psi
 /// The EncoderError of harmonics `h` with coefficient blocks c_i = (cos, sin).
 inline EncoderError encoder(const std::vector<int>& harmonics, const double* const* c) {
   EncoderError e;
+  e.harmonics.reserve(harmonics.size());  // one allocation: this runs per joint and position
   for (std::size_t i = 0; i < harmonics.size(); ++i) e.harmonics.push_back({harmonics[i], c[i][0], c[i][1]});
   return e;
 }

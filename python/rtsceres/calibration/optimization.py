@@ -189,14 +189,20 @@ def _d1_into_base(model):
     return moved
 
 
+def _pixels_without_camera_as_points(model, obs: Observations) -> Observations:
+    """`obs` with the pixel points of tools the model has no camera for as tool-frame points."""
+    missing = set(obs.tool) - set(model.cameras)
+    # A pass over the points only where some tool without a camera has pixel points (an EDM has none).
+    if missing and any(t in missing for t in {t for s, t in zip(obs.source, obs.tool) if s == "pixel"}):
+        source = ["point" if s == "pixel" and t in missing else s for s, t in zip(obs.source, obs.tool)]
+        obs = dataclasses.replace(obs, source=source)
+    return obs
+
+
 def solve(model, obs: Observations, options: OptimizeOptions) -> OptimizeResult:
     """`optimize_points` on `obs`, its pixel points through the model's camera of their tool (a
     tool without one in the model takes them as the tool-frame points the recording's camera gave)."""
-    cameras = model.cameras
-    if set(obs.tool) - set(cameras):  # a pass over the points only where some tool lacks a camera
-        source = ["point" if s == "pixel" and t not in cameras else s for s, t in zip(obs.source, obs.tool)]
-        if source != list(obs.source):
-            obs = dataclasses.replace(obs, source=source)
+    obs = _pixels_without_camera_as_points(model, obs)
     return optimize_points(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
                            options=options, **obs.solver_arguments())
 
@@ -314,10 +320,7 @@ def refinement_residuals(
     if opts.gauge == "fixed":
         model = _d1_into_base(model)
     opts = with_noise_covariances(opts, model, obs, noise)
-    cameras = model.cameras
-    if set(obs.tool) - set(cameras):  # as in solve(): a tool without a camera takes tool-frame points
-        source = ["point" if s == "pixel" and t not in cameras else s for s, t in zip(obs.source, obs.tool)]
-        obs = dataclasses.replace(obs, source=source)
+    obs = _pixels_without_camera_as_points(model, obs)  # as in solve()
     return _core.refinement_residuals(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
                                       parameters=parameters, options=opts, **obs.solver_arguments())
 
