@@ -154,16 +154,19 @@ def main() -> None:
         print("(pinocchio not installed: skipped)")
 
     # The floor ratio: fill and tool_pose(out=) alternated, each the median of its own runs.
-    fills, kernels = [], []
+    fills, kernels, fill_cpu, kernel_cpu = [], [], [], []
     for _ in range(max(5, args.repeats)):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         buffer.fill(1.0)
-        t1 = time.perf_counter()
+        c1, t1 = time.process_time(), time.perf_counter()
         model.tool_pose("edm", phi, theta, out=buffer)
-        t2 = time.perf_counter()
+        c2, t2 = time.process_time(), time.perf_counter()
         fills.append(t1 - t0)
         kernels.append(t2 - t1)
+        fill_cpu.append(c1 - c0)
+        kernel_cpu.append(c2 - c1)
     floor_ratio = statistics.median(fills) / statistics.median(kernels)
+    floor_ratio_cpu = statistics.median(fill_cpu) / statistics.median(kernel_cpu)
     one_pose = per_call(lambda: model.tool_pose("edm", 0.1, 0.2), args.repeats)
     one = np.empty((4, 4))
     one_pose_out = per_call(lambda: model.tool_pose("edm", 0.1, 0.2, out=one), args.repeats)
@@ -175,8 +178,11 @@ def main() -> None:
     for name, t, dev in rows:
         deviation = "-" if np.isnan(dev) else f"{dev:.1e}"
         print(f"{name:36s} {t:10.4f} {args.n / t / 1e6:10.2f} {t / t_ref:9.1f} {deviation:>10s}")
-    print(f"\nfloor ratio, fill of the reused buffer / tool_pose(out=) in one loop: {floor_ratio:.2f} "
-          "(goal >= 0.9)")
+    print(f"\nfloor ratio, fill of the reused buffer / tool_pose(out=) in one loop: {floor_ratio:.2f} wall, "
+          f"{floor_ratio_cpu:.2f} CPU (goal >= 0.9); per pose {1e9 * statistics.median(kernels) / args.n:.1f} ns "
+          f"(CPU {1e9 * statistics.median(kernel_cpu) / args.n:.1f}) against the fill's "
+          f"{1e9 * statistics.median(fills) / args.n:.1f} ns (CPU {1e9 * statistics.median(fill_cpu) / args.n:.1f}); "
+          f"load average {os.getloadavg()[0]:.1f}")
     print("one call, us wall (CPU):")
     for label, (wall, cpu) in (("tool_pose of one pose", one_pose), ("tool_pose(out=) of one pose", one_pose_out),
                                ("edm_point of one scalar", one_point), ("baseline: np.empty((4, 4))", one_empty)):

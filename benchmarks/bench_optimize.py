@@ -1,6 +1,6 @@
 """Model refinement (paper Sec. 4.3): rtsceres (Ceres) against scipy, on the same start model.
 
-Run: python benchmarks/bench_optimize.py [--repeats 21] [--quick]
+Run: python benchmarks/bench_optimize.py [--repeats 21] [--quick] [--sensors | --calibration]
 
 Data: the virtual PLT 300 (`VirtualRTS.preset("plt300")`), recorded with the paper's protocol
 (two sweeps, 30 positions x 5 points: "paper") and on a full grid (60 x 34 positions, critical
@@ -15,7 +15,7 @@ harmonics, EDM scale and cyclic error) on the full grid (60 x 34, and 30 x 17) w
 centres, centre) and EDM readings at 0.5-3 m, reporting a pinhole camera; start: the geometric
 extraction (every sensor term zero). rtsceres with the sensor terms (sensors="identified",
 the default), on one thread and on two, against the rigid fit of the same data (sensors="none")
-in the same run. The target is 150 ms for the 60 x 34 grid (2,040 positions, 36,720 points,
+in the same run. The target is 100 ms on one thread for the 60 x 34 grid (2,040 positions, 36,720 points,
 110,160 residuals, 35 parameters); "vs rigid" is the ratio that a shared machine's changing
 speed leaves alone.
 
@@ -251,7 +251,14 @@ def main():
     parser.add_argument("--repeats", type=int, default=21, help="repeats of each rtsceres call (median)")
     parser.add_argument("--quick", action="store_true", help="one repeat of the scipy contenders, no SLSQP on the grid")
     parser.add_argument("--calibration", action="store_true", help="only the end-to-end calibration row")
+    parser.add_argument("--sensors", action="store_true", help="only the sensor-term fits of the 60 x 34 grid")
     args = parser.parse_args()
+    if args.sensors:
+        from rtsceres.calibration.acquisition import evaluation_grid
+
+        print(f"# rtsceres refinement benchmark\n\n{machine()}")
+        run_sensors(*evaluation_grid(60, 34, exclude_critical=False), args.repeats)
+        return
     if args.calibration:
         print(f"# rtsceres refinement benchmark\n\n{machine()}")
         run_calibration(args.repeats)
