@@ -44,6 +44,7 @@ set(RTSCERES_SOURCES
   src/rendering/camera_rays.cpp
   src/rendering/depth_image.cpp
   src/rendering/shading.cpp
+  src/rendering/image_render.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})

@@ -72,9 +72,12 @@ LIGHTS = {"unlit": None,
 
 
 def render_both(model, scene, target, monkeypatch, **kwargs):
+    """The C++ and the numpy shading of the same refined casts. Both use ``refined=True``: the grey
+    images of the default packet path keep single-precision hits off the pixel centres, which the
+    numpy shading never sees (test_render_packets checks that path against this one)."""
     aim = model.aim(target)
     assert rendering._grey_table(scene.surfaces) is not None   # the C++ path is the one taken
-    fast = rtsceres.render(model, aim.phi, aim.theta, scene, **kwargs)
+    fast = rtsceres.render(model, aim.phi, aim.theta, scene, refined=True, **kwargs)
     with monkeypatch.context() as patch:
         patch.setattr(rendering, "_grey_table", lambda surfaces: None)
         reference = rtsceres.render(model, aim.phi, aim.theta, scene, **kwargs)

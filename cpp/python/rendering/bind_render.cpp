@@ -1,7 +1,8 @@
 // Python bindings of the ray caster: a scene of triangle meshes (RayScene), its cast(), camera
-// images and depth images. cast() holds the ray arrays it was given while the GIL is released (no
-// other thread can free them) and checks each ray as the caster copies it into its packet, so a
-// thread writing to those arrays meanwhile cannot slip a bad ray past the check.
+// images (grey, traced and shaded in C++) and depth images. cast() holds the ray arrays it was given
+// while the GIL is released (no other thread can free them) and checks each ray as the caster copies
+// it into its packet, so a thread writing to those arrays meanwhile cannot slip a bad ray past the
+// check.
 #include <algorithm>
 #include <cstdint>
 #include <string>
@@ -13,9 +14,11 @@
 #include <pybind11/stl.h>
 
 #include "numpy_convert.hpp"
+#include "rendering/shading_convert.hpp"
 #include "rtsceres/kinematics/kinematic_model.hpp"
 #include "rtsceres/rendering/camera_rays.hpp"
 #include "rtsceres/rendering/depth_image.hpp"
+#include "rtsceres/rendering/image_render.hpp"
 #include "rtsceres/rendering/ray_caster.hpp"
 #include "rtsceres/rendering/scene_geometry.hpp"
 
@@ -117,6 +120,36 @@ py::tuple depth_image(const rtsceres::SceneGeometry& scene, const rtsceres::Kine
   return py::make_tuple(depth, ids);
 }
 
+/// RayScene.render_grey: the grey image and, at the pixel centres, distance, depth and surface ids.
+py::tuple render_grey(const rtsceres::SceneGeometry& scene, const rtsceres::KinematicModel& model, double phi,
+                      double theta, const std::string& tool, int width, int height, py::object offsets,
+                      py::object surfaces, double background, py::object lighting, double scale, int threads) {
+  require_camera_call(model, width, height, "render_grey");
+  const rtsceres::python::DoubleArray samples = as_double_array(offsets, "offsets");
+  if (samples.ndim() != 2 || samples.shape(1) != 2 || samples.shape(0) < 1)
+    throw py::value_error("render_grey: offsets must have shape (S, 2) with S >= 1, got " + shape_string(samples));
+  std::vector<py::object> keep;
+  const std::vector<rtsceres::SurfaceShading> table = rtsceres::python::to_shading_table(surfaces, keep);
+  if (table.size() != scene.mesh_count())
+    throw py::value_error("render_grey: " + std::to_string(table.size()) + " surfaces for a scene of " +
+                          std::to_string(scene.mesh_count()) + " meshes; give one per mesh");
+  rtsceres::LightingTerms terms;
+  const bool lit = rtsceres::python::to_lighting_terms(lighting, terms);
+  const double controls[2] = {phi, theta};
+  const rtsceres::CameraView camera = rtsceres::CameraView::of(model, tool, controls);
+  const py::ssize_t h = height, w = width;
+  py::array_t<double> image({h, w}), distance({h, w}), depth({h, w});
+  py::array_t<std::int32_t> hit({h, w});
+  const rtsceres::GreyImageBuffers out{image.mutable_data(), distance.mutable_data(), depth.mutable_data(),
+                                       hit.mutable_data()};
+  {
+    py::gil_scoped_release release;
+    rtsceres::render_grey(scene, camera, width, height, samples.data(), static_cast<std::size_t>(samples.shape(0)),
+                          table, background, lit ? &terms : nullptr, scale, out, threads);
+  }
+  return py::make_tuple(image, distance, depth, hit);
+}
+
 /// (N, 3) rows of `obj` as a float64 C-contiguous array (a copy only if `obj` is not one already).
 rtsceres::python::DoubleArray ray_rows(py::handle obj, const std::string& name) {
   auto a = as_double_array(obj, name);
@@ -168,13 +201,9 @@ void bind_render(py::module_& m) {
             // output arrays are dropped, so no partial result reaches the caller.
             const double* op = o.data();
             const double* dp = d.data();
-            const rtsceres::RayGenerator read = [op, dp](std::size_t first, std::size_t count, double* oo, double* dd) {
-              std::copy(op + 3 * first, op + 3 * (first + count), oo);
-              std::copy(dp + 3 * first, dp + 3 * (first + count), dd);
-            };
             {
               py::gil_scoped_release release;
-              rtsceres::cast_generated_rays(scene, static_cast<std::size_t>(n), read, out, threads);
+              rtsceres::cast_rays_checked(scene, op, dp, static_cast<std::size_t>(n), out, threads);
             }
             return py::make_tuple(distance, geometry, primitive, barycentric, cosine);
           },
@@ -225,6 +254,17 @@ void bind_render(py::module_& m) {
           "(.., 2) the mesh's (s, t) at the hit (NaN for a miss or a mesh without uv), normal (.., 3) the unit "
           "triangle normal facing the camera if `normals` else None, axial (cosine of the ray to the principal "
           "axis: depth = distance * axial). The GIL is released while casting.")
+      .def("render_grey", &render_grey, "model"_a, "phi"_a, "theta"_a, "tool"_a, "width"_a, "height"_a,
+           "offsets"_a, "surfaces"_a, "background"_a, "lighting"_a = py::none(), "scale"_a = 1.0, "threads"_a = 0,
+           "The grey image of camera `tool` (as cast_camera) with one ray per pixel and row (du, dv) of `offsets` "
+           "(S, 2): clip(scale x the sum over the samples of what each ray shows, 0, 1), shaded as accumulate_grey "
+           "does (`surfaces` one per mesh, `background`, `lighting` in its forms). Returns (image, distance, depth, "
+           "hit), each (height, width): distance and depth at the pixel centres refined in double precision as "
+           "cast_camera's (the same to double round-off), hit the mesh index (-1 for a miss). The rays are "
+           "traced in 4 x 4 pixel tiles, packets of Embree's native width, and only what the shading needs is "
+           "kept of each hit; a sample at offset (0, 0) is the refined pixel-centre cast, the other samples keep "
+           "Embree's single-precision hits (relative error of their texture coordinates and distances below "
+           "1e-5). The GIL is released while rendering.")
       .def("depth_image", &depth_image, "model"_a, "phi"_a, "theta"_a, "tool"_a, "width"_a, "height"_a, "du"_a = 0.0,
            "dv"_a = 0.0, "threads"_a = 0, "out"_a = py::none(), "geometry_out"_a = py::none(), "geometry"_a = false,
            "Depth only: (depth (height, width) m along the principal axis, +inf for a miss; geometry (height, width) "

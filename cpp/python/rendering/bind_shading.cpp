@@ -10,6 +10,7 @@
 #include <pybind11/pybind11.h>
 
 #include "numpy_convert.hpp"
+#include "rendering/shading_convert.hpp"
 #include "rtsceres/rendering/shading.hpp"
 
 namespace py = pybind11;
@@ -39,6 +40,11 @@ const typename Array::value_type* exact(const py::object& obj, const std::vector
   return a.data();
 }
 
+}  // namespace
+
+namespace rtsceres::python {
+namespace {
+
 rtsceres::SurfaceShading to_surface(py::handle item, std::vector<py::object>& keep) {
   const py::tuple t = py::tuple(py::reinterpret_borrow<py::object>(item));   // any sequence
   const std::string kind = t[0].cast<std::string>();
@@ -66,6 +72,30 @@ rtsceres::SurfaceShading to_surface(py::handle item, std::vector<py::object>& ke
   return s;
 }
 
+}  // namespace
+
+std::vector<SurfaceShading> to_shading_table(const py::handle& surfaces, std::vector<py::object>& keep) {
+  std::vector<SurfaceShading> table;
+  for (py::handle item : surfaces) table.push_back(to_surface(item, keep));
+  return table;
+}
+
+bool to_lighting_terms(const py::object& lighting, LightingTerms& terms) {
+  if (lighting.is_none()) return false;
+  const py::tuple l = py::tuple(lighting);
+  terms.ambient = l[0].cast<double>();
+  terms.sun = l[1].cast<double>();
+  const py::tuple sd = py::tuple(py::reinterpret_borrow<py::object>(l[2]));
+  for (int k = 0; k < 3; ++k) terms.sun_direction[k] = sd[k].cast<double>();
+  terms.headlight = l[3].cast<double>();
+  terms.headlight_distance = l[4].is_none() ? 0.0 : l[4].cast<double>();
+  return true;
+}
+
+}  // namespace rtsceres::python
+
+namespace {
+
 void accumulate_grey(const py::object& out, const py::object& hit, const py::object& texture,
                      const py::object& normal, const py::object& cosine, const py::object& distance,
                      const py::list& surfaces, double background, const py::object& lighting) {
@@ -83,19 +113,9 @@ void accumulate_grey(const py::object& out, const py::object& hit, const py::obj
   hits.normal = exact<Doubles>(normal, triples, "normal", true, keep);
   hits.cosine = exact<Doubles>(cosine, shape, "cosine", true, keep);
   hits.distance = exact<Doubles>(distance, shape, "distance", true, keep);
-  std::vector<rtsceres::SurfaceShading> table;
-  for (py::handle item : surfaces) table.push_back(to_surface(item, keep));
+  const std::vector<rtsceres::SurfaceShading> table = rtsceres::python::to_shading_table(surfaces, keep);
   rtsceres::LightingTerms terms;
-  const bool lit = !lighting.is_none();
-  if (lit) {
-    const py::tuple l = py::tuple(lighting);
-    terms.ambient = l[0].cast<double>();
-    terms.sun = l[1].cast<double>();
-    const py::tuple sd = py::tuple(py::reinterpret_borrow<py::object>(l[2]));
-    for (int k = 0; k < 3; ++k) terms.sun_direction[k] = sd[k].cast<double>();
-    terms.headlight = l[3].cast<double>();
-    terms.headlight_distance = l[4].is_none() ? 0.0 : l[4].cast<double>();
-  }
+  const bool lit = rtsceres::python::to_lighting_terms(lighting, terms);
   double* data = image.mutable_data();
   const std::size_t n = static_cast<std::size_t>(image.size());
   py::gil_scoped_release release;

@@ -1,4 +1,4 @@
-// Depth images in 4 x 4 pixel packets, single-precision hits, nothing but depth (and ids) written.
+// Depth images in 4 x 4 pixel tiles (packets of the native width), single-precision hits, nothing but depth (and ids) written.
 #include "rtsceres/rendering/depth_image.hpp"
 
 #include <algorithm>
@@ -13,11 +13,12 @@
 
 #include <embree3/rtcore.h>
 
+#include "rendering/ray_packets.hpp"
+
 namespace rtsceres {
 namespace {
 
-constexpr int kTile = 4;  // a packet is a kTile x kTile block of pixels: 16 rays, Embree's widest
-constexpr float kFloatInf = std::numeric_limits<float>::infinity();
+constexpr int kTile = 4;  // a tile is a kTile x kTile block of pixels, traced in packets of its rows
 
 struct Image {
   const SceneGeometry& scene;
@@ -43,40 +44,35 @@ Eigen::Vector3d depth_ray(const CameraView& camera, double inv_fu, double inv_fv
   return camera.rotation * Eigen::Vector3d(xy.x(), xy.y(), 1.0);
 }
 
-// One packet: the pixels of the tile at (x0, y0) that lie inside the image.
+// One tile: the pixels of the kTile x kTile block at (x0, y0) that lie inside the image, in
+// kTile^2 / K packets of K rays (rows of the tile, K the scene's native packet width).
+template <int K>
 void trace_tile(const Image& image, int x0, int y0, RTCScene rtc_scene, RTCIntersectContext& context) {
-  alignas(64) RTCRayHit16 packet;
-  alignas(64) int valid[16];
-  const Eigen::Vector3f origin = image.camera.centre.cast<float>();
+  using P = detail::Packet<K>;
+  alignas(64) typename P::RayHit packet;
+  alignas(64) int valid[K];
+  const float origin[3] = {static_cast<float>(image.camera.centre.x()), static_cast<float>(image.camera.centre.y()),
+                           static_cast<float>(image.camera.centre.z())};
   const double inv_fu = 1.0 / image.camera.intrinsics.fu, inv_fv = 1.0 / image.camera.intrinsics.fv;
-  for (int k = 0; k < 16; ++k) {
-    const int x = x0 + k % kTile, y = y0 + k / kTile;
-    valid[k] = x < image.width && y < image.height ? -1 : 0;
-    const Eigen::Vector3d d = depth_ray(image.camera, inv_fu, inv_fv, std::min(x, image.width - 1) + image.du,
-                                        std::min(y, image.height - 1) + image.dv);
-    packet.ray.org_x[k] = origin.x();
-    packet.ray.org_y[k] = origin.y();
-    packet.ray.org_z[k] = origin.z();
-    packet.ray.dir_x[k] = static_cast<float>(d.x());
-    packet.ray.dir_y[k] = static_cast<float>(d.y());
-    packet.ray.dir_z[k] = static_cast<float>(d.z());
-    packet.ray.tnear[k] = 0.0f;
-    packet.ray.tfar[k] = kFloatInf;
-    packet.ray.time[k] = 0.0f;
-    packet.ray.mask[k] = 0xFFFFFFFFu;
-    packet.ray.id[k] = static_cast<unsigned>(k);
-    packet.ray.flags[k] = 0;
-    packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-    packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
-  }
-  rtcIntersect16(valid, rtc_scene, &context, &packet);
-  for (int k = 0; k < 16; ++k) {
-    if (!valid[k]) continue;
-    const std::size_t i = static_cast<std::size_t>(y0 + k / kTile) * static_cast<std::size_t>(image.width) +
-                          static_cast<std::size_t>(x0 + k % kTile);
-    const bool hit = packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-    image.out.depth[i] = hit ? static_cast<double>(packet.ray.tfar[k]) : std::numeric_limits<double>::infinity();
-    if (image.out.geometry) image.out.geometry[i] = hit ? static_cast<std::int32_t>(packet.hit.geomID[k]) : -1;
+  for (int q = 0; q < kTile * kTile / K; ++q) {
+    for (int k = 0; k < K; ++k) {
+      const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
+      valid[k] = x < image.width && y < image.height ? -1 : 0;
+      const Eigen::Vector3d d = depth_ray(image.camera, inv_fu, inv_fv, std::min(x, image.width - 1) + image.du,
+                                          std::min(y, image.height - 1) + image.dv);
+      const float df[3] = {static_cast<float>(d.x()), static_cast<float>(d.y()), static_cast<float>(d.z())};
+      detail::set_lane(packet, k, origin, df);
+    }
+    P::intersect(valid, rtc_scene, &context, &packet);
+    for (int k = 0; k < K; ++k) {
+      if (!valid[k]) continue;
+      const int t = q * K + k;
+      const std::size_t i = static_cast<std::size_t>(y0 + t / kTile) * static_cast<std::size_t>(image.width) +
+                            static_cast<std::size_t>(x0 + t % kTile);
+      const bool hit = packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      image.out.depth[i] = hit ? static_cast<double>(packet.ray.tfar[k]) : std::numeric_limits<double>::infinity();
+      if (image.out.geometry) image.out.geometry[i] = hit ? static_cast<std::int32_t>(packet.hit.geomID[k]) : -1;
+    }
   }
 }
 
@@ -87,8 +83,16 @@ void trace_bands(const Image& image, std::atomic<int>& next_band, const std::ato
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   const int bands = (image.height + kTile - 1) / kTile;
+  const int width = image.scene.packet_width();
   for (int band; !failed && (band = next_band.fetch_add(1)) < bands;)
-    for (int x0 = 0; x0 < image.width; x0 += kTile) trace_tile(image, x0, band * kTile, rtc_scene, context);
+    for (int x0 = 0; x0 < image.width; x0 += kTile) {
+      if (width == 16)
+        trace_tile<16>(image, x0, band * kTile, rtc_scene, context);
+      else if (width == 8)
+        trace_tile<8>(image, x0, band * kTile, rtc_scene, context);
+      else
+        trace_tile<4>(image, x0, band * kTile, rtc_scene, context);
+    }
 }
 
 }  // namespace

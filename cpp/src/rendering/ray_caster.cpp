@@ -14,6 +14,8 @@
 #include <Eigen/Geometry>
 #include <embree3/rtcore.h>
 
+#include "rendering/ray_packets.hpp"
+
 
 namespace rtsceres {
 namespace {
@@ -31,66 +33,31 @@ void write_miss(const RayHitBuffers& out, std::size_t i) {
   if (out.normal) out.normal[3 * i] = out.normal[3 * i + 1] = out.normal[3 * i + 2] = 0.0;
 }
 
-// The optional outputs of a hit: texture coordinates at (b1, b2) and the normal facing the ray.
-void write_surface(const TriangleMesh& mesh, const Eigen::Vector3d& d, const Eigen::Vector3d& n, double n_norm,
-                   unsigned primitive, const RayHitBuffers& out, std::size_t i) {
-  const double b1 = out.barycentric[2 * i], b2 = out.barycentric[2 * i + 1];
+// A hit refined on its triangle (rendering/ray_packets.hpp), written to ray i's entries.
+void write_hit(const TriangleMesh& mesh, const Eigen::Vector3d& o, const Eigen::Vector3d& d, unsigned geometry,
+               unsigned primitive, float t_float, float u_float, float v_float, const RayHitBuffers& out,
+               std::size_t i) {
+  const detail::RefinedHit r = detail::refine_hit(mesh, o, d, primitive, t_float, u_float, v_float);
+  out.distance[i] = r.distance;
+  out.geometry[i] = static_cast<std::int32_t>(geometry);
+  out.primitive[i] = static_cast<std::int32_t>(primitive);
+  out.barycentric[2 * i] = r.b1;
+  out.barycentric[2 * i + 1] = r.b2;
+  out.cosine[i] = detail::incidence_cosine(d, r.n, r.n_norm);
   if (out.texture) {
     if (mesh.uv.cols() == 0) {
       out.texture[2 * i] = out.texture[2 * i + 1] = std::numeric_limits<double>::quiet_NaN();
     } else {
-      const auto tri = mesh.triangles.col(primitive);
-      const Eigen::Vector2d st =
-          (1.0 - b1 - b2) * mesh.uv.col(tri(0)) + b1 * mesh.uv.col(tri(1)) + b2 * mesh.uv.col(tri(2));
+      const Eigen::Vector2d st = detail::texture_at(mesh, primitive, r.b1, r.b2);
       out.texture[2 * i] = st.x();
       out.texture[2 * i + 1] = st.y();
     }
   }
   if (out.normal) {
-    const Eigen::Vector3d facing = n_norm > 0.0 ? Eigen::Vector3d((d.dot(n) > 0.0 ? -n : n) / n_norm)
-                                                : Eigen::Vector3d::Zero();
+    const Eigen::Vector3d facing = detail::facing_normal(d, r.n, r.n_norm);
     for (int k = 0; k < 3; ++k) out.normal[3 * i + k] = facing(k);
   }
 }
-
-// Moller-Trumbore on the triangle Embree found, in double precision. Embree decided that the ray
-// hits this triangle; only its parameters are recomputed, without the inside test (a hit within
-// single-precision round-off of an edge stays on this triangle's plane).
-void refine(const SceneGeometry& scene, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-            unsigned geometry, unsigned primitive, float t_float, float u_float, float v_float,
-            const RayHitBuffers& out, std::size_t i) {
-  const TriangleMesh& mesh = scene.mesh(geometry);
-  const auto tri = mesh.triangles.col(primitive);
-  const Eigen::Vector3d v0 = mesh.vertices.col(tri(0));
-  const Eigen::Vector3d e1 = mesh.vertices.col(tri(1)) - v0;
-  const Eigen::Vector3d e2 = mesh.vertices.col(tri(2)) - v0;
-  const Eigen::Vector3d p = d.cross(e2);
-  const double det = p.dot(e1);
-  const Eigen::Vector3d n = e1.cross(e2);
-  const double n_norm = n.norm();
-  out.geometry[i] = static_cast<std::int32_t>(geometry);
-  out.primitive[i] = static_cast<std::int32_t>(primitive);
-  out.cosine[i] = n_norm > 0.0 ? std::min(1.0, std::abs(d.dot(n)) / n_norm) : 0.0;
-  // A ray grazing the plane (det ~ 0 relative to |e1||e2|) has no better double answer. The test
-  // compares squares: |det| > 1e-14 |e1| |e2| without the two square roots.
-  if (!(det * det > 1e-28 * e1.squaredNorm() * e2.squaredNorm())) {
-    out.distance[i] = t_float;
-    out.barycentric[2 * i] = u_float;
-    out.barycentric[2 * i + 1] = v_float;
-  } else {
-    const Eigen::Vector3d s = o - v0;
-    const Eigen::Vector3d q = s.cross(e1);
-    const double inv_det = 1.0 / det;
-    out.distance[i] = std::max(0.0, q.dot(e2) * inv_det);
-    out.barycentric[2 * i] = p.dot(s) * inv_det;
-    out.barycentric[2 * i + 1] = q.dot(d) * inv_det;
-  }
-  if (out.texture || out.normal) write_surface(mesh, d, n, n_norm, primitive, out, i);
-}
-
-// Rays go to Embree in packets of 16 (consecutive rays, e.g. neighbouring pixels, are coherent:
-// a packet traverses the BVH together, several times faster than one ray at a time).
-constexpr std::size_t kPacket = 16;
 
 // The messages are built only on failure: this runs on every ray.
 void require_valid_ray(const double* o, const double* d, std::size_t i) {
@@ -102,58 +69,65 @@ void require_valid_ray(const double* o, const double* d, std::size_t i) {
     throw std::invalid_argument("cast_rays: ray " + std::to_string(i) + " has a zero direction; pass a non-zero vector");
 }
 
-// Casts rays begin .. end - 1; `rays(first, n, o, d)` writes packet rays (validated if `check`).
-template <class Rays>
+// Consecutive rays (e.g. neighbouring pixels, coherent) go to Embree in packets of K, the width it
+// traverses natively on this CPU (SceneGeometry::packet_width): a packet traverses the BVH
+// together, several times faster than one ray at a time. At most kMaxPacket rays are read at once.
+constexpr std::size_t kMaxPacket = 16;
+
+// Casts rays begin .. end - 1 in packets of K; `rays(first, n, o, d)` writes n <= K rays (validated
+// if `check`).
+template <int K, class Rays>
 void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::size_t begin, std::size_t end,
                 const RayHitBuffers& out) {
+  using P = detail::Packet<K>;
+  constexpr std::size_t kK = K;
   auto* rtc_scene = static_cast<RTCScene>(scene.embree_scene());
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  alignas(64) RTCRayHit16 packet;
-  alignas(64) int valid[kPacket];
-  double origins[3 * kPacket], directions[3 * kPacket];
-  Eigen::Vector3d o[kPacket], d[kPacket];
-  for (std::size_t first = begin; first < end; first += kPacket) {
-    const std::size_t n = std::min(kPacket, end - first);
+  alignas(64) typename P::RayHit packet;
+  alignas(64) int valid[K];
+  double origins[3 * K], directions[3 * K];
+  Eigen::Vector3d o[K], d[K];
+  for (std::size_t first = begin; first < end; first += kK) {
+    const std::size_t n = std::min(kK, end - first);
     rays(first, n, origins, directions);
-    for (std::size_t k = 0; k < kPacket; ++k) {
+    for (std::size_t k = 0; k < kK; ++k) {
       valid[k] = k < n ? -1 : 0;
       const std::size_t j = std::min(k, n - 1);
       if (check && k < n) require_valid_ray(origins + 3 * j, directions + 3 * j, first + j);
       o[k] = Eigen::Vector3d(origins[3 * j], origins[3 * j + 1], origins[3 * j + 2]);
       d[k] = Eigen::Vector3d(directions[3 * j], directions[3 * j + 1], directions[3 * j + 2]).normalized();
-      packet.ray.org_x[k] = static_cast<float>(o[k].x());
-      packet.ray.org_y[k] = static_cast<float>(o[k].y());
-      packet.ray.org_z[k] = static_cast<float>(o[k].z());
-      packet.ray.dir_x[k] = static_cast<float>(d[k].x());
-      packet.ray.dir_y[k] = static_cast<float>(d[k].y());
-      packet.ray.dir_z[k] = static_cast<float>(d[k].z());
-      packet.ray.tnear[k] = 0.0f;
-      packet.ray.tfar[k] = std::numeric_limits<float>::infinity();
-      packet.ray.time[k] = 0.0f;
-      packet.ray.mask[k] = 0xFFFFFFFFu;
-      packet.ray.id[k] = static_cast<unsigned>(k);
-      packet.ray.flags[k] = 0;
-      packet.hit.geomID[k] = kInvalid;
-      packet.hit.primID[k] = kInvalid;
-      packet.hit.instID[0][k] = kInvalid;
+      const float of[3] = {static_cast<float>(o[k].x()), static_cast<float>(o[k].y()), static_cast<float>(o[k].z())};
+      const float df[3] = {static_cast<float>(d[k].x()), static_cast<float>(d[k].y()), static_cast<float>(d[k].z())};
+      detail::set_lane(packet, static_cast<int>(k), of, df);
     }
-    rtcIntersect16(valid, rtc_scene, &context, &packet);
+    P::intersect(valid, rtc_scene, &context, &packet);
     for (std::size_t k = 0; k < n; ++k) {
       const std::size_t i = first + k;
-      if (packet.hit.geomID[k] == kInvalid)
+      const unsigned g = packet.hit.geomID[k];
+      if (g == kInvalid)
         write_miss(out, i);
       else
-        refine(scene, o[k], d[k], packet.hit.geomID[k], packet.hit.primID[k], packet.ray.tfar[k],
-               packet.hit.u[k], packet.hit.v[k], out, i);
+        write_hit(scene.mesh(g), o[k], d[k], g, packet.hit.primID[k], packet.ray.tfar[k], packet.hit.u[k],
+                  packet.hit.v[k], out, i);
     }
   }
 }
 
+template <class Rays>
+void cast_range_native(const SceneGeometry& scene, const Rays& rays, bool check, std::size_t begin, std::size_t end,
+                       const RayHitBuffers& out) {
+  switch (scene.packet_width()) {
+    case 16: return cast_range<16>(scene, rays, check, begin, end, out);
+    case 8: return cast_range<8>(scene, rays, check, begin, end, out);
+    default: return cast_range<4>(scene, rays, check, begin, end, out);
+  }
+}
+
 // Blocks of rays handed out to the threads as they finish (parts of an image differ in cost: sky
-// is cheap, terrain is not). A multiple of the packet size.
-constexpr std::size_t kBlock = 64 * kPacket;
+// is cheap, terrain is not). A multiple of every packet width.
+constexpr std::size_t kBlock = 256 * kMaxPacket;
 
 template <class Rays>
 void cast_parallel(const SceneGeometry& scene, const Rays& rays, bool check, std::size_t count,
@@ -163,7 +137,7 @@ void cast_parallel(const SceneGeometry& scene, const Rays& rays, bool check, std
   // Below ~16k rays per thread, starting threads costs more than it saves.
   n_threads = static_cast<unsigned>(std::min<std::size_t>(n_threads, std::max<std::size_t>(1, count / 16384)));
   if (n_threads <= 1) {
-    cast_range(scene, rays, check, 0, count, out);
+    cast_range_native(scene, rays, check, 0, count, out);
     return;
   }
   std::atomic<std::size_t> next{0};
@@ -172,7 +146,7 @@ void cast_parallel(const SceneGeometry& scene, const Rays& rays, bool check, std
   auto work = [&](unsigned t) {
     try {
       for (std::size_t begin; !failed && (begin = next.fetch_add(kBlock)) < count;)
-        cast_range(scene, rays, check, begin, std::min(count, begin + kBlock), out);
+        cast_range_native(scene, rays, check, begin, std::min(count, begin + kBlock), out);
     } catch (...) {
       errors[t] = std::current_exception();
       failed = true;
@@ -186,17 +160,28 @@ void cast_parallel(const SceneGeometry& scene, const Rays& rays, bool check, std
     if (e) std::rethrow_exception(e);
 }
 
+// Reads rays straight from caller arrays (count x 3 each).
+struct ArrayRays {
+  const double* origins;
+  const double* directions;
+  void operator()(std::size_t first, std::size_t n, double* o, double* d) const {
+    std::copy(origins + 3 * first, origins + 3 * (first + n), o);
+    std::copy(directions + 3 * first, directions + 3 * (first + n), d);
+  }
+};
+
 }  // namespace
 
 void cast_rays(const SceneGeometry& scene, const double* origins, const double* directions,
                std::size_t count, const RayHitBuffers& out, int threads) {
   // Every ray is checked before any is cast: a bad ray leaves the buffers untouched.
   for (std::size_t i = 0; i < count; ++i) require_valid_ray(origins + 3 * i, directions + 3 * i, i);
-  const auto copy = [origins, directions](std::size_t first, std::size_t n, double* o, double* d) {
-    std::copy(origins + 3 * first, origins + 3 * (first + n), o);
-    std::copy(directions + 3 * first, directions + 3 * (first + n), d);
-  };
-  cast_parallel(scene, copy, false, count, out, threads);
+  cast_parallel(scene, ArrayRays{origins, directions}, false, count, out, threads);
+}
+
+void cast_rays_checked(const SceneGeometry& scene, const double* origins, const double* directions,
+                       std::size_t count, const RayHitBuffers& out, int threads) {
+  cast_parallel(scene, ArrayRays{origins, directions}, true, count, out, threads);
 }
 
 void cast_generated_rays(const SceneGeometry& scene, std::size_t count, const RayGenerator& rays,

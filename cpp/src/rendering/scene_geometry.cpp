@@ -68,6 +68,10 @@ SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality qual
   embree_ = std::make_unique<Embree>();
   embree_->device = rtcNewDevice(nullptr);
   if (!embree_->device) throw std::runtime_error("scene geometry: Embree could not create a device");
+  if (rtcGetDeviceProperty(embree_->device, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED))
+    packet_width_ = 16;
+  else if (rtcGetDeviceProperty(embree_->device, RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED))
+    packet_width_ = 8;
   embree_->scene = rtcNewScene(embree_->device);
   // Robust traversal: no triangle is missed through edges shared by two triangles.
   rtcSetSceneFlags(embree_->scene, RTC_SCENE_FLAG_ROBUST);

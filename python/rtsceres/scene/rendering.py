@@ -4,9 +4,20 @@
 view rays of the model's own camera: from the camera centre along the ray of
 ``model.backproject(phi, theta, u, v, d)`` (eq. 12, 96: exactly the calibrated camera, lens
 distortion included, whatever the model holds). The C++ core makes these rays from the model and
-casts them on every core (`rtsceres.scene.ray_casting.cast_camera`); each pixel then averages what its
-rays see: its reflectance (albedo x texture, bilinear for image textures; `background` where
-nothing is hit), times the irradiance of the `lighting` if one is given.
+casts them on every core; each pixel then averages what its rays see: its reflectance (albedo x
+texture, bilinear for image textures; `background` where nothing is hit), times the irradiance of
+the `lighting` if one is given.
+
+- Two paths, the same image: a grey image of the built-in textures (image textures,
+  checkerboards, plain albedos) is traced and shaded in C++ in one pass
+  (``RayScene.render_grey``: 4 x 4 pixel tiles in ray packets, only what the shading needs kept of
+  each hit, shaded by the C++ grey shading band by band). Its pixel centres (distance, depth,
+  hit, and the shading of a sample at the centre) are refined in double precision like every cast;
+  its other samples keep Embree's single-precision hits, whose texture coordinates and distances
+  are good to `IMAGE_SAMPLE_RELATIVE_ERROR` (an image needs no 1e-9 m). ``refined=True``, colour
+  images and user `Texture` subclasses cast every sample with
+  `rtsceres.scene.ray_casting.cast_camera` (each hit refined) and shade its buffers (in C++ for a
+  grey image of the built-in textures, else in numpy).
 
 - Pixels: centres at integers (u right, v down), the convention of ``model.project``; the image
   is (height, width) from the camera's intrinsics (or `size`).
@@ -55,6 +66,11 @@ _PLASTIC = 1.32471795724474602596   # the real root of x^3 = x + 1
 #: Rays per pixel at most: a 64 x 64 grid, finer than any anti-aliasing needs (the command line
 #: offers 1024); the time of a render grows with it.
 MAX_SAMPLES = 64 * 64
+#: Relative error of the shading inputs (texture coordinates, distances) of the samples of the
+#: packet path, off the pixel centres: Embree's single-precision hits, a few float round-offs
+#: (2^-24 each) of the triangle and the distance; 1e-5 bounds them with margin, where a texel of
+#: a 4096-texel texture is 2.4e-4 and an 8-bit grey level 3.9e-3 (the C++ kImageSampleRelativeError).
+IMAGE_SAMPLE_RELATIVE_ERROR = 1e-5
 #: Threads of the ray caster at most (0: all cores).
 MAX_THREADS = 1024
 #: Memory per pixel of a render, bytes: one pass of the caster's per-pixel arrays (distance,
@@ -201,10 +217,12 @@ def _lighting_terms(lighting: Optional[Lighting]):
 def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples: int = 1,
            size: Optional[Tuple[int, int]] = None, exposure: float = 1.0, background=0.0,
            noise: Optional[SensorNoise] = None, threads: int = 0, lighting: Optional[Lighting] = None,
-           color: bool = False) -> RenderResult:
+           color: bool = False, refined: bool = False) -> RenderResult:
     """The image camera `tool` of `model` takes at pointing (phi, theta) (rad) of `scene`'s
     surfaces, with `samples` rays per pixel, unlit or under `lighting`, grey or (`color`) RGB
-    (module docstring)."""
+    (module docstring). `refined`: every sample ray cast and refined in double precision
+    (`cast_camera`) rather than traced in packets: slower, and the image is then the numpy
+    shading's to round-off (the reference the packet path is tested against)."""
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 1 <= samples <= MAX_SAMPLES:
         raise ValueError(f"samples must be an integer in 1..{MAX_SAMPLES} (rays per pixel, MAX_SAMPLES), got "
                          f"{samples!r}")
@@ -219,6 +237,8 @@ def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples
         raise ValueError(f"exposure must be >= 0, got {exposure!r}")
     if not isinstance(color, (bool, np.bool_)):
         raise ValueError(f"color must be True (RGB) or False (grey), got {color!r}")
+    if not isinstance(refined, (bool, np.bool_)):
+        raise ValueError(f"refined must be True (every sample cast and refined) or False, got {refined!r}")
     background = _background(background, bool(color))
     if noise is not None and not isinstance(noise, SensorNoise):
         raise TypeError(f"noise must be a rtsceres.SensorNoise or None, got {type(noise).__name__}")
@@ -238,6 +258,14 @@ def render(model, phi: float, theta: float, scene, *, tool: str = "cam", samples
     # `accumulated`; colour images and other textures in numpy
     table = None if color else _grey_table(scene.surfaces)
     terms = _lighting_terms(lighting)
+    names = tuple(s.name for s in scene.surfaces)
+    if table is not None and not refined:
+        image, distance, depth, hit = scene.ray_scene().render_grey(
+            model, float(phi), float(theta), tool, w, h, offsets, table, background, terms, exposure / samples,
+            threads)
+        if noise is not None:
+            image = noise.apply(image)
+        return RenderResult(image, distance, depth, hit, names)
     for du, dv in offsets:
         hits, axial = cast_camera(scene, model, phi, theta, tool, (w, h), (du, dv), normals=normals,
                                   threads=threads)

@@ -47,6 +47,13 @@ using RayGenerator = std::function<void(std::size_t first, std::size_t n, double
 void cast_rays(const SceneGeometry& scene, const double* origins, const double* directions,
                std::size_t count, const RayHitBuffers& out, int threads = 0);
 
+/// The same as cast_rays, but each ray is checked as it is copied into its packet rather than all
+/// before the cast: the ray checked is the ray cast even if another thread writes to the arrays
+/// meanwhile, and the arrays are read once. A bad ray is rethrown once every thread has stopped
+/// (the buffers are then partly written).
+void cast_rays_checked(const SceneGeometry& scene, const double* origins, const double* directions,
+                       std::size_t count, const RayHitBuffers& out, int threads = 0);
+
 /// The same for `count` rays made by `rays` while they are cast (no ray arrays in memory; e.g. the
 /// view rays of an image). A non-finite or zero ray, or an exception of `rays`, is rethrown here
 /// once every thread has stopped (the buffers are then partly written).

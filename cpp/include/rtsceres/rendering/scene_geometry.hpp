@@ -52,11 +52,15 @@ class SceneGeometry {
 
   /// The Embree scene (an RTCScene); for the ray caster.
   void* embree_scene() const;
+  /// Rays per packet that Embree traverses natively on this CPU: 16 (AVX-512), 8 (AVX2) or 4 (SSE).
+  /// A wider packet than this is split by Embree into narrower ones, at a cost.
+  int packet_width() const { return packet_width_; }
 
  private:
   struct Embree;
   std::vector<TriangleMesh> meshes_;
   std::unique_ptr<Embree> embree_;
+  int packet_width_ = 4;
 };
 
 }  // namespace rtsceres
