@@ -89,18 +89,36 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
   alignas(64) int valid[K];
   double origins[3 * K], directions[3 * K];
   Eigen::Vector3d o[K], d[K];
+  // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
+  const float zero[3] = {0.0f, 0.0f, 0.0f};
+  for (int k = 0; k < K; ++k) detail::set_lane(packet, k, zero, zero);
   for (std::size_t first = begin; first < end; first += kK) {
     const std::size_t n = std::min(kK, end - first);
     rays(first, n, origins, directions);
+    if (check)
+      for (std::size_t k = 0; k < n; ++k) require_valid_ray(origins + 3 * k, directions + 3 * k, first + k);
+    // The lengths first, for all lanes at once (no dependency between them: the square roots and
+    // divisions overlap), then one multiplication per component.
+    double inv_norm[K];
+    for (std::size_t k = 0; k < kK; ++k) {
+      const double* dk = directions + 3 * std::min(k, n - 1);
+      inv_norm[k] = 1.0 / std::sqrt(dk[0] * dk[0] + dk[1] * dk[1] + dk[2] * dk[2]);
+    }
     for (std::size_t k = 0; k < kK; ++k) {
       valid[k] = k < n ? -1 : 0;
       const std::size_t j = std::min(k, n - 1);
-      if (check && k < n) require_valid_ray(origins + 3 * j, directions + 3 * j, first + j);
       o[k] = Eigen::Vector3d(origins[3 * j], origins[3 * j + 1], origins[3 * j + 2]);
-      d[k] = Eigen::Vector3d(directions[3 * j], directions[3 * j + 1], directions[3 * j + 2]).normalized();
-      const float of[3] = {static_cast<float>(o[k].x()), static_cast<float>(o[k].y()), static_cast<float>(o[k].z())};
-      const float df[3] = {static_cast<float>(d[k].x()), static_cast<float>(d[k].y()), static_cast<float>(d[k].z())};
-      detail::set_lane(packet, static_cast<int>(k), of, df);
+      const Eigen::Vector3d dk(directions[3 * j], directions[3 * j + 1], directions[3 * j + 2]);
+      // A length whose square leaves the double range (beyond ~1e154 or below ~1e-154) is scaled first.
+      d[k] = std::isfinite(inv_norm[k]) && inv_norm[k] > 0.0 ? Eigen::Vector3d(dk * inv_norm[k]) : dk.stableNormalized();
+      packet.ray.org_x[k] = static_cast<float>(o[k].x());
+      packet.ray.org_y[k] = static_cast<float>(o[k].y());
+      packet.ray.org_z[k] = static_cast<float>(o[k].z());
+      packet.ray.dir_x[k] = static_cast<float>(d[k].x());
+      packet.ray.dir_y[k] = static_cast<float>(d[k].y());
+      packet.ray.dir_z[k] = static_cast<float>(d[k].z());
+      packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
+      packet.hit.geomID[k] = kInvalid;
     }
     P::intersect(valid, rtc_scene, &context, &packet);
     for (std::size_t k = 0; k < n; ++k) {
@@ -165,8 +183,13 @@ struct ArrayRays {
   const double* origins;
   const double* directions;
   void operator()(std::size_t first, std::size_t n, double* o, double* d) const {
-    std::copy(origins + 3 * first, origins + 3 * (first + n), o);
-    std::copy(directions + 3 * first, directions + 3 * (first + n), d);
+    // An inlined loop: a library copy call per packet costs more than these few doubles.
+    const double* os = origins + 3 * first;
+    const double* ds = directions + 3 * first;
+    for (std::size_t k = 0; k < 3 * n; ++k) {
+      o[k] = os[k];
+      d[k] = ds[k];
+    }
   }
 };
 
