@@ -16,9 +16,11 @@ of that run beside it, the ratio peer / rtsceres (> 1: rtsceres is faster) and w
   (its t_hit is the depth: its rays have unit z in the camera frame);
 - BVH build of the terrain: ``RayScene(...)`` (build_quality "high", the default, and "low")
   against Open3D's ``add_triangles`` and its first cast (Open3D builds on the first query);
-- images 1280 x 960 on one thread: ``rtsceres.render`` of a textured quad and of the terrain
-  against pybullet's TinyRenderer (``getCameraImage``) with the same pinhole camera. Agreement: the
-  pixels both call covered (the same pixels, compared one by one) and their depth;
+- images 1280 x 960: ``rtsceres.render`` (grey, traced in ray packets and shaded in C++) of a
+  textured quad and of the terrain on one thread and on every core against pybullet's TinyRenderer
+  (``getCameraImage``, one thread) with the same pinhole camera. Agreement: the pixels both call
+  covered (the same pixels, compared one by one) and their depth, and our image against the numpy
+  shading of refined casts;
 - refinement of the paper's problem (the PLT 300's two sweeps, 26 parameters, method B, from the
   same perturbed start as bench_optimize.py): ``optimize`` (euler/fixed, analytic Jacobians, one
   thread) against scipy ``least_squares`` (trf, bounds, OpenBLAS pinned to one thread with
@@ -293,8 +295,9 @@ def write_obj(path, vertices, triangles, uv=None):
 
 
 def numpy_shading_gap(result, render):
-    """How far the image of `render` (C++ shading) is from the numpy shading of the same scene, the
-    reference it replaces (rendered once more with the C++ shading switched off)."""
+    """How far the image of `render` (traced in packets and shaded in C++) is from the numpy shading
+    of the refined casts of the same scene, the reference it replaces (rendered once more with the
+    C++ shading switched off, which takes the refined path)."""
     from rtsceres.scene import rendering
 
     table = rendering._grey_table
@@ -308,8 +311,8 @@ def numpy_shading_gap(result, render):
     return f"image vs the numpy shading: max |d| {gap:.1e}, 8-bit images {'equal' if same else 'DIFFER'}"
 
 
-def bench_images(model, camera, vertices, triangles, repeats):
-    print(f"\nimages {camera.width} x {camera.height}, one thread")
+def bench_images(model, camera, vertices, triangles, repeats, cores):
+    print(f"\nimages {camera.width} x {camera.height}, one thread and {cores}")
     try:
         import pybullet as pb
     except ImportError as e:
@@ -354,7 +357,10 @@ def bench_images(model, camera, vertices, triangles, repeats):
             def ours():
                 return rtsceres.render(model, phi, theta, scene, threads=1)
 
-            best = interleaved({"ours": ours, "peer": peer}, repeats)
+            def ours_all():
+                return rtsceres.render(model, phi, theta, scene, threads=cores)
+
+            best = interleaved({"ours": ours, "ours_all": ours_all, "peer": peer}, repeats)
             pb.disconnect(client)
             result = best["ours"][2]
             _, _, _, depth_buffer, segmentation = best["peer"][2]
@@ -370,9 +376,13 @@ def bench_images(model, camera, vertices, triangles, repeats):
                                   < PEER_DEPTH_RELATIVE * result.depth[near_both]) if near_both.any() else 1.0)
             verdict = "agree" if same >= PIXEL_AGREEMENT and close_near >= PIXEL_AGREEMENT else "DIFFER"
             shading = numpy_shading_gap(result, ours)
-            row(task, "pybullet TinyRenderer", "1", best["ours"], best["peer"],
-                f"{verdict}: pixels covered alike {100 * same:.2f}%, depth within 2% at {100 * close:.2f}% "
-                f"({100 * close_near:.2f}% of those nearer than {PEER_DEPTH_RANGE:.0f} m); {shading}")
+            agreement = (f"{verdict}: pixels covered alike {100 * same:.2f}%, depth within 2% at {100 * close:.2f}% "
+                         f"({100 * close_near:.2f}% of those nearer than {PEER_DEPTH_RANGE:.0f} m); {shading}")
+            row(task, "pybullet TinyRenderer", "1", best["ours"], best["peer"], agreement)
+            if cores > 1:   # TinyRenderer has one thread: the same peer time against ours on every core
+                same_image = np.array_equal(best["ours_all"][2].image, result.image)
+                row(task, "pybullet TinyRenderer (1)", str(cores), best["ours_all"], best["peer"],
+                    f"image {'equal' if same_image else 'DIFFERS'} to the one-thread render's")
 
 
 def bench_refinement(repeats):
@@ -496,7 +506,7 @@ def main() -> None:
     if "build" in groups:
         bench_build(vertices, triangles, args.repeats, cores)
     if "images" in groups:
-        bench_images(model, camera, vertices, triangles, max(1, args.repeats // 2))
+        bench_images(model, camera, vertices, triangles, max(1, args.repeats // 2), cores)
     if "refinement" in groups:
         bench_refinement(args.repeats)
     print("\n| task | peer | threads | rtsceres wall (cpu) ms | peer wall (cpu) ms | peer / rtsceres | agreement |")

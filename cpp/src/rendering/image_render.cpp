@@ -80,6 +80,8 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   alignas(64) int valid[K];
   Eigen::Vector3d d[K];
   double axial[K];
+  // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
+  for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
   for (int x0 = 0; x0 < w; x0 += kTile)
     for (int q = 0; q < kTile * kTile / K; ++q) {
       for (int k = 0; k < K; ++k) {
@@ -88,19 +90,31 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         const double u = static_cast<double>(std::min(x, w - 1)) + du, v = static_cast<double>(std::min(y, y1 - 1)) + dv;
         if (rays.pinhole) {
           // The ray of CameraIntrinsics::ray without distortion, (x, y, 1) = K^-1 [u, v, 1], turned
-          // into the reference frame and normalised once (the same ray to double round-off).
+          // into the reference frame; normalised below, all lanes at once (the same ray to double
+          // round-off).
           const double yn = (v - rays.cv) * rays.inv_fv, xn = (u - rays.cu - rays.skew * yn) * rays.inv_fu;
-          const Eigen::Vector3d r = xn * rays.r0 + yn * rays.r1 + rays.r2;
-          const double inv_norm = 1.0 / std::sqrt(r.squaredNorm());
-          d[k] = r * inv_norm;
-          axial[k] = inv_norm;
+          d[k] = xn * rays.r0 + yn * rays.r1 + rays.r2;
         } else {
           const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
-          d[k] = Eigen::Vector3d(camera.rotation * local).normalized();
+          d[k] = camera.rotation * local;
           axial[k] = local.z();
         }
+      }
+      // The lanes' lengths in one pass: their square roots and divisions overlap.
+      double inv_norm[K];
+      for (int k = 0; k < K; ++k) inv_norm[k] = 1.0 / std::sqrt(d[k].squaredNorm());
+      for (int k = 0; k < K; ++k) {
+        d[k] *= inv_norm[k];
+        if (rays.pinhole) axial[k] = inv_norm[k];   // the z of (x, y, 1) normalised
         const float df[3] = {static_cast<float>(d[k].x()), static_cast<float>(d[k].y()), static_cast<float>(d[k].z())};
-        detail::set_lane(packet, k, origin, df);
+        packet.ray.org_x[k] = origin[0];
+        packet.ray.org_y[k] = origin[1];
+        packet.ray.org_z[k] = origin[2];
+        packet.ray.dir_x[k] = df[0];
+        packet.ray.dir_y[k] = df[1];
+        packet.ray.dir_z[k] = df[2];
+        packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
+        packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       }
       P::intersect(valid, rtc_scene, &context, &packet);
       for (int k = 0; k < K; ++k) {
