@@ -135,20 +135,12 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         const TriangleMesh& mesh = job.scene.mesh(g);
         const unsigned primitive = packet.hit.primID[k];
         double distance, b1, b2;
-        Eigen::Vector3d n = Eigen::Vector3d::Zero();   // read only where the lighting needs it
-        double n_norm = 0.0;
         if (centre) {
           const detail::RefinedHit r = detail::refine_hit(mesh, camera.centre, d[k], primitive, packet.ray.tfar[k],
                                                           packet.hit.u[k], packet.hit.v[k]);
-          distance = r.distance, b1 = r.b1, b2 = r.b2, n = r.n, n_norm = r.n_norm;
+          distance = r.distance, b1 = r.b1, b2 = r.b2;
         } else {
           distance = packet.ray.tfar[k], b1 = packet.hit.u[k], b2 = packet.hit.v[k];
-          if (job.needs.normal || job.needs.cosine) {
-            const auto tri = mesh.triangles.col(primitive);
-            const Eigen::Vector3d v0 = mesh.vertices.col(tri(0));
-            n = (mesh.vertices.col(tri(1)) - v0).cross(mesh.vertices.col(tri(2)) - v0);
-            n_norm = n.norm();
-          }
         }
         band.hit[b] = static_cast<std::int32_t>(g);
         if (job.needs.texture) {
@@ -160,11 +152,14 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
             band.texture[2 * b + 1] = st.y();
           }
         }
-        if (job.needs.normal) {
-          const Eigen::Vector3d facing = detail::facing_normal(d[k], n, n_norm);
-          for (int c = 0; c < 3; ++c) band.normal[3 * b + c] = facing(c);
+        if (job.needs.normal || job.needs.cosine) {
+          const Eigen::Vector3d n = job.scene.unit_normals(g).col(primitive);
+          if (job.needs.normal) {
+            const Eigen::Vector3d facing = detail::facing_normal(d[k], n);
+            for (int c = 0; c < 3; ++c) band.normal[3 * b + c] = facing(c);
+          }
+          if (job.needs.cosine) band.cosine[b] = detail::incidence_cosine(d[k], n);
         }
-        if (job.needs.cosine) band.cosine[b] = detail::incidence_cosine(d[k], n, n_norm);
         if (job.needs.distance) band.distance[b] = distance;
         if (write_centre) {
           if (job.out.distance) job.out.distance[i] = distance;

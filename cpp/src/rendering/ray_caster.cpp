@@ -34,16 +34,18 @@ void write_miss(const RayHitBuffers& out, std::size_t i) {
 }
 
 // A hit refined on its triangle (rendering/ray_packets.hpp), written to ray i's entries.
-void write_hit(const TriangleMesh& mesh, const Eigen::Vector3d& o, const Eigen::Vector3d& d, unsigned geometry,
+void write_hit(const SceneGeometry& scene, const Eigen::Vector3d& o, const Eigen::Vector3d& d, unsigned geometry,
                unsigned primitive, float t_float, float u_float, float v_float, const RayHitBuffers& out,
                std::size_t i) {
+  const TriangleMesh& mesh = scene.mesh(geometry);
+  const Eigen::Vector3d n = scene.unit_normals(geometry).col(primitive);
   const detail::RefinedHit r = detail::refine_hit(mesh, o, d, primitive, t_float, u_float, v_float);
   out.distance[i] = r.distance;
   out.geometry[i] = static_cast<std::int32_t>(geometry);
   out.primitive[i] = static_cast<std::int32_t>(primitive);
   out.barycentric[2 * i] = r.b1;
   out.barycentric[2 * i + 1] = r.b2;
-  out.cosine[i] = detail::incidence_cosine(d, r.n, r.n_norm);
+  out.cosine[i] = detail::incidence_cosine(d, n);
   if (out.texture) {
     if (mesh.uv.cols() == 0) {
       out.texture[2 * i] = out.texture[2 * i + 1] = std::numeric_limits<double>::quiet_NaN();
@@ -54,7 +56,7 @@ void write_hit(const TriangleMesh& mesh, const Eigen::Vector3d& o, const Eigen::
     }
   }
   if (out.normal) {
-    const Eigen::Vector3d facing = detail::facing_normal(d, r.n, r.n_norm);
+    const Eigen::Vector3d facing = detail::facing_normal(d, n);
     for (int k = 0; k < 3; ++k) out.normal[3 * i + k] = facing(k);
   }
 }
@@ -127,7 +129,7 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
       if (g == kInvalid)
         write_miss(out, i);
       else
-        write_hit(scene.mesh(g), o[k], d[k], g, packet.hit.primID[k], packet.ray.tfar[k], packet.hit.u[k],
+        write_hit(scene, o[k], d[k], g, packet.hit.primID[k], packet.ray.tfar[k], packet.hit.u[k],
                   packet.hit.v[k], out, i);
     }
   }

@@ -60,8 +60,6 @@ inline void set_lane(RayHit& p, int k, const float o[3], const float d[3]) {
 struct RefinedHit {
   double distance;   // along the unit direction, >= 0
   double b1, b2;     // barycentric: x = (1 - b1 - b2) v0 + b1 v1 + b2 v2
-  Eigen::Vector3d n; // e1 x e2 (not normalised)
-  double n_norm;
 };
 
 /// Moller-Trumbore on triangle `primitive` of `mesh` for the ray o + t d (d unit), in double
@@ -78,8 +76,6 @@ inline RefinedHit refine_hit(const TriangleMesh& mesh, const Eigen::Vector3d& o,
   const Eigen::Vector3d p = d.cross(e2);
   const double det = p.dot(e1);
   RefinedHit r;
-  r.n = e1.cross(e2);
-  r.n_norm = r.n.norm();
   // The grazing test compares squares: |det| > 1e-14 |e1| |e2| without the two square roots.
   if (!(det * det > 1e-28 * e1.squaredNorm() * e2.squaredNorm())) {
     r.distance = t_float;
@@ -96,14 +92,15 @@ inline RefinedHit refine_hit(const TriangleMesh& mesh, const Eigen::Vector3d& o,
   return r;
 }
 
-/// |cos| of the angle between the unit ray direction `d` and the triangle normal `n` (|n| = n_norm).
-inline double incidence_cosine(const Eigen::Vector3d& d, const Eigen::Vector3d& n, double n_norm) {
-  return n_norm > 0.0 ? std::min(1.0, std::abs(d.dot(n)) / n_norm) : 0.0;
+/// |cos| of the angle between the unit ray direction `d` and the triangle's unit normal `n`
+/// (SceneGeometry::unit_normals; 0 for a degenerate triangle, whose n is 0).
+inline double incidence_cosine(const Eigen::Vector3d& d, const Eigen::Vector3d& n) {
+  return std::min(1.0, std::abs(d.dot(n)));
 }
 
-/// The unit normal n / n_norm on the side the ray comes from (normal . d <= 0); 0 for a degenerate triangle.
-inline Eigen::Vector3d facing_normal(const Eigen::Vector3d& d, const Eigen::Vector3d& n, double n_norm) {
-  return n_norm > 0.0 ? Eigen::Vector3d((d.dot(n) > 0.0 ? -n : n) / n_norm) : Eigen::Vector3d::Zero();
+/// The unit normal `n` on the side the ray comes from (normal . d <= 0); 0 for a degenerate triangle.
+inline Eigen::Vector3d facing_normal(const Eigen::Vector3d& d, const Eigen::Vector3d& n) {
+  return d.dot(n) > 0.0 ? Eigen::Vector3d(-n) : n;
 }
 
 /// The mesh's texture coordinates (s, t) at barycentric (b1, b2) of triangle `primitive`.

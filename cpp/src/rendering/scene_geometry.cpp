@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/Geometry>
 #include <embree3/rtcore.h>
 
 #include "rtsceres/errors.hpp"
@@ -65,6 +66,17 @@ RTCBuildQuality embree_quality(BuildQuality quality) {
 
 SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality quality) : meshes_(std::move(meshes)) {
   for (std::size_t i = 0; i < meshes_.size(); ++i) validate(meshes_[i], i);
+  unit_normals_.reserve(meshes_.size());
+  for (const TriangleMesh& mesh : meshes_) {
+    Eigen::Matrix3Xd normals(3, mesh.triangles.cols());
+    for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t) {
+      const Eigen::Vector3d v0 = mesh.vertices.col(mesh.triangles(0, t));
+      const Eigen::Vector3d n = (mesh.vertices.col(mesh.triangles(1, t)) - v0).cross(mesh.vertices.col(mesh.triangles(2, t)) - v0);
+      const double norm = n.norm();
+      normals.col(t) = norm > 0.0 ? Eigen::Vector3d(n / norm) : Eigen::Vector3d::Zero();
+    }
+    unit_normals_.push_back(std::move(normals));
+  }
   embree_ = std::make_unique<Embree>();
   embree_->device = rtcNewDevice(nullptr);
   if (!embree_->device) throw std::runtime_error("scene geometry: Embree could not create a device");

@@ -48,6 +48,9 @@ class SceneGeometry {
 
   std::size_t mesh_count() const { return meshes_.size(); }
   const TriangleMesh& mesh(std::size_t i) const { return meshes_.at(i); }
+  /// The unit normals (e1 x e2) / |e1 x e2| of mesh i's triangles as columns (0 for a degenerate
+  /// triangle), computed once here so that a hit's cosine and normal cost no square root.
+  const Eigen::Matrix3Xd& unit_normals(std::size_t i) const { return unit_normals_.at(i); }
   std::size_t triangle_count() const;
 
   /// The Embree scene (an RTCScene); for the ray caster.
@@ -59,6 +62,7 @@ class SceneGeometry {
  private:
   struct Embree;
   std::vector<TriangleMesh> meshes_;
+  std::vector<Eigen::Matrix3Xd> unit_normals_;
   std::unique_ptr<Embree> embree_;
   int packet_width_ = 4;
 };
