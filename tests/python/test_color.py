@@ -47,15 +47,18 @@ def test_an_rgb_albedo_renders_its_colour_and_its_rec601_grey(model):
 
 
 def test_a_colour_texture_renders_each_channel_as_a_grey_texture_would(model):
+    """The grey renders here take the refined path (``refined=True``), as the colour pipeline always
+    does: the grey default traces samples off the pixel centre in single precision, which would
+    move them by more than CHANNEL_TOL (test_render_packets bounds that path's error)."""
     rng = np.random.default_rng(7)
     rgb = rng.uniform(0.0, 1.0, (12, 16, 3))
     colour = shot(model, board(rgb, albedo=0.8), color=True, samples=4)
     hit = colour.hit == 0
     assert hit.sum() > 5000 and (~hit).any()
     for c in range(3):   # the grey pipeline on one channel is the colour pipeline's channel c
-        channel = shot(model, board(rgb[..., c], albedo=0.8), samples=4)
+        channel = shot(model, board(rgb[..., c], albedo=0.8), samples=4, refined=True)
         np.testing.assert_allclose(colour.image[..., c], channel.image, rtol=0, atol=CHANNEL_TOL)
-    grey = shot(model, board(rgb, albedo=0.8), samples=4)     # grey render: Rec. 601 of the colours
+    grey = shot(model, board(rgb, albedo=0.8), samples=4, refined=True)   # grey: Rec. 601 of the colours
     np.testing.assert_allclose(grey.image, colour.image @ REC601, rtol=0, atol=CHANNEL_TOL)
 
 

@@ -72,6 +72,8 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   static_assert(kTile * kTile % K == 0, "a tile is a whole number of packets");
   const CameraView& camera = job.camera;
   const PinholeRays rays(camera);
+  // Off the pixel centres, a pinhole camera's rays are made by a few multiply-adds.
+  const bool fast_rays = rays.pinhole && !centre;
   const int w = job.width;
   const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
                            static_cast<float>(camera.centre.z())};
@@ -88,13 +90,15 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
         valid[k] = x < w && y < y1 ? -1 : 0;
         const double u = static_cast<double>(std::min(x, w - 1)) + du, v = static_cast<double>(std::min(y, y1 - 1)) + dv;
-        if (rays.pinhole) {
+        if (fast_rays) {
           // The ray of CameraIntrinsics::ray without distortion, (x, y, 1) = K^-1 [u, v, 1], turned
           // into the reference frame; normalised below, all lanes at once (the same ray to double
           // round-off).
           const double yn = (v - rays.cv) * rays.inv_fv, xn = (u - rays.cu - rays.skew * yn) * rays.inv_fu;
           d[k] = xn * rays.r0 + yn * rays.r1 + rays.r2;
         } else {
+          // The ray of cast_pixel_rays by its own operations (the same bits: the pixel centres
+          // agree with cast_camera's to the bit on the same triangle).
           const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
           d[k] = camera.rotation * local;
           axial[k] = local.z();
@@ -102,10 +106,10 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
       }
       // The lanes' lengths in one pass: their square roots and divisions overlap.
       double inv_norm[K];
-      for (int k = 0; k < K; ++k) inv_norm[k] = 1.0 / std::sqrt(d[k].squaredNorm());
+      for (int k = 0; k < K; ++k) inv_norm[k] = detail::inverse_length(d[k].data());
       for (int k = 0; k < K; ++k) {
-        d[k] *= inv_norm[k];
-        if (rays.pinhole) axial[k] = inv_norm[k];   // the z of (x, y, 1) normalised
+        d[k] = detail::unit_direction(d[k].data(), inv_norm[k]);
+        if (fast_rays) axial[k] = inv_norm[k];   // the z of (x, y, 1) normalised
         const float df[3] = {static_cast<float>(d[k].x()), static_cast<float>(d[k].y()), static_cast<float>(d[k].z())};
         packet.ray.org_x[k] = origin[0];
         packet.ray.org_y[k] = origin[1];

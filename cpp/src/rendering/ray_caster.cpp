@@ -102,17 +102,12 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
     // The lengths first, for all lanes at once (no dependency between them: the square roots and
     // divisions overlap), then one multiplication per component.
     double inv_norm[K];
-    for (std::size_t k = 0; k < kK; ++k) {
-      const double* dk = directions + 3 * std::min(k, n - 1);
-      inv_norm[k] = 1.0 / std::sqrt(dk[0] * dk[0] + dk[1] * dk[1] + dk[2] * dk[2]);
-    }
+    for (std::size_t k = 0; k < kK; ++k) inv_norm[k] = detail::inverse_length(directions + 3 * std::min(k, n - 1));
     for (std::size_t k = 0; k < kK; ++k) {
       valid[k] = k < n ? -1 : 0;
       const std::size_t j = std::min(k, n - 1);
       o[k] = Eigen::Vector3d(origins[3 * j], origins[3 * j + 1], origins[3 * j + 2]);
-      const Eigen::Vector3d dk(directions[3 * j], directions[3 * j + 1], directions[3 * j + 2]);
-      // A length whose square leaves the double range (beyond ~1e154 or below ~1e-154) is scaled first.
-      d[k] = std::isfinite(inv_norm[k]) && inv_norm[k] > 0.0 ? Eigen::Vector3d(dk * inv_norm[k]) : dk.stableNormalized();
+      d[k] = detail::unit_direction(directions + 3 * j, inv_norm[k]);
       packet.ray.org_x[k] = static_cast<float>(o[k].x());
       packet.ray.org_y[k] = static_cast<float>(o[k].y());
       packet.ray.org_z[k] = static_cast<float>(o[k].z());

@@ -56,6 +56,17 @@ inline void set_lane(RayHit& p, int k, const float o[3], const float d[3]) {
   p.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
 }
 
+/// 1 / |d| of a direction (three doubles), as every caster normalises its rays (one order of the
+/// sums everywhere: the same ray gives the same bits whichever path casts it).
+inline double inverse_length(const double* d) { return 1.0 / std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]); }
+
+/// d / |d| from inv = inverse_length(d), one multiplication per component; a length whose square
+/// leaves the double range (beyond ~1e154 or below ~1e-154) is scaled first.
+inline Eigen::Vector3d unit_direction(const double* d, double inv) {
+  const Eigen::Vector3d v(d[0], d[1], d[2]);
+  return std::isfinite(inv) && inv > 0.0 ? Eigen::Vector3d(v * inv) : v.stableNormalized();
+}
+
 /// A hit recomputed in double precision on the triangle Embree found.
 struct RefinedHit {
   double distance;   // along the unit direction, >= 0
