@@ -42,18 +42,6 @@ struct Band {
   }
 };
 
-// The view rays of a camera without lens distortion, in the reference frame: the columns of its
-// rotation and its inverse focal lengths, so that a ray costs a few multiply-adds and one sqrt.
-struct PinholeRays {
-  bool pinhole;
-  double inv_fu, inv_fv, cu, cv, skew;
-  Eigen::Vector3d r0, r1, r2;
-  explicit PinholeRays(const CameraView& c)
-      : pinhole(c.intrinsics.distortion.is_zero()), inv_fu(1.0 / c.intrinsics.fu), inv_fv(1.0 / c.intrinsics.fv),
-        cu(c.intrinsics.cu), cv(c.intrinsics.cv), skew(c.intrinsics.skew), r0(c.rotation.col(0)),
-        r1(c.rotation.col(1)), r2(c.rotation.col(2)) {}
-};
-
 struct Job {
   const SceneGeometry& scene;
   const CameraView& camera;
@@ -71,9 +59,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   using P = detail::Packet<K>;
   static_assert(kTile * kTile % K == 0, "a tile is a whole number of packets");
   const CameraView& camera = job.camera;
-  const PinholeRays rays(camera);
-  // Off the pixel centres, a pinhole camera's rays are made by a few multiply-adds.
-  const bool fast_rays = rays.pinhole && !centre;
+  const detail::PinholeRays rays(camera);
   const int w = job.width;
   const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
                            static_cast<float>(camera.centre.z())};
@@ -90,15 +76,11 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
         valid[k] = x < w && y < y1 ? -1 : 0;
         const double u = static_cast<double>(std::min(x, w - 1)) + du, v = static_cast<double>(std::min(y, y1 - 1)) + dv;
-        if (fast_rays) {
-          // The ray of CameraIntrinsics::ray without distortion, (x, y, 1) = K^-1 [u, v, 1], turned
-          // into the reference frame; normalised below, all lanes at once (the same ray to double
-          // round-off).
-          const double yn = (v - rays.cv) * rays.inv_fv, xn = (u - rays.cu - rays.skew * yn) * rays.inv_fu;
-          d[k] = xn * rays.r0 + yn * rays.r1 + rays.r2;
+        // The rays of cast_pixel_rays by its own operations (the same bits: the pixel centres agree
+        // with cast_camera's to the bit on the same triangle), normalised below, all lanes at once.
+        if (rays.pinhole) {
+          d[k] = rays.direction(u, v);
         } else {
-          // The ray of cast_pixel_rays by its own operations (the same bits: the pixel centres
-          // agree with cast_camera's to the bit on the same triangle).
           const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
           d[k] = camera.rotation * local;
           axial[k] = local.z();
@@ -109,7 +91,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
       for (int k = 0; k < K; ++k) inv_norm[k] = detail::inverse_length(d[k].data());
       for (int k = 0; k < K; ++k) {
         d[k] = detail::unit_direction(d[k].data(), inv_norm[k]);
-        if (fast_rays) axial[k] = inv_norm[k];   // the z of (x, y, 1) normalised
+        if (rays.pinhole) axial[k] = inv_norm[k];   // the z of (x, y, 1) normalised
         const float df[3] = {static_cast<float>(d[k].x()), static_cast<float>(d[k].y()), static_cast<float>(d[k].z())};
         packet.ray.org_x[k] = origin[0];
         packet.ray.org_y[k] = origin[1];

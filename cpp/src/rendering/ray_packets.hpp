@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <embree3/rtcore.h>
 
+#include "rtsceres/rendering/camera_rays.hpp"
 #include "rtsceres/rendering/scene_geometry.hpp"
 
 namespace rtsceres::detail {
@@ -55,6 +56,25 @@ inline void set_lane(RayHit& p, int k, const float o[3], const float d[3]) {
   p.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
   p.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
 }
+
+/// The view rays of a camera without lens distortion in the reference frame: the ray of
+/// CameraIntrinsics::ray, (x, y, 1) = K^-1 [u, v, 1], turned by the camera's rotation, from its
+/// columns and inverse focal lengths, so that a ray costs a few multiply-adds (not normalised: the
+/// casters normalise every ray alike, inverse_length). The same ray as CameraIntrinsics::ray's to
+/// double round-off; cast_pixel_rays and render_grey both make their rays so.
+struct PinholeRays {
+  bool pinhole;
+  double inv_fu, inv_fv, cu, cv, skew;
+  Eigen::Vector3d r0, r1, r2;
+  explicit PinholeRays(const CameraView& c)
+      : pinhole(c.intrinsics.distortion.is_zero()), inv_fu(1.0 / c.intrinsics.fu), inv_fv(1.0 / c.intrinsics.fv),
+        cu(c.intrinsics.cu), cv(c.intrinsics.cv), skew(c.intrinsics.skew), r0(c.rotation.col(0)),
+        r1(c.rotation.col(1)), r2(c.rotation.col(2)) {}
+  Eigen::Vector3d direction(double u, double v) const {
+    const double yn = (v - cv) * inv_fv, xn = (u - cu - skew * yn) * inv_fu;
+    return xn * r0 + yn * r1 + r2;
+  }
+};
 
 /// 1 / |d| of a direction (three doubles), as every caster normalises its rays (one order of the
 /// sums everywhere: the same ray gives the same bits whichever path casts it).
