@@ -139,3 +139,23 @@ def test_render_grey_refuses_bad_input_with_a_clear_message(model):
         ray_scene.render_grey(*args, np.array([[np.nan, 0.0]]), [("uniform", 1.0)] * 2, 0.0)
     with pytest.raises(ValueError, match="refined must be True"):
         rtsceres.render(model, aim.phi, aim.theta, scene, size=(32, 24), refined="yes")
+
+
+def test_a_camera_with_lens_distortion_takes_its_own_rays_on_both_paths(model):
+    # the packet path makes a distorted camera's rays by CameraIntrinsics.ray, as cast_camera does
+    distorted = model.copy()
+    distorted.cameras = {"cam": rtsceres.CameraIntrinsics(fu=820.0, fv=800.0, cu=157.3, cv=121.8, skew=1.5, width=320,
+                                                          height=240, distortion=(-0.12, 0.03, 0.001, -0.0005, 0.0))}
+    scene, _ = quads()
+    aim = distorted.aim((0.0, 8.0, 0.0))
+    for samples in (1, 4):
+        fast = rtsceres.render(distorted, aim.phi, aim.theta, scene, samples=samples, background=0.3)
+        reference = rtsceres.render(distorted, aim.phi, aim.theta, scene, samples=samples, background=0.3,
+                                    refined=True)
+        np.testing.assert_array_equal(fast.hit, reference.hit)
+        np.testing.assert_array_equal(fast.depth, reference.depth)   # the same rays and refinement
+        inside = interior(reference.hit)
+        assert np.abs(fast.image - reference.image)[inside].max() < IMAGE_TOLERANCE
+    # and the distortion is seen: the pinhole camera's image differs
+    pinhole = rtsceres.render(model, aim.phi, aim.theta, scene, background=0.3)
+    assert np.sum(pinhole.hit != fast.hit) > 100   # the board's edges move (measured: 329 pixels)
