@@ -8,7 +8,7 @@ casts them on every core; each pixel then averages what its rays see: its reflec
 texture, bilinear for image textures; `background` where nothing is hit), times the irradiance of
 the `lighting` if one is given.
 
-- Two paths, the same image: a grey image of the built-in textures (image textures,
+- Two paths, one image (to the precision below): a grey image of the built-in textures (image textures,
   checkerboards, plain albedos) is traced and shaded in C++ in one pass
   (``RayScene.render_grey``: 4 x 4 pixel tiles in ray packets, only what the shading needs kept of
   each hit, shaded by the C++ grey shading band by band). Its pixel centres (distance, depth,
@@ -18,7 +18,6 @@ the `lighting` if one is given.
   images and user `Texture` subclasses cast every sample with
   `rtsceres.scene.ray_casting.cast_camera` (each hit refined) and shade its buffers (in C++ for a
   grey image of the built-in textures, else in numpy).
-
 - Pixels: centres at integers (u right, v down), the convention of ``model.project``; the image
   is (height, width) from the camera's intrinsics (or `size`).
 - Supersampling: `samples` = n^2 rays per pixel sit on a regular n x n grid over the pixel; any
