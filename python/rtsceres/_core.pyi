@@ -985,6 +985,10 @@ class RayScene:
         """
         Depth only: (depth (height, width) m along the principal axis, +inf for a miss; geometry (height, width) int32 mesh index, -1 for a miss, if `geometry` or `geometry_out` else None) of the view rays of cast_camera, traced in packets of 4 x 4 pixels. `out` / `geometry_out`: float64 / int32 arrays of shape (height, width) to write into (no allocation). The depth is Embree's single-precision hit distance (relative error ~1e-6): for images; cast_camera refines every hit in double precision. The GIL is released while casting.
         """
+    def render_grey(self, model: KinematicModel, phi: typing.SupportsFloat | typing.SupportsIndex, theta: typing.SupportsFloat | typing.SupportsIndex, tool: str, width: typing.SupportsInt | typing.SupportsIndex, height: typing.SupportsInt | typing.SupportsIndex, offsets: typing.Any, surfaces: typing.Any, background: typing.SupportsFloat | typing.SupportsIndex, lighting: typing.Any = None, scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple:
+        """
+        The grey image of camera `tool` (as cast_camera) with one ray per pixel and row (du, dv) of `offsets` (S, 2): clip(scale x the sum over the samples of what each ray shows, 0, 1), shaded as accumulate_grey does (`surfaces` one per mesh, `background`, `lighting` in its forms). Returns (image, distance, depth, hit), each (height, width): distance and depth at the pixel centres refined in double precision as cast_camera's (the same to double round-off), hit the mesh index (-1 for a miss). The rays are traced in 4 x 4 pixel tiles, packets of Embree's native width, and only what the shading needs is kept of each hit; a sample at offset (0, 0) is the refined pixel-centre cast, the other samples keep Embree's single-precision hits (relative error of their texture coordinates and distances below 1e-5). The GIL is released while rendering.
+        """
     @property
     def mesh_count(self) -> int:
         ...
