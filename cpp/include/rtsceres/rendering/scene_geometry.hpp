@@ -48,15 +48,23 @@ class SceneGeometry {
 
   std::size_t mesh_count() const { return meshes_.size(); }
   const TriangleMesh& mesh(std::size_t i) const { return meshes_.at(i); }
+  /// The unit normals (e1 x e2) / |e1 x e2| of mesh i's triangles as columns (0 for a degenerate
+  /// triangle), computed once here so that a hit's cosine and normal cost no square root.
+  const Eigen::Matrix3Xd& unit_normals(std::size_t i) const { return unit_normals_.at(i); }
   std::size_t triangle_count() const;
 
   /// The Embree scene (an RTCScene); for the ray caster.
   void* embree_scene() const;
+  /// Rays per packet that Embree traverses natively on this CPU: 16 (AVX-512), 8 (AVX2) or 4 (SSE).
+  /// A wider packet than this is split by Embree into narrower ones, at a cost.
+  int packet_width() const { return packet_width_; }
 
  private:
   struct Embree;
   std::vector<TriangleMesh> meshes_;
+  std::vector<Eigen::Matrix3Xd> unit_normals_;
   std::unique_ptr<Embree> embree_;
+  int packet_width_ = 4;
 };
 
 }  // namespace rtsceres
