@@ -35,6 +35,8 @@ the server itself, whatever the browser does), of the view's own threads in it
 of the client, and a stage with a browser the CPU the browser's processes used (share of one
 core). The stages, first with the instrument at
 rest, then turning under velocity control on the wall clock (a new pose every frame):
+- two servers without a view, measured alike: what two servers of equal cost differ by here,
+  the noise floor of the rate costs below;
 - no browser on the page: what the view's own frames cost;
 - a headless chromium showing the page (when Debian's chromium and playwright are there): the
   browser renders in software (SwiftShader) on the same cores as server and client, so this row
@@ -523,6 +525,24 @@ def _cost_rows(results: dict, plain: str, other: str, what: str) -> None:
         print(f"  the browser used {100 * results['browser']:.0f} % of a core meanwhile")
 
 
+def _noise_floor(args, turning: bool) -> None:
+    """Two servers without a view, measured as a stage's pair is: what two servers of equal cost
+    differ by on this machine, the noise floor of the rate costs that follow."""
+    held = SETUPS["held distance (TMC_DoMeasure 1)"]
+    first, first_stop, (first_port, _) = _start(_geocom_server, 0, held, False, turning)
+    second, second_stop, (second_port, _) = _start(_geocom_server, 0, held, False, turning)
+    try:
+        results = _alternating(args, {"without the view": (first_port, first.pid, None),
+                                      "a second one, alike": (second_port, second.pid, None)})
+        print(f"  instrument {'turning' if turning else 'at rest'}, no browser, two servers without the view "
+              "(the noise floor of the rows that follow):")
+        _cost_rows(results, "without the view", "a second one, alike", "a second server without a view")
+    finally:
+        for conn, proc in ((first_stop, first), (second_stop, second)):
+            conn.send(None)
+            proc.join(10)
+
+
 def _viewer_pair(args, stages, turning: bool) -> None:
     """Stages of the two servers (without, with the view): a stage with "chromium" in its name
     has the browser on the page, one with "pinned" runs the browser on core 1 and both servers
@@ -628,10 +648,12 @@ def _client_setup(port: int, setup: bytes) -> None:
 
 def _viewer_rows(args) -> None:
     print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
+    _noise_floor(args, turning=False)
     _viewer_pair(args, ("instrument at rest, no browser on the page",
                         "instrument at rest, a headless chromium showing the page",
                         "instrument at rest, chromium pinned to core 1, servers and client to core 0"),
                  turning=False)
+    _noise_floor(args, turning=True)
     _viewer_pair(args, ("instrument turning (velocity control, real-time clock), no browser on the page",
                         "instrument turning, a headless chromium showing the page",
                         "instrument turning, chromium pinned to core 1, servers and client to core 0"),
