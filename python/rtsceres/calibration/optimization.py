@@ -230,6 +230,22 @@ def with_noise_covariances(options: OptimizeOptions, model, observations: Observ
     return options.replace(position_covariances=position_covariances(model, observations, noise))
 
 
+def _problem(caller: str, core_function: str, model, recording, tools, method, tool_weights, noise, options,
+             fields):
+    """(model, observations, options) of a refinement as `optimize` sets it up, for `optimize`
+    and `refinement_residuals` alike: the recording's points, the solver options from `options`
+    and the keyword `fields`, d_1 moved into the base for the fixed gauge, the noise's
+    covariances."""
+    obs = observations_from_recording(recording, tools=tools, method=method, tool_weights=tool_weights)
+    if "weights" in fields:
+        raise ValueError(f"{caller} weighs whole tools: pass tool_weights={{'cam': ...}}; for per-point weights call "
+                         f"rtsceres._core.{core_function} with observations_from_recording(...)")
+    opts = solver_options(options, fields)
+    if opts.gauge == "fixed":
+        model = _d1_into_base(model)
+    return model, obs, with_noise_covariances(opts, model, obs, noise)
+
+
 def optimize(
     model,
     recording,
@@ -272,15 +288,9 @@ def optimize(
     refined model, camera intrinsics unchanged) with ``identification`` giving each candidate
     sensor term's estimate, sigma, z and verdict (`rtsceres.calibration.refinement`).
     """
-    obs = observations_from_recording(recording, tools=tools, method=method, tool_weights=tool_weights)
-    if "weights" in fields:
-        raise ValueError("optimize weighs whole tools: pass tool_weights={'cam': ...}; for per-point weights call "
-                         "rtsceres._core.optimize_points with observations_from_recording(...)")
     undetermined = fields.pop("undetermined", "refuse")
-    opts = solver_options(options, fields)
-    if opts.gauge == "fixed":
-        model = _d1_into_base(model)
-    opts = with_noise_covariances(opts, model, obs, noise)
+    model, obs, opts = _problem("optimize", "optimize_points", model, recording, tools, method, tool_weights, noise,
+                                options, fields)
     result = solve(model, obs, opts)
     require_determined(result, opts.gauge, undetermined)
     if sensor_level is not None and not 0.0 < sensor_level < 1.0:
@@ -312,14 +322,8 @@ def refinement_residuals(
     ``parameter_names`` and ``held``; `parameters` (k,) evaluates there instead of at the start
     (e.g. a least-squares solver's iterate), see the core function's docstring for the coordinates.
     """
-    obs = observations_from_recording(recording, tools=tools, method=method, tool_weights=tool_weights)
-    if "weights" in fields:
-        raise ValueError("refinement_residuals weighs whole tools: pass tool_weights={'cam': ...}; for per-point "
-                         "weights call rtsceres._core.refinement_residuals with observations_from_recording(...)")
-    opts = solver_options(options, fields)
-    if opts.gauge == "fixed":
-        model = _d1_into_base(model)
-    opts = with_noise_covariances(opts, model, obs, noise)
+    model, obs, opts = _problem("refinement_residuals", "refinement_residuals", model, recording, tools, method,
+                                tool_weights, noise, options, fields)
     obs = _pixels_without_camera_as_points(model, obs)  # as in solve()
     return _core.refinement_residuals(model, obs.phi, obs.theta, obs.tool, obs.local, obs.measured, obs.weights,
                                       parameters=parameters, options=opts, **obs.solver_arguments())
