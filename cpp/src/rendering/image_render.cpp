@@ -5,15 +5,14 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <exception>
 #include <limits>
 #include <stdexcept>
 #include <string>
-#include <thread>
 
 #include <embree3/rtcore.h>
 
 #include "rendering/ray_packets.hpp"
+#include "rendering/worker_threads.hpp"
 
 namespace rtsceres {
 namespace {
@@ -68,6 +67,13 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   alignas(64) int valid[K];
   Eigen::Vector3d d[K];
   double axial[K];
+  detail::RayLanes<K> lanes;   // the pixel centres' rays, for their refinement
+  detail::LaneHits<K> refined;
+  for (int k = 0; k < K; ++k) {
+    lanes.ox[k] = camera.centre.x();
+    lanes.oy[k] = camera.centre.y();
+    lanes.oz[k] = camera.centre.z();
+  }
   // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
   for (int x0 = 0; x0 < w; x0 += kTile)
@@ -101,8 +107,12 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         packet.ray.dir_z[k] = df[2];
         packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+        lanes.dx[k] = d[k].x();
+        lanes.dy[k] = d[k].y();
+        lanes.dz[k] = d[k].z();
       }
       P::intersect(valid, rtc_scene, &context, &packet);
+      if (centre) detail::refine_lanes<K>(job.scene, lanes, packet, refined);
       for (int k = 0; k < K; ++k) {
         if (!valid[k]) continue;
         const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
@@ -122,9 +132,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         const unsigned primitive = packet.hit.primID[k];
         double distance, b1, b2;
         if (centre) {
-          const detail::RefinedHit r = detail::refine_hit(mesh, camera.centre, d[k], primitive, packet.ray.tfar[k],
-                                                          packet.hit.u[k], packet.hit.v[k]);
-          distance = r.distance, b1 = r.b1, b2 = r.b2;
+          distance = refined.t[k], b1 = refined.b1[k], b2 = refined.b2[k];
         } else {
           distance = packet.ray.tfar[k], b1 = packet.hit.u[k], b2 = packet.hit.v[k];
         }
@@ -190,48 +198,32 @@ void render_grey(const SceneGeometry& scene, const CameraView& camera, int width
   const bool centre_outputs = out.distance || out.depth || out.hit;
   const auto w = static_cast<std::size_t>(width);
   const std::size_t count = w * static_cast<std::size_t>(height);
-  unsigned n_threads = threads > 0 ? static_cast<unsigned>(threads) : std::max(1u, std::thread::hardware_concurrency());
-  // Below ~16k pixels per thread, starting threads costs more than it saves.
-  n_threads = static_cast<unsigned>(std::min<std::size_t>(n_threads, std::max<std::size_t>(1, count / 16384)));
   std::atomic<int> next_band{0};
-  std::atomic<bool> failed{false};
-  std::vector<std::exception_ptr> errors(n_threads);
   const int bands = (height + kTile - 1) / kTile;
-  auto work = [&](unsigned t) {
-    try {
-      auto* rtc_scene = static_cast<RTCScene>(scene.embree_scene());
-      RTCIntersectContext context;
-      rtcInitIntersectContext(&context);
-      context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-      Band band(kTile * w, needs);
-      for (int b; !failed && (b = next_band.fetch_add(1)) < bands;) {
-        const int y0 = b * kTile, y1 = std::min(height, y0 + kTile);
-        const std::size_t n = static_cast<std::size_t>(y1 - y0) * w;
-        double* image = out.image + static_cast<std::size_t>(y0) * w;
-        std::fill(image, image + n, 0.0);
-        bool centre_done = false;
-        for (std::size_t s = 0; s < samples; ++s) {
-          const double du = offsets[2 * s], dv = offsets[2 * s + 1];
-          const bool centre = du == 0.0 && dv == 0.0 && !centre_done;
-          trace_band_native(job, band, y0, y1, du, dv, centre, rtc_scene, context);
-          centre_done = centre_done || centre;
-          accumulate_grey(surfaces, background, lighting, band.view(), n, image);
-        }
-        if (centre_outputs && !centre_done) trace_band_native(job, band, y0, y1, 0.0, 0.0, true, rtc_scene, context);
-        // As the numpy render: the sum times exposure / samples, then clipped.
-        for (std::size_t p = 0; p < n; ++p) image[p] = std::min(std::max(image[p] * scale, 0.0), 1.0);
+  detail::run_on_threads(detail::thread_count(threads, count), [&](const std::atomic<bool>& failed) {
+    auto* rtc_scene = static_cast<RTCScene>(scene.embree_scene());
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    Band band(kTile * w, needs);
+    for (int b; !failed && (b = next_band.fetch_add(1)) < bands;) {
+      const int y0 = b * kTile, y1 = std::min(height, y0 + kTile);
+      const std::size_t n = static_cast<std::size_t>(y1 - y0) * w;
+      double* image = out.image + static_cast<std::size_t>(y0) * w;
+      std::fill(image, image + n, 0.0);
+      bool centre_done = false;
+      for (std::size_t s = 0; s < samples; ++s) {
+        const double du = offsets[2 * s], dv = offsets[2 * s + 1];
+        const bool centre = du == 0.0 && dv == 0.0 && !centre_done;
+        trace_band_native(job, band, y0, y1, du, dv, centre, rtc_scene, context);
+        centre_done = centre_done || centre;
+        accumulate_grey(surfaces, background, lighting, band.view(), n, image);
       }
-    } catch (...) {
-      errors[t] = std::current_exception();
-      failed = true;
+      if (centre_outputs && !centre_done) trace_band_native(job, band, y0, y1, 0.0, 0.0, true, rtc_scene, context);
+      // As the numpy render: the sum times exposure / samples, then clipped.
+      for (std::size_t p = 0; p < n; ++p) image[p] = std::min(std::max(image[p] * scale, 0.0), 1.0);
     }
-  };
-  std::vector<std::thread> workers;
-  for (unsigned t = 1; t < n_threads; ++t) workers.emplace_back(work, t);
-  work(0);
-  for (auto& w_ : workers) w_.join();
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  });
 }
 
 }  // namespace rtsceres

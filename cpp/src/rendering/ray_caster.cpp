@@ -3,18 +3,16 @@
 
 #include <algorithm>
 #include <atomic>
-#include <exception>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
-#include <thread>
-#include <vector>
 
 #include <Eigen/Geometry>
 #include <embree3/rtcore.h>
 
 #include "rendering/ray_packets.hpp"
+#include "rendering/worker_threads.hpp"
 
 
 namespace rtsceres {
@@ -22,44 +20,6 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr unsigned kInvalid = RTC_INVALID_GEOMETRY_ID;
-
-void write_miss(const RayHitBuffers& out, std::size_t i) {
-  out.distance[i] = kInf;
-  out.geometry[i] = -1;
-  out.primitive[i] = -1;
-  out.barycentric[2 * i] = out.barycentric[2 * i + 1] = 0.0;
-  out.cosine[i] = 0.0;
-  if (out.texture) out.texture[2 * i] = out.texture[2 * i + 1] = std::numeric_limits<double>::quiet_NaN();
-  if (out.normal) out.normal[3 * i] = out.normal[3 * i + 1] = out.normal[3 * i + 2] = 0.0;
-}
-
-// A hit refined on its triangle (rendering/ray_packets.hpp), written to ray i's entries.
-void write_hit(const SceneGeometry& scene, const Eigen::Vector3d& o, const Eigen::Vector3d& d, unsigned geometry,
-               unsigned primitive, float t_float, float u_float, float v_float, const RayHitBuffers& out,
-               std::size_t i) {
-  const TriangleMesh& mesh = scene.mesh(geometry);
-  const Eigen::Vector3d n = scene.unit_normals(geometry).col(primitive);
-  const detail::RefinedHit r = detail::refine_hit(mesh, o, d, primitive, t_float, u_float, v_float);
-  out.distance[i] = r.distance;
-  out.geometry[i] = static_cast<std::int32_t>(geometry);
-  out.primitive[i] = static_cast<std::int32_t>(primitive);
-  out.barycentric[2 * i] = r.b1;
-  out.barycentric[2 * i + 1] = r.b2;
-  out.cosine[i] = detail::incidence_cosine(d, n);
-  if (out.texture) {
-    if (mesh.uv.cols() == 0) {
-      out.texture[2 * i] = out.texture[2 * i + 1] = std::numeric_limits<double>::quiet_NaN();
-    } else {
-      const Eigen::Vector2d st = detail::texture_at(mesh, primitive, r.b1, r.b2);
-      out.texture[2 * i] = st.x();
-      out.texture[2 * i + 1] = st.y();
-    }
-  }
-  if (out.normal) {
-    const Eigen::Vector3d facing = detail::facing_normal(d, n);
-    for (int k = 0; k < 3; ++k) out.normal[3 * i + k] = facing(k);
-  }
-}
 
 // The messages are built only on failure: this runs on every ray.
 void require_valid_ray(const double* o, const double* d, std::size_t i) {
@@ -71,13 +31,132 @@ void require_valid_ray(const double* o, const double* d, std::size_t i) {
     throw std::invalid_argument("cast_rays: ray " + std::to_string(i) + " has a zero direction; pass a non-zero vector");
 }
 
+// Reads rays straight from caller arrays (count x 3 each).
+struct ArrayRays {
+  const double* origins;
+  const double* directions;
+};
+
+// Rays first .. first + n - 1 into the lanes (n <= K; the lanes beyond repeat the last ray), from
+// caller arrays: each value read once, straight into its lane.
+template <int K>
+void load_lanes(const ArrayRays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
+  for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
+    const std::size_t j = 3 * (first + std::min(k, n - 1));
+    r.ox[k] = rays.origins[j], r.oy[k] = rays.origins[j + 1], r.oz[k] = rays.origins[j + 2];
+    r.dx[k] = rays.directions[j], r.dy[k] = rays.directions[j + 1], r.dz[k] = rays.directions[j + 2];
+  }
+}
+
+// The same from a generator, which writes them row-major first.
+template <int K, class Rays>
+void load_lanes(const Rays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
+  double o[3 * K], d[3 * K];
+  rays(first, n, o, d);
+  for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
+    const std::size_t j = 3 * std::min(k, n - 1);
+    r.ox[k] = o[j], r.oy[k] = o[j + 1], r.oz[k] = o[j + 2];
+    r.dx[k] = d[j], r.dy[k] = d[j + 1], r.dz[k] = d[j + 2];
+  }
+}
+
+// Throws for the first of the n lanes that is not a valid ray (require_valid_ray's message), if
+// any: one branch-free pass over all lanes, the messages only on failure (x - x is 0 exactly for
+// a finite x, NaN for an infinite or NaN one).
+template <int K>
+void require_valid_lanes(const detail::RayLanes<K>& r, std::size_t first, std::size_t n) {
+  bool bad = false;
+  for (int k = 0; k < K; ++k) {
+    // Bitwise & and |: no branch per comparison, so the loop vectorises.
+    const bool finite = (r.ox[k] - r.ox[k] == 0.0) & (r.oy[k] - r.oy[k] == 0.0) & (r.oz[k] - r.oz[k] == 0.0) &
+                        (r.dx[k] - r.dx[k] == 0.0) & (r.dy[k] - r.dy[k] == 0.0) & (r.dz[k] - r.dz[k] == 0.0);
+    const bool zero = (r.dx[k] == 0.0) & (r.dy[k] == 0.0) & (r.dz[k] == 0.0);
+    bad |= !finite | zero;
+  }
+  if (!bad) return;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double o[3] = {r.ox[k], r.oy[k], r.oz[k]}, d[3] = {r.dx[k], r.dy[k], r.dz[k]};
+    require_valid_ray(o, d, first + k);
+  }
+}
+
+// The lanes' directions scaled to unit length (detail::inverse_length and unit_direction, the
+// operations of every caster), all lanes in one pass: their square roots and divisions overlap.
+template <int K>
+void normalise_lanes(detail::RayLanes<K>& r) {
+  double inv[K];
+  bool scale = false;
+  for (int k = 0; k < K; ++k) {
+    inv[k] = 1.0 / std::sqrt(r.dx[k] * r.dx[k] + r.dy[k] * r.dy[k] + r.dz[k] * r.dz[k]);
+    scale |= !((inv[k] > 0.0) & (inv[k] < kInf));
+  }
+  if (scale) {   // a length whose square leaves the double range: unit_direction's scaled path
+    for (int k = 0; k < K; ++k) {
+      const double d[3] = {r.dx[k], r.dy[k], r.dz[k]};
+      const Eigen::Vector3d u = detail::unit_direction(d, inv[k]);
+      r.dx[k] = u.x(), r.dy[k] = u.y(), r.dz[k] = u.z();
+    }
+    return;
+  }
+  for (int k = 0; k < K; ++k) r.dx[k] *= inv[k], r.dy[k] *= inv[k], r.dz[k] *= inv[k];
+}
+
+// Rays first .. first + n - 1 of a packet written out from its lanes: hits and misses in one
+// branch-free pass over consecutive entries of each buffer (the loop vectorises), then the
+// optional texture coordinates and normals, lane by lane.
+template <int K, class RayHit>
+void write_lanes(const SceneGeometry& scene, const RayHit& packet, const detail::LaneHits<K>& h, std::size_t first,
+                 std::size_t n, const RayHitBuffers& out) {
+  double* distance = out.distance + first;
+  std::int32_t* geometry = out.geometry + first;
+  std::int32_t* primitive = out.primitive + first;
+  double* barycentric = out.barycentric + 2 * first;
+  double* cosine = out.cosine + first;
+  for (std::size_t k = 0; k < n; ++k) {
+    const bool hit = packet.hit.geomID[k] != kInvalid;
+    distance[k] = hit ? h.t[k] : kInf;
+    geometry[k] = hit ? static_cast<std::int32_t>(packet.hit.geomID[k]) : -1;
+    primitive[k] = hit ? static_cast<std::int32_t>(packet.hit.primID[k]) : -1;   // Embree leaves a miss's as it was
+    barycentric[2 * k] = hit ? h.b1[k] : 0.0;
+    barycentric[2 * k + 1] = hit ? h.b2[k] : 0.0;
+    cosine[k] = hit ? detail::incidence_cosine(h.dn[k]) : 0.0;
+  }
+  if (!out.texture && !out.normal) return;
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t i = first + k;
+    const unsigned g = packet.hit.geomID[k];
+    if (g == kInvalid) {
+      if (out.texture) out.texture[2 * i] = out.texture[2 * i + 1] = std::numeric_limits<double>::quiet_NaN();
+      if (out.normal) out.normal[3 * i] = out.normal[3 * i + 1] = out.normal[3 * i + 2] = 0.0;
+      continue;
+    }
+    if (out.texture) {
+      const TriangleMesh& mesh = scene.mesh(g);
+      if (mesh.uv.cols() == 0) {
+        out.texture[2 * i] = out.texture[2 * i + 1] = std::numeric_limits<double>::quiet_NaN();
+      } else {
+        const Eigen::Vector2d st = detail::texture_at(mesh, packet.hit.primID[k], h.b1[k], h.b2[k]);
+        out.texture[2 * i] = st.x();
+        out.texture[2 * i + 1] = st.y();
+      }
+    }
+    if (out.normal) {
+      const double sign = h.dn[k] > 0.0 ? -1.0 : 1.0;   // the side the ray comes from (facing_normal)
+      out.normal[3 * i] = sign * h.nx[k];
+      out.normal[3 * i + 1] = sign * h.ny[k];
+      out.normal[3 * i + 2] = sign * h.nz[k];
+    }
+  }
+}
+
 // Consecutive rays (e.g. neighbouring pixels, coherent) go to Embree in packets of K, the width it
 // traverses natively on this CPU (SceneGeometry::packet_width): a packet traverses the BVH
-// together, several times faster than one ray at a time. At most kMaxPacket rays are read at once.
+// together, several times faster than one ray at a time. The rays are held in double precision
+// lane by lane (RayLanes), so that their checks, normalisation and the refinement of the hits
+// vectorise across the packet.
 constexpr std::size_t kMaxPacket = 16;
 
-// Casts rays begin .. end - 1 in packets of K; `rays(first, n, o, d)` writes n <= K rays (validated
-// if `check`).
+// Casts rays begin .. end - 1 in packets of K (validated if `check`).
 template <int K, class Rays>
 void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::size_t begin, std::size_t end,
                 const RayHitBuffers& out) {
@@ -89,44 +168,30 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   alignas(64) typename P::RayHit packet;
   alignas(64) int valid[K];
-  double origins[3 * K], directions[3 * K];
-  Eigen::Vector3d o[K], d[K];
+  detail::RayLanes<K> r;
+  detail::LaneHits<K> h;
   // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
   const float zero[3] = {0.0f, 0.0f, 0.0f};
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, zero, zero);
   for (std::size_t first = begin; first < end; first += kK) {
     const std::size_t n = std::min(kK, end - first);
-    rays(first, n, origins, directions);
-    if (check)
-      for (std::size_t k = 0; k < n; ++k) require_valid_ray(origins + 3 * k, directions + 3 * k, first + k);
-    // The lengths first, for all lanes at once (no dependency between them: the square roots and
-    // divisions overlap), then one multiplication per component.
-    double inv_norm[K];
-    for (std::size_t k = 0; k < kK; ++k) inv_norm[k] = detail::inverse_length(directions + 3 * std::min(k, n - 1));
-    for (std::size_t k = 0; k < kK; ++k) {
-      valid[k] = k < n ? -1 : 0;
-      const std::size_t j = std::min(k, n - 1);
-      o[k] = Eigen::Vector3d(origins[3 * j], origins[3 * j + 1], origins[3 * j + 2]);
-      d[k] = detail::unit_direction(directions + 3 * j, inv_norm[k]);
-      packet.ray.org_x[k] = static_cast<float>(o[k].x());
-      packet.ray.org_y[k] = static_cast<float>(o[k].y());
-      packet.ray.org_z[k] = static_cast<float>(o[k].z());
-      packet.ray.dir_x[k] = static_cast<float>(d[k].x());
-      packet.ray.dir_y[k] = static_cast<float>(d[k].y());
-      packet.ray.dir_z[k] = static_cast<float>(d[k].z());
+    load_lanes<K>(rays, first, n, r);
+    if (check) require_valid_lanes<K>(r, first, n);
+    normalise_lanes<K>(r);
+    for (int k = 0; k < K; ++k) {
+      valid[k] = static_cast<std::size_t>(k) < n ? -1 : 0;
+      packet.ray.org_x[k] = static_cast<float>(r.ox[k]);
+      packet.ray.org_y[k] = static_cast<float>(r.oy[k]);
+      packet.ray.org_z[k] = static_cast<float>(r.oz[k]);
+      packet.ray.dir_x[k] = static_cast<float>(r.dx[k]);
+      packet.ray.dir_y[k] = static_cast<float>(r.dy[k]);
+      packet.ray.dir_z[k] = static_cast<float>(r.dz[k]);
       packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
       packet.hit.geomID[k] = kInvalid;
     }
     P::intersect(valid, rtc_scene, &context, &packet);
-    for (std::size_t k = 0; k < n; ++k) {
-      const std::size_t i = first + k;
-      const unsigned g = packet.hit.geomID[k];
-      if (g == kInvalid)
-        write_miss(out, i);
-      else
-        write_hit(scene, o[k], d[k], g, packet.hit.primID[k], packet.ray.tfar[k], packet.hit.u[k],
-                  packet.hit.v[k], out, i);
-    }
+    detail::refine_lanes<K>(scene, r, packet, h);
+    write_lanes<K>(scene, packet, h, first, n, out);
   }
 }
 
@@ -147,48 +212,17 @@ constexpr std::size_t kBlock = 256 * kMaxPacket;
 template <class Rays>
 void cast_parallel(const SceneGeometry& scene, const Rays& rays, bool check, std::size_t count,
                    const RayHitBuffers& out, int threads) {
-  unsigned n_threads = threads > 0 ? static_cast<unsigned>(threads)
-                                   : std::max(1u, std::thread::hardware_concurrency());
-  // Below ~16k rays per thread, starting threads costs more than it saves.
-  n_threads = static_cast<unsigned>(std::min<std::size_t>(n_threads, std::max<std::size_t>(1, count / 16384)));
+  const unsigned n_threads = detail::thread_count(threads, count);
   if (n_threads <= 1) {
     cast_range_native(scene, rays, check, 0, count, out);
     return;
   }
   std::atomic<std::size_t> next{0};
-  std::atomic<bool> failed{false};
-  std::vector<std::exception_ptr> errors(n_threads);
-  auto work = [&](unsigned t) {
-    try {
-      for (std::size_t begin; !failed && (begin = next.fetch_add(kBlock)) < count;)
-        cast_range_native(scene, rays, check, begin, std::min(count, begin + kBlock), out);
-    } catch (...) {
-      errors[t] = std::current_exception();
-      failed = true;
-    }
-  };
-  std::vector<std::thread> workers;
-  for (unsigned t = 1; t < n_threads; ++t) workers.emplace_back(work, t);
-  work(0);
-  for (auto& w : workers) w.join();
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  detail::run_on_threads(n_threads, [&](const std::atomic<bool>& failed) {
+    for (std::size_t begin; !failed && (begin = next.fetch_add(kBlock)) < count;)
+      cast_range_native(scene, rays, check, begin, std::min(count, begin + kBlock), out);
+  });
 }
-
-// Reads rays straight from caller arrays (count x 3 each).
-struct ArrayRays {
-  const double* origins;
-  const double* directions;
-  void operator()(std::size_t first, std::size_t n, double* o, double* d) const {
-    // An inlined loop: a library copy call per packet costs more than these few doubles.
-    const double* os = origins + 3 * first;
-    const double* ds = directions + 3 * first;
-    for (std::size_t k = 0; k < 3 * n; ++k) {
-      o[k] = os[k];
-      d[k] = ds[k];
-    }
-  }
-};
 
 }  // namespace
 

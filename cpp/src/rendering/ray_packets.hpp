@@ -5,12 +5,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <cstdint>
 #include <limits>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <embree3/rtcore.h>
 
+#include "rendering/lane_refinement.hpp"
 #include "rtsceres/rendering/camera_rays.hpp"
 #include "rtsceres/rendering/scene_geometry.hpp"
 
@@ -87,51 +90,73 @@ inline Eigen::Vector3d unit_direction(const double* d, double inv) {
   return std::isfinite(inv) && inv > 0.0 ? Eigen::Vector3d(v * inv) : v.stableNormalized();
 }
 
-/// A hit recomputed in double precision on the triangle Embree found.
-struct RefinedHit {
-  double distance;   // along the unit direction, >= 0
-  double b1, b2;     // barycentric: x = (1 - b1 - b2) v0 + b1 v1 + b2 v2
+/// a . b of two 3-vectors, x + y + z in this order (every path sums the same way: the same hit
+/// gives the same bits on each).
+inline double dot3(double ax, double ay, double az, double bx, double by, double bz) {
+  return ax * bx + ay * by + az * bz;
+}
+
+/// K rays in double precision, one array per component (the layout a loop over lanes vectorises).
+template <int K>
+struct RayLanes {
+  alignas(64) double ox[K], oy[K], oz[K], dx[K], dy[K], dz[K];
 };
 
-/// Moller-Trumbore on triangle `primitive` of `mesh` for the ray o + t d (d unit), in double
-/// precision. Embree decided that the ray hits this triangle; only its parameters are recomputed,
+/// The refined hits of a packet's lanes: distance, barycentric, and d . n with the hit triangle's
+/// unit normal n (SceneGeometry::unit_normals) for the cosine and the facing normal.
+template <int K>
+struct LaneHits {
+  alignas(64) double t[K], b1[K], b2[K], dn[K], nx[K], ny[K], nz[K];
+};
+
+/// The hits of an intersected packet's lanes (rays `r`, unit directions) recomputed in double
+/// precision on the triangles Embree found (Moller-Trumbore, rendering/lane_refinement.hpp): the
+/// triangles are gathered lane by lane, then all lanes refined at once by the variant for this
+/// CPU. Embree decided that each ray hits its triangle; only the parameters are recomputed,
 /// without the inside test (a hit within single-precision round-off of an edge stays on this
-/// triangle's plane). A ray grazing the plane (det ~ 0 relative to |e1||e2|) has no better double
-/// answer than Embree's (t, u, v), which are then kept.
-inline RefinedHit refine_hit(const TriangleMesh& mesh, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                             unsigned primitive, float t_float, float u_float, float v_float) {
-  const auto tri = mesh.triangles.col(primitive);
-  const Eigen::Vector3d v0 = mesh.vertices.col(tri(0));
-  const Eigen::Vector3d e1 = mesh.vertices.col(tri(1)) - v0;
-  const Eigen::Vector3d e2 = mesh.vertices.col(tri(2)) - v0;
-  const Eigen::Vector3d p = d.cross(e2);
-  const double det = p.dot(e1);
-  RefinedHit r;
-  // The grazing test compares squares: |det| > 1e-14 |e1| |e2| without the two square roots.
-  if (!(det * det > 1e-28 * e1.squaredNorm() * e2.squaredNorm())) {
-    r.distance = t_float;
-    r.b1 = u_float;
-    r.b2 = v_float;
-  } else {
-    const Eigen::Vector3d s = o - v0;
-    const Eigen::Vector3d q = s.cross(e1);
-    const double inv_det = 1.0 / det;
-    r.distance = std::max(0.0, q.dot(e2) * inv_det);
-    r.b1 = p.dot(s) * inv_det;
-    r.b2 = q.dot(d) * inv_det;
+/// triangle's plane). A lane without a hit gets unspecified values.
+template <int K, class RayHit>
+inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h) {
+  static_assert(K % 4 == 0, "the lane refinement takes lanes four at a time");
+  alignas(64) double v0x[K], v0y[K], v0z[K], e1x[K], e1y[K], e1z[K], e2x[K], e2y[K], e2z[K];
+  for (int k = 0; k < K; ++k) {
+    const unsigned g = packet.hit.geomID[k];
+    if (g == RTC_INVALID_GEOMETRY_ID) {
+      v0x[k] = v0y[k] = v0z[k] = e1x[k] = e1y[k] = e1z[k] = e2x[k] = e2y[k] = e2z[k] = 0.0;   // grazing: kept
+      h.nx[k] = h.ny[k] = h.nz[k] = 0.0;
+      continue;
+    }
+    const TriangleMesh& mesh = scene.mesh(g);
+    const std::size_t p = packet.hit.primID[k];
+    const std::int32_t* tri = mesh.triangles.data() + 3 * p;
+    const double* a = mesh.vertices.data() + 3 * static_cast<std::size_t>(tri[0]);
+    const double* b = mesh.vertices.data() + 3 * static_cast<std::size_t>(tri[1]);
+    const double* c = mesh.vertices.data() + 3 * static_cast<std::size_t>(tri[2]);
+    const double* n = scene.unit_normals(g).data() + 3 * p;
+    v0x[k] = a[0], v0y[k] = a[1], v0z[k] = a[2];
+    e1x[k] = b[0] - a[0], e1y[k] = b[1] - a[1], e1z[k] = b[2] - a[2];
+    e2x[k] = c[0] - a[0], e2y[k] = c[1] - a[1], e2z[k] = c[2] - a[2];
+    h.nx[k] = n[0], h.ny[k] = n[1], h.nz[k] = n[2];
   }
-  return r;
+  const LaneInputs in{r.ox, r.oy, r.oz, r.dx, r.dy, r.dz, v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z,
+                      packet.ray.tfar, packet.hit.u, packet.hit.v};
+  selected_lane_refinement()(in, K, h.t, h.b1, h.b2);
+  for (int k = 0; k < K; ++k) h.dn[k] = dot3(r.dx[k], r.dy[k], r.dz[k], h.nx[k], h.ny[k], h.nz[k]);
 }
+
+/// |cos| of the angle between a unit ray direction and a triangle's unit normal from their dot
+/// product `dn` (0 for a degenerate triangle, whose normal is 0).
+inline double incidence_cosine(double dn) { return std::min(1.0, std::abs(dn)); }
 
 /// |cos| of the angle between the unit ray direction `d` and the triangle's unit normal `n`
 /// (SceneGeometry::unit_normals; 0 for a degenerate triangle, whose n is 0).
 inline double incidence_cosine(const Eigen::Vector3d& d, const Eigen::Vector3d& n) {
-  return std::min(1.0, std::abs(d.dot(n)));
+  return incidence_cosine(dot3(d.x(), d.y(), d.z(), n.x(), n.y(), n.z()));
 }
 
 /// The unit normal `n` on the side the ray comes from (normal . d <= 0); 0 for a degenerate triangle.
 inline Eigen::Vector3d facing_normal(const Eigen::Vector3d& d, const Eigen::Vector3d& n) {
-  return d.dot(n) > 0.0 ? Eigen::Vector3d(-n) : n;
+  return dot3(d.x(), d.y(), d.z(), n.x(), n.y(), n.z()) > 0.0 ? Eigen::Vector3d(-n) : n;
 }
 
 /// The mesh's texture coordinates (s, t) at barycentric (b1, b2) of triangle `primitive`.
