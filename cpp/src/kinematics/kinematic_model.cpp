@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <system_error>
+#include <thread>
+#include <vector>
 
 #include <Eigen/Dense>
 #include <Eigen/StdVector>
@@ -154,8 +158,22 @@ detail::TwoJointWeights two_joint_weights(const KinematicModel& model, const Eig
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 4; ++c) weights.w[3 * a + b][4 * r + c] = W(r, c);
     }
+  for (int a = 0; a < 3; ++a)
+    for (int r = 0; r < 3; ++r) {
+      const Eigen::RowVector4d K = L[a](r, 2) * C2.row(2) + L[a](r, 3) * C2.row(3);
+      for (int c = 0; c < 4; ++c) weights.k[3 * a + r][c] = K(c);
+      weights.l01[a][r][0] = L[a](r, 0);
+      weights.l01[a][r][1] = L[a](r, 1);
+    }
+  for (int k = 0; k < 2; ++k)
+    for (int c = 0; c < 4; ++c) weights.c2[k][c] = C2(k, c);
   return weights;
 }
+
+/// The smallest share of a batch worth a thread of its own: 4 MB of poses, ~0.3 ms of kernel.
+constexpr std::size_t kMinPosesPerThread = std::size_t{1} << 15;
+/// Thread ranges start at multiples of this many poses (the kernel's blocks are 64 poses).
+constexpr std::size_t kPoseRangeQuantum = 64;
 
 bool streams(PoseStores stores, std::size_t n) {
   return stores == PoseStores::streaming ||
@@ -183,12 +201,80 @@ const double* true_angles(const KinematicModel& model, const double* controls, s
   return buffer.data();
 }
 
+/// The threads that `threads` asks for (<= 0: one per hardware thread) for a batch of n poses:
+/// at most one per kMinPosesPerThread poses, since starting a thread (tens of microseconds)
+/// must stay small against its share of the batch.
+unsigned pose_threads(int threads, std::size_t n) {
+  if (n < 2 * kMinPosesPerThread || threads == 1) return 1;
+  static const unsigned hardware = std::max(1u, std::thread::hardware_concurrency());  // reads /sys: once
+  const unsigned wanted = threads > 0 ? static_cast<unsigned>(threads) : hardware;
+  return static_cast<unsigned>(std::min<std::size_t>(wanted, std::max<std::size_t>(1, n / kMinPosesPerThread)));
+}
+
+/// two_joint_weights of the model's base, joints and `tool`, remembered per thread for the last
+/// such parts: calls that repeat a model (one pose at a time, say) skip composing the constant
+/// factors (the 4x4 products and the sines and cosines of the DH constants), which for one pose
+/// cost more than the pose. The parts are compared bit for bit, so any change recomputes.
+const detail::TwoJointWeights& memo_two_joint_weights(const KinematicModel& model, const Eigen::Matrix4d& tool) {
+  struct Memo {
+    bool valid = false;
+    Eigen::Matrix4d base, tool;
+    DHJoint joints[2];
+    detail::TwoJointWeights weights;
+  };
+  thread_local Memo memo;
+  const auto same = [](const auto& a, const auto& b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  if (!(memo.valid && same(memo.base, model.base) && same(memo.tool, tool) && same(memo.joints[0], model.joints[0]) &&
+        same(memo.joints[1], model.joints[1]))) {
+    memo.valid = false;  // stays so if the computation throws
+    memo.weights = two_joint_weights(model, tool);
+    memo.base = model.base;
+    memo.tool = tool;
+    memo.joints[0] = model.joints[0];
+    memo.joints[1] = model.joints[1];
+    memo.valid = true;
+  }
+  return memo.weights;
+}
+
 /// The two-joint kernel on pose i = (q1[i * stride], q2[i * stride]); the model is validated.
+/// Large batches are split into contiguous ranges, one per thread: every pose is computed by the
+/// same kernel from its own angles alone, so the result does not depend on the thread count.
 void two_joint_poses(const KinematicModel& model, const std::string& tool, const double* q1, const double* q2,
-                     std::size_t stride, std::size_t n, double* out, PoseStores stores) {
-  const detail::TwoJointWeights weights = two_joint_weights(model, model.tool(tool));
-  const detail::TwoJointBatch batch{q1, q2, stride, n, out, streams(stores, n)};
-  const std::size_t done = detail::selected_two_joint_kernel()(weights, batch);
+                     std::size_t stride, std::size_t n, double* out, PoseStores stores, int threads) {
+  const detail::TwoJointWeights& weights = memo_two_joint_weights(model, model.tool(tool));
+  const detail::TwoJointKernel kernel = detail::selected_two_joint_kernel();
+  const bool streaming = streams(stores, n);
+  const unsigned n_threads = pose_threads(threads, n);
+  std::size_t done = n;
+  if (n_threads <= 1) {
+    done = kernel(weights, detail::TwoJointBatch{q1, q2, stride, n, out, streaming});
+  } else {
+    // Ranges of whole kernel blocks; each thread reports the first bad pose of its own range, and
+    // the first of those is the first of the batch, as with one thread.
+    const std::size_t per_thread = (n / n_threads + kPoseRangeQuantum - 1) / kPoseRangeQuantum * kPoseRangeQuantum;
+    std::vector<std::size_t> first_bad(n_threads, n);
+    auto work = [&](unsigned t) {
+      const std::size_t begin = std::min(n, t * per_thread);
+      const std::size_t count = t + 1 == n_threads ? n - begin : std::min(per_thread, n - begin);
+      const detail::TwoJointBatch batch{q1 + begin * stride, q2 + begin * stride, stride, count, out + 16 * begin,
+                                        streaming};
+      const std::size_t k = kernel(weights, batch);
+      if (k != count) first_bad[t] = begin + k;
+    };
+    std::vector<std::thread> workers;
+    workers.reserve(n_threads - 1);
+    unsigned started = 1;
+    try {
+      for (; started < n_threads; ++started) workers.emplace_back(work, started);
+    } catch (const std::system_error&) {
+      // No more threads to be had: the calling thread computes the ranges not handed out.
+    }
+    work(0);
+    for (unsigned t = started; t < n_threads; ++t) work(t);
+    for (std::thread& w : workers) w.join();
+    done = *std::min_element(first_bad.begin(), first_bad.end());
+  }
   if (done != n) throw_bad_control(done, std::isfinite(q1[done * stride]) ? 2 : 1);
 }
 
@@ -196,7 +282,7 @@ void two_joint_poses(const KinematicModel& model, const std::string& tool, const
 
 void KinematicModel::validate() const {
   // Called on every batched call: the checks are cheap, the messages are built only on failure.
-  require(!joints.empty(), "a kinematic model needs at least one joint");
+  if (joints.empty()) throw std::invalid_argument("a kinematic model needs at least one joint");
   if (!is_rigid(base)) require_rigid(base, "base transform");
   for (std::size_t i = 0; i < joints.size(); ++i) {
     const DHJoint& j = joints[i];
@@ -204,7 +290,7 @@ void KinematicModel::validate() const {
       throw std::invalid_argument("DH parameters of joint " + std::to_string(i + 1) + " contain NaN or Inf");
   }
   for (const auto& [name, T] : tools) {
-    require(!name.empty(), "tool names must not be empty");
+    if (name.empty()) throw std::invalid_argument("tool names must not be empty");
     if (!is_rigid(T)) require_rigid(T, "tool transform '" + name + "'");
   }
   for (const auto& [name, intrinsics] : cameras) {
@@ -307,7 +393,7 @@ Eigen::Matrix4d KinematicModel::tool_pose(const std::string& name, const double*
 }
 
 void KinematicModel::tool_poses(const std::string& name, const double* controls, std::size_t n, double* out,
-                                PoseStores stores) const {
+                                PoseStores stores, int threads) const {
   validate();
   std::vector<double> buffer;
   if (has_encoder_errors()) {
@@ -315,7 +401,7 @@ void KinematicModel::tool_poses(const std::string& name, const double* controls,
     controls = true_angles(*this, controls, n, buffer);
   }
   if (dof() == 2) {
-    two_joint_poses(*this, name, controls, controls + 1, 2, n, out, stores);  // checks the controls
+    two_joint_poses(*this, name, controls, controls + 1, 2, n, out, stores, threads);  // checks the controls
     return;
   }
   require_controls(controls, n * dof(), dof());
@@ -333,10 +419,11 @@ void KinematicModel::tool_poses(const std::string& name, const double* controls,
 }
 
 void KinematicModel::tool_poses(const std::string& name, const double* q1, const double* q2, std::size_t n,
-                                double* out, PoseStores stores) const {
+                                double* out, PoseStores stores, int threads) const {
   validate();
-  require(dof() == 2, "tool_poses with one array per joint needs a 2-joint model; this model has " +
-                          std::to_string(dof()) + " joints");
+  if (dof() != 2)
+    throw std::invalid_argument("tool_poses with one array per joint needs a 2-joint model; this model has " +
+                                std::to_string(dof()) + " joints");
   if (has_encoder_errors()) {
     std::vector<double> buffer(2 * n);
     for (std::size_t i = 0; i < n; ++i) {
@@ -345,10 +432,10 @@ void KinematicModel::tool_poses(const std::string& name, const double* q1, const
     }
     require_controls(buffer.data(), 2 * n, 2);
     true_controls(buffer.data(), n, buffer.data());
-    two_joint_poses(*this, name, buffer.data(), buffer.data() + 1, 2, n, out, stores);
+    two_joint_poses(*this, name, buffer.data(), buffer.data() + 1, 2, n, out, stores, threads);
     return;
   }
-  two_joint_poses(*this, name, q1, q2, 1, n, out, stores);
+  two_joint_poses(*this, name, q1, q2, 1, n, out, stores, threads);
 }
 
 void KinematicModel::tool_points(const std::string& name, const double* controls, const double* local,

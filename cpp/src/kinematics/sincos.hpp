@@ -61,15 +61,21 @@ static inline bool sincos_block_fast(const double* x, std::size_t n, double* s, 
   return slow == 0;
 }
 
-/// sincos_block_fast, then libm for the angles outside its range (and NaN): every s[i], c[i].
-static inline void sincos_block(const double* x, std::size_t n, double* s, double* c) {
-  if (sincos_block_fast(x, n, s, c)) return;
+/// libm's s[i], c[i] for the angles beyond the fast reduction (and NaN), the others untouched:
+/// what a fast pass that returned false leaves to do.
+static inline void sincos_fix_out_of_range(const double* x, std::size_t n, double* s, double* c) {
   for (std::size_t i = 0; i < n; ++i) {
     if (!(x[i] <= kFastSinCosMaxAbs && x[i] >= -kFastSinCosMaxAbs)) {  // also NaN; no std::abs (see above)
       s[i] = std::sin(x[i]);
       c[i] = std::cos(x[i]);
     }
   }
+}
+
+/// sincos_block_fast, then libm for the angles outside its range (and NaN): every s[i], c[i].
+static inline void sincos_block(const double* x, std::size_t n, double* s, double* c) {
+  if (sincos_block_fast(x, n, s, c)) return;
+  sincos_fix_out_of_range(x, n, s, c);
 }
 
 }  // namespace rtsceres::detail

@@ -14,6 +14,14 @@ namespace rtsceres::detail {
 /// the vector kernels load whole rows.
 struct alignas(64) TwoJointWeights {
   double w[9][16];
+  /// The same pose factored as M = A(q_1) B(q_2), A = sum_a u_a L_a (top three rows of
+  /// C_0 Rz(q_1) C_1, L_a = C_0 Z_a C_1) and B = Rz(q_2) C_2, for the variants that take fewer
+  /// multiply-adds that way: row r of M is alpha_r C2_0 + beta_r C2_1 + sum_a u_a K_ar, with
+  /// (A_r0, A_r1) = sum_a u_a (L_a[r, 0], L_a[r, 1]), alpha_r = A_r0 c_2 + A_r1 s_2,
+  /// beta_r = A_r1 c_2 - A_r0 s_2 and K_ar = L_a[r, 2] C2_2 + L_a[r, 3] C2_3 (C2_k: row k of C_2).
+  double k[9][4];       // K_ar at [3 a + r]
+  double c2[2][4];      // C2_0, C2_1
+  double l01[3][3][2];  // L_a[r, 0], L_a[r, 1] at [a][r]
 };
 
 /// One kernel call: pose i has the controls (q1[i * stride], q2[i * stride]) and is written

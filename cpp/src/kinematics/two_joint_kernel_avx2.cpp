@@ -1,5 +1,7 @@
 // AVX2 + FMA variant of the two-joint pose kernel (compiled with -mavx2 -mfma; called only on
-// CPUs that have both, see pose_kernel.cpp): one pose row per 256-bit register.
+// CPUs that have both, see pose_kernel.cpp): one pose row per 256-bit register, from the factored
+// form of TwoJointWeights (12 multiply-adds a pose and 6 more shared four ways, against 24 of the
+// bilinear form), and its own four-wide sine and cosine.
 #include <cstdint>
 
 #include <immintrin.h>
@@ -9,32 +11,126 @@
 namespace rtsceres::detail {
 namespace {
 
+/// sin and cos of four angles with the reduction and polynomials of sincos_block_fast, written
+/// out with intrinsics: the quadrant comes from the low bits of the rounding sum (no conversion
+/// to integers and back), and the range check is one compare. Returns the lanes outside
+/// [-kFastSinCosMaxAbs, kFastSinCosMaxAbs] or NaN as all-ones.
+inline __m256d sincos4(__m256d x, __m256d& s, __m256d& c) {
+  const __m256d abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+  const __m256d sign_bit = _mm256_castsi256_pd(_mm256_set1_epi64x(static_cast<long long>(0x8000000000000000ULL)));
+  const __m256d bad = _mm256_cmp_pd(_mm256_and_pd(x, abs_mask), _mm256_set1_pd(kFastSinCosMaxAbs), _CMP_NLE_UQ);
+  // t = 1.5 * 2^52 + round(x 2 / pi) exactly (|x| <= 1e5): its low mantissa bits are the
+  // quadrant j mod 4, two's complement for negative j.
+  const __m256d round = _mm256_set1_pd(6755399441055744.0);
+  const __m256d t = _mm256_fmadd_pd(x, _mm256_set1_pd(0.63661977236758134308), round);
+  const __m256d j = _mm256_sub_pd(t, round);
+  __m256d r = _mm256_fnmadd_pd(j, _mm256_set1_pd(1.5707963109016418457031250), x);
+  r = _mm256_fnmadd_pd(j, _mm256_set1_pd(1.5893254712295857338e-08), r);
+  r = _mm256_fnmadd_pd(j, _mm256_set1_pd(6.1232339957367658e-17), r);
+  const __m256d z = _mm256_mul_pd(r, r);
+  __m256d ps = _mm256_fmadd_pd(z, _mm256_set1_pd(1.58962301576546568060e-10), _mm256_set1_pd(-2.50507477628578072866e-8));
+  ps = _mm256_fmadd_pd(z, ps, _mm256_set1_pd(2.75573136213857245213e-6));
+  ps = _mm256_fmadd_pd(z, ps, _mm256_set1_pd(-1.98412698295895385996e-4));
+  ps = _mm256_fmadd_pd(z, ps, _mm256_set1_pd(8.33333333332211858878e-3));
+  ps = _mm256_fmadd_pd(z, ps, _mm256_set1_pd(-1.66666666666666307295e-1));
+  const __m256d sr = _mm256_fmadd_pd(_mm256_mul_pd(r, z), ps, r);
+  __m256d pc = _mm256_fmadd_pd(z, _mm256_set1_pd(-1.13585365213876817300e-11), _mm256_set1_pd(2.08757008419747316778e-9));
+  pc = _mm256_fmadd_pd(z, pc, _mm256_set1_pd(-2.75573141792967388112e-7));
+  pc = _mm256_fmadd_pd(z, pc, _mm256_set1_pd(2.48015872888517045348e-5));
+  pc = _mm256_fmadd_pd(z, pc, _mm256_set1_pd(-1.38888888888730564116e-3));
+  pc = _mm256_fmadd_pd(z, pc, _mm256_set1_pd(4.16666666666665929218e-2));
+  const __m256d cr = _mm256_fmadd_pd(_mm256_mul_pd(z, z), pc, _mm256_fnmadd_pd(_mm256_set1_pd(0.5), z, _mm256_set1_pd(1.0)));
+  const __m256i q = _mm256_castpd_si256(t);
+  const __m256d swap = _mm256_castsi256_pd(_mm256_slli_epi64(q, 63));  // sign bit: q & 1
+  const __m256d sv = _mm256_blendv_pd(sr, cr, swap), cv = _mm256_blendv_pd(cr, sr, swap);
+  const __m256d s_sign = _mm256_and_pd(_mm256_castsi256_pd(_mm256_slli_epi64(q, 62)), sign_bit);  // q & 2
+  const __m256d c_sign =
+      _mm256_and_pd(_mm256_castsi256_pd(_mm256_slli_epi64(_mm256_add_epi64(q, _mm256_set1_epi64x(1)), 62)), sign_bit);
+  s = _mm256_xor_pd(sv, s_sign);
+  c = _mm256_xor_pd(cv, c_sign);
+  return bad;
+}
+
 struct Avx2 {
   using Weights = const TwoJointWeights&;  // 27 rows: more than the 16 registers, so from L1
 
-  /// Row r of a pose: c1 (W_0 c2 + W_1 s2 + W_2) + s1 (W_3 c2 + W_4 s2 + W_5) + (W_6 c2 + W_7 s2 + W_8).
-  static inline __m256d row(const TwoJointWeights& W, int r, __m256d C1, __m256d S1, __m256d C2, __m256d S2) {
-    auto w = [&](int k) { return _mm256_load_pd(&W.w[k][4 * r]); };
-    const __m256d p = _mm256_fmadd_pd(w(0), C2, _mm256_fmadd_pd(w(1), S2, w(2)));
-    const __m256d q = _mm256_fmadd_pd(w(3), C2, _mm256_fmadd_pd(w(4), S2, w(5)));
-    const __m256d t = _mm256_fmadd_pd(w(6), C2, _mm256_fmadd_pd(w(7), S2, w(8)));
-    return _mm256_fmadd_pd(C1, p, _mm256_fmadd_pd(S1, q, t));
+  /// sincos_block_fast by sincos4: four angles a step, a partial last step through a padded copy.
+  static bool sincos_fast(const double* x, std::size_t n, double* s, double* c) {
+    __m256d bad = _mm256_setzero_pd();
+    std::size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+      __m256d si, ci;
+      bad = _mm256_or_pd(bad, sincos4(_mm256_loadu_pd(x + i), si, ci));
+      _mm256_storeu_pd(s + i, si);
+      _mm256_storeu_pd(c + i, ci);
+    }
+    if (i < n) {
+      alignas(32) double xs[4] = {0.0, 0.0, 0.0, 0.0}, ss[4], cs[4];
+      for (std::size_t k = i; k < n; ++k) xs[k - i] = x[k];
+      __m256d si, ci;
+      bad = _mm256_or_pd(bad, sincos4(_mm256_load_pd(xs), si, ci));
+      _mm256_store_pd(ss, si);
+      _mm256_store_pd(cs, ci);
+      for (std::size_t k = i; k < n; ++k) s[k] = ss[k - i], c[k] = cs[k - i];
+    }
+    return _mm256_movemask_pd(bad) == 0;
   }
 
+  /// alpha_r, beta_r (r = 0, 1, 2; TwoJointWeights::k) of four poses from their cosines and sines.
+  static inline void alpha_beta(const TwoJointWeights& W, __m256d C1, __m256d S1, __m256d C2, __m256d S2,
+                                __m256d* alpha, __m256d* beta) {
+    for (int r = 0; r < 3; ++r) {
+      const auto& l = W.l01;
+      const __m256d a0 = _mm256_fmadd_pd(C1, _mm256_set1_pd(l[0][r][0]),
+                                         _mm256_fmadd_pd(S1, _mm256_set1_pd(l[1][r][0]), _mm256_set1_pd(l[2][r][0])));
+      const __m256d a1 = _mm256_fmadd_pd(C1, _mm256_set1_pd(l[0][r][1]),
+                                         _mm256_fmadd_pd(S1, _mm256_set1_pd(l[1][r][1]), _mm256_set1_pd(l[2][r][1])));
+      alpha[r] = _mm256_fmadd_pd(a0, C2, _mm256_mul_pd(a1, S2));
+      beta[r] = _mm256_fmsub_pd(a1, C2, _mm256_mul_pd(a0, S2));
+    }
+  }
+
+  /// Row r of a pose: alpha_r C2_0 + beta_r C2_1 + (c1 K_0r + s1 K_1r + K_2r), 4 multiply-adds
+  /// (the bilinear form in the nine W_ab takes 8).
+  static inline __m256d row(const TwoJointWeights& W, int r, __m256d C1, __m256d S1, __m256d Alpha, __m256d Beta) {
+    const __m256d t = _mm256_fmadd_pd(C1, _mm256_load_pd(W.k[r]),
+                                      _mm256_fmadd_pd(S1, _mm256_load_pd(W.k[3 + r]), _mm256_load_pd(W.k[6 + r])));
+    return _mm256_fmadd_pd(Alpha, _mm256_load_pd(W.c2[0]), _mm256_fmadd_pd(Beta, _mm256_load_pd(W.c2[1]), t));
+  }
+
+  /// One pose by the operations of block(), so that a pose has the same bits whichever writes it.
   static void pose(const TwoJointWeights& W, double c1, double s1, double c2, double s2, double* out) {
     const __m256d C1 = _mm256_set1_pd(c1), S1 = _mm256_set1_pd(s1);
-    const __m256d C2 = _mm256_set1_pd(c2), S2 = _mm256_set1_pd(s2);
-    for (int r = 0; r < 3; ++r) _mm256_storeu_pd(out + 4 * r, row(W, r, C1, S1, C2, S2));
+    __m256d alpha[3], beta[3];
+    alpha_beta(W, C1, S1, _mm256_set1_pd(c2), _mm256_set1_pd(s2), alpha, beta);
+    for (int r = 0; r < 3; ++r) _mm256_storeu_pd(out + 4 * r, row(W, r, C1, S1, alpha[r], beta[r]));
     _mm256_storeu_pd(out + 12, _mm256_set_pd(1.0, 0.0, 0.0, 0.0));
   }
 
-  /// Two poses at a time, each weight row loaded once for both (the rows are re-read from L1 for
-  /// every pose otherwise: 27 loads a pose, about as many as its multiply-adds), the same
-  /// operations per pose as pose(). With `streaming`, non-temporal stores straight from the
-  /// registers where `out` is 32-byte aligned (else false: the loop streams through its scratch).
+  /// alpha, beta of a block's poses four at a time (a partial last step through padded copies),
+  /// then the rows two poses at a time, each constant row loaded once for both. With `kStream`,
+  /// non-temporal stores straight from the registers (`out` 32-byte aligned).
   template <bool kStream>
-  static void pairs(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
+  static void poses(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
                     std::size_t count, double* out) {
+    alignas(32) double al[3][kPosesPerBlock], be[3][kPosesPerBlock];
+    std::size_t i = 0;
+    auto soa = [&](std::size_t at, __m256d C1, __m256d S1, __m256d C2, __m256d S2) {
+      __m256d alpha[3], beta[3];
+      alpha_beta(W, C1, S1, C2, S2, alpha, beta);
+      for (int r = 0; r < 3; ++r) {
+        _mm256_store_pd(al[r] + at, alpha[r]);
+        _mm256_store_pd(be[r] + at, beta[r]);
+      }
+    };
+    for (; i + 4 <= count; i += 4)
+      soa(i, _mm256_loadu_pd(c1 + i), _mm256_loadu_pd(s1 + i), _mm256_loadu_pd(c2 + i), _mm256_loadu_pd(s2 + i));
+    if (i < count) {
+      alignas(32) double pad[4][4] = {};
+      for (std::size_t k = i; k < count; ++k)
+        pad[0][k - i] = c1[k], pad[1][k - i] = s1[k], pad[2][k - i] = c2[k], pad[3][k - i] = s2[k];
+      soa(i, _mm256_load_pd(pad[0]), _mm256_load_pd(pad[1]), _mm256_load_pd(pad[2]), _mm256_load_pd(pad[3]));
+    }
     auto store = [&](double* dst, __m256d v) {
       if constexpr (kStream)
         _mm256_stream_pd(dst, v);
@@ -42,38 +138,29 @@ struct Avx2 {
         _mm256_storeu_pd(dst, v);
     };
     const __m256d last_row = _mm256_set_pd(1.0, 0.0, 0.0, 0.0);
-    std::size_t i = 0;
-    for (; i + 2 <= count; i += 2) {
+    const __m256d c20 = _mm256_load_pd(W.c2[0]), c21 = _mm256_load_pd(W.c2[1]);
+    for (i = 0; i + 2 <= count; i += 2) {
       const __m256d C1a = _mm256_broadcast_sd(c1 + i), S1a = _mm256_broadcast_sd(s1 + i);
-      const __m256d C2a = _mm256_broadcast_sd(c2 + i), S2a = _mm256_broadcast_sd(s2 + i);
       const __m256d C1b = _mm256_broadcast_sd(c1 + i + 1), S1b = _mm256_broadcast_sd(s1 + i + 1);
-      const __m256d C2b = _mm256_broadcast_sd(c2 + i + 1), S2b = _mm256_broadcast_sd(s2 + i + 1);
       double* a = out + 16 * i;
       double* b = a + 16;
       for (int r = 0; r < 3; ++r) {
-        const __m256d w0 = _mm256_load_pd(&W.w[0][4 * r]), w1 = _mm256_load_pd(&W.w[1][4 * r]);
-        const __m256d w2 = _mm256_load_pd(&W.w[2][4 * r]);
-        const __m256d pa = _mm256_fmadd_pd(w0, C2a, _mm256_fmadd_pd(w1, S2a, w2));
-        const __m256d pb = _mm256_fmadd_pd(w0, C2b, _mm256_fmadd_pd(w1, S2b, w2));
-        const __m256d w3 = _mm256_load_pd(&W.w[3][4 * r]), w4 = _mm256_load_pd(&W.w[4][4 * r]);
-        const __m256d w5 = _mm256_load_pd(&W.w[5][4 * r]);
-        const __m256d qa = _mm256_fmadd_pd(w3, C2a, _mm256_fmadd_pd(w4, S2a, w5));
-        const __m256d qb = _mm256_fmadd_pd(w3, C2b, _mm256_fmadd_pd(w4, S2b, w5));
-        const __m256d w6 = _mm256_load_pd(&W.w[6][4 * r]), w7 = _mm256_load_pd(&W.w[7][4 * r]);
-        const __m256d w8 = _mm256_load_pd(&W.w[8][4 * r]);
-        const __m256d ta = _mm256_fmadd_pd(w6, C2a, _mm256_fmadd_pd(w7, S2a, w8));
-        const __m256d tb = _mm256_fmadd_pd(w6, C2b, _mm256_fmadd_pd(w7, S2b, w8));
-        store(a + 4 * r, _mm256_fmadd_pd(C1a, pa, _mm256_fmadd_pd(S1a, qa, ta)));
-        store(b + 4 * r, _mm256_fmadd_pd(C1b, pb, _mm256_fmadd_pd(S1b, qb, tb)));
+        const __m256d k0 = _mm256_load_pd(W.k[r]), k1 = _mm256_load_pd(W.k[3 + r]), k2 = _mm256_load_pd(W.k[6 + r]);
+        const __m256d ta = _mm256_fmadd_pd(C1a, k0, _mm256_fmadd_pd(S1a, k1, k2));
+        const __m256d tb = _mm256_fmadd_pd(C1b, k0, _mm256_fmadd_pd(S1b, k1, k2));
+        store(a + 4 * r, _mm256_fmadd_pd(_mm256_broadcast_sd(al[r] + i), c20,
+                                         _mm256_fmadd_pd(_mm256_broadcast_sd(be[r] + i), c21, ta)));
+        store(b + 4 * r, _mm256_fmadd_pd(_mm256_broadcast_sd(al[r] + i + 1), c20,
+                                         _mm256_fmadd_pd(_mm256_broadcast_sd(be[r] + i + 1), c21, tb)));
       }
       store(a + 12, last_row);
       store(b + 12, last_row);
     }
     if (i < count) {
       const __m256d C1 = _mm256_broadcast_sd(c1 + i), S1 = _mm256_broadcast_sd(s1 + i);
-      const __m256d C2 = _mm256_broadcast_sd(c2 + i), S2 = _mm256_broadcast_sd(s2 + i);
       double* a = out + 16 * i;
-      for (int r = 0; r < 3; ++r) store(a + 4 * r, row(W, r, C1, S1, C2, S2));
+      for (int r = 0; r < 3; ++r)
+        store(a + 4 * r, row(W, r, C1, S1, _mm256_broadcast_sd(al[r] + i), _mm256_broadcast_sd(be[r] + i)));
       store(a + 12, last_row);
     }
   }
@@ -81,11 +168,11 @@ struct Avx2 {
   static bool block(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
                     std::size_t count, double* out, bool streaming) {
     if (!streaming) {
-      pairs<false>(W, c1, s1, c2, s2, count, out);
+      poses<false>(W, c1, s1, c2, s2, count, out);
       return true;
     }
     if ((reinterpret_cast<std::uintptr_t>(out) & 31) != 0) return false;
-    pairs<true>(W, c1, s1, c2, s2, count, out);
+    poses<true>(W, c1, s1, c2, s2, count, out);
     return true;
   }
 

@@ -21,6 +21,21 @@ struct HasBlock : std::false_type {};
 template <typename Isa>
 struct HasBlock<Isa, std::void_t<decltype(&Isa::block)>> : std::true_type {};
 
+/// Whether `Isa` computes the sines and cosines of a block itself (Isa::sincos_fast, with the
+/// contract of sincos_block_fast), else the loop uses sincos_block_fast.
+template <typename Isa, typename = void>
+struct HasSinCos : std::false_type {};
+template <typename Isa>
+struct HasSinCos<Isa, std::void_t<decltype(&Isa::sincos_fast)>> : std::true_type {};
+
+template <typename Isa>
+bool block_sincos_fast(const double* x, std::size_t n, double* s, double* c) {
+  if constexpr (HasSinCos<Isa>::value)
+    return Isa::sincos_fast(x, n, s, c);
+  else
+    return sincos_block_fast(x, n, s, c);
+}
+
 /// `Isa` provides Weights (constructed from TwoJointWeights), pose(w, c1, s1, c2, s2, out16),
 /// kCanStream, stream(dst, src, count) (non-temporal copy) and fence(); optionally
 /// block(w, c1, s1, c2, s2, count, out, streaming), which writes `count` poses to `out` and returns
@@ -48,15 +63,17 @@ std::size_t run_two_joint_poses(const TwoJointWeights& weights, const TwoJointBa
     }
     // The fast sine and cosine check their range on the way (NaN and +-Inf fail it), so finite
     // angles in range cost no second pass; otherwise find a non-finite one, or take libm's.
-    const bool in_range = sincos_block_fast(a1, count, s1, c1) & sincos_block_fast(a2, count, s2, c2);
+    const bool in_range = block_sincos_fast<Isa>(a1, count, s1, c1) & block_sincos_fast<Isa>(a2, count, s2, c2);
     if (!in_range) {
       for (std::size_t i = 0; i < count; ++i)  // x - x is 0 for finite x, NaN for NaN and +-Inf
         if ((a1[i] - a1[i]) != 0.0 || (a2[i] - a2[i]) != 0.0) {
           if (streamed) Isa::fence();
           return start + i;
         }
-      sincos_block(a1, count, s1, c1);
-      sincos_block(a2, count, s2, c2);
+      // The fast values stand where they are valid: a pose's bits depend on its angles alone,
+      // not on its neighbours in the block.
+      sincos_fix_out_of_range(a1, count, s1, c1);
+      sincos_fix_out_of_range(a2, count, s2, c2);
     }
     double* out = batch.out + 16 * start;
     if constexpr (HasBlock<Isa>::value) {

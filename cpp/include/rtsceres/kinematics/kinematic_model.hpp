@@ -64,13 +64,15 @@ struct KinematicModel {
   /// 4x4 matrices to `out` (16 n doubles). The constant parts of the chain are composed once and
   /// nothing is allocated per pose; two-joint models (an RTS) run a vectorised kernel chosen for
   /// the CPU (pose_kernel.hpp), `stores` says how it writes `out`. A non-finite control throws
-  /// std::invalid_argument; `out` may then be partly written.
+  /// std::invalid_argument; `out` may then be partly written. Two-joint batches of at least
+  /// 2^16 poses are split over `threads` threads (<= 0: one per hardware thread), each computing
+  /// a contiguous range; the poses are the same bit for bit whatever the thread count.
   void tool_poses(const std::string& tool, const double* controls, std::size_t n, double* out,
-                  PoseStores stores = PoseStores::automatic) const;
+                  PoseStores stores = PoseStores::automatic, int threads = 0) const;
   /// The same for a two-joint model with the controls in one array per joint: pose i at
   /// (q1[i], q2[i]), e.g. separate phi and theta arrays, which then need no interleaving.
   void tool_poses(const std::string& tool, const double* q1, const double* q2, std::size_t n, double* out,
-                  PoseStores stores = PoseStores::automatic) const;
+                  PoseStores stores = PoseStores::automatic, int threads = 0) const;
 
   /// Reference-frame points of tool-frame points: out_i = M_{B,T}(q_i) [local_i; 1] (eq. 11).
   /// `local` and `out` are n x 3 row-major.
