@@ -3,9 +3,10 @@
 Run: .venv/bin/python benchmarks/bench_fk.py [--n 1000000] [--repeats 7]
 
 Contenders, all on the same random 2-joint RTS model and the same N (phi, theta) pairs:
-- rtsceres KinematicModel.tool_pose (C++, one core, constant parts composed once), with the
-  kernel variant chosen for this CPU and with each other variant it runs (set_pose_kernel), each
-  with a fresh output array and writing into a reused one (out=)
+- rtsceres KinematicModel.tool_pose (C++, constant parts composed once; a batch of 65,536 poses
+  or more split over every core by default, and on one core with threads=1), with the kernel
+  variant chosen for this CPU and with each other variant it runs (set_pose_kernel), each with a
+  fresh output array and writing into a reused one (out=)
 - the memory floor: numpy allocating and filling an (N, 4, 4) array, and filling a reused one.
   A fresh array costs the OS zeroing 128 bytes per pose on first touch, which no kernel avoids
 - a vectorised numpy implementation of the same chain (eq. 10 as batched 4x4 products)
@@ -13,7 +14,7 @@ Contenders, all on the same random 2-joint RTS model and the same N (phi, theta)
 Reported: median wall time over repeats, M poses/s, ratio against rtsceres, max deviation; then
 the floor ratio (a fill of the reused buffer against tool_pose(out=) into it, the two alternated in
 one loop so that a busy machine slows both alike: 1.0 means tool_pose writes at the speed of the
-fill) and the cost of one call of one pose / one point (median over batches of calls, us a call).
+fill), with the default thread count and with one thread, and the cost of one call of one pose / one point (median over batches of calls, us a call).
 """
 
 from __future__ import annotations
@@ -129,6 +130,17 @@ def main() -> None:
     buffer = np.empty((args.n, 4, 4))
     t_out, got = median_time(lambda: model.tool_pose("edm", phi, theta, out=buffer), args.repeats)
     rows.append((f"rtsceres tool_pose(out=) [{best}]", t_out, float(np.abs(got - ref).max())))
+    # The default splits a large batch over every core; threads=1 is the one-core kernel.
+    try:
+        model.tool_pose("edm", phi[:1], theta[:1], threads=1)
+        has_threads = True
+    except TypeError:  # a build from before the keyword, for before/after comparisons
+        has_threads = False
+    if has_threads:
+        t, got = median_time(lambda: model.tool_pose("edm", phi, theta, threads=1), args.repeats)
+        rows.append((f"rtsceres tool_pose threads=1 [{best}]", t, float(np.abs(got - ref).max())))
+        t, got = median_time(lambda: model.tool_pose("edm", phi, theta, out=buffer, threads=1), args.repeats)
+        rows.append((f"rtsceres tool_pose(out=) threads=1 [{best}]", t, float(np.abs(got - ref).max())))
     try:
         for kernel in reversed(rtsceres.available_pose_kernels()[:-1]):
             rtsceres.set_pose_kernel(kernel)
@@ -153,20 +165,27 @@ def main() -> None:
     except ImportError:
         print("(pinocchio not installed: skipped)")
 
-    # The floor ratio: fill and tool_pose(out=) alternated, each the median of its own runs.
-    fills, kernels, fill_cpu, kernel_cpu = [], [], [], []
-    for _ in range(max(5, args.repeats)):
-        c0, t0 = time.process_time(), time.perf_counter()
-        buffer.fill(1.0)
-        c1, t1 = time.process_time(), time.perf_counter()
-        model.tool_pose("edm", phi, theta, out=buffer)
-        c2, t2 = time.process_time(), time.perf_counter()
-        fills.append(t1 - t0)
-        kernels.append(t2 - t1)
-        fill_cpu.append(c1 - c0)
-        kernel_cpu.append(c2 - c1)
-    floor_ratio = statistics.median(fills) / statistics.median(kernels)
-    floor_ratio_cpu = statistics.median(fill_cpu) / statistics.median(kernel_cpu)
+    # The floor ratio: fill and tool_pose(out=) alternated, each the median of its own runs; with
+    # the default thread count (every core) and with one thread.
+    def floor_ratio(**threads):
+        fills, kernels, fill_cpu, kernel_cpu = [], [], [], []
+        for _ in range(max(5, args.repeats)):
+            c0, t0 = time.process_time(), time.perf_counter()
+            buffer.fill(1.0)
+            c1, t1 = time.process_time(), time.perf_counter()
+            model.tool_pose("edm", phi, theta, out=buffer, **threads)
+            c2, t2 = time.process_time(), time.perf_counter()
+            fills.append(t1 - t0)
+            kernels.append(t2 - t1)
+            fill_cpu.append(c1 - c0)
+            kernel_cpu.append(c2 - c1)
+        return (statistics.median(fills) / statistics.median(kernels),
+                statistics.median(fill_cpu) / statistics.median(kernel_cpu),
+                *(1e9 * statistics.median(x) / args.n for x in (kernels, kernel_cpu, fills, fill_cpu)))
+
+    floors = [("default threads", floor_ratio())]
+    if has_threads:
+        floors.append(("threads=1", floor_ratio(threads=1)))
     one_pose = per_call(lambda: model.tool_pose("edm", 0.1, 0.2), args.repeats)
     one = np.empty((4, 4))
     one_pose_out = per_call(lambda: model.tool_pose("edm", 0.1, 0.2, out=one), args.repeats)
@@ -178,11 +197,12 @@ def main() -> None:
     for name, t, dev in rows:
         deviation = "-" if np.isnan(dev) else f"{dev:.1e}"
         print(f"{name:36s} {t:10.4f} {args.n / t / 1e6:10.2f} {t / t_ref:9.1f} {deviation:>10s}")
-    print(f"\nfloor ratio, fill of the reused buffer / tool_pose(out=) in one loop: {floor_ratio:.2f} wall, "
-          f"{floor_ratio_cpu:.2f} CPU (goal >= 0.9); per pose {1e9 * statistics.median(kernels) / args.n:.1f} ns "
-          f"(CPU {1e9 * statistics.median(kernel_cpu) / args.n:.1f}) against the fill's "
-          f"{1e9 * statistics.median(fills) / args.n:.1f} ns (CPU {1e9 * statistics.median(fill_cpu) / args.n:.1f}); "
-          f"load average {os.getloadavg()[0]:.1f}")
+    print("\nfloor ratio, fill of the reused buffer / tool_pose(out=) in one loop (goal >= 0.9; CPU time sums "
+          "every thread's):")
+    for label, (ratio, ratio_cpu, kernel, kernel_cpu, fill, fill_cpu) in floors:
+        print(f"  {label:16s} {ratio:.2f} wall, {ratio_cpu:.2f} CPU; per pose {kernel:.1f} ns (CPU {kernel_cpu:.1f}) "
+              f"against the fill's {fill:.1f} ns (CPU {fill_cpu:.1f})")
+    print(f"  load average {os.getloadavg()[0]:.1f}")
     print("one call, us wall (CPU):")
     for label, (wall, cpu) in (("tool_pose of one pose", one_pose), ("tool_pose(out=) of one pose", one_pose_out),
                                ("edm_point of one scalar", one_point), ("baseline: np.empty((4, 4))", one_empty)):

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstring>
 #include <cmath>
+#include <initializer_list>
 #include <string>
 #include <utility>
 #include <vector>
@@ -32,6 +33,26 @@ inline DoubleArray as_double_array(py::handle obj, const std::string& name) {
   DoubleArray a = DoubleArray::ensure(obj);
   if (!a) throw py::value_error(name + " must be a number or an array of numbers");
   return a;
+}
+
+/// The value of a Python float (numpy.float64 included, a subclass) or of a 0-d native float64
+/// array in `value`, and true; false for anything else, which the caller then converts the
+/// general way (as_double_array, broadcast). The one-element fast path of the batched calls: a
+/// float costs no array conversion and no broadcast.
+inline bool scalar_double(py::handle obj, double& value) {
+  PyObject* p = obj.ptr();
+  if (PyFloat_Check(p)) {
+    value = PyFloat_AS_DOUBLE(p);
+    return true;
+  }
+  if (py::isinstance<py::array_t<double>>(obj)) {  // float64 in native byte order only
+    const auto a = py::reinterpret_borrow<py::array>(obj);
+    if (a.ndim() == 0) {
+      value = *static_cast<const double*>(a.data());
+      return true;
+    }
+  }
+  return false;
 }
 
 /// True if every one of the n values is finite; a bit test that vectorises (no branch per value).
@@ -180,6 +201,20 @@ inline Broadcast broadcast(const std::vector<std::pair<std::string, py::object>>
       throw py::value_error(args[i].first + " contains NaN or Inf; pass finite values");
   }
   return b;
+}
+
+/// A new uninitialised C-contiguous float64 array of shape `dims` (at most 32 dimensions), made
+/// by numpy's C API directly: py::array_t's constructor allocates vectors of the shape and the
+/// strides, which in a one-element call cost as much as the computation.
+inline py::array_t<double> new_double_array(std::initializer_list<py::ssize_t> dims) {
+  auto& api = py::detail::npy_api::get();
+  Py_intptr_t shape[32];
+  int nd = 0;
+  for (py::ssize_t d : dims) shape[nd++] = static_cast<Py_intptr_t>(d);
+  PyObject* a = api.PyArray_NewFromDescr_(api.PyArray_Type_, api.PyArray_DescrFromType_(py::detail::npy_api::NPY_DOUBLE_),
+                                          nd, shape, nullptr, nullptr, 0, nullptr);
+  if (!a) throw py::error_already_set();
+  return py::reinterpret_steal<py::array_t<double>>(a);
 }
 
 /// An uninitialised float64 array of `shape` followed by `trailing` dimensions.

@@ -358,9 +358,9 @@ class KinematicModel:
         """
         Reference-frame points of tool-frame points `local` (..., 3) at (phi, theta) (eq. 11).
         """
-    def tool_pose(self, tool: str, phi: typing.Any, theta: typing.Any, out: typing.Any = None) -> numpy.typing.NDArray[numpy.float64]:
+    def tool_pose(self, tool: str, phi: typing.Any, theta: typing.Any, out: typing.Any = None, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> numpy.typing.NDArray[numpy.float64]:
         """
-        Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together; `out` (optional) is a float64 array of that shape to write them to.
+        Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together; `out` (optional) is a float64 array of that shape to write them to. Batches of at least 65,536 poses are split over `threads` threads (<= 0: one per hardware thread); the poses are the same bit for bit whatever the thread count. The GIL is released for batches of 1,024 poses and more.
         """
     def true_controls(self, phi: typing.Any, theta: typing.Any) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
         """

@@ -78,6 +78,24 @@ std::vector<double> interleave(const BroadcastOperand& phi, const BroadcastOpera
   return q;
 }
 
+/// The array tool_pose writes poses of the broadcast shape `shape` to: a new one if `out_arg` is
+/// None, else `out_arg` itself once it is checked to be a writeable C-contiguous float64 array of
+/// shape (*shape, 4, 4). Nothing is allocated on the way unless the check fails.
+py::array_t<double> pose_output(const py::object& out_arg, const std::vector<py::ssize_t>& shape) {
+  if (out_arg.is_none()) return empty_array(shape, {4, 4});
+  // A caller's buffer: repeated batches then skip allocating (and first touching) the 128 bytes
+  // per pose that dominate the call (benchmarks/bench_fk.py).
+  if (!py::isinstance<py::array_t<double>>(out_arg)) throw py::value_error("out must be a float64 numpy array");
+  auto out = py::reinterpret_borrow<py::array_t<double>>(out_arg);
+  const auto nd = static_cast<py::ssize_t>(shape.size());
+  bool same_shape = out.ndim() == nd + 2 && out.shape(nd) == 4 && out.shape(nd + 1) == 4;
+  for (py::ssize_t d = 0; same_shape && d < nd; ++d) same_shape = out.shape(d) == shape[static_cast<std::size_t>(d)];
+  if (!same_shape || !(out.flags() & py::array::c_style) || !out.writeable())
+    throw py::value_error("out must be a writeable, C-contiguous float64 array of shape " +
+                          shape_string(empty_array(shape, {4, 4})) + ", got " + shape_string(out));
+  return out;
+}
+
 /// (phi, theta) and tool-frame points local (..., 3) broadcast together, as the C++ API takes them.
 struct PointArgs {
   std::vector<py::ssize_t> shape;
@@ -244,42 +262,36 @@ void bind_model_poses(py::class_<KinematicModel>& cls) {
   cls
       .def(
           "tool_pose",
-          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta,
-             py::object out_arg) {
+          [](const KinematicModel& k, const std::string& tool, py::object phi, py::object theta, py::object out_arg,
+             int threads) {
             require_rts(k);
+            double q1, q2;
+            if (scalar_double(phi, q1) && scalar_double(theta, q2)) {
+              // One pose from two floats: no conversion to arrays, no broadcast, no copy of the
+              // model (the GIL stays held); the same kernel as a batch, so the same bits.
+              static const std::vector<py::ssize_t> kOnePose;  // the broadcast shape of two scalars: ()
+              py::array_t<double> out = out_arg.is_none() ? new_double_array({4, 4}) : pose_output(out_arg, kOnePose);
+              k.tool_poses(tool, &q1, &q2, 1, out.mutable_data(), PoseStores::cached, 1);
+              return out;
+            }
             // The kernel checks the controls as it reads them (a non-finite one throws).
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}}, false);
-            std::vector<py::ssize_t> shape = b.shape;
-            shape.push_back(4);
-            shape.push_back(4);
-            py::array_t<double> out;
+            py::array_t<double> out = pose_output(out_arg, b.shape);
             // A fresh array's pages are zeroed by the OS on first touch and then sit in cache:
             // ordinary stores there beat streaming ones, which pay off for a reused buffer.
-            PoseStores stores = PoseStores::automatic;
-            if (out_arg.is_none()) {
-              out = py::array_t<double>(shape);
-              stores = PoseStores::cached;
-            } else {
-              // A caller's buffer: repeated batches then skip allocating (and first touching) the
-              // 128 bytes per pose that dominate the call (benchmarks/bench_fk.py).
-              if (!py::isinstance<py::array_t<double>>(out_arg))
-                throw py::value_error("out must be a float64 numpy array");
-              out = py::reinterpret_borrow<py::array_t<double>>(out_arg);
-              const bool same_shape = out.ndim() == static_cast<py::ssize_t>(shape.size()) &&
-                                      std::equal(shape.begin(), shape.end(), out.shape());
-              if (!same_shape || !(out.flags() & py::array::c_style) || !out.writeable())
-                throw py::value_error("out must be a writeable, C-contiguous float64 array of shape " +
-                                      shape_string(py::array_t<double>(shape)) + ", got " + shape_string(out));
-            }
+            const PoseStores stores = out_arg.is_none() ? PoseStores::cached : PoseStores::automatic;
             double* o = out.mutable_data();
-            const double* q1 = b.arrays[0].data();
-            const double* q2 = b.arrays[1].data();
-            compute_on_model(k, b.size, [&](const KinematicModel& m) { m.tool_poses(tool, q1, q2, b.size, o, stores); });
+            const double* p1 = b.arrays[0].data();
+            const double* p2 = b.arrays[1].data();
+            compute_on_model(k, b.size,
+                             [&](const KinematicModel& m) { m.tool_poses(tool, p1, p2, b.size, o, stores, threads); });
             return out;
           },
-          "tool"_a, "phi"_a, "theta"_a, "out"_a = py::none(),
+          "tool"_a, "phi"_a, "theta"_a, "out"_a = py::none(), "threads"_a = 0,
           "Pose(s) of `tool` in the reference frame (eq. 10), shape (..., 4, 4) for phi, theta broadcast together; "
-          "`out` (optional) is a float64 array of that shape to write them to.")
+          "`out` (optional) is a float64 array of that shape to write them to. Batches of at least 65,536 poses are "
+          "split over `threads` threads (<= 0: one per hardware thread); the poses are the same bit for bit whatever "
+          "the thread count. The GIL is released for batches of 1,024 poses and more.")
       .def(
           "flange_pose",
           [](const KinematicModel& k, py::object phi, py::object theta) {
@@ -335,6 +347,17 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
           "edm_point",
           [](const KinematicModel& k, py::object phi, py::object theta, py::object d, const std::string& tool) {
             require_rts(k);
+            double one[3];  // phi, theta, d
+            if (scalar_double(phi, one[0]) && scalar_double(theta, one[1]) && scalar_double(d, one[2])) {
+              // One point from three floats: no arrays, no broadcast; the checks and messages of
+              // broadcast() below, in its order.
+              const char* names[3] = {"phi", "theta", "d"};
+              for (int i = 0; i < 3; ++i)
+                if (!std::isfinite(one[i])) throw py::value_error(std::string(names[i]) + " contains NaN or Inf; pass finite values");
+              py::array_t<double> out = new_double_array({3});
+              k.edm_points(tool, one, one + 2, 1, out.mutable_data());
+              return out;
+            }
             Broadcast b = broadcast({{"phi", phi}, {"theta", theta}, {"d", d}});
             const std::vector<double> q = interleave(b.arrays[0], b.arrays[1], b.size);
             py::array_t<double> out = empty_array(b.shape, {3});
