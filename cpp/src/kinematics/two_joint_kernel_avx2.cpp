@@ -107,10 +107,14 @@ struct Avx2 {
     _mm256_storeu_pd(out + 12, _mm256_set_pd(1.0, 0.0, 0.0, 0.0));
   }
 
+  /// How poses() writes a row: ordinary stores, or non-temporal ones straight from the registers,
+  /// 32 bytes at a time (`out` 32-byte aligned) or as two halves of 16 (`out` 16-byte aligned, as
+  /// numpy's large arrays are: malloc aligns them to 16).
+  enum class Stores { cached, stream32, stream16 };
+
   /// alpha, beta of a block's poses four at a time (a partial last step through padded copies),
-  /// then the rows two poses at a time, each constant row loaded once for both. With `kStream`,
-  /// non-temporal stores straight from the registers (`out` 32-byte aligned).
-  template <bool kStream>
+  /// then the rows two poses at a time, each constant row loaded once for both.
+  template <Stores kStores>
   static void poses(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
                     std::size_t count, double* out) {
     alignas(32) double al[3][kPosesPerBlock], be[3][kPosesPerBlock];
@@ -132,10 +136,14 @@ struct Avx2 {
       soa(i, _mm256_load_pd(pad[0]), _mm256_load_pd(pad[1]), _mm256_load_pd(pad[2]), _mm256_load_pd(pad[3]));
     }
     auto store = [&](double* dst, __m256d v) {
-      if constexpr (kStream)
+      if constexpr (kStores == Stores::stream32) {
         _mm256_stream_pd(dst, v);
-      else
+      } else if constexpr (kStores == Stores::stream16) {
+        _mm_stream_pd(dst, _mm256_castpd256_pd128(v));
+        _mm_stream_pd(dst + 2, _mm256_extractf128_pd(v, 1));
+      } else {
         _mm256_storeu_pd(dst, v);
+      }
     };
     const __m256d last_row = _mm256_set_pd(1.0, 0.0, 0.0, 0.0);
     const __m256d c20 = _mm256_load_pd(W.c2[0]), c21 = _mm256_load_pd(W.c2[1]);
@@ -167,12 +175,19 @@ struct Avx2 {
 
   static bool block(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
                     std::size_t count, double* out, bool streaming) {
-    if (!streaming) {
-      poses<false>(W, c1, s1, c2, s2, count, out);
-      return true;
+    const auto address = reinterpret_cast<std::uintptr_t>(out);
+    if (!streaming)
+      poses<Stores::cached>(W, c1, s1, c2, s2, count, out);
+    else if ((address & 31) == 0)
+      poses<Stores::stream32>(W, c1, s1, c2, s2, count, out);
+    else if ((address & 15) == 0)
+      poses<Stores::stream16>(W, c1, s1, c2, s2, count, out);
+    else {
+      // 8 bytes off a 16-byte boundary: computed into a scratch block, then streamed from it.
+      alignas(64) double scratch[16 * kPosesPerBlock];
+      poses<Stores::cached>(W, c1, s1, c2, s2, count, scratch);
+      stream(out, scratch, 16 * count);
     }
-    if ((reinterpret_cast<std::uintptr_t>(out) & 31) != 0) return false;
-    poses<true>(W, c1, s1, c2, s2, count, out);
     return true;
   }
 
