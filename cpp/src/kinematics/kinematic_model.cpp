@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <system_error>
 #include <thread>
 #include <vector>
@@ -101,12 +102,40 @@ class Chain {
   std::vector<Affine34, Eigen::aligned_allocator<Affine34>> factors_;
 };
 
+/// Chain(model, tool), remembered per thread for the last base, joints and tool seen (compared
+/// bit for bit, so any change recomputes), as memo_two_joint_weights below: one point at a time
+/// then skips composing the factors. For leaf use only: the next call on this thread may
+/// replace what the reference shows.
+const Chain& memo_chain(const KinematicModel& model, const Eigen::Matrix4d& tool) {
+  struct Memo {
+    Eigen::Matrix4d base, tool;
+    std::vector<DHJoint> joints;
+    std::optional<Chain> chain;
+  };
+  thread_local Memo memo;
+  const auto same = [](const auto& a, const auto& b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  const bool same_joints =
+      memo.joints.size() == model.joints.size() &&
+      (model.joints.empty() ||
+       std::memcmp(memo.joints.data(), model.joints.data(), model.joints.size() * sizeof(DHJoint)) == 0);
+  if (!(memo.chain && same_joints && same(memo.base, model.base) && same(memo.tool, tool))) {
+    memo.chain.reset();  // stays so if the computation throws
+    memo.base = model.base;
+    memo.tool = tool;
+    memo.joints = model.joints;
+    memo.chain.emplace(model, tool);
+  }
+  return *memo.chain;
+}
+
 /// Control vectors in blocks, with the cosines and sines of every control computed for a whole
 /// block at once (vectorised), so that the per-pose work is products only and nothing is allocated
 /// per pose. `body(i, cs)` is called for every pose i with cs = (cos q_i1, sin q_i1, ...).
 template <typename Body>
 void for_each_pose(const double* controls, std::size_t n, std::size_t dof, Body&& body) {
-  constexpr std::size_t kBlock = 256;
+  // Blocks of at most 256 poses, no larger than the batch: a call of one pose then allocates
+  // (and zeroes) a few doubles, not 10 KB.
+  const std::size_t kBlock = std::min<std::size_t>(256, n);
   std::vector<double> angles(kBlock), sines(kBlock * dof), cosines(kBlock * dof), cs(2 * dof);
   for (std::size_t start = 0; start < n; start += kBlock) {
     const std::size_t count = std::min(kBlock, n - start);
@@ -405,7 +434,7 @@ void KinematicModel::tool_poses(const std::string& name, const double* controls,
     return;
   }
   require_controls(controls, n * dof(), dof());
-  const Chain chain(*this, tool(name));
+  const Chain& chain = memo_chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Affine34 P = chain.pose(cs);
     double* o = out + 16 * i;
@@ -445,7 +474,7 @@ void KinematicModel::tool_points(const std::string& name, const double* controls
   require_finite_points(local, n);
   std::vector<double> buffer;
   controls = true_angles(*this, controls, n, buffer);
-  const Chain chain(*this, tool(name));
+  const Chain& chain = memo_chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Eigen::Vector3d x(local[3 * i], local[3 * i + 1], local[3 * i + 2]);
     Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, x);
@@ -460,7 +489,7 @@ void KinematicModel::point_control_jacobians(const std::string& name, const doub
   std::vector<double> buffer;
   const double* psi = true_angles(*this, controls, n, buffer);
   const bool readings = has_encoder_errors();
-  const Chain chain(*this, tool(name));
+  const Chain& chain = memo_chain(*this, tool(name));
   const std::size_t J = dof();
   Eigen::Matrix3Xd jacobian(3, J);
   for_each_pose(psi, n, J, [&](std::size_t i, const double* cs) {
@@ -481,7 +510,7 @@ void KinematicModel::edm_points(const std::string& name, const double* controls,
       throw std::invalid_argument("distance " + std::to_string(i) + " is NaN or Inf; pass metres");
   std::vector<double> buffer;
   controls = true_angles(*this, controls, n, buffer);
-  const Chain chain(*this, tool(name));
+  const Chain& chain = memo_chain(*this, tool(name));
   std::vector<double> true_distance;
   if (!edm.is_zero()) {
     true_distance.resize(n);
@@ -504,7 +533,7 @@ void KinematicModel::backproject(const std::string& name, const double* controls
   const CameraIntrinsics& intrinsics = camera(name);
   std::vector<double> buffer;
   controls = true_angles(*this, controls, n, buffer);
-  const Chain chain(*this, tool(name));
+  const Chain& chain = memo_chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     const Eigen::Vector3d local = distance[i] * intrinsics.ray(pixels[2 * i], pixels[2 * i + 1]);
     Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, local);
