@@ -353,7 +353,8 @@ void bind_model_points(py::class_<KinematicModel>& cls) {
               // broadcast() below, in its order.
               const char* names[3] = {"phi", "theta", "d"};
               for (int i = 0; i < 3; ++i)
-                if (!std::isfinite(one[i])) throw py::value_error(std::string(names[i]) + " contains NaN or Inf; pass finite values");
+                if (!std::isfinite(one[i]))
+                  throw py::value_error(std::string(names[i]) + " contains NaN or Inf; pass finite values");
               py::array_t<double> out = new_double_array({3});
               k.edm_points(tool, one, one + 2, 1, out.mutable_data());
               return out;
