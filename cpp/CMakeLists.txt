@@ -45,28 +45,28 @@ set(RTSCERES_SOURCES
   src/rendering/depth_image.cpp
   src/rendering/shading.cpp
   src/rendering/image_render.cpp
-  src/rendering/lane_refinement.cpp
-  src/rendering/lane_refinement_generic.cpp
+  src/rendering/ray_lanes.cpp
+  src/rendering/ray_lanes_generic.cpp
 )
 
 add_library(rtsceres STATIC ${RTSCERES_SOURCES})
 add_library(rtsceres::rtsceres ALIAS rtsceres)
 
 # Instruction-set variants of the two-joint pose kernel, the reading inversion, the Gram update
-# and the lane refinement of ray hits, each beside the code it serves, compiled for its ISA and
-# called only on CPUs that run it (kinematics/pose_kernel.cpp and rendering/lane_refinement.cpp
+# and the lane kernels of ray packets, each beside the code it serves, compiled for its ISA and
+# called only on CPUs that run it (kinematics/pose_kernel.cpp and rendering/ray_lanes.cpp
 # ask the CPU at run time), so the library stays portable to any
 # x86-64 while using AVX2 / AVX-512 where present.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$")
   target_sources(rtsceres PRIVATE src/kinematics/two_joint_kernel_avx2.cpp src/kinematics/two_joint_kernel_avx512.cpp
                                   src/sensors/reading_inverse_avx2.cpp src/refinement/gram_update_avx2.cpp
-                                  src/rendering/lane_refinement_avx2.cpp)
+                                  src/rendering/ray_lanes_avx2.cpp)
   # fp-contract: the series' multiply-adds become FMAs (the standard mode, -std=c++17, keeps them apart).
   set_source_files_properties(src/sensors/reading_inverse_avx2.cpp src/refinement/gram_update_avx2.cpp
     PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-ffp-contract=fast")
   set_source_files_properties(src/kinematics/two_joint_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-  # No FMA: the lane refinement gives the generic variant's bits.
-  set_source_files_properties(src/rendering/lane_refinement_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")
+  # No FMA: the ray lanes give the generic variant's bits.
+  set_source_files_properties(src/rendering/ray_lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")
   set_source_files_properties(src/kinematics/two_joint_kernel_avx512.cpp
     PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
   target_compile_definitions(rtsceres PRIVATE RTSCERES_X86_KERNELS=1)

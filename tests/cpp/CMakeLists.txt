@@ -20,7 +20,7 @@ set(RTSCERES_GTESTS
   test_ray_caster
   test_camera_rays
   test_depth_image
-  test_lane_refinement
+  test_ray_lanes
   test_shading
 )
 foreach(name IN LISTS RTSCERES_GTESTS)

@@ -1,7 +1,7 @@
 # The instruction-set variants of the pose kernel (cpp/src/kinematics/two_joint_kernel_avx*.cpp), of
 # the reading inversion (cpp/src/sensors/reading_inverse_avx2.cpp), of the Gram update
-# (cpp/src/refinement/gram_update_avx2.cpp) and of the lane refinement
-# (cpp/src/rendering/lane_refinement_avx2.cpp) may define one external symbol each: their
+# (cpp/src/refinement/gram_update_avx2.cpp) and of the ray lanes
+# (cpp/src/rendering/ray_lanes_avx2.cpp) may define one external symbol each: their
 # entry point. Anything else with external linkage (an inline
 # function or template instance emitted as a weak/COMDAT symbol) compiled for AVX2 or AVX-512
 # could be chosen by the linker for every caller, which would then crash on CPUs without those
@@ -25,9 +25,9 @@ foreach(line IN LISTS lines)
   elseif(member MATCHES "reading_inverse_(avx2)")
     set(entry "invert_readings_${CMAKE_MATCH_1}")
     list(APPEND found "reading_inverse_${CMAKE_MATCH_1}")
-  elseif(member MATCHES "lane_refinement_(avx2)")
-    set(entry "refine_lanes_${CMAKE_MATCH_1}")
-    list(APPEND found "lane_refinement_${CMAKE_MATCH_1}")
+  elseif(member MATCHES "ray_lanes_(avx2)")
+    set(entry "${CMAKE_MATCH_1}_lane_kernels")
+    list(APPEND found "ray_lanes_${CMAKE_MATCH_1}")
   elseif(member MATCHES "gram_update_(avx2)")
     set(entry "gram_update_${CMAKE_MATCH_1}")
     list(APPEND found "gram_update_${CMAKE_MATCH_1}")
@@ -48,7 +48,7 @@ foreach(line IN LISTS lines)
 endforeach()
 list(REMOVE_DUPLICATES found)
 foreach(object two_joint_kernel_avx2 two_joint_kernel_avx512 reading_inverse_avx2 gram_update_avx2
-               lane_refinement_avx2)
+               ray_lanes_avx2)
   if(NOT object IN_LIST found)
     message(FATAL_ERROR "no ${object} object in ${LIBRARY}; was it renamed?")
   endif()
@@ -57,5 +57,5 @@ if(bad)
   list(JOIN bad "\n  " text)
   message(FATAL_ERROR "ISA variants define external symbols besides their entry point:\n  ${text}")
 endif()
-message(STATUS "two_joint_kernel_avx2 / avx512, reading_inverse_avx2, gram_update_avx2 and lane_refinement_avx2 export only "
+message(STATUS "two_joint_kernel_avx2 / avx512, reading_inverse_avx2, gram_update_avx2 and ray_lanes_avx2 export only "
                "their entry points")

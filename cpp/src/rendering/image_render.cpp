@@ -70,9 +70,9 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   detail::RayLanes<K> lanes;   // the pixel centres' rays, for their refinement
   detail::LaneHits<K> refined;
   for (int k = 0; k < K; ++k) {
-    lanes.ox[k] = camera.centre.x();
-    lanes.oy[k] = camera.centre.y();
-    lanes.oz[k] = camera.centre.z();
+    lanes.ox()[k] = camera.centre.x();
+    lanes.oy()[k] = camera.centre.y();
+    lanes.oz()[k] = camera.centre.z();
   }
   // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
@@ -107,9 +107,9 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         packet.ray.dir_z[k] = df[2];
         packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        lanes.dx[k] = d[k].x();
-        lanes.dy[k] = d[k].y();
-        lanes.dz[k] = d[k].z();
+        lanes.dx()[k] = d[k].x();
+        lanes.dy()[k] = d[k].y();
+        lanes.dz()[k] = d[k].z();
       }
       P::intersect(valid, rtc_scene, &context, &packet);
       if (centre) detail::refine_lanes<K>(job.scene, lanes, packet, refined);

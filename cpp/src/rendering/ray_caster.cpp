@@ -41,10 +41,13 @@ struct ArrayRays {
 // caller arrays: each value read once, straight into its lane.
 template <int K>
 void load_lanes(const ArrayRays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
+  double* l = r.data;
   for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
     const std::size_t j = 3 * (first + std::min(k, n - 1));
-    r.ox[k] = rays.origins[j], r.oy[k] = rays.origins[j + 1], r.oz[k] = rays.origins[j + 2];
-    r.dx[k] = rays.directions[j], r.dy[k] = rays.directions[j + 1], r.dz[k] = rays.directions[j + 2];
+    for (std::size_t c = 0; c < 3; ++c) {
+      l[c * K + k] = rays.origins[j + c];
+      l[(3 + c) * K + k] = rays.directions[j + c];
+    }
   }
 }
 
@@ -53,52 +56,41 @@ template <int K, class Rays>
 void load_lanes(const Rays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
   double o[3 * K], d[3 * K];
   rays(first, n, o, d);
+  double* l = r.data;
   for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
     const std::size_t j = 3 * std::min(k, n - 1);
-    r.ox[k] = o[j], r.oy[k] = o[j + 1], r.oz[k] = o[j + 2];
-    r.dx[k] = d[j], r.dy[k] = d[j + 1], r.dz[k] = d[j + 2];
+    for (std::size_t c = 0; c < 3; ++c) {
+      l[c * K + k] = o[j + c];
+      l[(3 + c) * K + k] = d[j + c];
+    }
   }
 }
 
 // Throws for the first of the n lanes that is not a valid ray (require_valid_ray's message), if
-// any: one branch-free pass over all lanes, the messages only on failure (x - x is 0 exactly for
-// a finite x, NaN for an infinite or NaN one).
+// any: one pass of the lane kernel over all lanes (those beyond n repeat ray n - 1), the messages
+// only on failure.
 template <int K>
-void require_valid_lanes(const detail::RayLanes<K>& r, std::size_t first, std::size_t n) {
-  bool bad = false;
-  for (int k = 0; k < K; ++k) {
-    // Bitwise & and |: no branch per comparison, so the loop vectorises.
-    const bool finite = (r.ox[k] - r.ox[k] == 0.0) & (r.oy[k] - r.oy[k] == 0.0) & (r.oz[k] - r.oz[k] == 0.0) &
-                        (r.dx[k] - r.dx[k] == 0.0) & (r.dy[k] - r.dy[k] == 0.0) & (r.dz[k] - r.dz[k] == 0.0);
-    const bool zero = (r.dx[k] == 0.0) & (r.dy[k] == 0.0) & (r.dz[k] == 0.0);
-    bad |= !finite | zero;
-  }
-  if (!bad) return;
+void require_valid_lanes(const detail::LaneKernels& kernels, const detail::RayLanes<K>& r, std::size_t first,
+                         std::size_t n) {
+  if (kernels.valid(r.data, K)) return;
   for (std::size_t k = 0; k < n; ++k) {
-    const double o[3] = {r.ox[k], r.oy[k], r.oz[k]}, d[3] = {r.dx[k], r.dy[k], r.dz[k]};
+    const double o[3] = {r.ox()[k], r.oy()[k], r.oz()[k]}, d[3] = {r.dx()[k], r.dy()[k], r.dz()[k]};
     require_valid_ray(o, d, first + k);
   }
 }
 
 // The lanes' directions scaled to unit length (detail::inverse_length and unit_direction, the
-// operations of every caster), all lanes in one pass: their square roots and divisions overlap.
+// operations of every caster), all lanes at once by the lane kernel; a length whose square leaves
+// the double range takes unit_direction's scaled path.
 template <int K>
-void normalise_lanes(detail::RayLanes<K>& r) {
-  double inv[K];
-  bool scale = false;
+void normalise_lanes(const detail::LaneKernels& kernels, detail::RayLanes<K>& r) {
+  if (kernels.normalise(r.data, K)) return;
+  double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
   for (int k = 0; k < K; ++k) {
-    inv[k] = 1.0 / std::sqrt(r.dx[k] * r.dx[k] + r.dy[k] * r.dy[k] + r.dz[k] * r.dz[k]);
-    scale |= !((inv[k] > 0.0) & (inv[k] < kInf));
+    const double d[3] = {dx[k], dy[k], dz[k]};
+    const Eigen::Vector3d u = detail::unit_direction(d, detail::inverse_length(d));
+    dx[k] = u.x(), dy[k] = u.y(), dz[k] = u.z();
   }
-  if (scale) {   // a length whose square leaves the double range: unit_direction's scaled path
-    for (int k = 0; k < K; ++k) {
-      const double d[3] = {r.dx[k], r.dy[k], r.dz[k]};
-      const Eigen::Vector3d u = detail::unit_direction(d, inv[k]);
-      r.dx[k] = u.x(), r.dy[k] = u.y(), r.dz[k] = u.z();
-    }
-    return;
-  }
-  for (int k = 0; k < K; ++k) r.dx[k] *= inv[k], r.dy[k] *= inv[k], r.dz[k] *= inv[k];
 }
 
 // Rays first .. first + n - 1 of a packet written out from its lanes: hits and misses in one
@@ -168,6 +160,7 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   alignas(64) typename P::RayHit packet;
   alignas(64) int valid[K];
+  const detail::LaneKernels& kernels = detail::selected_lane_kernels();
   detail::RayLanes<K> r;
   detail::LaneHits<K> h;
   // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
@@ -176,16 +169,13 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
   for (std::size_t first = begin; first < end; first += kK) {
     const std::size_t n = std::min(kK, end - first);
     load_lanes<K>(rays, first, n, r);
-    if (check) require_valid_lanes<K>(r, first, n);
-    normalise_lanes<K>(r);
+    if (check) require_valid_lanes<K>(kernels, r, first, n);
+    normalise_lanes<K>(kernels, r);
+    // Origins and directions are three consecutive arrays in both layouts.
+    kernels.to_float(r.ox(), 3 * kK, packet.ray.org_x);
+    kernels.to_float(r.dx(), 3 * kK, packet.ray.dir_x);
     for (int k = 0; k < K; ++k) {
       valid[k] = static_cast<std::size_t>(k) < n ? -1 : 0;
-      packet.ray.org_x[k] = static_cast<float>(r.ox[k]);
-      packet.ray.org_y[k] = static_cast<float>(r.oy[k]);
-      packet.ray.org_z[k] = static_cast<float>(r.oz[k]);
-      packet.ray.dir_x[k] = static_cast<float>(r.dx[k]);
-      packet.ray.dir_y[k] = static_cast<float>(r.dy[k]);
-      packet.ray.dir_z[k] = static_cast<float>(r.dz[k]);
       packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
       packet.hit.geomID[k] = kInvalid;
     }

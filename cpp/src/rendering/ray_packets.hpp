@@ -13,7 +13,7 @@
 #include <Eigen/Geometry>
 #include <embree3/rtcore.h>
 
-#include "rendering/lane_refinement.hpp"
+#include "rendering/ray_lanes.hpp"
 #include "rtsceres/rendering/camera_rays.hpp"
 #include "rtsceres/rendering/scene_geometry.hpp"
 
@@ -96,10 +96,23 @@ inline double dot3(double ax, double ay, double az, double bx, double by, double
   return ax * bx + ay * by + az * bz;
 }
 
-/// K rays in double precision, one array per component (the layout a loop over lanes vectorises).
+/// K rays in double precision, one array per component (rendering/ray_lanes.hpp's layout: ox,
+/// oy, oz, dx, dy, dz, K doubles each).
 template <int K>
 struct RayLanes {
-  alignas(64) double ox[K], oy[K], oz[K], dx[K], dy[K], dz[K];
+  alignas(64) double data[6 * K];
+  double* ox() { return data; }
+  double* oy() { return data + K; }
+  double* oz() { return data + 2 * K; }
+  double* dx() { return data + 3 * K; }
+  double* dy() { return data + 4 * K; }
+  double* dz() { return data + 5 * K; }
+  const double* ox() const { return data; }
+  const double* oy() const { return data + K; }
+  const double* oz() const { return data + 2 * K; }
+  const double* dx() const { return data + 3 * K; }
+  const double* dy() const { return data + 4 * K; }
+  const double* dz() const { return data + 5 * K; }
 };
 
 /// The refined hits of a packet's lanes: distance, barycentric, and d . n with the hit triangle's
@@ -110,7 +123,7 @@ struct LaneHits {
 };
 
 /// The hits of an intersected packet's lanes (rays `r`, unit directions) recomputed in double
-/// precision on the triangles Embree found (Moller-Trumbore, rendering/lane_refinement.hpp): the
+/// precision on the triangles Embree found (Moller-Trumbore, rendering/ray_lanes.hpp): the
 /// triangles are gathered lane by lane, then all lanes refined at once by the variant for this
 /// CPU. Embree decided that each ray hits its triangle; only the parameters are recomputed,
 /// without the inside test (a hit within single-precision round-off of an edge stays on this
@@ -138,10 +151,11 @@ inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const
     e2x[k] = c[0] - a[0], e2y[k] = c[1] - a[1], e2z[k] = c[2] - a[2];
     h.nx[k] = n[0], h.ny[k] = n[1], h.nz[k] = n[2];
   }
-  const LaneInputs in{r.ox, r.oy, r.oz, r.dx, r.dy, r.dz, v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z,
+  const LaneInputs in{r.ox(), r.oy(), r.oz(), r.dx(), r.dy(), r.dz(), v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z,
                       packet.ray.tfar, packet.hit.u, packet.hit.v};
-  selected_lane_refinement()(in, K, h.t, h.b1, h.b2);
-  for (int k = 0; k < K; ++k) h.dn[k] = dot3(r.dx[k], r.dy[k], r.dz[k], h.nx[k], h.ny[k], h.nz[k]);
+  selected_lane_kernels().refine(in, K, h.t, h.b1, h.b2);
+  const double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
+  for (int k = 0; k < K; ++k) h.dn[k] = dot3(dx[k], dy[k], dz[k], h.nx[k], h.ny[k], h.nz[k]);
 }
 
 /// |cos| of the angle between a unit ray direction and a triangle's unit normal from their dot

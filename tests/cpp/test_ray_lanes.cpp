@@ -1,24 +1,31 @@
-// The double-precision refinement of ray hits, lane by lane: the variant this CPU runs against the
-// generic one (the same bits), and against hits whose distance and barycentrics are known by
-// construction.
+// The lane kernels of ray packets: the variant this CPU runs against the generic one (the same
+// bits), and the refinement against hits whose distance and barycentrics are known by construction.
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
 #include <gtest/gtest.h>
 
-#include "rendering/lane_refinement.hpp"
+#include "rendering/ray_lanes.hpp"
 
 namespace {
 
 using rtsceres::detail::LaneInputs;
+using rtsceres::detail::LaneKernels;
+
+const LaneKernels& generic() { return rtsceres::detail::kGenericLaneKernels; }
+const LaneKernels& selected() { return rtsceres::detail::selected_lane_kernels(); }
 
 // Round-off of a hit 10-200 m away on a triangle of ~1 m edges: a few ulps of 200 m (3e-14 m) times
 // the condition of the 3 x 3 solve for the incidences and triangle shapes drawn below (|cos| >= 0.2,
 // edges at least ~17 degrees apart: below 1e2).
 constexpr double kDistanceTolerance = 1e-11;   // m
 constexpr double kBarycentricTolerance = 1e-11;
+// |d| of a normalised direction: the square root, the division and the products round once each
+// (1.5 ulp of 1 together), the check's hypot within 1 ulp: 4 ulp bounds both.
+constexpr double kUnitLengthTolerance = 4 * std::numeric_limits<double>::epsilon();
 
 struct Lanes {
   explicit Lanes(std::size_t n) : d(15, std::vector<double>(n)), f(3, std::vector<float>(n)) {}
@@ -76,30 +83,48 @@ Lanes random_lanes(std::size_t n, std::vector<double>& t, std::vector<double>& b
   return l;
 }
 
-TEST(LaneRefinement, TheVariantForThisCpuGivesTheGenericBits) {
+TEST(RayLanes, ThisCpuRunsItsWidestVariant) {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (__builtin_cpu_supports("avx2")) {
+    EXPECT_NE(&selected(), &generic()) << "an AVX2 CPU should run the AVX2 variant";
+    return;
+  }
+#endif
+  EXPECT_EQ(&selected(), &generic());
+}
+
+TEST(RayLanes, TheRefinementForThisCpuGivesTheGenericBits) {
   std::vector<double> t, b1, b2;
   const std::size_t n = 4096;
   const Lanes l = random_lanes(n, t, b1, b2);
   std::vector<double> ta(n), b1a(n), b2a(n), tb(n), b1b(n), b2b(n);
-  rtsceres::detail::refine_lanes_generic(l.inputs(), n, ta.data(), b1a.data(), b2a.data());
-  rtsceres::detail::selected_lane_refinement()(l.inputs(), n, tb.data(), b1b.data(), b2b.data());
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-  if (__builtin_cpu_supports("avx2")) {
-    EXPECT_NE(rtsceres::detail::selected_lane_refinement(), &rtsceres::detail::refine_lanes_generic)
-        << "an AVX2 CPU should run the AVX2 variant";
+  for (std::size_t k = 0; k < n; k += 16) {   // packets of the widest width
+    LaneInputs in = l.inputs();
+    for (const double** p : {&in.ox, &in.oy, &in.oz, &in.dx, &in.dy, &in.dz, &in.v0x, &in.v0y, &in.v0z, &in.e1x,
+                             &in.e1y, &in.e1z, &in.e2x, &in.e2y, &in.e2z})
+      *p += k;
+    in.t += k, in.u += k, in.v += k;
+    generic().refine(in, 16, ta.data() + k, b1a.data() + k, b2a.data() + k);
+    selected().refine(in, 16, tb.data() + k, b1b.data() + k, b2b.data() + k);
   }
-#endif
   EXPECT_EQ(std::memcmp(ta.data(), tb.data(), n * sizeof(double)), 0);
   EXPECT_EQ(std::memcmp(b1a.data(), b1b.data(), n * sizeof(double)), 0);
   EXPECT_EQ(std::memcmp(b2a.data(), b2b.data(), n * sizeof(double)), 0);
 }
 
-TEST(LaneRefinement, FindsTheConstructedHitsAndKeepsEmbreesAnswerWhenGrazing) {
+TEST(RayLanes, FindsTheConstructedHitsAndKeepsEmbreesAnswerWhenGrazing) {
   std::vector<double> t, b1, b2;
   const std::size_t n = 4096;
   const Lanes l = random_lanes(n, t, b1, b2);
   std::vector<double> to(n), b1o(n), b2o(n);
-  rtsceres::detail::selected_lane_refinement()(l.inputs(), n, to.data(), b1o.data(), b2o.data());
+  for (std::size_t k = 0; k < n; k += 8) {
+    LaneInputs in = l.inputs();
+    for (const double** p : {&in.ox, &in.oy, &in.oz, &in.dx, &in.dy, &in.dz, &in.v0x, &in.v0y, &in.v0z, &in.e1x,
+                             &in.e1y, &in.e1z, &in.e2x, &in.e2y, &in.e2z})
+      *p += k;
+    in.t += k, in.u += k, in.v += k;
+    selected().refine(in, 8, to.data() + k, b1o.data() + k, b2o.data() + k);
+  }
   int grazing = 0;
   for (std::size_t i = 0; i < n; ++i) {
     if (t[i] < 0) {   // grazing: Embree's single-precision answer, exactly
@@ -114,6 +139,56 @@ TEST(LaneRefinement, FindsTheConstructedHitsAndKeepsEmbreesAnswerWhenGrazing) {
     EXPECT_NEAR(b2o[i], b2[i], kBarycentricTolerance) << i;
   }
   EXPECT_EQ(grazing, static_cast<int>(n / 8));
+}
+
+// Eight rays in the lanes' layout (ox, oy, oz, dx, dy, dz; 8 each), of lengths from 1e-150 to 1e150.
+std::vector<double> eight_rays(std::mt19937& rng) {
+  std::uniform_real_distribution<double> unit(-1.0, 1.0), exponent(-150.0, 150.0);
+  std::vector<double> r(48);
+  for (int k = 0; k < 8; ++k) {
+    const double scale = std::pow(10.0, exponent(rng));
+    for (int c = 0; c < 3; ++c) r[c * 8 + k] = 100.0 * unit(rng), r[(3 + c) * 8 + k] = scale * unit(rng);
+  }
+  return r;
+}
+
+TEST(RayLanes, ChecksNormalisesAndRoundsAsTheGenericVariant) {
+  std::mt19937 rng(5);
+  const double bad[] = {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                        std::numeric_limits<double>::quiet_NaN()};
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<double> a = eight_rays(rng);
+    // Every tenth trial one value non-finite; every tenth (other) one direction zero.
+    if (trial % 10 == 3) a[rng() % 48] = bad[trial % 3];
+    if (trial % 10 == 7) {
+      const int k = static_cast<int>(rng() % 8);
+      a[24 + k] = a[32 + k] = a[40 + k] = 0.0;
+    }
+    const bool expected = trial % 10 != 3 && trial % 10 != 7;
+    EXPECT_EQ(generic().valid(a.data(), 8), expected) << trial;
+    EXPECT_EQ(selected().valid(a.data(), 8), expected) << trial;
+    if (!expected) continue;
+    std::vector<double> b = a;
+    const bool done_a = generic().normalise(a.data(), 8), done_b = selected().normalise(b.data(), 8);
+    ASSERT_EQ(done_a, done_b) << trial;
+    EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0) << trial;
+    if (done_a) {   // unit length to round-off, else a squared length left the double range
+      for (int k = 0; k < 8; ++k)
+        EXPECT_NEAR(std::hypot(a[24 + k], std::hypot(a[32 + k], a[40 + k])), 1.0, kUnitLengthTolerance) << trial;
+    } else {
+      bool extreme = false;
+      for (int k = 0; k < 8; ++k) {
+        const double l = std::hypot(b[24 + k], std::hypot(b[32 + k], b[40 + k]));
+        extreme |= l > 1e154 || l < 1e-154;
+      }
+      EXPECT_TRUE(extreme) << trial;
+    }
+    std::vector<float> fa(48), fb(48);
+    generic().to_float(a.data(), 48, fa.data());
+    selected().to_float(a.data(), 48, fb.data());
+    for (int i = 0; i < 48; ++i) EXPECT_EQ(fa[i], static_cast<float>(a[i])) << i;
+    EXPECT_EQ(std::memcmp(fa.data(), fb.data(), fa.size() * sizeof(float)), 0) << trial;
+  }
 }
 
 }  // namespace

@@ -1,0 +1,104 @@
+// The lane kernels of a ray packet, four lanes at a time (AVX2): the operations of the generic
+// variant in the same order, each on four doubles, no fused multiply-adds, so the bits are the
+// same (ray_lanes.hpp). Compiled with -mavx2 and called only on CPUs that run it; it defines
+// nothing with external linkage but its entry point, avx2_lane_kernels.
+#include <immintrin.h>
+
+#include "rendering/ray_lanes.hpp"
+
+namespace rtsceres::detail {
+namespace {
+
+inline __m256d mul(__m256d a, __m256d b) { return _mm256_mul_pd(a, b); }
+inline __m256d sub(__m256d a, __m256d b) { return _mm256_sub_pd(a, b); }
+// a . b = ax bx + ay by + az bz, summed left to right as the generic variant does.
+inline __m256d dot(__m256d ax, __m256d ay, __m256d az, __m256d bx, __m256d by, __m256d bz) {
+  return _mm256_add_pd(_mm256_add_pd(mul(ax, bx), mul(ay, by)), mul(az, bz));
+}
+
+bool valid(const double* rays, std::size_t lanes) {
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d bad = zero;
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    // x - x is 0 exactly for a finite x, NaN for an infinite or NaN one (unordered: "not equal").
+    for (int c = 0; c < 6; ++c) {
+      const __m256d x = _mm256_loadu_pd(rays + c * lanes + k);
+      bad = _mm256_or_pd(bad, _mm256_cmp_pd(sub(x, x), zero, _CMP_NEQ_UQ));
+    }
+    const __m256d dx = _mm256_loadu_pd(rays + 3 * lanes + k), dy = _mm256_loadu_pd(rays + 4 * lanes + k),
+                  dz = _mm256_loadu_pd(rays + 5 * lanes + k);
+    const __m256d null = _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(dx, zero, _CMP_EQ_OQ),
+                                                     _mm256_cmp_pd(dy, zero, _CMP_EQ_OQ)),
+                                       _mm256_cmp_pd(dz, zero, _CMP_EQ_OQ));
+    bad = _mm256_or_pd(bad, null);
+  }
+  return _mm256_movemask_pd(bad) == 0;
+}
+
+bool normalise(double* rays, std::size_t lanes) {
+  double* dx = rays + 3 * lanes;
+  double* dy = dx + lanes;
+  double* dz = dy + lanes;
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), inf = _mm256_set1_pd(__builtin_inf());
+  __m256d inv[kMaxLanes / 4];
+  __m256d ok = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const __m256d x = _mm256_loadu_pd(dx + k), y = _mm256_loadu_pd(dy + k), z = _mm256_loadu_pd(dz + k);
+    const __m256d i = _mm256_div_pd(one, _mm256_sqrt_pd(dot(x, y, z, x, y, z)));
+    ok = _mm256_and_pd(ok, _mm256_and_pd(_mm256_cmp_pd(i, zero, _CMP_GT_OQ), _mm256_cmp_pd(i, inf, _CMP_LT_OQ)));
+    inv[k / 4] = i;
+  }
+  if (_mm256_movemask_pd(ok) != 0xF) return false;
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    _mm256_storeu_pd(dx + k, mul(_mm256_loadu_pd(dx + k), inv[k / 4]));
+    _mm256_storeu_pd(dy + k, mul(_mm256_loadu_pd(dy + k), inv[k / 4]));
+    _mm256_storeu_pd(dz + k, mul(_mm256_loadu_pd(dz + k), inv[k / 4]));
+  }
+  return true;
+}
+
+void to_float(const double* in, std::size_t n, float* out) {
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) _mm_storeu_ps(out + i, _mm256_cvtpd_ps(_mm256_loadu_pd(in + i)));
+  for (; i < n; ++i) out[i] = static_cast<float>(in[i]);
+}
+
+void refine(const LaneInputs& in, std::size_t lanes, double* t, double* b1, double* b2) {
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), graze = _mm256_set1_pd(1e-28);
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const __m256d dx = _mm256_loadu_pd(in.dx + k), dy = _mm256_loadu_pd(in.dy + k), dz = _mm256_loadu_pd(in.dz + k);
+    const __m256d e1x = _mm256_loadu_pd(in.e1x + k), e1y = _mm256_loadu_pd(in.e1y + k),
+                  e1z = _mm256_loadu_pd(in.e1z + k);
+    const __m256d e2x = _mm256_loadu_pd(in.e2x + k), e2y = _mm256_loadu_pd(in.e2y + k),
+                  e2z = _mm256_loadu_pd(in.e2z + k);
+    const __m256d px = sub(mul(dy, e2z), mul(dz, e2y)), py = sub(mul(dz, e2x), mul(dx, e2z)),
+                  pz = sub(mul(dx, e2y), mul(dy, e2x));
+    const __m256d det = dot(px, py, pz, e1x, e1y, e1z);
+    const __m256d bound = mul(mul(graze, dot(e1x, e1y, e1z, e1x, e1y, e1z)), dot(e2x, e2y, e2z, e2x, e2y, e2z));
+    const __m256d steep = _mm256_cmp_pd(mul(det, det), bound, _CMP_GT_OQ);   // not grazing
+    const __m256d sx = sub(_mm256_loadu_pd(in.ox + k), _mm256_loadu_pd(in.v0x + k));
+    const __m256d sy = sub(_mm256_loadu_pd(in.oy + k), _mm256_loadu_pd(in.v0y + k));
+    const __m256d sz = sub(_mm256_loadu_pd(in.oz + k), _mm256_loadu_pd(in.v0z + k));
+    const __m256d qx = sub(mul(sy, e1z), mul(sz, e1y)), qy = sub(mul(sz, e1x), mul(sx, e1z)),
+                  qz = sub(mul(sx, e1y), mul(sy, e1x));
+    const __m256d inv_det = _mm256_div_pd(one, _mm256_blendv_pd(one, det, steep));
+    // max(along, 0) is along > 0 ? along : 0, as the generic variant's (0 for NaN).
+    const __m256d along = _mm256_max_pd(mul(dot(qx, qy, qz, e2x, e2y, e2z), inv_det), zero);
+    const __m256d u1 = mul(dot(px, py, pz, sx, sy, sz), inv_det);
+    const __m256d u2 = mul(dot(qx, qy, qz, dx, dy, dz), inv_det);
+    const __m256d tf = _mm256_cvtps_pd(_mm_loadu_ps(in.t + k)), uf = _mm256_cvtps_pd(_mm_loadu_ps(in.u + k)),
+                  vf = _mm256_cvtps_pd(_mm_loadu_ps(in.v + k));
+    _mm256_storeu_pd(t + k, _mm256_blendv_pd(tf, along, steep));
+    _mm256_storeu_pd(b1 + k, _mm256_blendv_pd(uf, u1, steep));
+    _mm256_storeu_pd(b2 + k, _mm256_blendv_pd(vf, u2, steep));
+  }
+}
+
+}  // namespace
+
+const LaneKernels& avx2_lane_kernels() {
+  static const LaneKernels kernels{valid, normalise, to_float, refine};
+  return kernels;
+}
+
+}  // namespace rtsceres::detail
