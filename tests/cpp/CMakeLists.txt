@@ -5,7 +5,6 @@ set(RTSCERES_GTESTS
   test_transforms
   test_kinematic_model
   test_pose_kernel
-  test_pose_kernel_threads
   test_sincos
   test_plane_fit
   test_circle_fit

@@ -5,6 +5,7 @@ import os
 import socket
 
 import numpy as np
+import pytest
 from hypothesis import settings
 
 import rtsceres
@@ -99,3 +100,11 @@ def geocom_ask(sock, line: bytes) -> bytes:
         assert chunk, "server closed the connection"
         data += chunk
     return data
+
+
+@pytest.fixture(params=rtsceres.available_pose_kernels())
+def pose_kernel(request):
+    """Each pose-kernel variant this CPU runs, restoring the automatic choice afterwards."""
+    rtsceres.set_pose_kernel(request.param)
+    yield request.param
+    rtsceres.set_pose_kernel("auto")

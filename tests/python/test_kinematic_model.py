@@ -191,14 +191,6 @@ def test_tool_pose_into_a_callers_buffer(model):
         model.tool_pose("edm", phi, theta, out=np.empty((4, 4, 7)).transpose(2, 0, 1))
 
 
-@pytest.fixture(params=rtsceres.available_pose_kernels())
-def pose_kernel(request):
-    """Each kernel variant this CPU runs, restoring the automatic choice afterwards."""
-    rtsceres.set_pose_kernel(request.param)
-    yield request.param
-    rtsceres.set_pose_kernel("auto")
-
-
 def test_every_pose_kernel_matches_numpy_chain(model, pose_kernel):
     assert rtsceres.pose_kernel() == pose_kernel
     rng = np.random.default_rng(11)

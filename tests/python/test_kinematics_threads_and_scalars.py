@@ -23,13 +23,6 @@ def model():
                                    tools={"edm": random_rigid(rng, 0.01), "cam": random_rigid(rng, 0.01)})
 
 
-@pytest.fixture(params=rtsceres.available_pose_kernels())
-def pose_kernel(request):
-    rtsceres.set_pose_kernel(request.param)
-    yield request.param
-    rtsceres.set_pose_kernel("auto")
-
-
 def test_poses_are_the_same_bits_whatever_the_thread_count(model, pose_kernel):
     rng = np.random.default_rng(22)
     phi, theta = rng.uniform(-7, 7, N_SPLIT), rng.uniform(-7, 7, N_SPLIT)
