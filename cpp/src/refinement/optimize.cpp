@@ -164,51 +164,92 @@ void report_solve(const ceres::Solver::Summary& summary, OptimizeResult& result)
   result.solve_time_s = summary.total_time_in_seconds;
 }
 
+/// What optimize() and residual_jacobian() both solve for: the problem prepared stage by stage
+/// (options and observations checked, weighed, the sensor terms planned and the other readings
+/// resolved, the parameter blocks with what the gauge and the user hold, the residual blocks
+/// and, with sensor terms, which of them the observations identify). Built in place and never
+/// moved: the groups' and the problem's pointers go into `pb`'s values.
+struct PreparedProblem {
+  /// What the set-up is for: a solve also checks the start against the bounds and always
+  /// groups the residual blocks by normal equations.
+  enum class Purpose { kSolve, kJacobian };
+
+  PreparedProblem(const KinematicModel& start, const std::vector<Observation>& observations,
+                  const OptimizeOptions& options, Purpose purpose);
+  PreparedProblem(const PreparedProblem&) = delete;
+  PreparedProblem& operator=(const PreparedProblem&) = delete;
+
+  WeightedObservations weighted;
+  SensorPlan plan;
+  std::vector<Observation> resolved;  // the readings the plan does not estimate resolved
+  ParameterBlocks pb;
+  std::vector<std::string> held;  // by the gauge, the user and the identification
+  std::vector<std::vector<std::size_t>> positions;
+  std::vector<Eigen::MatrixXd> whitening;
+  std::unique_ptr<ceres::LossFunction> loss;
+  std::vector<ResidualBlock> residual_blocks;
+  std::vector<Group> groups;  // without a robust loss
+  std::optional<StartNormalEquations> at_start;  // with sensor terms: the identification's pass
+  std::vector<ParameterIdentification> identification;
+};
+
+PreparedProblem::PreparedProblem(const KinematicModel& start, const std::vector<Observation>& observations,
+                                 const OptimizeOptions& options, Purpose purpose) {
+  init_logging();
+  validate_problem(start, observations, options);
+  weighted = weigh_observations(start, observations, options);
+
+  // The sensor terms to estimate, and the readings of those held resolved at the start's values.
+  plan = plan_sensor_terms(start, observations, weighted, options);
+  resolved = resolve_readings(start, observations, weighted, plan);
+
+  // The parameters of eq. 99 and the sensor terms, what the gauge and the user hold, the bounds.
+  pb = make_parameter_blocks(start, weighted.tools, plan, options);
+  if (options.gauge == Gauge::kFixed) held = fix_gauge(pb, resolved, weighted, options.rotations);
+  hold_constants(pb, options, weighted.tools, held);
+  if (purpose == Purpose::kSolve) require_start_inside_bounds(pb);
+
+  // The residuals: one block per control position, whitened for generalised least squares.
+  positions = group_positions(resolved, weighted.weight);
+  whitening = whitening_matrices(options, positions);
+  loss = make_loss(options);
+  residual_blocks =
+      make_residual_blocks(pb, {start, plan, resolved, weighted, positions, whitening, loss != nullptr, options});
+  const bool sensors = options.sensors != SensorTerms::kNone;
+  if (!loss && (purpose == Purpose::kSolve || sensors)) groups = group_residual_blocks(pb, residual_blocks);
+  // The identification's pass over the rows at the start, by groups, is the solver's first too.
+  if (sensors) {
+    const FreeParameters candidates = free_columns(pb);
+    at_start = start_normal_equations(groups, pb, candidates, options.num_threads);
+    identification = identify_sensor_terms(pb, residual_blocks, loss.get(), options, candidates,
+                                           at_start ? std::optional(at_start->A) : std::nullopt, held);
+  }
+}
+
 }  // namespace
 
 OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
                         const OptimizeOptions& options) {
   const auto wall_start = std::chrono::steady_clock::now();
-  init_logging();
-  validate_problem(start, observations, options);
-  const WeightedObservations weighted = weigh_observations(start, observations, options);
-
-  // The sensor terms to estimate, and the readings of those held resolved at the start's values.
-  const SensorPlan plan = plan_sensor_terms(start, observations, weighted, options);
-  const std::vector<Observation> resolved = resolve_readings(start, observations, weighted, plan);
-
-  // The parameters of eq. 99 and the sensor terms, what the gauge and the user hold, the bounds.
-  ParameterBlocks pb = make_parameter_blocks(start, weighted.tools, plan, options);
-  std::vector<std::string> held;
-  if (options.gauge == Gauge::kFixed) held = fix_gauge(pb, resolved, weighted, options.rotations);
-  hold_constants(pb, options, weighted.tools, held);
-  require_start_inside_bounds(pb);
-
-  // The residuals: one block per control position, whitened for generalised least squares.
-  const std::vector<std::vector<std::size_t>> positions = group_positions(resolved, weighted.weight);
-  const std::vector<Eigen::MatrixXd> whitening = whitening_matrices(options, positions);
-  const std::unique_ptr<ceres::LossFunction> loss = make_loss(options);
-  const std::vector<ResidualBlock> residual_blocks =
-      make_residual_blocks(pb, {start, plan, resolved, weighted, positions, whitening, loss != nullptr, options});
+  PreparedProblem prepared(start, observations, options, PreparedProblem::Purpose::kSolve);
+  ParameterBlocks& pb = prepared.pb;
+  const std::vector<Observation>& resolved = prepared.resolved;
+  const WeightedObservations& weighted = prepared.weighted;
+  const std::vector<std::vector<std::size_t>>& positions = prepared.positions;
+  const std::vector<ResidualBlock>& residual_blocks = prepared.residual_blocks;
+  ceres::LossFunction* const loss = prepared.loss.get();
+  const std::vector<Eigen::MatrixXd>& whitening = prepared.whitening;
+  std::vector<Group>& groups = prepared.groups;
   OptimizeResult result;
-  result.notes = plan.notes;
-  std::vector<Group> groups;
-  if (!loss) groups = group_residual_blocks(pb, residual_blocks);
-  // The identification's pass over the rows at the start, by groups, is the solver's first too.
-  std::optional<StartNormalEquations> at_start;
-  if (options.sensors != SensorTerms::kNone) {
-    const FreeParameters candidates = free_columns(pb);
-    at_start = start_normal_equations(groups, pb, candidates, options.num_threads);
-    result.identification = identify_sensor_terms(pb, residual_blocks, loss.get(), options, candidates,
-                                                  at_start ? std::optional(at_start->A) : std::nullopt, held);
-  }
+  result.notes = prepared.plan.notes;
+  result.identification = std::move(prepared.identification);
   const FreeParameters free = free_parameters(pb);
   ceres::Problem problem(problem_options());
   add_parameters(problem, pb, free);
   if (loss)
-    add_point_blocks(problem, pb, residual_blocks, loss.get());
+    add_point_blocks(problem, pb, residual_blocks, loss);
   else
-    add_groups(problem, pb, free, groups, at_start);
+    add_groups(problem, pb, free, groups, prepared.at_start);
 
   bool at_round_off = false;
   const ceres::Solver::Summary summary =
@@ -218,12 +259,12 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
     result.termination = "CONVERGENCE";
     result.message = "the cost reached the round-off of the measured points";
   }
-  result.held = held;
+  result.held = prepared.held;
   result.num_parameters = free.count;
   for (const std::vector<std::size_t>& members : positions) result.num_points += static_cast<int>(members.size());
   result.num_residuals = 3 * result.num_points;
   result.num_positions = static_cast<int>(positions.size());
-  result.model = refined_model(start, pb, weighted.tools, options.rotations, plan.cyclic_wavelength);
+  result.model = refined_model(start, pb, weighted.tools, options.rotations, prepared.plan.cyclic_wavelength);
   result.parameter_names = parameter_names(start, weighted.tools);
   for (std::string& name : sensor_parameter_names(pb)) result.parameter_names.push_back(std::move(name));
   const EulerTable table = euler_table(pb, options.rotations, static_cast<int>(result.parameter_names.size()));
@@ -231,7 +272,7 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
 
   // Diagnostics from one QR of the Jacobian at the solution: J = Q R, R = U S V^T.
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd =
-      r_factor_svd(jacobian_r_factor(residual_blocks, pb, free, loss.get(), cached_gram(groups, pb, free)));
+      r_factor_svd(jacobian_r_factor(residual_blocks, pb, free, loss, cached_gram(groups, pb, free)));
   report_singular_values(svd.singularValues(), result);
   const int dof_residual = result.num_residuals - result.num_parameters;
   if (dof_residual > 0) result.variance_factor = 2.0 * summary.final_cost / dof_residual;
@@ -242,7 +283,7 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   } else {
     const std::optional<BlockCovariances> covariances =
         options.covariance == CovarianceAlgorithm::kCeres
-            ? covariance_from_ceres(pb, free, residual_blocks, loss.get())
+            ? covariance_from_ceres(pb, free, residual_blocks, loss)
             : covariance_from_qr(svd, pb, free);
     const double variance = whitening.empty() ? result.variance_factor : 1.0;
     if (covariances)
@@ -256,31 +297,14 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
 
 ResidualJacobian residual_jacobian(const KinematicModel& start, const std::vector<Observation>& observations,
                                    const OptimizeOptions& options, const Eigen::VectorXd* parameters) {
-  // optimize()'s set-up, stage by stage, up to the residual blocks and the free parameters.
-  init_logging();
-  validate_problem(start, observations, options);
-  const WeightedObservations weighted = weigh_observations(start, observations, options);
-  const SensorPlan plan = plan_sensor_terms(start, observations, weighted, options);
-  const std::vector<Observation> resolved = resolve_readings(start, observations, weighted, plan);
-  ParameterBlocks pb = make_parameter_blocks(start, weighted.tools, plan, options);
+  // optimize()'s set-up; the identification holds what optimize() would hold (at the start, as there).
+  PreparedProblem prepared(start, observations, options, PreparedProblem::Purpose::kJacobian);
+  ParameterBlocks& pb = prepared.pb;
+  const std::vector<std::vector<std::size_t>>& positions = prepared.positions;
+  const std::vector<ResidualBlock>& residual_blocks = prepared.residual_blocks;
+  const ceres::LossFunction* const loss = prepared.loss.get();
   ResidualJacobian out;
-  if (options.gauge == Gauge::kFixed) out.held = fix_gauge(pb, resolved, weighted, options.rotations);
-  hold_constants(pb, options, weighted.tools, out.held);
-  const std::vector<std::vector<std::size_t>> positions = group_positions(resolved, weighted.weight);
-  const std::vector<Eigen::MatrixXd> whitening = whitening_matrices(options, positions);
-  const std::unique_ptr<ceres::LossFunction> loss = make_loss(options);
-  const std::vector<ResidualBlock> residual_blocks =
-      make_residual_blocks(pb, {start, plan, resolved, weighted, positions, whitening, loss != nullptr, options});
-  if (options.sensors != SensorTerms::kNone) {
-    // The identification holds what optimize() would hold (at the start, as there).
-    std::vector<Group> groups;
-    if (!loss) groups = group_residual_blocks(pb, residual_blocks);
-    const FreeParameters candidates = free_columns(pb);
-    const std::optional<StartNormalEquations> at_start =
-        start_normal_equations(groups, pb, candidates, options.num_threads);
-    identify_sensor_terms(pb, residual_blocks, loss.get(), options, candidates,
-                          at_start ? std::optional(at_start->A) : std::nullopt, out.held);
-  }
+  out.held = prepared.held;
   const FreeParameters free = free_columns(pb);
   if (free.count == 0) throw std::invalid_argument("every parameter is held (gauge and constant); there is no Jacobian");
   if (parameters) {  // before any is written
