@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <stdexcept>
 #include <utility>
 
 #include <Eigen/Geometry>
@@ -16,6 +17,12 @@
 
 namespace rtsceres {
 namespace {
+
+/// require() with a literal message: the checks run per position and point, and a std::string
+/// argument would be built (and allocated) on every call, not only when one fails.
+void require(bool condition, const char* message) {
+  if (!condition) throw std::invalid_argument(message);
+}
 
 using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
@@ -144,6 +151,19 @@ PositionCost::PositionCost(PositionBlock block) : block_(std::move(block)) {
     if (pt.source == PointSource::kPixel)
       require(index_.radial[pt.tool] >= 0, "a pixel point needs the lens terms of its tool");
   }
+}
+
+bool PositionCost::point_sees(int j, int b) const {
+  const int J = static_cast<int>(block_.controls.size());
+  const PointObservation& pt = block_.points[j];
+  const int first_tool = 2 + 2 * J;
+  if (b < first_tool) return true;  // base and joints
+  if (b < first_tool + 2 * block_.num_tools) return (b - first_tool) / 2 == pt.tool;
+  for (const std::vector<int>& joint : index_.harmonic)
+    if (std::find(joint.begin(), joint.end(), b) != joint.end()) return true;
+  if (b == index_.edm_scale || b == index_.edm_cyclic) return pt.source == PointSource::kEdmReading;
+  if (b == index_.radial[pt.tool] || b == index_.tangential[pt.tool]) return pt.source == PointSource::kPixel;
+  return false;  // another tool's lens blocks
 }
 
 namespace {

@@ -109,6 +109,10 @@ class PositionCost final : public ceres::CostFunction {
   const SensorBlockIndex& sensor_blocks() const { return index_; }
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override;
   const PositionBlock& block() const { return block_; }
+  /// Whether point j's rows of parameter block b can be non-zero: a point sees the base, the
+  /// joints and the encoder terms, its own tool's blocks and, for an EDM reading, the EDM's or,
+  /// for a pixel, its tool's lens blocks; Evaluate writes zeros into the others.
+  bool point_sees(int j, int b) const;
 
  private:
   const PositionBlock block_;
