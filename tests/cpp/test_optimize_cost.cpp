@@ -2,6 +2,8 @@
 // kinematics.
 #include "optimize_test_support.hpp"
 
+#include "refinement/normal_equations.hpp"
+
 namespace {
 
 // ---------------------------------------------------------------------------------------------
@@ -287,6 +289,74 @@ TEST(PositionCost, ResidualsAreTheForwardKinematics) {
   std::vector<double> r(cost.num_residuals());
   ASSERT_TRUE(cost.Evaluate(p.data(), r.data(), nullptr));
   for (double x : r) EXPECT_NEAR(x, 0.0, 1e-15);
+}
+
+
+// Sums of a few hundred products in another order than Eigen's (and with FMA contraction in the
+// AVX2 Gram update): a few hundred roundings, relative to the largest entry.
+constexpr double kGramRoundOff = 1e-13;
+using RowMajorMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+TEST(PositionCost, NormalEquationsOfItsRowsLeaveOutOnlyTheBlocksAPointDoesNotSee) {
+  // accumulate_normal_equations takes each point's rows in the columns it sees
+  // (PositionCost::point_sees): against J^T J of the whole Jacobian. 1 to 9 tools with tool
+  // points, EDM readings and pixels give 3 to 27 column patterns (beyond 8 they share one of
+  // every column); a whitened member (not a PositionCost) is taken whole; one column is held.
+  std::mt19937 rng(15);
+  for (int tools : {1, 2, 9}) {
+    BlockFixture f = random_block(rng, Rotations::kManifold, tools, 4 * tools + 5);
+    add_random_sensors(rng, f);
+    std::vector<std::unique_ptr<ceres::CostFunction>> costs;
+    costs.push_back(make_position_cost(f.block, Derivatives::kAnalytic));
+    PositionBlock other = f.block;  // another position of the same blocks
+    other.controls = {0.3, -1.1};
+    costs.push_back(make_position_cost(other, Derivatives::kAnalytic));
+    const int m = costs[0]->num_residuals();
+    Eigen::MatrixXd S = Eigen::MatrixXd::Identity(m, m);
+    S(m - 1, 0) = 0.5;
+    costs.push_back(whiten(make_position_cost(f.block, Derivatives::kAnalytic), S));
+    costs.push_back(make_position_cost(f.block, Derivatives::kAnalytic));  // after the whitened one
+
+    const std::vector<int32_t> sizes = costs[0]->parameter_block_sizes();
+    GramLayout layout;
+    layout.sizes = sizes;
+    std::vector<int> slots;
+    for (std::size_t k = 0; k < sizes.size(); ++k) {
+      slots.push_back(static_cast<int>(k));
+      std::vector<int> column;
+      for (int i = 0; i < sizes[k]; ++i) column.push_back(k == 1 && i == 2 ? -1 : layout.columns++);  // base tz held
+      layout.column.push_back(column);
+    }
+    std::vector<GramMember> members;
+    for (const auto& cost : costs) members.push_back({cost.get(), slots});
+    const std::vector<const double*> parameters = f.pointers();
+
+    // The reference: every member's full Jacobian in the layout's columns.
+    const int n = layout.columns;
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m * static_cast<int>(costs.size()), n);
+    Eigen::VectorXd r(J.rows());
+    for (std::size_t k = 0; k < costs.size(); ++k) {
+      std::vector<RowMajorMatrix> jac;
+      std::vector<double*> jac_ptr;
+      for (int size : sizes) jac.emplace_back(m, size);
+      for (RowMajorMatrix& b : jac) jac_ptr.push_back(b.data());
+      Eigen::VectorXd res(m);
+      ASSERT_TRUE(costs[k]->Evaluate(parameters.data(), res.data(), jac_ptr.data()));
+      r.segment(m * k, m) = res;
+      for (std::size_t b = 0; b < sizes.size(); ++b)
+        for (int i = 0; i < sizes[b]; ++i)
+          if (const int c = layout.column[b][i]; c >= 0) J.block(m * k, c, m, 1) = jac[b].col(i);
+    }
+    const Eigen::MatrixXd A = J.transpose() * J;
+    const Eigen::VectorXd b = J.transpose() * r;
+
+    NormalEquations ne;
+    ASSERT_TRUE(accumulate_normal_equations(layout, members, parameters.data(), nullptr, &ne));
+    const double scale = A.cwiseAbs().maxCoeff();
+    EXPECT_LT((ne.A - A).cwiseAbs().maxCoeff(), kGramRoundOff * scale) << tools << " tools";
+    EXPECT_LT((ne.b - b).cwiseAbs().maxCoeff(), kGramRoundOff * std::sqrt(scale * r.squaredNorm())) << tools << " tools";
+    EXPECT_NEAR(ne.c, r.squaredNorm(), kGramRoundOff * r.squaredNorm()) << tools << " tools";
+  }
 }
 
 }  // namespace
