@@ -285,7 +285,7 @@ bool reading_point(const PositionBlock& block, const SensorBlockIndex& index, do
     // The EDM's true distances need its terms once per point; the cyclic block may be absent.
     const double* edm_scale = index.edm_scale >= 0 ? parameters[index.edm_scale] : nullptr;
     const double* edm_cyclic = index.edm_cyclic >= 0 ? parameters[index.edm_cyclic] : nullptr;
-    double d;
+    double d = 0.0;   // written by the cache on success
     if (!detail::cached_edm_true_distance(edm_scale, edm_cyclic, S.cyclic_wavelength, pt.distance, &d, &r->edm_denominator))
       return false;
     r->local = Vec3(0.0, 0.0, d);
