@@ -4,6 +4,7 @@ outgoing buffer, not time), a turning served instrument in the page's next frame
 quaternions against the matrix path, and the frame pacing of the CPU budget."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -141,3 +142,37 @@ def test_a_turning_served_instrument_moves_the_telescope_in_the_next_frames():
             seen.append(phi)
         turned = np.diff(np.unwrap(seen))
         assert np.all(turned > DISPLAY_TOLERANCE), seen   # it did turn, frame after frame
+
+
+def test_while_requests_stream_in_the_view_slows_to_the_streaming_rates_and_back_at_rest():
+    from rtsceres.viewer.live_view import PANEL_RATE, STREAMING_PANEL_RATE, STREAMING_RATE
+
+    assert STREAMING_RATE < 30.0 and STREAMING_PANEL_RATE < PANEL_RATE   # what the constants are for
+    with GeoComServer(rtsceres.VirtualRTS.preset("plt300"), port=0) as server, \
+            LiveView.for_server(server, port=0, rate=30.0) as view:
+        view._stop.set()   # no frames of the thread's own: this test's update() calls are the frames
+        view._thread.join(5.0)
+        view.update()
+        assert not view.streaming and view.frame_rate() == 30.0 and view.panel_rate() == PANEL_RATE
+        request(server.port, "%R1Q,2107:1")
+        t = time.monotonic()
+        view._panel_due = 0.0
+        view.update()   # a request came in since the last frame: streaming
+        assert view.streaming
+        assert view.frame_rate() == STREAMING_RATE and view.panel_rate() == STREAMING_PANEL_RATE
+        assert "**requests** 1" in view.panel.status.content
+        # the next panel update is due 1 / STREAMING_PANEL_RATE s later, not 1 / PANEL_RATE
+        assert view._panel_due >= t + 1.0 / STREAMING_PANEL_RATE
+        view.update()   # no request since: at rest, the full rates again
+        assert not view.streaming and view.frame_rate() == 30.0 and view.panel_rate() == PANEL_RATE
+    with GeoComServer(rtsceres.VirtualRTS.preset("plt300"), port=0) as server, \
+            LiveView.for_server(server, port=0, rate=5.0) as view:
+        view._stop.set()
+        view._thread.join(5.0)
+        request(server.port, "%R1Q,2107:1")
+        view.update()
+        assert view.streaming and view.frame_rate() == 5.0   # never faster than asked
+    with pytest.raises(ValueError, match="streaming_rate"):
+        LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, streaming_rate=0.0)
+    with pytest.raises(ValueError, match="streaming_panel_rate"):
+        LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, streaming_panel_rate=True)

@@ -7,7 +7,8 @@ trajectories (`rtsceres.viewer.scene_view`), the EDM beam to the last measured p
 the last `TRAIL_POINTS` measured points (yellow while locked, grey otherwise) and a panel with the
 angles, the clock, the lock and the last GeoCOM requests (`rtsceres.viewer.panel`).
 
-One background thread updates the page at most `rate` times a second (`DEFAULT_RATE`) from a
+One background thread updates the page at most `rate` times a second (`DEFAULT_RATE`; while
+GeoCOM requests stream in, at most `STREAMING_RATE` times) from a
 snapshot of the instrument (`rtsceres.viewer.state`): nothing is done on the request path but an
 append to the request log. A frame sends only what changed:
 
@@ -17,7 +18,8 @@ append to the request log. A frame sends only what changed:
   shown exactly. The beam and the camera frustum hang on the telescope's node and turn with it;
 - the beam's length when the distance changed, the measured point when the distance or the
   shown pose changed;
-- the panel's text when it changed, at most `PANEL_RATE` times a second, the request listing
+- the panel's text when it changed, at most `PANEL_RATE` times a second (`STREAMING_PANEL_RATE`
+  while requests stream in), the request listing
   only when a request came in (at most `REQUESTS_SHOWN` lines);
 - the camera image when a new one is in the store (looked for every `_IMAGE_EVERY` frames).
 
@@ -62,17 +64,25 @@ from rtsceres.viewer.scene_view import SceneView
 from rtsceres.viewer.sources import ManualSource, ServedSource
 from rtsceres.viewer.state import RequestLog, ViewState
 
-__all__ = ["LiveView", "DEFAULT_RATE", "PANEL_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE",
-           "DISPLAY_TOLERANCE", "CPU_BUDGET", "MIN_RATE", "frame_period"]
+__all__ = ["LiveView", "DEFAULT_RATE", "STREAMING_RATE", "PANEL_RATE", "STREAMING_PANEL_RATE", "BEAM_LENGTH",
+           "TRAIL_POINTS", "FRUSTUM_SCALE", "DISPLAY_TOLERANCE", "CPU_BUDGET", "MIN_RATE", "frame_period"]
 
 #: Frames a second the page is updated at, at most.
 DEFAULT_RATE = 30.0
+#: Frames a second, at most, while GeoCOM requests stream in (a request came in since the last
+#: frame): an automated job moves faster than anyone can follow beyond about ten frames a second,
+#: and every frame the view sends takes its share of the server's core from the client.
+STREAMING_RATE = 10.0
 #: Length (m) of the EDM beam drawn when no distance is measured at the pointing.
 BEAM_LENGTH = 20.0
 #: Measured points kept in the trail.
 TRAIL_POINTS = 500
 #: Updates a second of the panel's text, at most (its numbers change with every request).
 PANEL_RATE = 5.0
+#: Updates a second of the panel's text, at most, while GeoCOM requests stream in: a browser
+#: redraws its page on every update (about 80 ms of CPU a redraw in a software-rendering
+#: chromium, whatever the element), and the request count read twice a second is as readable.
+STREAMING_PANEL_RATE = 2.0
 #: Depth (m) of the camera frustum drawn.
 FRUSTUM_SCALE = 0.08
 #: Least change (rad) of a joint angle that is sent while the instrument turns: it moves the end
@@ -134,15 +144,21 @@ def _decode_png(data: bytes) -> Optional[np.ndarray]:
 class LiveView:
     """A live view of `instrument` in `scene` (module docstring). host, port: where the page is
     served (port 0: a free one, ``view.port`` tells which); rate: updates a second at most;
-    title: the panel's heading. ``close()`` or the ``with`` block's end stops it."""
+    title: the panel's heading; streaming_rate: updates a second at most while GeoCOM requests come
+    in (`STREAMING_RATE`), streaming_panel_rate: the panel's then (`STREAMING_PANEL_RATE`);
+    cpu_budget: `CPU_BUDGET`. ``close()`` or the ``with`` block's end stops it."""
 
     def __init__(self, instrument, scene=None, *, host: str = "127.0.0.1", port: int = 8080,
                  rate: float = DEFAULT_RATE, title: Optional[str] = None, source=None,
-                 cpu_budget: float = CPU_BUDGET):
+                 cpu_budget: float = CPU_BUDGET, streaming_rate: float = STREAMING_RATE,
+                 streaming_panel_rate: float = STREAMING_PANEL_RATE):
         import viser
 
         if not (isinstance(rate, (int, float)) and 0.0 < rate <= 240.0):
             raise ValueError(f"rate must be a number of updates a second in (0, 240], got {rate!r}")
+        for name, value in (("streaming_rate", streaming_rate), ("streaming_panel_rate", streaming_panel_rate)):
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and 0.0 < value <= 240.0):
+                raise ValueError(f"{name} must be a number of updates a second in (0, 240], got {value!r}")
         if isinstance(cpu_budget, bool) or not (isinstance(cpu_budget, (int, float)) and 0.0 < cpu_budget <= 1.0):
             raise ValueError(f"cpu_budget must be a share of one core in (0, 1], got {cpu_budget!r}")
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
@@ -152,6 +168,9 @@ class LiveView:
             scene = getattr(instrument, "scene", None)
         self.requests = RequestLog()
         self.rate = float(rate)
+        self.streaming_rate = float(streaming_rate)
+        self.streaming_panel_rate = float(streaming_panel_rate)
+        self.streaming = False   # whether a request came in since the frame before the last
         self.cpu_budget = float(cpu_budget)
         self.period = 1.0 / self.rate
         self.frames = 0   # frames looked at
@@ -216,6 +235,7 @@ class LiveView:
         self._panel_due = 0.0
         self._panel_key = None
         self._requests_listed = -1
+        self._requests_seen = 0
         self._image_name: Optional[str] = None
         self._point = None
         self.image: Optional[np.ndarray] = None  # the camera image shown, as the page got it
@@ -255,11 +275,23 @@ class LiveView:
             # did sending the last one.
             now = clock()
             cost, spent = cost + _COST_WEIGHT * ((now - spent) - cost), now
-            self.period = frame_period(cost, self.rate, self.cpu_budget)
+            self.period = frame_period(cost, self.frame_rate(), self.cpu_budget)
+
+    def frame_rate(self) -> float:
+        """Frames a second the view keeps to at most now: `rate`, or `streaming_rate` if lower
+        while GeoCOM requests stream in (a request came in since the frame before)."""
+        return min(self.rate, self.streaming_rate) if self.streaming else self.rate
+
+    def panel_rate(self) -> float:
+        """Panel updates a second at most now: `PANEL_RATE`, or `streaming_panel_rate` if lower
+        while GeoCOM requests stream in."""
+        return min(PANEL_RATE, self.streaming_panel_rate) if self.streaming else PANEL_RATE
 
     def update(self) -> None:
         """One frame: take a snapshot and send what changed (the thread calls this)."""
         self.frames += 1
+        self.streaming = self.requests.count != self._requests_seen
+        self._requests_seen = self.requests.count
         look = self.frames % _IMAGE_EVERY == 1
         state = self.source(images=look)
         if look:
@@ -295,7 +327,7 @@ class LiveView:
                     self._requests_listed = self.requests.count
                     listing = self.requests.lines()
                 self.panel.update(state, listing)
-                self._panel_key, self._panel_due = key, now + 1.0 / PANEL_RATE
+                self._panel_key, self._panel_due = key, now + 1.0 / self.panel_rate()
 
     def _joints_to_send(self, state: ViewState, last: Optional[ViewState]):
         """(phi or None, theta or None): the joint angles this frame sends (module docstring)."""
