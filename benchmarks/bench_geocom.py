@@ -25,20 +25,27 @@ triangles behind the prism, where every reply makes the ray queries of the EDM (
 tracking (TMC_DoMeasure 2: a beam cast per request) in prism mode, in reflectorless mode on the
 mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 1 ms.
 
-Live view (``--viewer``): the one-client rate with and without a `rtsceres.viewer.LiveView` of the
-server (in the server's process, 30 frames a second at most; the panel's request count changes
-with every request), the two servers measured in alternation (ABBA: the order swaps every
-repeat; each run starts once both servers are quiet), median of the repeats. Each row
+Live view (``--viewer``; 2000 requests x 16 repeats unless given): the one-client rate with and
+without a `rtsceres.viewer.LiveView` of the server (in the server's process; 30 frames a second
+at most, 10 while requests stream in; the panel's request count changes with every request), and
+with the view as it was before it slowed down for streaming requests (30 frames and 5 panel
+updates a second: `BEFORE`), the A of an A/B in the same run. Every repeat runs the client once
+on each server, back to back (the order reversed every other repeat: ABBA; each run starts once
+the servers are quiet); a row's cost is the median over the repeats of the paired cost
+1 - rate(with) / rate(without) of that repeat's two runs, printed with its quartiles (a slow
+stretch of the machine slows both runs of a pair and drops out of its ratio). Each row
 also gives the CPU time per request of the server's process (all its threads: the view's cost to
 the server itself, whatever the browser does), of the view's own threads in it
-(`LiveView.cpu_time`, measured directly: the steadiest of these numbers on a shared machine) and
-of the client, and a stage with a browser the CPU the browser's processes used (share of one
-core). The stages, first with the instrument at
-rest, then turning under velocity control on the wall clock (a new pose every frame):
+(`LiveView.cpu_time`, measured directly: the steadiest of these numbers on a shared machine),
+of the client, the frames the view looked at and sent, and in a stage with a browser the CPU the
+browser's processes used (share of one core, and per frame the views sent). The stages, first
+with the instrument at rest, then turning under velocity control on the wall clock (a new pose
+every frame):
 - two servers without a view, measured alike: what two servers of equal cost differ by here,
   the noise floor of the rate costs below;
 - no browser on the page: what the view's own frames cost;
-- a headless chromium showing the page (when Debian's chromium and playwright are there): the
+- a headless chromium showing both views' pages (when Debian's chromium and playwright are there;
+  a page draws when its view sends, so each page draws while its own server is measured): the
   browser renders in software (SwiftShader) on the same cores as server and client, so this row
   adds the browser's rendering to the view's cost, an upper bound of what a browser with a GPU
   costs;
@@ -98,7 +105,9 @@ def _mesh(triangles: int):
 
 
 def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"],
-                   viewer: bool = False, turning: bool = False) -> None:
+                   viewer=False, turning: bool = False) -> None:
+    """A GeoCOM server in this process until `conn` says stop; viewer: True (a LiveView of it) or
+    a dict of LiveView options (a view made with them)."""
     import rtsceres
     from rtsceres.geocom import GeoComServer
 
@@ -117,7 +126,7 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
         if viewer:
             from rtsceres.viewer.live_view import LiveView
 
-            view = LiveView.for_server(server, port=0)
+            view = LiveView.for_server(server, port=0, **(viewer if isinstance(viewer, dict) else {}))
         s = socket.create_connection(("127.0.0.1", server.port))
         s.sendall(setup)
         data = b""
@@ -126,8 +135,8 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
         s.close()
         conn.send((server.port, server.instrument.scene.ray_scene().triangle_count if triangles else 0)
                   + ((view.url,) if view is not None else ()))
-        while conn.recv() == "view cpu":  # until the end: the view's threads' CPU seconds when asked
-            conn.send(view.cpu_time() if view is not None else 0.0)
+        while conn.recv() == "view cpu":  # until the end: the view's threads' CPU seconds and frames
+            conn.send((view.cpu_time(), view.frames, view.sent) if view is not None else (0.0, 0, 0))
         if view is not None:
             print(f"    (the view sent {view.sent} frames of the {view.frames} it looked at)")
             view.close()
@@ -257,11 +266,16 @@ def _in_process(repeats: int, n: int = 5000) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--requests", type=int, default=20000, help="requests per client and repeat")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--requests", type=int, default=None,
+                        help=f"requests per client and repeat (20000; --viewer: {VIEWER_REQUESTS})")
+    parser.add_argument("--repeats", type=int, default=None, help=f"5 (--viewer: {VIEWER_REPEATS})")
     parser.add_argument("--triangles", type=int, default=100000, help="triangles of the one-world scene (0: skip)")
     parser.add_argument("--viewer", action="store_true", help="only the live view's rows: the rate with and without it")
     args = parser.parse_args()
+    if args.requests is None:
+        args.requests = VIEWER_REQUESTS if args.viewer else 20000
+    if args.repeats is None:
+        args.repeats = VIEWER_REPEATS if args.viewer else 5
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, {platform.system()} {platform.release()}, "
           f"load average {os.getloadavg()[0]:.1f} (other processes on the cores lengthen the tail)")
@@ -358,9 +372,10 @@ def main() -> None:
 TURNING = b"%R1Q,6001,1:1\r\n%R1Q,6004,2:0.2,0.0\r\n"
 
 
-def _browser(url: str):
-    """A headless chromium showing `url` (playwright, the system browser): (close, pids) where
-    pids() lists the browser's processes (chromium's and playwright's driver), or None without one."""
+def _browser(*urls: str):
+    """A headless chromium showing each of `urls` on a page of its own (playwright, the system
+    browser): (close, pids) where pids() lists the browser's processes (chromium's and
+    playwright's driver), or None without one. A page draws on demand, when its view sends."""
     chromium = "/usr/bin/chromium"
     try:
         from playwright.sync_api import sync_playwright
@@ -372,9 +387,10 @@ def _browser(url: str):
     p = sync_playwright().start()
     browser = p.chromium.launch(executable_path=chromium, headless=True,
                                 args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-    page = browser.new_page(viewport={"width": 1000, "height": 700})
-    page.goto(url)
-    page.wait_for_selector("canvas", timeout=60000)
+    for url in urls:
+        page = browser.new_page(viewport={"width": 1000, "height": 700})
+        page.goto(url)
+        page.wait_for_selector("canvas", timeout=60000)
     time.sleep(3.0)  # the scene arrives and is drawn
 
     def close():
@@ -469,27 +485,32 @@ def _pin(pids, cpus) -> int:
 
 def _alternating(args, servers: dict, browser_pids=None) -> dict:
     """{label: (rates, latencies, server CPU s per request, client CPU s per request, view CPU s
-    per request)} of one client on each server (label: (port, pid, pipe to ask for its view's
-    CPU or None)) in turn, per repeat; with browser_pids, also {"browser": CPU seconds per wall
-    second} of the browser's processes over the whole run."""
+    per request, frames the view looked at and sent)} of one client on each server (label: (port,
+    pid, pipe to ask for its view's CPU or None)) in turn, per repeat: rates[k] of every server
+    come from repeat k, its runs back to back (the order reversed every other repeat: ABBA), so
+    that rates[k] / rates[k] of two servers is a ratio measured within seconds; with
+    browser_pids, also {"browser": CPU seconds per wall second} of the browser's processes over
+    the whole run, and {"browser s": CPU seconds}."""
     rates = {label: [] for label in servers}
     lat = {label: [] for label in servers}
     server_cpu = {label: 0.0 for label in servers}
     client_cpu = {label: 0.0 for label in servers}
     view_cpu = {label: 0.0 for label in servers}
+    frames = {label: [0, 0] for label in servers}
 
-    def view_time(conn):
+    def view_stats(conn):
         if conn is None:
-            return 0.0
+            return 0.0, 0, 0
         conn.send("view cpu")
         return conn.recv()
     pids = [pid for _, pid, _ in servers.values()]
+    start = {label: view_stats(conn) for label, (_, _, conn) in servers.items()}
     b0, w0 = (_cpu(browser_pids()), time.perf_counter()) if browser_pids else (0.0, 0.0)
     for k in range(args.repeats):
         order = list(servers.items())
         for label, (port, pid, conn) in (order if k % 2 == 0 else order[::-1]):  # ABBA: no side always first
             _wait_quiet(pids)   # what a server defers (a log's writing) is done before the next run
-            v0, c0, t0 = view_time(conn), _threads_cpu(pid), time.thread_time()
+            v0, c0, t0 = view_stats(conn)[0], _threads_cpu(pid), time.thread_time()
             t = time.perf_counter()
             latencies = _client(port, args.requests)
             rates[label].append(args.requests / (time.perf_counter() - t))
@@ -497,32 +518,58 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
             _wait_quiet(pids)   # the server's CPU per request includes what it deferred
             server_cpu[label] += _threads_cpu(pid) - c0
             client_cpu[label] += client_done - t0
-            view_cpu[label] += view_time(conn) - v0
+            view_cpu[label] += view_stats(conn)[0] - v0
             lat[label].append(latencies)
     n = args.repeats * args.requests
-    out = {label: (rates[label], np.concatenate(lat[label]), server_cpu[label] / n, client_cpu[label] / n,
-                   view_cpu[label] / n) for label in servers}
+    out = {}
+    for label, (_, _, conn) in servers.items():
+        end = view_stats(conn)
+        out[label] = (rates[label], np.concatenate(lat[label]), server_cpu[label] / n, client_cpu[label] / n,
+                      view_cpu[label] / n, (end[1] - start[label][1], end[2] - start[label][2]))
     if browser_pids:
-        out["browser"] = (_cpu(browser_pids()) - b0) / (time.perf_counter() - w0)
+        spent = _cpu(browser_pids()) - b0
+        out["browser"] = spent / (time.perf_counter() - w0)
+        out["browser s"] = spent
     return out
 
 
-def _cost_rows(results: dict, plain: str, other: str, what: str) -> None:
-    """The rows of one stage: rate, latency and CPU per request of both servers, and the cost."""
-    for label in (plain, other):
-        rates, lat, server_cpu, client_cpu, view_cpu = results[label]
+#: Quartiles of the paired costs printed beside their median: the spread of a row's cost.
+SPREAD = (25, 75)
+
+
+def paired_cost(plain_rates, other_rates):
+    """(median, lower quartile, upper quartile) of the paired rate costs 1 - other[k] / plain[k]
+    (repeat k's runs of the two servers, back to back): a slow stretch of the machine lowers both
+    of a pair and drops out of its ratio, which the ratio of the two medians keeps."""
+    costs = 1.0 - np.asarray(other_rates, float) / np.asarray(plain_rates, float)
+    lo, hi = np.percentile(costs, SPREAD)
+    return float(np.median(costs)), float(lo), float(hi)
+
+
+def _cost_rows(results: dict, plain: str, others, what) -> None:
+    """The rows of one stage: rate, latency and CPU per request of every server, and the cost of
+    each of `others` (labels; `what`: what each is, for the cost's line) against `plain`."""
+    if isinstance(others, str):
+        others, what = (others,), (what,)
+    for label in (plain, *others):
+        rates, lat, server_cpu, client_cpu, view_cpu, (looked, sent) = results[label]
         rate = statistics.median(rates)
         p50, p99 = np.percentile(lat, [50, 99]) * 1e3
-        print(f"  rtsceres GeoComServer {label:20s} {rate:7.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms   "
+        print(f"  {label:34s} {rate:7.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms   "
               f"CPU per request: server {server_cpu * 1e6:5.1f} us"
               + (f" (the view's threads {view_cpu * 1e6:4.1f})" if view_cpu else "")
-              + f", client {client_cpu * 1e6:5.1f} us")
-    cost = 1.0 - statistics.median(results[other][0]) / statistics.median(results[plain][0])
-    extra = results[other][2] - results[plain][2]
-    print(f"  {what} costs the client {100 * cost:.1f} % of its request rate (goal: under 10 %); "
-          f"the server process {extra * 1e6:+.1f} us CPU per request ({100 * extra / results[plain][2]:+.1f} %)")
+              + f", client {client_cpu * 1e6:5.1f} us"
+              + (f"; the view sent {sent} of {looked} frames" if looked else ""))
+    for label, name in zip(others, what):
+        cost, lo, hi = paired_cost(results[plain][0], results[label][0])
+        extra = results[label][2] - results[plain][2]
+        print(f"  {name} costs the client {100 * cost:.1f} % of its request rate (quartiles "
+              f"{100 * lo:.1f} .. {100 * hi:.1f} %, {len(results[label][0])} pairs; goal: under 10 %); "
+              f"the server process {extra * 1e6:+.1f} us CPU per request ({100 * extra / results[plain][2]:+.1f} %)")
     if "browser" in results:
-        print(f"  the browser used {100 * results['browser']:.0f} % of a core meanwhile")
+        sent = sum(results[label][5][1] for label in others)
+        per_frame = f", {1e3 * results['browser s'] / sent:.1f} ms of CPU per frame the views sent" if sent else ""
+        print(f"  the browser used {100 * results['browser']:.0f} % of a core meanwhile{per_frame}")
 
 
 def _noise_floor(args, turning: bool) -> None:
@@ -543,20 +590,27 @@ def _noise_floor(args, turning: bool) -> None:
             proc.join(10)
 
 
+#: The view as it was before STREAMING_RATE and STREAMING_PANEL_RATE (30 frames and 5 panel
+#: updates a second while requests stream in), the A of the A/B in every stage.
+BEFORE = {"streaming_rate": 30.0, "streaming_panel_rate": 5.0}
+
+
 def _viewer_pair(args, stages, turning: bool) -> None:
-    """Stages of the two servers (without, with the view): a stage with "chromium" in its name
-    has the browser on the page, one with "pinned" runs the browser on core 1 and both servers
-    and the client on core 0."""
+    """Stages of three servers (without a view, with the view as it was before (`BEFORE`), with
+    the view): a stage with "chromium" in its name has the browser on both views' pages, one with
+    "pinned" runs the browser on core 1 and the servers and the client on core 0."""
     held = SETUPS["held distance (TMC_DoMeasure 1)"]
     plain, plain_stop, (plain_port, _) = _start(_geocom_server, 0, held, False, turning)
+    before, before_stop, (before_port, _, before_url) = _start(_geocom_server, 0, held, BEFORE, turning)
     viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
     servers = {"without the view": (plain_port, plain.pid, None),
+               "view, 30 frames/s streaming (A)": (before_port, before.pid, before_stop),
                "with the live view": (viewed_port, viewed.pid, viewed_stop)}
     everywhere = set(range(os.cpu_count() or 1))
     for stage in stages:
         browser = None
         if "chromium" in stage:
-            browser = _browser(url)
+            browser = _browser(before_url, url)
             if browser is None:
                 print("  (no chromium or playwright: the rows with a browser are left out)")
                 break
@@ -567,19 +621,20 @@ def _viewer_pair(args, stages, turning: bool) -> None:
                 browser[0]()
                 break
             _pin(browser[1](), {1})
-            _pin([plain.pid, viewed.pid], {0})
+            _pin([plain.pid, before.pid, viewed.pid], {0})
             os.sched_setaffinity(0, {0})  # the client: this thread
         try:
             results = _alternating(args, servers, browser[1] if browser else None)
         finally:
             if pinned:
                 os.sched_setaffinity(0, everywhere)
-                _pin([plain.pid, viewed.pid], everywhere)
+                _pin([plain.pid, before.pid, viewed.pid], everywhere)
         print(f"  {stage}:")
-        _cost_rows(results, "without the view", "with the live view", "the live view")
+        _cost_rows(results, "without the view", ("view, 30 frames/s streaming (A)", "with the live view"),
+                   ("the view at 30 frames/s while streaming (before)", "the live view"))
         if browser:
             browser[0]()
-    for conn, proc in ((plain_stop, plain), (viewed_stop, viewed)):
+    for conn, proc in ((plain_stop, plain), (before_stop, before), (viewed_stop, viewed)):
         conn.send(None)
         proc.join(10)
 
@@ -646,8 +701,14 @@ def _client_setup(port: int, setup: bytes) -> None:
     s.close()
 
 
+#: Requests per run and repeats of --viewer unless given: many short runs, each repeat's runs
+#: back to back, so that a repeat's ratio sees the machine in one state.
+VIEWER_REQUESTS, VIEWER_REPEATS = 2000, 16
+
+
 def _viewer_rows(args) -> None:
-    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the two servers in alternation")
+    print(f"\nlive view: 1 client, {args.requests} requests x {args.repeats}, the servers in alternation "
+          "(ABBA); a cost is the median of the repeats' paired costs, with their quartiles")
     _noise_floor(args, turning=False)
     _viewer_pair(args, ("instrument at rest, no browser on the page",
                         "instrument at rest, a headless chromium showing the page",
