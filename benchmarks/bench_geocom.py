@@ -25,7 +25,7 @@ triangles behind the prism, where every reply makes the ray queries of the EDM (
 tracking (TMC_DoMeasure 2: a beam cast per request) in prism mode, in reflectorless mode on the
 mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 1 ms.
 
-Live view (``--viewer``; 2000 requests x 16 repeats unless given): the one-client rate with and
+Live view (``--viewer``; 2000 requests x 24 repeats unless given): the one-client rate with and
 without a `rtsceres.viewer.LiveView` of the server (in the server's process; 30 frames a second
 at most, 10 while requests stream in; the panel's request count changes with every request), and
 with the view as it was before it slowed down for streaming requests (30 frames and 5 panel
@@ -450,7 +450,7 @@ def _threads_cpu(pid: int) -> float:
 
 #: A server is quiet once its threads use less than this share of a core over QUIET_WINDOW s.
 QUIET_SHARE = 0.05
-QUIET_WINDOW = 0.2
+QUIET_WINDOW = 0.1
 
 
 def _wait_quiet(pids, timeout: float = 120.0) -> None:
@@ -506,16 +506,17 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
     pids = [pid for _, pid, _ in servers.values()]
     start = {label: view_stats(conn) for label, (_, _, conn) in servers.items()}
     b0, w0 = (_cpu(browser_pids()), time.perf_counter()) if browser_pids else (0.0, 0.0)
+    _wait_quiet(pids)   # what a server defers (a log's writing) is done before the first run
     for k in range(args.repeats):
         order = list(servers.items())
         for label, (port, pid, conn) in (order if k % 2 == 0 else order[::-1]):  # ABBA: no side always first
-            _wait_quiet(pids)   # what a server defers (a log's writing) is done before the next run
             v0, c0, t0 = view_stats(conn)[0], _threads_cpu(pid), time.thread_time()
             t = time.perf_counter()
             latencies = _client(port, args.requests)
             rates[label].append(args.requests / (time.perf_counter() - t))
             client_done = time.thread_time()
-            _wait_quiet(pids)   # the server's CPU per request includes what it deferred
+            _wait_quiet(pids)   # the server's CPU per request includes what it deferred; the next run
+            #                     starts on quiet servers
             server_cpu[label] += _threads_cpu(pid) - c0
             client_cpu[label] += client_done - t0
             view_cpu[label] += view_stats(conn)[0] - v0
@@ -538,12 +539,14 @@ SPREAD = (25, 75)
 
 
 def paired_cost(plain_rates, other_rates):
-    """(median, lower quartile, upper quartile) of the paired rate costs 1 - other[k] / plain[k]
-    (repeat k's runs of the two servers, back to back): a slow stretch of the machine lowers both
-    of a pair and drops out of its ratio, which the ratio of the two medians keeps."""
+    """(median, lower quartile, upper quartile, mean) of the paired rate costs
+    1 - other[k] / plain[k] (repeat k's runs of the two servers, back to back): a slow stretch of
+    the machine lowers both of a pair and drops out of its ratio, which the ratio of the two
+    medians keeps. The mean beside the median: a cost that comes in lumps (a browser's redraw
+    now and then) shows in the mean even where most runs miss it."""
     costs = 1.0 - np.asarray(other_rates, float) / np.asarray(plain_rates, float)
     lo, hi = np.percentile(costs, SPREAD)
-    return float(np.median(costs)), float(lo), float(hi)
+    return float(np.median(costs)), float(lo), float(hi), float(np.mean(costs))
 
 
 def _cost_rows(results: dict, plain: str, others, what) -> None:
@@ -561,10 +564,11 @@ def _cost_rows(results: dict, plain: str, others, what) -> None:
               + f", client {client_cpu * 1e6:5.1f} us"
               + (f"; the view sent {sent} of {looked} frames" if looked else ""))
     for label, name in zip(others, what):
-        cost, lo, hi = paired_cost(results[plain][0], results[label][0])
+        cost, lo, hi, mean = paired_cost(results[plain][0], results[label][0])
         extra = results[label][2] - results[plain][2]
         print(f"  {name} costs the client {100 * cost:.1f} % of its request rate (quartiles "
-              f"{100 * lo:.1f} .. {100 * hi:.1f} %, {len(results[label][0])} pairs; goal: under 10 %); "
+              f"{100 * lo:.1f} .. {100 * hi:.1f} %, mean {100 * mean:.1f} %, {len(results[label][0])} pairs; "
+              "goal: under 10 %); "
               f"the server process {extra * 1e6:+.1f} us CPU per request ({100 * extra / results[plain][2]:+.1f} %)")
     if "browser" in results:
         sent = sum(results[label][5][1] for label in others)
@@ -703,7 +707,7 @@ def _client_setup(port: int, setup: bytes) -> None:
 
 #: Requests per run and repeats of --viewer unless given: many short runs, each repeat's runs
 #: back to back, so that a repeat's ratio sees the machine in one state.
-VIEWER_REQUESTS, VIEWER_REPEATS = 2000, 16
+VIEWER_REQUESTS, VIEWER_REPEATS = 2000, 24
 
 
 def _viewer_rows(args) -> None:
