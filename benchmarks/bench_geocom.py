@@ -31,7 +31,7 @@ at most, 10 while requests stream in; the panel's request count changes with eve
 with the view as it was before it slowed down for streaming requests (30 frames and 5 panel
 updates a second: `BEFORE`), the A of an A/B in the same run. Every repeat runs the client once
 on each server, back to back (the order reversed every other repeat: ABBA; each run starts once
-the servers are quiet); a row's cost is the median over the repeats of the paired cost
+the servers are quiet and a browser has drawn what the last run sent: `BROWSER_QUIET_SHARE`); a row's cost is the median over the repeats of the paired cost
 1 - rate(with) / rate(without) of that repeat's two runs, printed with its quartiles (a slow
 stretch of the machine slows both runs of a pair and drops out of its ratio). Each row
 also gives the CPU time per request of the server's process (all its threads: the view's cost to
@@ -453,14 +453,22 @@ QUIET_SHARE = 0.05
 QUIET_WINDOW = 0.1
 
 
-def _wait_quiet(pids, timeout: float = 120.0) -> None:
-    """Until the processes `pids` are quiet (QUIET_SHARE), at most `timeout` seconds."""
+#: A browser is done drawing once its processes use less than this share of a core over
+#: QUIET_WINDOW s (an idle page of the view takes 10 to 18 % in a software-rendering chromium).
+BROWSER_QUIET_SHARE = 0.3
+#: Seconds a run waits for the browser at most (a page that never settles does not stop the run).
+BROWSER_QUIET_TIMEOUT = 3.0
+
+
+def _wait_quiet(pids, timeout: float = 120.0, share: float = QUIET_SHARE, cpu=None) -> None:
+    """Until the processes `pids` are quiet (`share` of a core), at most `timeout` seconds."""
+    cpu = cpu or (lambda: sum(_threads_cpu(pid) for pid in pids))
     deadline = time.perf_counter() + timeout
-    spent = sum(_threads_cpu(pid) for pid in pids)
+    spent = cpu()
     while time.perf_counter() < deadline:
         time.sleep(QUIET_WINDOW)
-        now = sum(_threads_cpu(pid) for pid in pids)
-        if now - spent < QUIET_SHARE * QUIET_WINDOW:
+        now = cpu()
+        if now - spent < share * QUIET_WINDOW:
             return
         spent = now
 
@@ -516,7 +524,9 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
             rates[label].append(args.requests / (time.perf_counter() - t))
             client_done = time.thread_time()
             _wait_quiet(pids)   # the server's CPU per request includes what it deferred; the next run
-            #                     starts on quiet servers
+            #                     starts on quiet servers, and once the browser drew what the last sent:
+            if browser_pids:    # frames it draws late would slow the next server's run
+                _wait_quiet(None, BROWSER_QUIET_TIMEOUT, BROWSER_QUIET_SHARE, lambda: _cpu(browser_pids()))
             server_cpu[label] += _threads_cpu(pid) - c0
             client_cpu[label] += client_done - t0
             view_cpu[label] += view_stats(conn)[0] - v0
