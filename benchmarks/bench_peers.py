@@ -80,7 +80,12 @@ def machine() -> str:
 
 
 def interleaved(contenders: dict, repeats: int) -> dict:
-    """Best wall time of `repeats` runs of each contender, run in turn; (wall, cpu, result) by name."""
+    """Best wall time of `repeats` runs of each contender, run in turn, after one untimed run of
+    each (the first call of a process pays for its first-touch pages and lazily built tables:
+    in one run the first row's casts took 120 ms where the same casts took 85 ms a row later);
+    (wall, cpu, result) by name."""
+    for fn in contenders.values():
+        fn()
     best = {}
     for _ in range(repeats):
         for name, fn in contenders.items():

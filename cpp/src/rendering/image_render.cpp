@@ -68,7 +68,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   Eigen::Vector3d d[K];
   double axial[K];
   detail::RayLanes<K> lanes;   // the pixel centres' rays, for their refinement
-  detail::LaneHits<K> refined;
+  detail::LaneHits<K> refined{};
   for (int k = 0; k < K; ++k) {
     lanes.ox()[k] = camera.centre.x();
     lanes.oy()[k] = camera.centre.y();

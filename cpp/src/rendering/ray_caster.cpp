@@ -162,7 +162,7 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
   alignas(64) int valid[K];
   const detail::LaneKernels& kernels = detail::selected_lane_kernels();
   detail::RayLanes<K> r;
-  detail::LaneHits<K> h;
+  detail::LaneHits<K> h{};   // determinate before the first hit (write_lanes reads every lane)
   // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
   const float zero[3] = {0.0f, 0.0f, 0.0f};
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, zero, zero);

@@ -127,30 +127,38 @@ struct LaneHits {
 /// triangles are gathered lane by lane, then all lanes refined at once by the variant for this
 /// CPU. Embree decided that each ray hits its triangle; only the parameters are recomputed,
 /// without the inside test (a hit within single-precision round-off of an edge stays on this
-/// triangle's plane). A lane without a hit gets unspecified values.
+/// triangle's plane). A lane without a hit gets unspecified values (none if no lane hit).
 template <int K, class RayHit>
 inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h) {
   static_assert(K % 4 == 0, "the lane refinement takes lanes four at a time");
-  alignas(64) double v0x[K], v0y[K], v0z[K], e1x[K], e1y[K], e1z[K], e2x[K], e2y[K], e2z[K];
+  // v0, e1, e2 of each lane's triangle, one array of K per component, in one block: one base
+  // address for all the lanes' stores, and a miss's lane left at zero (grazing: Embree's kept).
+  alignas(64) double tri[9 * K] = {};
+  bool any = false;
   for (int k = 0; k < K; ++k) {
     const unsigned g = packet.hit.geomID[k];
     if (g == RTC_INVALID_GEOMETRY_ID) {
-      v0x[k] = v0y[k] = v0z[k] = e1x[k] = e1y[k] = e1z[k] = e2x[k] = e2y[k] = e2z[k] = 0.0;   // grazing: kept
       h.nx[k] = h.ny[k] = h.nz[k] = 0.0;
       continue;
     }
+    any = true;
     const TriangleMesh& mesh = scene.mesh(g);
     const std::size_t p = packet.hit.primID[k];
-    const std::int32_t* tri = mesh.triangles.data() + 3 * p;
-    const double* a = mesh.vertices.data() + 3 * static_cast<std::size_t>(tri[0]);
-    const double* b = mesh.vertices.data() + 3 * static_cast<std::size_t>(tri[1]);
-    const double* c = mesh.vertices.data() + 3 * static_cast<std::size_t>(tri[2]);
+    const std::int32_t* t = mesh.triangles.data() + 3 * p;
+    const double* a = mesh.vertices.data() + 3 * static_cast<std::size_t>(t[0]);
+    const double* b = mesh.vertices.data() + 3 * static_cast<std::size_t>(t[1]);
+    const double* c = mesh.vertices.data() + 3 * static_cast<std::size_t>(t[2]);
     const double* n = scene.unit_normals(g).data() + 3 * p;
-    v0x[k] = a[0], v0y[k] = a[1], v0z[k] = a[2];
-    e1x[k] = b[0] - a[0], e1y[k] = b[1] - a[1], e1z[k] = b[2] - a[2];
-    e2x[k] = c[0] - a[0], e2y[k] = c[1] - a[1], e2z[k] = c[2] - a[2];
+    for (int i = 0; i < 3; ++i) {
+      tri[i * K + k] = a[i];
+      tri[(3 + i) * K + k] = b[i] - a[i];
+      tri[(6 + i) * K + k] = c[i] - a[i];
+    }
     h.nx[k] = n[0], h.ny[k] = n[1], h.nz[k] = n[2];
   }
+  if (!any) return;   // a packet of misses (sky): nothing to refine
+  const double *v0x = tri, *v0y = tri + K, *v0z = tri + 2 * K, *e1x = tri + 3 * K, *e1y = tri + 4 * K,
+               *e1z = tri + 5 * K, *e2x = tri + 6 * K, *e2y = tri + 7 * K, *e2z = tri + 8 * K;
   const LaneInputs in{r.ox(), r.oy(), r.oz(), r.dx(), r.dy(), r.dz(), v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z,
                       packet.ray.tfar, packet.hit.u, packet.hit.v};
   selected_lane_kernels().refine(in, K, h.t, h.b1, h.b2);
