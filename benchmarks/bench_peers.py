@@ -64,6 +64,10 @@ PEER_DEPTH_RANGE = 150.0  # m
 #: converge to the truth to ~1e-7 m or better (each stops at its own tolerance), and the start is
 #: millimetres away.
 FIT_TOLERANCE = 1e-6
+#: Seconds each timed call waits first: a library's worker threads (Open3D's, Embree's, BLAS's)
+#: keep spinning for a while after a parallel call, and a call timed meanwhile shares its core
+#: with them (our one-thread cast took 110-120 ms right after Open3D's, 63-85 ms elsewhere).
+SETTLE = 0.05
 #: Rays trimesh's numpy caster is timed on (it takes milliseconds a ray on this mesh).
 TRIMESH_RAYS = 256
 
@@ -89,6 +93,7 @@ def interleaved(contenders: dict, repeats: int) -> dict:
     best = {}
     for _ in range(repeats):
         for name, fn in contenders.items():
+            time.sleep(SETTLE)
             c0, t0 = time.process_time(), time.perf_counter()
             result = fn()
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
