@@ -74,7 +74,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
     lanes.oy()[k] = camera.centre.y();
     lanes.oz()[k] = camera.centre.z();
   }
-  // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
+  // What Embree only reads of a ray (origin, near, time, mask, id, flags) is set once.
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
   for (int x0 = 0; x0 < w; x0 += kTile)
     for (int q = 0; q < kTile * kTile / K; ++q) {
@@ -99,10 +99,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         d[k] = detail::unit_direction(d[k].data(), inv_norm[k]);
         if (rays.pinhole) axial[k] = inv_norm[k];   // the z of (x, y, 1) normalised
         const float df[3] = {static_cast<float>(d[k].x()), static_cast<float>(d[k].y()), static_cast<float>(d[k].z())};
-        packet.ray.org_x[k] = origin[0];
-        packet.ray.org_y[k] = origin[1];
-        packet.ray.org_z[k] = origin[2];
-        packet.ray.dir_x[k] = df[0];
+        packet.ray.dir_x[k] = df[0];   // the origins, the camera's centre, are set once above
         packet.ray.dir_y[k] = df[1];
         packet.ray.dir_z[k] = df[2];
         packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
