@@ -1,6 +1,8 @@
 // The lane kernels of ray packets: the variant this CPU runs against the generic one (the same
 // bits), and the refinement against hits whose distance and barycentrics are known by construction.
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <random>
@@ -188,6 +190,99 @@ TEST(RayLanes, ChecksNormalisesAndRoundsAsTheGenericVariant) {
     selected().to_float(a.data(), 48, fb.data());
     for (int i = 0; i < 48; ++i) EXPECT_EQ(fa[i], static_cast<float>(a[i])) << i;
     EXPECT_EQ(std::memcmp(fa.data(), fb.data(), fa.size() * sizeof(float)), 0) << trial;
+  }
+}
+
+// The data-moving kernels, for every packet width: each value where the layout puts it, checked
+// against the layout itself (an index formula, not a kernel), on both variants.
+TEST(RayLanes, TransposesRayRowsIntoLanes) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> unit(-1e3, 1e3);
+  for (const std::size_t lanes : {4, 8, 16}) {
+    std::vector<double> o(3 * lanes), d(3 * lanes);
+    for (double& x : o) x = unit(rng);
+    for (double& x : d) x = unit(rng);
+    for (const LaneKernels* kernels : {&generic(), &selected()}) {
+      std::vector<double> rays(6 * lanes, std::numeric_limits<double>::quiet_NaN());
+      kernels->transpose_rays(o.data(), d.data(), lanes, rays.data());
+      for (std::size_t k = 0; k < lanes; ++k)
+        for (std::size_t c = 0; c < 3; ++c) {
+          EXPECT_EQ(rays[c * lanes + k], o[3 * k + c]) << lanes << " lane " << k << " origin " << c;
+          EXPECT_EQ(rays[(3 + c) * lanes + k], d[3 * k + c]) << lanes << " lane " << k << " direction " << c;
+        }
+    }
+  }
+}
+
+TEST(RayLanes, GathersTriangleFramesIntoLanes) {
+  std::mt19937 rng(19);
+  std::uniform_real_distribution<double> unit(-1e3, 1e3);
+  std::vector<double> table(12 * 50);
+  for (double& x : table) x = unit(rng);
+  for (const std::size_t lanes : {4, 8, 16}) {
+    std::vector<const double*> frames(lanes);
+    for (auto& f : frames) f = table.data() + 12 * (rng() % 50);   // repeats and any order, as hits come
+    for (const LaneKernels* kernels : {&generic(), &selected()}) {
+      std::vector<double> tri(9 * lanes), nx(lanes), ny(lanes), nz(lanes);
+      kernels->gather_frames(frames.data(), lanes, tri.data(), nx.data(), ny.data(), nz.data());
+      for (std::size_t k = 0; k < lanes; ++k) {
+        for (std::size_t i = 0; i < 9; ++i) EXPECT_EQ(tri[i * lanes + k], frames[k][i]) << lanes << " " << k << " " << i;
+        EXPECT_EQ(nx[k], frames[k][9]);
+        EXPECT_EQ(ny[k], frames[k][10]);
+        EXPECT_EQ(nz[k], frames[k][11]);
+      }
+    }
+  }
+}
+
+TEST(RayLanes, WritesHitsAndMissesAsTheCastReturnsThem) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> unit(-1.5, 1.5);
+  constexpr unsigned kMiss = ~0u;
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  for (int trial = 0; trial < 50; ++trial) {
+    const std::size_t lanes = 16, n = trial % 17;   // every count of a last, partial packet
+    std::vector<unsigned> g(lanes), p(lanes);
+    std::vector<double> t(lanes), b1(lanes), b2(lanes), dn(lanes);
+    for (std::size_t k = 0; k < lanes; ++k) {
+      const bool hit = rng() % 3 != 0;
+      g[k] = hit ? static_cast<unsigned>(rng() % 4) : kMiss;
+      p[k] = static_cast<unsigned>(rng() % 100000);   // a miss's: whatever Embree left
+      t[k] = 100.0 * std::abs(unit(rng)), b1[k] = unit(rng), b2[k] = unit(rng);
+      // d . n beyond 1 by round-off, negative zero and NaN (a degenerate triangle's) among them
+      const double choices[] = {unit(rng), -0.0, 1.0 + 1e-15, -1.0 - 1e-15, nan};
+      dn[k] = choices[rng() % 5];
+    }
+    const rtsceres::detail::LaneResults in{g.data(), p.data(), t.data(), b1.data(), b2.data(), dn.data()};
+    std::vector<std::vector<unsigned char>> bytes;
+    for (const LaneKernels* kernels : {&generic(), &selected()}) {
+      std::vector<double> distance(lanes, -7.0), bary(2 * lanes, -7.0), cosine(lanes, -7.0);
+      std::vector<std::int32_t> geometry(lanes, -7), primitive(lanes, -7);
+      kernels->write_hits(in, n, {distance.data(), geometry.data(), primitive.data(), bary.data(), cosine.data()});
+      for (std::size_t k = 0; k < lanes; ++k) {
+        if (k >= n) {   // nothing beyond the n asked for
+          EXPECT_EQ(distance[k], -7.0);
+          EXPECT_EQ(geometry[k], -7);
+          EXPECT_EQ(cosine[k], -7.0);
+          continue;
+        }
+        const bool hit = g[k] != kMiss;
+        EXPECT_EQ(distance[k], hit ? t[k] : inf) << trial << " " << k;
+        EXPECT_EQ(geometry[k], hit ? static_cast<std::int32_t>(g[k]) : -1);
+        EXPECT_EQ(primitive[k], hit ? static_cast<std::int32_t>(p[k]) : -1);
+        EXPECT_EQ(bary[2 * k], hit ? b1[k] : 0.0);
+        EXPECT_EQ(bary[2 * k + 1], hit ? b2[k] : 0.0);
+        const double c = std::isnan(dn[k]) ? 1.0 : std::min(1.0, std::abs(dn[k]));
+        EXPECT_EQ(cosine[k], hit ? c : 0.0) << trial << " " << k << " dn " << dn[k];
+        EXPECT_FALSE(std::signbit(cosine[k])) << "a cosine of -0";
+      }
+      std::vector<unsigned char> all;
+      for (const auto* v : {&distance, &bary, &cosine})
+        all.insert(all.end(), reinterpret_cast<const unsigned char*>(v->data()),
+                   reinterpret_cast<const unsigned char*>(v->data() + v->size()));
+      bytes.push_back(all);
+    }
+    EXPECT_EQ(bytes[0], bytes[1]) << "the variants differ in a bit, trial " << trial;
   }
 }
 

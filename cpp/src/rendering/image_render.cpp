@@ -144,7 +144,8 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
           }
         }
         if (job.needs.normal || job.needs.cosine) {
-          const Eigen::Vector3d n = job.scene.unit_normals(g).col(primitive);
+          const double* f = job.scene.triangle_frame(g, primitive);
+          const Eigen::Vector3d n(f[9], f[10], f[11]);
           if (job.needs.normal) {
             const Eigen::Vector3d facing = detail::facing_normal(d[k], n);
             for (int c = 0; c < 3; ++c) band.normal[3 * b + c] = facing(c);

@@ -40,7 +40,12 @@ struct ArrayRays {
 // Rays first .. first + n - 1 into the lanes (n <= K; the lanes beyond repeat the last ray), from
 // caller arrays: each value read once, straight into its lane.
 template <int K>
-void load_lanes(const ArrayRays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
+void load_lanes(const detail::LaneKernels& kernels, const ArrayRays& rays, std::size_t first, std::size_t n,
+                detail::RayLanes<K>& r) {
+  if (n == static_cast<std::size_t>(K)) {   // a whole packet: transposed by the kernel
+    kernels.transpose_rays(rays.origins + 3 * first, rays.directions + 3 * first, K, r.data);
+    return;
+  }
   double* l = r.data;
   for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
     const std::size_t j = 3 * (first + std::min(k, n - 1));
@@ -53,7 +58,7 @@ void load_lanes(const ArrayRays& rays, std::size_t first, std::size_t n, detail:
 
 // The same from a generator, which writes them row-major first.
 template <int K, class Rays>
-void load_lanes(const Rays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
+void load_lanes(const detail::LaneKernels&, const Rays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
   double o[3 * K], d[3 * K];
   rays(first, n, o, d);
   double* l = r.data;
@@ -93,26 +98,14 @@ void normalise_lanes(const detail::LaneKernels& kernels, detail::RayLanes<K>& r)
   }
 }
 
-// Rays first .. first + n - 1 of a packet written out from its lanes: hits and misses in one
-// branch-free pass over consecutive entries of each buffer (the loop vectorises), then the
-// optional texture coordinates and normals, lane by lane.
+// Rays first .. first + n - 1 of a packet written out from its lanes: hits and misses by the
+// lane kernel (branch-free), then the optional texture coordinates and normals, lane by lane.
 template <int K, class RayHit>
-void write_lanes(const SceneGeometry& scene, const RayHit& packet, const detail::LaneHits<K>& h, std::size_t first,
-                 std::size_t n, const RayHitBuffers& out) {
-  double* distance = out.distance + first;
-  std::int32_t* geometry = out.geometry + first;
-  std::int32_t* primitive = out.primitive + first;
-  double* barycentric = out.barycentric + 2 * first;
-  double* cosine = out.cosine + first;
-  for (std::size_t k = 0; k < n; ++k) {
-    const bool hit = packet.hit.geomID[k] != kInvalid;
-    distance[k] = hit ? h.t[k] : kInf;
-    geometry[k] = hit ? static_cast<std::int32_t>(packet.hit.geomID[k]) : -1;
-    primitive[k] = hit ? static_cast<std::int32_t>(packet.hit.primID[k]) : -1;   // Embree leaves a miss's as it was
-    barycentric[2 * k] = hit ? h.b1[k] : 0.0;
-    barycentric[2 * k + 1] = hit ? h.b2[k] : 0.0;
-    cosine[k] = hit ? detail::incidence_cosine(h.dn[k]) : 0.0;
-  }
+void write_lanes(const detail::LaneKernels& kernels, const SceneGeometry& scene, const RayHit& packet,
+                 const detail::LaneHits<K>& h, std::size_t first, std::size_t n, const RayHitBuffers& out) {
+  kernels.write_hits({packet.hit.geomID, packet.hit.primID, h.t, h.b1, h.b2, h.dn}, n,
+                     {out.distance + first, out.geometry + first, out.primitive + first, out.barycentric + 2 * first,
+                      out.cosine + first});
   if (!out.texture && !out.normal) return;
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t i = first + k;
@@ -168,7 +161,7 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, zero, zero);
   for (std::size_t first = begin; first < end; first += kK) {
     const std::size_t n = std::min(kK, end - first);
-    load_lanes<K>(rays, first, n, r);
+    load_lanes<K>(kernels, rays, first, n, r);
     if (check) require_valid_lanes<K>(kernels, r, first, n);
     normalise_lanes<K>(kernels, r);
     // Origins and directions are three consecutive arrays in both layouts.
@@ -181,7 +174,7 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
     }
     P::intersect(valid, rtc_scene, &context, &packet);
     detail::refine_lanes<K>(scene, r, packet, h);
-    write_lanes<K>(scene, packet, h, first, n, out);
+    write_lanes<K>(kernels, scene, packet, h, first, n, out);
   }
 }
 

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 
 namespace rtsceres::detail {
 
@@ -16,6 +17,24 @@ struct LaneInputs {
   const double *ox, *oy, *oz, *dx, *dy, *dz;
   const double *v0x, *v0y, *v0z, *e1x, *e1y, *e1z, *e2x, *e2y, *e2z;
   const float *t, *u, *v;
+};
+
+/// What a cast writes for each ray (RayHitBuffers' first five arrays): distance, geometry and
+/// primitive ids, the barycentrics (b1, b2) interleaved and the cosine of incidence.
+struct HitOutputs {
+  double* distance;
+  std::int32_t* geometry;
+  std::int32_t* primitive;
+  double* barycentric;
+  double* cosine;
+};
+
+/// The refined hits of `lanes` rays as the caster writes them out: Embree's geometry and primitive
+/// ids (RTC_INVALID_GEOMETRY_ID, all bits set, for a miss), the refined distance and barycentrics
+/// and d . n (ray_packets.hpp's LaneHits).
+struct LaneResults {
+  const unsigned *geometry, *primitive;
+  const double *t, *b1, *b2, *dn;
 };
 
 /// The most lanes a kernel takes at once: the widest packet (AVX-512's 16 rays).
@@ -37,6 +56,17 @@ struct LaneKernels {
   /// or Embree's (t, u, v) for a ray grazing the plane (det^2 <= 1e-28 |e1|^2 |e2|^2:
   /// |det| <= 1e-14 |e1| |e2|, no square roots).
   void (*refine)(const LaneInputs& in, std::size_t lanes, double* t, double* b1, double* b2);
+  /// `lanes` rays given as rows (x, y, z) of `origins` and `directions` into the six lane arrays
+  /// of `rays` (the layout above).
+  void (*transpose_rays)(const double* origins, const double* directions, std::size_t lanes, double* rays);
+  /// Each lane's triangle frame (12 doubles: v0, e1, e2, unit normal; SceneGeometry's
+  /// TriangleFrames) into nine lane arrays of `lanes` doubles (v0x .. e2z) at `triangles` and three
+  /// at nx, ny, nz.
+  void (*gather_frames)(const double* const* frames, std::size_t lanes, double* triangles, double* nx, double* ny,
+                        double* nz);
+  /// The first n (<= lanes) results written out: a hit's distance t, ids, (b1, b2) and cosine
+  /// min(1, |d . n|); a miss's +inf, -1, -1, (0, 0) and 0.
+  void (*write_hits)(const LaneResults& in, std::size_t n, const HitOutputs& out);
 };
 // Every variant does the same operations in the same order, without fused multiply-adds, so all
 // give the same bits.

@@ -94,10 +94,88 @@ void refine(const LaneInputs& in, std::size_t lanes, double* t, double* b1, doub
   }
 }
 
+// Rows (x, y, z) of four rays, 12 consecutive doubles, into the lane arrays x, y, z: the three
+// loads regrouped by halves so that each half holds two rays, then blended and shuffled.
+inline void transpose_rows(const double* rows, double* x, double* y, double* z) {
+  const __m256d m0 = _mm256_loadu_pd(rows), m1 = _mm256_loadu_pd(rows + 4), m2 = _mm256_loadu_pd(rows + 8);
+  // m0 = x0 y0 z0 x1, m1 = y1 z1 x2 y2, m2 = z2 x3 y3 z3
+  const __m256d a = _mm256_permute2f128_pd(m0, m1, 0x30);   // x0 y0 | x2 y2
+  const __m256d b = _mm256_permute2f128_pd(m0, m2, 0x21);   // z0 x1 | z2 x3
+  const __m256d c = _mm256_permute2f128_pd(m1, m2, 0x30);   // y1 z1 | y3 z3
+  _mm256_storeu_pd(x, _mm256_blend_pd(a, b, 0b1010));
+  _mm256_storeu_pd(y, _mm256_shuffle_pd(a, c, 0b0101));
+  _mm256_storeu_pd(z, _mm256_blend_pd(b, c, 0b1010));
+}
+
+void transpose_rays(const double* origins, const double* directions, std::size_t lanes, double* rays) {
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    transpose_rows(origins + 3 * k, rays + k, rays + lanes + k, rays + 2 * lanes + k);
+    transpose_rows(directions + 3 * k, rays + 3 * lanes + k, rays + 4 * lanes + k, rays + 5 * lanes + k);
+  }
+}
+
+// Four rows a0..a3 of four doubles as four columns: out_i[k] = a_k[i].
+inline void transpose4(__m256d a0, __m256d a1, __m256d a2, __m256d a3, double* o0, double* o1, double* o2,
+                       double* o3) {
+  const __m256d t0 = _mm256_unpacklo_pd(a0, a1), t1 = _mm256_unpackhi_pd(a0, a1);
+  const __m256d t2 = _mm256_unpacklo_pd(a2, a3), t3 = _mm256_unpackhi_pd(a2, a3);
+  _mm256_storeu_pd(o0, _mm256_permute2f128_pd(t0, t2, 0x20));
+  _mm256_storeu_pd(o1, _mm256_permute2f128_pd(t1, t3, 0x20));
+  _mm256_storeu_pd(o2, _mm256_permute2f128_pd(t0, t2, 0x31));
+  _mm256_storeu_pd(o3, _mm256_permute2f128_pd(t1, t3, 0x31));
+}
+
+void gather_frames(const double* const* frames, std::size_t lanes, double* triangles, double* nx, double* ny,
+                   double* nz) {
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const double *f0 = frames[k], *f1 = frames[k + 1], *f2 = frames[k + 2], *f3 = frames[k + 3];
+    double* row[12];
+    for (std::size_t i = 0; i < 9; ++i) row[i] = triangles + i * lanes + k;
+    row[9] = nx + k, row[10] = ny + k, row[11] = nz + k;
+    for (int c = 0; c < 12; c += 4)
+      transpose4(_mm256_loadu_pd(f0 + c), _mm256_loadu_pd(f1 + c), _mm256_loadu_pd(f2 + c), _mm256_loadu_pd(f3 + c),
+                 row[c], row[c + 1], row[c + 2], row[c + 3]);
+  }
+}
+
+void write_hits(const LaneResults& in, std::size_t n, const HitOutputs& out) {
+  const __m128i all = _mm_set1_epi32(-1);
+  const __m256d inf = _mm256_set1_pd(__builtin_inf()), one = _mm256_set1_pd(1.0), sign = _mm256_set1_pd(-0.0);
+  std::size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    const __m128i g = _mm_loadu_si128(reinterpret_cast<const __m128i*>(in.geometry + k));
+    const __m128i p = _mm_loadu_si128(reinterpret_cast<const __m128i*>(in.primitive + k));
+    const __m128i miss = _mm_cmpeq_epi32(g, all);   // all bits set: RTC_INVALID_GEOMETRY_ID
+    const __m256d miss64 = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(miss));
+    // A miss's ids are -1: all bits set, which or-ing the mask gives.
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out.geometry + k), _mm_or_si128(g, miss));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out.primitive + k), _mm_or_si128(p, miss));
+    _mm256_storeu_pd(out.distance + k, _mm256_blendv_pd(_mm256_loadu_pd(in.t + k), inf, miss64));
+    const __m256d b1 = _mm256_andnot_pd(miss64, _mm256_loadu_pd(in.b1 + k));
+    const __m256d b2 = _mm256_andnot_pd(miss64, _mm256_loadu_pd(in.b2 + k));
+    const __m256d lo = _mm256_unpacklo_pd(b1, b2), hi = _mm256_unpackhi_pd(b1, b2);   // b1 b2 of rays 0, 2 | 1, 3
+    _mm256_storeu_pd(out.barycentric + 2 * k, _mm256_permute2f128_pd(lo, hi, 0x20));
+    _mm256_storeu_pd(out.barycentric + 2 * k + 4, _mm256_permute2f128_pd(lo, hi, 0x31));
+    // min(|dn|, 1) is |dn| < 1 ? |dn| : 1, std::min(1.0, |dn|)'s choice (1 for NaN).
+    const __m256d cosine = _mm256_min_pd(_mm256_andnot_pd(sign, _mm256_loadu_pd(in.dn + k)), one);
+    _mm256_storeu_pd(out.cosine + k, _mm256_andnot_pd(miss64, cosine));
+  }
+  for (; k < n; ++k) {
+    const bool hit = in.geometry[k] != ~0u;
+    const double dn = __builtin_fabs(in.dn[k]);
+    out.distance[k] = hit ? in.t[k] : __builtin_inf();
+    out.geometry[k] = hit ? static_cast<std::int32_t>(in.geometry[k]) : -1;
+    out.primitive[k] = hit ? static_cast<std::int32_t>(in.primitive[k]) : -1;
+    out.barycentric[2 * k] = hit ? in.b1[k] : 0.0;
+    out.barycentric[2 * k + 1] = hit ? in.b2[k] : 0.0;
+    out.cosine[k] = hit ? (dn < 1.0 ? dn : 1.0) : 0.0;
+  }
+}
+
 }  // namespace
 
 const LaneKernels& avx2_lane_kernels() {
-  static const LaneKernels kernels{valid, normalise, to_float, refine};
+  static const LaneKernels kernels{valid, normalise, to_float, refine, transpose_rays, gather_frames, write_hits};
   return kernels;
 }
 

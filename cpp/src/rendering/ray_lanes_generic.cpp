@@ -1,4 +1,5 @@
 // The lane kernels of a ray packet for any CPU: one lane at a time (ray_lanes.hpp).
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -57,8 +58,38 @@ void refine(const LaneInputs& in, std::size_t lanes, double* t, double* b1, doub
   }
 }
 
+void transpose_rays(const double* origins, const double* directions, std::size_t lanes, double* rays) {
+  for (std::size_t k = 0; k < lanes; ++k)
+    for (std::size_t c = 0; c < 3; ++c) {
+      rays[c * lanes + k] = origins[3 * k + c];
+      rays[(3 + c) * lanes + k] = directions[3 * k + c];
+    }
+}
+
+void gather_frames(const double* const* frames, std::size_t lanes, double* triangles, double* nx, double* ny,
+                   double* nz) {
+  for (std::size_t k = 0; k < lanes; ++k) {
+    const double* f = frames[k];
+    for (std::size_t i = 0; i < 9; ++i) triangles[i * lanes + k] = f[i];
+    nx[k] = f[9], ny[k] = f[10], nz[k] = f[11];
+  }
+}
+
+void write_hits(const LaneResults& in, std::size_t n, const HitOutputs& out) {
+  constexpr unsigned kMiss = ~0u;   // RTC_INVALID_GEOMETRY_ID
+  for (std::size_t k = 0; k < n; ++k) {
+    const bool hit = in.geometry[k] != kMiss;
+    out.distance[k] = hit ? in.t[k] : std::numeric_limits<double>::infinity();
+    out.geometry[k] = hit ? static_cast<std::int32_t>(in.geometry[k]) : -1;
+    out.primitive[k] = hit ? static_cast<std::int32_t>(in.primitive[k]) : -1;   // Embree leaves a miss's as it was
+    out.barycentric[2 * k] = hit ? in.b1[k] : 0.0;
+    out.barycentric[2 * k + 1] = hit ? in.b2[k] : 0.0;
+    out.cosine[k] = hit ? std::min(1.0, std::abs(in.dn[k])) : 0.0;   // ray_packets.hpp's incidence_cosine
+  }
+}
+
 }  // namespace
 
-const LaneKernels kGenericLaneKernels{valid, normalise, to_float, refine};
+const LaneKernels kGenericLaneKernels{valid, normalise, to_float, refine, transpose_rays, gather_frames, write_hits};
 
 }  // namespace rtsceres::detail

@@ -115,8 +115,11 @@ struct RayLanes {
   const double* dz() const { return data + 5 * K; }
 };
 
+/// The frame a missed lane's refinement reads (SceneGeometry::TriangleFrames: all zero).
+alignas(64) inline constexpr double kZeroFrame[12] = {};
+
 /// The refined hits of a packet's lanes: distance, barycentric, and d . n with the hit triangle's
-/// unit normal n (SceneGeometry::unit_normals) for the cosine and the facing normal.
+/// unit normal n (SceneGeometry::triangle_frames) for the cosine and the facing normal.
 template <int K>
 struct LaneHits {
   alignas(64) double t[K], b1[K], b2[K], dn[K], nx[K], ny[K], nz[K];
@@ -131,37 +134,26 @@ struct LaneHits {
 template <int K, class RayHit>
 inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h) {
   static_assert(K % 4 == 0, "the lane refinement takes lanes four at a time");
-  // v0, e1, e2 of each lane's triangle, one array of K per component, in one block: one base
-  // address for all the lanes' stores, and a miss's lane left at zero (grazing: Embree's kept).
-  alignas(64) double tri[9 * K] = {};
+  // v0, e1, e2 of each lane's triangle, one array of K per component, in one block (one base
+  // address for all the stores), and the normals: the lanes' triangle frames transposed by the
+  // kernel; a miss's lane reads a frame of zeros (grazing: Embree's kept; normal 0).
+  alignas(64) double tri[9 * K];
+  const double* frames[K];
   bool any = false;
   for (int k = 0; k < K; ++k) {
     const unsigned g = packet.hit.geomID[k];
-    if (g == RTC_INVALID_GEOMETRY_ID) {
-      h.nx[k] = h.ny[k] = h.nz[k] = 0.0;
-      continue;
-    }
-    any = true;
-    const TriangleMesh& mesh = scene.mesh(g);
-    const std::size_t p = packet.hit.primID[k];
-    const std::int32_t* t = mesh.triangles.data() + 3 * p;
-    const double* a = mesh.vertices.data() + 3 * static_cast<std::size_t>(t[0]);
-    const double* b = mesh.vertices.data() + 3 * static_cast<std::size_t>(t[1]);
-    const double* c = mesh.vertices.data() + 3 * static_cast<std::size_t>(t[2]);
-    const double* n = scene.unit_normals(g).data() + 3 * p;
-    for (int i = 0; i < 3; ++i) {
-      tri[i * K + k] = a[i];
-      tri[(3 + i) * K + k] = b[i] - a[i];
-      tri[(6 + i) * K + k] = c[i] - a[i];
-    }
-    h.nx[k] = n[0], h.ny[k] = n[1], h.nz[k] = n[2];
+    const bool hit = g != RTC_INVALID_GEOMETRY_ID;
+    any |= hit;
+    frames[k] = hit ? scene.triangle_frame(g, packet.hit.primID[k]) : kZeroFrame;
   }
+  const LaneKernels& kernels = selected_lane_kernels();
+  kernels.gather_frames(frames, K, tri, h.nx, h.ny, h.nz);
   if (!any) return;   // a packet of misses (sky): nothing to refine
   const double *v0x = tri, *v0y = tri + K, *v0z = tri + 2 * K, *e1x = tri + 3 * K, *e1y = tri + 4 * K,
                *e1z = tri + 5 * K, *e2x = tri + 6 * K, *e2y = tri + 7 * K, *e2z = tri + 8 * K;
   const LaneInputs in{r.ox(), r.oy(), r.oz(), r.dx(), r.dy(), r.dz(), v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z,
                       packet.ray.tfar, packet.hit.u, packet.hit.v};
-  selected_lane_kernels().refine(in, K, h.t, h.b1, h.b2);
+  kernels.refine(in, K, h.t, h.b1, h.b2);
   const double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
   for (int k = 0; k < K; ++k) h.dn[k] = dot3(dx[k], dy[k], dz[k], h.nx[k], h.ny[k], h.nz[k]);
 }

@@ -66,16 +66,18 @@ RTCBuildQuality embree_quality(BuildQuality quality) {
 
 SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality quality) : meshes_(std::move(meshes)) {
   for (std::size_t i = 0; i < meshes_.size(); ++i) validate(meshes_[i], i);
-  unit_normals_.reserve(meshes_.size());
+  frames_.reserve(meshes_.size());
   for (const TriangleMesh& mesh : meshes_) {
-    Eigen::Matrix3Xd normals(3, mesh.triangles.cols());
+    TriangleFrames frames(12, mesh.triangles.cols());
     for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t) {
       const Eigen::Vector3d v0 = mesh.vertices.col(mesh.triangles(0, t));
-      const Eigen::Vector3d n = (mesh.vertices.col(mesh.triangles(1, t)) - v0).cross(mesh.vertices.col(mesh.triangles(2, t)) - v0);
+      const Eigen::Vector3d e1 = mesh.vertices.col(mesh.triangles(1, t)) - v0;
+      const Eigen::Vector3d e2 = mesh.vertices.col(mesh.triangles(2, t)) - v0;
+      const Eigen::Vector3d n = e1.cross(e2);
       const double norm = n.norm();
-      normals.col(t) = norm > 0.0 ? Eigen::Vector3d(n / norm) : Eigen::Vector3d::Zero();
+      frames.col(t) << v0, e1, e2, (norm > 0.0 ? Eigen::Vector3d(n / norm) : Eigen::Vector3d::Zero());
     }
-    unit_normals_.push_back(std::move(normals));
+    frames_.push_back(std::move(frames));
   }
   embree_ = std::make_unique<Embree>();
   embree_->device = rtcNewDevice(nullptr);

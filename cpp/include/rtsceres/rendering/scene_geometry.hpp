@@ -48,9 +48,18 @@ class SceneGeometry {
 
   std::size_t mesh_count() const { return meshes_.size(); }
   const TriangleMesh& mesh(std::size_t i) const { return meshes_.at(i); }
-  /// The unit normals (e1 x e2) / |e1 x e2| of mesh i's triangles as columns (0 for a degenerate
-  /// triangle), computed once here so that a hit's cosine and normal cost no square root.
-  const Eigen::Matrix3Xd& unit_normals(std::size_t i) const { return unit_normals_.at(i); }
+  /// Each triangle of a mesh as one column of 12 doubles: v0, e1 = v1 - v0, e2 = v2 - v0 and the
+  /// unit normal (e1 x e2) / |e1 x e2| (0 for a degenerate triangle), computed once here so that
+  /// refining a hit reads one contiguous record (no index, vertex and normal lookups one after
+  /// another) and its cosine and normal cost no square root.
+  using TriangleFrames = Eigen::Matrix<double, 12, Eigen::Dynamic>;
+  /// The triangle frames of mesh i (see TriangleFrames).
+  const TriangleFrames& triangle_frames(std::size_t i) const { return frames_.at(i); }
+  /// Triangle t of mesh i's frame (12 doubles), unchecked: for the casters, which take i and t
+  /// from Embree's hits.
+  const double* triangle_frame(std::size_t i, std::size_t t) const { return frames_[i].data() + 12 * t; }
+  /// The unit normals of mesh i's triangles as columns (rows 9-11 of its frames).
+  auto unit_normals(std::size_t i) const { return frames_.at(i).bottomRows<3>(); }
   std::size_t triangle_count() const;
 
   /// The Embree scene (an RTCScene); for the ray caster.
@@ -62,7 +71,7 @@ class SceneGeometry {
  private:
   struct Embree;
   std::vector<TriangleMesh> meshes_;
-  std::vector<Eigen::Matrix3Xd> unit_normals_;
+  std::vector<TriangleFrames> frames_;
   std::unique_ptr<Embree> embree_;
   int packet_width_ = 4;
 };
