@@ -171,9 +171,21 @@ TEST(RayLanes, ChecksNormalisesAndRoundsAsTheGenericVariant) {
     EXPECT_EQ(selected().valid(a.data(), 8), expected) << trial;
     if (!expected) continue;
     std::vector<double> b = a;
-    const bool done_a = generic().normalise(a.data(), 8), done_b = selected().normalise(b.data(), 8);
+    const std::vector<double> before = a;
+    std::vector<double> inv_a(8, -1.0), inv_b(8, -1.0);
+    const bool done_a = generic().normalise(a.data(), 8, inv_a.data()),
+               done_b = selected().normalise(b.data(), 8, inv_b.data());
     ASSERT_EQ(done_a, done_b) << trial;
     EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0) << trial;
+    EXPECT_EQ(std::memcmp(inv_a.data(), inv_b.data(), inv_a.size() * sizeof(double)), 0) << trial;
+    std::vector<double> c = before;   // no factors asked for: the same directions
+    EXPECT_EQ(selected().normalise(c.data(), 8, nullptr), done_b) << trial;
+    EXPECT_EQ(std::memcmp(c.data(), b.data(), c.size() * sizeof(double)), 0) << trial;
+    if (done_a) {   // the factors are 1 / |d| of the directions before
+      for (int k = 0; k < 8; ++k)
+        EXPECT_NEAR(inv_a[k] * std::hypot(before[24 + k], std::hypot(before[32 + k], before[40 + k])), 1.0,
+                    kUnitLengthTolerance) << trial;
+    }
     if (done_a) {   // unit length to round-off, else a squared length left the double range
       for (int k = 0; k < 8; ++k)
         EXPECT_NEAR(std::hypot(a[24 + k], std::hypot(a[32 + k], a[40 + k])), 1.0, kUnitLengthTolerance) << trial;

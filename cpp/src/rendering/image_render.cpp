@@ -65,10 +65,10 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   const bool write_centre = centre && (job.out.distance || job.out.depth || job.out.hit);
   alignas(64) typename P::RayHit packet;
   alignas(64) int valid[K];
-  Eigen::Vector3d d[K];
   double axial[K];
-  detail::RayLanes<K> lanes;   // the pixel centres' rays, for their refinement
+  detail::RayLanes<K> lanes;   // the rays in double precision: normalised, traversed, refined
   detail::LaneHits<K> refined{};
+  const detail::LaneKernels& kernels = detail::selected_lane_kernels();
   for (int k = 0; k < K; ++k) {
     lanes.ox()[k] = camera.centre.x();
     lanes.oy()[k] = camera.centre.y();
@@ -84,30 +84,24 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         const double u = static_cast<double>(std::min(x, w - 1)) + du, v = static_cast<double>(std::min(y, y1 - 1)) + dv;
         // The rays of cast_pixel_rays by its own operations (the same bits: the pixel centres agree
         // with cast_camera's to the bit on the same triangle), normalised below, all lanes at once.
+        Eigen::Vector3d d;
         if (rays.pinhole) {
-          d[k] = rays.direction(u, v);
+          d = rays.direction(u, v);
         } else {
           const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
-          d[k] = camera.rotation * local;
+          d = camera.rotation * local;
           axial[k] = local.z();
         }
-      }
-      // The lanes' lengths in one pass: their square roots and divisions overlap.
-      double inv_norm[K];
-      for (int k = 0; k < K; ++k) inv_norm[k] = detail::inverse_length(d[k].data());
-      for (int k = 0; k < K; ++k) {
-        d[k] = detail::unit_direction(d[k].data(), inv_norm[k]);
-        if (rays.pinhole) axial[k] = inv_norm[k];   // the z of (x, y, 1) normalised
-        const float df[3] = {static_cast<float>(d[k].x()), static_cast<float>(d[k].y()), static_cast<float>(d[k].z())};
-        packet.ray.dir_x[k] = df[0];   // the origins, the camera's centre, are set once above
-        packet.ray.dir_y[k] = df[1];
-        packet.ray.dir_z[k] = df[2];
+        lanes.dx()[k] = d.x(), lanes.dy()[k] = d.y(), lanes.dz()[k] = d.z();
         packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-        lanes.dx()[k] = d[k].x();
-        lanes.dy()[k] = d[k].y();
-        lanes.dz()[k] = d[k].z();
       }
+      // A pinhole ray's 1 / |d| is the z of (x, y, 1) normalised: its axial cosine.
+      double inverse_lengths[K];
+      detail::normalise_lanes<K>(kernels, lanes, rays.pinhole ? inverse_lengths : nullptr);
+      if (rays.pinhole)
+        for (int k = 0; k < K; ++k) axial[k] = inverse_lengths[k];
+      kernels.to_float(lanes.dx(), 3 * K, packet.ray.dir_x);   // the origins, the camera's centre, are set once above
       P::intersect(valid, rtc_scene, &context, &packet);
       if (centre) detail::refine_lanes<K>(job.scene, lanes, packet, refined);
       for (int k = 0; k < K; ++k) {
@@ -145,12 +139,12 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         }
         if (job.needs.normal || job.needs.cosine) {
           const double* f = job.scene.triangle_frame(g, primitive);
-          const Eigen::Vector3d n(f[9], f[10], f[11]);
+          const Eigen::Vector3d n(f[9], f[10], f[11]), d(lanes.dx()[k], lanes.dy()[k], lanes.dz()[k]);
           if (job.needs.normal) {
-            const Eigen::Vector3d facing = detail::facing_normal(d[k], n);
+            const Eigen::Vector3d facing = detail::facing_normal(d, n);
             for (int c = 0; c < 3; ++c) band.normal[3 * b + c] = facing(c);
           }
-          if (job.needs.cosine) band.cosine[b] = detail::incidence_cosine(d[k], n);
+          if (job.needs.cosine) band.cosine[b] = detail::incidence_cosine(d, n);
         }
         if (job.needs.distance) band.distance[b] = distance;
         if (write_centre) {

@@ -84,20 +84,6 @@ void require_valid_lanes(const detail::LaneKernels& kernels, const detail::RayLa
   }
 }
 
-// The lanes' directions scaled to unit length (detail::inverse_length and unit_direction, the
-// operations of every caster), all lanes at once by the lane kernel; a length whose square leaves
-// the double range takes unit_direction's scaled path.
-template <int K>
-void normalise_lanes(const detail::LaneKernels& kernels, detail::RayLanes<K>& r) {
-  if (kernels.normalise(r.data, K)) return;
-  double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
-  for (int k = 0; k < K; ++k) {
-    const double d[3] = {dx[k], dy[k], dz[k]};
-    const Eigen::Vector3d u = detail::unit_direction(d, detail::inverse_length(d));
-    dx[k] = u.x(), dy[k] = u.y(), dz[k] = u.z();
-  }
-}
-
 // Rays first .. first + n - 1 of a packet written out from its lanes: hits and misses by the
 // lane kernel (branch-free), then the optional texture coordinates and normals, lane by lane.
 template <int K, class RayHit>
@@ -163,7 +149,7 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
     const std::size_t n = std::min(kK, end - first);
     load_lanes<K>(kernels, rays, first, n, r);
     if (check) require_valid_lanes<K>(kernels, r, first, n);
-    normalise_lanes<K>(kernels, r);
+    detail::normalise_lanes<K>(kernels, r);
     // Origins and directions are three consecutive arrays in both layouts.
     kernels.to_float(r.ox(), 3 * kK, packet.ray.org_x);
     kernels.to_float(r.dx(), 3 * kK, packet.ray.dir_x);

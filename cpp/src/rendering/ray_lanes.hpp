@@ -46,9 +46,10 @@ struct LaneKernels {
   /// Whether every ray is finite with a non-zero direction.
   bool (*valid)(const double* rays, std::size_t lanes);
   /// Scales the directions (rays + 3 lanes ..) to unit length, d * (1 / sqrt(dx^2 + dy^2 + dz^2))
-  /// summed in this order; returns false (and changes nothing) if a squared length leaves the
-  /// double range, for which the caller scales first.
-  bool (*normalise)(double* rays, std::size_t lanes);
+  /// summed in this order, and writes the factors 1 / |d| to `inverse_lengths` unless it is null;
+  /// returns false (and changes nothing) if a squared length leaves the double range, for which
+  /// the caller scales first.
+  bool (*normalise)(double* rays, std::size_t lanes, double* inverse_lengths);
   /// n doubles rounded to single precision (the rays Embree traverses).
   void (*to_float)(const double* in, std::size_t n, float* out);
   /// Moller-Trumbore in double precision for each lane: with p = d x e2, det = p . e1,

@@ -35,7 +35,7 @@ bool valid(const double* rays, std::size_t lanes) {
   return _mm256_movemask_pd(bad) == 0;
 }
 
-bool normalise(double* rays, std::size_t lanes) {
+bool normalise(double* rays, std::size_t lanes, double* inverse_lengths) {
   double* dx = rays + 3 * lanes;
   double* dy = dx + lanes;
   double* dz = dy + lanes;
@@ -53,6 +53,7 @@ bool normalise(double* rays, std::size_t lanes) {
     _mm256_storeu_pd(dx + k, mul(_mm256_loadu_pd(dx + k), inv[k / 4]));
     _mm256_storeu_pd(dy + k, mul(_mm256_loadu_pd(dy + k), inv[k / 4]));
     _mm256_storeu_pd(dz + k, mul(_mm256_loadu_pd(dz + k), inv[k / 4]));
+    if (inverse_lengths) _mm256_storeu_pd(inverse_lengths + k, inv[k / 4]);
   }
   return true;
 }

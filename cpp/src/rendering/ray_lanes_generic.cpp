@@ -20,7 +20,7 @@ bool valid(const double* rays, std::size_t lanes) {
   return ok;
 }
 
-bool normalise(double* rays, std::size_t lanes) {
+bool normalise(double* rays, std::size_t lanes, double* inverse_lengths) {
   double* dx = rays + 3 * lanes;
   double* dy = dx + lanes;
   double* dz = dy + lanes;
@@ -32,6 +32,8 @@ bool normalise(double* rays, std::size_t lanes) {
   }
   if (!ok) return false;
   for (std::size_t k = 0; k < lanes; ++k) dx[k] *= inv[k], dy[k] *= inv[k], dz[k] *= inv[k];
+  if (inverse_lengths)
+    for (std::size_t k = 0; k < lanes; ++k) inverse_lengths[k] = inv[k];
   return true;
 }
 

@@ -118,6 +118,23 @@ struct RayLanes {
 /// The frame a missed lane's refinement reads (SceneGeometry::TriangleFrames: all zero).
 alignas(64) inline constexpr double kZeroFrame[12] = {};
 
+/// The lanes' directions scaled to unit length (inverse_length and unit_direction, the operations
+/// of every caster), all lanes at once by the lane kernel, with each 1 / |d| written to
+/// `inverse_lengths` if given; a length whose square leaves the double range takes
+/// unit_direction's scaled path.
+template <int K>
+inline void normalise_lanes(const LaneKernels& kernels, RayLanes<K>& r, double* inverse_lengths = nullptr) {
+  if (kernels.normalise(r.data, K, inverse_lengths)) return;
+  double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
+  for (int k = 0; k < K; ++k) {
+    const double d[3] = {dx[k], dy[k], dz[k]};
+    const double inv = inverse_length(d);
+    const Eigen::Vector3d u = unit_direction(d, inv);
+    dx[k] = u.x(), dy[k] = u.y(), dz[k] = u.z();
+    if (inverse_lengths) inverse_lengths[k] = inv;
+  }
+}
+
 /// The refined hits of a packet's lanes: distance, barycentric, and d . n with the hit triangle's
 /// unit normal n (SceneGeometry::triangle_frames) for the cosine and the facing normal.
 template <int K>
