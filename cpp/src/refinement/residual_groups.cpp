@@ -73,7 +73,7 @@ ResidualBlock make_residual_block(const ParameterBlocks& pb, const ResidualInput
   for (std::size_t k = 0; k < 2 * pb.num_joints; ++k) index.push_back(static_cast<int>(2 + k));
   for (std::size_t i : members) {
     const Observation& o = in.observations[i];
-    const int t = in.weighted.tool_index.at(o.tool);
+    const int t = in.weighted.tool_of[i];
     if (local_tool[t] < 0) {
       local_tool[t] = block.num_tools++;
       block.global_tool.push_back(t);
@@ -84,7 +84,7 @@ ResidualBlock make_residual_block(const ParameterBlocks& pb, const ResidualInput
     PointObservation pt{local_tool[t], o.local, o.measured, std::sqrt(in.weighted.weight[i])};
     pt.source = o.source;
     pt.distance = o.distance;
-    if (o.source == PointSource::kPixel) pt.normalized = in.start.camera(o.tool).normalized(o.pixel.x(), o.pixel.y());
+    if (o.source == PointSource::kPixel) pt.normalized = in.weighted.cameras[t]->normalized(o.pixel.x(), o.pixel.y());
     block.points.push_back(pt);
   }
   add_sensor_layout(block, pb, in.plan, index);

@@ -49,8 +49,8 @@ SensorPlan plan_sensor_terms(const KinematicModel& start, const std::vector<Obse
     const Observation& o = observations[i];
     if (o.source == PointSource::kEdmReading) plan.edm = true;
     if (o.source == PointSource::kPixel) {
-      const int t = weighted.tool_index.at(o.tool);
-      reach[t] = std::max(reach[t], start.camera(o.tool).normalized(o.pixel.x(), o.pixel.y()).norm());
+      const int t = weighted.tool_of[i];
+      reach[t] = std::max(reach[t], weighted.cameras[t]->normalized(o.pixel.x(), o.pixel.y()).norm());
     }
   }
   for (std::size_t t = 0; t < weighted.tools.size(); ++t) {
@@ -102,14 +102,14 @@ std::vector<Observation> resolve_readings(const KinematicModel& start, const std
       o.local = Vec3(0.0, 0.0, start.edm.true_distance(o.distance));
       if (!plan.edm) o.source = PointSource::kToolPoint;
     } else if (o.source == PointSource::kPixel) {
-      const CameraIntrinsics& camera = start.camera(o.tool);
+      const int t = weighted.tool_of[i];   // -1 for a point of weight 0, whose tool may be fitted by none
+      const CameraIntrinsics& camera = t >= 0 ? *weighted.cameras[t] : start.camera(o.tool);
       try {
         o.local = o.distance * camera.ray(o.pixel.x(), o.pixel.y());
       } catch (const std::invalid_argument& e) {
         throw std::invalid_argument("observation " + std::to_string(i) + ": " + e.what());
       }
-      const auto t = weighted.tool_index.find(o.tool);
-      if (t == weighted.tool_index.end() || !plan.distortion[t->second]) o.source = PointSource::kToolPoint;
+      if (t < 0 || !plan.distortion[t]) o.source = PointSource::kToolPoint;
     }
   }
   return resolved;

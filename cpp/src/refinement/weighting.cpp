@@ -42,6 +42,11 @@ WeightedObservations weigh_observations(const KinematicModel& start, const std::
   }
   WeightedObservations weighted;
   weighted.weight.resize(observations.size());
+  // What depends only on the tool's name, for the tool of the observation before: a recording's
+  // points come tool by tool, so the name lookups run once per run of equal names.
+  const std::string* last_tool = nullptr;
+  bool last_has_camera = false;
+  double last_tool_weight = 1.0;
   for (std::size_t i = 0; i < observations.size(); ++i) {
     // Messages are built only on failure: this loop runs over every point of a full grid.
     const Observation& o = observations[i];
@@ -52,12 +57,18 @@ WeightedObservations weigh_observations(const KinematicModel& start, const std::
       fail(std::to_string(o.controls.size()) + " control values, but the model has " + std::to_string(J) + " joints");
     for (double q : o.controls)
       if (!std::isfinite(q)) fail("a control angle is NaN or Inf; pass radians");
-    if (start.tools.find(o.tool) == start.tools.end()) {
-      try {
-        start.tool(o.tool);
-      } catch (const std::invalid_argument& e) {
-        fail(e.what());
+    if (!last_tool || o.tool != *last_tool) {
+      if (start.tools.find(o.tool) == start.tools.end()) {
+        try {
+          start.tool(o.tool);
+        } catch (const std::invalid_argument& e) {
+          fail(e.what());
+        }
       }
+      last_tool = &o.tool;
+      last_has_camera = start.cameras.find(o.tool) != start.cameras.end();
+      const auto tw = options.tool_weights.find(o.tool);
+      last_tool_weight = tw == options.tool_weights.end() ? 1.0 : tw->second;
     }
     if (!o.local.allFinite()) fail("local point contains NaN or Inf");
     if (o.source == PointSource::kEdmReading && !(std::isfinite(o.distance) && o.distance > 0.0))
@@ -66,20 +77,37 @@ WeightedObservations weigh_observations(const KinematicModel& start, const std::
       if (!(std::isfinite(o.distance) && o.distance > 0.0))
         fail("a pixel's ray length must be a finite distance > 0 m, got " + fmt(o.distance));
       if (!o.pixel.allFinite()) fail("pixel contains NaN or Inf");
-      if (start.cameras.find(o.tool) == start.cameras.end())
+      if (!last_has_camera)
         fail("a pixel observation of tool '" + o.tool + "' needs the model's camera of that name; the model has "
              "none (give it CameraIntrinsics, or pass the tool-frame point)");
     }
     if (!o.measured.allFinite()) fail("measured point contains NaN or Inf");
     if (!(std::isfinite(o.weight) && o.weight >= 0.0)) fail("weight must be finite and >= 0, got " + fmt(o.weight));
-    const auto tw = options.tool_weights.find(o.tool);
-    weighted.weight[i] = o.weight * (tw == options.tool_weights.end() ? 1.0 : tw->second);
-    if (weighted.weight[i] > 0.0) weighted.tool_index.emplace(o.tool, 0);
+    weighted.weight[i] = o.weight * last_tool_weight;
+  }
+  // The tools of the points of positive weight, numbered in name order, and each point's number;
+  // a point with the tool of the point before takes its number without a lookup by name.
+  weighted.tool_of.assign(observations.size(), -1);
+  const Observation* before = nullptr;   // the last point of positive weight
+  for (std::size_t i = 0; i < observations.size(); ++i) {
+    if (!(weighted.weight[i] > 0.0)) continue;
+    const Observation& o = observations[i];
+    if (!before || o.tool != before->tool) weighted.tool_index.emplace(o.tool, 0), before = &o;
   }
   require(!weighted.tool_index.empty(), "every observation has weight 0; nothing to fit");
   for (auto& [name, index] : weighted.tool_index) {
     index = static_cast<int>(weighted.tools.size());
     weighted.tools.push_back(name);
+    const auto camera = start.cameras.find(name);
+    weighted.cameras.push_back(camera == start.cameras.end() ? nullptr : &camera->second);
+  }
+  before = nullptr;
+  int before_index = -1;
+  for (std::size_t i = 0; i < observations.size(); ++i) {
+    if (!(weighted.weight[i] > 0.0)) continue;
+    const Observation& o = observations[i];
+    if (!before || o.tool != before->tool) before_index = weighted.tool_index.at(o.tool), before = &o;
+    weighted.tool_of[i] = before_index;
   }
   return weighted;
 }

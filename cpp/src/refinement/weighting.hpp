@@ -24,6 +24,11 @@ struct WeightedObservations {
   std::vector<double> weight;
   std::vector<std::string> tools;
   std::map<std::string, int> tool_index;  // into `tools`
+  /// Each observation's index into `tools` (-1 for one of weight 0), so that the later stages
+  /// look a point's tool up by index, not by name.
+  std::vector<int> tool_of;
+  /// The model's camera of each of `tools` (null for a tool without one).
+  std::vector<const CameraIntrinsics*> cameras;
 };
 
 /// Throws std::invalid_argument, naming the observation, for a bad one.
