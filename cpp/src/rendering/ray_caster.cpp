@@ -37,30 +37,15 @@ struct ArrayRays {
   const double* directions;
 };
 
-// Rays first .. first + n - 1 into the lanes (n <= K; the lanes beyond repeat the last ray), from
-// caller arrays: each value read once, straight into its lane.
+// n rays (n <= K) given as rows (x, y, z) of `o` and `d` into the lanes; the lanes beyond n repeat
+// the last ray. A whole packet is transposed by the lane kernel.
 template <int K>
-void load_lanes(const detail::LaneKernels& kernels, const ArrayRays& rays, std::size_t first, std::size_t n,
-                detail::RayLanes<K>& r) {
-  if (n == static_cast<std::size_t>(K)) {   // a whole packet: transposed by the kernel
-    kernels.transpose_rays(rays.origins + 3 * first, rays.directions + 3 * first, K, r.data);
+void rows_to_lanes(const detail::LaneKernels& kernels, const double* o, const double* d, std::size_t n,
+                   detail::RayLanes<K>& r) {
+  if (n == static_cast<std::size_t>(K)) {
+    kernels.transpose_rays(o, d, K, r.data);
     return;
   }
-  double* l = r.data;
-  for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
-    const std::size_t j = 3 * (first + std::min(k, n - 1));
-    for (std::size_t c = 0; c < 3; ++c) {
-      l[c * K + k] = rays.origins[j + c];
-      l[(3 + c) * K + k] = rays.directions[j + c];
-    }
-  }
-}
-
-// The same from a generator, which writes them row-major first.
-template <int K, class Rays>
-void load_lanes(const detail::LaneKernels&, const Rays& rays, std::size_t first, std::size_t n, detail::RayLanes<K>& r) {
-  double o[3 * K], d[3 * K];
-  rays(first, n, o, d);
   double* l = r.data;
   for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
     const std::size_t j = 3 * std::min(k, n - 1);
@@ -69,6 +54,22 @@ void load_lanes(const detail::LaneKernels&, const Rays& rays, std::size_t first,
       l[(3 + c) * K + k] = d[j + c];
     }
   }
+}
+
+// Rays first .. first + n - 1 into the lanes, straight from caller arrays (each value read once).
+template <int K>
+void load_lanes(const detail::LaneKernels& kernels, const ArrayRays& rays, std::size_t first, std::size_t n,
+                detail::RayLanes<K>& r) {
+  rows_to_lanes<K>(kernels, rays.origins + 3 * first, rays.directions + 3 * first, n, r);
+}
+
+// The same from a generator, which writes them row-major first.
+template <int K, class Rays>
+void load_lanes(const detail::LaneKernels& kernels, const Rays& rays, std::size_t first, std::size_t n,
+                detail::RayLanes<K>& r) {
+  double o[3 * K], d[3 * K];
+  rays(first, n, o, d);
+  rows_to_lanes<K>(kernels, o, d, n, r);
 }
 
 // Throws for the first of the n lanes that is not a valid ray (require_valid_ray's message), if
