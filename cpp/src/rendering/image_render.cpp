@@ -76,12 +76,16 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   }
   // What Embree only reads of a ray (origin, near, time, mask, id, flags) is set once.
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
-  for (int x0 = 0; x0 < w; x0 += kTile)
+  for (int x0 = 0; x0 < w; x0 += kTile) {
+    // A tile inside the image (all but the last column and band of tiles) has every lane valid.
+    const bool whole = x0 + kTile <= w && y0 + kTile <= y1;
     for (int q = 0; q < kTile * kTile / K; ++q) {
       for (int k = 0; k < K; ++k) {
         const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
-        valid[k] = x < w && y < y1 ? -1 : 0;
-        const double u = static_cast<double>(std::min(x, w - 1)) + du, v = static_cast<double>(std::min(y, y1 - 1)) + dv;
+        valid[k] = whole || (x < w && y < y1) ? -1 : 0;
+        // A lane beyond the image repeats the last pixel's ray (then masked off).
+        const double u = static_cast<double>(whole ? x : std::min(x, w - 1)) + du,
+                     v = static_cast<double>(whole ? y : std::min(y, y1 - 1)) + dv;
         // The rays of cast_pixel_rays by its own operations (the same bits: the pixel centres agree
         // with cast_camera's to the bit on the same triangle), normalised below, all lanes at once.
         Eigen::Vector3d d;
@@ -154,6 +158,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
         }
       }
     }
+  }
 }
 
 void trace_band_native(const Job& job, Band& band, int y0, int y1, double du, double dv, bool centre,
