@@ -55,7 +55,10 @@ def cylinder_mesh(radius: float, length: float, sections: int = _CYLINDER_SECTIO
 class BodyView:
     """The instrument's parts on link nodes of a viser scene (module docstring)."""
 
-    def __init__(self, scene, model, body: InstrumentBody = InstrumentBody()):
+    def __init__(self, scene, model, body: InstrumentBody = InstrumentBody(), shadows: bool = True):
+        """shadows: whether the parts cast and receive shadows (viser's default; `LiveView`'s
+        plain look draws none)."""
+        shadow = {"cast_shadow": bool(shadows), "receive_shadow": bool(shadows)}
         self.origins = joint_origins(model)
         self.links: Dict[str, object] = {}
         self.paths: Dict[str, str] = {"reference": f"{ROOT}/reference"}
@@ -76,12 +79,13 @@ class BodyView:
                 R, p = part.pose[:3, :3], part.pose[:3, 3]
                 color = _rgb(part.material)
                 if part.shape == "box":
-                    scene.add_box(name, dimensions=tuple(part.size), color=color, wxyz=wxyz(R), position=p)
+                    scene.add_box(name, dimensions=tuple(part.size), color=color, wxyz=wxyz(R), position=p, **shadow)
                 elif part.shape == "cylinder":
                     vertices, faces = cylinder_mesh(*part.size)
-                    scene.add_mesh_simple(name, vertices, faces, color=color, wxyz=wxyz(R), position=p)
+                    scene.add_mesh_simple(name, vertices, faces, color=color, wxyz=wxyz(R), position=p,
+                                          **shadow)
                 else:
-                    scene.add_icosphere(name, radius=float(part.size[0]), color=color, position=p)
+                    scene.add_icosphere(name, radius=float(part.size[0]), color=color, position=p, **shadow)
         # The joints' origins as quaternions: a joint node's orientation is q_origin * q_z(angle).
         self._origin_q = {joint: tuple(float(c) for c in wxyz(self.origins[joint][:3, :3]))
                           for joint in ("phi", "theta")}

@@ -5,7 +5,8 @@ body turning with its axes (`rtsceres.viewer.body_view`), the scene's surfaces, 
 trajectories (`rtsceres.viewer.scene_view`), the EDM beam to the last measured point (or
 `BEAM_LENGTH` metres long without one), the camera's frustum with its latest image, the trail of
 the last `TRAIL_POINTS` measured points (yellow while locked, grey otherwise) and a panel with the
-angles, the clock, the lock and the last GeoCOM requests (`rtsceres.viewer.panel`).
+angles, the clock, the lock and the last GeoCOM requests (`rtsceres.viewer.panel`). By default
+the page is drawn without shadows (`LOOKS`: ``look="shaded"`` for viser's shadowed look).
 
 One background thread updates the page at most `rate` times a second (`DEFAULT_RATE`; while
 GeoCOM requests stream in, at most `STREAMING_RATE` times) from a
@@ -64,9 +65,15 @@ from rtsceres.viewer.scene_view import SceneView
 from rtsceres.viewer.sources import ManualSource, ServedSource
 from rtsceres.viewer.state import RequestLog, ViewState
 
-__all__ = ["LiveView", "DEFAULT_RATE", "STREAMING_RATE", "PANEL_RATE", "STREAMING_PANEL_RATE", "BEAM_LENGTH",
+__all__ = ["LiveView", "LOOKS", "DEFAULT_LOOK", "DEFAULT_RATE", "STREAMING_RATE", "PANEL_RATE", "STREAMING_PANEL_RATE", "BEAM_LENGTH",
            "TRAIL_POINTS", "FRUSTUM_SCALE", "DISPLAY_TOLERANCE", "CPU_BUDGET", "MIN_RATE", "frame_period"]
 
+#: The looks of the page (`LiveView(look=...)`): "plain" (the default), lit by viser's default
+#: lights and environment map but without shadows, and "shaded", viser's own look, in which the
+#: default lights cast cascaded shadows of every part (three shadow maps redrawn every frame: a
+#: third more CPU a frame in a software-rendering browser, benchmarks/bench_page_cost.py).
+LOOKS = ("plain", "shaded")
+DEFAULT_LOOK = "plain"
 #: Frames a second the page is updated at, at most.
 DEFAULT_RATE = 30.0
 #: Frames a second, at most, while GeoCOM requests stream in (a request came in since the last
@@ -146,12 +153,12 @@ class LiveView:
     served (port 0: a free one, ``view.port`` tells which); rate: updates a second at most;
     title: the panel's heading; streaming_rate: updates a second at most while GeoCOM requests come
     in (`STREAMING_RATE`), streaming_panel_rate: the panel's then (`STREAMING_PANEL_RATE`);
-    cpu_budget: `CPU_BUDGET`. ``close()`` or the ``with`` block's end stops it."""
+    cpu_budget: `CPU_BUDGET`; look: one of `LOOKS` (`DEFAULT_LOOK`). ``close()`` or the ``with`` block's end stops it."""
 
     def __init__(self, instrument, scene=None, *, host: str = "127.0.0.1", port: int = 8080,
                  rate: float = DEFAULT_RATE, title: Optional[str] = None, source=None,
                  cpu_budget: float = CPU_BUDGET, streaming_rate: float = STREAMING_RATE,
-                 streaming_panel_rate: float = STREAMING_PANEL_RATE):
+                 streaming_panel_rate: float = STREAMING_PANEL_RATE, look: str = DEFAULT_LOOK):
         import viser
 
         if not (isinstance(rate, (int, float)) and 0.0 < rate <= 240.0):
@@ -161,6 +168,9 @@ class LiveView:
                 raise ValueError(f"{name} must be a number of updates a second in (0, 240], got {value!r}")
         if isinstance(cpu_budget, bool) or not (isinstance(cpu_budget, (int, float)) and 0.0 < cpu_budget <= 1.0):
             raise ValueError(f"cpu_budget must be a share of one core in (0, 1], got {cpu_budget!r}")
+        if not isinstance(look, str) or look not in LOOKS:
+            raise ValueError(f"look must be one of {', '.join(map(repr, LOOKS))}, got {look!r}")
+        self.look = look
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
             raise ValueError(f"port must be an integer 0 .. 65535 (0: any free port), got {port!r}")
         self.source = source if source is not None else ManualSource(instrument)
@@ -205,16 +215,20 @@ class LiveView:
         api.set_up_direction("+z")
         # No share button: sharing opens a tunnel through viser's servers, and the view stays local.
         self.server.gui.configure_theme(show_share_button=False, control_width="medium")
+        shadows = self.look == "shaded"
+        if not shadows:   # viser's default lights cast cascaded shadows: three more passes a frame
+            api.configure_default_lights(enabled=True, cast_shadow=False)
+        shadow = {"cast_shadow": shadows, "receive_shadow": shadows}
         model, self.edm, self.cam = self.source.model, self.source.edm, self.source.cam
         self.model = model
-        self.body = BodyView(api, model)
-        self.scene_view = SceneView(api, scene) if scene is not None else None
+        self.body = BodyView(api, model, shadows=shadows)
+        self.scene_view = SceneView(api, scene, shadows=shadows) if scene is not None else None
         paths = self.body.paths
         self.beam = None
         if self.edm in paths:   # along the EDM link's z axis, turning with the telescope
             self.beam = api.add_line_segments(f"{paths[self.edm]}/beam", self._beam_points(BEAM_LENGTH),
                                               colors=_BEAM_COLOR, thickness=2.0, thickness_units="screen")
-        self.point = api.add_icosphere("/measured_point", radius=0.02, color=_BEAM_COLOR, visible=False)
+        self.point = api.add_icosphere("/measured_point", radius=0.02, color=_BEAM_COLOR, visible=False, **shadow)
         self.trail = api.add_point_cloud("/trail", np.zeros((1, 3), np.float32), colors=_LOCKED_COLOR,
                                          point_size=0.02, visible=False)
         self.frustum = None
@@ -224,7 +238,7 @@ class LiveView:
             self.frustum = api.add_camera_frustum(f"{paths[self.cam]}/frustum", fov=float(fov),
                                                   aspect=float(camera.width) / float(camera.height),
                                                   scale=FRUSTUM_SCALE, color=(40, 80, 220), thickness=1.5,
-                                                  thickness_units="screen")
+                                                  thickness_units="screen", **shadow)
         self.panel = Panel(self.server.gui, title)
         self._trail = np.zeros((0, 3))
         self._trail_locked = np.zeros(0, dtype=bool)

@@ -63,9 +63,12 @@ def _quad_frame(surface):
 class SceneView:
     """A scene's surfaces, prisms and targets in a viser scene (module docstring)."""
 
-    def __init__(self, scene_api, scene):
+    def __init__(self, scene_api, scene, shadows: bool = True):
+        """shadows: whether the surfaces, prisms and targets cast and receive shadows (viser's
+        default; `LiveView`'s plain look draws none)."""
         from rtsceres.files.link_poses import wxyz
 
+        shadow = {"cast_shadow": bool(shadows), "receive_shadow": bool(shadows)}
         self.scene = scene
         self.moving: Dict[str, object] = {}
         self.quads: Dict[str, tuple] = {}
@@ -75,18 +78,19 @@ class SceneView:
             if surface.texture is not None and quad is not None:
                 centre, R, width, height = quad
                 scene_api.add_image(name, texture_image(surface), render_width=float(width),
-                                    render_height=float(height), format="png", wxyz=wxyz(R), position=centre)
+                                    render_height=float(height), format="png", wxyz=wxyz(R), position=centre,
+                                    **shadow)
                 self.quads[surface.name] = quad
             elif surface.texture is not None:
-                scene_api.add_mesh_trimesh(name, self._textured(surface))
+                scene_api.add_mesh_trimesh(name, self._textured(surface), **shadow)
             else:
                 colour = tuple(int(round(255 * c)) for c in np.asarray(surface.rgb_albedo, dtype=float))
                 scene_api.add_mesh_simple(name, surface.vertices.astype(np.float32),
-                                          surface.triangles.astype(np.uint32), color=colour, side="double")
+                                          surface.triangles.astype(np.uint32), color=colour, side="double", **shadow)
         for prism in scene.prisms:
             name = f"/scene/prisms/{prism.name}"
             node = scene_api.add_icosphere(name, radius=max(prism.radius, _TARGET_RADIUS), color=_PRISM_COLOR,
-                                           position=prism.centre)
+                                           position=prism.centre, **shadow)
             if prism.moving:
                 self.moving[prism.name] = node
                 points = self._trajectory(prism)
@@ -97,7 +101,7 @@ class SceneView:
             if scene.is_prism(target.name):
                 continue
             scene_api.add_icosphere(f"/scene/targets/{target.name}", radius=_TARGET_RADIUS, color=_TARGET_COLOR,
-                                    position=target.at(0.0))
+                                    position=target.at(0.0), **shadow)
 
     @staticmethod
     def _textured(surface):
