@@ -27,9 +27,9 @@ mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 
 
 Live view (``--viewer``; 2000 requests x 24 repeats unless given): the one-client rate with and
 without a `rtsceres.viewer.LiveView` of the server (in the server's process; 30 frames a second
-at most, 10 while requests stream in; the panel's request count changes with every request), and
-with the view as it was before it slowed down for streaming requests (30 frames and 5 panel
-updates a second: `BEFORE`), the A of an A/B in the same run. Every repeat runs the client once
+at most, 10 while requests stream in; the panel's request count changes with every request; its
+plain look, without shadows), and with the view as it was before its plain look (viser's shaded
+look: `BEFORE`), the A of an A/B in the same run. Every repeat runs the client once
 on each server, back to back (the order reversed every other repeat: ABBA; each run starts once
 the servers are quiet and a browser has drawn what the last run sent: `BROWSER_QUIET_SHARE`); a row's cost is the median over the repeats of the paired cost
 1 - rate(with) / rate(without) of that repeat's two runs, printed with its quartiles (a slow
@@ -604,9 +604,9 @@ def _noise_floor(args, turning: bool) -> None:
             proc.join(10)
 
 
-#: The view as it was before STREAMING_RATE and STREAMING_PANEL_RATE (30 frames and 5 panel
-#: updates a second while requests stream in), the A of the A/B in every stage.
-BEFORE = {"streaming_rate": 30.0, "streaming_panel_rate": 5.0}
+#: The view as it was before its plain look (viser's shaded look: its default lights casting
+#: cascaded shadows of every node; benchmarks/bench_page_cost.py), the A of the A/B in every stage.
+BEFORE = {"look": "shaded"}
 
 
 def _viewer_pair(args, stages, turning: bool) -> None:
@@ -618,7 +618,7 @@ def _viewer_pair(args, stages, turning: bool) -> None:
     before, before_stop, (before_port, _, before_url) = _start(_geocom_server, 0, held, BEFORE, turning)
     viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
     servers = {"without the view": (plain_port, plain.pid, None),
-               "view, 30 frames/s streaming (A)": (before_port, before.pid, before_stop),
+               "view, shaded look (A)": (before_port, before.pid, before_stop),
                "with the live view": (viewed_port, viewed.pid, viewed_stop)}
     everywhere = set(range(os.cpu_count() or 1))
     for stage in stages:
@@ -644,8 +644,8 @@ def _viewer_pair(args, stages, turning: bool) -> None:
                 os.sched_setaffinity(0, everywhere)
                 _pin([plain.pid, before.pid, viewed.pid], everywhere)
         print(f"  {stage}:")
-        _cost_rows(results, "without the view", ("view, 30 frames/s streaming (A)", "with the live view"),
-                   ("the view at 30 frames/s while streaming (before)", "the live view"))
+        _cost_rows(results, "without the view", ("view, shaded look (A)", "with the live view"),
+                   ("the view in the shaded look (before)", "the live view"))
         if browser:
             browser[0]()
     for conn, proc in ((plain_stop, plain), (before_stop, before), (viewed_stop, viewed)):
