@@ -65,13 +65,14 @@ from rtsceres.viewer.scene_view import SceneView
 from rtsceres.viewer.sources import ManualSource, ServedSource
 from rtsceres.viewer.state import RequestLog, ViewState
 
-__all__ = ["LiveView", "LOOKS", "DEFAULT_LOOK", "DEFAULT_RATE", "STREAMING_RATE", "PANEL_RATE", "STREAMING_PANEL_RATE", "BEAM_LENGTH",
-           "TRAIL_POINTS", "FRUSTUM_SCALE", "DISPLAY_TOLERANCE", "CPU_BUDGET", "MIN_RATE", "frame_period"]
+__all__ = ["LiveView", "LOOKS", "DEFAULT_LOOK", "DEFAULT_RATE", "STREAMING_RATE", "PANEL_RATE",
+           "STREAMING_PANEL_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE", "DISPLAY_TOLERANCE", "CPU_BUDGET",
+           "MIN_RATE", "frame_period"]
 
 #: The looks of the page (`LiveView(look=...)`): "plain" (the default), lit by viser's default
 #: lights and environment map but without shadows, and "shaded", viser's own look, in which the
-#: default lights cast cascaded shadows of every part (three shadow maps redrawn every frame: a
-#: third more CPU a frame in a software-rendering browser, benchmarks/bench_page_cost.py).
+#: default lights cast cascaded shadows of every part (three shadow maps redrawn every frame: 3 to
+#: 6 % more CPU a frame drawn in a software-rendering chromium, benchmarks/bench_page_cost.py).
 LOOKS = ("plain", "shaded")
 DEFAULT_LOOK = "plain"
 #: Frames a second the page is updated at, at most.
@@ -153,7 +154,8 @@ class LiveView:
     served (port 0: a free one, ``view.port`` tells which); rate: updates a second at most;
     title: the panel's heading; streaming_rate: updates a second at most while GeoCOM requests come
     in (`STREAMING_RATE`), streaming_panel_rate: the panel's then (`STREAMING_PANEL_RATE`);
-    cpu_budget: `CPU_BUDGET`; look: one of `LOOKS` (`DEFAULT_LOOK`). ``close()`` or the ``with`` block's end stops it."""
+    cpu_budget: `CPU_BUDGET`; look: one of `LOOKS` (`DEFAULT_LOOK`). ``close()`` or the ``with``
+    block's end stops it."""
 
     def __init__(self, instrument, scene=None, *, host: str = "127.0.0.1", port: int = 8080,
                  rate: float = DEFAULT_RATE, title: Optional[str] = None, source=None,
