@@ -175,9 +175,9 @@ void bind_render(py::module_& m) {
              return std::make_unique<rtsceres::SceneGeometry>(std::move(converted), quality);
            }),
            "meshes"_a, "build_quality"_a = "high",
-           "build_quality: 'high' (the default: the slowest build, the fastest rays; a scene cast against many "
-           "times), 'medium' (Embree's default) or 'low' (a quick build of a slower BVH: a scene that changes every "
-           "frame). The hits are the same whichever is chosen.")
+           "build_quality: 'high' (the default: a scene cast against many times), 'medium' (Embree's default; with "
+           "the robust triangles of this scene Embree builds the same BVH for both) or 'low' (a quick build of a "
+           "slower BVH: a scene that changes every frame). The hits are the same whichever is chosen.")
       .def_property_readonly("mesh_count", &rtsceres::SceneGeometry::mesh_count)
       .def_property_readonly("triangle_count", &rtsceres::SceneGeometry::triangle_count)
       .def(

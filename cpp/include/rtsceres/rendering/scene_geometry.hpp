@@ -26,10 +26,12 @@ enum class BuildQuality {
   /// A quick build (Morton codes) of a slower BVH: for a scene that changes every frame, e.g. a
   /// moving prism, where the build costs more than the rays cast against it.
   low,
-  /// Embree's default: a SAH build without spatial splits.
+  /// Embree's default: a binned SAH build of one BVH over all meshes.
   medium,
-  /// SAH with spatial splits: the slowest build, the fastest traversal; for a scene cast against
-  /// many times (images, scans of a static scene). The default.
+  /// For a scene cast against many times (images, scans of a static scene). The default. Embree
+  /// would add spatial splits, but it has none for the robust triangles this scene is built of
+  /// (its log at verbose=2: the same BVH8<triangle4v> and builder as medium), so the build and the
+  /// traversal are medium's; kept as its own value so a scene asks for what it means.
   high,
 };
 
