@@ -36,6 +36,7 @@ set(RTSCERES_SOURCES
   src/refinement/sensor_identification.cpp
   src/refinement/covariance.cpp
   src/refinement/optimize_cost.cpp
+  src/refinement/position_gram.cpp
   src/refinement/normal_equations.cpp
   src/refinement/gram_update_generic.cpp
   # rendering: the Embree scene, its ray caster, the rays of camera pixels and depth images

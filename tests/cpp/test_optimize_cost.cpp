@@ -2,6 +2,8 @@
 // kinematics.
 #include "optimize_test_support.hpp"
 
+#include <algorithm>
+
 #include "refinement/normal_equations.hpp"
 
 namespace {
@@ -357,6 +359,103 @@ TEST(PositionCost, NormalEquationsOfItsRowsLeaveOutOnlyTheBlocksAPointDoesNotSee
     EXPECT_LT((ne.b - b).cwiseAbs().maxCoeff(), kGramRoundOff * std::sqrt(scale * r.squaredNorm())) << tools << " tools";
     EXPECT_NEAR(ne.c, r.squaredNorm(), kGramRoundOff * r.squaredNorm()) << tools << " tools";
   }
+}
+
+}  // namespace
+
+namespace {
+
+// The products from the moments of a position's points (AddGram) against those of its rows: per
+// entry, relative to the Cauchy-Schwarz bound sqrt(A_ii A_jj) of that entry (which a sum of products
+// of rows is rounded to), so that the small columns (ppm of EDM scale, encoder harmonics) are held
+// to their own scale: a few dozen roundings of terms of about that size (the moments of the points
+// from their tool's origin, not of the points themselves, so survey coordinates cost no digits).
+constexpr double kMomentRoundOff = 1e-12;
+// Far from the origin the rows' lever arms p - o are differences of coordinates of magnitude |t|,
+// rounded by eps |t| in the reference as in the moments: relative to a lever arm of this length
+// (metres), the round-off above grows by |t| / kLeverArm. (Moments of the points themselves rather
+// than from their tool's origin would be off by eps |t|^2 / kLeverArm^2, ~3e-7 at 36 km.)
+constexpr double kLeverArm = 1.0;
+
+TEST(PositionCost, AddGramIsTheGramMatrixOfItsRows) {
+  std::mt19937 rng(16);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int trial = 0;
+  for (Rotations mode : {Rotations::kManifold, Rotations::kEuler})
+    for (int tools : {1, 2, 3})
+      for (bool far : {false, true})
+        for (bool cyclic : {true, false}) {
+          const std::string what = "trial " + std::to_string(trial++);
+          BlockFixture f = random_block(rng, mode, tools, 5 * tools + 4);
+          add_random_sensors(rng, f);
+          if (!cyclic) {  // the EDM without its cyclic block (after the scale)
+            const int J = 2, T = f.block.num_tools;
+            const std::size_t scale_block = 2 + 2 * J + 2 * T + 4;
+            f.values.erase(f.values.begin() + static_cast<long>(scale_block) + 1);
+            f.block.sensors.cyclic_wavelength = 0.0;
+          }
+          if (far) {  // survey coordinates: the instrument 10 km from the origin, the points near it
+            f.values[1] = {1.2e4, -3.4e4, 250.0};
+            const auto cost = make_position_cost(f.block, Derivatives::kAnalytic);
+            std::vector<double> r(cost->num_residuals());
+            ASSERT_TRUE(cost->Evaluate(f.pointers().data(), r.data(), nullptr));
+            for (std::size_t j = 0; j < f.block.points.size(); ++j) {
+              PointObservation& p = f.block.points[j];
+              p.measured += Eigen::Map<const Vec3>(&r[3 * j]) / p.sqrt_weight + 1e-3 * Vec3(u(rng), u(rng), u(rng));
+            }
+          }
+          const auto cost = make_position_cost(f.block, Derivatives::kAnalytic);
+          const auto* position = dynamic_cast<const PositionCost*>(cost.get());
+          ASSERT_NE(position, nullptr);
+          const std::vector<int32_t> sizes = cost->parameter_block_sizes();
+          ASSERT_EQ(sizes.size(), f.values.size()) << what;
+
+          // Gram columns in a shuffled order, about one component in five held, one block wholly.
+          std::vector<std::vector<int>> column(sizes.size());
+          int n = 0;
+          const std::size_t none = 1 + rng() % (sizes.size() - 1);
+          for (std::size_t k = 0; k < sizes.size(); ++k)
+            for (int i = 0; i < sizes[k]; ++i) column[k].push_back(k != none && rng() % 5 != 0 ? n++ : -1);
+          std::vector<int> order(n);
+          for (int c = 0; c < n; ++c) order[c] = c;
+          std::shuffle(order.begin(), order.end(), rng);
+          std::vector<const int*> column_ptr;
+          for (std::vector<int>& c : column) {
+            for (int& x : c)
+              if (x >= 0) x = order[x];
+            column_ptr.push_back(std::any_of(c.begin(), c.end(), [](int x) { return x >= 0; }) ? c.data() : nullptr);
+          }
+
+          // The reference: the rows and their products.
+          const int m = cost->num_residuals();
+          std::vector<RowMajorMatrix> jac;
+          std::vector<double*> jac_ptr;
+          for (int size : sizes) jac.emplace_back(m, size);
+          for (RowMajorMatrix& b : jac) jac_ptr.push_back(b.data());
+          Eigen::VectorXd r(m);
+          ASSERT_TRUE(cost->Evaluate(f.pointers().data(), r.data(), jac_ptr.data()));
+          Eigen::MatrixXd Jm = Eigen::MatrixXd::Zero(m, n);
+          for (std::size_t k = 0; k < sizes.size(); ++k)
+            for (int i = 0; i < sizes[k]; ++i)
+              if (const int c = column[k][i]; c >= 0) Jm.col(c) = jac[k].col(i);
+          const Eigen::MatrixXd A = Jm.transpose() * Jm;
+          const Eigen::VectorXd b = Jm.transpose() * r;
+
+          const double tol = kMomentRoundOff * std::max(1.0, Eigen::Map<const Vec3>(f.values[1].data()).norm() / kLeverArm);
+          const int width = n + 1;
+          std::vector<double> G(static_cast<std::size_t>(width) * width, 0.0);
+          G[1] = 7.0;  // the strict upper triangle is left alone
+          ASSERT_TRUE(position->AddGram(f.pointers().data(), column_ptr.data(), width, G.data())) << what;
+          EXPECT_EQ(G[1], 7.0) << what;
+          const double c = r.squaredNorm();
+          for (int i = 0; i < n; ++i) {
+            for (int j = 0; j <= i; ++j)
+              EXPECT_NEAR(G[i * width + j], A(i, j), tol * std::sqrt(A(i, i) * A(j, j)))
+                  << what << " A(" << i << ", " << j << ")";
+            EXPECT_NEAR(G[n * width + i], b(i), tol * std::sqrt(A(i, i) * c)) << what << " b(" << i << ")";
+          }
+          EXPECT_NEAR(G[n * width + n], c, tol * c) << what;
+        }
 }
 
 }  // namespace

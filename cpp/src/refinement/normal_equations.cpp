@@ -381,7 +381,23 @@ bool accumulate_normal_equations(const GramLayout& layout, const std::vector<Gra
   std::vector<double> G(m * m, 0.0);
   PatternGram gram(n, detail::selected_gram_update());
   MemberScratch s;
+  std::vector<const int*> column;  // a PositionCost member's Gram columns, per block
   for (const GramMember& member : members) {
+    // A position's rows without a loss: their products from the moments of its points, without
+    // forming them (PositionCost::AddGram).
+    if (const auto* position = loss ? nullptr : dynamic_cast<const PositionCost*>(member.cost)) {
+      const std::size_t k_blocks = member.slots.size();
+      s.parameter.resize(k_blocks);
+      column.assign(k_blocks, nullptr);
+      for (std::size_t k = 0; k < k_blocks; ++k) {
+        const int slot = member.slots[k];
+        s.parameter[k] = parameters[slot];
+        const std::vector<int>& c = layout.column[slot];
+        if (std::any_of(c.begin(), c.end(), [](int x) { return x >= 0; })) column[k] = c.data();
+      }
+      if (!position->AddGram(s.parameter.data(), column.data(), static_cast<int>(m), G.data())) return false;
+      continue;
+    }
     double scale;
     int covered;
     if (!member_copies(layout, member, parameters, loss, s, &scale, &covered)) return false;

@@ -12,10 +12,12 @@
 
 #include "kinematics/so3_series.hpp"
 #include "rtsceres/errors.hpp"
+#include "refinement/position_chain.hpp"
 #include "refinement/reading_cache.hpp"
 #include "sensors/sensor_terms.hpp"
 
 namespace rtsceres {
+using namespace detail;
 namespace {
 
 /// require() with a literal message: the checks run per position and point, and a std::string
@@ -28,15 +30,13 @@ using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
 using RowMajorMap = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
 
-// Joints a PositionCost handles on the stack; an RTS has 2.
-constexpr int kMaxJoints = 16;
-// Encoder harmonics per joint a PositionCost handles on the stack.
-constexpr std::size_t kMaxHarmonics = 64;
 // Parameters per pass of the automatic differentiation (Jet width).
 constexpr int kAutodiffStride = 16;
 
-/// Rotation and parent-frame generator of a rotation parameter block: an increment d of the
-/// block rotates the frame by the parent-frame rotation vector G d, i.e. dR = hat(G d) R.
+}  // namespace
+
+namespace detail {
+
 void rotation_and_generator(Rotations mode, const RotationChart& chart, const double* p, Mat3* R, Mat3* G) {
   if (mode == Rotations::kEuler) {
     const double ca = std::cos(p[0]), sa = std::sin(p[0]);
@@ -64,7 +64,94 @@ void rotation_and_generator(Rotations mode, const RotationChart& chart, const do
   if (G) *G = chart.origin * (Mat3::Identity() + b * W + c * W2) * chart.basis;
 }
 
-}  // namespace
+
+bool true_controls(const PositionBlock& block, const SensorBlockIndex& index, double const* const* parameters,
+                   PositionChain* c) {
+  const int J = static_cast<int>(block.controls.size());
+  const SensorLayout& S = block.sensors;
+  for (int k = 0; k < J; ++k) {
+    c->psi[k] = block.controls[k];
+    c->psi_denominator[k] = 1.0;
+    if (index.harmonic.empty() || index.harmonic[k].empty()) continue;
+    std::array<const double*, kMaxHarmonics> coefficients;  // the first hb.size() are set below
+    const std::vector<int>& hb = index.harmonic[k];
+    if (hb.size() > coefficients.size()) return false;
+    for (std::size_t i = 0; i < hb.size(); ++i) coefficients[i] = parameters[hb[i]];
+    if (!detail::cached_encoder_true_angle(S.encoder_harmonics[k], coefficients.data(), block.controls[k], &c->psi[k],
+                                           &c->psi_denominator[k], c->harmonic_partial[k][0].data()))
+      return false;
+  }
+  return true;
+}
+
+void forward_pass(double const* const* parameters, int J, PositionChain* c) {
+  c->z_axis.resize(3, J);
+  c->z_origin.resize(3, J);
+  c->x_axis.resize(3, J);
+  c->x_origin.resize(3, J);
+  Mat3 R = c->R_base;
+  Vec3 t = c->t_base;
+  for (int k = 0; k < J; ++k) {
+    const double* zs = parameters[2 + 2 * k];  // (d, gamma_offset)
+    const double* xs = parameters[3 + 2 * k];  // (a, alpha)
+    const Vec3 z = R.col(2);
+    const Vec3 oz = t + zs[0] * z;
+    const double g = c->psi[k] + zs[1];
+    const double cg = std::cos(g), sg = std::sin(g);
+    const Vec3 x = cg * R.col(0) + sg * R.col(1);
+    const Vec3 y = cg * R.col(1) - sg * R.col(0);
+    const Vec3 ox = oz + xs[0] * x;
+    const double ca = std::cos(xs[1]), sa = std::sin(xs[1]);
+    R.col(0) = x;
+    R.col(1) = ca * y + sa * z;
+    R.col(2) = ca * z - sa * y;
+    t = ox;
+    c->z_axis.col(k) = z;
+    c->z_origin.col(k) = oz;
+    c->x_axis.col(k) = x;
+    c->x_origin.col(k) = ox;
+  }
+  c->R_flange = R;
+  c->t_flange = t;
+}
+
+ToolFrame tool_frame(const PositionBlock& block, const PositionChain& c, double const* const* parameters, int J,
+                     int tool, bool jacobians) {
+  const RotationChart identity_chart;
+  ToolFrame f;
+  f.rot_block = 2 + 2 * J + 2 * tool;
+  Mat3 R_tool, G_tool;
+  rotation_and_generator(block.rotations, block.rotations == Rotations::kManifold ? block.tool_charts[tool] : identity_chart,
+                         parameters[f.rot_block], &R_tool, jacobians ? &G_tool : nullptr);
+  const Vec3 t_tool = Eigen::Map<const Vec3>(parameters[f.rot_block + 1]);
+  f.R_world = c.R_flange * R_tool;
+  f.t_world = c.t_flange + c.R_flange * t_tool;
+  if (jacobians) f.H_tool = c.R_flange * G_tool;
+  return f;
+}
+
+bool reading_point(const PositionBlock& block, const SensorBlockIndex& index, double const* const* parameters,
+                   const PointObservation& pt, bool jacobians, ReadingPoint* r) {
+  const SensorLayout& S = block.sensors;
+  r->local = pt.local;
+  if (pt.source == PointSource::kEdmReading) {
+    // The EDM's true distances need its terms once per point; the cyclic block may be absent.
+    const double* edm_scale = index.edm_scale >= 0 ? parameters[index.edm_scale] : nullptr;
+    const double* edm_cyclic = index.edm_cyclic >= 0 ? parameters[index.edm_cyclic] : nullptr;
+    double d = 0.0;   // written by the cache on success
+    if (!detail::cached_edm_true_distance(edm_scale, edm_cyclic, S.cyclic_wavelength, pt.distance, &d, &r->edm_denominator,
+                                          r->edm_phase))
+      return false;
+    r->local = Vec3(0.0, 0.0, d);
+  } else if (pt.source == PointSource::kPixel) {
+    if (!detail::cached_pixel_point(parameters[index.radial[pt.tool]], parameters[index.tangential[pt.tool]], pt.normalized,
+                            pt.distance, &r->local, jacobians ? &r->d_local_lens : nullptr))
+      return false;
+  }
+  return true;
+}
+
+}  // namespace detail
 
 Mat3 RotationChart::rotation(const double* omega) const {
   Vec3 w = basis.col(0) * omega[0] + basis.col(1) * omega[1];
@@ -168,135 +255,6 @@ bool PositionCost::point_sees(int j, int b) const {
 
 namespace {
 
-/// What the Jacobian rows of every point of a position share: the true control angles, the base
-/// and the joint frames of the chain.
-struct PositionChain {
-  // True control angles: the readings inverted by the encoder terms, with 1 + e_k'(psi_k).
-  std::array<double, kMaxJoints> psi{}, psi_denominator{};
-  // d psi_k / d(cos, sin) of harmonic h is -(cos h psi_k, sin h psi_k) / (1 + e_k'(psi_k)), the
-  // same for every point of the position: once per joint and harmonic.
-  // Fixed storage (no allocation per position): true_controls refuses more than kMaxHarmonics.
-  std::array<std::array<std::array<double, 2>, kMaxHarmonics>, kMaxJoints> harmonic_partial;
-  Mat3 R_base, G_base;
-  Vec3 t_base;
-  // Per joint the axis z_k and origin of Tz/Rz and the axis x_k and origin of Tx/Rx (the common
-  // normal after the joint rotation).
-  Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxJoints> z_axis, z_origin, x_axis, x_origin;
-  Mat3 R_flange;
-  Vec3 t_flange;
-};
-
-/// PositionChain::psi, ::psi_denominator and, with `partials`, ::harmonic_partial; false if an
-/// encoder inversion fails.
-bool true_controls(const PositionBlock& block, const SensorBlockIndex& index, double const* const* parameters,
-                   bool partials, PositionChain* c) {
-  const int J = static_cast<int>(block.controls.size());
-  const SensorLayout& S = block.sensors;
-  for (int k = 0; k < J; ++k) {
-    c->psi[k] = block.controls[k];
-    c->psi_denominator[k] = 1.0;
-    if (index.harmonic.empty() || index.harmonic[k].empty()) continue;
-    std::array<const double*, kMaxHarmonics> coefficients;  // the first hb.size() are set below
-    const std::vector<int>& hb = index.harmonic[k];
-    if (hb.size() > coefficients.size()) return false;
-    for (std::size_t i = 0; i < hb.size(); ++i) coefficients[i] = parameters[hb[i]];
-    if (!encoder_true_angle(S.encoder_harmonics[k], coefficients.data(), block.controls[k], &c->psi[k],
-                            &c->psi_denominator[k]))
-      return false;
-  }
-  if (partials)
-    for (std::size_t k = 0; k < index.harmonic.size(); ++k)
-      for (std::size_t i = 0; i < index.harmonic[k].size(); ++i) {
-        const double a = S.encoder_harmonics[k][i] * c->psi[k];
-        c->harmonic_partial[k][i] = {-std::cos(a) / c->psi_denominator[k], -std::sin(a) / c->psi_denominator[k]};
-      }
-  return true;
-}
-
-/// Forward pass over the joints, world frame: M_{k} = M_{k-1} Tz(d) Rz(psi + o) Tx(a) Rx(alpha),
-/// from the base (PositionChain::R_base, ::t_base) to the flange.
-void forward_pass(double const* const* parameters, int J, PositionChain* c) {
-  c->z_axis.resize(3, J);
-  c->z_origin.resize(3, J);
-  c->x_axis.resize(3, J);
-  c->x_origin.resize(3, J);
-  Mat3 R = c->R_base;
-  Vec3 t = c->t_base;
-  for (int k = 0; k < J; ++k) {
-    const double* zs = parameters[2 + 2 * k];  // (d, gamma_offset)
-    const double* xs = parameters[3 + 2 * k];  // (a, alpha)
-    const Vec3 z = R.col(2);
-    const Vec3 oz = t + zs[0] * z;
-    const double g = c->psi[k] + zs[1];
-    const double cg = std::cos(g), sg = std::sin(g);
-    const Vec3 x = cg * R.col(0) + sg * R.col(1);
-    const Vec3 y = cg * R.col(1) - sg * R.col(0);
-    const Vec3 ox = oz + xs[0] * x;
-    const double ca = std::cos(xs[1]), sa = std::sin(xs[1]);
-    R.col(0) = x;
-    R.col(1) = ca * y + sa * z;
-    R.col(2) = ca * z - sa * y;
-    t = ox;
-    c->z_axis.col(k) = z;
-    c->z_origin.col(k) = oz;
-    c->x_axis.col(k) = x;
-    c->x_origin.col(k) = ox;
-  }
-  c->R_flange = R;
-  c->t_flange = t;
-}
-
-/// A tool's frame at the position: its rotation and translation blocks applied to the flange.
-struct ToolFrame {
-  int rot_block = 0;  // its rotation block; the translation block follows
-  Mat3 R_world;       // tool orientation in the reference frame
-  Vec3 t_world;       // tool origin in the reference frame
-  Mat3 H_tool;        // reference-frame generator of the tool rotation (with Jacobians)
-};
-
-ToolFrame tool_frame(const PositionBlock& block, const PositionChain& c, double const* const* parameters, int J,
-                     int tool, bool jacobians) {
-  const RotationChart identity_chart;
-  ToolFrame f;
-  f.rot_block = 2 + 2 * J + 2 * tool;
-  Mat3 R_tool, G_tool;
-  rotation_and_generator(block.rotations, block.rotations == Rotations::kManifold ? block.tool_charts[tool] : identity_chart,
-                         parameters[f.rot_block], &R_tool, jacobians ? &G_tool : nullptr);
-  const Vec3 t_tool = Eigen::Map<const Vec3>(parameters[f.rot_block + 1]);
-  f.R_world = c.R_flange * R_tool;
-  f.t_world = c.t_flange + c.R_flange * t_tool;
-  if (jacobians) f.H_tool = c.R_flange * G_tool;
-  return f;
-}
-
-/// The tool-frame point of a point's readings, and its derivatives by the sensor terms.
-struct ReadingPoint {
-  Vec3 local;
-  double edm_denominator = 1.0;  // kEdmReading: 1 + e'(d)
-  Eigen::Matrix<double, 3, 5> d_local_lens;  // kPixel: by (k1, k2, k3, p1, p2), with Jacobians
-};
-
-/// False if a reading cannot be inverted.
-bool reading_point(const PositionBlock& block, const SensorBlockIndex& index, double const* const* parameters,
-                   const PointObservation& pt, bool jacobians, ReadingPoint* r) {
-  const SensorLayout& S = block.sensors;
-  r->local = pt.local;
-  if (pt.source == PointSource::kEdmReading) {
-    // The EDM's true distances need its terms once per point; the cyclic block may be absent.
-    const double* edm_scale = index.edm_scale >= 0 ? parameters[index.edm_scale] : nullptr;
-    const double* edm_cyclic = index.edm_cyclic >= 0 ? parameters[index.edm_cyclic] : nullptr;
-    double d = 0.0;   // written by the cache on success
-    if (!detail::cached_edm_true_distance(edm_scale, edm_cyclic, S.cyclic_wavelength, pt.distance, &d, &r->edm_denominator))
-      return false;
-    r->local = Vec3(0.0, 0.0, d);
-  } else if (pt.source == PointSource::kPixel) {
-    if (!detail::cached_pixel_point(parameters[index.radial[pt.tool]], parameters[index.tangential[pt.tool]], pt.normalized,
-                            pt.distance, &r->local, jacobians ? &r->d_local_lens : nullptr))
-      return false;
-  }
-  return true;
-}
-
 using PointRows = Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>>;
 
 /// Rows 3j..3j+2 of parameter block `block`'s Jacobian, row-major.
@@ -350,7 +308,7 @@ void tool_rows(const PositionChain& c, const ToolFrame& f, const std::vector<int
 }
 
 /// Point j's rows of the EDM or lens blocks its readings see.
-void reading_rows(const SensorBlockIndex& index, const SensorLayout& S, const ToolFrame& f, const PointObservation& pt,
+void reading_rows(const SensorBlockIndex& index, const ToolFrame& f, const PointObservation& pt,
                   const ReadingPoint& r, int j, double s, double** jacobians) {
   if (pt.source == PointSource::kEdmReading) {
     // d d / d c = -(d e / d c) / (1 + e'(d)); the point moves along the tool's z.
@@ -358,10 +316,9 @@ void reading_rows(const SensorBlockIndex& index, const SensorLayout& S, const To
     const double d_true = r.local.z();
     if (jacobians[index.edm_scale]) rows_of(jacobians, j, index.edm_scale, 1) = along * (kPpm * d_true);
     if (index.edm_cyclic >= 0 && jacobians[index.edm_cyclic]) {
-      const double a = 2.0 * M_PI * d_true / S.cyclic_wavelength;
       auto Jc = rows_of(jacobians, j, index.edm_cyclic, 2);
-      Jc.col(0) = along * std::cos(a);
-      Jc.col(1) = along * std::sin(a);
+      Jc.col(0) = along * r.edm_phase[0];
+      Jc.col(1) = along * r.edm_phase[1];
     }
   } else if (pt.source == PointSource::kPixel) {
     const Eigen::Matrix<double, 3, 5> Jl = s * f.R_world * r.d_local_lens;
@@ -380,7 +337,7 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
   const std::vector<int32_t>& sizes = parameter_block_sizes();
 
   PositionChain chain;
-  if (!true_controls(block_, index_, parameters, jacobians != nullptr, &chain)) return false;
+  if (!true_controls(block_, index_, parameters, &chain)) return false;
   // Base.
   rotation_and_generator(block_.rotations, block_.rotations == Rotations::kManifold ? block_.base_chart : identity_chart,
                          parameters[0], &chain.R_base, jacobians ? &chain.G_base : nullptr);
@@ -407,7 +364,7 @@ bool PositionCost::Evaluate(double const* const* parameters, double* residuals, 
       if (!jacobians) continue;
       chain_rows(chain, index_, sizes, J, j, s, p, jacobians);
       tool_rows(chain, frame, sizes, j, s, u_tool, jacobians);
-      reading_rows(index_, block_.sensors, frame, pt, reading, j, s, jacobians);
+      reading_rows(index_, frame, pt, reading, j, s, jacobians);
     }
   }
   return true;

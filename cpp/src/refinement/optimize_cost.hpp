@@ -113,6 +113,14 @@ class PositionCost final : public ceres::CostFunction {
   /// joints and the encoder terms, its own tool's blocks and, for an EDM reading, the EDM's or,
   /// for a pixel, its tool's lens blocks; Evaluate writes zeros into the others.
   bool point_sees(int j, int b) const;
+  /// Adds the lower triangle of [J r]^T [J r] of this block's rows at `parameters` to G
+  /// (row-major, width x width, r's column last) without forming J: every column of a point's
+  /// rows but the EDM's and the lens's is s (a x u + w) or s w, u the point from its tool's origin,
+  /// with a and w shared by the tool's points at the position, so its products are those of a and
+  /// w with the moments of (u, 1) over those points (a few per point instead of one per pair of
+  /// columns and row). column[k][i]: the Gram column of component i of parameter block k (-1: none),
+  /// column[k] nullptr: none of block k's. False if a reading cannot be inverted.
+  bool AddGram(double const* const* parameters, const int* const* column, int width, double* G) const;
 
  private:
   const PositionBlock block_;

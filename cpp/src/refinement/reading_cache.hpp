@@ -6,7 +6,9 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cmath>
 #include <cstring>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -34,6 +36,18 @@ struct EdmEntry {
   double key[5];  // scale, cyclic cos, cyclic sin (0 without), wavelength, reading
   bool valid = false, ok = false;
   double d = 0.0, denominator = 1.0;
+  double cyclic[2] = {0.0, 0.0};  // cos and sin of 2 pi d / wavelength (0 without a cyclic block)
+};
+
+/// Harmonics per joint whose inversions are remembered (more are computed each time).
+constexpr std::size_t kCachedHarmonics = 4;
+
+struct EncoderEntry {
+  double key[3 * kCachedHarmonics + 1];  // per harmonic: h, cos, sin coefficient; then the reading
+  std::size_t n = 0;                     // the key's length
+  bool valid = false, ok = false;
+  double psi = 0.0, denominator = 1.0;
+  double partial[kCachedHarmonics][2];  // d psi / d (cos, sin) of each harmonic
 };
 
 template <typename Entry>
@@ -44,6 +58,7 @@ struct ReadingCache {
 
 inline thread_local ReadingCache<PixelEntry> pixel_cache;
 inline thread_local ReadingCache<EdmEntry> edm_cache;
+inline thread_local ReadingCache<EncoderEntry> encoder_cache;
 
 inline std::size_t set_of(const double* key, std::size_t n) {
   std::uint64_t h = 0;
@@ -94,8 +109,10 @@ inline bool cached_pixel_point(const double* radial, const double* tangential, c
   return ok;
 }
 
+/// edm_true_distance, remembered, and with a cyclic block cos and sin of 2 pi d / wavelength in
+/// phase[0], phase[1] (else 0).
 inline bool cached_edm_true_distance(const double* scale, const double* cyclic, double wavelength, double reading, double* d,
-                              double* denominator) {
+                                     double* denominator, double* phase) {
   const double key[5] = {scale[0], cyclic ? cyclic[0] : 0.0, cyclic ? cyclic[1] : 0.0, cyclic ? wavelength : 0.0,
                          reading};
   // Without a cyclic block the key holds wavelength 0, which no cyclic block has (it needs > 0).
@@ -104,6 +121,8 @@ inline bool cached_edm_true_distance(const double* scale, const double* cyclic, 
   if (hit) {
     *d = e.d;
     *denominator = e.denominator;
+    phase[0] = e.cyclic[0];
+    phase[1] = e.cyclic[1];
     return e.ok;
   }
   const bool ok = edm_true_distance(scale, cyclic, wavelength, reading, d, denominator);
@@ -112,6 +131,61 @@ inline bool cached_edm_true_distance(const double* scale, const double* cyclic, 
   e.ok = ok;
   e.d = *d;
   e.denominator = *denominator;
+  e.cyclic[0] = e.cyclic[1] = 0.0;
+  if (ok && cyclic) {
+    const double a = 2.0 * M_PI * *d / wavelength;
+    e.cyclic[0] = std::cos(a);
+    e.cyclic[1] = std::sin(a);
+  }
+  phase[0] = e.cyclic[0];
+  phase[1] = e.cyclic[1];
+  return ok;
+}
+
+/// d psi / d (cos, sin) of harmonic h at true angle psi: -(cos h psi, sin h psi) / (1 + e'(psi)).
+inline void encoder_partial(int h, double psi, double denominator, double* partial) {
+  const double a = h * psi;
+  partial[0] = -std::cos(a) / denominator;
+  partial[1] = -std::sin(a) / denominator;
+}
+
+/// encoder_true_angle and, per harmonic, its encoder_partial (partial[2 i], partial[2 i + 1]),
+/// remembered: a grid's positions share their few readings of each joint.
+inline bool cached_encoder_true_angle(const std::vector<int>& harmonics, const double* const* c, double q, double* psi,
+                                      double* denominator, double* partial) {
+  const std::size_t H = harmonics.size();
+  if (H > kCachedHarmonics) {
+    if (!encoder_true_angle(harmonics, c, q, psi, denominator)) return false;
+    for (std::size_t i = 0; i < H; ++i) encoder_partial(harmonics[i], *psi, *denominator, partial + 2 * i);
+    return true;
+  }
+  double key[3 * kCachedHarmonics + 1];
+  for (std::size_t i = 0; i < H; ++i) {
+    key[3 * i] = harmonics[i];
+    key[3 * i + 1] = c[i][0];
+    key[3 * i + 2] = c[i][1];
+  }
+  key[3 * H] = q;
+  const std::size_t n = 3 * H + 1;
+  // The key's length is part of it (joints may have different numbers of harmonics).
+  bool hit = false;
+  EncoderEntry& e = lookup(encoder_cache, key, n, [n](const EncoderEntry& c) { return c.n == n; }, &hit);
+  if (hit) {
+    *psi = e.psi;
+    *denominator = e.denominator;
+    std::memcpy(partial, e.partial, H * sizeof e.partial[0]);
+    return e.ok;
+  }
+  const bool ok = encoder_true_angle(harmonics, c, q, psi, denominator);
+  std::memcpy(e.key, key, n * sizeof(double));
+  e.n = n;
+  e.valid = true;
+  e.ok = ok;
+  e.psi = *psi;
+  e.denominator = *denominator;
+  if (ok)
+    for (std::size_t i = 0; i < H; ++i) encoder_partial(harmonics[i], *psi, *denominator, e.partial[i]);
+  std::memcpy(partial, e.partial, H * sizeof e.partial[0]);
   return ok;
 }
 
