@@ -382,6 +382,7 @@ bool accumulate_normal_equations(const GramLayout& layout, const std::vector<Gra
   PatternGram gram(n, detail::selected_gram_update());
   MemberScratch s;
   std::vector<const int*> column;  // a PositionCost member's Gram columns, per block
+  GramSums sums(static_cast<int>(m), G.data());  // the PositionCost members'
   for (const GramMember& member : members) {
     // A position's rows without a loss: their products from the moments of its points, without
     // forming them (PositionCost::AddGram).
@@ -395,7 +396,7 @@ bool accumulate_normal_equations(const GramLayout& layout, const std::vector<Gra
         const std::vector<int>& c = layout.column[slot];
         if (std::any_of(c.begin(), c.end(), [](int x) { return x >= 0; })) column[k] = c.data();
       }
-      if (!position->AddGram(s.parameter.data(), column.data(), static_cast<int>(m), G.data())) return false;
+      if (!position->AddGram(s.parameter.data(), column.data(), sums)) return false;
       continue;
     }
     double scale;
@@ -404,6 +405,7 @@ bool accumulate_normal_equations(const GramLayout& layout, const std::vector<Gra
     gram.add(member, s, scale);
   }
   gram.finish(G.data());
+  sums.flush();
   out->A.resize(n, n);
   for (int i = 0; i < n; ++i)
     for (int j = 0; j <= i; ++j) out->A(i, j) = out->A(j, i) = G[i * m + j];
@@ -426,8 +428,9 @@ void normal_equations_root(const NormalEquations& ne, Eigen::MatrixXd* U, Eigen:
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(inverse.asDiagonal() * ne.A * inverse.asDiagonal());
     const Eigen::VectorXd d = ldlt.vectorD();
     const double largest = d.maxCoeff();
-    const Eigen::MatrixXd P = ldlt.transpositionsP() * Eigen::MatrixXd::Identity(n, n);
-    const Eigen::MatrixXd LtPN = Eigen::MatrixXd(ldlt.matrixU()) * P * norm.asDiagonal();
+    // P as a permutation (U P moves U's columns), not as a dense matrix multiplied in.
+    const Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(ldlt.transpositionsP());
+    const Eigen::MatrixXd LtPN = (Eigen::MatrixXd(ldlt.matrixU()) * P) * norm.asDiagonal();
     Eigen::VectorXd y = P * (inverse.asDiagonal() * ne.b);
     ldlt.matrixL().solveInPlace(y);
     for (int i = 0; i < n; ++i) {

@@ -103,6 +103,8 @@ struct SensorBlockIndex {
   std::vector<int> radial, tangential;  // per tool
 };
 
+class GramSums;
+
 class PositionCost final : public ceres::CostFunction {
  public:
   explicit PositionCost(PositionBlock block);
@@ -121,10 +123,44 @@ class PositionCost final : public ceres::CostFunction {
   /// columns and row). column[k][i]: the Gram column of component i of parameter block k (-1: none),
   /// column[k] nullptr: none of block k's. False if a reading cannot be inverted.
   bool AddGram(double const* const* parameters, const int* const* column, int width, double* G) const;
+  /// The same into `sums` (GramSums), which positions with the same columns share.
+  bool AddGram(double const* const* parameters, const int* const* column, GramSums& sums) const;
 
  private:
   const PositionBlock block_;
   SensorBlockIndex index_;
+};
+
+/// Where PositionCost::AddGram adds its products: a lower triangle G (row-major, width x width,
+/// r's column last), by way of dense sums per list of Gram columns (a tool's at a position), which
+/// the positions of a grid share, so that a position's products add to consecutive sums instead
+/// of scattering into G. flush() adds the sums to G.
+class GramSums {
+ public:
+  GramSums(int width, double* G);
+  GramSums(const GramSums&) = delete;
+  GramSums& operator=(const GramSums&) = delete;
+  ~GramSums();  // flushes
+  int width() const { return width_; }
+  /// The sums of the columns `g` (-1: none), row-major g.size() x g.size(), lower triangle in the
+  /// order of `g` (entry (i, j), j <= i, is G's (g_i, g_j) or (g_j, g_i)); zero when made.
+  double* sums(const std::vector<int>& g);
+  /// Adds every sum to G and clears them.
+  void flush();
+  /// AddGram's buffers, kept from call to call (one GramSums serves one thread).
+  struct Scratch;
+  Scratch& scratch() { return *scratch_; }
+
+ private:
+  struct Columns {
+    std::vector<int> g;
+    std::vector<double> sums;
+  };
+  const int width_;
+  double* const G_;
+  std::vector<Columns> columns_;
+  std::size_t last_ = 0;
+  std::unique_ptr<Scratch> scratch_;
 };
 
 /// The cost function of a block with the requested derivatives: PositionCost (analytic) or a

@@ -3,25 +3,21 @@
 #include <algorithm>
 #include <array>
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 #include <Eigen/Geometry>
 
 #include "refinement/optimize_cost.hpp"
 #include "refinement/position_chain.hpp"
+#include "refinement/reading_cache.hpp"
 #include "sensors/sensor_terms.hpp"
 
 namespace rtsceres {
 
 using namespace detail;
 
-namespace {
-
-using Mat34 = Eigen::Matrix<double, 3, 4>;
-
-/// For X (3 x 4), v with <X.leftCols<3>(), hat(a)> = a . v (Frobenius product): the products of
-/// a rotation column's a x u part with anything reduce to a dot product with v.
-Vec3 hat_dual(const Mat34& X) { return Vec3(X(2, 1) - X(1, 2), X(0, 2) - X(2, 0), X(1, 0) - X(0, 1)); }
+namespace detail {
 
 /// A Gram column that is affine in u (a point from its tool's origin): the rows of a point of
 /// weight s are s (a x u + w) (`rotation`) or s w, i.e. s L q with L = [hat(a) w], q = (u, 1).
@@ -31,6 +27,24 @@ struct AffineColumn {
   Vec3 a, w;
   Vec3 v, p3;  // of P = L M (M the moments of q): hat_dual(P) and P.col(3)
 };
+
+}  // namespace detail
+
+struct GramSums::Scratch {
+  std::vector<AffineColumn> columns;  // the first `count` are a tool's
+  std::size_t count = 0;
+  std::vector<int> g;
+  std::vector<double> soa;
+};
+
+namespace {
+
+using Mat34 = Eigen::Matrix<double, 3, 4>;
+
+/// For X (3 x 4), v with <X.leftCols<3>(), hat(a)> = a . v (Frobenius product): the products of
+/// a rotation column's a x u part with anything reduce to a dot product with v.
+Vec3 hat_dual(const Mat34& X) { return Vec3(X(2, 1) - X(1, 2), X(0, 2) - X(2, 0), X(1, 0) - X(0, 1)); }
+
 
 /// The moments of one tool's points at a position (q = (u, 1), r the weighted residual) and,
 /// for the EDM's and the lens's columns, which are not affine in u, the same of their rows.
@@ -43,14 +57,14 @@ struct ToolMoments {
   Eigen::Matrix<double, 4, 3> edm_q = Eigen::Matrix<double, 4, 3>::Zero();  // col e: sum s^2 f_e q
   Eigen::Matrix3d edm_edm = Eigen::Matrix3d::Zero();                       // sum s^2 f_e f_e'
   Eigen::Matrix3d edm_r = Eigen::Matrix3d::Zero();                         // col e: sum s f_e r
-  // Pixels: the rows of lens column l are s g_l, g_l = R_tool d local / d lens_l.
+  // Pixels: the rows of lens column l are s g_l, g_l = R_tool D_l, D = d local / d lens: the
+  // moments in the tool's frame, from what the pixel's cache entry holds of D (with R_tool
+  // orthonormal, u x g_l = R_tool (local x D_l) and g_l . g_l' = D_l . D_l').
   bool pixel = false;
-  std::array<Mat34, 5> lens_q;                                               // sum s^2 g_l q^T
-  Eigen::Matrix<double, 5, 5> lens_lens = Eigen::Matrix<double, 5, 5>::Zero();  // sum s^2 g_l . g_l'
-  Eigen::Matrix<double, 5, 1> lens_r = Eigen::Matrix<double, 5, 1>::Zero();     // sum s g_l . r
-  ToolMoments() {
-    for (Mat34& X : lens_q) X.setZero();
-  }
+  Eigen::Matrix<double, 3, 5> lens_cross = Eigen::Matrix<double, 3, 5>::Zero();  // sum s^2 local x D_l
+  Eigen::Matrix<double, 3, 5> lens_sum = Eigen::Matrix<double, 3, 5>::Zero();    // sum s^2 D_l
+  Eigen::Matrix<double, 5, 5> lens_lens = Eigen::Matrix<double, 5, 5>::Zero();   // sum s^2 D^T D
+  Eigen::Matrix<double, 5, 1> lens_r = Eigen::Matrix<double, 5, 1>::Zero();      // sum s g_l . r
 };
 
 /// Adds v to the lower triangle of G (row-major, width columns) at (i, j) or (j, i).
@@ -68,7 +82,15 @@ bool tool_moments(const PositionBlock& block, const SensorBlockIndex& index, dou
     if (pt.tool != tool) continue;
     const double s = pt.sqrt_weight, s2 = s * s;
     ReadingPoint reading;
-    if (!reading_point(block, index, parameters, pt, true, &reading)) return false;
+    const PixelEntry* lens = nullptr;  // a pixel's cache entry, valid until the next lookup
+    if (pt.source == PointSource::kPixel) {
+      lens = pixel_entry(parameters[index.radial[tool]], parameters[index.tangential[tool]], pt.normalized, pt.distance,
+                         true);
+      if (!lens->ok) return false;
+      reading.local = Eigen::Map<const Vec3>(lens->local);
+    } else if (!reading_point(block, index, parameters, pt, false, &reading)) {
+      return false;
+    }
     const Vec3 u = frame.R_world * reading.local;  // tool origin -> point
     const Vec3 r = s * ((frame.t_world + u) - pt.measured);
     const Eigen::Vector4d q(u.x(), u.y(), u.z(), 1.0);
@@ -86,12 +108,13 @@ bool tool_moments(const PositionBlock& block, const SensorBlockIndex& index, dou
       m->edm_q.noalias() += (s2 * q) * f.transpose();
       m->edm_edm.noalias() += (s2 * f) * f.transpose();
       m->edm_r.noalias() += (s * r) * f.transpose();
-    } else if (pt.source == PointSource::kPixel) {
+    } else if (lens) {
       m->pixel = true;
-      const Eigen::Matrix<double, 3, 5> g = frame.R_world * reading.d_local_lens;
-      for (int l = 0; l < 5; ++l) m->lens_q[l].noalias() += (s2 * g.col(l)) * q.transpose();
-      m->lens_lens.noalias() += s2 * (g.transpose() * g);
-      m->lens_r.noalias() += s * (g.transpose() * r);
+      const Eigen::Map<const Eigen::Matrix<double, 3, 5>> D(lens->d_local);
+      m->lens_cross.noalias() += s2 * Eigen::Map<const Eigen::Matrix<double, 3, 5>>(lens->lens_cross);
+      m->lens_sum.noalias() += s2 * D;
+      m->lens_lens.noalias() += s2 * Eigen::Map<const Eigen::Matrix<double, 5, 5>>(lens->lens_gram);
+      m->lens_r.noalias() += D.transpose() * (s * (frame.R_world.transpose() * r));
     }
   }
   return true;
@@ -100,17 +123,32 @@ bool tool_moments(const PositionBlock& block, const SensorBlockIndex& index, dou
 /// The columns affine in u of a tool's points, as chain_rows and tool_rows write them (p - o =
 /// u + (t_world - o)): the base, the joints, the encoder terms, the tool.
 void affine_columns(const PositionBlock& block, const SensorBlockIndex& index, const std::vector<int32_t>& sizes,
-                    const PositionChain& chain, const ToolFrame& frame, const int* const* column,
-                    std::vector<AffineColumn>* columns) {
+                    const PositionChain& chain, const ToolFrame& frame, const int* const* column, GramSums::Scratch* out) {
   const int J = static_cast<int>(block.controls.size());
   const Vec3 origin = frame.t_world;
-  columns->clear();
+  std::size_t most = sizes[0] + 3 + 4 * J + sizes[frame.rot_block] + 3;  // written in place, without push_back
+  for (const std::vector<int>& joint : index.harmonic) most += 2 * joint.size();
+  if (out->columns.size() < most) out->columns.resize(most);
+  AffineColumn* const columns = out->columns.data();
+  std::size_t& n = out->count;
+  n = 0;
   const auto rotation = [&](int b, int i, const Vec3& a, const Vec3& w) {
-    if (const int g = gram_column(column, b, i); g >= 0) columns->push_back({g, true, a, w, Vec3::Zero(), Vec3::Zero()});
+    if (const int g = gram_column(column, b, i); g >= 0) {
+      AffineColumn& c = columns[n++];
+      c.g = g;
+      c.rotation = true;
+      c.a = a;
+      c.w = w;
+    }
   };
   const auto translation = [&](int b, int i, const Vec3& w) {
-    if (const int g = gram_column(column, b, i); g >= 0)
-      columns->push_back({g, false, Vec3::Zero(), w, Vec3::Zero(), Vec3::Zero()});
+    if (const int g = gram_column(column, b, i); g >= 0) {
+      AffineColumn& c = columns[n++];
+      c.g = g;
+      c.rotation = false;
+      c.a.setZero();
+      c.w = w;
+    }
   };
   for (int i = 0; i < sizes[0]; ++i) rotation(0, i, chain.G_base.col(i), chain.G_base.col(i).cross(origin - chain.t_base));
   for (int i = 0; i < 3; ++i) translation(1, i, Vec3::Unit(i));
@@ -133,11 +171,27 @@ void affine_columns(const PositionBlock& block, const SensorBlockIndex& index, c
   for (int i = 0; i < 3; ++i) translation(frame.rot_block + 1, i, chain.R_flange.col(i));
 }
 
-/// The products of the affine columns with each other and with r, and r's with itself.
-void add_affine_products(const ToolMoments& m, std::vector<AffineColumn>& columns, int width, double* G) {
-  const int r_col = width - 1;
-  // <L_d, L_c M> = a_d . hat_dual(L_c M) + w_d . (L_c M).col(3).
-  for (AffineColumn& c : columns) {
+/// The slots of a tool's products in its GramSums columns: the affine columns, then the EDM's
+/// (scale, cyclic cos, cyclic sin), the lens's (k1, k2, k3, p1, p2), r.
+constexpr std::size_t kEdmSlot = 0, kLensSlot = 3, kExtraSlots = 8;
+
+/// row[d] += (a_d, w_d) . x for d < count, (a_d, w_d) by component in aw (6 x k).
+inline void add_row_products(const double* aw, std::size_t k, const double x[6], std::size_t count, double* row) {
+  for (std::size_t d = 0; d < count; ++d)
+    row[d] += aw[d] * x[0] + aw[k + d] * x[1] + aw[2 * k + d] * x[2] + aw[3 * k + d] * x[3] + aw[4 * k + d] * x[4] +
+              aw[5 * k + d] * x[5];
+}
+
+/// Every product of a tool's rows at a position from its moments `m`, into `sums`: those of an
+/// affine column d with anything are (a_d, w_d) . x for an x of the other column (the affine
+/// c's: <L_d, L_c M> = a_d . hat_dual(L_c M) + w_d . (L_c M).col(3)).
+void add_products(const ToolMoments& m, const int e_col[3], const int l_col[5], const Mat3& R_tool, GramSums& sums) {
+  const Vec3 ez = R_tool.col(2);
+  GramSums::Scratch& scratch = sums.scratch();
+  AffineColumn* const columns = scratch.columns.data();
+  const std::size_t k = scratch.count;
+  for (std::size_t ci = 0; ci < k; ++ci) {
+    AffineColumn& c = columns[ci];
     Mat34 P;
     for (int j = 0; j < 4; ++j) {
       P.col(j) = c.w * m.M(3, j);
@@ -146,71 +200,65 @@ void add_affine_products(const ToolMoments& m, std::vector<AffineColumn>& column
     c.v = hat_dual(P);
     c.p3 = P.col(3);
   }
-  // The pairs as dot products of (a_d, w_d) with (v_c, p3_c), the (a_d, w_d) stored by
-  // component so that the products for every d run as one vector loop. Per thread (Ceres may
-  // evaluate from several), kept from call to call.
-  thread_local std::vector<double> soa;
-  const std::size_t k = columns.size();
-  soa.resize(7 * k);
-  double* const aw = soa.data();   // 6 x k: a_d then w_d, by component
-  double* const dot = aw + 6 * k;  // the products of column c
+  std::vector<int>& g = scratch.g;
+  std::vector<double>& soa = scratch.soa;
+  g.clear();
+  for (std::size_t ci = 0; ci < k; ++ci) g.push_back(columns[ci].g);
+  for (int e = 0; e < 3; ++e) g.push_back(m.edm ? e_col[e] : -1);
+  for (int l = 0; l < 5; ++l) g.push_back(m.pixel ? l_col[l] : -1);
+  g.push_back(sums.width() - 1);
+  const std::size_t K = g.size(), r = K - 1;
+  double* const S = sums.sums(g);
+  // (a_d, w_d) by component, so that a row's products run as one vector loop.
+  soa.resize(6 * k);
+  double* const aw = soa.data();
   for (std::size_t d = 0; d < k; ++d)
     for (int i = 0; i < 3; ++i) {
       aw[i * k + d] = columns[d].a(i);
       aw[(3 + i) * k + d] = columns[d].w(i);
     }
-  const Vec3 r_v = hat_dual(m.R);
-  const Vec3 r_3 = m.R.col(3);
   for (std::size_t ci = 0; ci < k; ++ci) {
     const AffineColumn& c = columns[ci];
     const double x[6] = {c.v(0), c.v(1), c.v(2), c.p3(0), c.p3(1), c.p3(2)};
-    for (std::size_t d = 0; d <= ci; ++d)
-      dot[d] = aw[d] * x[0] + aw[k + d] * x[1] + aw[2 * k + d] * x[2] + aw[3 * k + d] * x[3] + aw[4 * k + d] * x[4] +
-               aw[5 * k + d] * x[5];
-    for (std::size_t d = 0; d < ci; ++d) add_lower(G, width, c.g, columns[d].g, dot[d]);
+    add_row_products(aw, k, x, ci, S + ci * K);
     // A sum of squares: a column that vanishes (a roll about the ray of an EDM's points) must
     // not come out below zero by rounding.
-    add_lower(G, width, c.g, c.g, std::max(0.0, dot[ci]));
-    add_lower(G, width, r_col, c.g, c.a.dot(r_v) + c.w.dot(r_3));
+    S[ci * K + ci] += std::max(0.0, c.a.dot(c.v) + c.w.dot(c.p3));
   }
-  G[static_cast<std::size_t>(r_col) * width + r_col] += m.rr;
-}
-
-/// The products of the EDM's columns (s f_e z_tool) with the affine ones, each other and r.
-void add_edm_products(const ToolMoments& m, const std::vector<AffineColumn>& columns, const Vec3& ez, const int e_col[3],
-                      int width, double* G) {
-  const int r_col = width - 1;
-  const double ez2 = ez.squaredNorm();
-  for (int e = 0; e < 3; ++e) {
-    if (e_col[e] < 0) continue;
-    const Eigen::Vector4d mq = m.edm_q.col(e);
-    // ez . (a x m + w m_3) = a . (m x ez) + w . ez m_3.
-    const Vec3 y_a = mq.head<3>().cross(ez), y_w = mq(3) * ez;
-    for (const AffineColumn& c : columns) add_lower(G, width, e_col[e], c.g, c.a.dot(y_a) + c.w.dot(y_w));
-    for (int e2 = 0; e2 <= e; ++e2)
-      if (e_col[e2] >= 0) add_lower(G, width, e_col[e], e_col[e2], m.edm_edm(e, e2) * ez2);
-    add_lower(G, width, r_col, e_col[e], ez.dot(m.edm_r.col(e)));
+  if (m.edm) {  // the EDM's columns s f_e z_tool: ez . (a x m + w m_3) = a . (m x ez) + w . ez m_3
+    const double ez2 = ez.squaredNorm();
+    for (std::size_t e = 0; e < 3; ++e) {
+      if (e_col[e] < 0) continue;
+      const std::size_t row = k + kEdmSlot + e;
+      const Eigen::Vector4d mq = m.edm_q.col(e);
+      const Vec3 y_a = mq.head<3>().cross(ez), y_w = mq(3) * ez;
+      const double x[6] = {y_a(0), y_a(1), y_a(2), y_w(0), y_w(1), y_w(2)};
+      add_row_products(aw, k, x, k, S + row * K);
+      for (std::size_t e2 = 0; e2 <= e; ++e2) S[row * K + k + kEdmSlot + e2] += m.edm_edm(e, e2) * ez2;
+      S[r * K + row] += ez.dot(m.edm_r.col(e));
+    }
   }
-}
-
-/// The products of the lens's columns (s g_l) with the affine ones, each other and r.
-void add_lens_products(const ToolMoments& m, const std::vector<AffineColumn>& columns, const int l_col[5], int width,
-                       double* G) {
-  const int r_col = width - 1;
-  for (int l = 0; l < 5; ++l) {
-    if (l_col[l] < 0) continue;
-    const Vec3 v = hat_dual(m.lens_q[l]);
-    const Vec3 p3 = m.lens_q[l].col(3);
-    for (const AffineColumn& c : columns) add_lower(G, width, l_col[l], c.g, c.a.dot(v) + c.w.dot(p3));
-    for (int l2 = 0; l2 <= l; ++l2)
-      if (l_col[l2] >= 0) add_lower(G, width, l_col[l], l_col[l2], m.lens_lens(l, l2));
-    add_lower(G, width, r_col, l_col[l], m.lens_r(l));
+  if (m.pixel) {  // the lens's columns s g_l
+    for (std::size_t l = 0; l < 5; ++l) {
+      if (l_col[l] < 0) continue;
+      const std::size_t row = k + kLensSlot + l;
+      const Vec3 v = R_tool * m.lens_cross.col(l);  // hat_dual of sum s^2 g_l q^T
+      const Vec3 p3 = R_tool * m.lens_sum.col(l);
+      const double x[6] = {v(0), v(1), v(2), p3(0), p3(1), p3(2)};
+      add_row_products(aw, k, x, k, S + row * K);
+      for (std::size_t l2 = 0; l2 <= l; ++l2) S[row * K + k + kLensSlot + l2] += m.lens_lens(l, l2);
+      S[r * K + row] += m.lens_r(l);
+    }
   }
+  const Vec3 r_v = hat_dual(m.R);
+  const double x[6] = {r_v(0), r_v(1), r_v(2), m.R(0, 3), m.R(1, 3), m.R(2, 3)};
+  add_row_products(aw, k, x, k, S + r * K);
+  S[r * K + r] += m.rr;
 }
 
 }  // namespace
 
-bool PositionCost::AddGram(double const* const* parameters, const int* const* column, int width, double* G) const {
+bool PositionCost::AddGram(double const* const* parameters, const int* const* column, GramSums& sums) const {
   const int J = static_cast<int>(block_.controls.size());
   const RotationChart identity_chart;
   PositionChain chain;
@@ -220,26 +268,48 @@ bool PositionCost::AddGram(double const* const* parameters, const int* const* co
   chain.t_base = Eigen::Map<const Vec3>(parameters[1]);
   forward_pass(parameters, J, &chain);
 
-  thread_local std::vector<AffineColumn> columns;  // per thread, kept from call to call
   for (int tool = 0; tool < block_.num_tools; ++tool) {
     const ToolFrame frame = tool_frame(block_, chain, parameters, J, tool, true);
     ToolMoments m;
     if (!tool_moments(block_, index_, parameters, frame, tool, &m)) return false;
-    affine_columns(block_, index_, parameter_block_sizes(), chain, frame, column, &columns);
-    add_affine_products(m, columns, width, G);
-    if (m.edm) {
-      const int e_col[3] = {gram_column(column, index_.edm_scale, 0), gram_column(column, index_.edm_cyclic, 0),
-                            gram_column(column, index_.edm_cyclic, 1)};
-      add_edm_products(m, columns, frame.R_world.col(2), e_col, width, G);
-    }
-    if (m.pixel) {
-      int l_col[5];
-      for (int l = 0; l < 5; ++l)
-        l_col[l] = l < 3 ? gram_column(column, index_.radial[tool], l) : gram_column(column, index_.tangential[tool], l - 3);
-      add_lens_products(m, columns, l_col, width, G);
-    }
+    affine_columns(block_, index_, parameter_block_sizes(), chain, frame, column, &sums.scratch());
+    const int e_col[3] = {gram_column(column, index_.edm_scale, 0), gram_column(column, index_.edm_cyclic, 0),
+                          gram_column(column, index_.edm_cyclic, 1)};
+    int l_col[5];
+    for (int l = 0; l < 5; ++l)
+      l_col[l] = l < 3 ? gram_column(column, index_.radial[tool], l) : gram_column(column, index_.tangential[tool], l - 3);
+    add_products(m, e_col, l_col, frame.R_world, sums);
   }
   return true;
+}
+
+bool PositionCost::AddGram(double const* const* parameters, const int* const* column, int width, double* G) const {
+  GramSums sums(width, G);
+  return AddGram(parameters, column, sums);
+}
+
+GramSums::GramSums(int width, double* G) : width_(width), G_(G), scratch_(std::make_unique<Scratch>()) {}
+
+GramSums::~GramSums() { flush(); }
+
+double* GramSums::sums(const std::vector<int>& g) {
+  if (last_ < columns_.size() && columns_[last_].g == g) return columns_[last_].sums.data();
+  for (last_ = 0; last_ < columns_.size(); ++last_)
+    if (columns_[last_].g == g) return columns_[last_].sums.data();
+  columns_.push_back({g, std::vector<double>(g.size() * g.size(), 0.0)});
+  return columns_.back().sums.data();
+}
+
+void GramSums::flush() {
+  for (Columns& c : columns_) {
+    const std::size_t K = c.g.size();
+    for (std::size_t i = 0; i < K; ++i) {
+      if (c.g[i] < 0) continue;
+      for (std::size_t j = 0; j <= i; ++j)
+        if (c.g[j] >= 0) add_lower(G_, width_, c.g[i], c.g[j], c.sums[i * K + j]);
+    }
+    std::fill(c.sums.begin(), c.sums.end(), 0.0);
+  }
 }
 
 }  // namespace rtsceres

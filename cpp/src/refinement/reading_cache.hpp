@@ -1,7 +1,7 @@
 // The refinement's inversions of sensor readings, remembered per thread (PositionCost): every
 // control position sees the same few pixels and EDM distances, and a pass over the positions
 // evaluates them all at the same sensor terms. Private to the library; included by
-// optimize_cost.cpp only.
+// optimize_cost.cpp and position_gram.cpp.
 #pragma once
 
 #include <cstddef>
@@ -29,7 +29,10 @@ struct PixelEntry {
   double key[8];  // k1, k2, k3, p1, p2, x_d, distance
   bool valid = false, with_jacobian = false, ok = false;
   double local[3];
-  double d_local[15];  // column-major 3 x 5
+  double d_local[15];  // column-major 3 x 5: D = d local / d (k1, k2, k3, p1, p2)
+  // With the Jacobian, what the normal equations from moments take of it (position_gram.cpp):
+  double lens_gram[25];   // D^T D, 5 x 5
+  double lens_cross[15];  // column-major 3 x 5: local x D.col(l)
 };
 
 struct EdmEntry {
@@ -84,29 +87,37 @@ Entry& lookup(ReadingCache<Entry>& cache, const double* key, std::size_t n, Usab
   return cache.entries[set][cache.next[set]++ % kReadingCacheWays];
 }
 
-inline bool cached_pixel_point(const double* radial, const double* tangential, const Eigen::Vector2d& x_d, double distance,
-                        Eigen::Vector3d* local, Eigen::Matrix<double, 3, 5>* d_local) {
+/// The entry of a pixel (with the Jacobian and its products if `jacobian`), looked up or filled;
+/// valid until the next lookup of this thread. entry->ok false: the pixel cannot be inverted.
+inline const PixelEntry* pixel_entry(const double* radial, const double* tangential, const Eigen::Vector2d& x_d,
+                                     double distance, bool jacobian) {
   const double key[8] = {radial[0], radial[1], radial[2], tangential[0], tangential[1], x_d.x(), x_d.y(), distance};
   bool hit = false;
-  PixelEntry& e = lookup(pixel_cache, key, 8, [&](const PixelEntry& c) { return c.with_jacobian || !d_local; }, &hit);
-  if (hit) {
-    if (!e.ok) return false;
-    *local = Eigen::Map<const Eigen::Vector3d>(e.local);
-    if (d_local) *d_local = Eigen::Map<const Eigen::Matrix<double, 3, 5>>(e.d_local);
-    return true;
-  }
+  PixelEntry& e = lookup(pixel_cache, key, 8, [&](const PixelEntry& c) { return c.with_jacobian || !jacobian; }, &hit);
+  if (hit) return &e;
+  Eigen::Vector3d local;
   Eigen::Matrix<double, 3, 5> d = Eigen::Matrix<double, 3, 5>::Zero();
-  const bool ok = pixel_point(radial, tangential, x_d, distance, local, d_local ? &d : nullptr);
+  const bool ok = pixel_point(radial, tangential, x_d, distance, &local, jacobian ? &d : nullptr);
   std::memcpy(e.key, key, sizeof key);
   e.valid = true;
-  e.with_jacobian = d_local != nullptr;
+  e.with_jacobian = jacobian;
   e.ok = ok;
   if (ok) {
-    Eigen::Map<Eigen::Vector3d>(e.local) = *local;
+    Eigen::Map<Eigen::Vector3d>(e.local) = local;
     Eigen::Map<Eigen::Matrix<double, 3, 5>>(e.d_local) = d;
-    if (d_local) *d_local = d;
+    Eigen::Map<Eigen::Matrix<double, 5, 5>>(e.lens_gram) = d.transpose() * d;
+    for (int l = 0; l < 5; ++l) Eigen::Map<Eigen::Vector3d>(e.lens_cross + 3 * l) = local.cross(d.col(l));
   }
-  return ok;
+  return &e;
+}
+
+inline bool cached_pixel_point(const double* radial, const double* tangential, const Eigen::Vector2d& x_d, double distance,
+                               Eigen::Vector3d* local, Eigen::Matrix<double, 3, 5>* d_local) {
+  const PixelEntry* e = pixel_entry(radial, tangential, x_d, distance, d_local != nullptr);
+  if (!e->ok) return false;
+  *local = Eigen::Map<const Eigen::Vector3d>(e->local);
+  if (d_local) *d_local = Eigen::Map<const Eigen::Matrix<double, 3, 5>>(e->d_local);
+  return true;
 }
 
 /// edm_true_distance, remembered, and with a cyclic block cos and sin of 2 pi d / wavelength in
