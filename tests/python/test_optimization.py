@@ -234,6 +234,67 @@ def test_single_tool_name_and_weights(case):
 # ---------------------------------------------------------------------------------------------
 
 
+def test_tool_and_source_names_in_any_sequence_give_the_same_fit(case):
+    """The per-point names as a list (runs of shared str objects), a tuple, a numpy array of
+    str (new objects, no runs) and a list of distinct but equal str: one problem, one fit."""
+    _, start, rec = case
+    o = points_of(rec)
+
+    def fit(tool, source):
+        return _core.optimize_points(start, o.phi, o.theta, tool, o.local, o.measured, o.weights, sensors="none",
+                                     sources=source, distances=o.distance, pixels=o.pixel)
+
+    reference = fit(list(o.tool), list(o.source))
+    fresh = ["".join(list(t)) for t in o.tool]  # equal strings, each its own object
+    assert len({id(t) for t in fresh}) > 2
+    for tool, source in ((tuple(o.tool), tuple(o.source)), (np.array(o.tool), np.array(o.source)),
+                         (fresh, ["".join(list(s)) for s in o.source])):
+        r = fit(tool, source)
+        np.testing.assert_array_equal(r.parameters, reference.parameters)
+        assert r.final_cost == reference.final_cost
+
+
+def test_bad_point_names_name_the_point(case):
+    _, start, rec = case
+    o = points_of(rec)
+
+    def call(tool, source=None):
+        extra = {} if source is None else {"sources": source, "distances": o.distance, "pixels": o.pixel}
+        return _core.optimize_points(start, o.phi, o.theta, tool, o.local, o.measured, **extra)
+
+    tools = list(o.tool)
+    tools[5] = 3
+    with pytest.raises(ValueError, match=r"tool\[5\] must be a str, got int"):
+        call(tools)
+    with pytest.raises(ValueError, match="tool must be a tool name or a sequence of 150 of them"):
+        call(t for t in o.tool)
+    sources = list(o.source)
+    sources[7:9] = ["laser", "laser"]
+    with pytest.raises(ValueError, match=r"sources\[7\] must be 'point', 'edm' or 'pixel', got 'laser'"):
+        call(list(o.tool), sources)
+
+
+def test_pixel_points_of_a_tool_without_a_camera_count_as_its_points(case):
+    """optimize's solve: a tool the model has no camera for takes its pixel points as the
+    tool-frame points the recording gave, the same fit as with those points' source 'point'."""
+    import dataclasses
+
+    from rtsceres.calibration.optimization import solve, solver_options
+
+    _, with_camera, rec = case
+    start = with_camera.copy()
+    start.cameras = {}
+    o = points_of(rec)
+    assert "pixel" in o.source
+    as_points = dataclasses.replace(o, source=["point" if s == "pixel" else s for s in o.source])
+    opts = solver_options(None, {"sensors": "none"})
+    a, b = solve(start, o, opts), solve(start, as_points, opts)
+    np.testing.assert_array_equal(a.parameters, b.parameters)
+    with pytest.raises(ValueError, match="camera|pixel"):
+        _core.optimize_points(start, o.phi, o.theta, o.tool, o.local, o.measured, o.weights, sensors="none",
+                              **o.solver_arguments())
+
+
 def test_bad_input_raises_value_error(case):
     _, start, rec = case
     o = points_of(rec)

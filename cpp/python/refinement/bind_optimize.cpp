@@ -1,4 +1,5 @@
 // Bindings of the refinement (paper Sec. 4.3): optimize_points, group_positions and OptimizeResult.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -37,30 +38,41 @@ DoubleArray points_arg(py::handle obj, const std::string& name, py::ssize_t n) {
   return a;
 }
 
-/// One name per point (a str repeats for every point): the tools, or the point sources.
-std::vector<std::string> names_arg(py::handle obj, py::ssize_t n, const std::string& what, const std::string& item_kind) {
-  if (py::isinstance<py::str>(obj)) return std::vector<std::string>(static_cast<std::size_t>(n), obj.cast<std::string>());
+/// One name per point (a str repeats for every point): the tools, or the point sources. Calls
+/// on_run(first, count, name) for each run of points that share one str object (per-point names
+/// repeat a few objects: each run is converted and looked at once), in point order.
+template <class OnRun>
+void for_each_name_run(py::handle obj, py::ssize_t n, const std::string& what, const std::string& item_kind,
+                       const OnRun& on_run) {
+  if (py::isinstance<py::str>(obj)) return on_run(std::size_t{0}, static_cast<std::size_t>(n), obj.cast<std::string>());
   if (!py::isinstance<py::sequence>(obj) || py::isinstance<py::bytes>(obj))
     throw py::value_error(what + " must be a " + item_kind + " or a sequence of " + std::to_string(n) + " of them");
-  const py::sequence seq = py::reinterpret_borrow<py::sequence>(obj);
-  if (static_cast<py::ssize_t>(seq.size()) != n)
-    throw py::value_error(what + " must hold one " + item_kind + " per point: got " + std::to_string(seq.size()) +
+  // A list or tuple as it is, any other sequence copied into one (PySequence_Fast): its items
+  // are then read without a call or a reference count each.
+  const py::object fast = py::reinterpret_steal<py::object>(PySequence_Fast(obj.ptr(), "a sequence"));
+  if (!fast) throw py::error_already_set();
+  const auto size = static_cast<py::ssize_t>(PySequence_Fast_GET_SIZE(fast.ptr()));
+  if (size != n)
+    throw py::value_error(what + " must hold one " + item_kind + " per point: got " + std::to_string(size) +
                           " for " + std::to_string(n) + " points");
-  std::vector<std::string> names;
-  names.reserve(seq.size());
-  py::object last;  // per-point names repeat a few str objects: convert each run once
-  for (std::size_t i = 0; i < seq.size(); ++i) {
-    py::object item = seq[i];
-    if (last && item.is(last)) {
-      names.push_back(names.back());
-      continue;
-    }
-    if (!py::isinstance<py::str>(item))
-      throw py::value_error(what + "[" + std::to_string(i) + "] must be a str, got " +
-                            py::str(py::type::handle_of(item).attr("__name__")).cast<std::string>());
-    names.push_back(item.cast<std::string>());
-    last = std::move(item);
+  PyObject** items = PySequence_Fast_ITEMS(fast.ptr());
+  for (py::ssize_t i = 0; i < n;) {
+    PyObject* item = items[i];
+    if (!PyUnicode_Check(item))
+      throw py::value_error(what + "[" + std::to_string(i) + "] must be a str, got " + Py_TYPE(item)->tp_name);
+    py::ssize_t end = i + 1;
+    while (end < n && items[end] == item) ++end;
+    on_run(static_cast<std::size_t>(i), static_cast<std::size_t>(end - i), py::handle(item).cast<std::string>());
+    i = end;
   }
+}
+
+std::vector<std::string> names_arg(py::handle obj, py::ssize_t n, const std::string& what, const std::string& item_kind) {
+  std::vector<std::string> names;
+  names.reserve(static_cast<std::size_t>(n));
+  for_each_name_run(obj, n, what, item_kind, [&](std::size_t, std::size_t count, const std::string& name) {
+    names.insert(names.end(), count, name);
+  });
   return names;
 }
 
@@ -105,14 +117,16 @@ std::vector<Observation> observations_arg(const KinematicModel& model, const std
   std::vector<PointSource> source(static_cast<std::size_t>(n), PointSource::kToolPoint);
   DoubleArray dist, pix;
   if (!sources.is_none()) {
-    const std::vector<std::string> kinds = names_arg(sources, n, "sources", "source name");
-    for (std::size_t i = 0; i < kinds.size(); ++i) {
-      if (kinds[i] == "edm") source[i] = PointSource::kEdmReading;
-      else if (kinds[i] == "pixel") source[i] = PointSource::kPixel;
-      else if (kinds[i] != "point")
-        throw py::value_error("sources[" + std::to_string(i) + "] must be 'point', 'edm' or 'pixel', got '" +
-                              kinds[i] + "'");
-    }
+    for_each_name_run(sources, n, "sources", "source name", [&](std::size_t first, std::size_t count,
+                                                                const std::string& kind) {
+      PointSource s = PointSource::kToolPoint;
+      if (kind == "edm") s = PointSource::kEdmReading;
+      else if (kind == "pixel") s = PointSource::kPixel;
+      else if (kind != "point")
+        throw py::value_error("sources[" + std::to_string(first) + "] must be 'point', 'edm' or 'pixel', got '" + kind +
+                              "'");
+      std::fill_n(source.begin() + static_cast<std::ptrdiff_t>(first), count, s);
+    });
     dist = vector_arg(distances, "distances", n);
     if (!pixels.is_none()) {
       pix = as_double_array(pixels, "pixels");

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import itertools
 import math
 from typing import Iterable, Mapping, Optional
 
@@ -192,8 +193,9 @@ def _d1_into_base(model):
 def _pixels_without_camera_as_points(model, obs: Observations) -> Observations:
     """`obs` with the pixel points of tools the model has no camera for as tool-frame points."""
     missing = set(obs.tool) - set(model.cameras)
-    # A pass over the points only where some tool without a camera has pixel points (an EDM has none).
-    if missing and any(t in missing for t in {t for s, t in zip(obs.source, obs.tool) if s == "pixel"}):
+    # A pass over the points only where some tool without a camera has pixel points (an EDM has
+    # none); the tools of the pixel points are gathered in C, without a Python step per point.
+    if missing and not missing.isdisjoint(itertools.compress(obs.tool, map("pixel".__eq__, obs.source))):
         source = ["point" if s == "pixel" and t in missing else s for s, t in zip(obs.source, obs.tool)]
         obs = dataclasses.replace(obs, source=source)
     return obs
