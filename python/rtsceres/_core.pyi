@@ -971,7 +971,7 @@ class RayScene:
     """
     def __init__(self, meshes: collections.abc.Sequence, build_quality: str = 'high') -> None:
         """
-        build_quality: 'high' (the default: the slowest build, the fastest rays; a scene cast against many times), 'medium' (Embree's default) or 'low' (a quick build of a slower BVH: a scene that changes every frame). The hits are the same whichever is chosen.
+        build_quality: 'high' (the default: a scene cast against many times), 'medium' (Embree's default; with the robust triangles of this scene Embree builds the same BVH for both) or 'low' (a quick build of a slower BVH: a scene that changes every frame). The hits are the same whichever is chosen.
         """
     def cast(self, origins: typing.Any, directions: typing.Any, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.int32], numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
         """
