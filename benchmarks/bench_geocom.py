@@ -27,9 +27,10 @@ mesh, and locked on the prism (AUT_LockIn: the ATR-corrected beam). Goal: p50 < 
 
 Live view (``--viewer``; 2000 requests x 24 repeats unless given): the one-client rate with and
 without a `rtsceres.viewer.LiveView` of the server (in the server's process; 30 frames a second
-at most, 10 while requests stream in; the panel's request count changes with every request; its
-plain look, without shadows), and with the view as it was before its plain look (viser's shaded
-look: `BEFORE`), the A of an A/B in the same run. Every repeat runs the client once
+at most, 10 while requests stream in, the 3D scene then once a second and the panel twice; the
+panel's request count changes with every request; its plain look, without shadows), and with the
+view as it was before the scene had a streaming rate of its own (the scene in every frame, 10 a
+second: `BEFORE`), the A of an A/B in the same run. Every repeat runs the client once
 on each server, back to back (the order reversed every other repeat: ABBA; each run starts once
 the servers are quiet and a browser has drawn what the last run sent: `BROWSER_QUIET_SHARE`); a row's cost is the median over the repeats of the paired cost
 1 - rate(with) / rate(without) of that repeat's two runs, printed with its quartiles (a slow
@@ -37,7 +38,8 @@ stretch of the machine slows both runs of a pair and drops out of its ratio). Ea
 also gives the CPU time per request of the server's process (all its threads: the view's cost to
 the server itself, whatever the browser does), of the view's own threads in it
 (`LiveView.cpu_time`, measured directly: the steadiest of these numbers on a shared machine),
-of the client, the frames the view looked at and sent, and in a stage with a browser the CPU the
+of the client, the frames the view looked at and sent (and how many with the 3D scene: each
+makes viser's page draw for 250 ms), and in a stage with a browser the CPU the
 browser's processes used (share of one core, and per frame the views sent). The stages, first
 with the instrument at rest, then turning under velocity control on the wall clock (a new pose
 every frame):
@@ -136,9 +138,11 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
         conn.send((server.port, server.instrument.scene.ray_scene().triangle_count if triangles else 0)
                   + ((view.url,) if view is not None else ()))
         while conn.recv() == "view cpu":  # until the end: the view's threads' CPU seconds and frames
-            conn.send((view.cpu_time(), view.frames, view.sent) if view is not None else (0.0, 0, 0))
+            conn.send((view.cpu_time(), view.frames, view.sent, view.scene_sent) if view is not None
+                      else (0.0, 0, 0, 0))
         if view is not None:
-            print(f"    (the view sent {view.sent} frames of the {view.frames} it looked at)")
+            print(f"    (the view sent {view.sent} frames of the {view.frames} it looked at, "
+                  f"{view.scene_sent} of them with the 3D scene)")
             view.close()
 
 
@@ -399,6 +403,16 @@ def _browser(*urls: str):
 
     def pids():
         return [pid for pid in _children(os.getpid()) if pid not in before]
+    # ... and SwiftShader compiles its shaders: 10 to 20 s of its worker threads after a load, no
+    # frame drawn meanwhile (the first runs measured would get that). Quiet: a second under
+    # BROWSER_QUIET_SHARE of a core.
+    deadline, spent = time.perf_counter() + BROWSER_LOAD_TIMEOUT, _cpu(pids())
+    while time.perf_counter() < deadline:
+        time.sleep(1.0)
+        now = _cpu(pids())
+        if now - spent < BROWSER_QUIET_SHARE:
+            break
+        spent = now
     return close, pids
 
 
@@ -458,6 +472,8 @@ QUIET_WINDOW = 0.1
 BROWSER_QUIET_SHARE = 0.3
 #: Seconds a run waits for the browser at most (a page that never settles does not stop the run).
 BROWSER_QUIET_TIMEOUT = 3.0
+#: Seconds the browser is given at most, once its pages are loaded, to compile what it draws.
+BROWSER_LOAD_TIMEOUT = 60.0
 
 
 def _wait_quiet(pids, timeout: float = 120.0, share: float = QUIET_SHARE, cpu=None) -> None:
@@ -493,7 +509,7 @@ def _pin(pids, cpus) -> int:
 
 def _alternating(args, servers: dict, browser_pids=None) -> dict:
     """{label: (rates, latencies, server CPU s per request, client CPU s per request, view CPU s
-    per request, frames the view looked at and sent)} of one client on each server (label: (port,
+    per request, frames the view looked at, sent, and sent with the 3D scene)} of one client on each server (label: (port,
     pid, pipe to ask for its view's CPU or None)) in turn, per repeat: rates[k] of every server
     come from repeat k, its runs back to back (the order reversed every other repeat: ABBA), so
     that rates[k] / rates[k] of two servers is a ratio measured within seconds; with
@@ -504,11 +520,10 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
     server_cpu = {label: 0.0 for label in servers}
     client_cpu = {label: 0.0 for label in servers}
     view_cpu = {label: 0.0 for label in servers}
-    frames = {label: [0, 0] for label in servers}
 
     def view_stats(conn):
         if conn is None:
-            return 0.0, 0, 0
+            return 0.0, 0, 0, 0
         conn.send("view cpu")
         return conn.recv()
     pids = [pid for _, pid, _ in servers.values()]
@@ -536,7 +551,7 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
     for label, (_, _, conn) in servers.items():
         end = view_stats(conn)
         out[label] = (rates[label], np.concatenate(lat[label]), server_cpu[label] / n, client_cpu[label] / n,
-                      view_cpu[label] / n, (end[1] - start[label][1], end[2] - start[label][2]))
+                      view_cpu[label] / n, tuple(end[i] - start[label][i] for i in (1, 2, 3)))
     if browser_pids:
         spent = _cpu(browser_pids()) - b0
         out["browser"] = spent / (time.perf_counter() - w0)
@@ -565,14 +580,14 @@ def _cost_rows(results: dict, plain: str, others, what) -> None:
     if isinstance(others, str):
         others, what = (others,), (what,)
     for label in (plain, *others):
-        rates, lat, server_cpu, client_cpu, view_cpu, (looked, sent) = results[label]
+        rates, lat, server_cpu, client_cpu, view_cpu, (looked, sent, scene) = results[label]
         rate = statistics.median(rates)
         p50, p99 = np.percentile(lat, [50, 99]) * 1e3
         print(f"  {label:34s} {rate:7.0f} req/s   p50 {p50:6.3f} ms   p99 {p99:6.3f} ms   "
               f"CPU per request: server {server_cpu * 1e6:5.1f} us"
               + (f" (the view's threads {view_cpu * 1e6:4.1f})" if view_cpu else "")
               + f", client {client_cpu * 1e6:5.1f} us"
-              + (f"; the view sent {sent} of {looked} frames" if looked else ""))
+              + (f"; the view sent {sent} of {looked} frames ({scene} with the 3D scene)" if looked else ""))
     for label, name in zip(others, what):
         cost, lo, hi, mean = paired_cost(results[plain][0], results[label][0])
         extra = results[label][2] - results[plain][2]
@@ -582,7 +597,9 @@ def _cost_rows(results: dict, plain: str, others, what) -> None:
               f"the server process {extra * 1e6:+.1f} us CPU per request ({100 * extra / results[plain][2]:+.1f} %)")
     if "browser" in results:
         sent = sum(results[label][5][1] for label in others)
-        per_frame = f", {1e3 * results['browser s'] / sent:.1f} ms of CPU per frame the views sent" if sent else ""
+        scene = sum(results[label][5][2] for label in others)
+        per_frame = (f", {1e3 * results['browser s'] / sent:.1f} ms of CPU per frame the views sent, "
+                     f"{1e3 * results['browser s'] / max(scene, 1):.1f} ms per frame with the 3D scene" if sent else "")
         print(f"  the browser used {100 * results['browser']:.0f} % of a core meanwhile{per_frame}")
 
 
@@ -604,9 +621,10 @@ def _noise_floor(args, turning: bool) -> None:
             proc.join(10)
 
 
-#: The view as it was before its plain look (viser's shaded look: its default lights casting
-#: cascaded shadows of every node; benchmarks/bench_page_cost.py), the A of the A/B in every stage.
-BEFORE = {"look": "shaded"}
+#: The view as it was before the 3D scene had a streaming rate of its own (the scene sent in every
+#: frame, 10 a second while requests stream in; `rtsceres.viewer.live_view.STREAMING_SCENE_RATE`),
+#: the A of the A/B in every stage.
+BEFORE = {"streaming_scene_rate": 10.0}
 
 
 def _viewer_pair(args, stages, turning: bool) -> None:
@@ -618,7 +636,7 @@ def _viewer_pair(args, stages, turning: bool) -> None:
     before, before_stop, (before_port, _, before_url) = _start(_geocom_server, 0, held, BEFORE, turning)
     viewed, viewed_stop, (viewed_port, _, url) = _start(_geocom_server, 0, held, True, turning)
     servers = {"without the view": (plain_port, plain.pid, None),
-               "view, shaded look (A)": (before_port, before.pid, before_stop),
+               "view, scene at 10/s (A)": (before_port, before.pid, before_stop),
                "with the live view": (viewed_port, viewed.pid, viewed_stop)}
     everywhere = set(range(os.cpu_count() or 1))
     for stage in stages:
@@ -644,8 +662,8 @@ def _viewer_pair(args, stages, turning: bool) -> None:
                 os.sched_setaffinity(0, everywhere)
                 _pin([plain.pid, before.pid, viewed.pid], everywhere)
         print(f"  {stage}:")
-        _cost_rows(results, "without the view", ("view, shaded look (A)", "with the live view"),
-                   ("the view in the shaded look (before)", "the live view"))
+        _cost_rows(results, "without the view", ("view, scene at 10/s (A)", "with the live view"),
+                   ("the view with its scene at 10 a second (before)", "the live view"))
         if browser:
             browser[0]()
     for conn, proc in ((plain_stop, plain), (before_stop, before), (viewed_stop, viewed)):

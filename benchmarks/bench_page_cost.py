@@ -1,4 +1,4 @@
-"""What the live view's page costs a software-rendering browser to draw, per frame the view sends.
+"""What the live view's page costs a software-rendering browser to draw, per 3D scene update the view sends.
 
 Run: PYTHONPATH=python .venv/bin/python benchmarks/bench_page_cost.py [--frames 30] [--repeats 5]
      [--variants default,shaded,...]
@@ -8,21 +8,27 @@ Debian's headless chromium (playwright, /usr/bin/chromium, the launch flags and 
 `rtsceres.viewer.LiveView` of its own per variant, on a plt300 `VirtualRTS` in the scene of
 bench_geocom (one point target 40 m north; no GeoCOM server). In each repeat, for every variant
 in turn (the order reversed every other repeat), a fresh page loads the view and settles
-(`LOAD_WAIT`), its idle cost is measured (`IDLE_WINDOW`: viser's page redraws once a second),
+(`LOAD_WAIT`, then until the browser is quiet: `LOAD_QUIET`, `LOAD_TIMEOUT`), its idle cost is measured (`IDLE_WINDOW`: viser's page redraws once a second),
 then a thread turns the instrument at 0.2 rad/s in Hz (`view.show` every 5 ms) while GeoCOM
 requests stream in (five logged per pose: the view keeps its streaming rates, as while a client
-is served) until the view has sent `--frames` frames, and the browser is given time to draw what
-it got (its CPU back under `QUIET_SHARE` of a core). Measured over that stretch: the CPU of all
-the browser's processes (/proc, user + system) per frame the view sent, the frames the page drew
-(clears of the canvas, counted in the page) per frame the view sent, and the CPU per frame drawn.
+is served) until the view has sent `--frames` frames with the 3D scene ("frames sent" below:
+the panel's own updates, in batches without the scene, make the page draw nothing), and the
+browser is given time to draw what it got (its CPU back under `QUIET_SHARE` of a core). Measured
+over that stretch: the CPU of all the browser's processes (/proc, user + system) per frame sent,
+the frames the page drew (clears of the canvas's own framebuffer, counted in the page: one per
+render of three.js, checked against its renderer's calls) per frame sent, the CPU per frame
+drawn, and the browser's share of a core.
 Printed: medians over the repeats (quartiles beside the first), and each variant's paired ratio
 to the first. CPU per frame is far less sensitive to the machine's load than a request rate.
 
-viser's page renders on demand, but for 250 ms after every update it got (its client's
-RENDER_SETTLE_MS), frame after frame: at 10 updates a second a software renderer draws without a
-pause, as many frames as its CPU allows, whatever a frame costs. So the CPU per frame sent
-changes little with the cost of a frame drawn; what a variant saves shows in the CPU per frame
-drawn (and in how many it draws).
+viser's page renders on demand, but for 250 ms after every batch that touches its scene (its
+client's RENDER_SETTLE_MS), frame after frame, and once a second (its heartbeat); nothing else
+of the page asks for frames (its R3F invalidations traced in the page: the messages, the settle
+window, the heartbeat and one DPR change). A software renderer draws about six frames in each
+250 ms, and at 10 updates a second without a pause, as many frames as its CPU allows, whatever a
+frame costs. So the CPU per frame sent changes little with the cost of a frame drawn; what a
+variant saves shows in the CPU per frame drawn (and in how many it draws); what cuts the
+browser's CPU is fewer scene updates (``streaming_scene_rate``).
 
 Variants (`VARIANTS`; `default` is the view as it is):
 - ``default``: ``LiveView(...)``; ``shaded``: ``LiveView(..., look="shaded")``, viser's own look
@@ -34,6 +40,8 @@ Variants (`VARIANTS`; `default` is the view as it is):
 - ``default-dpr-half``: the page opened with viser's ``?fixedDpr=0.5`` (a quarter of the pixels;
   the view cannot set this for a browser), for scale;
 - ``default-streaming-4``, ``-2``, ``-1``: ``streaming_rate`` 4, 2, 1 frames a second;
+- ``default-scene-10``, ``-2``, ``-0.5``: ``streaming_scene_rate`` 10 (the scene in every
+  frame, as before it had a rate of its own), 2, 0.5 updates a second;
 - ``viser-empty``: a bare viser page (one empty node turning 10 times a second, no lights, no
   environment map, no panel): the floor of what a frame of viser's page costs.
 """
@@ -64,6 +72,11 @@ QUIET_SHARE = 0.15
 QUIET_WINDOW = 0.2
 #: Seconds at most to wait for that (a page that never settles does not stop the run).
 QUIET_TIMEOUT = 5.0
+#: After a page's load: quiet once the browser used under QUIET_SHARE of a core for LOAD_QUIET s,
+#: at most LOAD_TIMEOUT s. SwiftShader compiles the page's shaders on its worker threads for 10 to
+#: 20 s after a load (more on a loaded machine), drawing no frame meanwhile: measured with the
+#: turning, that work came out as CPU per frame sent.
+LOAD_QUIET, LOAD_TIMEOUT = 1.0, 60.0
 #: Seconds a page is given to load and draw its scene before it is measured, and the seconds
 #: its idle cost (the heartbeat redraws of viser's page) is measured over.
 LOAD_WAIT, IDLE_WINDOW = 8.0, 3.0
@@ -99,7 +112,7 @@ class _BareViser:
         self.server.scene.configure_environment_map(None)
         self.node = self.server.scene.add_frame("/turning", show_axes=False)
         self.url = f"http://127.0.0.1:{self.server.get_port()}/"
-        self.sent = 0
+        self.sent = self.scene_sent = 0
         self._stop = threading.Event()
         self._phi = None
         threading.Thread(target=self._run, daemon=True).start()
@@ -117,6 +130,7 @@ class _BareViser:
                 shown = self._phi
                 self.node.wxyz = (math.cos(0.5 * shown), 0.0, 0.0, math.sin(0.5 * shown))
                 self.sent += 1
+                self.scene_sent += 1
 
     def close(self):
         import contextlib
@@ -173,6 +187,9 @@ VARIANTS = {
     "default-streaming-4": ({"streaming_rate": 4.0}, None, ""),
     "default-streaming-2": ({"streaming_rate": 2.0}, None, ""),
     "default-streaming-1": ({"streaming_rate": 1.0}, None, ""),
+    "default-scene-10": ({"streaming_scene_rate": 10.0}, None, ""),
+    "default-scene-2": ({"streaming_scene_rate": 2.0}, None, ""),
+    "default-scene-0.5": ({"streaming_scene_rate": 0.5}, None, ""),
 }
 
 
@@ -200,20 +217,21 @@ class _Turner:
                 time.sleep(0.001)
 
 
-def _wait_quiet(pids, timeout=QUIET_TIMEOUT):
+def _wait_quiet(pids, timeout=QUIET_TIMEOUT, window=QUIET_WINDOW):
     deadline = time.perf_counter() + timeout
     spent = _cpu(pids())
     while time.perf_counter() < deadline:
-        time.sleep(QUIET_WINDOW)
+        time.sleep(window)
         now = _cpu(pids())
-        if now - spent < QUIET_SHARE * QUIET_WINDOW:
+        if now - spent < QUIET_SHARE * window:
             return
         spent = now
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--frames", type=int, default=30, help="frames the view sends per measurement (30)")
+    parser.add_argument("--frames", type=int, default=30,
+                        help="frames with the 3D scene the view sends per measurement (30)")
     parser.add_argument("--repeats", type=int, default=5, help="repeats, each variant once in each (5)")
     parser.add_argument("--variants", default="default,shaded", help=f"comma-separated, of {', '.join(VARIANTS)}")
     args = parser.parse_args()
@@ -266,17 +284,17 @@ def main() -> None:
                     page.goto(view.url + VARIANTS[name][2])
                     page.wait_for_selector("canvas", timeout=60000)
                     time.sleep(LOAD_WAIT)  # the scene arrives, its shaders compile, it is drawn
-                    _wait_quiet(pids)
+                    _wait_quiet(pids, LOAD_TIMEOUT, LOAD_QUIET)
                     c0, t0 = _cpu(pids()), time.perf_counter()
                     time.sleep(IDLE_WINDOW)
                     idle[name].append((_cpu(pids()) - c0) / (time.perf_counter() - t0))
                     r0 = page.evaluate("window.__rtsFrames")
-                    s0, c0, t0 = view.sent, _cpu(pids()), time.perf_counter()
+                    s0, c0, t0 = view.scene_sent, _cpu(pids()), time.perf_counter()
                     turner.on.set()
-                    while view.sent < s0 + args.frames:
+                    while view.scene_sent < s0 + args.frames:
                         time.sleep(0.01)
                     turner.on.clear()
-                    sent = view.sent - s0
+                    sent = view.scene_sent - s0
                     _wait_quiet(pids)
                     spent, wall = _cpu(pids()) - c0, time.perf_counter() - t0
                     raf = page.evaluate("window.__rtsFrames") - r0

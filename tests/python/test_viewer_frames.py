@@ -176,3 +176,86 @@ def test_while_requests_stream_in_the_view_slows_to_the_streaming_rates_and_back
         LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, streaming_rate=0.0)
     with pytest.raises(ValueError, match="streaming_panel_rate"):
         LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, streaming_panel_rate=True)
+
+
+class _Outgoing:
+    """The messages a view queues for its page, by frame: wraps viser's queue_message (the one
+    way out for the scene's and the GUI's messages)."""
+
+    def __init__(self, view):
+        self.frames, self._current = [], None
+        server = view.server._websock_server
+        queue = server.queue_message
+
+        def record(message):
+            if self._current is not None:
+                self._current.append(type(message).__name__)
+            queue(message)
+        server.queue_message = record
+
+    def frame(self, view):
+        self._current = []
+        view.update()
+        self.frames.append(self._current)
+        self._current = None
+
+
+def _is_gui(name: str) -> bool:
+    return name.startswith("Gui")
+
+
+def _stream_frames(view, out, seconds, step=0.05):
+    """Frames of a turning instrument while requests stream in (one logged before each frame),
+    `step` s apart for `seconds`: the wall time they took."""
+    t0, k = time.monotonic(), 0
+    while time.monotonic() - t0 < seconds:
+        k += 1
+        view.show(0.3 + 0.01 * k, 1.4, distance=5.0 + 0.01 * k)
+        view.requests(b"%R1Q,2108:0,1", b"%R1P,0,0:0,0.0,1.5707963,0.0")
+        out.frame(view)
+        time.sleep(step)
+    return time.monotonic() - t0
+
+
+def test_while_requests_stream_in_the_scene_is_sent_at_its_own_rate_and_the_panel_in_batches_of_its_own():
+    from rtsceres.viewer.live_view import STREAMING_SCENE_RATE
+
+    assert STREAMING_SCENE_RATE < 10.0   # what the constant is for: fewer batches that make the page draw
+    rts = rtsceres.VirtualRTS.preset("plt300")
+    with LiveView(rts, port=0, rate=20.0, streaming_rate=20.0, streaming_panel_rate=4.0,
+                  streaming_scene_rate=1.0) as view:
+        view._stop.set()   # this test's frames only
+        view._thread.join(5.0)
+        out = _Outgoing(view)
+        wall = _stream_frames(view, out, 2.6)
+        assert view.streaming
+        scene = [f for f in out.frames if any(not _is_gui(m) for m in f)]
+        panel_only = [f for f in out.frames if f and all(_is_gui(m) for m in f)]
+        # The scene every 1 / 1.0 s less half a frame (20 a second) at most, and it is sent then.
+        assert len(scene) <= math.floor(wall / (1.0 - 0.5 / 20.0)) + 1
+        assert len(scene) >= math.floor(wall / 1.0)
+        assert "SetOrientationMessage" in scene[-1]
+        # The panel keeps its own rate (4 a second) in frames that send nothing of the scene.
+        assert len(panel_only) >= 4
+        assert view.scene_sent == len(scene) and view.sent == len(scene) + len(panel_only)
+        # At rest (no request since the frame before) the pose is sent at once, exactly.
+        origins = joint_origins(rts.truth)
+        view.show(0.9, 1.4, distance=5.0)
+        out.frame(view)
+        assert "SetOrientationMessage" in out.frames[-1]
+        assert shown_angle(view, "alidade", origins["phi"]) == pytest.approx(0.9, abs=ROUND_OFF)
+
+
+def test_with_the_scene_at_the_frame_rate_every_streaming_frame_of_a_turn_sends_it():
+    """The A of the comparison: streaming_scene_rate at the frame rate sends the scene in every
+    frame of a turn (what the view did before the scene had a rate of its own)."""
+    with LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, rate=20.0, streaming_rate=20.0,
+                  streaming_scene_rate=20.0) as view:
+        view._stop.set()
+        view._thread.join(5.0)
+        out = _Outgoing(view)
+        _stream_frames(view, out, 1.0)
+        scene = [f for f in out.frames if any(not _is_gui(m) for m in f)]
+        assert len(scene) == len(out.frames) >= 10
+    with pytest.raises(ValueError, match="streaming_scene_rate"):
+        LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, streaming_scene_rate=-1.0)

@@ -66,7 +66,7 @@ from rtsceres.viewer.sources import ManualSource, ServedSource
 from rtsceres.viewer.state import RequestLog, ViewState
 
 __all__ = ["LiveView", "LOOKS", "DEFAULT_LOOK", "DEFAULT_RATE", "STREAMING_RATE", "PANEL_RATE",
-           "STREAMING_PANEL_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE", "DISPLAY_TOLERANCE", "CPU_BUDGET",
+           "STREAMING_PANEL_RATE", "STREAMING_SCENE_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE", "DISPLAY_TOLERANCE", "CPU_BUDGET",
            "MIN_RATE", "frame_period"]
 
 #: The looks of the page (`LiveView(look=...)`): "plain" (the default), lit by viser's default
@@ -81,6 +81,15 @@ DEFAULT_RATE = 30.0
 #: frame): an automated job moves faster than anyone can follow beyond about ten frames a second,
 #: and every frame the view sends takes its share of the server's core from the client.
 STREAMING_RATE = 10.0
+#: Updates a second of the 3D scene (joints, beam, measured point and trail, prisms, the frustum's
+#: image), at most, while GeoCOM requests stream in. viser's page draws frame after frame for
+#: 250 ms after every batch that touches its scene (its client's RENDER_SETTLE_MS), whatever
+#: changed: a software-rendering chromium draws about six frames of 60 to 80 ms of CPU for each
+#: update, so ten updates a second keep it drawing without a pause (a core's worth of CPU), one a
+#: second about half of that. The panel's updates touch no 3D state and make the page draw no
+#: frame (viser's client applies GUI-only batches without rendering), so the panel keeps
+#: `STREAMING_PANEL_RATE` (benchmarks/bench_page_cost.py, docs/live-view.md).
+STREAMING_SCENE_RATE = 1.0
 #: Length (m) of the EDM beam drawn when no distance is measured at the pointing.
 BEAM_LENGTH = 20.0
 #: Measured points kept in the trail.
@@ -153,19 +162,22 @@ class LiveView:
     """A live view of `instrument` in `scene` (module docstring). host, port: where the page is
     served (port 0: a free one, ``view.port`` tells which); rate: updates a second at most;
     title: the panel's heading; streaming_rate: updates a second at most while GeoCOM requests come
-    in (`STREAMING_RATE`), streaming_panel_rate: the panel's then (`STREAMING_PANEL_RATE`);
+    in (`STREAMING_RATE`), streaming_panel_rate: the panel's then (`STREAMING_PANEL_RATE`),
+    streaming_scene_rate: the 3D scene's then (`STREAMING_SCENE_RATE`);
     cpu_budget: `CPU_BUDGET`; look: one of `LOOKS` (`DEFAULT_LOOK`). ``close()`` or the ``with``
     block's end stops it."""
 
     def __init__(self, instrument, scene=None, *, host: str = "127.0.0.1", port: int = 8080,
                  rate: float = DEFAULT_RATE, title: Optional[str] = None, source=None,
                  cpu_budget: float = CPU_BUDGET, streaming_rate: float = STREAMING_RATE,
-                 streaming_panel_rate: float = STREAMING_PANEL_RATE, look: str = DEFAULT_LOOK):
+                 streaming_panel_rate: float = STREAMING_PANEL_RATE,
+                 streaming_scene_rate: float = STREAMING_SCENE_RATE, look: str = DEFAULT_LOOK):
         import viser
 
         if not (isinstance(rate, (int, float)) and 0.0 < rate <= 240.0):
             raise ValueError(f"rate must be a number of updates a second in (0, 240], got {rate!r}")
-        for name, value in (("streaming_rate", streaming_rate), ("streaming_panel_rate", streaming_panel_rate)):
+        for name, value in (("streaming_rate", streaming_rate), ("streaming_panel_rate", streaming_panel_rate),
+                            ("streaming_scene_rate", streaming_scene_rate)):
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and 0.0 < value <= 240.0):
                 raise ValueError(f"{name} must be a number of updates a second in (0, 240], got {value!r}")
         if isinstance(cpu_budget, bool) or not (isinstance(cpu_budget, (int, float)) and 0.0 < cpu_budget <= 1.0):
@@ -182,6 +194,7 @@ class LiveView:
         self.rate = float(rate)
         self.streaming_rate = float(streaming_rate)
         self.streaming_panel_rate = float(streaming_panel_rate)
+        self.streaming_scene_rate = float(streaming_scene_rate)
         self.streaming = False   # whether a request came in since the frame before the last
         self.cpu_budget = float(cpu_budget)
         self.period = 1.0 / self.rate
@@ -249,6 +262,10 @@ class LiveView:
         self._pose = None                  # the pose the measured point was put at
         self._distance = None              # the distance the beam shows (None: BEAM_LENGTH)
         self._panel_due = 0.0
+        self._scene_due = 0.0
+        self._clock_shown = None           # the clock the moving prisms are shown at
+        self._looked = -_IMAGE_EVERY       # the frame that last looked for a new camera image
+        self.scene_sent = 0   # frames that sent something of the 3D scene (each makes the page draw)
         self._panel_key = None
         self._requests_listed = -1
         self._requests_seen = 0
@@ -303,33 +320,54 @@ class LiveView:
         while GeoCOM requests stream in."""
         return min(PANEL_RATE, self.streaming_panel_rate) if self.streaming else PANEL_RATE
 
+    def scene_rate(self) -> float:
+        """3D scene updates a second at most now: the frame rate, or `streaming_scene_rate` if
+        lower while GeoCOM requests stream in."""
+        return min(self.frame_rate(), self.streaming_scene_rate) if self.streaming else self.frame_rate()
+
     def update(self) -> None:
-        """One frame: take a snapshot and send what changed (the thread calls this)."""
+        """One frame: take a snapshot and send what changed (the thread calls this). The 3D scene
+        is sent at most `scene_rate()` times a second, the panel at most `panel_rate()` times, each
+        in a batch of its own when only one of them is due (a batch with the panel alone makes the
+        page draw no frame)."""
         self.frames += 1
         self.streaming = self.requests.count != self._requests_seen
         self._requests_seen = self.requests.count
-        look = self.frames % _IMAGE_EVERY == 1
-        state = self.source(images=look)
-        if look:
-            self._refresh_image(state)
-        last, self._last = self._last, state
-        joints = self._joints_to_send(state, last)
-        if joints[0] is not None or joints[1] is not None:
-            self._shown = [a if a is not None else b for a, b in zip(joints, self._shown)]
-        pose = tuple(self._shown)
-        point = state.distance is not None and (pose != self._pose or state.distance != self._distance)
-        beam = state.distance != self._distance
-        clock = self.scene_view is not None and self.scene_view.moving and (last is None or state.time != last.time)
         now = time.monotonic()
+        scene_due = not self.streaming or now >= self._scene_due
+        look = scene_due and self.frames - self._looked >= _IMAGE_EVERY
+        state = self.source(images=look)
+        image = None
+        if look:
+            self._looked = self.frames
+            image = self._new_image(state)
+        # The last snapshot is kept in every frame, sent or not: a joint at rest (the same angle
+        # two frames running) is then seen in the first frame the scene is due.
+        last, self._last = self._last, state
+        joints, point, beam, clock = (None, None), False, False, False
+        if scene_due:
+            joints = self._joints_to_send(state, last)
+            if joints[0] is not None or joints[1] is not None:
+                self._shown = [a if a is not None else b for a, b in zip(joints, self._shown)]
+            pose = tuple(self._shown)
+            point = state.distance is not None and (pose != self._pose or state.distance != self._distance)
+            beam = state.distance != self._distance
+            clock = bool(self.scene_view is not None and self.scene_view.moving and state.time != self._clock_shown)
+        scene = joints != (None, None) or point or beam or clock or image is not None
         key = (state.phi, state.theta, state.time, state.lock, state.distance, state.requests)
         panel = key != self._panel_key and now >= self._panel_due
-        if not (joints != (None, None) or point or beam or clock or panel):
+        if not (scene or panel):
             return   # nothing to send: not even an empty batch
         self.sent += 1
+        if scene:
+            self.scene_sent += 1
+            # Due again 1 / scene_rate() later, less half a frame: the frame that comes then is in time.
+            self._scene_due = now + 1.0 / self.scene_rate() - 0.5 / self.frame_rate()
         with self.server.atomic():
             if joints != (None, None):
                 self.body.update(*joints)
             if clock:
+                self._clock_shown = state.time
                 self.scene_view.update(state.time)
             if beam:
                 self._distance = state.distance
@@ -337,6 +375,8 @@ class LiveView:
                     self.beam.points = self._beam_points(BEAM_LENGTH if state.distance is None else state.distance)
             if point:
                 self._update_point(state, pose)
+            if image is not None:
+                self._show_image(image)
             if panel:
                 listing = None
                 if self.requests.count != self._requests_listed:
@@ -376,16 +416,18 @@ class LiveView:
             self.trail.points, self.trail.colors = self._trail.astype(np.float32), colours
             self.trail.visible = True
 
-    def _refresh_image(self, state: ViewState) -> None:
+    def _new_image(self, state: ViewState) -> Optional[np.ndarray]:
+        """The camera image of `state` decoded if it is not the one shown yet, else None."""
         if state.image is None or state.image == self._image_name:
-            return
+            return None
         try:
             image = _decode_png(self.source.image(state.image))
         except (OSError, KeyError, ValueError):
-            return
+            return None
         self._image_name = state.image
-        if image is None:
-            return
+        return image
+
+    def _show_image(self, image: np.ndarray) -> None:
         self.image = image
         self.panel.show_image(image)
         if self.frustum is not None:
