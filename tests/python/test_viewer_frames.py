@@ -160,7 +160,15 @@ def test_while_requests_stream_in_the_view_slows_to_the_streaming_rates_and_back
         view.update()   # a request came in since the last frame: streaming
         assert view.streaming
         assert view.frame_rate() == STREAMING_RATE and view.panel_rate() == STREAMING_PANEL_RATE
-        assert "**requests** 1" in view.panel.status.content
+        # a stream's first panel update waits 1 / STREAMING_PANEL_RATE s (a shorter burst is shown
+        # once it ends)
+        assert "**requests** 1" not in view.panel.status.content
+        assert view._panel_due >= t + 1.0 / STREAMING_PANEL_RATE
+        request(server.port, "%R1Q,2107:1")
+        t = time.monotonic()
+        view._panel_due = 0.0
+        view.update()   # still streaming, the panel due: sent
+        assert view.streaming and "**requests** 2" in view.panel.status.content
         # the next panel update is due 1 / STREAMING_PANEL_RATE s later, not 1 / PANEL_RATE
         assert view._panel_due >= t + 1.0 / STREAMING_PANEL_RATE
         view.update()   # no request since: at rest, the full rates again
@@ -227,17 +235,22 @@ def test_while_requests_stream_in_the_scene_is_sent_at_its_own_rate_and_the_pane
         view._stop.set()   # this test's frames only
         view._thread.join(5.0)
         out = _Outgoing(view)
+        view.show(0.3, 1.4, distance=5.0)
+        out.frame(view)   # at rest: the pose and the panel go at once
+        assert any(not _is_gui(m) for m in out.frames[-1]) and any(_is_gui(m) for m in out.frames[-1])
+        sent = view.sent
         wall = _stream_frames(view, out, 2.6)
         assert view.streaming
-        scene = [f for f in out.frames if any(not _is_gui(m) for m in f)]
-        panel_only = [f for f in out.frames if f and all(_is_gui(m) for m in f)]
-        # The scene every 1 / 1.0 s less half a frame (20 a second) at most, and it is sent then.
-        assert len(scene) <= math.floor(wall / (1.0 - 0.5 / 20.0)) + 1
-        assert len(scene) >= math.floor(wall / 1.0)
+        frames = out.frames[1:]
+        scene = [f for f in frames if any(not _is_gui(m) for m in f)]
+        panel_only = [f for f in frames if f and all(_is_gui(m) for m in f)]
+        # The scene every 1 / 1.0 s less half a frame (20 a second) at most, the first one a
+        # period after the stream began, and it is sent then.
+        assert 2 <= len(scene) <= math.floor(wall / (1.0 - 0.5 / 20.0))
         assert "SetOrientationMessage" in scene[-1]
         # The panel keeps its own rate (4 a second) in frames that send nothing of the scene.
         assert len(panel_only) >= 4
-        assert view.scene_sent == len(scene) and view.sent == len(scene) + len(panel_only)
+        assert view.sent - sent == len(scene) + len(panel_only)
         # At rest (no request since the frame before) the pose is sent at once, exactly.
         origins = joint_origins(rts.truth)
         view.show(0.9, 1.4, distance=5.0)
@@ -256,6 +269,28 @@ def test_with_the_scene_at_the_frame_rate_every_streaming_frame_of_a_turn_sends_
         out = _Outgoing(view)
         _stream_frames(view, out, 1.0)
         scene = [f for f in out.frames if any(not _is_gui(m) for m in f)]
-        assert len(scene) == len(out.frames) >= 10
+        assert len(scene) == len(out.frames) - 1 >= 10   # all but the stream's first frame
     with pytest.raises(ValueError, match="streaming_scene_rate"):
         LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, streaming_scene_rate=-1.0)
+
+
+def test_a_burst_of_requests_shorter_than_a_period_sends_nothing_until_it_ends_then_all_at_once():
+    rts = rtsceres.VirtualRTS.preset("plt300")
+    origins = joint_origins(rts.truth)
+    with LiveView(rts, port=0, rate=20.0, streaming_rate=20.0, streaming_panel_rate=2.0,
+                  streaming_scene_rate=1.0) as view:
+        view._stop.set()
+        view._thread.join(5.0)
+        out = _Outgoing(view)
+        view.show(0.3, 1.4)
+        out.frame(view)
+        out.frame(view)
+        status = view.panel.status.content
+        _stream_frames(view, out, 0.3)   # under both periods (0.5 s and 1 s)
+        assert all(f == [] for f in out.frames[2:]), out.frames[2:]
+        last = view._last.phi
+        out.frame(view)   # the first frame without a new request: at rest, everything at once
+        assert not view.streaming
+        assert "SetOrientationMessage" in out.frames[-1] and any(_is_gui(m) for m in out.frames[-1])
+        assert view.panel.status.content != status
+        assert shown_angle(view, "alidade", origins["phi"]) == pytest.approx(last, abs=ROUND_OFF)

@@ -9,7 +9,8 @@ angles, the clock, the lock and the last GeoCOM requests (`rtsceres.viewer.panel
 the page is drawn without shadows (`LOOKS`: ``look="shaded"`` for viser's shadowed look).
 
 One background thread updates the page at most `rate` times a second (`DEFAULT_RATE`; while
-GeoCOM requests stream in, at most `STREAMING_RATE` times) from a
+GeoCOM requests stream in, at most `STREAMING_RATE` times, the 3D scene then at most
+`STREAMING_SCENE_RATE` times) from a
 snapshot of the instrument (`rtsceres.viewer.state`): nothing is done on the request path but an
 append to the request log. A frame sends only what changed:
 
@@ -24,9 +25,11 @@ append to the request log. A frame sends only what changed:
   only when a request came in (at most `REQUESTS_SHOWN` lines);
 - the camera image when a new one is in the store (looked for every `_IMAGE_EVERY` frames).
 
-A frame with nothing new sends nothing, not even an empty batch (a software-rendering browser
-redraws on every batch). viser sends the changes to the page over its websocket from its own
-thread.
+A frame with nothing new sends nothing, not even an empty batch. viser's page draws frame after
+frame for 250 ms after every batch that touches its 3D scene, and no frame for a batch of GUI
+messages alone: so while requests stream in, the scene (joints, beam, point, trail, prisms, the
+frustum's image) goes at most `STREAMING_SCENE_RATE` times a second and the panel in batches of
+its own in between. viser sends the changes to the page over its websocket from its own thread.
 
 CPU budget: the view's threads (its own and viser's) take on average at most `CPU_BUDGET` of
 one core. After each frame the thread measures what its threads spent since the last frame
@@ -262,6 +265,7 @@ class LiveView:
         self._pose = None                  # the pose the measured point was put at
         self._distance = None              # the distance the beam shows (None: BEAM_LENGTH)
         self._panel_due = 0.0
+        self._panel_sent = -np.inf         # when the panel was last sent (monotonic s)
         self._scene_due = 0.0
         self._clock_shown = None           # the clock the moving prisms are shown at
         self._looked = -_IMAGE_EVERY       # the frame that last looked for a new camera image
@@ -331,9 +335,18 @@ class LiveView:
         in a batch of its own when only one of them is due (a batch with the panel alone makes the
         page draw no frame)."""
         self.frames += 1
+        was_streaming = self.streaming
         self.streaming = self.requests.count != self._requests_seen
         self._requests_seen = self.requests.count
         now = time.monotonic()
+        if self.streaming and not was_streaming:
+            # A stream of requests begins: its first scene and panel updates wait a period of their
+            # streaming rates, so a burst shorter than that is shown once it ends (at rest, in the
+            # frame after), and the browser draws while the client pauses, not while it is served.
+            self._scene_due = now + 1.0 / self.scene_rate() - 0.5 / self.frame_rate()
+            self._panel_due = max(self._panel_due, now + 1.0 / self.panel_rate())
+        elif was_streaming and not self.streaming:   # it ended: the panel at its rate at rest again
+            self._panel_due = min(self._panel_due, self._panel_sent + 1.0 / self.panel_rate())
         scene_due = not self.streaming or now >= self._scene_due
         look = scene_due and self.frames - self._looked >= _IMAGE_EVERY
         state = self.source(images=look)
@@ -383,7 +396,7 @@ class LiveView:
                     self._requests_listed = self.requests.count
                     listing = self.requests.lines()
                 self.panel.update(state, listing)
-                self._panel_key, self._panel_due = key, now + 1.0 / self.panel_rate()
+                self._panel_key, self._panel_due, self._panel_sent = key, now + 1.0 / self.panel_rate(), now
 
     def _joints_to_send(self, state: ViewState, last: Optional[ViewState]):
         """(phi or None, theta or None): the joint angles this frame sends (module docstring)."""
