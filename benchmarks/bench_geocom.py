@@ -109,7 +109,8 @@ def _mesh(triangles: int):
 def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distance (TMC_DoMeasure 1)"],
                    viewer=False, turning: bool = False) -> None:
     """A GeoCOM server in this process until `conn` says stop; viewer: True (a LiveView of it) or
-    a dict of LiveView options (a view made with them)."""
+    a dict of LiveView options (a view made with them; a key starting with "_" sets that attribute
+    of the view once made)."""
     import rtsceres
     from rtsceres.geocom import GeoComServer
 
@@ -128,7 +129,11 @@ def _geocom_server(conn, triangles: int = 0, setup: bytes = SETUPS["held distanc
         if viewer:
             from rtsceres.viewer.live_view import LiveView
 
-            view = LiveView.for_server(server, port=0, **(viewer if isinstance(viewer, dict) else {}))
+            options = dict(viewer) if isinstance(viewer, dict) else {}
+            attributes = {k: options.pop(k) for k in list(options) if k.startswith("_")}
+            view = LiveView.for_server(server, port=0, **options)
+            for name, value in attributes.items():   # the A's internals (`BEFORE`)
+                setattr(view, name, value)
         s = socket.create_connection(("127.0.0.1", server.port))
         s.sendall(setup)
         data = b""
@@ -622,9 +627,10 @@ def _noise_floor(args, turning: bool) -> None:
 
 
 #: The view as it was before the 3D scene had a streaming rate of its own (the scene sent in every
-#: frame, 10 a second while requests stream in; `rtsceres.viewer.live_view.STREAMING_SCENE_RATE`),
-#: the A of the A/B in every stage.
-BEFORE = {"streaming_scene_rate": 10.0}
+#: frame, 10 a second while requests stream in; `rtsceres.viewer.live_view.STREAMING_SCENE_RATE`)
+#: and before a stream's first updates waited a period (`_defer_streams`), the A of the A/B in
+#: every stage.
+BEFORE = {"streaming_scene_rate": 10.0, "_defer_streams": False}
 
 
 def _viewer_pair(args, stages, turning: bool) -> None:

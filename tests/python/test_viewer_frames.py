@@ -270,6 +270,12 @@ def test_with_the_scene_at_the_frame_rate_every_streaming_frame_of_a_turn_sends_
         _stream_frames(view, out, 1.0)
         scene = [f for f in out.frames if any(not _is_gui(m) for m in f)]
         assert len(scene) == len(out.frames) - 1 >= 10   # all but the stream's first frame
+        view._defer_streams = False   # the A of bench_geocom --viewer: the stream's first frame too
+        view.streaming = False
+        time.sleep(0.1)
+        out.frames.clear()
+        _stream_frames(view, out, 0.5)
+        assert all(any(not _is_gui(m) for m in f) for f in out.frames) and len(out.frames) >= 5
     with pytest.raises(ValueError, match="streaming_scene_rate"):
         LiveView(rtsceres.VirtualRTS.preset("plt300"), port=0, streaming_scene_rate=-1.0)
 

@@ -266,6 +266,7 @@ class LiveView:
         self._distance = None              # the distance the beam shows (None: BEAM_LENGTH)
         self._panel_due = 0.0
         self._panel_sent = -np.inf         # when the panel was last sent (monotonic s)
+        self._defer_streams = True         # a stream's first updates wait a period (False: the A of a bench)
         self._scene_due = 0.0
         self._clock_shown = None           # the clock the moving prisms are shown at
         self._looked = -_IMAGE_EVERY       # the frame that last looked for a new camera image
@@ -339,7 +340,7 @@ class LiveView:
         self.streaming = self.requests.count != self._requests_seen
         self._requests_seen = self.requests.count
         now = time.monotonic()
-        if self.streaming and not was_streaming:
+        if self.streaming and not was_streaming and self._defer_streams:
             # A stream of requests begins: its first scene and panel updates wait a period of their
             # streaming rates, so a burst shorter than that is shown once it ends (at rest, in the
             # frame after), and the browser draws while the client pauses, not while it is served.
