@@ -519,12 +519,15 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
     come from repeat k, its runs back to back (the order reversed every other repeat: ABBA), so
     that rates[k] / rates[k] of two servers is a ratio measured within seconds; with
     browser_pids, also {"browser": CPU seconds per wall second} of the browser's processes over
-    the whole run, and {"browser s": CPU seconds}."""
+    the whole run, {"browser s": CPU seconds} and {"browser per run": {label: (CPU s during a run
+    of that server, CPU s after it until the browser was quiet)}}, means over the repeats."""
     rates = {label: [] for label in servers}
     lat = {label: [] for label in servers}
     server_cpu = {label: 0.0 for label in servers}
     client_cpu = {label: 0.0 for label in servers}
     view_cpu = {label: 0.0 for label in servers}
+    browser_run = {label: 0.0 for label in servers}     # browser CPU s during each server's runs
+    browser_after = {label: 0.0 for label in servers}   # ... and after them, until it was quiet
 
     def view_stats(conn):
         if conn is None:
@@ -539,6 +542,7 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
         order = list(servers.items())
         for label, (port, pid, conn) in (order if k % 2 == 0 else order[::-1]):  # ABBA: no side always first
             v0, c0, t0 = view_stats(conn)[0], _threads_cpu(pid), time.thread_time()
+            r0 = _cpu(browser_pids()) if browser_pids else 0.0
             t = time.perf_counter()
             latencies = _client(port, args.requests)
             rates[label].append(args.requests / (time.perf_counter() - t))
@@ -546,7 +550,10 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
             _wait_quiet(pids)   # the server's CPU per request includes what it deferred; the next run
             #                     starts on quiet servers, and once the browser drew what the last sent:
             if browser_pids:    # frames it draws late would slow the next server's run
+                ran = _cpu(browser_pids()) - r0   # the browser during the run: on the client's cores
                 _wait_quiet(None, BROWSER_QUIET_TIMEOUT, BROWSER_QUIET_SHARE, lambda: _cpu(browser_pids()))
+                browser_run[label] += ran
+                browser_after[label] += _cpu(browser_pids()) - r0 - ran
             server_cpu[label] += _threads_cpu(pid) - c0
             client_cpu[label] += client_done - t0
             view_cpu[label] += view_stats(conn)[0] - v0
@@ -561,6 +568,8 @@ def _alternating(args, servers: dict, browser_pids=None) -> dict:
         spent = _cpu(browser_pids()) - b0
         out["browser"] = spent / (time.perf_counter() - w0)
         out["browser s"] = spent
+        out["browser per run"] = {label: (browser_run[label] / args.repeats, browser_after[label] / args.repeats)
+                                  for label in servers}
     return out
 
 
@@ -606,6 +615,10 @@ def _cost_rows(results: dict, plain: str, others, what) -> None:
         per_frame = (f", {1e3 * results['browser s'] / sent:.1f} ms of CPU per frame the views sent, "
                      f"{1e3 * results['browser s'] / max(scene, 1):.1f} ms per frame with the 3D scene" if sent else "")
         print(f"  the browser used {100 * results['browser']:.0f} % of a core meanwhile{per_frame}")
+        for label in (plain, *others):
+            during, after = results["browser per run"][label]
+            print(f"    the browser's CPU per run of {label}: {1e3 * during:.0f} ms during the run, "
+                  f"{1e3 * after:.0f} ms after it until quiet (/proc ticks, 10 ms)")
 
 
 def _noise_floor(args, turning: bool) -> None:

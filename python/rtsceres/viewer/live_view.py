@@ -29,7 +29,10 @@ A frame with nothing new sends nothing, not even an empty batch. viser's page dr
 frame for 250 ms after every batch that touches its 3D scene, and no frame for a batch of GUI
 messages alone: so while requests stream in, the scene (joints, beam, point, trail, prisms, the
 frustum's image) goes at most `STREAMING_SCENE_RATE` times a second and the panel in batches of
-its own in between. viser sends the changes to the page over its websocket from its own thread.
+its own in between, and a stream's first updates wait a period of those rates from the frame that
+saw it begin (a burst shorter than that is shown in the frame after it ends: the browser draws
+while the client pauses). viser sends the changes to the page over its websocket from its own
+thread.
 
 CPU budget: the view's threads (its own and viser's) take on average at most `CPU_BUDGET` of
 one core. After each frame the thread measures what its threads spent since the last frame
