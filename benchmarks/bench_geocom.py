@@ -40,7 +40,8 @@ the server itself, whatever the browser does), of the view's own threads in it
 (`LiveView.cpu_time`, measured directly: the steadiest of these numbers on a shared machine),
 of the client, the frames the view looked at and sent (and how many with the 3D scene: each
 makes viser's page draw for 250 ms), and in a stage with a browser the CPU the
-browser's processes used (share of one core, and per frame the views sent). The stages, first
+browser's processes used (share of one core, per frame the views sent, and during and after
+each server's runs: what a view's page takes from the client's cores). The stages, first
 with the instrument at rest, then turning under velocity control on the wall clock (a new pose
 every frame):
 - two servers without a view, measured alike: what two servers of equal cost differ by here,
