@@ -515,9 +515,9 @@ def _pin(pids, cpus) -> int:
 
 def _alternating(args, servers: dict, browser_pids=None) -> dict:
     """{label: (rates, latencies, server CPU s per request, client CPU s per request, view CPU s
-    per request, frames the view looked at, sent, and sent with the 3D scene)} of one client on each server (label: (port,
-    pid, pipe to ask for its view's CPU or None)) in turn, per repeat: rates[k] of every server
-    come from repeat k, its runs back to back (the order reversed every other repeat: ABBA), so
+    per request, frames the view looked at, sent, and sent with the 3D scene)} of one client on
+    each server (label: (port, pid, pipe to ask for its view's CPU or None)) in turn, per repeat:
+    rates[k] of every server come from repeat k, its runs back to back (the order reversed every other repeat: ABBA), so
     that rates[k] / rates[k] of two servers is a ratio measured within seconds; with
     browser_pids, also {"browser": CPU seconds per wall second} of the browser's processes over
     the whole run, {"browser s": CPU seconds} and {"browser per run": {label: (CPU s during a run

@@ -8,7 +8,8 @@ Debian's headless chromium (playwright, /usr/bin/chromium, the launch flags and 
 `rtsceres.viewer.LiveView` of its own per variant, on a plt300 `VirtualRTS` in the scene of
 bench_geocom (one point target 40 m north; no GeoCOM server). In each repeat, for every variant
 in turn (the order reversed every other repeat), a fresh page loads the view and settles
-(`LOAD_WAIT`, then until the browser is quiet: `LOAD_QUIET`, `LOAD_TIMEOUT`), its idle cost is measured (`IDLE_WINDOW`: viser's page redraws once a second),
+(`LOAD_WAIT`, then until the browser is quiet: `LOAD_QUIET`, `LOAD_TIMEOUT`), its idle cost is
+measured (`IDLE_WINDOW`: viser's page redraws once a second),
 then a thread turns the instrument at 0.2 rad/s in Hz (`view.show` every 5 ms) while GeoCOM
 requests stream in (five logged per pose: the view keeps its streaming rates, as while a client
 is served) until the view has sent `--frames` frames with the 3D scene ("frames sent" below:

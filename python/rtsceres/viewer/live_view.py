@@ -72,7 +72,8 @@ from rtsceres.viewer.sources import ManualSource, ServedSource
 from rtsceres.viewer.state import RequestLog, ViewState
 
 __all__ = ["LiveView", "LOOKS", "DEFAULT_LOOK", "DEFAULT_RATE", "STREAMING_RATE", "PANEL_RATE",
-           "STREAMING_PANEL_RATE", "STREAMING_SCENE_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE", "DISPLAY_TOLERANCE", "CPU_BUDGET",
+           "STREAMING_PANEL_RATE", "STREAMING_SCENE_RATE", "BEAM_LENGTH", "TRAIL_POINTS", "FRUSTUM_SCALE",
+           "DISPLAY_TOLERANCE", "CPU_BUDGET",
            "MIN_RATE", "frame_period"]
 
 #: The looks of the page (`LiveView(look=...)`): "plain" (the default), lit by viser's default
