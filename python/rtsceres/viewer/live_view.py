@@ -91,11 +91,12 @@ STREAMING_RATE = 10.0
 #: Updates a second of the 3D scene (joints, beam, measured point and trail, prisms, the frustum's
 #: image), at most, while GeoCOM requests stream in. viser's page draws frame after frame for
 #: 250 ms after every batch that touches its scene (its client's RENDER_SETTLE_MS), whatever
-#: changed: a software-rendering chromium draws about six frames of 60 to 80 ms of CPU for each
+#: changed: a software-rendering chromium draws six to nine frames of 60 to 100 ms of CPU for each
 #: update, so ten updates a second keep it drawing without a pause (a core's worth of CPU), one a
-#: second about half of that. The panel's updates touch no 3D state and make the page draw no
-#: frame (viser's client applies GUI-only batches without rendering), so the panel keeps
-#: `STREAMING_PANEL_RATE` (benchmarks/bench_page_cost.py, docs/live-view.md).
+#: second 55 to 80 % of a core, one every two seconds about 40 %. The panel's updates touch no 3D
+#: state and make the page draw no frame (viser's client applies GUI-only batches without
+#: rendering), so the panel keeps `STREAMING_PANEL_RATE` (benchmarks/bench_page_cost.py,
+#: docs/live-view.md).
 STREAMING_SCENE_RATE = 1.0
 #: Length (m) of the EDM beam drawn when no distance is measured at the pointing.
 BEAM_LENGTH = 20.0
