@@ -371,8 +371,11 @@ def test_a_kill_during_overwrite_leaves_the_old_file_byte_identical(tmp_path):
         while True:  # until the new recording holds 10 positions, in its temporary file
             assert time.monotonic() - start < DEADLINE and recorder.poll() is None, recorder.stderr.read()
             tmp = glob.glob(str(tmp_path / ".rec.csv.*.tmp"))
-            if tmp and completed_positions(tmp[0], ROWS)[2] >= 10:
-                break
+            try:
+                if tmp and completed_positions(tmp[0], ROWS)[2] >= 10:
+                    break
+            except (OSError, ValueError):  # created, its header not written yet
+                pass
             time.sleep(0.01)
         assert out.read_bytes() == old
         recorder.kill()
