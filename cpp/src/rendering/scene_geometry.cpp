@@ -5,6 +5,8 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <system_error>
+#include <thread>
 
 #include <Eigen/Geometry>
 #include <embree3/rtcore.h>
@@ -53,6 +55,55 @@ void validate(const TriangleMesh& mesh, std::size_t index) {
     }
 }
 
+/// Each triangle's frame (SceneGeometry::TriangleFrames) into `frames`, allocated to size.
+void fill_frames(const TriangleMesh& mesh, SceneGeometry::TriangleFrames& frames) {
+  for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t) {
+    const Eigen::Vector3d v0 = mesh.vertices.col(mesh.triangles(0, t));
+    const Eigen::Vector3d e1 = mesh.vertices.col(mesh.triangles(1, t)) - v0;
+    const Eigen::Vector3d e2 = mesh.vertices.col(mesh.triangles(2, t)) - v0;
+    const Eigen::Vector3d n = e1.cross(e2);
+    const double norm = n.norm();
+    frames.col(t) << v0, e1, e2, (norm > 0.0 ? Eigen::Vector3d(n / norm) : Eigen::Vector3d::Zero());
+  }
+}
+
+/// Fewer triangles than this are framed on the building thread: their frames take less time
+/// (~25 ns a triangle) than starting a thread (tens of microseconds), e.g. a moving prism's
+/// scene rebuilt every frame.
+constexpr std::size_t kFramesOnTheirOwnThread = 16384;
+
+/// fill_frames of every mesh on a thread of its own, joined by join() or, if the build throws
+/// first, by the destructor (the thread reads the meshes and writes the frames being unwound).
+/// Without a thread to spare (std::thread failed to start) the frames are filled right here.
+class FramesThread {
+ public:
+  FramesThread(const std::vector<TriangleMesh>& meshes, std::vector<SceneGeometry::TriangleFrames>& frames) {
+    const auto fill = [&meshes, &frames] {
+      for (std::size_t i = 0; i < meshes.size(); ++i) fill_frames(meshes[i], frames[i]);
+    };
+    std::size_t triangles = 0;
+    for (const TriangleMesh& mesh : meshes) triangles += static_cast<std::size_t>(mesh.triangles.cols());
+    if (triangles < kFramesOnTheirOwnThread) {
+      fill();
+      return;
+    }
+    try {
+      thread_ = std::thread(fill);
+    } catch (const std::system_error&) {
+      fill();
+    }
+  }
+  ~FramesThread() { join(); }
+  FramesThread(const FramesThread&) = delete;
+  FramesThread& operator=(const FramesThread&) = delete;
+  void join() {
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  std::thread thread_;
+};
+
 RTCBuildQuality embree_quality(BuildQuality quality) {
   switch (quality) {
     case BuildQuality::low: return RTC_BUILD_QUALITY_LOW;
@@ -66,19 +117,12 @@ RTCBuildQuality embree_quality(BuildQuality quality) {
 
 SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality quality) : meshes_(std::move(meshes)) {
   for (std::size_t i = 0; i < meshes_.size(); ++i) validate(meshes_[i], i);
+  // The frames are filled on a thread of their own while Embree copies and builds: its build
+  // leaves a core idle in its serial phases, and the two need nothing of each other. Allocated
+  // here, so the thread only writes (nothing in it can throw).
   frames_.reserve(meshes_.size());
-  for (const TriangleMesh& mesh : meshes_) {
-    TriangleFrames frames(12, mesh.triangles.cols());
-    for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t) {
-      const Eigen::Vector3d v0 = mesh.vertices.col(mesh.triangles(0, t));
-      const Eigen::Vector3d e1 = mesh.vertices.col(mesh.triangles(1, t)) - v0;
-      const Eigen::Vector3d e2 = mesh.vertices.col(mesh.triangles(2, t)) - v0;
-      const Eigen::Vector3d n = e1.cross(e2);
-      const double norm = n.norm();
-      frames.col(t) << v0, e1, e2, (norm > 0.0 ? Eigen::Vector3d(n / norm) : Eigen::Vector3d::Zero());
-    }
-    frames_.push_back(std::move(frames));
-  }
+  for (const TriangleMesh& mesh : meshes_) frames_.emplace_back(12, mesh.triangles.cols());
+  FramesThread frames_thread(meshes_, frames_);
   embree_ = std::make_unique<Embree>();
   embree_->device = rtcNewDevice(nullptr);
   if (!embree_->device) throw std::runtime_error("scene geometry: Embree could not create a device");
@@ -99,23 +143,29 @@ SceneGeometry::SceneGeometry(std::vector<TriangleMesh> meshes, BuildQuality qual
     auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
         geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float),
         static_cast<std::size_t>(mesh.vertices.cols()) + 1));
-    auto* indices = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-        geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned),
-        static_cast<std::size_t>(mesh.triangles.cols())));
-    if (!vertices || !indices) {
+    // The index buffer is the mesh's own (3 x T int32, column-major: one triangle's three indices
+    // after another, validated above to lie in [0, V), the same bits as unsigned), shared with
+    // Embree for the scene's life instead of copied.
+    const auto triangle_count = static_cast<std::size_t>(mesh.triangles.cols());
+    static_assert(sizeof(std::int32_t) == sizeof(unsigned), "Embree's UINT3 indices are the mesh's int32 bits");
+    if (triangle_count > 0)
+      rtcSetSharedGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh.triangles.data(), 0,
+                                 3 * sizeof(unsigned), triangle_count);
+    else
+      rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), 0);
+    if (!vertices) {
       rtcReleaseGeometry(geometry);
       require_no_embree_error(embree_->device, "allocate a mesh");
       throw std::bad_alloc();
     }
     for (Eigen::Index v = 0; v < mesh.vertices.cols(); ++v)
       for (int k = 0; k < 3; ++k) vertices[3 * v + k] = static_cast<float>(mesh.vertices(k, v));
-    for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t)
-      for (int k = 0; k < 3; ++k) indices[3 * t + k] = static_cast<unsigned>(mesh.triangles(k, t));
     rtcCommitGeometry(geometry);
     rtcAttachGeometryByID(embree_->scene, geometry, static_cast<unsigned>(i));
     rtcReleaseGeometry(geometry);
   }
   rtcCommitScene(embree_->scene);
+  frames_thread.join();
   require_no_embree_error(embree_->device, "build the scene");
 }
 
