@@ -61,10 +61,10 @@ add_library(rtsceres::rtsceres ALIAS rtsceres)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$")
   target_sources(rtsceres PRIVATE src/kinematics/two_joint_kernel_avx2.cpp src/kinematics/two_joint_kernel_avx512.cpp
                                   src/sensors/reading_inverse_avx2.cpp src/refinement/gram_update_avx2.cpp
-                                  src/rendering/ray_lanes_avx2.cpp)
+                                  src/refinement/moment_rows_avx2.cpp src/rendering/ray_lanes_avx2.cpp)
   # fp-contract: the series' multiply-adds become FMAs (the standard mode, -std=c++17, keeps them apart).
   set_source_files_properties(src/sensors/reading_inverse_avx2.cpp src/refinement/gram_update_avx2.cpp
-    PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-ffp-contract=fast")
+    src/refinement/moment_rows_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-ffp-contract=fast")
   set_source_files_properties(src/kinematics/two_joint_kernel_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
   # No FMA: the ray lanes give the generic variant's bits.
   set_source_files_properties(src/rendering/ray_lanes_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-ffp-contract=off")

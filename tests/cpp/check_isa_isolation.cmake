@@ -1,6 +1,7 @@
 # The instruction-set variants of the pose kernel (cpp/src/kinematics/two_joint_kernel_avx*.cpp), of
 # the reading inversion (cpp/src/sensors/reading_inverse_avx2.cpp), of the Gram update
-# (cpp/src/refinement/gram_update_avx2.cpp) and of the ray lanes
+# (cpp/src/refinement/gram_update_avx2.cpp), of the moments' row products
+# (cpp/src/refinement/moment_rows_avx2.cpp) and of the ray lanes
 # (cpp/src/rendering/ray_lanes_avx2.cpp) may define one external symbol each: their
 # entry point. Anything else with external linkage (an inline
 # function or template instance emitted as a weak/COMDAT symbol) compiled for AVX2 or AVX-512
@@ -31,6 +32,9 @@ foreach(line IN LISTS lines)
   elseif(member MATCHES "gram_update_(avx2)")
     set(entry "gram_update_${CMAKE_MATCH_1}")
     list(APPEND found "gram_update_${CMAKE_MATCH_1}")
+  elseif(member MATCHES "moment_rows_(avx2)")
+    set(entry "moment_rows_${CMAKE_MATCH_1}")
+    list(APPEND found "moment_rows_${CMAKE_MATCH_1}")
   else()
     continue()
   endif()
@@ -48,7 +52,7 @@ foreach(line IN LISTS lines)
 endforeach()
 list(REMOVE_DUPLICATES found)
 foreach(object two_joint_kernel_avx2 two_joint_kernel_avx512 reading_inverse_avx2 gram_update_avx2
-               ray_lanes_avx2)
+               moment_rows_avx2 ray_lanes_avx2)
   if(NOT object IN_LIST found)
     message(FATAL_ERROR "no ${object} object in ${LIBRARY}; was it renamed?")
   endif()
@@ -57,5 +61,5 @@ if(bad)
   list(JOIN bad "\n  " text)
   message(FATAL_ERROR "ISA variants define external symbols besides their entry point:\n  ${text}")
 endif()
-message(STATUS "two_joint_kernel_avx2 / avx512, reading_inverse_avx2, gram_update_avx2 and ray_lanes_avx2 export only "
-               "their entry points")
+message(STATUS "two_joint_kernel_avx2 / avx512, reading_inverse_avx2, gram_update_avx2, moment_rows_avx2 and ray_lanes_avx2 "
+               "export only their entry points")

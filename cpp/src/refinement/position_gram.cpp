@@ -8,6 +8,8 @@
 
 #include <Eigen/Geometry>
 
+#include "refinement/gram_update.hpp"
+#include "refinement/moment_rows.hpp"
 #include "refinement/optimize_cost.hpp"
 #include "refinement/position_chain.hpp"
 #include "refinement/reading_cache.hpp"
@@ -35,6 +37,10 @@ struct GramSums::Scratch {
   std::size_t count = 0;
   std::vector<int> g;
   std::vector<double> soa;
+  // The rows of a tool's row products (moment_rows.hpp): x by row, count and start of each.
+  std::vector<double> x;
+  std::vector<std::size_t> row_count;
+  std::vector<double*> row;
 };
 
 namespace {
@@ -175,30 +181,51 @@ void affine_columns(const PositionBlock& block, const SensorBlockIndex& index, c
 /// (scale, cyclic cos, cyclic sin), the lens's (k1, k2, k3, p1, p2), r.
 constexpr std::size_t kEdmSlot = 0, kLensSlot = 3, kExtraSlots = 8;
 
-/// row[d] += (a_d, w_d) . x for d < count, (a_d, w_d) by component in aw (6 x k).
-inline void add_row_products(const double* aw, std::size_t k, const double x[6], std::size_t count, double* row) {
-  for (std::size_t d = 0; d < count; ++d)
-    row[d] += aw[d] * x[0] + aw[k + d] * x[1] + aw[2 * k + d] * x[2] + aw[3 * k + d] * x[3] + aw[4 * k + d] * x[4] +
-              aw[5 * k + d] * x[5];
+/// The portable variant of the row products (moment_rows.hpp), which the compiler vectorises
+/// for the baseline instruction set.
+void moment_rows_generic(const double* aw, std::size_t stride, const double* x, const std::size_t* count,
+                         double* const* row, std::size_t n) {
+  for (std::size_t t = 0; t < n; ++t) {
+    const double* const xt = x + kMomentComponents * t;
+    double* const out = row[t];
+    for (std::size_t d = 0; d < count[t]; ++d)
+      out[d] += aw[d] * xt[0] + aw[stride + d] * xt[1] + aw[2 * stride + d] * xt[2] + aw[3 * stride + d] * xt[3] +
+                aw[4 * stride + d] * xt[4] + aw[5 * stride + d] * xt[5];
+  }
+}
+
+/// The row products' variant of the instruction-set choice (set_pose_kernel): AVX2 where the
+/// Gram update runs its AVX2 variant.
+MomentRowsKernel selected_moment_rows() {
+#if defined(RTSCERES_X86_KERNELS)
+  if (selected_gram_update() == &gram_update_avx2) return &moment_rows_avx2;
+#endif
+  return &moment_rows_generic;
 }
 
 /// Every product of a tool's rows at a position from its moments `m`, into `sums`: those of an
 /// affine column d with anything are (a_d, w_d) . x for an x of the other column (the affine
 /// c's: <L_d, L_c M> = a_d . hat_dual(L_c M) + w_d . (L_c M).col(3)).
-void add_products(const ToolMoments& m, const int e_col[3], const int l_col[5], const Mat3& R_tool, GramSums& sums) {
+void add_products(const ToolMoments& m, const int e_col[3], const int l_col[5], const Mat3& R_tool,
+                  MomentRowsKernel rows_kernel, GramSums& sums) {
   const Vec3 ez = R_tool.col(2);
   GramSums::Scratch& scratch = sums.scratch();
   AffineColumn* const columns = scratch.columns.data();
   const std::size_t k = scratch.count;
+  // P = L M = hat(a) [U mu] + w [mu^T m33] (U = sum s^2 u u^T, mu = sum s^2 u, m33 = sum s^2):
+  // hat_dual(P) = (tr(U) I - U) a + mu x w (U symmetric) and P.col(3) = a x mu + m33 w.
+  const Mat3 U = m.M.topLeftCorner<3, 3>();
+  const Mat3 N = U.trace() * Mat3::Identity() - U;
+  const Vec3 mu = m.M.col(3).head<3>();
+  const double m33 = m.M(3, 3);
   for (std::size_t ci = 0; ci < k; ++ci) {
     AffineColumn& c = columns[ci];
-    Mat34 P;
-    for (int j = 0; j < 4; ++j) {
-      P.col(j) = c.w * m.M(3, j);
-      if (c.rotation) P.col(j) += c.a.cross(m.M.col(j).head<3>());
+    c.v = mu.cross(c.w);
+    c.p3 = m33 * c.w;
+    if (c.rotation) {
+      c.v.noalias() += N * c.a;
+      c.p3 += c.a.cross(mu);
     }
-    c.v = hat_dual(P);
-    c.p3 = P.col(3);
   }
   std::vector<int>& g = scratch.g;
   std::vector<double>& soa = scratch.soa;
@@ -209,18 +236,31 @@ void add_products(const ToolMoments& m, const int e_col[3], const int l_col[5], 
   g.push_back(sums.width() - 1);
   const std::size_t K = g.size(), r = K - 1;
   double* const S = sums.sums(g);
-  // (a_d, w_d) by component, so that a row's products run as one vector loop.
-  soa.resize(6 * k);
+  // (a_d, w_d) by component, so that a row's products run as one vector loop; zeros up to the
+  // stride, a multiple of 4.
+  const std::size_t stride = (k + 3) & ~std::size_t{3};
+  soa.assign(kMomentComponents * stride, 0.0);
   double* const aw = soa.data();
   for (std::size_t d = 0; d < k; ++d)
     for (int i = 0; i < 3; ++i) {
-      aw[i * k + d] = columns[d].a(i);
-      aw[(3 + i) * k + d] = columns[d].w(i);
+      aw[i * stride + d] = columns[d].a(i);
+      aw[(3 + i) * stride + d] = columns[d].w(i);
     }
+  // Every row's products with the affine columns: row t's x, its count, where it starts.
+  std::vector<double>& xs = scratch.x;
+  std::vector<std::size_t>& counts = scratch.row_count;
+  std::vector<double*>& rows = scratch.row;
+  xs.clear();
+  counts.clear();
+  rows.clear();
+  const auto add_row = [&](const Vec3& x_a, const Vec3& x_w, std::size_t count, std::size_t row) {
+    xs.insert(xs.end(), {x_a(0), x_a(1), x_a(2), x_w(0), x_w(1), x_w(2)});
+    counts.push_back(count);
+    rows.push_back(S + row * K);
+  };
   for (std::size_t ci = 0; ci < k; ++ci) {
     const AffineColumn& c = columns[ci];
-    const double x[6] = {c.v(0), c.v(1), c.v(2), c.p3(0), c.p3(1), c.p3(2)};
-    add_row_products(aw, k, x, ci, S + ci * K);
+    add_row(c.v, c.p3, ci, ci);
     // A sum of squares: a column that vanishes (a roll about the ray of an EDM's points) must
     // not come out below zero by rounding.
     S[ci * K + ci] += std::max(0.0, c.a.dot(c.v) + c.w.dot(c.p3));
@@ -231,9 +271,7 @@ void add_products(const ToolMoments& m, const int e_col[3], const int l_col[5], 
       if (e_col[e] < 0) continue;
       const std::size_t row = k + kEdmSlot + e;
       const Eigen::Vector4d mq = m.edm_q.col(e);
-      const Vec3 y_a = mq.head<3>().cross(ez), y_w = mq(3) * ez;
-      const double x[6] = {y_a(0), y_a(1), y_a(2), y_w(0), y_w(1), y_w(2)};
-      add_row_products(aw, k, x, k, S + row * K);
+      add_row(mq.head<3>().cross(ez), mq(3) * ez, k, row);
       for (std::size_t e2 = 0; e2 <= e; ++e2) S[row * K + k + kEdmSlot + e2] += m.edm_edm(e, e2) * ez2;
       S[r * K + row] += ez.dot(m.edm_r.col(e));
     }
@@ -242,17 +280,14 @@ void add_products(const ToolMoments& m, const int e_col[3], const int l_col[5], 
     for (std::size_t l = 0; l < 5; ++l) {
       if (l_col[l] < 0) continue;
       const std::size_t row = k + kLensSlot + l;
-      const Vec3 v = R_tool * m.lens_cross.col(l);  // hat_dual of sum s^2 g_l q^T
-      const Vec3 p3 = R_tool * m.lens_sum.col(l);
-      const double x[6] = {v(0), v(1), v(2), p3(0), p3(1), p3(2)};
-      add_row_products(aw, k, x, k, S + row * K);
+      // hat_dual of sum s^2 g_l q^T, and sum s^2 g_l
+      add_row(R_tool * m.lens_cross.col(l), R_tool * m.lens_sum.col(l), k, row);
       for (std::size_t l2 = 0; l2 <= l; ++l2) S[row * K + k + kLensSlot + l2] += m.lens_lens(l, l2);
       S[r * K + row] += m.lens_r(l);
     }
   }
-  const Vec3 r_v = hat_dual(m.R);
-  const double x[6] = {r_v(0), r_v(1), r_v(2), m.R(0, 3), m.R(1, 3), m.R(2, 3)};
-  add_row_products(aw, k, x, k, S + r * K);
+  add_row(hat_dual(m.R), m.R.col(3), k, r);
+  rows_kernel(aw, stride, xs.data(), counts.data(), rows.data(), rows.size());
   S[r * K + r] += m.rr;
 }
 
@@ -267,6 +302,7 @@ bool PositionCost::AddGram(double const* const* parameters, const int* const* co
                          parameters[0], &chain.R_base, &chain.G_base);
   chain.t_base = Eigen::Map<const Vec3>(parameters[1]);
   forward_pass(parameters, J, &chain);
+  const MomentRowsKernel rows_kernel = selected_moment_rows();
 
   for (int tool = 0; tool < block_.num_tools; ++tool) {
     const ToolFrame frame = tool_frame(block_, chain, parameters, J, tool, true);
@@ -278,7 +314,7 @@ bool PositionCost::AddGram(double const* const* parameters, const int* const* co
     int l_col[5];
     for (int l = 0; l < 5; ++l)
       l_col[l] = l < 3 ? gram_column(column, index_.radial[tool], l) : gram_column(column, index_.tangential[tool], l - 3);
-    add_products(m, e_col, l_col, frame.R_world, sums);
+    add_products(m, e_col, l_col, frame.R_world, rows_kernel, sums);
   }
   return true;
 }
