@@ -37,7 +37,9 @@ constexpr int kAutodiffStride = 16;
 
 namespace detail {
 
-void rotation_and_generator(Rotations mode, const RotationChart& chart, const double* p, Mat3* R, Mat3* G) {
+namespace {
+
+void compute_rotation_and_generator(Rotations mode, const RotationChart& chart, const double* p, Mat3* R, Mat3* G) {
   if (mode == Rotations::kEuler) {
     const double ca = std::cos(p[0]), sa = std::sin(p[0]);
     const double cb = std::cos(p[1]), sb = std::sin(p[1]);
@@ -47,7 +49,7 @@ void rotation_and_generator(Rotations mode, const RotationChart& chart, const do
         sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa,    //
         -sb, cb * sa, cb * ca;
     // d/dalpha turns about Rz Ry e_x, d/dbeta about Rz e_y, d/dgamma about e_z.
-    if (G) *G << cg * cb, -sg, 0.0, sg * cb, cg, 0.0, -sb, 0.0, 1.0;
+    *G << cg * cb, -sg, 0.0, sg * cb, cg, 0.0, -sb, 0.0, 1.0;
     return;
   }
   // R = R_0 Exp(w), w = B omega. d omega turns the body frame by J_r(w) B d omega, i.e. the
@@ -61,9 +63,45 @@ void rotation_and_generator(Rotations mode, const RotationChart& chart, const do
   const Mat3 W = hat(w);
   const Mat3 W2 = w * w.transpose() - t2 * Mat3::Identity();
   *R = chart.origin * (Mat3::Identity() + a * W + b * W2);
-  if (G) *G = chart.origin * (Mat3::Identity() + b * W + c * W2) * chart.basis;
+  *G = chart.origin * (Mat3::Identity() + b * W + c * W2) * chart.basis;
 }
 
+/// A rotation block's R and G by its exact inputs (mode, dim, the block's values, the chart's
+/// origin and basis), remembered per thread as the readings' inversions are (reading_cache.hpp):
+/// every position of a pass evaluates the base and each tool rotation at the same values.
+constexpr std::size_t kRotationKey = 2 + 3 + 9 + 9;
+
+struct RotationEntry {
+  double key[kRotationKey];
+  bool valid = false;
+  Mat3 R, G;
+};
+
+thread_local ReadingCache<RotationEntry> rotation_cache;
+
+}  // namespace
+
+void rotation_and_generator(Rotations mode, const RotationChart& chart, const double* p, Mat3* R, Mat3* G) {
+  double key[kRotationKey] = {};
+  const bool manifold = mode != Rotations::kEuler;
+  const int size = manifold ? chart.dim : 3;
+  key[0] = manifold ? 1.0 : 0.0;
+  key[1] = size;
+  for (int i = 0; i < size; ++i) key[2 + i] = p[i];
+  if (manifold) {
+    Eigen::Map<Mat3>(key + 5) = chart.origin;
+    Eigen::Map<Mat3>(key + 14) = chart.basis;
+  }
+  bool hit = false;
+  RotationEntry& e = lookup(rotation_cache, key, kRotationKey, [](const RotationEntry&) { return true; }, &hit);
+  if (!hit) {
+    compute_rotation_and_generator(mode, chart, p, &e.R, &e.G);
+    std::copy(key, key + kRotationKey, e.key);
+    e.valid = true;
+  }
+  *R = e.R;
+  if (G) *G = e.G;
+}
 
 bool true_controls(const PositionBlock& block, const SensorBlockIndex& index, double const* const* parameters,
                    PositionChain* c) {
@@ -195,6 +233,10 @@ PositionCost::PositionCost(PositionBlock block) : block_(std::move(block)) {
     require(pt.tool >= 0 && pt.tool < block_.num_tools, "point tool index out of range");
   set_num_residuals(3 * static_cast<int>(block_.points.size()));
   std::vector<int32_t>* sizes = mutable_parameter_block_sizes();
+  // Every block's size pushed below, allocated once (a grid makes thousands of these).
+  std::size_t blocks = 2 + 2 * J + 4 * static_cast<std::size_t>(block_.num_tools) + 2;
+  for (const std::vector<int>& joint : block_.sensors.encoder_harmonics) blocks += joint.size();
+  sizes->reserve(blocks);
   sizes->push_back(rotation_block_size(block_.rotations, block_.base_chart));
   sizes->push_back(kTranslationBlockSize);
   for (int k = 0; k < 2 * J; ++k) sizes->push_back(kScrewBlockSize);
