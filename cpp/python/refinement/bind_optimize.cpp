@@ -5,6 +5,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <pybind11/functional.h>
@@ -67,15 +68,6 @@ void for_each_name_run(py::handle obj, py::ssize_t n, const std::string& what, c
   }
 }
 
-std::vector<std::string> names_arg(py::handle obj, py::ssize_t n, const std::string& what, const std::string& item_kind) {
-  std::vector<std::string> names;
-  names.reserve(static_cast<std::size_t>(n));
-  for_each_name_run(obj, n, what, item_kind, [&](std::size_t, std::size_t count, const std::string& name) {
-    names.insert(names.end(), count, name);
-  });
-  return names;
-}
-
 const char* kOptimizeDoc = R"doc(
 Refine `model` against measured points (paper Sec. 4.3, eq. 98-99): bounded Levenberg-Marquardt
 (Ceres) over the base, DH and tool parameters, residual = model point - measured point.
@@ -113,19 +105,23 @@ std::vector<Observation> observations_arg(const KinematicModel& model, const std
   const bool weighted = !weights.is_none();
   DoubleArray w;
   if (weighted) w = vector_arg(weights, "weights", n);
-  const std::vector<std::string> names = names_arg(tool, n, "tool", "tool name");
-  std::vector<PointSource> source(static_cast<std::size_t>(n), PointSource::kToolPoint);
+  // The observations filled field by field, the names and sources run by run straight into them.
+  std::vector<Observation> obs(static_cast<std::size_t>(n));
+  for_each_name_run(tool, n, "tool", "tool name", [&](std::size_t first, std::size_t count, const std::string& name) {
+    for (std::size_t i = first; i < first + count; ++i) obs[i].tool = name;
+  });
   DoubleArray dist, pix;
+  bool has_pixels = false;
   if (!sources.is_none()) {
     for_each_name_run(sources, n, "sources", "source name", [&](std::size_t first, std::size_t count,
                                                                 const std::string& kind) {
       PointSource s = PointSource::kToolPoint;
       if (kind == "edm") s = PointSource::kEdmReading;
-      else if (kind == "pixel") s = PointSource::kPixel;
+      else if (kind == "pixel") s = PointSource::kPixel, has_pixels = true;
       else if (kind != "point")
         throw py::value_error("sources[" + std::to_string(first) + "] must be 'point', 'edm' or 'pixel', got '" + kind +
                               "'");
-      std::fill_n(source.begin() + static_cast<std::ptrdiff_t>(first), count, s);
+      for (std::size_t i = first; i < first + count; ++i) obs[i].source = s;
     });
     dist = vector_arg(distances, "distances", n);
     if (!pixels.is_none()) {
@@ -133,22 +129,18 @@ std::vector<Observation> observations_arg(const KinematicModel& model, const std
       if (pix.ndim() != 2 || pix.shape(0) != n || pix.shape(1) != 2)
         throw py::value_error("pixels must have shape (" + std::to_string(n) + ", 2), got " + shape_string(pix));
     }
-    for (std::size_t i = 0; i < source.size(); ++i)
-      if (source[i] == PointSource::kPixel && pixels.is_none())
-        throw py::value_error("sources has 'pixel' points: pass pixels=(n, 2) pixel coordinates");
+    if (has_pixels && pixels.is_none())
+      throw py::value_error("sources has 'pixel' points: pass pixels=(n, 2) pixel coordinates");
   } else if (!distances.is_none() || !pixels.is_none()) {
     throw py::value_error("distances and pixels need sources=['point' | 'edm' | 'pixel', ...]");
   }
 
-  std::vector<Observation> obs(static_cast<std::size_t>(n));
   for (py::ssize_t i = 0; i < n; ++i) {
     Observation& ob = obs[static_cast<std::size_t>(i)];
     ob.controls = {p.data()[i], t.data()[i]};
-    ob.tool = names[static_cast<std::size_t>(i)];
     ob.local = Eigen::Map<const Eigen::Vector3d>(x.data() + 3 * i);
     ob.measured = Eigen::Map<const Eigen::Vector3d>(y.data() + 3 * i);
     ob.weight = weighted ? w.data()[i] : 1.0;
-    ob.source = source[static_cast<std::size_t>(i)];
     if (ob.source != PointSource::kToolPoint) ob.distance = dist.data()[i];
     if (ob.source == PointSource::kPixel) ob.pixel = Eigen::Map<const Eigen::Vector2d>(pix.data() + 2 * i);
   }
@@ -264,13 +256,13 @@ void bind_optimize_points(py::module_& m) {
       [](KinematicModel model, py::object phi, py::object theta, py::object tool, py::object local,
          py::object measured, py::object weights, py::object sources, py::object distances, py::object pixels,
          std::optional<OptimizeOptions> options, const py::kwargs& fields) {
-        const std::vector<Observation> obs = observations_arg(model, "optimize_points", phi, theta, tool, local,
-                                                              measured, weights, sources, distances, pixels);
+        std::vector<Observation> obs = observations_arg(model, "optimize_points", phi, theta, tool, local, measured,
+                                                        weights, sources, distances, pixels);
         const OptimizeOptions o = with_fields(options ? *options : OptimizeOptions{}, fields);
         OptimizeResult result;
         {
           py::gil_scoped_release release;
-          result = optimize(model, obs, o);
+          result = optimize(model, std::move(obs), o);  // resolved in place: nothing reads them after
         }
         // The options (holding the callback, a Python reference) are released here, with the GIL held.
         return result;

@@ -20,6 +20,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -174,8 +175,10 @@ struct PreparedProblem {
   /// groups the residual blocks by normal equations.
   enum class Purpose { kSolve, kJacobian };
 
+  /// `owned`: the same observations where the caller gives them up (their readings are then
+  /// resolved in place), else nullptr (resolved in a copy).
   PreparedProblem(const KinematicModel& start, const std::vector<Observation>& observations,
-                  const OptimizeOptions& options, Purpose purpose);
+                  const OptimizeOptions& options, Purpose purpose, std::vector<Observation>* owned = nullptr);
   PreparedProblem(const PreparedProblem&) = delete;
   PreparedProblem& operator=(const PreparedProblem&) = delete;
 
@@ -194,14 +197,16 @@ struct PreparedProblem {
 };
 
 PreparedProblem::PreparedProblem(const KinematicModel& start, const std::vector<Observation>& observations,
-                                 const OptimizeOptions& options, Purpose purpose) {
+                                 const OptimizeOptions& options, Purpose purpose, std::vector<Observation>* owned) {
   init_logging();
   validate_problem(start, observations, options);
   weighted = weigh_observations(start, observations, options);
 
   // The sensor terms to estimate, and the readings of those held resolved at the start's values.
   plan = plan_sensor_terms(start, observations, weighted, options);
-  resolved = resolve_readings(start, observations, weighted, plan);
+  // Moved from only here, after the last look at the observations as given.
+  resolved = owned ? resolve_readings(start, std::move(*owned), weighted, plan)
+                   : resolve_readings(start, observations, weighted, plan);
 
   // The parameters of eq. 99 and the sensor terms, what the gauge and the user hold, the bounds.
   pb = make_parameter_blocks(start, weighted.tools, plan, options);
@@ -228,10 +233,13 @@ PreparedProblem::PreparedProblem(const KinematicModel& start, const std::vector<
 
 }  // namespace
 
-OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
-                        const OptimizeOptions& options) {
+namespace {
+
+/// optimize(); `owned` as for PreparedProblem.
+OptimizeResult solve_prepared(const KinematicModel& start, const std::vector<Observation>& observations,
+                              const OptimizeOptions& options, std::vector<Observation>* owned) {
   const auto wall_start = std::chrono::steady_clock::now();
-  PreparedProblem prepared(start, observations, options, PreparedProblem::Purpose::kSolve);
+  PreparedProblem prepared(start, observations, options, PreparedProblem::Purpose::kSolve, owned);
   ParameterBlocks& pb = prepared.pb;
   const std::vector<Observation>& resolved = prepared.resolved;
   const WeightedObservations& weighted = prepared.weighted;
@@ -293,6 +301,18 @@ OptimizeResult optimize(const KinematicModel& start, const std::vector<Observati
   }
   result.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   return result;
+}
+
+}  // namespace
+
+OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
+                        const OptimizeOptions& options) {
+  return solve_prepared(start, observations, options, nullptr);
+}
+
+OptimizeResult optimize(const KinematicModel& start, std::vector<Observation>&& observations,
+                        const OptimizeOptions& options) {
+  return solve_prepared(start, observations, options, &observations);
 }
 
 ResidualJacobian residual_jacobian(const KinematicModel& start, const std::vector<Observation>& observations,

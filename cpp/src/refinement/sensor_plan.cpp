@@ -85,9 +85,9 @@ SensorPlan plan_sensor_terms(const KinematicModel& start, const std::vector<Obse
   return plan;
 }
 
-std::vector<Observation> resolve_readings(const KinematicModel& start, const std::vector<Observation>& observations,
+std::vector<Observation> resolve_readings(const KinematicModel& start, std::vector<Observation> observations,
                                           const WeightedObservations& weighted, const SensorPlan& plan) {
-  std::vector<Observation> resolved = observations;
+  std::vector<Observation> resolved = std::move(observations);
   if (!plan.has_encoders() && start.has_encoder_errors()) {
     // One batched inversion of every control reading (n x dof, row-major).
     const std::size_t J = start.dof();

@@ -29,7 +29,8 @@ SensorPlan plan_sensor_terms(const KinematicModel& start, const std::vector<Obse
 /// values: true control angles (no encoder blocks), the tool-frame point of an EDM reading (no
 /// EDM blocks) or of a pixel (no lens blocks of its tool), which then count as kToolPoint.
 /// `local` is also filled in for the points that stay readings (the start's value), for the gauge.
-std::vector<Observation> resolve_readings(const KinematicModel& start, const std::vector<Observation>& observations,
+/// Resolved in place: pass a copy, or observations the caller no longer needs (std::move).
+std::vector<Observation> resolve_readings(const KinematicModel& start, std::vector<Observation> observations,
                                           const WeightedObservations& weighted, const SensorPlan& plan);
 
 }  // namespace rtsceres::refinement

@@ -249,6 +249,10 @@ struct OptimizeResult {
 /// options, or a start model outside the bounds (naming the parameter and the bound).
 OptimizeResult optimize(const KinematicModel& start, const std::vector<Observation>& observations,
                         const OptimizeOptions& options = {});
+/// The same, with observations the caller no longer needs: their readings are resolved in place
+/// instead of in a copy (one allocation and release less per point).
+OptimizeResult optimize(const KinematicModel& start, std::vector<Observation>&& observations,
+                        const OptimizeOptions& options = {});
 
 /// The refinement's residuals and their Jacobian by the free parameters, as optimize() sets the
 /// problem up for `start`, `observations` and `options` (the same weighting, gauge, held
