@@ -69,7 +69,10 @@ ResidualBlock make_residual_block(const ParameterBlocks& pb, const ResidualInput
   block.points.reserve(members.size());
   block.tool_charts.reserve(T);
   std::vector<int> index = {0, 1};
-  index.reserve(2 + 2 * pb.num_joints + 2 * T);
+  // The base, joints, tools and the sensor blocks (add_sensor_layout), allocated once.
+  std::size_t sensor_blocks = 2 + 2 * static_cast<std::size_t>(T);
+  for (const std::vector<int>& joint : pb.harmonic) sensor_blocks += joint.size();
+  index.reserve(2 + 2 * pb.num_joints + 2 * T + sensor_blocks);
   for (std::size_t k = 0; k < 2 * pb.num_joints; ++k) index.push_back(static_cast<int>(2 + k));
   for (std::size_t i : members) {
     const Observation& o = in.observations[i];

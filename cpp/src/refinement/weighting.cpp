@@ -161,7 +161,12 @@ std::vector<std::vector<std::size_t>> group_positions(const std::vector<Observat
       continue;
     }
     const auto [it, inserted] = position_of.try_emplace(observations[i].controls, positions.size());
-    if (inserted) positions.emplace_back();
+    if (inserted) {
+      // As many points as the position before: a grid's positions have the same number.
+      const std::size_t expected = positions.empty() ? 0 : positions.back().size();
+      positions.emplace_back();
+      positions.back().reserve(expected);
+    }
     positions[it->second].push_back(i);
     last_controls = &observations[i].controls;
     last = it->second;
