@@ -11,10 +11,14 @@ namespace rtsceres::refinement {
 namespace {
 
 // Residual rows per group of positions presented to Ceres by its normal equations
-// (NormalEquationsCost): groups of 4096 rows (~90 positions of a 3 x 3 image grid with 6 EDM
-// distances, ~18 of a 9 x 7 one with 11) are few enough that Ceres's own work on their n + 1
-// rows each is negligible, and many enough on a grid for Ceres's threads to share them.
+// (NormalEquationsCost): at least 4096 rows (~90 positions of a 3 x 3 image grid with 6 EDM
+// distances, ~18 of a 9 x 7 one with 11), and on larger problems at most kMaxGroups groups:
+// each group costs a factorisation of its normal equations and Ceres's own work on its n + 1
+// rows per evaluation (27 groups of a 60 x 34 grid took ~10% of the fit), while 8 are enough
+// for Ceres's threads to share them. The groups depend on the problem alone, never on the
+// number of threads, so that threads do not change the result.
 constexpr int kGroupRows = 4096;
+constexpr int kMaxGroups = 8;
 
 }  // namespace
 
@@ -171,6 +175,9 @@ void add_parameters(ceres::Problem& problem, ParameterBlocks& pb, const FreePara
 }
 
 std::vector<Group> group_residual_blocks(const ParameterBlocks& pb, const std::vector<ResidualBlock>& residual_blocks) {
+  long long total_rows = 0;
+  for (const ResidualBlock& rb : residual_blocks) total_rows += rb.cost->num_residuals();
+  const int group_rows = static_cast<int>(std::max<long long>(kGroupRows, (total_rows + kMaxGroups - 1) / kMaxGroups));
   std::vector<Group> groups;
   std::size_t next = 0;
   while (next < residual_blocks.size()) {
@@ -178,7 +185,7 @@ std::vector<Group> group_residual_blocks(const ParameterBlocks& pb, const std::v
     Group g;
     std::vector<int> slot_of(pb.blocks.size(), -1);
     int rows = 0;
-    for (; next < residual_blocks.size() && rows < kGroupRows; ++next) {
+    for (; next < residual_blocks.size() && rows < group_rows; ++next) {
       const ResidualBlock& rb = residual_blocks[next];
       GramMember m{rb.cost.get(), {}};
       for (int bi : rb.blocks) {

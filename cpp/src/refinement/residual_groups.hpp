@@ -77,8 +77,9 @@ FreeParameters free_parameters(ParameterBlocks& pb);
 void add_parameters(ceres::Problem& problem, ParameterBlocks& pb, const FreeParameters& free);
 
 /// Consecutive positions' residual blocks presented to Ceres as one NormalEquationsCost
-/// (normal_equations.hpp) of about kGroupRows residuals: without a robust loss (which acts per
-/// block, so each point keeps its own) the problem sees these groups instead of the positions.
+/// (normal_equations.hpp) of at least kGroupRows residuals, at most kMaxGroups groups
+/// (residual_groups.cpp): without a robust loss (which acts per block, so each point keeps its
+/// own) the problem sees these groups instead of the positions.
 struct Group {
   std::vector<int> blocks;                    // ParameterBlocks index of each slot
   std::vector<GramMember> members;            // moved into `cost` once it is made
