@@ -73,13 +73,24 @@ inline std::size_t set_of(const double* key, std::size_t n) {
   return static_cast<std::size_t>(h >> 60) % kReadingCacheSets;
 }
 
+/// Whether n doubles are the same bits (memcmp without its call: the keys are a few words).
+inline bool same_bits(const double* a, const double* b, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t x, y;
+    std::memcpy(&x, a + i, sizeof x);
+    std::memcpy(&y, b + i, sizeof y);
+    if (x != y) return false;
+  }
+  return true;
+}
+
 /// The entry of `key` (n doubles, compared bit for bit) if `usable` accepts it, else the entry
 /// to overwrite (*hit false).
 template <typename Entry, typename Usable>
 Entry& lookup(ReadingCache<Entry>& cache, const double* key, std::size_t n, Usable usable, bool* hit) {
   const std::size_t set = set_of(key, n);
   for (Entry& e : cache.entries[set])
-    if (e.valid && usable(e) && std::memcmp(e.key, key, n * sizeof(double)) == 0) {
+    if (e.valid && usable(e) && same_bits(e.key, key, n)) {
       *hit = true;
       return e;
     }

@@ -37,6 +37,7 @@ import dataclasses
 import difflib
 import itertools
 import math
+import operator
 from typing import Iterable, Mapping, Optional
 
 import numpy as np
@@ -195,7 +196,9 @@ def _pixels_without_camera_as_points(model, obs: Observations) -> Observations:
     missing = set(obs.tool) - set(model.cameras)
     # A pass over the points only where some tool without a camera has pixel points (an EDM has
     # none); the tools of the pixel points are gathered in C, without a Python step per point.
-    if missing and not missing.isdisjoint(itertools.compress(obs.tool, map("pixel".__eq__, obs.source))):
+    # (operator.eq over two iterators: no bound-method call per point.)
+    if missing and not missing.isdisjoint(
+            itertools.compress(obs.tool, map(operator.eq, obs.source, itertools.repeat("pixel")))):
         source = ["point" if s == "pixel" and t in missing else s for s, t in zip(obs.source, obs.tool)]
         obs = dataclasses.replace(obs, source=source)
     return obs
