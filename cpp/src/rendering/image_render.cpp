@@ -25,11 +25,15 @@ struct Needs {
   bool texture = false, normal = false, cosine = false, distance = false;
 };
 
-// One thread's buffers for a band of kTile rows, laid out as the band's pixels in the image.
+// One thread's buffers for a band of kTile rows, laid out as the band's pixels in the image, and
+// the per-pass terms of its rays (PinholeTile's columns, padded to whole tiles, and rows).
 struct Band {
   std::vector<std::int32_t> hit;
   std::vector<double> texture, normal, cosine, distance;
-  Band(std::size_t n, const Needs& needs) : hit(n) {
+  std::vector<double> columns;
+  alignas(32) double rows[4 * kTile];
+  Band(std::size_t n, std::size_t width, const Needs& needs)
+      : hit(n), columns((width + kTile - 1) / kTile * kTile) {
     if (needs.texture) texture.resize(2 * n);
     if (needs.normal) normal.resize(3 * n);
     if (needs.cosine) cosine.resize(n);
@@ -41,13 +45,35 @@ struct Band {
   }
 };
 
+// What the band buffers take of a hit on each mesh's triangles: nothing, NaN texture coordinates
+// (a textured surface on a mesh without uv), or the coordinates interpolated from the triangle's
+// three uv pairs, gathered once per render (6 doubles a triangle: s0 t0 s1 t1 s2 t2).
+struct MeshTexture {
+  enum class Kind { none, nan, table } kind = Kind::none;
+  std::vector<double> uv;
+};
+
 struct Job {
   const SceneGeometry& scene;
   const CameraView& camera;
   int width, height;
   Needs needs;
   const GreyImageBuffers& out;
+  const std::vector<MeshTexture>& textures;
 };
+
+// The texture coordinates of a hit on triangle `primitive` of a mesh at barycentric (b1, b2):
+// detail::texture_at's operations ((1 - b1 - b2) uv0 + b1 uv1 + b2 uv2, left to right).
+inline void write_texture(const MeshTexture& m, unsigned primitive, double b1, double b2, double* st) {
+  if (m.kind == MeshTexture::Kind::table) {
+    const double* c = m.uv.data() + 6 * static_cast<std::size_t>(primitive);
+    const double w0 = 1.0 - b1 - b2;
+    st[0] = w0 * c[0] + b1 * c[2] + b2 * c[4];
+    st[1] = w0 * c[1] + b1 * c[3] + b2 * c[5];
+  } else if (m.kind == MeshTexture::Kind::nan) {
+    st[0] = st[1] = std::numeric_limits<double>::quiet_NaN();
+  }
+}
 
 // One pass over the band of rows y0 .. y1 - 1 at sub-pixel offset (du, dv): every pixel's first
 // hit into `band`; `centre`: the pixel-centre pass, hits refined in double precision and the
@@ -56,16 +82,22 @@ template <int K>
 void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv, bool centre, RTCScene rtc_scene,
                 RTCIntersectContext& context) {
   using P = detail::Packet<K>;
-  static_assert(kTile * kTile % K == 0, "a tile is a whole number of packets");
+  static_assert(kTile * kTile % K == 0 && K % kTile == 0, "a tile is a whole number of packets of whole rows");
   const CameraView& camera = job.camera;
   const detail::PinholeRays rays(camera);
   const int w = job.width;
+  const auto ws = static_cast<std::size_t>(w);
   const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
                            static_cast<float>(camera.centre.z())};
-  const bool write_centre = centre && (job.out.distance || job.out.depth || job.out.hit);
+  // The outputs this pass writes (null: not asked, or not the centre pass).
+  double* const out_distance = centre ? job.out.distance : nullptr;
+  double* const out_depth = centre ? job.out.depth : nullptr;
+  std::int32_t* const out_hit = centre ? job.out.hit : nullptr;
+  const Needs& needs = job.needs;
+  const bool lit = needs.normal || needs.cosine;
   alignas(64) typename P::RayHit packet;
   alignas(64) int valid[K];
-  double axial[K];
+  alignas(64) double axial[K];
   detail::RayLanes<K> lanes;   // the rays in double precision: normalised, traversed, refined
   detail::LaneHits<K> refined{};
   const detail::LaneKernels& kernels = detail::selected_lane_kernels();
@@ -76,85 +108,108 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   }
   // What Embree only reads of a ray (origin, near, time, mask, id, flags) is set once.
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
+  // PinholeRays::direction's terms of this pass's columns and rows (a lane beyond the image
+  // repeats the last pixel's ray, then masked off).
+  detail::PinholeTile tile{band.columns.data(), band.rows, rays.inv_fu, {rays.r0.x(), rays.r0.y(), rays.r0.z()},
+                           {rays.r2.x(), rays.r2.y(), rays.r2.z()}};
+  if (rays.pinhole) {
+    for (std::size_t x = 0; x < band.columns.size(); ++x)
+      band.columns[x] = static_cast<double>(std::min(x, ws - 1)) + du - rays.cu;
+    for (int r = 0; r < kTile; ++r) {
+      const double v = static_cast<double>(std::min(y0 + r, y1 - 1)) + dv;
+      const double yn = (v - rays.cv) * rays.inv_fv;
+      double* row = band.rows + 4 * r;
+      row[0] = rays.skew * yn, row[1] = yn * rays.r1.x(), row[2] = yn * rays.r1.y(), row[3] = yn * rays.r1.z();
+    }
+  }
   for (int x0 = 0; x0 < w; x0 += kTile) {
     // A tile inside the image (all but the last column and band of tiles) has every lane valid.
     const bool whole = x0 + kTile <= w && y0 + kTile <= y1;
     for (int q = 0; q < kTile * kTile / K; ++q) {
+      const int ry = q * K / kTile;   // the packet's first row in the band
       for (int k = 0; k < K; ++k) {
-        const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
-        valid[k] = whole || (x < w && y < y1) ? -1 : 0;
-        // A lane beyond the image repeats the last pixel's ray (then masked off).
-        const double u = static_cast<double>(whole ? x : std::min(x, w - 1)) + du,
-                     v = static_cast<double>(whole ? y : std::min(y, y1 - 1)) + dv;
-        // The rays of cast_pixel_rays by its own operations (the same bits: the pixel centres agree
-        // with cast_camera's to the bit on the same triangle), normalised below, all lanes at once.
-        Eigen::Vector3d d;
-        if (rays.pinhole) {
-          d = rays.direction(u, v);
-        } else {
-          const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
-          d = camera.rotation * local;
-          axial[k] = local.z();
-        }
-        lanes.dx()[k] = d.x(), lanes.dy()[k] = d.y(), lanes.dz()[k] = d.z();
+        valid[k] = whole || (x0 + k % kTile < w && y0 + ry + k / kTile < y1) ? -1 : 0;
         packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       }
-      // A pinhole ray's 1 / |d| is the z of (x, y, 1) normalised: its axial cosine.
-      double inverse_lengths[K];
-      detail::normalise_lanes<K>(kernels, lanes, rays.pinhole ? inverse_lengths : nullptr);
-      if (rays.pinhole)
-        for (int k = 0; k < K; ++k) axial[k] = inverse_lengths[k];
-      kernels.to_float(lanes.dx(), 3 * K, packet.ray.dir_x);   // the origins, the camera's centre, are set once above
+      tile.columns = band.columns.data() + x0;
+      tile.rows = band.rows + 4 * ry;
+      // The rays of cast_pixel_rays by its own operations (the same bits: the pixel centres agree
+      // with cast_camera's to the bit on the same triangle), normalised, all lanes at once; a
+      // pinhole ray's 1 / |d| is the z of (x, y, 1) normalised: its axial cosine.
+      if (!rays.pinhole || !kernels.pinhole_rays(tile, K, lanes.dx(), axial, packet.ray.dir_x)) {
+        if (!rays.pinhole) {
+          for (int k = 0; k < K; ++k) {
+            const double u = static_cast<double>(std::min(x0 + k % kTile, w - 1)) + du,
+                         v = static_cast<double>(std::min(y0 + ry + k / kTile, y1 - 1)) + dv;
+            const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
+            const Eigen::Vector3d d = camera.rotation * local;
+            axial[k] = local.z();
+            lanes.dx()[k] = d.x(), lanes.dy()[k] = d.y(), lanes.dz()[k] = d.z();
+          }
+        }
+        double inverse_lengths[K];
+        detail::normalise_lanes<K>(kernels, lanes, rays.pinhole ? inverse_lengths : nullptr);
+        if (rays.pinhole)
+          for (int k = 0; k < K; ++k) axial[k] = inverse_lengths[k];
+        kernels.to_float(lanes.dx(), 3 * K, packet.ray.dir_x);   // the origins, the camera's centre, are set once
+      }
       P::intersect(valid, rtc_scene, &context, &packet);
-      if (centre) detail::refine_lanes<K>(job.scene, lanes, packet, refined);
+      bool any = false, one = true;   // any lane hit; every lane on the same triangle
+      const unsigned g0 = packet.hit.geomID[0], p0 = packet.hit.primID[0];
       for (int k = 0; k < K; ++k) {
-        if (!valid[k]) continue;
-        const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
-        const std::size_t b = static_cast<std::size_t>(y - y0) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
-        const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x);
-        const unsigned g = packet.hit.geomID[k];
-        if (g == RTC_INVALID_GEOMETRY_ID) {
-          band.hit[b] = -1;   // the shading reads nothing else of a miss
-          if (write_centre) {
-            if (job.out.distance) job.out.distance[i] = kInf;
-            if (job.out.depth) job.out.depth[i] = kInf;
-            if (job.out.hit) job.out.hit[i] = -1;
+        any |= packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        one &= (packet.hit.geomID[k] == g0) & (packet.hit.primID[k] == p0);
+      }
+      const double* t = refined.t;
+      const double* b1 = refined.b1;
+      const double* b2 = refined.b2;
+      if (centre && any) {
+        if (one && !lit)
+          kernels.refine_one(lanes.data, job.scene.triangle_frame(g0, p0), packet.ray.tfar, packet.hit.u,
+                             packet.hit.v, K, refined.t, refined.b1, refined.b2);
+        else
+          detail::refine_lanes<K>(job.scene, lanes, packet, refined);
+      } else if (!centre) {
+        for (int k = 0; k < K; ++k) {
+          refined.t[k] = packet.ray.tfar[k], refined.b1[k] = packet.hit.u[k], refined.b2[k] = packet.hit.v[k];
+        }
+      }
+      // The hits into the band and the image, a row of kTile lanes at a time (consecutive pixels):
+      // a miss's geometry id is all bits set, -1 as a surface index.
+      for (int r = 0; r < K / kTile; ++r) {
+        const int y = y0 + ry + r;
+        if (!whole && y >= y1) break;
+        const int n = whole ? kTile : std::min(kTile, w - x0);
+        const std::size_t b = static_cast<std::size_t>(y - y0) * ws + static_cast<std::size_t>(x0);
+        const std::size_t i = static_cast<std::size_t>(y) * ws + static_cast<std::size_t>(x0);
+        const int l = r * kTile;
+        for (int c = 0; c < n; ++c) band.hit[b + c] = static_cast<std::int32_t>(packet.hit.geomID[l + c]);
+        if (out_hit)
+          for (int c = 0; c < n; ++c) out_hit[i + c] = static_cast<std::int32_t>(packet.hit.geomID[l + c]);
+        if (out_distance)
+          for (int c = 0; c < n; ++c)
+            out_distance[i + c] = packet.hit.geomID[l + c] == RTC_INVALID_GEOMETRY_ID ? kInf : t[l + c];
+        if (out_depth)
+          for (int c = 0; c < n; ++c)
+            out_depth[i + c] = packet.hit.geomID[l + c] == RTC_INVALID_GEOMETRY_ID ? kInf : t[l + c] * axial[l + c];
+        if (!any) continue;   // the shading reads nothing else of a miss
+        for (int c = 0; c < n; ++c) {
+          const int k = l + c;
+          const unsigned g = packet.hit.geomID[k];
+          if (g == RTC_INVALID_GEOMETRY_ID) continue;
+          const std::size_t bp = b + static_cast<std::size_t>(c);
+          if (needs.texture) write_texture(job.textures[g], packet.hit.primID[k], b1[k], b2[k], &band.texture[2 * bp]);
+          if (lit) {
+            const double* f = job.scene.triangle_frame(g, packet.hit.primID[k]);
+            const Eigen::Vector3d nrm(f[9], f[10], f[11]), d(lanes.dx()[k], lanes.dy()[k], lanes.dz()[k]);
+            if (needs.normal) {
+              const Eigen::Vector3d facing = detail::facing_normal(d, nrm);
+              for (int e = 0; e < 3; ++e) band.normal[3 * bp + e] = facing(e);
+            }
+            if (needs.cosine) band.cosine[bp] = detail::incidence_cosine(d, nrm);
           }
-          continue;
-        }
-        const TriangleMesh& mesh = job.scene.mesh(g);
-        const unsigned primitive = packet.hit.primID[k];
-        double distance, b1, b2;
-        if (centre) {
-          distance = refined.t[k], b1 = refined.b1[k], b2 = refined.b2[k];
-        } else {
-          distance = packet.ray.tfar[k], b1 = packet.hit.u[k], b2 = packet.hit.v[k];
-        }
-        band.hit[b] = static_cast<std::int32_t>(g);
-        if (job.needs.texture) {
-          if (mesh.uv.cols() == 0) {
-            band.texture[2 * b] = band.texture[2 * b + 1] = std::numeric_limits<double>::quiet_NaN();
-          } else {
-            const Eigen::Vector2d st = detail::texture_at(mesh, primitive, b1, b2);
-            band.texture[2 * b] = st.x();
-            band.texture[2 * b + 1] = st.y();
-          }
-        }
-        if (job.needs.normal || job.needs.cosine) {
-          const double* f = job.scene.triangle_frame(g, primitive);
-          const Eigen::Vector3d n(f[9], f[10], f[11]), d(lanes.dx()[k], lanes.dy()[k], lanes.dz()[k]);
-          if (job.needs.normal) {
-            const Eigen::Vector3d facing = detail::facing_normal(d, n);
-            for (int c = 0; c < 3; ++c) band.normal[3 * b + c] = facing(c);
-          }
-          if (job.needs.cosine) band.cosine[b] = detail::incidence_cosine(d, n);
-        }
-        if (job.needs.distance) band.distance[b] = distance;
-        if (write_centre) {
-          if (job.out.distance) job.out.distance[i] = distance;
-          if (job.out.depth) job.out.depth[i] = distance * axial[k];
-          if (job.out.hit) job.out.hit[i] = static_cast<std::int32_t>(g);
+          if (needs.distance) band.distance[bp] = t[k];
         }
       }
     }
@@ -191,7 +246,26 @@ void render_grey(const SceneGeometry& scene, const CameraView& camera, int width
     needs.cosine = lighting->headlight > 0.0;
     needs.distance = lighting->headlight > 0.0 && lighting->headlight_distance > 0.0;
   }
-  const Job job{scene, camera, width, height, needs, out};
+  // Each textured mesh's uv triples, gathered once for all its hits.
+  std::vector<MeshTexture> textures(surfaces.size());
+  for (std::size_t m = 0; m < surfaces.size() && needs.texture; ++m) {
+    if (surfaces[m].kind == SurfaceShading::Kind::uniform) continue;
+    const TriangleMesh& mesh = scene.mesh(m);
+    MeshTexture& t = textures[m];
+    if (mesh.uv.cols() == 0) {
+      t.kind = MeshTexture::Kind::nan;
+      continue;
+    }
+    t.kind = MeshTexture::Kind::table;
+    t.uv.resize(6 * static_cast<std::size_t>(mesh.triangles.cols()));
+    for (Eigen::Index j = 0; j < mesh.triangles.cols(); ++j)
+      for (int v = 0; v < 3; ++v) {
+        const auto c = mesh.triangles(v, j);
+        t.uv[6 * static_cast<std::size_t>(j) + 2 * v] = mesh.uv(0, c);
+        t.uv[6 * static_cast<std::size_t>(j) + 2 * v + 1] = mesh.uv(1, c);
+      }
+  }
+  const Job job{scene, camera, width, height, needs, out, textures};
   const bool centre_outputs = out.distance || out.depth || out.hit;
   const auto w = static_cast<std::size_t>(width);
   const std::size_t count = w * static_cast<std::size_t>(height);
@@ -202,23 +276,25 @@ void render_grey(const SceneGeometry& scene, const CameraView& camera, int width
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
     context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-    Band band(kTile * w, needs);
+    Band band(kTile * w, w, needs);
     for (int b; !failed && (b = next_band.fetch_add(1)) < bands;) {
       const int y0 = b * kTile, y1 = std::min(height, y0 + kTile);
       const std::size_t n = static_cast<std::size_t>(y1 - y0) * w;
       double* image = out.image + static_cast<std::size_t>(y0) * w;
-      std::fill(image, image + n, 0.0);
+      if (samples == 0) std::fill(image, image + n, 0.0);
       bool centre_done = false;
       for (std::size_t s = 0; s < samples; ++s) {
         const double du = offsets[2 * s], dv = offsets[2 * s + 1];
         const bool centre = du == 0.0 && dv == 0.0 && !centre_done;
         trace_band_native(job, band, y0, y1, du, dv, centre, rtc_scene, context);
         centre_done = centre_done || centre;
-        accumulate_grey(surfaces, background, lighting, band.view(), n, image);
+        // The first sample's shading is the sum from zero (no zeroing first); the last one finishes
+        // the image as the numpy render does: the sum times exposure / samples, then clipped.
+        shade_grey(surfaces, background, lighting, band.view(), n, image, s == 0, s + 1 == samples, scale);
       }
       if (centre_outputs && !centre_done) trace_band_native(job, band, y0, y1, 0.0, 0.0, true, rtc_scene, context);
-      // As the numpy render: the sum times exposure / samples, then clipped.
-      for (std::size_t p = 0; p < n; ++p) image[p] = std::min(std::max(image[p] * scale, 0.0), 1.0);
+      if (samples == 0)   // no sample: the zeros finished as the last sample's shading would
+        for (std::size_t p = 0; p < n; ++p) image[p] = std::min(std::max(image[p] * scale, 0.0), 1.0);
     }
   });
 }

@@ -37,6 +37,17 @@ struct LaneResults {
   const double *t, *b1, *b2, *dn;
 };
 
+/// The view rays of a camera without lens distortion through a tile of pixels, lanes in rows of
+/// four (lane k: column k % 4, row k / 4), by PinholeRays::direction's operations on terms
+/// computed once per band: with u, v the pixel's coordinates, yn = (v - cv) / fv,
+/// xn = ((u - cu) - skew yn) / fu, d = (xn r0 + yn r1) + r2, component by component.
+struct PinholeTile {
+  const double* columns;   // 4 doubles: u - cu of the tile's four columns
+  const double* rows;      // 4 doubles per row of lanes: skew yn, and yn r1 (x, y, z)
+  double inv_fu;
+  double r0[3], r2[3];
+};
+
 /// The most lanes a kernel takes at once: the widest packet (AVX-512's 16 rays).
 constexpr std::size_t kMaxLanes = 16;
 
@@ -68,6 +79,19 @@ struct LaneKernels {
   /// The first n (<= lanes) results written out: a hit's distance t, ids, (b1, b2) and cosine
   /// min(1, |d . n|); a miss's +inf, -1, -1, (0, 0) and 0.
   void (*write_hits)(const LaneResults& in, std::size_t n, const HitOutputs& out);
+  /// The rays of `tile` (PinholeTile) into the three direction arrays of `lanes` doubles at
+  /// `directions` (dx, dy, dz), normalised as `normalise` does, their 1 / |d| to
+  /// `inverse_lengths` and the unit directions in single precision to the three consecutive
+  /// arrays of `lanes` floats at `floats` (Embree's dir_x, dir_y, dir_z). Returns false if a
+  /// squared length leaves the double range: the directions are then written unnormalised, and
+  /// neither the factors nor the floats.
+  bool (*pinhole_rays)(const PinholeTile& tile, std::size_t lanes, double* directions, double* inverse_lengths,
+                       float* floats);
+  /// `refine` for `lanes` rays (`rays`: the six lane arrays) that all hit the one triangle
+  /// `frame` (12 doubles, SceneGeometry's TriangleFrames): the same operations, so the same bits,
+  /// as `refine` on the frame gathered into every lane.
+  void (*refine_one)(const double* rays, const double* frame, const float* tfar, const float* u, const float* v,
+                     std::size_t lanes, double* t, double* b1, double* b2);
 };
 // Every variant does the same operations in the same order, without fused multiply-adds, so all
 // give the same bits.

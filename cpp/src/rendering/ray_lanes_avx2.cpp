@@ -173,10 +173,88 @@ void write_hits(const LaneResults& in, std::size_t n, const HitOutputs& out) {
   }
 }
 
+bool pinhole_rays(const PinholeTile& tile, std::size_t lanes, double* directions, double* inverse_lengths,
+                  float* floats) {
+  double* dx = directions;
+  double* dy = dx + lanes;
+  double* dz = dy + lanes;
+  const __m256d columns = _mm256_loadu_pd(tile.columns), inv_fu = _mm256_set1_pd(tile.inv_fu);
+  const __m256d r0x = _mm256_set1_pd(tile.r0[0]), r0y = _mm256_set1_pd(tile.r0[1]), r0z = _mm256_set1_pd(tile.r0[2]);
+  const __m256d r2x = _mm256_set1_pd(tile.r2[0]), r2y = _mm256_set1_pd(tile.r2[1]), r2z = _mm256_set1_pd(tile.r2[2]);
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), inf = _mm256_set1_pd(__builtin_inf());
+  __m256d x[kMaxLanes / 4], y[kMaxLanes / 4], z[kMaxLanes / 4], inv[kMaxLanes / 4];
+  __m256d ok = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const double* row = tile.rows + k;   // 4 doubles per row of four lanes
+    const __m256d xn = mul(sub(columns, _mm256_set1_pd(row[0])), inv_fu);
+    const std::size_t g = k / 4;
+    x[g] = _mm256_add_pd(_mm256_add_pd(mul(xn, r0x), _mm256_set1_pd(row[1])), r2x);
+    y[g] = _mm256_add_pd(_mm256_add_pd(mul(xn, r0y), _mm256_set1_pd(row[2])), r2y);
+    z[g] = _mm256_add_pd(_mm256_add_pd(mul(xn, r0z), _mm256_set1_pd(row[3])), r2z);
+    const __m256d i = _mm256_div_pd(one, _mm256_sqrt_pd(dot(x[g], y[g], z[g], x[g], y[g], z[g])));
+    ok = _mm256_and_pd(ok, _mm256_and_pd(_mm256_cmp_pd(i, zero, _CMP_GT_OQ), _mm256_cmp_pd(i, inf, _CMP_LT_OQ)));
+    inv[g] = i;
+  }
+  if (_mm256_movemask_pd(ok) != 0xF) {
+    for (std::size_t k = 0; k < lanes; k += 4) {
+      _mm256_storeu_pd(dx + k, x[k / 4]);
+      _mm256_storeu_pd(dy + k, y[k / 4]);
+      _mm256_storeu_pd(dz + k, z[k / 4]);
+    }
+    return false;
+  }
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const std::size_t g = k / 4;
+    const __m256d ux = mul(x[g], inv[g]), uy = mul(y[g], inv[g]), uz = mul(z[g], inv[g]);
+    _mm256_storeu_pd(dx + k, ux);
+    _mm256_storeu_pd(dy + k, uy);
+    _mm256_storeu_pd(dz + k, uz);
+    _mm256_storeu_pd(inverse_lengths + k, inv[g]);
+    _mm_storeu_ps(floats + k, _mm256_cvtpd_ps(ux));
+    _mm_storeu_ps(floats + lanes + k, _mm256_cvtpd_ps(uy));
+    _mm_storeu_ps(floats + 2 * lanes + k, _mm256_cvtpd_ps(uz));
+  }
+  return true;
+}
+
+void refine_one(const double* rays, const double* frame, const float* tfar, const float* u, const float* v,
+                std::size_t lanes, double* t, double* b1, double* b2) {
+  // refine's operations with the triangle's terms computed once: they are the same in every lane.
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), graze = _mm256_set1_pd(1e-28);
+  const __m256d v0x = _mm256_set1_pd(frame[0]), v0y = _mm256_set1_pd(frame[1]), v0z = _mm256_set1_pd(frame[2]);
+  const __m256d e1x = _mm256_set1_pd(frame[3]), e1y = _mm256_set1_pd(frame[4]), e1z = _mm256_set1_pd(frame[5]);
+  const __m256d e2x = _mm256_set1_pd(frame[6]), e2y = _mm256_set1_pd(frame[7]), e2z = _mm256_set1_pd(frame[8]);
+  const __m256d bound = mul(mul(graze, dot(e1x, e1y, e1z, e1x, e1y, e1z)), dot(e2x, e2y, e2z, e2x, e2y, e2z));
+  const double *ox = rays, *oy = rays + lanes, *oz = rays + 2 * lanes, *dxs = rays + 3 * lanes,
+               *dys = rays + 4 * lanes, *dzs = rays + 5 * lanes;
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const __m256d dx = _mm256_loadu_pd(dxs + k), dy = _mm256_loadu_pd(dys + k), dz = _mm256_loadu_pd(dzs + k);
+    const __m256d px = sub(mul(dy, e2z), mul(dz, e2y)), py = sub(mul(dz, e2x), mul(dx, e2z)),
+                  pz = sub(mul(dx, e2y), mul(dy, e2x));
+    const __m256d det = dot(px, py, pz, e1x, e1y, e1z);
+    const __m256d steep = _mm256_cmp_pd(mul(det, det), bound, _CMP_GT_OQ);   // not grazing
+    const __m256d sx = sub(_mm256_loadu_pd(ox + k), v0x);
+    const __m256d sy = sub(_mm256_loadu_pd(oy + k), v0y);
+    const __m256d sz = sub(_mm256_loadu_pd(oz + k), v0z);
+    const __m256d qx = sub(mul(sy, e1z), mul(sz, e1y)), qy = sub(mul(sz, e1x), mul(sx, e1z)),
+                  qz = sub(mul(sx, e1y), mul(sy, e1x));
+    const __m256d inv_det = _mm256_div_pd(one, _mm256_blendv_pd(one, det, steep));
+    const __m256d along = _mm256_max_pd(mul(dot(qx, qy, qz, e2x, e2y, e2z), inv_det), zero);
+    const __m256d u1 = mul(dot(px, py, pz, sx, sy, sz), inv_det);
+    const __m256d u2 = mul(dot(qx, qy, qz, dx, dy, dz), inv_det);
+    const __m256d tf = _mm256_cvtps_pd(_mm_loadu_ps(tfar + k)), uf = _mm256_cvtps_pd(_mm_loadu_ps(u + k)),
+                  vf = _mm256_cvtps_pd(_mm_loadu_ps(v + k));
+    _mm256_storeu_pd(t + k, _mm256_blendv_pd(tf, along, steep));
+    _mm256_storeu_pd(b1 + k, _mm256_blendv_pd(uf, u1, steep));
+    _mm256_storeu_pd(b2 + k, _mm256_blendv_pd(vf, u2, steep));
+  }
+}
+
 }  // namespace
 
 const LaneKernels& avx2_lane_kernels() {
-  static const LaneKernels kernels{valid, normalise, to_float, refine, transpose_rays, gather_frames, write_hits};
+  static const LaneKernels kernels{valid,         normalise,  to_float,     refine,    transpose_rays,
+                                   gather_frames, write_hits, pinhole_rays, refine_one};
   return kernels;
 }
 

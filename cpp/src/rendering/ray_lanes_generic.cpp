@@ -90,8 +90,49 @@ void write_hits(const LaneResults& in, std::size_t n, const HitOutputs& out) {
   }
 }
 
+bool pinhole_rays(const PinholeTile& tile, std::size_t lanes, double* directions, double* inverse_lengths,
+                  float* floats) {
+  double* dx = directions;
+  double* dy = dx + lanes;
+  double* dz = dy + lanes;
+  for (std::size_t k = 0; k < lanes; ++k) {
+    const double* row = tile.rows + 4 * (k / 4);
+    const double xn = (tile.columns[k % 4] - row[0]) * tile.inv_fu;
+    dx[k] = xn * tile.r0[0] + row[1] + tile.r2[0];
+    dy[k] = xn * tile.r0[1] + row[2] + tile.r2[1];
+    dz[k] = xn * tile.r0[2] + row[3] + tile.r2[2];
+  }
+  double inv[kMaxLanes];
+  bool ok = true;
+  for (std::size_t k = 0; k < lanes; ++k) {   // normalise's operations
+    inv[k] = 1.0 / std::sqrt(dx[k] * dx[k] + dy[k] * dy[k] + dz[k] * dz[k]);
+    ok &= (inv[k] > 0.0) & (inv[k] < std::numeric_limits<double>::infinity());
+  }
+  if (!ok) return false;
+  for (std::size_t k = 0; k < lanes; ++k) {
+    dx[k] *= inv[k], dy[k] *= inv[k], dz[k] *= inv[k];
+    inverse_lengths[k] = inv[k];
+  }
+  to_float(directions, 3 * lanes, floats);
+  return true;
+}
+
+void refine_one(const double* rays, const double* frame, const float* tfar, const float* u, const float* v,
+                std::size_t lanes, double* t, double* b1, double* b2) {
+  double tri[9 * kMaxLanes];
+  for (std::size_t i = 0; i < 9; ++i)
+    for (std::size_t k = 0; k < lanes; ++k) tri[i * lanes + k] = frame[i];
+  const double* r = rays;
+  const std::size_t n = lanes;
+  const LaneInputs in{r,          r + n,      r + 2 * n,  r + 3 * n,  r + 4 * n,  r + 5 * n,
+                      tri,        tri + n,    tri + 2 * n, tri + 3 * n, tri + 4 * n, tri + 5 * n,
+                      tri + 6 * n, tri + 7 * n, tri + 8 * n, tfar,      u,          v};
+  refine(in, lanes, t, b1, b2);
+}
+
 }  // namespace
 
-const LaneKernels kGenericLaneKernels{valid, normalise, to_float, refine, transpose_rays, gather_frames, write_hits};
+const LaneKernels kGenericLaneKernels{valid,      normalise,     to_float,   refine,      transpose_rays,
+                                      gather_frames, write_hits, pinhole_rays, refine_one};
 
 }  // namespace rtsceres::detail

@@ -13,22 +13,6 @@ namespace {
 
 double clip(double x, double lo, double hi) { return std::min(std::max(x, lo), hi); }
 
-// Bilinear between texel centres, clamped at the border (textures.py `_bilinear`).
-double bilinear(const SurfaceShading& s, double u, double v) {
-  const std::int64_t w = s.texture_width, h = s.texture_height;
-  const double x = clip(u * static_cast<double>(w) - 0.5, 0.0, static_cast<double>(w) - 1.0);
-  const double y = clip(v * static_cast<double>(h) - 0.5, 0.0, static_cast<double>(h) - 1.0);
-  const std::int64_t x0 = std::min(static_cast<std::int64_t>(std::floor(x)), std::max<std::int64_t>(w - 2, 0));
-  const std::int64_t y0 = std::min(static_cast<std::int64_t>(std::floor(y)), std::max<std::int64_t>(h - 2, 0));
-  const std::int64_t x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
-  const double fx = x - static_cast<double>(x0), fy = y - static_cast<double>(y0);
-  const double* r0 = s.texels + y0 * w;
-  const double* r1 = s.texels + y1 * w;
-  const double top = r0[x0] * (1.0 - fx) + r0[x1] * fx;
-  const double bottom = r1[x0] * (1.0 - fx) + r1[x1] * fx;
-  return top * (1.0 - fy) + bottom * fy;
-}
-
 // The square's value, exact at every sample (textures.py `Checkerboard.lookup`).
 double checker(const SurfaceShading& s, double u, double v) {
   double j = std::floor(clip(u, 0.0, 1.0) * static_cast<double>(s.columns));
@@ -77,28 +61,108 @@ void check_buffers(const std::vector<SurfaceShading>& surfaces, const LightingTe
 
 }  // namespace
 
-void accumulate_grey(const std::vector<SurfaceShading>& surfaces, double background, const LightingTerms* lighting,
-                     const HitBuffers& hits, std::size_t n, double* accumulated) {
+namespace {
+
+// One pixel's write: added to the sum or (First: the first sample) 0 + value, and (Last: the last
+// sample) the sum times `scale` clipped to [0, 1], as render_grey finishes its image.
+template <bool First, bool Last>
+inline void store(double* accumulated, std::size_t p, double value, double scale) {
+  const double start = 0.0;
+  const double sum = (First ? start : accumulated[p]) + value;
+  accumulated[p] = Last ? std::min(std::max(sum * scale, 0.0), 1.0) : sum;
+}
+
+// accumulated[p] (+)= value(p) x E(p) for p in [begin, end), one surface's run of pixels: the
+// kind of texture and the lighting chosen once per run, not per pixel.
+template <bool First, bool Last, class Value>
+void shade_run(const LightingTerms* lighting, const HitBuffers& hits, std::size_t begin, std::size_t end,
+               double* accumulated, double scale, Value value) {
+  if (lighting == nullptr) {
+    for (std::size_t p = begin; p < end; ++p) store<First, Last>(accumulated, p, value(p), scale);
+    return;
+  }
+  for (std::size_t p = begin; p < end; ++p) {
+    double v = value(p);
+    v *= irradiance(*lighting, hits, p);
+    store<First, Last>(accumulated, p, v, scale);
+  }
+}
+
+// Bilinear between texel centres, clamped at the border (textures.py `_bilinear`), the texture's
+// constants taken once per run of pixels; floor of a coordinate clipped to >= 0 is its truncation.
+struct Bilinear {
+  const double* texels;
+  std::int64_t w, h, x_last, y_last;
+  double wd, hd, x_max, y_max;
+  explicit Bilinear(const SurfaceShading& s)
+      : texels(s.texels), w(s.texture_width), h(s.texture_height), x_last(std::max<std::int64_t>(w - 2, 0)),
+        y_last(std::max<std::int64_t>(h - 2, 0)), wd(static_cast<double>(w)), hd(static_cast<double>(h)),
+        x_max(wd - 1.0), y_max(hd - 1.0) {}
+  double operator()(double u, double v) const {
+    const double x = clip(u * wd - 0.5, 0.0, x_max);
+    const double y = clip(v * hd - 0.5, 0.0, y_max);
+    const std::int64_t x0 = std::min(static_cast<std::int64_t>(x), x_last);
+    const std::int64_t y0 = std::min(static_cast<std::int64_t>(y), y_last);
+    const std::int64_t x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+    const double fx = x - static_cast<double>(x0), fy = y - static_cast<double>(y0);
+    const double* r0 = texels + y0 * w;
+    const double* r1 = texels + y1 * w;
+    const double top = r0[x0] * (1.0 - fx) + r0[x1] * fx;
+    const double bottom = r1[x0] * (1.0 - fx) + r1[x1] * fx;
+    return top * (1.0 - fy) + bottom * fy;
+  }
+};
+
+template <bool First, bool Last>
+void shade(const std::vector<SurfaceShading>& surfaces, double background, const LightingTerms* lighting,
+           const HitBuffers& hits, std::size_t n, double* accumulated, double scale) {
   check_buffers(surfaces, lighting, hits);
   const std::int64_t count = static_cast<std::int64_t>(surfaces.size());
-  for (std::size_t p = 0; p < n; ++p) {
+  for (std::size_t p = 0; p < n;) {
     const std::int32_t i = hits.hit[p];
+    std::size_t end = p + 1;
+    while (end < n && hits.hit[end] == i) ++end;
     if (i < 0) {
-      accumulated[p] += background;   // the background is not lit
+      for (; p < end; ++p) store<First, Last>(accumulated, p, background, scale);   // the background is not lit
       continue;
     }
     if (i >= count)
       throw std::invalid_argument("accumulate_grey: hit index " + std::to_string(i) + " of " +
                                   std::to_string(count) + " surfaces");
     const SurfaceShading& s = surfaces[static_cast<std::size_t>(i)];
-    double value = s.albedo;
-    if (s.kind == SurfaceShading::Kind::image)
-      value = s.albedo * bilinear(s, hits.texture[2 * p], hits.texture[2 * p + 1]);
-    else if (s.kind == SurfaceShading::Kind::checker)
-      value = s.albedo * checker(s, hits.texture[2 * p], hits.texture[2 * p + 1]);
-    if (lighting != nullptr) value *= irradiance(*lighting, hits, p);
-    accumulated[p] += value;
+    const double* st = hits.texture;
+    const double albedo = s.albedo;
+    if (s.kind == SurfaceShading::Kind::image) {
+      const Bilinear texture(s);
+      shade_run<First, Last>(lighting, hits, p, end, accumulated, scale,
+                             [&](std::size_t q) { return albedo * texture(st[2 * q], st[2 * q + 1]); });
+    } else if (s.kind == SurfaceShading::Kind::checker) {
+      shade_run<First, Last>(lighting, hits, p, end, accumulated, scale,
+                             [&](std::size_t q) { return albedo * checker(s, st[2 * q], st[2 * q + 1]); });
+    } else {
+      shade_run<First, Last>(lighting, hits, p, end, accumulated, scale, [albedo](std::size_t) { return albedo; });
+    }
+    p = end;
   }
+}
+
+}  // namespace
+
+void accumulate_grey(const std::vector<SurfaceShading>& surfaces, double background, const LightingTerms* lighting,
+                     const HitBuffers& hits, std::size_t n, double* accumulated) {
+  shade<false, false>(surfaces, background, lighting, hits, n, accumulated, 1.0);
+}
+
+void shade_grey(const std::vector<SurfaceShading>& surfaces, double background, const LightingTerms* lighting,
+                const HitBuffers& hits, std::size_t n, double* accumulated, bool first, bool last, double scale) {
+  if (first && last)
+    shade<true, true>(surfaces, background, lighting, hits, n, accumulated, scale);
+  else if (first)
+    shade<true, false>(surfaces, background, lighting, hits, n, accumulated, scale);
+  else if (last)
+    shade<false, true>(surfaces, background, lighting, hits, n, accumulated, scale);
+  else
+    shade<false, false>(surfaces, background, lighting, hits, n, accumulated, scale);
 }
 
 }  // namespace rtsceres

@@ -56,4 +56,10 @@ struct HitBuffers {
 void accumulate_grey(const std::vector<SurfaceShading>& surfaces, double background, const LightingTerms* lighting,
                      const HitBuffers& hits, std::size_t n, double* accumulated);
 
+/// accumulate_grey for render_grey's samples: with `first` the sum starts from zero, whatever
+/// `accumulated` held (0 + (what pixel p shows) x E(p)); with `last` the sum is then finished,
+/// min(max(sum x scale, 0), 1), as the numpy render clips the sum times exposure / samples.
+void shade_grey(const std::vector<SurfaceShading>& surfaces, double background, const LightingTerms* lighting,
+                const HitBuffers& hits, std::size_t n, double* accumulated, bool first, bool last, double scale);
+
 }  // namespace rtsceres
