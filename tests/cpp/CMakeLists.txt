@@ -20,6 +20,7 @@ set(RTSCERES_GTESTS
   test_camera_rays
   test_depth_image
   test_ray_lanes
+  test_ray_lanes_image
   test_shading
 )
 foreach(name IN LISTS RTSCERES_GTESTS)

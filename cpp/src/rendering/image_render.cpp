@@ -10,6 +10,9 @@
 #include <string>
 
 #include <embree3/rtcore.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "rendering/ray_packets.hpp"
 #include "rendering/worker_threads.hpp"
@@ -31,6 +34,7 @@ struct Band {
   std::vector<std::int32_t> hit;
   std::vector<double> texture, normal, cosine, distance;
   std::vector<double> columns;
+  double columns_du = std::numeric_limits<double>::quiet_NaN();   // the offset `columns` are of (NaN: none)
   alignas(32) double rows[4 * kTile];
   Band(std::size_t n, std::size_t width, const Needs& needs)
       : hit(n), columns((width + kTile - 1) / kTile * kTile) {
@@ -75,6 +79,32 @@ inline void write_texture(const MeshTexture& m, unsigned primitive, double b1, d
   }
 }
 
+// Whether any of K lanes hit (the AND of their geometry ids is all bits set, a miss's id, only if
+// none did), and whether all are on lane 0's triangle.
+template <int K>
+inline void lane_classes(const unsigned* geometry, const unsigned* primitive, bool& any, bool& one) {
+#if defined(__SSE2__)
+  const __m128i g0 = _mm_set1_epi32(static_cast<int>(geometry[0])), p0 = _mm_set1_epi32(static_cast<int>(primitive[0]));
+  __m128i all = _mm_set1_epi32(-1), differ = _mm_setzero_si128();
+  for (int k = 0; k < K; k += 4) {
+    const __m128i g = _mm_loadu_si128(reinterpret_cast<const __m128i*>(geometry + k));
+    const __m128i p = _mm_loadu_si128(reinterpret_cast<const __m128i*>(primitive + k));
+    all = _mm_and_si128(all, g);
+    differ = _mm_or_si128(differ, _mm_or_si128(_mm_xor_si128(g, g0), _mm_xor_si128(p, p0)));
+  }
+  any = _mm_movemask_epi8(_mm_cmpeq_epi32(all, _mm_set1_epi32(-1))) != 0xFFFF;
+  one = _mm_movemask_epi8(_mm_cmpeq_epi32(differ, _mm_setzero_si128())) == 0xFFFF;
+#else
+  unsigned all = ~0u, differ = 0;
+  for (int k = 0; k < K; ++k) {
+    all &= geometry[k];
+    differ |= (geometry[k] ^ geometry[0]) | (primitive[k] ^ primitive[0]);
+  }
+  any = all != RTC_INVALID_GEOMETRY_ID;
+  one = differ == 0;
+#endif
+}
+
 // One pass over the band of rows y0 .. y1 - 1 at sub-pixel offset (du, dv): every pixel's first
 // hit into `band`; `centre`: the pixel-centre pass, hits refined in double precision and the
 // distance, depth and hit of out written too.
@@ -97,6 +127,8 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   const bool lit = needs.normal || needs.cosine;
   alignas(64) typename P::RayHit packet;
   alignas(64) int valid[K];
+  alignas(64) int every[K];   // the mask of a tile inside the image: every lane valid
+  for (int k = 0; k < K; ++k) every[k] = -1;
   alignas(64) double axial[K];
   detail::RayLanes<K> lanes;   // the rays in double precision: normalised, traversed, refined
   detail::LaneHits<K> refined{};
@@ -113,8 +145,11 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   detail::PinholeTile tile{band.columns.data(), band.rows, rays.inv_fu, {rays.r0.x(), rays.r0.y(), rays.r0.z()},
                            {rays.r2.x(), rays.r2.y(), rays.r2.z()}};
   if (rays.pinhole) {
-    for (std::size_t x = 0; x < band.columns.size(); ++x)
-      band.columns[x] = static_cast<double>(std::min(x, ws - 1)) + du - rays.cu;
+    if (!(band.columns_du == du)) {   // the columns of this offset (the same for every band)
+      for (std::size_t x = 0; x < band.columns.size(); ++x)
+        band.columns[x] = static_cast<double>(std::min(x, ws - 1)) + du - rays.cu;
+      band.columns_du = du;
+    }
     for (int r = 0; r < kTile; ++r) {
       const double v = static_cast<double>(std::min(y0 + r, y1 - 1)) + dv;
       const double yn = (v - rays.cv) * rays.inv_fv;
@@ -127,8 +162,9 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
     const bool whole = x0 + kTile <= w && y0 + kTile <= y1;
     for (int q = 0; q < kTile * kTile / K; ++q) {
       const int ry = q * K / kTile;   // the packet's first row in the band
+      if (!whole)
+        for (int k = 0; k < K; ++k) valid[k] = x0 + k % kTile < w && y0 + ry + k / kTile < y1 ? -1 : 0;
       for (int k = 0; k < K; ++k) {
-        valid[k] = whole || (x0 + k % kTile < w && y0 + ry + k / kTile < y1) ? -1 : 0;
         packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
         packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
       }
@@ -154,13 +190,12 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
           for (int k = 0; k < K; ++k) axial[k] = inverse_lengths[k];
         kernels.to_float(lanes.dx(), 3 * K, packet.ray.dir_x);   // the origins, the camera's centre, are set once
       }
-      P::intersect(valid, rtc_scene, &context, &packet);
-      bool any = false, one = true;   // any lane hit; every lane on the same triangle
+      P::intersect(whole ? every : valid, rtc_scene, &context, &packet);
+      // Whether any lane hit (the ids of misses alone and to all bits set), and whether every lane
+      // is on the same triangle.
       const unsigned g0 = packet.hit.geomID[0], p0 = packet.hit.primID[0];
-      for (int k = 0; k < K; ++k) {
-        any |= packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-        one &= (packet.hit.geomID[k] == g0) & (packet.hit.primID[k] == p0);
-      }
+      bool any, one;
+      lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
       const double* t = refined.t;
       const double* b1 = refined.b1;
       const double* b2 = refined.b2;
@@ -170,47 +205,61 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
                              packet.hit.v, K, refined.t, refined.b1, refined.b2);
         else
           detail::refine_lanes<K>(job.scene, lanes, packet, refined);
-      } else if (!centre) {
+      } else if (!centre && any) {
         for (int k = 0; k < K; ++k) {
           refined.t[k] = packet.ray.tfar[k], refined.b1[k] = packet.hit.u[k], refined.b2[k] = packet.hit.v[k];
         }
       }
-      // The hits into the band and the image, a row of kTile lanes at a time (consecutive pixels):
-      // a miss's geometry id is all bits set, -1 as a surface index.
-      for (int r = 0; r < K / kTile; ++r) {
-        const int y = y0 + ry + r;
-        if (!whole && y >= y1) break;
-        const int n = whole ? kTile : std::min(kTile, w - x0);
-        const std::size_t b = static_cast<std::size_t>(y - y0) * ws + static_cast<std::size_t>(x0);
-        const std::size_t i = static_cast<std::size_t>(y) * ws + static_cast<std::size_t>(x0);
-        const int l = r * kTile;
-        for (int c = 0; c < n; ++c) band.hit[b + c] = static_cast<std::int32_t>(packet.hit.geomID[l + c]);
-        if (out_hit)
-          for (int c = 0; c < n; ++c) out_hit[i + c] = static_cast<std::int32_t>(packet.hit.geomID[l + c]);
-        if (out_distance)
-          for (int c = 0; c < n; ++c)
-            out_distance[i + c] = packet.hit.geomID[l + c] == RTC_INVALID_GEOMETRY_ID ? kInf : t[l + c];
-        if (out_depth)
-          for (int c = 0; c < n; ++c)
-            out_depth[i + c] = packet.hit.geomID[l + c] == RTC_INVALID_GEOMETRY_ID ? kInf : t[l + c] * axial[l + c];
-        if (!any) continue;   // the shading reads nothing else of a miss
-        for (int c = 0; c < n; ++c) {
-          const int k = l + c;
-          const unsigned g = packet.hit.geomID[k];
-          if (g == RTC_INVALID_GEOMETRY_ID) continue;
-          const std::size_t bp = b + static_cast<std::size_t>(c);
-          if (needs.texture) write_texture(job.textures[g], packet.hit.primID[k], b1[k], b2[k], &band.texture[2 * bp]);
-          if (lit) {
-            const double* f = job.scene.triangle_frame(g, packet.hit.primID[k]);
-            const Eigen::Vector3d nrm(f[9], f[10], f[11]), d(lanes.dx()[k], lanes.dy()[k], lanes.dz()[k]);
-            if (needs.normal) {
-              const Eigen::Vector3d facing = detail::facing_normal(d, nrm);
-              for (int e = 0; e < 3; ++e) band.normal[3 * bp + e] = facing(e);
-            }
-            if (needs.cosine) band.cosine[bp] = detail::incidence_cosine(d, nrm);
+      // What the shading reads of hit lane k at band pixel bp besides its surface.
+      const auto hit_details = [&](int k, std::size_t bp) {
+        const unsigned g = packet.hit.geomID[k];
+        if (needs.texture) write_texture(job.textures[g], packet.hit.primID[k], b1[k], b2[k], &band.texture[2 * bp]);
+        if (lit) {
+          const double* f = job.scene.triangle_frame(g, packet.hit.primID[k]);
+          const Eigen::Vector3d nrm(f[9], f[10], f[11]), d(lanes.dx()[k], lanes.dy()[k], lanes.dz()[k]);
+          if (needs.normal) {
+            const Eigen::Vector3d facing = detail::facing_normal(d, nrm);
+            for (int e = 0; e < 3; ++e) band.normal[3 * bp + e] = facing(e);
           }
-          if (needs.distance) band.distance[bp] = t[k];
+          if (needs.cosine) band.cosine[bp] = detail::incidence_cosine(d, nrm);
         }
+        if (needs.distance) band.distance[bp] = t[k];
+      };
+      const std::size_t b = static_cast<std::size_t>(ry) * ws + static_cast<std::size_t>(x0);   // lane 0's pixel
+      const std::size_t i = static_cast<std::size_t>(y0 + ry) * ws + static_cast<std::size_t>(x0);
+      if (whole) {
+        // Rows of kTile consecutive pixels: the hits written by the lane kernel; a miss's geometry
+        // id is all bits set, -1 as a surface index.
+        const detail::TileOutputs to{band.hit.data() + b, ws,
+                                     out_hit ? out_hit + i : nullptr,
+                                     out_distance ? out_distance + i : nullptr,
+                                     out_depth ? out_depth + i : nullptr, ws};
+        kernels.write_tile(packet.hit.geomID, t, axial, K, to);
+        if (!any) continue;   // the shading reads nothing else of a miss
+        const MeshTexture* one_table =
+            one && needs.texture && job.textures[g0].kind == MeshTexture::Kind::table ? &job.textures[g0] : nullptr;
+        if (one_table)
+          kernels.texture_one(b1, b2, one_table->uv.data() + 6 * static_cast<std::size_t>(p0), K,
+                              band.texture.data() + 2 * b, 2 * ws);
+        if (one_table && !lit && !needs.distance) continue;
+        for (int k = 0; k < K; ++k) {
+          if (packet.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+          const std::size_t bp = b + static_cast<std::size_t>(k / kTile) * ws + static_cast<std::size_t>(k % kTile);
+          hit_details(k, bp);
+        }
+        continue;
+      }
+      // A tile at the image's edge: lane by lane, the valid ones only.
+      for (int k = 0; k < K; ++k) {
+        if (!valid[k]) continue;
+        const std::size_t off = static_cast<std::size_t>(k / kTile) * ws + static_cast<std::size_t>(k % kTile);
+        const unsigned g = packet.hit.geomID[k];
+        const bool hit = g != RTC_INVALID_GEOMETRY_ID;
+        band.hit[b + off] = static_cast<std::int32_t>(g);
+        if (out_hit) out_hit[i + off] = static_cast<std::int32_t>(g);
+        if (out_distance) out_distance[i + off] = hit ? t[k] : kInf;
+        if (out_depth) out_depth[i + off] = hit ? t[k] * axial[k] : kInf;
+        if (hit) hit_details(k, b + off);
       }
     }
   }

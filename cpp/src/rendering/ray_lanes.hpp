@@ -5,6 +5,7 @@
 // their choice (ray_lanes.cpp). Internal to the library.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 
@@ -46,6 +47,23 @@ struct PinholeTile {
   const double* rows;      // 4 doubles per row of lanes: skew yn, and yn r1 (x, y, z)
   double inv_fu;
   double r0[3], r2[3];
+};
+
+/// Where write_tile puts a packet's hits, its lanes rows of four consecutive pixels: row r at
+/// band_hit + r band_stride, and at hit, distance, depth + r stride (each may be null: not written).
+struct TileOutputs {
+  std::int32_t* band_hit;
+  std::size_t band_stride;
+  std::int32_t* hit;
+  double* distance;
+  double* depth;
+  std::size_t stride;
+};
+
+/// An image texture as the grey shading samples it: row-major height x width texels.
+struct TextureLookup {
+  const double* texels;
+  std::int64_t width, height;
 };
 
 /// The most lanes a kernel takes at once: the widest packet (AVX-512's 16 rays).
@@ -92,9 +110,49 @@ struct LaneKernels {
   /// as `refine` on the frame gathered into every lane.
   void (*refine_one)(const double* rays, const double* frame, const float* tfar, const float* u, const float* v,
                      std::size_t lanes, double* t, double* b1, double* b2);
+  /// A packet's hits (geometry ids, RTC_INVALID_GEOMETRY_ID for a miss; distances t; axial
+  /// cosines) written out (TileOutputs): the geometry id as a signed surface index (a miss's all
+  /// bits set: -1) to band_hit and hit, t (+inf for a miss) to distance, t x axial (+inf for a
+  /// miss) to depth.
+  void (*write_tile)(const unsigned* geometry, const double* t, const double* axial, std::size_t lanes,
+                     const TileOutputs& out);
+  /// values[j] for j < n: the texture bilinear between texel centres, clamped at the border
+  /// (textures.py `_bilinear`), at (s, t) = (st[2j], st[2j + 1]): with x = clip(s w - 0.5, 0,
+  /// w - 1), x0 = min(floor(x), max(w - 2, 0)), x1 = min(x0 + 1, w - 1), fx = x - x0 (y alike),
+  /// (row y0 at x0 (1 - fx) + at x1 fx) (1 - fy) + (row y1 alike) fy; NaN for a NaN coordinate.
+  void (*bilinear)(const TextureLookup& texture, const double* st, std::size_t n, double* values);
+  /// The texture coordinates of `lanes` hits on one triangle whose vertices have the texture
+  /// coordinates uv = (s0, t0, s1, t1, s2, t2), at barycentric (b1, b2): ((1 - b1) - b2) s0 +
+  /// b1 s1 + b2 s2 summed left to right (and t alike), as (s, t) pairs, the lanes' rows of four at
+  /// texture + r stride.
+  void (*texture_one)(const double* b1, const double* b2, const double* uv, std::size_t lanes, double* texture,
+                      std::size_t stride);
 };
 // Every variant does the same operations in the same order, without fused multiply-adds, so all
 // give the same bits.
+
+namespace {   // internal linkage: the AVX2 variant's copy is compiled for AVX2 alone
+
+// bilinear for one pixel (floor of a coordinate clipped to >= 0 is its truncation).
+inline double bilinear_one(const TextureLookup& tex, double u, double v) {
+  const std::int64_t w = tex.width, h = tex.height;
+  const double wd = static_cast<double>(w), hd = static_cast<double>(h);
+  double x = u * wd - 0.5, y = v * hd - 0.5;
+  if (!(x == x && y == y)) return x + y;   // NaN
+  x = std::min(std::max(x, 0.0), wd - 1.0);
+  y = std::min(std::max(y, 0.0), hd - 1.0);
+  const std::int64_t x0 = std::min(static_cast<std::int64_t>(x), std::max<std::int64_t>(w - 2, 0));
+  const std::int64_t y0 = std::min(static_cast<std::int64_t>(y), std::max<std::int64_t>(h - 2, 0));
+  const std::int64_t x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+  const double fx = x - static_cast<double>(x0), fy = y - static_cast<double>(y0);
+  const double* r0 = tex.texels + y0 * w;
+  const double* r1 = tex.texels + y1 * w;
+  const double top = r0[x0] * (1.0 - fx) + r0[x1] * fx;
+  const double bottom = r1[x0] * (1.0 - fx) + r1[x1] * fx;
+  return top * (1.0 - fy) + bottom * fy;
+}
+
+}  // namespace
 
 extern const LaneKernels kGenericLaneKernels;
 #if defined(RTSCERES_X86_KERNELS)

@@ -4,6 +4,9 @@
 // nothing with external linkage but its entry point, avx2_lane_kernels.
 #include <immintrin.h>
 
+#include <algorithm>
+#include <cstdint>
+
 #include "rendering/ray_lanes.hpp"
 
 namespace rtsceres::detail {
@@ -250,11 +253,89 @@ void refine_one(const double* rays, const double* frame, const float* tfar, cons
   }
 }
 
+void write_tile(const unsigned* geometry, const double* t, const double* axial, std::size_t lanes,
+                const TileOutputs& out) {
+  const __m128i all = _mm_set1_epi32(-1);
+  const __m256d inf = _mm256_set1_pd(__builtin_inf());
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const std::size_t r = k / 4;
+    const __m128i g = _mm_loadu_si128(reinterpret_cast<const __m128i*>(geometry + k));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out.band_hit + r * out.band_stride), g);   // a miss's: -1
+    if (out.hit) _mm_storeu_si128(reinterpret_cast<__m128i*>(out.hit + r * out.stride), g);
+    const __m256d miss = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmpeq_epi32(g, all)));
+    const __m256d d = _mm256_loadu_pd(t + k);
+    if (out.distance) _mm256_storeu_pd(out.distance + r * out.stride, _mm256_blendv_pd(d, inf, miss));
+    if (out.depth)
+      _mm256_storeu_pd(out.depth + r * out.stride, _mm256_blendv_pd(mul(d, _mm256_loadu_pd(axial + k)), inf, miss));
+  }
+}
+
+void texture_one(const double* b1, const double* b2, const double* uv, std::size_t lanes, double* texture,
+                 std::size_t stride) {
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d s0 = _mm256_set1_pd(uv[0]), t0 = _mm256_set1_pd(uv[1]), s1 = _mm256_set1_pd(uv[2]),
+                t1 = _mm256_set1_pd(uv[3]), s2 = _mm256_set1_pd(uv[4]), t2 = _mm256_set1_pd(uv[5]);
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const __m256d u = _mm256_loadu_pd(b1 + k), v = _mm256_loadu_pd(b2 + k);
+    const __m256d w0 = sub(sub(one, u), v);
+    const __m256d s = _mm256_add_pd(_mm256_add_pd(mul(w0, s0), mul(u, s1)), mul(v, s2));
+    const __m256d t = _mm256_add_pd(_mm256_add_pd(mul(w0, t0), mul(u, t1)), mul(v, t2));
+    const __m256d lo = _mm256_unpacklo_pd(s, t), hi = _mm256_unpackhi_pd(s, t);   // s t of lanes 0, 2 | 1, 3
+    double* row = texture + (k / 4) * stride;
+    _mm256_storeu_pd(row, _mm256_permute2f128_pd(lo, hi, 0x20));
+    _mm256_storeu_pd(row + 4, _mm256_permute2f128_pd(lo, hi, 0x31));
+  }
+}
+
+void bilinear(const TextureLookup& texture, const double* st, std::size_t n, double* values) {
+  const std::int64_t w = texture.width, h = texture.height;
+  std::size_t j = 0;
+  if (w * h <= (std::int64_t{1} << 31) - 1) {   // texel indices in 32 bits (the gathers')
+    const __m256d wd = _mm256_set1_pd(static_cast<double>(w)), hd = _mm256_set1_pd(static_cast<double>(h));
+    const __m256d half = _mm256_set1_pd(0.5), zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
+    const __m256d x_max = _mm256_set1_pd(static_cast<double>(w) - 1.0), y_max = _mm256_set1_pd(static_cast<double>(h) - 1.0);
+    const __m256d x_last = _mm256_set1_pd(static_cast<double>(std::max<std::int64_t>(w - 2, 0)));
+    const __m256d y_last = _mm256_set1_pd(static_cast<double>(std::max<std::int64_t>(h - 2, 0)));
+    const __m256d all_lanes = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    const __m256d w_last = _mm256_set1_pd(static_cast<double>(w - 1)), h_last = _mm256_set1_pd(static_cast<double>(h - 1));
+    for (; j + 4 <= n; j += 4) {
+      const __m256d a = _mm256_loadu_pd(st + 2 * j), b = _mm256_loadu_pd(st + 2 * j + 4);   // s0 t0 s1 t1 | s2 t2 s3 t3
+      const __m256d u = _mm256_permute4x64_pd(_mm256_unpacklo_pd(a, b), 0xD8);
+      const __m256d v = _mm256_permute4x64_pd(_mm256_unpackhi_pd(a, b), 0xD8);
+      // std::min(std::max(x, 0), hi): max_pd(0, x) is x < 0 ? 0 : x, min_pd(hi, m) is hi < m ? hi : m (NaN kept).
+      const __m256d x = _mm256_min_pd(x_max, _mm256_max_pd(zero, sub(mul(u, wd), half)));
+      const __m256d y = _mm256_min_pd(y_max, _mm256_max_pd(zero, sub(mul(v, hd), half)));
+      // The integers as exact doubles: truncation (floor of x >= 0), then the clamps.
+      const __m256d x0 = _mm256_min_pd(x_last, _mm256_round_pd(x, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC));
+      const __m256d y0 = _mm256_min_pd(y_last, _mm256_round_pd(y, _MM_FROUND_TO_ZERO | _MM_FROUND_NO_EXC));
+      const __m256d x1 = _mm256_min_pd(w_last, _mm256_add_pd(x0, one));
+      const __m256d y1 = _mm256_min_pd(h_last, _mm256_add_pd(y0, one));
+      const __m256d fx = sub(x, x0), fy = sub(y, y0);
+      // A NaN coordinate reads texel 0 (its value is NaN through fx or fy).
+      const __m256d ordered = _mm256_cmp_pd(_mm256_add_pd(x, y), _mm256_add_pd(x, y), _CMP_ORD_Q);
+      const __m256d row0 = mul(y0, wd), row1 = mul(y1, wd);
+      const auto index = [&](__m256d row, __m256d col) {
+        return _mm256_cvttpd_epi32(_mm256_and_pd(_mm256_add_pd(row, col), ordered));
+      };
+      // The masked gather with every lane on (the plain one's undefined start trips -Wmaybe-uninitialized).
+      const auto gather = [&](__m128i i) { return _mm256_mask_i32gather_pd(zero, texture.texels, i, all_lanes, 8); };
+      const __m256d t00 = gather(index(row0, x0)), t01 = gather(index(row0, x1));
+      const __m256d t10 = gather(index(row1, x0)), t11 = gather(index(row1, x1));
+      const __m256d gx = sub(one, fx), gy = sub(one, fy);
+      const __m256d top = _mm256_add_pd(mul(t00, gx), mul(t01, fx));
+      const __m256d bottom = _mm256_add_pd(mul(t10, gx), mul(t11, fx));
+      _mm256_storeu_pd(values + j, _mm256_add_pd(mul(top, gy), mul(bottom, fy)));
+    }
+  }
+  for (; j < n; ++j) values[j] = bilinear_one(texture, st[2 * j], st[2 * j + 1]);
+}
+
 }  // namespace
 
 const LaneKernels& avx2_lane_kernels() {
-  static const LaneKernels kernels{valid,         normalise,  to_float,     refine,    transpose_rays,
-                                   gather_frames, write_hits, pinhole_rays, refine_one};
+  static const LaneKernels kernels{valid,         normalise,  to_float,     refine,     transpose_rays,
+                                   gather_frames, write_hits, pinhole_rays, refine_one, write_tile,
+                                   bilinear,      texture_one};
   return kernels;
 }
 

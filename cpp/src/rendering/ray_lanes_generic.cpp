@@ -130,9 +130,38 @@ void refine_one(const double* rays, const double* frame, const float* tfar, cons
   refine(in, lanes, t, b1, b2);
 }
 
+void write_tile(const unsigned* geometry, const double* t, const double* axial, std::size_t lanes,
+                const TileOutputs& out) {
+  constexpr unsigned kMiss = ~0u;   // RTC_INVALID_GEOMETRY_ID
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k < lanes; ++k) {
+    const std::size_t r = k / 4, c = k % 4, b = r * out.band_stride + c, i = r * out.stride + c;
+    const bool hit = geometry[k] != kMiss;
+    out.band_hit[b] = static_cast<std::int32_t>(geometry[k]);
+    if (out.hit) out.hit[i] = static_cast<std::int32_t>(geometry[k]);
+    if (out.distance) out.distance[i] = hit ? t[k] : kInf;
+    if (out.depth) out.depth[i] = hit ? t[k] * axial[k] : kInf;
+  }
+}
+
+void texture_one(const double* b1, const double* b2, const double* uv, std::size_t lanes, double* texture,
+                 std::size_t stride) {
+  for (std::size_t k = 0; k < lanes; ++k) {
+    double* st = texture + (k / 4) * stride + 2 * (k % 4);
+    const double w0 = 1.0 - b1[k] - b2[k];
+    st[0] = w0 * uv[0] + b1[k] * uv[2] + b2[k] * uv[4];
+    st[1] = w0 * uv[1] + b1[k] * uv[3] + b2[k] * uv[5];
+  }
+}
+
+void bilinear(const TextureLookup& texture, const double* st, std::size_t n, double* values) {
+  for (std::size_t j = 0; j < n; ++j) values[j] = bilinear_one(texture, st[2 * j], st[2 * j + 1]);
+}
+
 }  // namespace
 
-const LaneKernels kGenericLaneKernels{valid,      normalise,     to_float,   refine,      transpose_rays,
-                                      gather_frames, write_hits, pinhole_rays, refine_one};
+const LaneKernels kGenericLaneKernels{valid,       normalise,   to_float,     refine,     transpose_rays,
+                                      gather_frames, write_hits, pinhole_rays, refine_one, write_tile,
+                                      bilinear,    texture_one};
 
 }  // namespace rtsceres::detail

@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "rendering/ray_lanes.hpp"
+
 namespace rtsceres {
 namespace {
 
@@ -88,40 +90,18 @@ void shade_run(const LightingTerms* lighting, const HitBuffers& hits, std::size_
   }
 }
 
-// Bilinear between texel centres, clamped at the border (textures.py `_bilinear`), the texture's
-// constants taken once per run of pixels; floor of a coordinate clipped to >= 0 is its truncation.
-struct Bilinear {
-  const double* texels;
-  std::int64_t w, h, x_last, y_last;
-  double wd, hd, x_max, y_max;
-  explicit Bilinear(const SurfaceShading& s)
-      : texels(s.texels), w(s.texture_width), h(s.texture_height), x_last(std::max<std::int64_t>(w - 2, 0)),
-        y_last(std::max<std::int64_t>(h - 2, 0)), wd(static_cast<double>(w)), hd(static_cast<double>(h)),
-        x_max(wd - 1.0), y_max(hd - 1.0) {}
-  double operator()(double u, double v) const {
-    const double x = clip(u * wd - 0.5, 0.0, x_max);
-    const double y = clip(v * hd - 0.5, 0.0, y_max);
-    const std::int64_t x0 = std::min(static_cast<std::int64_t>(x), x_last);
-    const std::int64_t y0 = std::min(static_cast<std::int64_t>(y), y_last);
-    const std::int64_t x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
-    const double fx = x - static_cast<double>(x0), fy = y - static_cast<double>(y0);
-    const double* r0 = texels + y0 * w;
-    const double* r1 = texels + y1 * w;
-    const double top = r0[x0] * (1.0 - fx) + r0[x1] * fx;
-    const double bottom = r1[x0] * (1.0 - fx) + r1[x1] * fx;
-    return top * (1.0 - fy) + bottom * fy;
-  }
-};
-
 template <bool First, bool Last>
 void shade(const std::vector<SurfaceShading>& surfaces, double background, const LightingTerms* lighting,
            const HitBuffers& hits, std::size_t n, double* accumulated, double scale) {
   check_buffers(surfaces, lighting, hits);
+  const detail::LaneKernels& kernels = detail::selected_lane_kernels();
   const std::int64_t count = static_cast<std::int64_t>(surfaces.size());
   for (std::size_t p = 0; p < n;) {
     const std::int32_t i = hits.hit[p];
-    std::size_t end = p + 1;
-    while (end < n && hits.hit[end] == i) ++end;
+    std::size_t end = p + 1;   // the run of pixels on surface i, four at a time then one by one
+    const std::int32_t* h = hits.hit;
+    while (end + 4 <= n && ((h[end] == i) & (h[end + 1] == i) & (h[end + 2] == i) & (h[end + 3] == i))) end += 4;
+    while (end < n && h[end] == i) ++end;
     if (i < 0) {
       for (; p < end; ++p) store<First, Last>(accumulated, p, background, scale);   // the background is not lit
       continue;
@@ -133,9 +113,16 @@ void shade(const std::vector<SurfaceShading>& surfaces, double background, const
     const double* st = hits.texture;
     const double albedo = s.albedo;
     if (s.kind == SurfaceShading::Kind::image) {
-      const Bilinear texture(s);
-      shade_run<First, Last>(lighting, hits, p, end, accumulated, scale,
-                             [&](std::size_t q) { return albedo * texture(st[2 * q], st[2 * q + 1]); });
+      // The texture's values by the lane kernel (bilinear, all the run's pixels at once), in chunks.
+      const detail::TextureLookup texture{s.texels, s.texture_width, s.texture_height};
+      constexpr std::size_t kChunk = 64;
+      double values[kChunk];
+      for (std::size_t c = p; c < end; c += kChunk) {
+        const std::size_t m = std::min(kChunk, end - c);
+        kernels.bilinear(texture, st + 2 * c, m, values);
+        shade_run<First, Last>(lighting, hits, c, c + m, accumulated, scale,
+                               [&](std::size_t q) { return albedo * values[q - c]; });
+      }
     } else if (s.kind == SurfaceShading::Kind::checker) {
       shade_run<First, Last>(lighting, hits, p, end, accumulated, scale,
                              [&](std::size_t q) { return albedo * checker(s, st[2 * q], st[2 * q + 1]); });
