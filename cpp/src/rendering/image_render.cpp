@@ -1,5 +1,6 @@
 // Grey images: bands of 4 rows traced in 4 x 4 pixel tiles (packets of the native width), the
-// shading's inputs written into per-thread band buffers, accumulate_grey shading each band.
+// shading's inputs written into per-thread band buffers, shade_grey shading each band; the per-lane
+// work of a packet done by the lane kernels (rendering/ray_lanes.hpp).
 #include "rtsceres/rendering/image_render.hpp"
 
 #include <algorithm>
