@@ -106,6 +106,91 @@ inline void lane_classes(const unsigned* geometry, const unsigned* primitive, bo
 #endif
 }
 
+// PinholeRays::direction's terms of a pass's columns (kept while the offset du is the same) and
+// of the band's rows; a lane beyond the image repeats the last pixel's ray (then masked off).
+void band_ray_terms(Band& band, const detail::PinholeRays& rays, std::size_t ws, int y0, int y1, double du,
+                    double dv) {
+  if (!(band.columns_du == du)) {
+    for (std::size_t x = 0; x < band.columns.size(); ++x)
+      band.columns[x] = static_cast<double>(std::min(x, ws - 1)) + du - rays.cu;
+    band.columns_du = du;
+  }
+  for (int r = 0; r < kTile; ++r) {
+    const double v = static_cast<double>(std::min(y0 + r, y1 - 1)) + dv;
+    const double yn = (v - rays.cv) * rays.inv_fv;
+    double* row = band.rows + 4 * r;
+    row[0] = rays.skew * yn, row[1] = yn * rays.r1.x(), row[2] = yn * rays.r1.y(), row[3] = yn * rays.r1.z();
+  }
+}
+
+// The outputs a pass writes at the pixel centres (null: not asked, or not the centre pass).
+struct PassOutputs {
+  double* distance;
+  double* depth;
+  std::int32_t* hit;
+};
+
+// A packet's hits (distances t, barycentrics b1, b2) into the band buffers and the outputs: lane
+// 0's pixel is b in the band and i in the image; `whole`: every lane valid, rows of kTile
+// consecutive pixels written by the lane kernels; `any`: a lane hit; `one`: all on one triangle.
+template <int K, class RayHit>
+void store_packet(const Job& job, Band& band, const RayHit& packet, const detail::RayLanes<K>& lanes,
+                  const detail::LaneHits<K>& hits, const double* axial, const int* valid, bool whole, bool any,
+                  bool one, std::size_t b, std::size_t i, const PassOutputs& out) {
+  const detail::LaneKernels& kernels = detail::selected_lane_kernels();
+  const Needs& needs = job.needs;
+  const bool lit = needs.normal || needs.cosine;
+  const std::size_t ws = static_cast<std::size_t>(job.width);
+  const double *t = hits.t, *b1 = hits.b1, *b2 = hits.b2;
+  // What the shading reads of hit lane k at band pixel bp besides its surface.
+  const auto hit_details = [&](int k, std::size_t bp, bool texture) {
+    const unsigned g = packet.hit.geomID[k];
+    if (texture) write_texture(job.textures[g], packet.hit.primID[k], b1[k], b2[k], &band.texture[2 * bp]);
+    if (lit) {
+      const double* f = job.scene.triangle_frame(g, packet.hit.primID[k]);
+      const Eigen::Vector3d nrm(f[9], f[10], f[11]), d(lanes.dx()[k], lanes.dy()[k], lanes.dz()[k]);
+      if (needs.normal) {
+        const Eigen::Vector3d facing = detail::facing_normal(d, nrm);
+        for (int e = 0; e < 3; ++e) band.normal[3 * bp + e] = facing(e);
+      }
+      if (needs.cosine) band.cosine[bp] = detail::incidence_cosine(d, nrm);
+    }
+    if (needs.distance) band.distance[bp] = t[k];
+  };
+  if (whole) {
+    // A miss's geometry id is all bits set, -1 as a surface index.
+    const detail::TileOutputs to{band.hit.data() + b,         ws, out.hit ? out.hit + i : nullptr,
+                                 out.distance ? out.distance + i : nullptr, out.depth ? out.depth + i : nullptr, ws};
+    kernels.write_tile(packet.hit.geomID, t, axial, K, to);
+    if (!any) return;   // the shading reads nothing else of a miss
+    const unsigned g0 = packet.hit.geomID[0], p0 = packet.hit.primID[0];
+    const MeshTexture* one_table =
+        one && needs.texture && job.textures[g0].kind == MeshTexture::Kind::table ? &job.textures[g0] : nullptr;
+    if (one_table)
+      kernels.texture_one(b1, b2, one_table->uv.data() + 6 * static_cast<std::size_t>(p0), K,
+                          band.texture.data() + 2 * b, 2 * ws);
+    if (one_table && !lit && !needs.distance) return;
+    for (int k = 0; k < K; ++k) {
+      if (packet.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
+      const std::size_t bp = b + static_cast<std::size_t>(k / kTile) * ws + static_cast<std::size_t>(k % kTile);
+      hit_details(k, bp, needs.texture && !one_table);   // one_table: the texture coordinates are written
+    }
+    return;
+  }
+  // A tile at the image's edge: lane by lane, the valid ones only.
+  for (int k = 0; k < K; ++k) {
+    if (!valid[k]) continue;
+    const std::size_t off = static_cast<std::size_t>(k / kTile) * ws + static_cast<std::size_t>(k % kTile);
+    const unsigned g = packet.hit.geomID[k];
+    const bool hit = g != RTC_INVALID_GEOMETRY_ID;
+    band.hit[b + off] = static_cast<std::int32_t>(g);
+    if (out.hit) out.hit[i + off] = static_cast<std::int32_t>(g);
+    if (out.distance) out.distance[i + off] = hit ? t[k] : kInf;
+    if (out.depth) out.depth[i + off] = hit ? t[k] * axial[k] : kInf;
+    if (hit) hit_details(k, b + off, needs.texture);
+  }
+}
+
 // One pass over the band of rows y0 .. y1 - 1 at sub-pixel offset (du, dv): every pixel's first
 // hit into `band`; `centre`: the pixel-centre pass, hits refined in double precision and the
 // distance, depth and hit of out written too.
@@ -120,12 +205,9 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   const auto ws = static_cast<std::size_t>(w);
   const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
                            static_cast<float>(camera.centre.z())};
-  // The outputs this pass writes (null: not asked, or not the centre pass).
-  double* const out_distance = centre ? job.out.distance : nullptr;
-  double* const out_depth = centre ? job.out.depth : nullptr;
-  std::int32_t* const out_hit = centre ? job.out.hit : nullptr;
-  const Needs& needs = job.needs;
-  const bool lit = needs.normal || needs.cosine;
+  const PassOutputs out{centre ? job.out.distance : nullptr, centre ? job.out.depth : nullptr,
+                        centre ? job.out.hit : nullptr};
+  const bool lit = job.needs.normal || job.needs.cosine;
   alignas(64) typename P::RayHit packet;
   alignas(64) int valid[K];
   alignas(64) int every[K];   // the mask of a tile inside the image: every lane valid
@@ -141,23 +223,9 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
   }
   // What Embree only reads of a ray (origin, near, time, mask, id, flags) is set once.
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
-  // PinholeRays::direction's terms of this pass's columns and rows (a lane beyond the image
-  // repeats the last pixel's ray, then masked off).
   detail::PinholeTile tile{band.columns.data(), band.rows, rays.inv_fu, {rays.r0.x(), rays.r0.y(), rays.r0.z()},
                            {rays.r2.x(), rays.r2.y(), rays.r2.z()}};
-  if (rays.pinhole) {
-    if (!(band.columns_du == du)) {   // the columns of this offset (the same for every band)
-      for (std::size_t x = 0; x < band.columns.size(); ++x)
-        band.columns[x] = static_cast<double>(std::min(x, ws - 1)) + du - rays.cu;
-      band.columns_du = du;
-    }
-    for (int r = 0; r < kTile; ++r) {
-      const double v = static_cast<double>(std::min(y0 + r, y1 - 1)) + dv;
-      const double yn = (v - rays.cv) * rays.inv_fv;
-      double* row = band.rows + 4 * r;
-      row[0] = rays.skew * yn, row[1] = yn * rays.r1.x(), row[2] = yn * rays.r1.y(), row[3] = yn * rays.r1.z();
-    }
-  }
+  if (rays.pinhole) band_ray_terms(band, rays, ws, y0, y1, du, dv);
   for (int x0 = 0; x0 < w; x0 += kTile) {
     // A tile inside the image (all but the last column and band of tiles) has every lane valid.
     const bool whole = x0 + kTile <= w && y0 + kTile <= y1;
@@ -197,9 +265,6 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
       const unsigned g0 = packet.hit.geomID[0], p0 = packet.hit.primID[0];
       bool any, one;
       lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
-      const double* t = refined.t;
-      const double* b1 = refined.b1;
-      const double* b2 = refined.b2;
       if (centre && any) {
         if (one && !lit)
           kernels.refine_one(lanes.data, job.scene.triangle_frame(g0, p0), packet.ray.tfar, packet.hit.u,
@@ -211,57 +276,9 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
           refined.t[k] = packet.ray.tfar[k], refined.b1[k] = packet.hit.u[k], refined.b2[k] = packet.hit.v[k];
         }
       }
-      // What the shading reads of hit lane k at band pixel bp besides its surface.
-      const auto hit_details = [&](int k, std::size_t bp) {
-        const unsigned g = packet.hit.geomID[k];
-        if (needs.texture) write_texture(job.textures[g], packet.hit.primID[k], b1[k], b2[k], &band.texture[2 * bp]);
-        if (lit) {
-          const double* f = job.scene.triangle_frame(g, packet.hit.primID[k]);
-          const Eigen::Vector3d nrm(f[9], f[10], f[11]), d(lanes.dx()[k], lanes.dy()[k], lanes.dz()[k]);
-          if (needs.normal) {
-            const Eigen::Vector3d facing = detail::facing_normal(d, nrm);
-            for (int e = 0; e < 3; ++e) band.normal[3 * bp + e] = facing(e);
-          }
-          if (needs.cosine) band.cosine[bp] = detail::incidence_cosine(d, nrm);
-        }
-        if (needs.distance) band.distance[bp] = t[k];
-      };
       const std::size_t b = static_cast<std::size_t>(ry) * ws + static_cast<std::size_t>(x0);   // lane 0's pixel
       const std::size_t i = static_cast<std::size_t>(y0 + ry) * ws + static_cast<std::size_t>(x0);
-      if (whole) {
-        // Rows of kTile consecutive pixels: the hits written by the lane kernel; a miss's geometry
-        // id is all bits set, -1 as a surface index.
-        const detail::TileOutputs to{band.hit.data() + b, ws,
-                                     out_hit ? out_hit + i : nullptr,
-                                     out_distance ? out_distance + i : nullptr,
-                                     out_depth ? out_depth + i : nullptr, ws};
-        kernels.write_tile(packet.hit.geomID, t, axial, K, to);
-        if (!any) continue;   // the shading reads nothing else of a miss
-        const MeshTexture* one_table =
-            one && needs.texture && job.textures[g0].kind == MeshTexture::Kind::table ? &job.textures[g0] : nullptr;
-        if (one_table)
-          kernels.texture_one(b1, b2, one_table->uv.data() + 6 * static_cast<std::size_t>(p0), K,
-                              band.texture.data() + 2 * b, 2 * ws);
-        if (one_table && !lit && !needs.distance) continue;
-        for (int k = 0; k < K; ++k) {
-          if (packet.hit.geomID[k] == RTC_INVALID_GEOMETRY_ID) continue;
-          const std::size_t bp = b + static_cast<std::size_t>(k / kTile) * ws + static_cast<std::size_t>(k % kTile);
-          hit_details(k, bp);
-        }
-        continue;
-      }
-      // A tile at the image's edge: lane by lane, the valid ones only.
-      for (int k = 0; k < K; ++k) {
-        if (!valid[k]) continue;
-        const std::size_t off = static_cast<std::size_t>(k / kTile) * ws + static_cast<std::size_t>(k % kTile);
-        const unsigned g = packet.hit.geomID[k];
-        const bool hit = g != RTC_INVALID_GEOMETRY_ID;
-        band.hit[b + off] = static_cast<std::int32_t>(g);
-        if (out_hit) out_hit[i + off] = static_cast<std::int32_t>(g);
-        if (out_distance) out_distance[i + off] = hit ? t[k] : kInf;
-        if (out_depth) out_depth[i + off] = hit ? t[k] * axial[k] : kInf;
-        if (hit) hit_details(k, b + off);
-      }
+      store_packet<K>(job, band, packet, lanes, refined, axial, valid, whole, any, one, b, i, out);
     }
   }
 }
