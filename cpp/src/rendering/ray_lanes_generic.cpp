@@ -90,8 +90,78 @@ void write_hits(const LaneResults& in, std::size_t n, const HitOutputs& out) {
   }
 }
 
+bool pinhole_rays(const PinholeTile& tile, std::size_t lanes, double* directions, double* inverse_lengths,
+                  float* floats) {
+  double* dx = directions;
+  double* dy = dx + lanes;
+  double* dz = dy + lanes;
+  for (std::size_t k = 0; k < lanes; ++k) {
+    const double* row = tile.rows + 4 * (k / 4);
+    const double xn = (tile.columns[k % 4] - row[0]) * tile.inv_fu;
+    dx[k] = xn * tile.r0[0] + row[1] + tile.r2[0];
+    dy[k] = xn * tile.r0[1] + row[2] + tile.r2[1];
+    dz[k] = xn * tile.r0[2] + row[3] + tile.r2[2];
+  }
+  double inv[kMaxLanes];
+  bool ok = true;
+  for (std::size_t k = 0; k < lanes; ++k) {   // normalise's operations
+    inv[k] = 1.0 / std::sqrt(dx[k] * dx[k] + dy[k] * dy[k] + dz[k] * dz[k]);
+    ok &= (inv[k] > 0.0) & (inv[k] < std::numeric_limits<double>::infinity());
+  }
+  if (!ok) return false;
+  for (std::size_t k = 0; k < lanes; ++k) {
+    dx[k] *= inv[k], dy[k] *= inv[k], dz[k] *= inv[k];
+    inverse_lengths[k] = inv[k];
+  }
+  to_float(directions, 3 * lanes, floats);
+  return true;
+}
+
+void refine_one(const double* rays, const double* frame, const float* tfar, const float* u, const float* v,
+                std::size_t lanes, double* t, double* b1, double* b2) {
+  double tri[9 * kMaxLanes];
+  for (std::size_t i = 0; i < 9; ++i)
+    for (std::size_t k = 0; k < lanes; ++k) tri[i * lanes + k] = frame[i];
+  const double* r = rays;
+  const std::size_t n = lanes;
+  const LaneInputs in{r,          r + n,      r + 2 * n,  r + 3 * n,  r + 4 * n,  r + 5 * n,
+                      tri,        tri + n,    tri + 2 * n, tri + 3 * n, tri + 4 * n, tri + 5 * n,
+                      tri + 6 * n, tri + 7 * n, tri + 8 * n, tfar,      u,          v};
+  refine(in, lanes, t, b1, b2);
+}
+
+void write_tile(const unsigned* geometry, const double* t, const double* axial, std::size_t lanes,
+                const TileOutputs& out) {
+  constexpr unsigned kMiss = ~0u;   // RTC_INVALID_GEOMETRY_ID
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k < lanes; ++k) {
+    const std::size_t r = k / 4, c = k % 4, b = r * out.band_stride + c, i = r * out.stride + c;
+    const bool hit = geometry[k] != kMiss;
+    out.band_hit[b] = static_cast<std::int32_t>(geometry[k]);
+    if (out.hit) out.hit[i] = static_cast<std::int32_t>(geometry[k]);
+    if (out.distance) out.distance[i] = hit ? t[k] : kInf;
+    if (out.depth) out.depth[i] = hit ? t[k] * axial[k] : kInf;
+  }
+}
+
+void texture_one(const double* b1, const double* b2, const double* uv, std::size_t lanes, double* texture,
+                 std::size_t stride) {
+  for (std::size_t k = 0; k < lanes; ++k) {
+    double* st = texture + (k / 4) * stride + 2 * (k % 4);
+    const double w0 = 1.0 - b1[k] - b2[k];
+    st[0] = w0 * uv[0] + b1[k] * uv[2] + b2[k] * uv[4];
+    st[1] = w0 * uv[1] + b1[k] * uv[3] + b2[k] * uv[5];
+  }
+}
+
+void bilinear(const TextureLookup& texture, const double* st, std::size_t n, double* values) {
+  for (std::size_t j = 0; j < n; ++j) values[j] = bilinear_one(texture, st[2 * j], st[2 * j + 1]);
+}
+
 }  // namespace
 
-const LaneKernels kGenericLaneKernels{valid, normalise, to_float, refine, transpose_rays, gather_frames, write_hits};
+const LaneKernels kGenericLaneKernels{valid,       normalise,   to_float,     refine,     transpose_rays,
+                                      gather_frames, write_hits, pinhole_rays, refine_one, write_tile,
+                                      bilinear,    texture_one};
 
 }  // namespace rtsceres::detail
