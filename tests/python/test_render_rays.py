@@ -116,3 +116,24 @@ def test_every_build_quality_finds_the_same_hits(model):
         np.testing.assert_allclose(other[0], hits[2][0], rtol=1e-12)
     with pytest.raises(ValueError, match="build_quality must be 'low', 'medium' or 'high'"):
         rtsceres._core.RayScene(meshes, build_quality="fastest")
+
+
+@pytest.mark.parametrize("size, offset", [((37, 23), (0.3, -0.2)), ((64, 48), (0.0, 0.0))])
+def test_pinhole_depth_image_is_the_ray_plane_closed_form(model, size, offset):
+    """A camera without lens distortion (the depth image's pinhole tiles, skewed): every pixel's
+    depth against the ray-plane intersection in numpy, from K^-1 [u + du, v + dv, 1]."""
+    pinhole = model.copy()
+    cam = rtsceres.CameraIntrinsics(fu=820.0, fv=800.0, cu=31.3, cv=22.8, skew=1.5, width=size[0], height=size[1])
+    pinhole.cameras = {"cam": cam}
+    phi, theta = 0.4, 1.45
+    scene, origin, normal = oblique_wall(pinhole, phi, theta)
+    w, h = size
+    depth, ids = scene.ray_scene().depth_image(pinhole, phi, theta, "cam", w, h, *offset, threads=2, geometry=True)
+    pose = pinhole.tool_pose("cam", phi, theta)
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    yn = (v + offset[1] - cam.cv) / cam.fv
+    xn = (u + offset[0] - cam.cu - cam.skew * yn) / cam.fu
+    rays = np.stack([xn, yn, np.ones_like(xn)], axis=-1) @ pose[:3, :3].T   # unit z in the camera frame
+    expected = (origin - pose[:3, 3]) @ normal / (rays @ normal)
+    np.testing.assert_array_equal(ids, 0)   # the wall fills the image
+    np.testing.assert_allclose(depth, expected, rtol=DEPTH_SINGLE_REL)

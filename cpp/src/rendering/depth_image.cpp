@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <embree3/rtcore.h>
 
@@ -86,14 +87,75 @@ void trace_tile(const Image& image, const DepthRays& rays, DepthPacket<K>& p, in
   }
 }
 
+// The pinhole rays of one band of kTile rows by their column and row terms (PinholeRays::direction's
+// operations, so the same bits): per column u + du - cu, once per image; per row skew yn and
+// yn r1, once per band.
+struct PinholeBand {
+  const detail::PinholeRays& p;
+  const std::vector<double>& columns;   // u + du - cu of every column
+  double skew_yn[kTile], r1x[kTile], r1y[kTile], r1z[kTile];
+  PinholeBand(const detail::PinholeRays& rays, const std::vector<double>& c, int y0, double dv)
+      : p(rays), columns(c) {
+    for (int r = 0; r < kTile; ++r) {
+      const double yn = (static_cast<double>(y0 + r) + dv - p.cv) * p.inv_fv;
+      skew_yn[r] = p.skew * yn;
+      r1x[r] = yn * p.r1.x(), r1y[r] = yn * p.r1.y(), r1z[r] = yn * p.r1.z();
+    }
+  }
+};
+
+// One tile inside the image of a camera without lens distortion: every lane valid, the rays from
+// the band's terms and the outputs written without a branch.
+template <int K>
+void trace_pinhole_tile(const Image& image, const PinholeBand& band, DepthPacket<K>& p, int x0, int y0,
+                        RTCScene rtc_scene, RTCIntersectContext& context) {
+  auto& packet = p.packet;
+  const detail::PinholeRays& r = band.p;
+  for (int k = 0; k < K; ++k) p.valid[k] = -1;
+  for (int q = 0; q < kTile * kTile / K; ++q) {
+    for (int k = 0; k < K; ++k) {
+      const int t = q * K + k, row = t / kTile;
+      const double xn = (band.columns[static_cast<std::size_t>(x0 + t % kTile)] - band.skew_yn[row]) * r.inv_fu;
+      packet.ray.dir_x[k] = static_cast<float>(xn * r.r0.x() + band.r1x[row] + r.r2.x());
+      packet.ray.dir_y[k] = static_cast<float>(xn * r.r0.y() + band.r1y[row] + r.r2.y());
+      packet.ray.dir_z[k] = static_cast<float>(xn * r.r0.z() + band.r1z[row] + r.r2.z());
+      packet.ray.tfar[k] = std::numeric_limits<float>::infinity();
+      packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    detail::Packet<K>::intersect(p.valid, rtc_scene, &context, &packet);
+    for (int k = 0; k < K; ++k) {
+      const int t = q * K + k;
+      const std::size_t i = static_cast<std::size_t>(y0 + t / kTile) * static_cast<std::size_t>(image.width) +
+                            static_cast<std::size_t>(x0 + t % kTile);
+      const bool hit = packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+      image.out.depth[i] = hit ? static_cast<double>(packet.ray.tfar[k]) : std::numeric_limits<double>::infinity();
+      if (image.out.geometry) image.out.geometry[i] = static_cast<std::int32_t>(packet.hit.geomID[k]);  // a miss: -1
+    }
+  }
+}
+
 template <int K>
 void trace_bands_of(const Image& image, std::atomic<int>& next_band, const std::atomic<bool>& failed,
                     RTCScene rtc_scene, RTCIntersectContext& context) {
   const DepthRays rays(image.camera);
   DepthPacket<K> packet(image.camera);
   const int bands = (image.height + kTile - 1) / kTile;
-  for (int band; !failed && (band = next_band.fetch_add(1)) < bands;)
-    for (int x0 = 0; x0 < image.width; x0 += kTile) trace_tile<K>(image, rays, packet, x0, band * kTile, rtc_scene, context);
+  std::vector<double> columns;
+  if (rays.pinhole.pinhole) {
+    columns.resize(static_cast<std::size_t>(image.width));
+    for (int x = 0; x < image.width; ++x) columns[static_cast<std::size_t>(x)] = static_cast<double>(x) + image.du - rays.pinhole.cu;
+  }
+  for (int band; !failed && (band = next_band.fetch_add(1)) < bands;) {
+    const int y0 = band * kTile;
+    // The tiles of a pinhole band inside the image take the band's terms; the image's last column
+    // and band of tiles, and a distorting lens, the general path.
+    const int whole = rays.pinhole.pinhole && y0 + kTile <= image.height ? image.width / kTile * kTile : 0;
+    if (whole > 0) {
+      const PinholeBand terms(rays.pinhole, columns, y0, image.dv);
+      for (int x0 = 0; x0 < whole; x0 += kTile) trace_pinhole_tile<K>(image, terms, packet, x0, y0, rtc_scene, context);
+    }
+    for (int x0 = whole; x0 < image.width; x0 += kTile) trace_tile<K>(image, rays, packet, x0, y0, rtc_scene, context);
+  }
 }
 
 // The tiles of bands of kTile rows, bands first-come first-served.
