@@ -67,34 +67,48 @@ void to_float(const double* in, std::size_t n, float* out) {
   for (; i < n; ++i) out[i] = static_cast<float>(in[i]);
 }
 
+// Moller-Trumbore of four rays (directions dx, dy, dz; s = origin - v0) on four triangles (edges
+// e1, e2; `bound` = 1e-28 |e1|^2 |e2|^2, the grazing limit), the hit written at t, b1, b2, or
+// Embree's (tfar, u, v) for a ray grazing its triangle's plane. refine and refine_one share it:
+// the same operations in the same order, so the same bits.
+struct Lanes3 {
+  __m256d x, y, z;
+};
+inline void moller_trumbore4(const Lanes3& d, const Lanes3& s, const Lanes3& e1, const Lanes3& e2, __m256d bound,
+                             const float* tfar, const float* u, const float* v, double* t, double* b1, double* b2) {
+  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd();
+  const __m256d px = sub(mul(d.y, e2.z), mul(d.z, e2.y)), py = sub(mul(d.z, e2.x), mul(d.x, e2.z)),
+                pz = sub(mul(d.x, e2.y), mul(d.y, e2.x));
+  const __m256d det = dot(px, py, pz, e1.x, e1.y, e1.z);
+  const __m256d steep = _mm256_cmp_pd(mul(det, det), bound, _CMP_GT_OQ);   // not grazing
+  const __m256d qx = sub(mul(s.y, e1.z), mul(s.z, e1.y)), qy = sub(mul(s.z, e1.x), mul(s.x, e1.z)),
+                qz = sub(mul(s.x, e1.y), mul(s.y, e1.x));
+  const __m256d inv_det = _mm256_div_pd(one, _mm256_blendv_pd(one, det, steep));
+  // max(along, 0) is along > 0 ? along : 0, as the generic variant's (0 for NaN).
+  const __m256d along = _mm256_max_pd(mul(dot(qx, qy, qz, e2.x, e2.y, e2.z), inv_det), zero);
+  const __m256d u1 = mul(dot(px, py, pz, s.x, s.y, s.z), inv_det);
+  const __m256d u2 = mul(dot(qx, qy, qz, d.x, d.y, d.z), inv_det);
+  const __m256d tf = _mm256_cvtps_pd(_mm_loadu_ps(tfar)), uf = _mm256_cvtps_pd(_mm_loadu_ps(u)),
+                vf = _mm256_cvtps_pd(_mm_loadu_ps(v));
+  _mm256_storeu_pd(t, _mm256_blendv_pd(tf, along, steep));
+  _mm256_storeu_pd(b1, _mm256_blendv_pd(uf, u1, steep));
+  _mm256_storeu_pd(b2, _mm256_blendv_pd(vf, u2, steep));
+}
+
+// 1e-28 |e1|^2 |e2|^2: below it det^2 counts as grazing (|det| <= 1e-14 |e1| |e2|).
+inline __m256d grazing_bound(const Lanes3& e1, const Lanes3& e2) {
+  return mul(mul(_mm256_set1_pd(1e-28), dot(e1.x, e1.y, e1.z, e1.x, e1.y, e1.z)), dot(e2.x, e2.y, e2.z, e2.x, e2.y, e2.z));
+}
+
 void refine(const LaneInputs& in, std::size_t lanes, double* t, double* b1, double* b2) {
-  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), graze = _mm256_set1_pd(1e-28);
   for (std::size_t k = 0; k < lanes; k += 4) {
-    const __m256d dx = _mm256_loadu_pd(in.dx + k), dy = _mm256_loadu_pd(in.dy + k), dz = _mm256_loadu_pd(in.dz + k);
-    const __m256d e1x = _mm256_loadu_pd(in.e1x + k), e1y = _mm256_loadu_pd(in.e1y + k),
-                  e1z = _mm256_loadu_pd(in.e1z + k);
-    const __m256d e2x = _mm256_loadu_pd(in.e2x + k), e2y = _mm256_loadu_pd(in.e2y + k),
-                  e2z = _mm256_loadu_pd(in.e2z + k);
-    const __m256d px = sub(mul(dy, e2z), mul(dz, e2y)), py = sub(mul(dz, e2x), mul(dx, e2z)),
-                  pz = sub(mul(dx, e2y), mul(dy, e2x));
-    const __m256d det = dot(px, py, pz, e1x, e1y, e1z);
-    const __m256d bound = mul(mul(graze, dot(e1x, e1y, e1z, e1x, e1y, e1z)), dot(e2x, e2y, e2z, e2x, e2y, e2z));
-    const __m256d steep = _mm256_cmp_pd(mul(det, det), bound, _CMP_GT_OQ);   // not grazing
-    const __m256d sx = sub(_mm256_loadu_pd(in.ox + k), _mm256_loadu_pd(in.v0x + k));
-    const __m256d sy = sub(_mm256_loadu_pd(in.oy + k), _mm256_loadu_pd(in.v0y + k));
-    const __m256d sz = sub(_mm256_loadu_pd(in.oz + k), _mm256_loadu_pd(in.v0z + k));
-    const __m256d qx = sub(mul(sy, e1z), mul(sz, e1y)), qy = sub(mul(sz, e1x), mul(sx, e1z)),
-                  qz = sub(mul(sx, e1y), mul(sy, e1x));
-    const __m256d inv_det = _mm256_div_pd(one, _mm256_blendv_pd(one, det, steep));
-    // max(along, 0) is along > 0 ? along : 0, as the generic variant's (0 for NaN).
-    const __m256d along = _mm256_max_pd(mul(dot(qx, qy, qz, e2x, e2y, e2z), inv_det), zero);
-    const __m256d u1 = mul(dot(px, py, pz, sx, sy, sz), inv_det);
-    const __m256d u2 = mul(dot(qx, qy, qz, dx, dy, dz), inv_det);
-    const __m256d tf = _mm256_cvtps_pd(_mm_loadu_ps(in.t + k)), uf = _mm256_cvtps_pd(_mm_loadu_ps(in.u + k)),
-                  vf = _mm256_cvtps_pd(_mm_loadu_ps(in.v + k));
-    _mm256_storeu_pd(t + k, _mm256_blendv_pd(tf, along, steep));
-    _mm256_storeu_pd(b1 + k, _mm256_blendv_pd(uf, u1, steep));
-    _mm256_storeu_pd(b2 + k, _mm256_blendv_pd(vf, u2, steep));
+    const Lanes3 d{_mm256_loadu_pd(in.dx + k), _mm256_loadu_pd(in.dy + k), _mm256_loadu_pd(in.dz + k)};
+    const Lanes3 e1{_mm256_loadu_pd(in.e1x + k), _mm256_loadu_pd(in.e1y + k), _mm256_loadu_pd(in.e1z + k)};
+    const Lanes3 e2{_mm256_loadu_pd(in.e2x + k), _mm256_loadu_pd(in.e2y + k), _mm256_loadu_pd(in.e2z + k)};
+    const Lanes3 s{sub(_mm256_loadu_pd(in.ox + k), _mm256_loadu_pd(in.v0x + k)),
+                   sub(_mm256_loadu_pd(in.oy + k), _mm256_loadu_pd(in.v0y + k)),
+                   sub(_mm256_loadu_pd(in.oz + k), _mm256_loadu_pd(in.v0z + k))};
+    moller_trumbore4(d, s, e1, e2, grazing_bound(e1, e2), in.t + k, in.u + k, in.v + k, t + k, b1 + k, b2 + k);
   }
 }
 
@@ -223,33 +237,16 @@ bool pinhole_rays(const PinholeTile& tile, std::size_t lanes, double* directions
 void refine_one(const double* rays, const double* frame, const float* tfar, const float* u, const float* v,
                 std::size_t lanes, double* t, double* b1, double* b2) {
   // refine's operations with the triangle's terms computed once: they are the same in every lane.
-  const __m256d one = _mm256_set1_pd(1.0), zero = _mm256_setzero_pd(), graze = _mm256_set1_pd(1e-28);
   const __m256d v0x = _mm256_set1_pd(frame[0]), v0y = _mm256_set1_pd(frame[1]), v0z = _mm256_set1_pd(frame[2]);
-  const __m256d e1x = _mm256_set1_pd(frame[3]), e1y = _mm256_set1_pd(frame[4]), e1z = _mm256_set1_pd(frame[5]);
-  const __m256d e2x = _mm256_set1_pd(frame[6]), e2y = _mm256_set1_pd(frame[7]), e2z = _mm256_set1_pd(frame[8]);
-  const __m256d bound = mul(mul(graze, dot(e1x, e1y, e1z, e1x, e1y, e1z)), dot(e2x, e2y, e2z, e2x, e2y, e2z));
+  const Lanes3 e1{_mm256_set1_pd(frame[3]), _mm256_set1_pd(frame[4]), _mm256_set1_pd(frame[5])};
+  const Lanes3 e2{_mm256_set1_pd(frame[6]), _mm256_set1_pd(frame[7]), _mm256_set1_pd(frame[8])};
+  const __m256d bound = grazing_bound(e1, e2);
   const double *ox = rays, *oy = rays + lanes, *oz = rays + 2 * lanes, *dxs = rays + 3 * lanes,
                *dys = rays + 4 * lanes, *dzs = rays + 5 * lanes;
   for (std::size_t k = 0; k < lanes; k += 4) {
-    const __m256d dx = _mm256_loadu_pd(dxs + k), dy = _mm256_loadu_pd(dys + k), dz = _mm256_loadu_pd(dzs + k);
-    const __m256d px = sub(mul(dy, e2z), mul(dz, e2y)), py = sub(mul(dz, e2x), mul(dx, e2z)),
-                  pz = sub(mul(dx, e2y), mul(dy, e2x));
-    const __m256d det = dot(px, py, pz, e1x, e1y, e1z);
-    const __m256d steep = _mm256_cmp_pd(mul(det, det), bound, _CMP_GT_OQ);   // not grazing
-    const __m256d sx = sub(_mm256_loadu_pd(ox + k), v0x);
-    const __m256d sy = sub(_mm256_loadu_pd(oy + k), v0y);
-    const __m256d sz = sub(_mm256_loadu_pd(oz + k), v0z);
-    const __m256d qx = sub(mul(sy, e1z), mul(sz, e1y)), qy = sub(mul(sz, e1x), mul(sx, e1z)),
-                  qz = sub(mul(sx, e1y), mul(sy, e1x));
-    const __m256d inv_det = _mm256_div_pd(one, _mm256_blendv_pd(one, det, steep));
-    const __m256d along = _mm256_max_pd(mul(dot(qx, qy, qz, e2x, e2y, e2z), inv_det), zero);
-    const __m256d u1 = mul(dot(px, py, pz, sx, sy, sz), inv_det);
-    const __m256d u2 = mul(dot(qx, qy, qz, dx, dy, dz), inv_det);
-    const __m256d tf = _mm256_cvtps_pd(_mm_loadu_ps(tfar + k)), uf = _mm256_cvtps_pd(_mm_loadu_ps(u + k)),
-                  vf = _mm256_cvtps_pd(_mm_loadu_ps(v + k));
-    _mm256_storeu_pd(t + k, _mm256_blendv_pd(tf, along, steep));
-    _mm256_storeu_pd(b1 + k, _mm256_blendv_pd(uf, u1, steep));
-    _mm256_storeu_pd(b2 + k, _mm256_blendv_pd(vf, u2, steep));
+    const Lanes3 d{_mm256_loadu_pd(dxs + k), _mm256_loadu_pd(dys + k), _mm256_loadu_pd(dzs + k)};
+    const Lanes3 s{sub(_mm256_loadu_pd(ox + k), v0x), sub(_mm256_loadu_pd(oy + k), v0y), sub(_mm256_loadu_pd(oz + k), v0z)};
+    moller_trumbore4(d, s, e1, e2, bound, tfar + k, u + k, v + k, t + k, b1 + k, b2 + k);
   }
 }
 
