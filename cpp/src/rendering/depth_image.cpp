@@ -87,20 +87,15 @@ void trace_tile(const Image& image, const DepthRays& rays, DepthPacket<K>& p, in
   }
 }
 
-// The pinhole rays of one band of kTile rows by their column and row terms (PinholeRays::direction's
-// operations, so the same bits): per column u + du - cu, once per image; per row skew yn and
-// yn r1, once per band.
+// The pinhole rays of one band of kTile rows by PinholeRays's column and row terms: the columns'
+// once per image, the rows' once per band.
 struct PinholeBand {
   const detail::PinholeRays& p;
-  const std::vector<double>& columns;   // u + du - cu of every column
-  double skew_yn[kTile], r1x[kTile], r1y[kTile], r1z[kTile];
+  const std::vector<double>& columns;   // column_term(u + du) of every column
+  double rows[4 * kTile];               // row_terms of each row of the band
   PinholeBand(const detail::PinholeRays& rays, const std::vector<double>& c, int y0, double dv)
       : p(rays), columns(c) {
-    for (int r = 0; r < kTile; ++r) {
-      const double yn = (static_cast<double>(y0 + r) + dv - p.cv) * p.inv_fv;
-      skew_yn[r] = p.skew * yn;
-      r1x[r] = yn * p.r1.x(), r1y[r] = yn * p.r1.y(), r1z[r] = yn * p.r1.z();
-    }
+    for (int r = 0; r < kTile; ++r) p.row_terms(static_cast<double>(y0 + r) + dv, rows + 4 * r);
   }
 };
 
@@ -114,11 +109,12 @@ void trace_pinhole_tile(const Image& image, const PinholeBand& band, DepthPacket
   for (int k = 0; k < K; ++k) p.valid[k] = -1;
   for (int q = 0; q < kTile * kTile / K; ++q) {
     for (int k = 0; k < K; ++k) {
-      const int t = q * K + k, row = t / kTile;
-      const double xn = (band.columns[static_cast<std::size_t>(x0 + t % kTile)] - band.skew_yn[row]) * r.inv_fu;
-      packet.ray.dir_x[k] = static_cast<float>(xn * r.r0.x() + band.r1x[row] + r.r2.x());
-      packet.ray.dir_y[k] = static_cast<float>(xn * r.r0.y() + band.r1y[row] + r.r2.y());
-      packet.ray.dir_z[k] = static_cast<float>(xn * r.r0.z() + band.r1z[row] + r.r2.z());
+      const int t = q * K + k;
+      const double* row = band.rows + 4 * (t / kTile);
+      const double xn = (band.columns[static_cast<std::size_t>(x0 + t % kTile)] - row[0]) * r.inv_fu;
+      packet.ray.dir_x[k] = static_cast<float>(xn * r.r0.x() + row[1] + r.r2.x());
+      packet.ray.dir_y[k] = static_cast<float>(xn * r.r0.y() + row[2] + r.r2.y());
+      packet.ray.dir_z[k] = static_cast<float>(xn * r.r0.z() + row[3] + r.r2.z());
       packet.ray.tfar[k] = std::numeric_limits<float>::infinity();
       packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
     }
@@ -143,7 +139,7 @@ void trace_bands_of(const Image& image, std::atomic<int>& next_band, const std::
   std::vector<double> columns;
   if (rays.pinhole.pinhole) {
     columns.resize(static_cast<std::size_t>(image.width));
-    for (int x = 0; x < image.width; ++x) columns[static_cast<std::size_t>(x)] = static_cast<double>(x) + image.du - rays.pinhole.cu;
+    for (int x = 0; x < image.width; ++x) columns[static_cast<std::size_t>(x)] = rays.pinhole.column_term(static_cast<double>(x) + image.du);
   }
   for (int band; !failed && (band = next_band.fetch_add(1)) < bands;) {
     const int y0 = band * kTile;

@@ -112,14 +112,11 @@ void band_ray_terms(Band& band, const detail::PinholeRays& rays, std::size_t ws,
                     double dv) {
   if (!(band.columns_du == du)) {
     for (std::size_t x = 0; x < band.columns.size(); ++x)
-      band.columns[x] = static_cast<double>(std::min(x, ws - 1)) + du - rays.cu;
+      band.columns[x] = rays.column_term(static_cast<double>(std::min(x, ws - 1)) + du);
     band.columns_du = du;
   }
   for (int r = 0; r < kTile; ++r) {
-    const double v = static_cast<double>(std::min(y0 + r, y1 - 1)) + dv;
-    const double yn = (v - rays.cv) * rays.inv_fv;
-    double* row = band.rows + 4 * r;
-    row[0] = rays.skew * yn, row[1] = yn * rays.r1.x(), row[2] = yn * rays.r1.y(), row[3] = yn * rays.r1.z();
+    rays.row_terms(static_cast<double>(std::min(y0 + r, y1 - 1)) + dv, band.rows + 4 * r);
   }
 }
 

@@ -77,6 +77,14 @@ struct PinholeRays {
     const double yn = (v - cv) * inv_fv, xn = (u - cu - skew * yn) * inv_fu;
     return xn * r0 + yn * r1 + r2;
   }
+  /// direction(u, v)'s terms split by column and row, for rays made a band of rows at a time (the
+  /// same operations, so the same bits): a column's u - cu, and a row's skew yn and yn r1 (x, y, z)
+  /// into terms[0 .. 3]; then xn = (column - terms[0]) inv_fu, d = xn r0 + terms[1 .. 3] + r2.
+  double column_term(double u) const { return u - cu; }
+  void row_terms(double v, double* terms) const {
+    const double yn = (v - cv) * inv_fv;
+    terms[0] = skew * yn, terms[1] = yn * r1.x(), terms[2] = yn * r1.y(), terms[3] = yn * r1.z();
+  }
 };
 
 /// 1 / |d| of a direction (three doubles), as every caster normalises its rays (one order of the
