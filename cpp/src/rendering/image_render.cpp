@@ -11,9 +11,6 @@
 #include <string>
 
 #include <embree3/rtcore.h>
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
 
 #include "rendering/ray_packets.hpp"
 #include "rendering/worker_threads.hpp"
@@ -78,32 +75,6 @@ inline void write_texture(const MeshTexture& m, unsigned primitive, double b1, d
   } else if (m.kind == MeshTexture::Kind::nan) {
     st[0] = st[1] = std::numeric_limits<double>::quiet_NaN();
   }
-}
-
-// Whether any of K lanes hit (the AND of their geometry ids is all bits set, a miss's id, only if
-// none did), and whether all are on lane 0's triangle.
-template <int K>
-inline void lane_classes(const unsigned* geometry, const unsigned* primitive, bool& any, bool& one) {
-#if defined(__SSE2__)
-  const __m128i g0 = _mm_set1_epi32(static_cast<int>(geometry[0])), p0 = _mm_set1_epi32(static_cast<int>(primitive[0]));
-  __m128i all = _mm_set1_epi32(-1), differ = _mm_setzero_si128();
-  for (int k = 0; k < K; k += 4) {
-    const __m128i g = _mm_loadu_si128(reinterpret_cast<const __m128i*>(geometry + k));
-    const __m128i p = _mm_loadu_si128(reinterpret_cast<const __m128i*>(primitive + k));
-    all = _mm_and_si128(all, g);
-    differ = _mm_or_si128(differ, _mm_or_si128(_mm_xor_si128(g, g0), _mm_xor_si128(p, p0)));
-  }
-  any = _mm_movemask_epi8(_mm_cmpeq_epi32(all, _mm_set1_epi32(-1))) != 0xFFFF;
-  one = _mm_movemask_epi8(_mm_cmpeq_epi32(differ, _mm_setzero_si128())) == 0xFFFF;
-#else
-  unsigned all = ~0u, differ = 0;
-  for (int k = 0; k < K; ++k) {
-    all &= geometry[k];
-    differ |= (geometry[k] ^ geometry[0]) | (primitive[k] ^ primitive[0]);
-  }
-  any = all != RTC_INVALID_GEOMETRY_ID;
-  one = differ == 0;
-#endif
 }
 
 // PinholeRays::direction's terms of a pass's columns (kept while the offset du is the same) and
@@ -204,7 +175,6 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
                            static_cast<float>(camera.centre.z())};
   const PassOutputs out{centre ? job.out.distance : nullptr, centre ? job.out.depth : nullptr,
                         centre ? job.out.hit : nullptr};
-  const bool lit = job.needs.normal || job.needs.cosine;
   alignas(64) typename P::RayHit packet;
   alignas(64) int valid[K];
   alignas(64) int every[K];   // the mask of a tile inside the image: every lane valid
@@ -259,15 +229,10 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
       P::intersect(whole ? every : valid, rtc_scene, &context, &packet);
       // Whether any lane hit (the ids of misses alone and to all bits set), and whether every lane
       // is on the same triangle.
-      const unsigned g0 = packet.hit.geomID[0], p0 = packet.hit.primID[0];
       bool any, one;
-      lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
+      detail::lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
       if (centre && any) {
-        if (one && !lit)
-          kernels.refine_one(lanes.data, job.scene.triangle_frame(g0, p0), packet.ray.tfar, packet.hit.u,
-                             packet.hit.v, K, refined.t, refined.b1, refined.b2);
-        else
-          detail::refine_lanes<K>(job.scene, lanes, packet, refined);
+        detail::refine_lanes<K>(job.scene, lanes, packet, refined);
       } else if (!centre && any) {
         for (int k = 0; k < K; ++k) {
           refined.t[k] = packet.ray.tfar[k], refined.b1[k] = packet.hit.u[k], refined.b2[k] = packet.hit.v[k];

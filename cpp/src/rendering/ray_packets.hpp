@@ -12,6 +12,9 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <embree3/rtcore.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "rendering/ray_lanes.hpp"
 #include "rtsceres/rendering/camera_rays.hpp"
@@ -150,36 +153,72 @@ struct LaneHits {
   alignas(64) double t[K], b1[K], b2[K], dn[K], nx[K], ny[K], nz[K];
 };
 
+/// Whether any of K lanes hit (the AND of their geometry ids is all bits set, a miss's id, only if
+/// none did), and whether all are on lane 0's triangle.
+template <int K>
+inline void lane_classes(const unsigned* geometry, const unsigned* primitive, bool& any, bool& one) {
+#if defined(__SSE2__)
+  const __m128i g0 = _mm_set1_epi32(static_cast<int>(geometry[0])), p0 = _mm_set1_epi32(static_cast<int>(primitive[0]));
+  __m128i all = _mm_set1_epi32(-1), differ = _mm_setzero_si128();
+  for (int k = 0; k < K; k += 4) {
+    const __m128i g = _mm_loadu_si128(reinterpret_cast<const __m128i*>(geometry + k));
+    const __m128i p = _mm_loadu_si128(reinterpret_cast<const __m128i*>(primitive + k));
+    all = _mm_and_si128(all, g);
+    differ = _mm_or_si128(differ, _mm_or_si128(_mm_xor_si128(g, g0), _mm_xor_si128(p, p0)));
+  }
+  any = _mm_movemask_epi8(_mm_cmpeq_epi32(all, _mm_set1_epi32(-1))) != 0xFFFF;
+  one = _mm_movemask_epi8(_mm_cmpeq_epi32(differ, _mm_setzero_si128())) == 0xFFFF;
+#else
+  unsigned all = ~0u, differ = 0;
+  for (int k = 0; k < K; ++k) {
+    all &= geometry[k];
+    differ |= (geometry[k] ^ geometry[0]) | (primitive[k] ^ primitive[0]);
+  }
+  any = all != RTC_INVALID_GEOMETRY_ID;
+  one = differ == 0;
+#endif
+}
+
 /// The hits of an intersected packet's lanes (rays `r`, unit directions) recomputed in double
 /// precision on the triangles Embree found (Moller-Trumbore, rendering/ray_lanes.hpp): the
-/// triangles are gathered lane by lane, then all lanes refined at once by the variant for this
-/// CPU. Embree decided that each ray hits its triangle; only the parameters are recomputed,
+/// triangles are gathered lane by lane (or, when every lane is on one triangle, its frame read
+/// once), then all lanes refined at once by the variant for this CPU. Embree decided that each ray hits its triangle; only the parameters are recomputed,
 /// without the inside test (a hit within single-precision round-off of an edge stays on this
 /// triangle's plane). A lane without a hit gets unspecified values (none if no lane hit).
 template <int K, class RayHit>
 inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h) {
   static_assert(K % 4 == 0, "the lane refinement takes lanes four at a time");
+  const LaneKernels& kernels = selected_lane_kernels();
+  bool any, one;
+  lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
+  if (!any) return;   // a packet of misses (sky): nothing to refine
+  const double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
+  if (one) {
+    // Every lane on one triangle (neighbouring rays, the common case): its frame is read once
+    // instead of gathered into every lane, the same values, so the same bits.
+    const double* frame = scene.triangle_frame(packet.hit.geomID[0], packet.hit.primID[0]);
+    kernels.refine_one(r.data, frame, packet.ray.tfar, packet.hit.u, packet.hit.v, K, h.t, h.b1, h.b2);
+    for (int k = 0; k < K; ++k) {
+      h.nx[k] = frame[9], h.ny[k] = frame[10], h.nz[k] = frame[11];
+      h.dn[k] = dot3(dx[k], dy[k], dz[k], h.nx[k], h.ny[k], h.nz[k]);
+    }
+    return;
+  }
   // v0, e1, e2 of each lane's triangle, one array of K per component, in one block (one base
   // address for all the stores), and the normals: the lanes' triangle frames transposed by the
   // kernel; a miss's lane reads a frame of zeros (grazing: Embree's kept; normal 0).
   alignas(64) double tri[9 * K];
   const double* frames[K];
-  bool any = false;
   for (int k = 0; k < K; ++k) {
     const unsigned g = packet.hit.geomID[k];
-    const bool hit = g != RTC_INVALID_GEOMETRY_ID;
-    any |= hit;
-    frames[k] = hit ? scene.triangle_frame(g, packet.hit.primID[k]) : kZeroFrame;
+    frames[k] = g != RTC_INVALID_GEOMETRY_ID ? scene.triangle_frame(g, packet.hit.primID[k]) : kZeroFrame;
   }
-  const LaneKernels& kernels = selected_lane_kernels();
   kernels.gather_frames(frames, K, tri, h.nx, h.ny, h.nz);
-  if (!any) return;   // a packet of misses (sky): nothing to refine
   const double *v0x = tri, *v0y = tri + K, *v0z = tri + 2 * K, *e1x = tri + 3 * K, *e1y = tri + 4 * K,
                *e1z = tri + 5 * K, *e2x = tri + 6 * K, *e2y = tri + 7 * K, *e2z = tri + 8 * K;
   const LaneInputs in{r.ox(), r.oy(), r.oz(), r.dx(), r.dy(), r.dz(), v0x, v0y, v0z, e1x, e1y, e1z, e2x, e2y, e2z,
                       packet.ray.tfar, packet.hit.u, packet.hit.v};
   kernels.refine(in, K, h.t, h.b1, h.b2);
-  const double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
   for (int k = 0; k < K; ++k) h.dn[k] = dot3(dx[k], dy[k], dz[k], h.nx[k], h.ny[k], h.nz[k]);
 }
 
