@@ -226,6 +226,51 @@ TEST(RayLanes, TransposesRayRowsIntoLanes) {
   }
 }
 
+// The fused preparation of a packet against the four kernels it stands for, run one after another
+// on the generic variant: the same verdict, and on success the same bits, for every packet width,
+// with bad values, zero directions and lengths whose squares leave the double range mixed in.
+TEST(RayLanes, PreparesAPacketAsTheKernelsOneAfterAnother) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0), exponent(-200.0, 200.0);
+  const double bad[] = {std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                        std::numeric_limits<double>::quiet_NaN()};
+  int prepared = 0, refused = 0;
+  for (int trial = 0; trial < 600; ++trial) {
+    for (const std::size_t lanes : {4, 8, 16}) {
+      std::vector<double> o(3 * lanes), d(3 * lanes);
+      // Most trials of ordinary lengths (1e-3 .. 1e3); every fifth with lengths up to 1e+-200.
+      const double spread = trial % 5 == 0 ? 200.0 : 3.0;
+      for (std::size_t k = 0; k < lanes; ++k) {
+        const double scale = std::pow(10.0, spread * unit(rng));
+        for (std::size_t c = 0; c < 3; ++c) o[3 * k + c] = 100.0 * unit(rng), d[3 * k + c] = scale * unit(rng);
+      }
+      if (trial % 7 == 3) (rng() % 2 ? o : d)[rng() % (3 * lanes)] = bad[trial % 3];
+      if (trial % 7 == 5) {
+        const std::size_t k = rng() % lanes;
+        d[3 * k] = d[3 * k + 1] = d[3 * k + 2] = 0.0;
+      }
+      std::vector<double> want(6 * lanes);
+      std::vector<float> want_f(6 * lanes, -1.0f);
+      generic().transpose_rays(o.data(), d.data(), lanes, want.data());
+      const bool expected = generic().valid(want.data(), lanes) && generic().normalise(want.data(), lanes, nullptr);
+      if (expected) generic().to_float(want.data(), 6 * lanes, want_f.data());
+      (expected ? prepared : refused) += 1;
+      for (const LaneKernels* kernels : {&generic(), &selected()}) {
+        std::vector<double> rays(6 * lanes, -1.0);
+        std::vector<float> f(6 * lanes, -1.0f);
+        const bool done = kernels->prepare_rays(o.data(), d.data(), lanes, rays.data(), f.data(), f.data() + 3 * lanes);
+        ASSERT_EQ(done, expected) << trial << " lanes " << lanes;
+        if (!done) continue;
+        EXPECT_EQ(std::memcmp(rays.data(), want.data(), rays.size() * sizeof(double)), 0) << trial << " " << lanes;
+        EXPECT_EQ(std::memcmp(f.data(), want_f.data(), f.size() * sizeof(float)), 0) << trial << " " << lanes;
+      }
+    }
+  }
+  // Both outcomes were exercised.
+  EXPECT_GT(prepared, 1000);
+  EXPECT_GT(refused, 300);
+}
+
 TEST(RayLanes, GathersTriangleFramesIntoLanes) {
   std::mt19937 rng(19);
   std::uniform_real_distribution<double> unit(-1e3, 1e3);

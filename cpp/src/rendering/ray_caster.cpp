@@ -56,20 +56,19 @@ void rows_to_lanes(const detail::LaneKernels& kernels, const double* o, const do
   }
 }
 
-// Rays first .. first + n - 1 into the lanes, straight from caller arrays (each value read once).
-template <int K>
-void load_lanes(const detail::LaneKernels& kernels, const ArrayRays& rays, std::size_t first, std::size_t n,
-                detail::RayLanes<K>& r) {
-  rows_to_lanes<K>(kernels, rays.origins + 3 * first, rays.directions + 3 * first, n, r);
+// The rows (x, y, z) of rays first .. first + n - 1: the caller's arrays themselves (each value
+// read once per use), or those a generator writes into `o` and `d` (3 K doubles each).
+inline void ray_rows(const ArrayRays& rays, std::size_t first, std::size_t, double*, double*, const double*& origins,
+                     const double*& directions) {
+  origins = rays.origins + 3 * first;
+  directions = rays.directions + 3 * first;
 }
-
-// The same from a generator, which writes them row-major first.
-template <int K, class Rays>
-void load_lanes(const detail::LaneKernels& kernels, const Rays& rays, std::size_t first, std::size_t n,
-                detail::RayLanes<K>& r) {
-  double o[3 * K], d[3 * K];
+template <class Rays>
+void ray_rows(const Rays& rays, std::size_t first, std::size_t n, double* o, double* d, const double*& origins,
+              const double*& directions) {
   rays(first, n, o, d);
-  rows_to_lanes<K>(kernels, o, d, n, r);
+  origins = o;
+  directions = d;
 }
 
 // Throws for the first of the n lanes that is not a valid ray (require_valid_ray's message), if
@@ -146,14 +145,21 @@ void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::s
   // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
   const float zero[3] = {0.0f, 0.0f, 0.0f};
   for (int k = 0; k < K; ++k) detail::set_lane(packet, k, zero, zero);
+  double rows_o[3 * K], rows_d[3 * K];
   for (std::size_t first = begin; first < end; first += kK) {
     const std::size_t n = std::min(kK, end - first);
-    load_lanes<K>(kernels, rays, first, n, r);
-    if (check) require_valid_lanes<K>(kernels, r, first, n);
-    detail::normalise_lanes<K>(kernels, r);
-    // Origins and directions are three consecutive arrays in both layouts.
-    kernels.to_float(r.ox(), 3 * kK, packet.ray.org_x);
-    kernels.to_float(r.dx(), 3 * kK, packet.ray.dir_x);
+    const double *o, *d;
+    ray_rows(rays, first, n, rows_o, rows_d, o, d);
+    // A whole packet of valid rays of ordinary lengths (nearly every one) in one pass; else the
+    // same steps one by one, which name a bad ray and scale extreme lengths. Origins and
+    // directions are three consecutive arrays in both layouts.
+    if (n != kK || !kernels.prepare_rays(o, d, kK, r.data, packet.ray.org_x, packet.ray.dir_x)) {
+      rows_to_lanes<K>(kernels, o, d, n, r);
+      if (check) require_valid_lanes<K>(kernels, r, first, n);
+      detail::normalise_lanes<K>(kernels, r);
+      kernels.to_float(r.ox(), 3 * kK, packet.ray.org_x);
+      kernels.to_float(r.dx(), 3 * kK, packet.ray.dir_x);
+    }
     for (int k = 0; k < K; ++k) {
       valid[k] = static_cast<std::size_t>(k) < n ? -1 : 0;
       packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit

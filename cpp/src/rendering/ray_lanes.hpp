@@ -127,6 +127,15 @@ struct LaneKernels {
   /// texture + r stride.
   void (*texture_one)(const double* b1, const double* b2, const double* uv, std::size_t lanes, double* texture,
                       std::size_t stride);
+  /// A packet's rays made ready in one pass: `lanes` rows (x, y, z) of `origins` and `directions`
+  /// transposed into `rays` (transpose_rays), checked (valid), the directions normalised
+  /// (normalise, no factors) and the six lane arrays rounded to single precision (to_float) into
+  /// the three consecutive arrays of `lanes` floats at `origin_floats` and at `direction_floats`
+  /// (Embree's org_x .. org_z and dir_x .. dir_z): the same bits as those kernels one after
+  /// another. Returns false if a ray is not valid or a squared length leaves the double range;
+  /// `rays` and the floats are then unspecified, and the caller takes those kernels one by one.
+  bool (*prepare_rays)(const double* origins, const double* directions, std::size_t lanes, double* rays,
+                       float* origin_floats, float* direction_floats);
 };
 // Every variant does the same operations in the same order, without fused multiply-adds, so all
 // give the same bits.

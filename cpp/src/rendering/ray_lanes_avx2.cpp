@@ -114,15 +114,19 @@ void refine(const LaneInputs& in, std::size_t lanes, double* t, double* b1, doub
 
 // Rows (x, y, z) of four rays, 12 consecutive doubles, into the lane arrays x, y, z: the three
 // loads regrouped by halves so that each half holds two rays, then blended and shuffled.
-inline void transpose_rows(const double* rows, double* x, double* y, double* z) {
+inline Lanes3 rows_as_lanes(const double* rows) {
   const __m256d m0 = _mm256_loadu_pd(rows), m1 = _mm256_loadu_pd(rows + 4), m2 = _mm256_loadu_pd(rows + 8);
   // m0 = x0 y0 z0 x1, m1 = y1 z1 x2 y2, m2 = z2 x3 y3 z3
   const __m256d a = _mm256_permute2f128_pd(m0, m1, 0x30);   // x0 y0 | x2 y2
   const __m256d b = _mm256_permute2f128_pd(m0, m2, 0x21);   // z0 x1 | z2 x3
   const __m256d c = _mm256_permute2f128_pd(m1, m2, 0x30);   // y1 z1 | y3 z3
-  _mm256_storeu_pd(x, _mm256_blend_pd(a, b, 0b1010));
-  _mm256_storeu_pd(y, _mm256_shuffle_pd(a, c, 0b0101));
-  _mm256_storeu_pd(z, _mm256_blend_pd(b, c, 0b1010));
+  return {_mm256_blend_pd(a, b, 0b1010), _mm256_shuffle_pd(a, c, 0b0101), _mm256_blend_pd(b, c, 0b1010)};
+}
+inline void transpose_rows(const double* rows, double* x, double* y, double* z) {
+  const Lanes3 l = rows_as_lanes(rows);
+  _mm256_storeu_pd(x, l.x);
+  _mm256_storeu_pd(y, l.y);
+  _mm256_storeu_pd(z, l.z);
 }
 
 void transpose_rays(const double* origins, const double* directions, std::size_t lanes, double* rays) {
@@ -327,12 +331,38 @@ void bilinear(const TextureLookup& texture, const double* st, std::size_t n, dou
   for (; j < n; ++j) values[j] = bilinear_one(texture, st[2 * j], st[2 * j + 1]);
 }
 
+// transpose_rays, valid, normalise and to_float fused: the same operations on the same values,
+// the lanes of four rays at a time held in registers instead of stored and loaded between them.
+bool prepare_rays(const double* origins, const double* directions, std::size_t lanes, double* rays,
+                  float* origin_floats, float* direction_floats) {
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), inf = _mm256_set1_pd(__builtin_inf());
+  __m256d bad = zero;   // valid's test
+  __m256d ok = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));   // normalise's
+  for (std::size_t k = 0; k < lanes; k += 4) {
+    const Lanes3 o = rows_as_lanes(origins + 3 * k), d = rows_as_lanes(directions + 3 * k);
+    for (const __m256d x : {o.x, o.y, o.z, d.x, d.y, d.z})
+      bad = _mm256_or_pd(bad, _mm256_cmp_pd(sub(x, x), zero, _CMP_NEQ_UQ));
+    bad = _mm256_or_pd(bad, _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(d.x, zero, _CMP_EQ_OQ),
+                                                        _mm256_cmp_pd(d.y, zero, _CMP_EQ_OQ)),
+                                          _mm256_cmp_pd(d.z, zero, _CMP_EQ_OQ)));
+    const __m256d i = _mm256_div_pd(one, _mm256_sqrt_pd(dot(d.x, d.y, d.z, d.x, d.y, d.z)));
+    ok = _mm256_and_pd(ok, _mm256_and_pd(_mm256_cmp_pd(i, zero, _CMP_GT_OQ), _mm256_cmp_pd(i, inf, _CMP_LT_OQ)));
+    const __m256d lane[6] = {o.x, o.y, o.z, mul(d.x, i), mul(d.y, i), mul(d.z, i)};
+    for (std::size_t c = 0; c < 6; ++c) {
+      _mm256_storeu_pd(rays + c * lanes + k, lane[c]);
+      float* floats = c < 3 ? origin_floats + c * lanes : direction_floats + (c - 3) * lanes;
+      _mm_storeu_ps(floats + k, _mm256_cvtpd_ps(lane[c]));
+    }
+  }
+  return _mm256_movemask_pd(bad) == 0 && _mm256_movemask_pd(ok) == 0xF;
+}
+
 }  // namespace
 
 const LaneKernels& avx2_lane_kernels() {
   static const LaneKernels kernels{valid,         normalise,  to_float,     refine,     transpose_rays,
                                    gather_frames, write_hits, pinhole_rays, refine_one, write_tile,
-                                   bilinear,      texture_one};
+                                   bilinear,      texture_one,  prepare_rays};
   return kernels;
 }
 

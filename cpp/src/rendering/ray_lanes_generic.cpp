@@ -158,10 +158,19 @@ void bilinear(const TextureLookup& texture, const double* st, std::size_t n, dou
   for (std::size_t j = 0; j < n; ++j) values[j] = bilinear_one(texture, st[2 * j], st[2 * j + 1]);
 }
 
+bool prepare_rays(const double* origins, const double* directions, std::size_t lanes, double* rays,
+                  float* origin_floats, float* direction_floats) {
+  transpose_rays(origins, directions, lanes, rays);
+  if (!valid(rays, lanes) || !normalise(rays, lanes, nullptr)) return false;
+  to_float(rays, 3 * lanes, origin_floats);
+  to_float(rays + 3 * lanes, 3 * lanes, direction_floats);
+  return true;
+}
+
 }  // namespace
 
 const LaneKernels kGenericLaneKernels{valid,       normalise,   to_float,     refine,     transpose_rays,
                                       gather_frames, write_hits, pinhole_rays, refine_one, write_tile,
-                                      bilinear,    texture_one};
+                                      bilinear,    texture_one,  prepare_rays};
 
 }  // namespace rtsceres::detail
