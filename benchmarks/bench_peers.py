@@ -1,6 +1,6 @@
 """rtsceres side by side with its peers: the same work on both sides, agreement checked beside each time.
 
-Run: .venv/bin/python benchmarks/bench_peers.py [--repeats 5] [--grid 405] [--only images ...]
+Run: .venv/bin/python benchmarks/bench_peers.py [--repeats 25] [--grid 405] [--only images ...]
 (the peers: pip install '.[bench]'; a row whose peer is missing is skipped with the reason)
 
 Rows, each a peer against rtsceres on the same input, best of `repeats` runs interleaved (rtsceres,
@@ -513,7 +513,10 @@ GROUPS = ("rays", "depth", "build", "images", "refinement")
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+    # 25: a shared VM has slow spells of seconds that slow short vector-dense calls more than the
+    # peers' long scalar ones; best of 25 interleaved spans 5-10 s a row, so each side gets its quiet
+    # spell (best of 9 gave one-thread ray-casting ratios of 2.13-3.04 in three runs of one build).
+    parser.add_argument("--repeats", type=int, default=25)
     parser.add_argument("--grid", type=int, default=405, help="terrain cells per side (2 grid^2 triangles)")
     parser.add_argument("--only", choices=GROUPS, action="append",
                         help="run only these groups of rows (repeatable; default: all)")
