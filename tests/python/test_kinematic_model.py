@@ -112,6 +112,19 @@ def test_broadcasting_reads_any_layout_like_numpy(model):
         model.tool_pose("edm", [0.1, 0.2], [0.1, 0.2, 0.3])
 
 
+@pytest.mark.parametrize("n", [1, 63, 64, 65, 130])
+def test_edm_points_match_numpy_chain_on_every_kernel(model, pose_kernel, n):
+    """F_EDM (eq. 11) of batches around the 64-pose blocks the points are computed in, on each
+    pose-kernel variant, against the numpy product of the chain's 4x4 matrices."""
+    rng = np.random.default_rng(n)
+    phi, theta, d = rng.uniform(-7, 7, n), rng.uniform(-7, 7, n), rng.uniform(0.0, 10.0, n)
+    got = model.edm_point(phi, theta, d)
+    assert got.shape == (n, 3)
+    for i in range(n):
+        expected = numpy_chain(model, "edm", phi[i], theta[i]) @ np.array([0.0, 0.0, d[i], 1.0])
+        np.testing.assert_allclose(got[i], expected[:3], atol=ROUND_OFF)
+
+
 def test_points_agree_with_poses(model):
     rng = np.random.default_rng(3)
     phi, theta, d = rng.uniform(-3, 3, 50), rng.uniform(0, 3, 50), rng.uniform(0.5, 10, 50)

@@ -266,6 +266,28 @@ const detail::TwoJointWeights& memo_two_joint_weights(const KinematicModel& mode
   return memo.weights;
 }
 
+/// The EDM points t + d z of n poses of a two-joint chain (controls n x 2, true angles, finite;
+/// distances true): the poses by the batched kernel of tool_poses, a block at a time into a buffer
+/// that stays in L1, then each point from the pose's translation t and third column z -- the
+/// products and sums of Chain::point on (0, 0, d), several times faster than composing the
+/// chain point by point.
+void edm_points_two_joint(const detail::TwoJointWeights& weights, const double* controls, const double* distance,
+                          std::size_t n, double* out) {
+  const detail::TwoJointKernel kernel = detail::selected_two_joint_kernel();
+  constexpr std::size_t kBlock = 64;
+  alignas(64) double poses[16 * kBlock];
+  for (std::size_t begin = 0; begin < n; begin += kBlock) {
+    const std::size_t m = std::min(kBlock, n - begin);
+    kernel(weights, detail::TwoJointBatch{controls + 2 * begin, controls + 2 * begin + 1, 2, m, poses, false});
+    for (std::size_t i = 0; i < m; ++i) {
+      const double* pose = poses + 16 * i;
+      const double d = distance[begin + i];
+      double* point = out + 3 * (begin + i);
+      for (int r = 0; r < 3; ++r) point[r] = pose[4 * r + 2] * d + pose[4 * r + 3];
+    }
+  }
+}
+
 /// The two-joint kernel on pose i = (q1[i * stride], q2[i * stride]); the model is validated.
 /// Large batches are split into contiguous ranges, one per thread: every pose is computed by the
 /// same kernel from its own angles alone, so the result does not depend on the thread count.
@@ -510,13 +532,17 @@ void KinematicModel::edm_points(const std::string& name, const double* controls,
       throw std::invalid_argument("distance " + std::to_string(i) + " is NaN or Inf; pass metres");
   std::vector<double> buffer;
   controls = true_angles(*this, controls, n, buffer);
-  const Chain& chain = memo_chain(*this, tool(name));
   std::vector<double> true_distance;
   if (!edm.is_zero()) {
     true_distance.resize(n);
     edm.true_distances(distance, n, true_distance.data());
     distance = true_distance.data();
   }
+  if (dof() == 2) {
+    edm_points_two_joint(memo_two_joint_weights(*this, tool(name)), controls, distance, n, out);
+    return;
+  }
+  const Chain& chain = memo_chain(*this, tool(name));
   for_each_pose(controls, n, dof(), [&](std::size_t i, const double* cs) {
     Eigen::Map<Eigen::Vector3d>(out + 3 * i) = chain.point(cs, Eigen::Vector3d(0.0, 0.0, distance[i]));
   });
