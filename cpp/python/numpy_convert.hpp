@@ -193,6 +193,8 @@ inline Broadcast broadcast(const std::vector<std::pair<std::string, py::object>>
     if (full && (a.flags() & py::array::c_style)) {
       operand.owner = a;
       operand.direct = a.data();
+    } else if (a.size() == 1) {
+      operand.storage.assign(b.size, *a.data());   // a number (or one element) for every element
     } else {
       operand.storage.resize(b.size);
       if (b.size > 0) detail::broadcast_copy(a, b.shape, operand.storage);

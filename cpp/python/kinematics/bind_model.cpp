@@ -69,11 +69,14 @@ void require_rts(const KinematicModel& model) {
 }
 
 /// Interleaves broadcast phi, theta into the n x 2 control layout of the C++ API.
+/// Filled by push_back after one reserve: q(2 n) would first write zeros to every element.
 std::vector<double> interleave(const BroadcastOperand& phi, const BroadcastOperand& theta, std::size_t n) {
-  std::vector<double> q(2 * n);
+  std::vector<double> q;
+  q.reserve(2 * n);
+  const double *p = phi.data(), *t = theta.data();
   for (std::size_t i = 0; i < n; ++i) {
-    q[2 * i] = phi.data()[i];
-    q[2 * i + 1] = theta.data()[i];
+    q.push_back(p[i]);
+    q.push_back(t[i]);
   }
   return q;
 }
