@@ -111,7 +111,8 @@ def scan(model, phi, theta, scene, *, tool: str = "edm", noise=None, seed: Optio
     except ValueError:
         raise ValueError(f"phi and theta must broadcast together, got shapes {phi_a.shape} and {theta_a.shape}") from None
     check_scan_size(float(np.prod(shape, dtype=float)))
-    phi_a, theta_a = np.broadcast_arrays(phi_a, theta_a)
+    # materialised once: every model call below would otherwise copy the broadcast views itself
+    phi_a, theta_a = (a.copy(order="C") for a in np.broadcast_arrays(phi_a, theta_a))
     # one snapshot of the model: another thread may reassign its tools meanwhile, and the rays
     # and the points below must come from the same model (docs/reliability.md, "Thread safety")
     model = model.copy()
