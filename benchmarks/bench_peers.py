@@ -14,6 +14,10 @@ of that run beside it, the ratio peer / rtsceres (> 1: rtsceres is faster) and w
 - depth image of a four-triangle scene (two quads), 1280 x 960: ``RayScene.depth_image`` (rays made
   in C++, 4 x 4 pixel packets, depth only) against Open3D's ``create_rays_pinhole`` + ``cast_rays``
   (its t_hit is the depth: its rays have unit z in the camera frame);
+- scan of the terrain, 1000 x 1000 pointings: ``rtsceres.scan`` (EDM rays from the model, cast,
+  points and intensities) against the same with numpy (the spherical model's EDM rays) and
+  Open3D's ``cast_rays`` (its thread count set to ours). Agreement: hit or miss, the points, the
+  intensities;
 - BVH build of the terrain: ``RayScene(...)`` (build_quality "high", the default, and "low")
   against Open3D's ``add_triangles`` and its first cast (Open3D builds on the first query);
 - images 1280 x 960: ``rtsceres.render`` (grey, traced in ray packets and shaded in C++) of a
@@ -68,6 +72,9 @@ FIT_TOLERANCE = 1e-6
 #: keep spinning for a while after a parallel call, and a call timed meanwhile shares its core
 #: with them (our one-thread cast took 110-120 ms right after Open3D's, 63-85 ms elsewhere).
 SETTLE = 0.05
+#: Pointings a side of the scan row's grid (1,000,000 EDM rays over the terrain, the same as
+#: bench_render.py's scan).
+SCAN_SIDE = 1000
 #: Rays trimesh's numpy caster is timed on (it takes milliseconds a ray on this mesh).
 TRIMESH_RAYS = 256
 
@@ -255,6 +262,52 @@ def bench_depth(model, camera, repeats, cores):
         verdict = "agree" if same >= PIXEL_AGREEMENT and dd < DISTANCE_TOLERANCE else "DIFFER"
         row("depth image, 4 triangles", "open3d", str(threads), best["ours"], best["peer"],
             f"{verdict}: pixels covered alike {100 * same:.3f}%, max |d depth| {dd:.1e} m")
+
+
+def bench_scan(model, vertices, triangles, repeats, cores):
+    """``rtsceres.scan`` (EDM rays from the model, cast, points, intensity) against the same scan
+    made with numpy and Open3D: the spherical model's EDM ray of (phi, theta) runs from the origin
+    along (sin theta sin phi, sin theta cos phi, cos theta), cast by ``cast_rays``, the point
+    t d and the intensity reflectivity |n . d|."""
+    m = SCAN_SIDE
+    centre = model.aim((0.0, 30.0, -1.6))
+    phi = float(centre.phi) + np.linspace(-0.6, 0.6, m)[:, None]
+    theta = float(centre.theta) + np.linspace(-0.3, 0.3, m)
+    print(f"\nscan of {m} x {m} pointings of the terrain")
+    try:
+        import open3d as o3d
+    except ImportError as e:
+        skip("scan", "numpy + open3d", f"open3d not installed ({e})")
+        return
+    scene = rtsceres.Scene()
+    scene.add_mesh("terrain", vertices, triangles)
+    reflectivity = scene.surfaces[0].reflectivity
+    o3d_scene = o3d.t.geometry.RaycastingScene()
+    o3d_scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(triangles.astype(np.uint32)))
+
+    def peer(threads):
+        p, t = np.broadcast_arrays(phi, theta)
+        sin_t = np.sin(t)
+        d = np.stack([sin_t * np.sin(p), sin_t * np.cos(p), np.cos(t)], axis=-1).reshape(-1, 3)
+        hits = o3d_scene.cast_rays(o3d.core.Tensor(np.hstack([np.zeros_like(d), d]).astype(np.float32)),
+                                   nthreads=threads)
+        distance = hits["t_hit"].numpy().astype(float)
+        hit = np.isfinite(distance)
+        points = np.where(hit[:, None], d * distance[:, None], np.nan)
+        cosine = np.abs(np.sum(hits["primitive_normals"].numpy() * d, axis=1))
+        return distance.reshape(m, m), points.reshape(m, m, 3), np.where(hit, reflectivity * cosine, 0.0).reshape(m, m)
+
+    for threads in sorted({1, cores}):
+        best = interleaved({"ours": lambda: rtsceres.scan(model, phi, theta, scene, threads=threads),
+                            "peer": lambda: peer(threads)}, repeats)
+        ours, (distance, points, intensity) = best["ours"][2], best["peer"][2]
+        both = np.isfinite(ours.distance) & np.isfinite(distance)
+        same = np.mean(np.isfinite(ours.distance) == np.isfinite(distance))
+        dp = np.abs(ours.points[both] - points[both]).max()
+        di = np.abs(ours.intensity[both] - intensity[both]).max()
+        verdict = "agree" if same >= PIXEL_AGREEMENT and dp < DISTANCE_TOLERANCE else "DIFFER"
+        row("scan", "numpy + open3d", str(threads), best["ours"], best["peer"],
+            f"{verdict}: hit/miss same {100 * same:.3f}%, max |d point| {dp:.1e} m, max |d intensity| {di:.1e}")
 
 
 def bench_build(vertices, triangles, repeats, cores):
@@ -508,7 +561,7 @@ def bench_refinement(repeats):
 
 
 #: The groups of rows, for --only.
-GROUPS = ("rays", "depth", "build", "images", "refinement")
+GROUPS = ("rays", "depth", "scan", "build", "images", "refinement")
 
 
 def main() -> None:
@@ -531,6 +584,8 @@ def main() -> None:
         bench_ray_casting(vertices, triangles, origins, directions, args.repeats, cores)
     if "depth" in groups:
         bench_depth(model, camera, args.repeats, cores)
+    if "scan" in groups:
+        bench_scan(model, vertices, triangles, args.repeats, cores)
     if "build" in groups:
         bench_build(vertices, triangles, args.repeats, cores)
     if "images" in groups:
