@@ -182,9 +182,10 @@ inline void lane_classes(const unsigned* geometry, const unsigned* primitive, bo
 /// The hits of an intersected packet's lanes (rays `r`, unit directions) recomputed in double
 /// precision on the triangles Embree found (Moller-Trumbore, rendering/ray_lanes.hpp): the
 /// triangles are gathered lane by lane (or, when every lane is on one triangle, its frame read
-/// once), then all lanes refined at once by the variant for this CPU. Embree decided that each ray hits its triangle; only the parameters are recomputed,
-/// without the inside test (a hit within single-precision round-off of an edge stays on this
-/// triangle's plane). A lane without a hit gets unspecified values (none if no lane hit).
+/// once), then all lanes refined at once by the variant for this CPU. Embree decided that each
+/// ray hits its triangle; only the parameters are recomputed, without the inside test (a hit
+/// within single-precision round-off of an edge stays on this triangle's plane). A lane without
+/// a hit gets unspecified values (none if no lane hit).
 template <int K, class RayHit>
 inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h) {
   static_assert(K % 4 == 0, "the lane refinement takes lanes four at a time");
