@@ -232,7 +232,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
       bool any, one;
       detail::lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
       if (centre && any) {
-        detail::refine_lanes<K>(job.scene, lanes, packet, refined);
+        detail::refine_lanes<K>(job.scene, lanes, packet, refined, any, one);
       } else if (!centre && any) {
         for (int k = 0; k < K; ++k) {
           refined.t[k] = packet.ray.tfar[k], refined.b1[k] = packet.hit.u[k], refined.b2[k] = packet.hit.v[k];

@@ -186,12 +186,12 @@ inline void lane_classes(const unsigned* geometry, const unsigned* primitive, bo
 /// ray hits its triangle; only the parameters are recomputed, without the inside test (a hit
 /// within single-precision round-off of an edge stays on this triangle's plane). A lane without
 /// a hit gets unspecified values (none if no lane hit).
+/// `any` and `one`: the packet's lane_classes, for a caller that has them already.
 template <int K, class RayHit>
-inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h) {
+inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h,
+                         bool any, bool one) {
   static_assert(K % 4 == 0, "the lane refinement takes lanes four at a time");
   const LaneKernels& kernels = selected_lane_kernels();
-  bool any, one;
-  lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
   if (!any) return;   // a packet of misses (sky): nothing to refine
   const double *dx = r.dx(), *dy = r.dy(), *dz = r.dz();
   if (one) {
@@ -221,6 +221,14 @@ inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const
                       packet.ray.tfar, packet.hit.u, packet.hit.v};
   kernels.refine(in, K, h.t, h.b1, h.b2);
   for (int k = 0; k < K; ++k) h.dn[k] = dot3(dx[k], dy[k], dz[k], h.nx[k], h.ny[k], h.nz[k]);
+}
+
+/// refine_lanes of a packet whose lane classes are not known yet.
+template <int K, class RayHit>
+inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const RayHit& packet, LaneHits<K>& h) {
+  bool any, one;
+  lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
+  refine_lanes<K>(scene, r, packet, h, any, one);
 }
 
 /// |cos| of the angle between a unit ray direction and a triangle's unit normal from their dot
