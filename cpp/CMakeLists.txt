@@ -39,9 +39,10 @@ set(RTSCERES_SOURCES
   src/refinement/position_gram.cpp
   src/refinement/normal_equations.cpp
   src/refinement/gram_update_generic.cpp
-  # rendering: the Embree scene, its ray caster, the rays of camera pixels and depth images
+  # rendering: the Embree scene, its ray caster, EDM scans, the rays of camera pixels and depth images
   src/rendering/scene_geometry.cpp
   src/rendering/ray_caster.cpp
+  src/rendering/edm_scan.cpp
   src/rendering/camera_rays.cpp
   src/rendering/depth_image.cpp
   src/rendering/shading.cpp
@@ -75,7 +76,8 @@ endif()
 # The casters' per-lane square roots: without errno (which nothing reads) std::sqrt is one
 # instruction and their loops over a packet's lanes vectorise; the results are the same bits.
 if(CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$")
-  set_property(SOURCE src/rendering/ray_caster.cpp src/rendering/image_render.cpp src/rendering/camera_rays.cpp
+  set_property(SOURCE src/rendering/ray_caster.cpp src/rendering/edm_scan.cpp src/rendering/image_render.cpp
+               src/rendering/camera_rays.cpp
                APPEND PROPERTY COMPILE_OPTIONS "-fno-math-errno")
 endif()
 target_compile_features(rtsceres PUBLIC cxx_std_17)

@@ -18,8 +18,9 @@ pybind11_add_module(_core MODULE
   # refinement: optimize_points, group_positions, OptimizeOptions and OptimizeResult
   refinement/bind_optimize.cpp
   refinement/bind_options.cpp
-  # rendering: RayScene and its cast, the shading of images
+  # rendering: RayScene and its cast, EDM scans, the shading of images
   rendering/bind_render.cpp
+  rendering/bind_scan.cpp
   rendering/bind_shading.cpp
 )
 # numpy_convert.hpp and refinement/bind_options.hpp from any folder.

@@ -18,6 +18,7 @@ void bind_extraction(py::module_& m);     // extraction/bind_extraction.cpp
 void bind_aiming(py::module_& m);         // kinematics/bind_aiming.cpp
 void bind_optimize(py::module_& m);       // refinement/bind_optimize.cpp
 void bind_render(py::module_& m);         // rendering/bind_render.cpp
+void bind_scan(py::module_& m);           // rendering/bind_scan.cpp (methods of RayScene)
 void bind_shading(py::module_& m);        // rendering/bind_shading.cpp
 
 PYBIND11_MODULE(_core, m) {
@@ -33,5 +34,6 @@ PYBIND11_MODULE(_core, m) {
   bind_aiming(m);
   bind_optimize(m);
   bind_render(m);
+  bind_scan(m);
   bind_shading(m);
 }

@@ -989,6 +989,10 @@ class RayScene:
         """
         The grey image of camera `tool` (as cast_camera) with one ray per pixel and row (du, dv) of `offsets` (S, 2): clip(scale x the sum over the samples of what each ray shows, 0, 1), shaded as accumulate_grey does (`surfaces` one per mesh, `background`, `lighting` in its forms). Returns (image, distance, depth, hit), each (height, width): distance and depth at the pixel centres refined in double precision as cast_camera's (the same to double round-off), hit the mesh index (-1 for a miss). The rays are traced in 4 x 4 pixel tiles, packets of Embree's native width, and only what the shading needs is kept of each hit; a sample at offset (0, 0) is the refined pixel-centre cast, the other samples keep Embree's single-precision hits (relative error of their texture coordinates and distances below 1e-5). The GIL is released while rendering.
         """
+    def scan_edm(self, model: KinematicModel, tool: str, phi: typing.Any, theta: typing.Any, reflectivity: typing.Any, packets_along_rows: bool = False, threads: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple:
+        """
+        The EDM ray of `tool` of the 2-joint `model` cast at every pointing of a grid of control readings (phi, theta) (rad, two arrays of one shape (rows, cols)): from the tool pose's translation t along its z axis (edm_point's line t + d z, eq. 11), made in C++ while they are cast, in packets of neighbouring pointings along the rows if `packets_along_rows` (e.g. azimuth steps of a grid whose rows step in phi) or along the columns. `reflectivity`: one value in [0, 1] per mesh. Returns (distance (rows, cols) m, the true distance from t along z, +inf for a miss; geometry (rows, cols) int32 mesh index, -1 for a miss; intensity (rows, cols) reflectivity x |cos| of the incidence angle, 0 for a miss; points (rows, cols, 3) t + distance z, NaN for a miss). The hits are refined in double precision as `cast` refines them. The GIL is released while casting.
+        """
     @property
     def mesh_count(self) -> int:
         ...

@@ -17,6 +17,7 @@ set(RTSCERES_GTESTS
   test_normal_equations
   test_sensor_model
   test_ray_caster
+  test_edm_scan
   test_camera_rays
   test_depth_image
   test_ray_lanes
