@@ -6,6 +6,7 @@ import pytest
 
 import rtsceres
 from conftest import EXACT
+from test_kinematic_model import numpy_chain
 
 trimesh = pytest.importorskip("trimesh")
 
@@ -74,6 +75,43 @@ def test_edm_noise_is_seeded_and_has_the_instruments_sigma(model):
     assert abs(np.std(noisy.distance - exact.distance) / sigma - 1) < 0.04
     # the reported points sit on the commanded ray at the measured distance
     np.testing.assert_allclose(noisy.points, model.edm_point(phi, theta, noisy.distance), atol=1e-12)
+
+
+def test_an_edm_reading_error_is_in_the_distance_and_not_in_the_point(model):
+    # the instrument reports the reading of the true distance; the point stays on the wall
+    scale_ppm, wavelength, c, s = 80.0, 1.5, 4e-4, -3e-4
+    biased = model.copy()
+    biased.edm = rtsceres.EdmError(scale_ppm=scale_ppm, cyclic_wavelength=wavelength, cyclic_cos=c, cyclic_sin=s)
+    scene, _, _ = wall_scene()
+    centre = model.aim(WALL_CENTRE)
+    phi, theta = centre.phi + np.linspace(-0.1, 0.1, 9)[:, None], centre.theta + np.linspace(-0.05, 0.05, 7)
+    result = rtsceres.scan(biased, phi, theta, scene)
+    assert np.all(result.valid)
+    # the EDM line from a numpy product chain: t + D z hits the wall plane at D
+    poses = np.array([[numpy_chain(model, "edm", p, t) for t in theta] for p in phi[:, 0]])
+    t, z = poses[..., :3, 3], poses[..., :3, 2]
+    true = ((WALL_CENTRE - t) @ WALL_NORMAL) / (z @ WALL_NORMAL)
+    reading = true + 1e-6 * scale_ppm * true + c * np.cos(2 * np.pi * true / wavelength) \
+        + s * np.sin(2 * np.pi * true / wavelength)
+    np.testing.assert_allclose(result.distance, reading, rtol=0, atol=EXACT)
+    assert np.abs(reading - true).max() > 1e-3          # the error is far above the tolerance
+    np.testing.assert_allclose(result.points, t + true[..., None] * z, rtol=0, atol=EXACT)
+    np.testing.assert_allclose(result.points, biased.edm_point(phi, theta, result.distance), rtol=0, atol=EXACT)
+
+
+def test_a_grid_gives_the_same_measurements_whichever_axis_steps_in_azimuth(model):
+    # the rays are cast in packets along the azimuth axis of the grid, whichever axis that is
+    scene, _, _ = wall_scene()
+    centre = model.aim(WALL_CENTRE)
+    phi, theta = centre.phi + np.linspace(-0.2, 0.2, 23), centre.theta + np.linspace(-0.1, 0.1, 19)
+    rows = rtsceres.scan(model, phi[:, None], theta, scene)
+    cols = rtsceres.scan(model, phi, theta[:, None], scene)
+    flat = rtsceres.scan(model, np.repeat(phi, len(theta)), np.tile(theta, len(phi)), scene)
+    assert 100 < rows.valid.sum() < rows.valid.size       # hits and misses, both placed
+    for name in ("hit", "distance", "intensity", "points"):
+        grid = getattr(rows, name)
+        np.testing.assert_array_equal(np.swapaxes(getattr(cols, name), 0, 1), grid, err_msg=name)
+        np.testing.assert_array_equal(getattr(flat, name).reshape(grid.shape), grid, err_msg=name)
 
 
 def test_ply_reads_back_in_trimesh(model, tmp_path):

@@ -1,10 +1,17 @@
 """Reflectorless EDM scans of the surfaces of a `Scene`: what a scanning total station measures.
 
-``scan(model, phi, theta, scene)`` casts the EDM ray of every pointing (phi, theta) -- the
-model's own ``edm_point(phi, theta, 0)`` and direction ``edm_point(phi, theta, 1) - edm_point(phi,
-theta, 0)`` (eq. 11, 74) -- to the first surface and returns the distance, the point
+``scan(model, phi, theta, scene)`` casts the EDM ray of every pointing (phi, theta) -- from the
+origin t of the model's EDM tool pose along its axis z, the line of ``edm_point(phi, theta, d) =
+t + d z`` (eq. 11, 74) -- to the first surface and returns the distance reading of it, the point
 ``edm_point(phi, theta, distance)``, a return intensity and the id of the surface hit. Without
-noise the points lie on the surfaces to round-off.
+noise the points lie on the surfaces to round-off; with an EDM reading error in the model
+(``model.edm``) the distance is the reading of the true distance D, ``model.edm.reading(D)``, as
+the instrument would report it, and the point still t + D z.
+
+The rays are made and cast in C++ (``RayScene.scan_edm``), in packets of neighbouring pointings:
+of a grid, along the axis on which the elevation changes less (on level ground neighbours in
+elevation land far apart near the horizon, neighbours in azimuth do not, and a packet traverses
+fastest when its rays meet the scene close together).
 
 Noise (`NoiseModel`): the pointing error turns the ray actually cast (angle noise added to phi and
 theta; the point is reported at the commanded angles, as an instrument reports them), the EDM
@@ -92,6 +99,53 @@ def _names_safe(names):
             raise ValueError(f"surface name {name!r} contains a line break; PLY comments cannot hold it")
 
 
+def _grid(shape):
+    """(rows, cols) of the 2-D grid a scan of broadcast shape `shape` is cast as: the last axis
+    its columns, the others flattened into rows."""
+    cols = shape[-1] if shape else 1
+    rows = int(np.prod(shape[:-1], dtype=np.int64)) if len(shape) > 1 else 1
+    return rows, cols
+
+
+def _packets_along_rows(theta) -> bool:
+    """Whether a grid's rows (2-D `theta`) are its neighbours in azimuth: the elevation changes
+    less from one row to the next than from one column to the next (module docstring)."""
+    rows, cols = theta.shape
+    if rows < 2 or cols < 2:
+        return cols < 2
+    return abs(theta[1, 0] - theta[0, 0]) < abs(theta[0, 1] - theta[0, 0])
+
+
+def _prism_pass(scene, model, tool, cast_phi, cast_theta, distance, hit, intensity, reflectivity, names,
+                prism_constant, threads):
+    """The measurements of the rays that cross a prism's aperture before any surface (module
+    docstring), in place: `distance` (true distances), `hit`, `intensity`."""
+    prisms = scene.prisms
+    poses = model.tool_pose(tool, cast_phi, cast_theta)
+    origin, unit = poses[..., :3, 3], poses[..., :3, 2]
+    k, plane, along = prism_hits(prisms, origin, unit)
+    index = {name: i for i, name in enumerate(names)}
+    surface_of = np.array([index[p.name] for p in prisms])
+    # the caster's polygon is inscribed in the exact disc, but it finds hits in single
+    # precision: a ray it sees on a polygon that misses every exact disc goes on past it
+    on_disc = np.isin(hit, surface_of)
+    for _ in range(len(prisms)):
+        past = on_disc & (k < 0)
+        if not past.any():
+            break
+        step = distance[past] * (1 + 1e-6) + 1e-6     # beyond the polygon, before anything else
+        again = cast(scene, origin[past] + step[:, None] * unit[past], unit[past], threads=threads)
+        distance[past] = np.where(again.hit >= 0, step + again.distance, np.inf)
+        hit[past] = again.hit
+        intensity[past] = reflectivity[again.hit] * again.cosine
+        on_disc = np.isin(hit, surface_of)
+    wins = (k >= 0) & ((plane < distance) | on_disc)
+    measured = along + (float(prism_constant) - np.array([p.constant for p in prisms] + [0.0])[k])
+    distance[wins] = measured[wins]
+    hit[wins] = surface_of[k[wins]]
+    intensity[wins] = PRISM_INTENSITY
+
+
 def scan(model, phi, theta, scene, *, tool: str = "edm", noise=None, seed: Optional[int] = None,
          prism_constant: float = 0.0, threads: int = 0) -> ScanResult:
     """EDM measurements of `scene`'s surfaces and prisms at pointings (phi, theta) (rad,
@@ -111,13 +165,14 @@ def scan(model, phi, theta, scene, *, tool: str = "edm", noise=None, seed: Optio
     except ValueError:
         raise ValueError(f"phi and theta must broadcast together, got shapes {phi_a.shape} and {theta_a.shape}") from None
     check_scan_size(float(np.prod(shape, dtype=float)))
-    # materialised once: every model call below would otherwise copy the broadcast views itself
     phi_a, theta_a = (a.copy(order="C") for a in np.broadcast_arrays(phi_a, theta_a))
+    if not (np.all(np.isfinite(phi_a)) and np.all(np.isfinite(theta_a))):
+        raise ValueError("phi and theta must be finite angles (rad)")
     # one snapshot of the model: another thread may reassign its tools meanwhile, and the rays
     # and the points below must come from the same model (docs/reliability.md, "Thread safety")
     model = model.copy()
-    if not (np.all(np.isfinite(phi_a)) and np.all(np.isfinite(theta_a))):
-        raise ValueError("phi and theta must be finite angles (rad)")
+    names = tuple(s.name for s in scene.surfaces)
+    _names_safe(names)
     rng = None
     cast_phi, cast_theta = phi_a, theta_a
     if noise is not None:
@@ -128,45 +183,26 @@ def scan(model, phi, theta, scene, *, tool: str = "edm", noise=None, seed: Optio
         if noise.angle > 0:
             cast_phi = phi_a + rng.normal(0.0, noise.angle, phi_a.shape)
             cast_theta = theta_a + rng.normal(0.0, noise.angle, theta_a.shape)
-    origin = model.edm_point(cast_phi, cast_theta, 0.0, tool)
-    direction = model.edm_point(cast_phi, cast_theta, 1.0, tool) - origin
-    hits = cast(scene, origin, direction, threads=threads)
-    _names_safe(hits.names)
-    valid = hits.hit >= 0
-    distance = hits.distance.copy()
-    hit, cosine = hits.hit.copy(), hits.cosine.copy()
+    grid = _grid(shape)
     reflectivity = np.array([s.reflectivity for s in scene.surfaces] + [0.0])
-    intensity = reflectivity[hit] * cosine
-    prisms = scene.prisms
-    if prisms:
-        unit = direction / np.linalg.norm(direction, axis=-1, keepdims=True)
-        k, plane, along = prism_hits(prisms, origin, unit)
-        index = {name: i for i, name in enumerate(hits.names)}
-        surface_of = np.array([index[p.name] for p in prisms])
-        # the caster's polygon is inscribed in the exact disc, but it finds hits in single
-        # precision: a ray it sees on a polygon that misses every exact disc goes on past it
-        on_disc = np.isin(hit, surface_of)
-        for _ in range(len(prisms)):
-            past = on_disc & (k < 0)
-            if not past.any():
-                break
-            step = distance[past] * (1 + 1e-6) + 1e-6     # beyond the polygon, before anything else
-            again = cast(scene, origin[past] + step[:, None] * unit[past], direction[past], threads=threads)
-            distance[past] = np.where(again.hit >= 0, step + again.distance, np.inf)
-            hit[past] = again.hit
-            cosine[past] = again.cosine
-            on_disc = np.isin(hit, surface_of)
-        intensity = reflectivity[hit] * cosine
-        wins = (k >= 0) & ((plane < distance) | on_disc)
-        measured = along + (float(prism_constant) - np.array([p.constant for p in prisms] + [0.0])[k])
-        distance = np.where(wins, measured, distance)
-        hit = np.where(wins, surface_of[np.maximum(k, 0)], hit).astype(hits.hit.dtype)
-        intensity = np.where(wins, PRISM_INTENSITY, intensity)
-        valid = hit >= 0
+    distance, hit, intensity, points = scene.ray_scene().scan_edm(
+        model, tool, cast_phi.reshape(grid), cast_theta.reshape(grid), reflectivity[:-1],
+        _packets_along_rows(theta_a.reshape(grid)), threads)
+    distance, hit, intensity, points = distance.reshape(shape), hit.reshape(shape), intensity.reshape(shape), \
+        points.reshape(shape + (3,))
+    if scene.prisms:
+        _prism_pass(scene, model, tool, cast_phi, cast_theta, distance, hit, intensity, reflectivity, names,
+                    prism_constant, threads)
+    valid = hit >= 0
+    # the rays' own points stand unless a noise or a prism moved the reading off the ray cast
+    recompute = bool(scene.prisms) or rng is not None
+    if not model.edm.is_zero:
+        distance[valid] = model.edm.reading(distance[valid])
     if rng is not None and (noise.distance > 0 or noise.distance_ppm > 0):
         sigma = noise.distance + 1e-6 * noise.distance_ppm * np.abs(np.where(valid, distance, 0.0))
         distance = np.where(valid, distance + rng.normal(0.0, 1.0, distance.shape) * sigma, distance)
-    points = np.full(phi_a.shape + (3,), np.nan)
-    if valid.any():
-        points[valid] = model.edm_point(phi_a[valid], theta_a[valid], distance[valid], tool)
-    return ScanResult(phi_a, theta_a, points, distance, intensity, hit, hits.names)
+    if recompute:
+        points = np.full(phi_a.shape + (3,), np.nan)
+        if valid.any():
+            points[valid] = model.edm_point(phi_a[valid], theta_a[valid], distance[valid], tool)
+    return ScanResult(phi_a, theta_a, points, distance, intensity, hit, names)
