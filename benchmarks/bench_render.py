@@ -15,7 +15,8 @@ Reported, median wall time over repeats:
   the numpy path render took before (``backproject`` of every pixel, ``RayScene.cast`` of those
   rays, barycentric texture lookup in numpy), and the ratio between them; then the same render
   lit (sun + headlight) and in colour;
-- ``scan`` end to end of a 1000 x 1000 grid of pointings (the goal: >= 1 M scan points/s);
+- ``scan`` end to end of a 1000 x 1000 grid of pointings (the goal: >= 1 M scan points/s), beside
+  the cast alone of the same rays given as arrays;
 - memory: the peak resident memory a one-sample render adds (VmHWM after minus VmRSS before,
   each size in a fresh process) for images of 0.08 to 4.9 Mpx, per pixel: constant bytes per
   pixel is memory linear in the image.
@@ -162,8 +163,11 @@ def main():
     for threads in sorted({1, cores}):
         t = median_time(lambda: rtsceres.scan(model, phi, theta, scene, threads=threads), max(1, args.repeats // 2))
         print(f"  {threads} thread(s): {t:.3f} s  {m * m / t / 1e6:.2f} M points/s")
-    t_edm = median_time(lambda: model.edm_point(phi, theta, 1.0), max(1, args.repeats // 2))
-    print(f"  of which one edm_point call on the grid: {t_edm:.3f} s (scan makes three)")
+    # the baseline: the same EDM rays given as arrays to the caster (no poses, points or intensities)
+    poses = model.tool_pose("edm", *np.broadcast_arrays(phi, theta))
+    origins, directions = poses[..., :3, 3].reshape(-1, 3).copy(), poses[..., :3, 2].reshape(-1, 3).copy()
+    t_cast = median_time(lambda: rtsceres.scene.ray_casting.cast(scene, origins, directions, threads=1), max(1, args.repeats // 2))
+    print(f"  the cast alone of the same rays as arrays, 1 thread: {t_cast:.3f} s (consecutive rays step in elevation)")
     render_memory()
 
 
