@@ -41,10 +41,11 @@ from rtsceres.scene.ray_casting import cast
 
 __all__ = ["ScanResult", "scan", "check_scan_size"]
 
-#: Memory per pointing of a scan, bytes: the angles (with noise, the angles cast: 32), the rays'
-#: origins and directions (48, and 24 while they are made), the caster's distance, hit, triangle,
-#: barycentric and cosine (40) and their working copies (28), intensity, the points (24) and the
-#: temporaries of computing them (48), the prisms' unit rays and hits (48); rounded up.
+#: Memory per pointing of a scan, bytes: the angles (with noise, the angles cast and the draws:
+#: 48), the caster's distance, hit, intensity and point (44); with prisms the tool poses (128,
+#: dropped once their origins and axes are copied: 48) and then the prisms' hits and their
+#: temporaries (~120); with noise or prisms the points placed again at the commanded angles and
+#: their temporaries (~72); rounded up.
 SCAN_BYTES_PER_POINTING = 384
 #: Threads of the ray caster at most (0: all cores).
 MAX_THREADS = 1024
@@ -122,7 +123,8 @@ def _prism_pass(scene, model, tool, cast_phi, cast_theta, distance, hit, intensi
     docstring), in place: `distance` (true distances), `hit`, `intensity`."""
     prisms = scene.prisms
     poses = model.tool_pose(tool, cast_phi, cast_theta)
-    origin, unit = poses[..., :3, 3], poses[..., :3, 2]
+    origin, unit = poses[..., :3, 3].copy(), poses[..., :3, 2].copy()
+    del poses   # 128 bytes a pointing: dropped before the prisms' temporaries are made
     k, plane, along = prism_hits(prisms, origin, unit)
     index = {name: i for i, name in enumerate(names)}
     surface_of = np.array([index[p.name] for p in prisms])
