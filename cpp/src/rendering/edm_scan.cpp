@@ -74,18 +74,7 @@ template <int K>
 void scan_packets(const SceneGeometry& scene, const KinematicModel& model, const std::string& tool,
                   const ScanPointings& s, const PacketLayout& layout, const double* reflectivity,
                   std::size_t begin, std::size_t end, const ScanBuffers& out) {
-  using P = detail::Packet<K>;
-  auto* rtc_scene = static_cast<RTCScene>(scene.embree_scene());
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
-  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  alignas(64) typename P::RayHit packet;
-  alignas(64) int valid[K];
-  const detail::LaneKernels& kernels = detail::selected_lane_kernels();
-  detail::RayLanes<K> r;
-  detail::LaneHits<K> h{};
-  const float zero[3] = {0.0f, 0.0f, 0.0f};
-  for (int k = 0; k < K; ++k) detail::set_lane(packet, k, zero, zero);
+  detail::PacketCast<K> caster(scene);
   alignas(64) double phi[kPacketsPerBlock * K], theta[kPacketsPerBlock * K], poses[16 * kPacketsPerBlock * K];
   std::size_t index[kPacketsPerBlock * K], real[kPacketsPerBlock];
   double rows_o[3 * K], rows_d[3 * K];
@@ -99,22 +88,11 @@ void scan_packets(const SceneGeometry& scene, const KinematicModel& model, const
         const double* pose = poses + 16 * (p * K + k);   // row-major: t = column 3, z = column 2
         for (int c = 0; c < 3; ++c) rows_o[3 * k + c] = pose[4 * c + 3], rows_d[3 * k + c] = pose[4 * c + 2];
       }
-      if (!kernels.prepare_rays(rows_o, rows_d, K, r.data, packet.ray.org_x, packet.ray.dir_x)) {
-        // Unreachable with a valid model (finite poses, unit axes); the general steps keep it safe.
-        kernels.transpose_rays(rows_o, rows_d, K, r.data);
-        detail::normalise_lanes<K>(kernels, r);
-        kernels.to_float(r.ox(), 3 * K, packet.ray.org_x);
-        kernels.to_float(r.dx(), 3 * K, packet.ray.dir_x);
-      }
-      for (int k = 0; k < K; ++k) {
-        valid[k] = static_cast<std::size_t>(k) < real[p] ? -1 : 0;
-        packet.ray.tfar[k] = std::numeric_limits<float>::infinity();
-        packet.hit.geomID[k] = kInvalid;
-      }
-      P::intersect(valid, rtc_scene, &context, &packet);
-      detail::refine_lanes<K>(scene, r, packet, h);
+      // A valid model's poses are finite with unit axes: nothing to check.
+      caster.prepare(rows_o, rows_d, K, [](const detail::RayLanes<K>&) {});
+      caster.intersect(real[p]);
       for (std::size_t k = 0; k < real[p]; ++k)
-        write_lane<K>(r, packet, h, static_cast<int>(k), index[p * K + k], reflectivity, out);
+        write_lane<K>(caster.r, caster.packet, caster.h, static_cast<int>(k), index[p * K + k], reflectivity, out);
     }
   }
 }

@@ -37,25 +37,6 @@ struct ArrayRays {
   const double* directions;
 };
 
-// n rays (n <= K) given as rows (x, y, z) of `o` and `d` into the lanes; the lanes beyond n repeat
-// the last ray. A whole packet is transposed by the lane kernel.
-template <int K>
-void rows_to_lanes(const detail::LaneKernels& kernels, const double* o, const double* d, std::size_t n,
-                   detail::RayLanes<K>& r) {
-  if (n == static_cast<std::size_t>(K)) {
-    kernels.transpose_rays(o, d, K, r.data);
-    return;
-  }
-  double* l = r.data;
-  for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
-    const std::size_t j = 3 * std::min(k, n - 1);
-    for (std::size_t c = 0; c < 3; ++c) {
-      l[c * K + k] = o[j + c];
-      l[(3 + c) * K + k] = d[j + c];
-    }
-  }
-}
-
 // The rows (x, y, z) of rays first .. first + n - 1: the caller's arrays themselves (each value
 // read once per use), or those a generator writes into `o` and `d` (3 K doubles each).
 inline void ray_rows(const ArrayRays& rays, std::size_t first, std::size_t, double*, double*, const double*& origins,
@@ -131,43 +112,18 @@ constexpr std::size_t kMaxPacket = 16;
 template <int K, class Rays>
 void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::size_t begin, std::size_t end,
                 const RayHitBuffers& out) {
-  using P = detail::Packet<K>;
   constexpr std::size_t kK = K;
-  auto* rtc_scene = static_cast<RTCScene>(scene.embree_scene());
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
-  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  alignas(64) typename P::RayHit packet;
-  alignas(64) int valid[K];
-  const detail::LaneKernels& kernels = detail::selected_lane_kernels();
-  detail::RayLanes<K> r;
-  detail::LaneHits<K> h{};   // determinate before the first hit (write_lanes reads every lane)
-  // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
-  const float zero[3] = {0.0f, 0.0f, 0.0f};
-  for (int k = 0; k < K; ++k) detail::set_lane(packet, k, zero, zero);
+  detail::PacketCast<K> caster(scene);
   double rows_o[3 * K], rows_d[3 * K];
   for (std::size_t first = begin; first < end; first += kK) {
     const std::size_t n = std::min(kK, end - first);
     const double *o, *d;
     ray_rows(rays, first, n, rows_o, rows_d, o, d);
-    // A whole packet of valid rays of ordinary lengths (nearly every one) in one pass; else the
-    // same steps one by one, which name a bad ray and scale extreme lengths. Origins and
-    // directions are three consecutive arrays in both layouts.
-    if (n != kK || !kernels.prepare_rays(o, d, kK, r.data, packet.ray.org_x, packet.ray.dir_x)) {
-      rows_to_lanes<K>(kernels, o, d, n, r);
-      if (check) require_valid_lanes<K>(kernels, r, first, n);
-      detail::normalise_lanes<K>(kernels, r);
-      kernels.to_float(r.ox(), 3 * kK, packet.ray.org_x);
-      kernels.to_float(r.dx(), 3 * kK, packet.ray.dir_x);
-    }
-    for (int k = 0; k < K; ++k) {
-      valid[k] = static_cast<std::size_t>(k) < n ? -1 : 0;
-      packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
-      packet.hit.geomID[k] = kInvalid;
-    }
-    P::intersect(valid, rtc_scene, &context, &packet);
-    detail::refine_lanes<K>(scene, r, packet, h);
-    write_lanes<K>(kernels, scene, packet, h, first, n, out);
+    caster.prepare(o, d, n, [&](const detail::RayLanes<K>& r) {
+      if (check) require_valid_lanes<K>(caster.kernels, r, first, n);
+    });
+    caster.intersect(n);
+    write_lanes<K>(caster.kernels, scene, caster.packet, caster.h, first, n, out);
   }
 }
 

@@ -1,6 +1,7 @@
-// Internal to the rendering sources: Embree ray packets of each width behind one template, and the
-// double-precision refinement of a hit that every exact path (cast_rays, cast_pixel_rays, the
-// pixel centres of render_grey) shares, so that they agree to the bit on the same triangle.
+// Internal to the rendering sources: Embree ray packets of each width behind one template, the
+// double-precision refinement of a hit that every exact path (cast_rays, scan_edm,
+// cast_pixel_rays, the pixel centres of render_grey) shares, so that they agree to the bit on the
+// same triangle, and the packet cast of rays given by rows that cast_rays and scan_edm share.
 #pragma once
 
 #include <algorithm>
@@ -230,6 +231,76 @@ inline void refine_lanes(const SceneGeometry& scene, const RayLanes<K>& r, const
   lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
   refine_lanes<K>(scene, r, packet, h, any, one);
 }
+
+/// n rays (n <= K) given as rows (x, y, z) of `o` and `d` into the lanes; the lanes beyond n repeat
+/// the last ray. A whole packet is transposed by the lane kernel.
+template <int K>
+inline void rows_to_lanes(const LaneKernels& kernels, const double* o, const double* d, std::size_t n,
+                          RayLanes<K>& r) {
+  if (n == static_cast<std::size_t>(K)) {
+    kernels.transpose_rays(o, d, K, r.data);
+    return;
+  }
+  double* l = r.data;
+  for (std::size_t k = 0; k < static_cast<std::size_t>(K); ++k) {
+    const std::size_t j = 3 * std::min(k, n - 1);
+    for (std::size_t c = 0; c < 3; ++c) {
+      l[c * K + k] = o[j + c];
+      l[(3 + c) * K + k] = d[j + c];
+    }
+  }
+}
+
+/// One thread's packet of K rays cast against a scene, as the casters of rays given by rows
+/// (cast_rays, scan_edm) cast them: Embree's packet and its coherent-ray context, the rays in
+/// double precision lane by lane, and their hits refined in double precision.
+template <int K>
+struct PacketCast {
+  explicit PacketCast(const SceneGeometry& s)
+      : scene(s), rtc_scene(static_cast<RTCScene>(s.embree_scene())), kernels(selected_lane_kernels()) {
+    rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
+    const float zero[3] = {0.0f, 0.0f, 0.0f};
+    for (int k = 0; k < K; ++k) set_lane(packet, k, zero, zero);
+  }
+
+  /// n (<= K) rays given as rows (x, y, z) of `o` and `d` made ready to traverse. A whole packet
+  /// of valid rays of ordinary lengths (nearly every one) in one pass of the lane kernel; else the
+  /// same steps one by one, which name a bad ray and scale extreme lengths: the rays transposed
+  /// into `r` (the lanes beyond n repeat ray n - 1), `check(r)` (which throws for a bad ray),
+  /// normalised and rounded to single precision.
+  template <class Check>
+  void prepare(const double* o, const double* d, std::size_t n, const Check& check) {
+    if (n == static_cast<std::size_t>(K) && kernels.prepare_rays(o, d, K, r.data, packet.ray.org_x, packet.ray.dir_x))
+      return;
+    rows_to_lanes<K>(kernels, o, d, n, r);
+    check(r);
+    normalise_lanes<K>(kernels, r);
+    kernels.to_float(r.ox(), 3 * K, packet.ray.org_x);
+    kernels.to_float(r.dx(), 3 * K, packet.ray.dir_x);
+  }
+
+  /// The first n lanes traversed and their hits refined into `h` (refine_lanes).
+  void intersect(std::size_t n) {
+    for (int k = 0; k < K; ++k) {
+      valid[k] = static_cast<std::size_t>(k) < n ? -1 : 0;
+      packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
+      packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    }
+    Packet<K>::intersect(valid, rtc_scene, &context, &packet);
+    refine_lanes<K>(scene, r, packet, h);
+  }
+
+  const SceneGeometry& scene;
+  RTCScene rtc_scene;
+  const LaneKernels& kernels;
+  RTCIntersectContext context;
+  alignas(64) typename Packet<K>::RayHit packet;
+  alignas(64) int valid[K];
+  RayLanes<K> r;
+  LaneHits<K> h{};   // determinate before the first hit (the writers read every lane)
+};
 
 /// |cos| of the angle between a unit ray direction and a triangle's unit normal from their dot
 /// product `dn` (0 for a degenerate triangle, whose normal is 0).
