@@ -2,6 +2,7 @@
 // plain product of 4x4 factors, at the block boundaries, with both store policies, unaligned
 // output and bad controls; and batches split over threads.
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -54,8 +55,16 @@ void check_against_reference(const KinematicModel& m, std::size_t n, PoseStores 
       ASSERT_FALSE(std::signbit(got(3, c))) << "bottom row must be exactly (0, 0, 0, 1), no -0";
     }
   }
-  // Nothing beyond the n poses is touched.
+  // Nothing before or beyond the n poses is touched.
+  for (double* p = storage.data(); p < out; ++p) ASSERT_TRUE(std::isnan(*p));
   for (double* p = out + 16 * n; p < storage.data() + storage.size(); ++p) ASSERT_TRUE(std::isnan(*p));
+  // Every store path (cached, streamed from the registers at either alignment or from a scratch
+  // block) writes the same bits.
+  std::vector<double> cached(16 * n);
+  m.tool_poses("cam", q.data(), n, cached.data(), PoseStores::cached);
+  for (std::size_t k = 0; k < 16 * n; ++k)
+    ASSERT_EQ(std::memcmp(out + k, cached.data() + k, sizeof(double)), 0)
+        << pose_kernel() << ", n = " << n << ", value " << k << ", offset " << offset;
 }
 
 TEST(PoseKernel, GenericIsAlwaysAvailableAndAutoIsTheBest) {

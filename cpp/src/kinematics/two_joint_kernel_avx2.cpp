@@ -108,46 +108,59 @@ struct Avx2 {
   }
 
   /// How poses() writes a row: ordinary stores, or non-temporal ones straight from the registers,
-  /// 32 bytes at a time (`out` 32-byte aligned) or as two halves of 16 (`out` 16-byte aligned, as
-  /// numpy's large arrays are: malloc aligns them to 16).
+  /// 32 bytes at a time (`out` 32-byte aligned) or in 32-byte chunks across rows (`out` 16-byte
+  /// aligned, shifted_rows).
   enum class Stores { cached, stream32, stream16 };
 
-  /// alpha, beta of a block's poses four at a time (a partial last step through padded copies),
-  /// then the rows two poses at a time, each constant row loaded once for both.
-  template <Stores kStores>
-  static void poses(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
-                    std::size_t count, double* out) {
-    alignas(32) double al[3][kPosesPerBlock], be[3][kPosesPerBlock];
-    std::size_t i = 0;
-    auto soa = [&](std::size_t at, __m256d C1, __m256d S1, __m256d C2, __m256d S2) {
-      __m256d alpha[3], beta[3];
-      alpha_beta(W, C1, S1, C2, S2, alpha, beta);
+  /// The rows of `count` >= 1 poses (alpha, beta in `al`, `be`) streamed to `out` 16 bytes past a
+  /// 32-byte boundary, as numpy's large arrays are (malloc aligns them to 16): in 32-byte aligned
+  /// chunks that straddle the rows, a row's upper half with the next row's lower half (the
+  /// constant last row's (0, 1) with the next pose's first row), each made by one lane permute,
+  /// so a pose takes four aligned stores instead of eight 16-byte halves; only the block's first
+  /// and last 16 bytes are single halves. The rows are those of poses(), so the same bits.
+  static void shifted_rows(const TwoJointWeights& W, const double* c1, const double* s1,
+                           const double (*al)[kPosesPerBlock], const double (*be)[kPosesPerBlock], std::size_t count,
+                           double* out) {
+    const __m256d last_row = _mm256_set_pd(1.0, 0.0, 0.0, 0.0);
+    const __m256d c20 = _mm256_load_pd(W.c2[0]), c21 = _mm256_load_pd(W.c2[1]);
+    for (std::size_t i = 0; i < count; ++i) {
+      const __m256d C1 = _mm256_broadcast_sd(c1 + i), S1 = _mm256_broadcast_sd(s1 + i);
+      __m256d R[3];
       for (int r = 0; r < 3; ++r) {
-        _mm256_store_pd(al[r] + at, alpha[r]);
-        _mm256_store_pd(be[r] + at, beta[r]);
+        const __m256d t = _mm256_fmadd_pd(C1, _mm256_load_pd(W.k[r]),
+                                          _mm256_fmadd_pd(S1, _mm256_load_pd(W.k[3 + r]), _mm256_load_pd(W.k[6 + r])));
+        R[r] = _mm256_fmadd_pd(_mm256_broadcast_sd(al[r] + i), c20,
+                               _mm256_fmadd_pd(_mm256_broadcast_sd(be[r] + i), c21, t));
       }
-    };
-    for (; i + 4 <= count; i += 4)
-      soa(i, _mm256_loadu_pd(c1 + i), _mm256_loadu_pd(s1 + i), _mm256_loadu_pd(c2 + i), _mm256_loadu_pd(s2 + i));
-    if (i < count) {
-      alignas(32) double pad[4][4] = {};
-      for (std::size_t k = i; k < count; ++k)
-        pad[0][k - i] = c1[k], pad[1][k - i] = s1[k], pad[2][k - i] = c2[k], pad[3][k - i] = s2[k];
-      soa(i, _mm256_load_pd(pad[0]), _mm256_load_pd(pad[1]), _mm256_load_pd(pad[2]), _mm256_load_pd(pad[3]));
+      double* a = out + 16 * i;   // 16 bytes past a 32-byte boundary: a - 2 and a + 2 are on one
+      if (i == 0)
+        _mm_stream_pd(a, _mm256_castpd256_pd128(R[0]));
+      else
+        _mm256_stream_pd(a - 2, _mm256_permute2f128_pd(last_row, R[0], 0x21));   // (0, 1 | row 0 low)
+      _mm256_stream_pd(a + 2, _mm256_permute2f128_pd(R[0], R[1], 0x21));        // row 0 high | row 1 low
+      _mm256_stream_pd(a + 6, _mm256_permute2f128_pd(R[1], R[2], 0x21));        // row 1 high | row 2 low
+      _mm256_stream_pd(a + 10, _mm256_permute2f128_pd(R[2], R[2], 0x81));       // row 2 high | 0, 0
     }
+    _mm_stream_pd(out + 16 * (count - 1) + 14, _mm256_extractf128_pd(last_row, 1));   // the last (0, 1)
+  }
+
+  /// The rows of `count` poses (alpha, beta in `al`, `be`) two poses at a time, each constant row
+  /// loaded once for both, written by ordinary stores or 32-byte non-temporal ones.
+  template <Stores kStores>
+  static void paired_rows(const TwoJointWeights& W, const double* c1, const double* s1,
+                          const double (*al)[kPosesPerBlock], const double (*be)[kPosesPerBlock], std::size_t count,
+                          double* out) {
+    static_assert(kStores != Stores::stream16, "16-byte-aligned outputs take shifted_rows");
     auto store = [&](double* dst, __m256d v) {
-      if constexpr (kStores == Stores::stream32) {
+      if constexpr (kStores == Stores::stream32)
         _mm256_stream_pd(dst, v);
-      } else if constexpr (kStores == Stores::stream16) {
-        _mm_stream_pd(dst, _mm256_castpd256_pd128(v));
-        _mm_stream_pd(dst + 2, _mm256_extractf128_pd(v, 1));
-      } else {
+      else
         _mm256_storeu_pd(dst, v);
-      }
     };
     const __m256d last_row = _mm256_set_pd(1.0, 0.0, 0.0, 0.0);
     const __m256d c20 = _mm256_load_pd(W.c2[0]), c21 = _mm256_load_pd(W.c2[1]);
-    for (i = 0; i + 2 <= count; i += 2) {
+    std::size_t i = 0;
+    for (; i + 2 <= count; i += 2) {
       const __m256d C1a = _mm256_broadcast_sd(c1 + i), S1a = _mm256_broadcast_sd(s1 + i);
       const __m256d C1b = _mm256_broadcast_sd(c1 + i + 1), S1b = _mm256_broadcast_sd(s1 + i + 1);
       double* a = out + 16 * i;
@@ -171,6 +184,36 @@ struct Avx2 {
         store(a + 4 * r, row(W, r, C1, S1, _mm256_broadcast_sd(al[r] + i), _mm256_broadcast_sd(be[r] + i)));
       store(a + 12, last_row);
     }
+  }
+
+  /// alpha, beta of a block's poses four at a time (a partial last step through padded copies),
+  /// then the rows (paired_rows, or shifted_rows for a 16-byte-aligned stream).
+  template <Stores kStores>
+  static void poses(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
+                    std::size_t count, double* out) {
+    alignas(32) double al[3][kPosesPerBlock], be[3][kPosesPerBlock];
+    std::size_t i = 0;
+    auto soa = [&](std::size_t at, __m256d C1, __m256d S1, __m256d C2, __m256d S2) {
+      __m256d alpha[3], beta[3];
+      alpha_beta(W, C1, S1, C2, S2, alpha, beta);
+      for (int r = 0; r < 3; ++r) {
+        _mm256_store_pd(al[r] + at, alpha[r]);
+        _mm256_store_pd(be[r] + at, beta[r]);
+      }
+    };
+    for (; i + 4 <= count; i += 4)
+      soa(i, _mm256_loadu_pd(c1 + i), _mm256_loadu_pd(s1 + i), _mm256_loadu_pd(c2 + i), _mm256_loadu_pd(s2 + i));
+    if (i < count) {
+      alignas(32) double pad[4][4] = {};
+      for (std::size_t k = i; k < count; ++k)
+        pad[0][k - i] = c1[k], pad[1][k - i] = s1[k], pad[2][k - i] = c2[k], pad[3][k - i] = s2[k];
+      soa(i, _mm256_load_pd(pad[0]), _mm256_load_pd(pad[1]), _mm256_load_pd(pad[2]), _mm256_load_pd(pad[3]));
+    }
+    if (count == 0) return;
+    if constexpr (kStores == Stores::stream16)
+      shifted_rows(W, c1, s1, al, be, count, out);
+    else
+      paired_rows<kStores>(W, c1, s1, al, be, count, out);
   }
 
   static bool block(const TwoJointWeights& W, const double* c1, const double* s1, const double* c2, const double* s2,
