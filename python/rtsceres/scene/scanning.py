@@ -167,9 +167,8 @@ def scan(model, phi, theta, scene, *, tool: str = "edm", noise=None, seed: Optio
     except ValueError:
         raise ValueError(f"phi and theta must broadcast together, got shapes {phi_a.shape} and {theta_a.shape}") from None
     check_scan_size(float(np.prod(shape, dtype=float)))
+    # finite angles are checked by scan_edm (ValueError naming the pointing) before it writes
     phi_a, theta_a = (a.copy(order="C") for a in np.broadcast_arrays(phi_a, theta_a))
-    if not (np.all(np.isfinite(phi_a)) and np.all(np.isfinite(theta_a))):
-        raise ValueError("phi and theta must be finite angles (rad)")
     # one snapshot of the model: another thread may reassign its tools meanwhile, and the rays
     # and the points below must come from the same model (docs/reliability.md, "Thread safety")
     model = model.copy()
