@@ -31,6 +31,7 @@ import scipy  # noqa: E402
 from scipy.optimize import root  # noqa: E402
 
 import rtsceres  # noqa: E402
+from timing import cpu_description  # noqa: E402
 
 
 def random_targets(rng, n, centre):
@@ -124,10 +125,7 @@ def worst_error(model, targets, centre, phi, theta, d):
 
 
 def machine() -> str:
-    cpu = platform.processor()
-    if os.path.exists("/proc/cpuinfo"):
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), cpu)
+    cpu = cpu_description()
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     return (f"{cpu}, nproc {usable} (of {os.cpu_count()}); python {platform.python_version()}, "
             f"numpy {np.__version__}, scipy {scipy.__version__}")

@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 import rtsceres  # noqa: E402
+from timing import cpu_description  # noqa: E402
 
 
 def random_model(seed: int = 0) -> rtsceres.KinematicModel:
@@ -118,9 +119,7 @@ def main() -> None:
     model = random_model()
     rng = np.random.default_rng(1)
     phi, theta = rng.uniform(0, 2 * np.pi, args.n), rng.uniform(0, np.pi, args.n)
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
-               platform.processor()) if os.path.exists("/proc/cpuinfo") else platform.processor()
-    print(f"machine: {cpu}, {os.cpu_count()} cores; python {platform.python_version()}, numpy {np.__version__}")
+    print(f"machine: {cpu_description()}, {os.cpu_count()} cores; python {platform.python_version()}, numpy {np.__version__}")
     print(f"N = {args.n} poses, median of {args.repeats} repeats\n")
 
     best = rtsceres.pose_kernel()

@@ -77,6 +77,7 @@ import threading
 import time
 
 import numpy as np
+from timing import cpu_description
 
 REQUEST = b"%R1Q,2108,1:0,1\r\n"
 #: Seed of the paced clients' phases (client c uses PACING_SEED + c): the same schedule every run.
@@ -286,7 +287,7 @@ def main() -> None:
         args.requests = VIEWER_REQUESTS if args.viewer else 20000
     if args.repeats is None:
         args.repeats = VIEWER_REPEATS if args.viewer else 5
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+    print(f"machine: {cpu_description()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, {platform.system()} {platform.release()}, "
           f"load average {os.getloadavg()[0]:.1f} (other processes on the cores lengthen the tail)")
     print(f"{args.requests} requests per client, median of {args.repeats} repeats, TMC_GetSimpleMea\n")

@@ -56,6 +56,7 @@ from scipy.optimize import least_squares, minimize
 
 import rtsceres._core as core
 from rtsceres.calibration.optimization import observations_from_recording, optimize
+from timing import cpu_description
 
 PAPER_SQP_SECONDS = 1326.0
 TRANSLATION_BOUND = 1e-2
@@ -180,12 +181,7 @@ def median_time(fn, repeats: int):
 
 
 def machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
+    cpu = cpu_description()
     load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
     return (f"{cpu}, nproc {os.cpu_count()}, load average {load[0]:.2f} (shared machine: times are noisy), "
             f"Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}")

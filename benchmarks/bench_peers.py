@@ -51,6 +51,7 @@ import numpy as np  # noqa: E402
 
 import rtsceres  # noqa: E402
 from rtsceres import _core  # noqa: E402
+from timing import cpu_description  # noqa: E402
 
 #: Largest hit-distance difference counted as the same hit (m): a single-precision caster rounds
 #: a 30-200 m distance to ~1e-5 m and its rays to ~1e-7 rad (2e-5 m at 200 m), well below 1 mm.
@@ -82,11 +83,7 @@ ROWS = []
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    if os.path.exists("/proc/cpuinfo"):
-        cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
-                   cpu)
-    return (f"{cpu}, {os.cpu_count()} cores; Python {platform.python_version()}, numpy {np.__version__}; "
+    return (f"{cpu_description()}, {os.cpu_count()} cores; Python {platform.python_version()}, numpy {np.__version__}; "
             f"load average {os.getloadavg()[0]:.1f}; {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC")
 
 
@@ -119,6 +116,21 @@ def row(task: str, peer: str, threads: str, ours, theirs, agreement: str, scale:
 
 def skip(task: str, peer: str, reason: str) -> None:
     print(f"  {task:26s} {peer:22s} skipped: {reason}", flush=True)
+
+
+#: System libraries Open3D's wheel loads without shipping them (its pybind module's ldd), and the
+#: Debian package of each; a fresh Debian 12 lacks libusb-1.0-0 even after scripts/setup.sh.
+SYSTEM_LIBRARIES = {"libusb-1.0.so": "libusb-1.0-0", "libudev.so": "libudev1", "libGL.so": "libgl1",
+                    "libEGL.so": "libegl1", "libX11.so": "libx11-6"}
+
+
+def unavailable(peers: str, error: ImportError) -> str:
+    """Why a peer's row is skipped: not installed, or installed but its import failed (a wheel
+    that needs a system library, named with the Debian package that has it)."""
+    if isinstance(error, ModuleNotFoundError):
+        return f"{peers} not installed ({error}; pip install '.[bench]')"
+    hints = [f"apt-get install {package}" for library, package in SYSTEM_LIBRARIES.items() if library in str(error)]
+    return f"{peers} installed but does not import ({error})" + (f"; {', '.join(hints)}" if hints else "")
 
 
 def terrain(n, half=200.0):
@@ -180,7 +192,7 @@ def bench_ray_casting(vertices, triangles, origins, directions, repeats, cores):
                 hit_agreement(ours[0], ours[2], peer["t_hit"].numpy(),
                               peer["primitive_ids"].numpy().astype(np.int64)))
     except ImportError as e:
-        skip("ray casting", "open3d cast_rays", f"open3d not installed ({e})")
+        skip("ray casting", "open3d cast_rays", unavailable("open3d", e))
     try:
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
@@ -194,7 +206,7 @@ def bench_ray_casting(vertices, triangles, origins, directions, repeats, cores):
         row("ray casting", "embreex", "1", best["ours"], best["peer"],
             hit_agreement(ours[0], ours[2], peer_t, peer["primID"].astype(np.int64)))
     except ImportError as e:
-        skip("ray casting", "embreex", f"embreex not installed ({e})")
+        skip("ray casting", "embreex", unavailable("embreex", e))
     try:
         import trimesh
         from trimesh.ray.ray_triangle import RayMeshIntersector
@@ -215,7 +227,7 @@ def bench_ray_casting(vertices, triangles, origins, directions, repeats, cores):
         row("ray casting", f"trimesh (per ray, {TRIMESH_RAYS} rays)", "1", best["ours"], best["peer"],
             hit_agreement(ours[0][pick], ours[2][pick], peer_t, peer_tri), scale=len(origins) / len(pick))
     except ImportError as e:
-        skip("ray casting", "trimesh", f"trimesh not installed ({e})")
+        skip("ray casting", "trimesh", unavailable("trimesh", e))
     return scene
 
 
@@ -240,7 +252,7 @@ def bench_depth(model, camera, repeats, cores):
     try:
         import open3d as o3d
     except ImportError as e:
-        skip("depth image", "open3d", f"open3d not installed ({e})")
+        skip("depth image", "open3d", unavailable("open3d", e))
         return
     o3d_scene = o3d.t.geometry.RaycastingScene()
     o3d_scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)), o3d.core.Tensor(triangles.astype(np.uint32)))
@@ -277,7 +289,7 @@ def bench_scan(model, vertices, triangles, repeats, cores):
     try:
         import open3d as o3d
     except ImportError as e:
-        skip("scan", "numpy + open3d", f"open3d not installed ({e})")
+        skip("scan", "numpy + open3d", unavailable("open3d", e))
         return
     scene = rtsceres.Scene()
     scene.add_mesh("terrain", vertices, triangles)
@@ -315,7 +327,7 @@ def bench_build(vertices, triangles, repeats, cores):
     try:
         import open3d as o3d
     except ImportError as e:
-        skip("BVH build", "open3d", f"open3d not installed ({e})")
+        skip("BVH build", "open3d", unavailable("open3d", e))
         return
     ray = o3d.core.Tensor(np.array([[0.0, 0.0, 10.0, 0.0, 0.0, -1.0]], dtype=np.float32))
 
@@ -380,7 +392,7 @@ def bench_images(model, camera, vertices, triangles, repeats, cores):
     try:
         import pybullet as pb
     except ImportError as e:
-        skip("image", "pybullet TinyRenderer", f"pybullet not installed ({e})")
+        skip("image", "pybullet TinyRenderer", unavailable("pybullet", e))
         return
     near, far = 5.0, 1000.0
     quad_aim = model.aim((0.0, 8.0, 0.0))
@@ -456,7 +468,7 @@ def bench_refinement(repeats):
     try:  # bench_optimize.py's numpy residuals need scipy (its other contenders import it)
         from bench_optimize import NumpyResiduals, bounds_of, model_to_vector, perturbed
     except ImportError as e:
-        skip("refinement", "scipy least_squares, pyceres", f"scipy not installed ({e})")
+        skip("refinement", "scipy least_squares, pyceres", unavailable("scipy", e))
         return
     from rtsceres.calibration.acquisition import record
     from rtsceres.calibration.optimization import observations_from_recording, optimize
@@ -499,7 +511,7 @@ def bench_refinement(repeats):
         from scipy.optimize import least_squares
         from threadpoolctl import threadpool_limits
     except ImportError as e:
-        skip("refinement", "scipy least_squares", f"scipy or threadpoolctl not installed ({e})")
+        skip("refinement", "scipy least_squares", unavailable("scipy or threadpoolctl", e))
     else:
         def peer():
             last = {}
@@ -521,7 +533,7 @@ def bench_refinement(repeats):
     try:
         import pyceres
     except ImportError as e:
-        skip("refinement", "pyceres (Python cost)", f"pyceres not installed ({e})")
+        skip("refinement", "pyceres (Python cost)", unavailable("pyceres", e))
         return
 
     class Residuals(pyceres.CostFunction):

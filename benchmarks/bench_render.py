@@ -38,7 +38,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rtsceres  # noqa: E402
-from timing import median_time  # noqa: E402
+from timing import cpu_description, median_time  # noqa: E402
 
 
 def terrain(n, half=200.0):
@@ -86,7 +86,7 @@ def main():
     parser.add_argument("--grid", type=int, default=400, help="terrain cells per side")
     args = parser.parse_args()
     cores = os.cpu_count() or 1
-    print(f"machine: {platform.processor() or platform.machine()}, {cores} cores, Python {platform.python_version()}, "
+    print(f"machine: {cpu_description()}, {cores} cores, Python {platform.python_version()}, "
           f"numpy {np.__version__}; load average {os.getloadavg()[0]:.1f} (other work on the cores slows "
           f"every timing below alike); medians of {args.repeats} repeats")
 

@@ -25,7 +25,7 @@ import numpy as np
 
 import rtsceres
 from bench_fk import random_model
-from timing import median_time
+from timing import cpu_description, median_time
 
 ARC_SECOND = np.pi / 648000
 
@@ -55,9 +55,7 @@ def main() -> None:
     phi, theta = rng.uniform(0, 2 * np.pi, args.n), rng.uniform(0, np.pi, args.n)
     distance = rng.uniform(0.5, 200.0, args.n)
 
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
-               platform.processor()) if os.path.exists("/proc/cpuinfo") else platform.processor()
-    print(f"machine: {cpu}, {os.cpu_count()} cores; python {platform.python_version()}, numpy {np.__version__}")
+    print(f"machine: {cpu_description()}, {os.cpu_count()} cores; python {platform.python_version()}, numpy {np.__version__}")
     print(f"N = {args.n} poses, median of {args.repeats} repeats; kernels: "
           f"{', '.join(rtsceres.available_pose_kernels())} (automatic: {rtsceres.pose_kernel()})\n")
 

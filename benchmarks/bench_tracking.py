@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 import rtsceres  # noqa: E402
 from rtsceres.motion.axis_dynamics import AxisDynamics  # noqa: E402
 from rtsceres.motion.tracking import LockOn, LockOnServo, track  # noqa: E402
-from timing import median_time  # noqa: E402
+from timing import cpu_description, median_time  # noqa: E402
 
 RADIUS, RATE = 50.0, 0.05
 
@@ -55,7 +55,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     duration = 3600.0 * args.hours
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+    print(f"machine: {cpu_description()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}, numpy {np.__version__}")
     print(f"{args.hours:g} h of {args.rate:g} Hz tracking = {int(duration * args.rate)} samples, "
           f"median of {args.repeats}")
