@@ -1,5 +1,6 @@
-"""The timing helper the benchmarks share (imported from the script's own directory)."""
+"""The helpers the benchmarks share: timing and the processor's name (imported from the script's own directory)."""
 
+import platform
 import statistics
 import time
 
@@ -19,8 +20,6 @@ def cpu_description() -> str:
     to the vendor's family name alone ("AMD EPYC" for Zen 1 and Zen 3 alike, two to three times
     apart in these benchmarks), so also its family and model numbers and the vector extensions
     the kernels choose between (AVX2, AVX-512)."""
-    import platform
-
     fields = {}
     try:
         with open("/proc/cpuinfo") as fh:
