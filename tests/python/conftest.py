@@ -17,6 +17,18 @@ from rtsceres.common.units import to_radians
 settings.register_profile("rtsceres", deadline=None)
 settings.load_profile("rtsceres")
 
+# geocompy's GeoCom() pauses 1 s after its connection check (COM_NullProc) and before a retry: a
+# courtesy to slow serial links, during which it sends nothing. The clients these tests run in
+# process against the loopback server go on at once; their requests are the same, only sooner
+# (which a server that needed the pause would fail). Without this, a run spends ~150 s of its
+# workers' time asleep.
+try:
+    import geocompy.geo as _geocompy_geo
+except ImportError:  # the geocom extra is not installed: its tests skip themselves
+    pass
+else:
+    _geocompy_geo.sleep = lambda seconds: None
+
 #: Noise-free, extraction and refinement reproduce the instrument to 1e-9 m or better over the
 #: whole control space, at distances up to 100 m (docs/design.md "Exactness"; the paper reports
 #: 8e-4 m). Measured worst cases are ~6e-11 m, so a lost digit anywhere fails.
