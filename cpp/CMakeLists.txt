@@ -19,6 +19,8 @@ set(RTSCERES_SOURCES
   src/sensors/lens_distortion.cpp
   src/sensors/sensor_corrections.cpp
   src/sensors/reading_inverse_generic.cpp
+  # linear algebra: the SVDs of the fits and of the refinement's diagnostics, compiled once
+  src/linear_algebra/jacobi_svd.cpp
   # extraction: the geometric start model from circles, planes and lines (Sec. 4.2)
   src/extraction/plane_fit.cpp
   src/extraction/circle_fit.cpp

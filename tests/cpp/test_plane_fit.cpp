@@ -5,9 +5,9 @@
 #include <stdexcept>
 
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 #include <gtest/gtest.h>
 
+#include "linear_algebra/jacobi_svd.hpp"
 #include "rtsceres/extraction/plane_fit.hpp"
 
 namespace {

@@ -5,8 +5,8 @@
 #include <string>
 
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 
+#include "linear_algebra/jacobi_svd.hpp"
 #include "rtsceres/errors.hpp"
 #include "rtsceres/extraction/plane_fit.hpp"
 

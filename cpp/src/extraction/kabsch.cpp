@@ -5,8 +5,8 @@
 #include <string>
 
 #include <Eigen/LU>
-#include <Eigen/SVD>
 
+#include "linear_algebra/jacobi_svd.hpp"
 #include "rtsceres/errors.hpp"
 
 namespace rtsceres {

@@ -8,9 +8,9 @@
 #include <vector>
 
 #include <Eigen/Core>
-#include <Eigen/SVD>
 #include <ceres/loss_function.h>
 
+#include "linear_algebra/jacobi_svd.hpp"
 #include "refinement/parameter_blocks.hpp"
 #include "refinement/residual_groups.hpp"
 #include "rtsceres/refinement/optimize.hpp"

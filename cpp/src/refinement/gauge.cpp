@@ -9,8 +9,8 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
-#include <Eigen/SVD>
 
+#include "linear_algebra/jacobi_svd.hpp"
 #include "refinement/optimize_options.hpp"
 #include "rtsceres/kinematics/transforms.hpp"
 
@@ -70,9 +70,9 @@ int euler_angle_to_hold(const Block& rotation, const Vec3& axis) {
   int c = 0;
   double best = -1.0;
   for (int i = 0; i < 3; ++i) {
-    Eigen::Matrix<double, 3, 2> rest;
+    Eigen::Matrix3Xd rest(3, 2);   // the library's one 3 x N SVD (linear_algebra/jacobi_svd.hpp)
     rest << A.col((i + 1) % 3), A.col((i + 2) % 3);
-    const double quality = Eigen::JacobiSVD<Eigen::Matrix<double, 3, 2>>(rest).singularValues()(1);
+    const double quality = Eigen::JacobiSVD<Eigen::Matrix3Xd>(rest).singularValues()(1);
     if (quality > best) {
       best = quality;
       c = i;
