@@ -23,7 +23,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import platform  # noqa: E402
-import statistics  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -31,7 +30,7 @@ import scipy  # noqa: E402
 from scipy.optimize import root  # noqa: E402
 
 import rtsceres  # noqa: E402
-from timing import cpu_description  # noqa: E402
+from timing import cpu_description, median_run  # noqa: E402
 
 
 def random_targets(rng, n, centre):
@@ -108,15 +107,9 @@ def numpy_newton_aim(chain: NumpyChain, targets, iterations: int = 6):
 
 
 def median_time(fn, repeats: int):
-    """Median wall time and median CPU time of this thread (the machine may be shared: CPU time is
-    what one core spends; everything here runs in the calling thread)."""
-    walls, cpus, result = [], [], None
-    for _ in range(repeats):
-        w0, c0 = time.perf_counter(), time.thread_time()
-        result = fn()
-        cpus.append(time.thread_time() - c0)
-        walls.append(time.perf_counter() - w0)
-    return (statistics.median(walls), statistics.median(cpus)), result
+    """median_run with this thread's CPU time: everything here runs in the calling thread, so it is
+    what one core spends."""
+    return median_run(fn, repeats, cpu_clock=time.thread_time)
 
 
 def worst_error(model, targets, centre, phi, theta, d):

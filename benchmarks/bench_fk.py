@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 import rtsceres  # noqa: E402
-from timing import cpu_description  # noqa: E402
+from timing import cpu_description, median_run  # noqa: E402
 
 
 def random_model(seed: int = 0) -> rtsceres.KinematicModel:
@@ -88,12 +88,9 @@ def pinocchio_tool_poses(model, phi, theta):  # pragma: no cover - optional depe
 
 
 def median_time(fn, repeats: int) -> tuple[float, np.ndarray]:
-    times, result = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        result = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), result
+    """(median wall time, the last call's result): median_run without the CPU time."""
+    (wall, _), result = median_run(fn, repeats)
+    return wall, result
 
 
 def per_call(fn, repeats: int, calls: int = 20_000) -> tuple[float, float]:

@@ -46,7 +46,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import time
 import warnings
 
@@ -56,7 +55,7 @@ from scipy.optimize import least_squares, minimize
 
 import rtsceres._core as core
 from rtsceres.calibration.optimization import observations_from_recording, optimize
-from timing import cpu_description
+from timing import cpu_description, median_run
 
 PAPER_SQP_SECONDS = 1326.0
 TRANSLATION_BOUND = 1e-2
@@ -169,17 +168,6 @@ def bounds_of(x0: np.ndarray):
 # ---------------------------------------------------------------------------------------------
 
 
-def median_time(fn, repeats: int):
-    """Median wall time and median process CPU time (the machine may be shared) of `fn`."""
-    times, cpu, out = [], [], None
-    for _ in range(repeats):
-        t, c = time.perf_counter(), time.process_time()
-        out = fn()
-        times.append(time.perf_counter() - t)
-        cpu.append(time.process_time() - c)
-    return (statistics.median(times), statistics.median(cpu)), out
-
-
 def machine() -> str:
     cpu = cpu_description()
     load = os.getloadavg() if hasattr(os, "getloadavg") else ("?",)
@@ -207,7 +195,7 @@ def run(problem: str, rec, grid_rec, start, truth, repeats: int, quick: bool):
                                           ("euler", "fixed", "analytic"), ("euler", "free", "analytic"),
                                           ("manifold", "fixed", "automatic")):
         reps = many if derivatives == "analytic" else max(3, many // 4)
-        seconds, r = median_time(lambda: optimize(start, rec, rotations=rotations, gauge=gauge,
+        seconds, r = median_run(lambda: optimize(start, rec, rotations=rotations, gauge=gauge,
                                                   derivatives=derivatives, sensors="none"), reps)
         summarise(f"rtsceres {rotations}/{gauge}" + (" autodiff" if derivatives == "automatic" else ""), seconds,
                   model_to_vector(r.model), f"{r.iterations} it", f"{r.termination}, rank {r.rank}/{r.num_parameters}, "
@@ -216,7 +204,7 @@ def run(problem: str, rec, grid_rec, start, truth, repeats: int, quick: bool):
     reps = 1 if quick else (3 if problem == "grid" else 5)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        seconds, ls = median_time(lambda: least_squares(fit.residuals, x0, bounds=(lb, ub), method="trf",
+        seconds, ls = median_run(lambda: least_squares(fit.residuals, x0, bounds=(lb, ub), method="trf",
                                                         x_scale="jac", ftol=1e-15, xtol=1e-15, gtol=1e-15,
                                                         max_nfev=2000), reps)
     summarise("scipy least_squares trf", seconds, ls.x, f"{ls.nfev} fev", f"status {ls.status}")
@@ -224,7 +212,7 @@ def run(problem: str, rec, grid_rec, start, truth, repeats: int, quick: bool):
     if not (quick and problem == "grid"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            seconds, sq = median_time(lambda: minimize(fit.eq98, x0, method="SLSQP", bounds=list(zip(lb, ub)),
+            seconds, sq = median_run(lambda: minimize(fit.eq98, x0, method="SLSQP", bounds=list(zip(lb, ub)),
                                                        options={"maxiter": 1000, "ftol": 1e-15}), 1)
         summarise("scipy SLSQP eq. 98", seconds, sq.x, f"{sq.nit} it", sq.message[:40])
 
@@ -298,12 +286,12 @@ def run_calibration(repeats: int):
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for label, g in (("30 positions", None), ("30 positions + 72-position cross-validation grid", grid)):
-            (wall, cpu), cal = median_time(lambda: calibrate(rec, noise="survey", grid=g), repeats)
+            (wall, cpu), cal = median_run(lambda: calibrate(rec, noise="survey", grid=g), repeats)
             out = os.path.join(tmp, f"report{len(rows)}")
             t = time.perf_counter()
             write_calibration_report(cal, out)  # the first one imports matplotlib
             cold = time.perf_counter() - t
-            (report_wall, report_cpu), _ = median_time(lambda: write_calibration_report(cal, out, overwrite=True),
+            (report_wall, report_cpu), _ = median_run(lambda: write_calibration_report(cal, out, overwrite=True),
                                                        max(3, repeats // 7))
             rows.append((label, wall, cpu, cal, report_wall, report_cpu, cold))
     print(f"\n## calibration: survey preset with survey noise, extraction + refinement + report "
@@ -340,7 +328,7 @@ def run_sensors(phi, theta, repeats: int):
     fits = (("rigid (sensors='none')", "none", 1), ("with sensor terms (sensors='identified')", "identified", 1),
             ("with sensor terms, num_threads=2", "identified", 2))
     for label, sensors, threads in fits:
-        seconds, r = median_time(lambda: optimize(start, rec, sensors=sensors, edm_cyclic_wavelength=1.5,
+        seconds, r = median_run(lambda: optimize(start, rec, sensors=sensors, edm_cyclic_wavelength=1.5,
                                                   num_threads=threads), repeats)
         rows.append((label, seconds, r, worst(r.model)))
     base = rows[0][1][0]

@@ -5,14 +5,23 @@ import statistics
 import time
 
 
-def median_time(fn, repeats: int) -> float:
-    """Median wall time (s) of `repeats` calls of `fn` (the median resists a shared machine's spikes)."""
-    times = []
+def median_run(fn, repeats: int, cpu_clock=time.process_time):
+    """((median wall time, median CPU time) in s, the last call's result) of `repeats` calls of `fn`.
+    The median resists a shared machine's spikes; the CPU time (`cpu_clock`: the process's, or
+    time.thread_time for work that stays in the calling thread) leaves out what other processes
+    take."""
+    walls, cpus, result = [], [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        w0, c0 = time.perf_counter(), cpu_clock()
+        result = fn()
+        cpus.append(cpu_clock() - c0)
+        walls.append(time.perf_counter() - w0)
+    return (statistics.median(walls), statistics.median(cpus)), result
+
+
+def median_time(fn, repeats: int) -> float:
+    """Median wall time (s) of `repeats` calls of `fn` (median_run's wall time alone)."""
+    return median_run(fn, repeats)[0][0]
 
 
 def cpu_description() -> str:
