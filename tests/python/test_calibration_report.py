@@ -179,6 +179,18 @@ def test_the_sensor_table_has_a_row_per_candidate_with_its_verdict(cal):
             assert cells[4].startswith("held: ") and cells[2] == "-"
 
 
+def test_a_report_without_figures_writes_every_other_file_and_says_where_they_were_left_out(cal, tmp_path):
+    out = tmp_path / "report"
+    write_calibration_report(cal, str(out), figures=False)
+    text = (out / "report.md").read_text()
+    names = sorted(p.name for p in out.iterdir())
+    assert names == sorted(set(output_files(refined=True, grid=True)) - {"fig_residuals.png", "fig_residuals_grid.png"})
+    assert names == sorted(output_files(refined=True, grid=True, figures=False))
+    for section in SECTIONS:
+        assert section in text, section
+    assert ".png" not in text and text.count("Figure left out") == 2  # the map and the cross-validation map
+
+
 def test_the_report_has_every_section_and_readable_figures(cal, tmp_path):
     from matplotlib.image import imread
 

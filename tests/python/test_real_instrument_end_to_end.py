@@ -74,8 +74,12 @@ def interval(dof: float):
     return chi2.ppf(0.025, dof) / dof, chi2.ppf(0.975, dof) / dof
 
 
-def calibrate_cli(capsys, recording, out, *sigmas):
-    assert main(["calibrate", str(recording), "--out", str(out), *sigmas]) == 0, capsys.readouterr().err
+def calibrate_cli(capsys, recording, out, *sigmas, figures=True):
+    """`rtsceres calibrate` of `recording`; the figures (seconds of matplotlib a seed, no part of the
+    numbers judged here) only where `figures`."""
+    options = [] if figures else ["--no-figures"]
+    assert main(["calibrate", str(recording), "--out", str(out), *sigmas, *options]) == 0, capsys.readouterr().err
+    assert (out / "fig_residuals.png").is_file() == figures
     capsys.readouterr()
     provenance = json.loads((out / "model_calibrated.json").read_text())["provenance"]
     return (rtsceres.load_model(out / "model_calibrated.json"), rtsceres.load_model(out / "model_geometric.json"),
@@ -155,7 +159,8 @@ def test_served_instruments_recorded_over_geocom_and_calibrated_by_the_cli(tmp_p
                          "--pixel-offset", str(PIXEL_OFFSET), "--camera", str(d / "cam.yaml")])
         assert code == 0, capsys.readouterr().err
         recording = rtsceres.Recording.load_csv(d / "rec.csv")
-        cli_model, geometric, provenance = calibrate_cli(capsys, d / "rec.csv", d / "cal", *GEOCOM_SIGMAS)
+        cli_model, geometric, provenance = calibrate_cli(capsys, d / "rec.csv", d / "cal", *GEOCOM_SIGMAS,
+                                                         figures=seed == SEEDS[0])
         rows.append((seed, judged(cli_model, geometric, provenance, recording, GEOCOM_NOISE, truth)))
     check_route(rows, "GeoCOM")
 
@@ -170,7 +175,8 @@ def test_an_sdk_csv_of_an_independent_numpy_instrument_calibrated_by_the_cli(tmp
         write_sdk_csv(path, instrument, SurveyReadings(rng), protocol_positions(15, faces=(1, 2)), [1.0, 2.0],
                       protocol_pixels(camera, PIXEL_OFFSET), 1.0)
         recording = rtsceres.Recording.load_csv(path)
-        cli_model, geometric, provenance = calibrate_cli(capsys, path, tmp_path / f"cal{seed}", "--noise", "survey")
+        cli_model, geometric, provenance = calibrate_cli(capsys, path, tmp_path / f"cal{seed}", "--noise", "survey",
+                                                         figures=seed == SEEDS[0])
         rows.append((seed, judged(cli_model, geometric, provenance, recording, "survey",
                                   NumpyDriver(instrument, camera))))
     check_route(rows, "SDK CSV")

@@ -102,13 +102,14 @@ def _calibrate(args) -> int:
     import os
 
     if not args.overwrite and os.path.isdir(args.out):  # refuse before the work, not after it
-        for name in output_files(refined=True, grid=bool(args.grid)):
+        for name in output_files(refined=True, grid=bool(args.grid), figures=args.figures):
             check_new(os.path.join(args.out, name), False, "calibration report")
     recording = args.load_recording(args.recording)
     grid = args.load_recording(args.grid) if args.grid else None
     cal = calibrate(recording, noise=noise_from_args(args), grid=grid, sensors=args.sensors, method=args.method,
                     recording_name=args.recording, grid_name=args.grid or "the grid", **_refinement_options(args))
-    report = write_calibration_report(cal, args.out, overwrite=args.overwrite, angle_unit=args.angle_unit)
+    report = write_calibration_report(cal, args.out, overwrite=args.overwrite, angle_unit=args.angle_unit,
+                                      figures=args.figures)
     _print_summary(cal, report)
     return 0
 
@@ -123,7 +124,7 @@ def _report(args) -> int:
     grid = args.load_recording(args.grid) if args.grid else None
     cal = assess(model, recording, grid=grid, recording_name=args.recording, grid_name=args.grid or "the grid")
     report = write_calibration_report(cal, args.out, overwrite=args.overwrite, angle_unit=args.angle_unit,
-                                      title=f"Report of {args.model}")
+                                      title=f"Report of {args.model}", figures=args.figures)
     _print_summary(cal, report)
     return 0
 
@@ -148,6 +149,12 @@ def _plot_from_recording(truth_plot):
         return 0
 
     return plot
+
+
+def _add_figures_option(p) -> None:
+    p.add_argument("--no-figures", dest="figures", action="store_false",
+                   help="leave the residual-map figures out (matplotlib takes seconds a figure): the numbers, "
+                        "model files and URDF only, e.g. for a batch of calibrations")
 
 
 def add_calibration_parsers(sub, add_common, load_recording) -> None:
@@ -186,6 +193,7 @@ def add_calibration_parsers(sub, add_common, load_recording) -> None:
     g.add_argument("--camera-quantum", type=_non_negative,
                    help="the resolution of the camera points where it differs from --quantum [m]; 0 for camera "
                         "points a driver computed in full precision (record --geocom)")
+    _add_figures_option(p)
     add_common(p)
     p.set_defaults(func=_calibrate, load_recording=load_recording)
 
@@ -194,6 +202,7 @@ def add_calibration_parsers(sub, add_common, load_recording) -> None:
     p.add_argument("recording", help="recording file (.csv or .npz)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--grid", help="a second recording to cross-validate on")
+    _add_figures_option(p)
     add_common(p)
     p.set_defaults(func=_report, load_recording=load_recording)
 

@@ -52,11 +52,12 @@ GRID_FIGURE = "fig_residuals_grid.png"
 SIGNIFICANCE = 2.0
 
 
-def output_files(*, refined: bool, grid: bool) -> List[str]:
+def output_files(*, refined: bool, grid: bool, figures: bool = True) -> List[str]:
     """The files :func:`write_calibration_report` writes for a calibration (`refined`: after
-    `calibrate`, not `assess`; `grid`: with a cross-validation recording)."""
-    return ["report.md", MODEL_FILE if refined else ASSESSED_FILE, URDF_FILE, FIGURE] + (
-        [GEOMETRIC_FILE] if refined else []) + ([GRID_FIGURE] if grid else [])
+    `calibrate`, not `assess`; `grid`: with a cross-validation recording; `figures`: with the
+    residual maps)."""
+    return (["report.md", MODEL_FILE if refined else ASSESSED_FILE, URDF_FILE] + ([FIGURE] if figures else [])
+            + ([GEOMETRIC_FILE] if refined else []) + ([GRID_FIGURE] if grid and figures else []))
 
 
 # --------------------------------------------------------------------------- tables
@@ -331,7 +332,11 @@ def _parameter_section(cal: Calibration, angle_unit_name: str) -> List[str]:
             format_transform_table(cal.model, angle_unit=angle_unit_name), ""]
 
 
-def _report_text(cal: Calibration, angle_unit_name: str, title: str) -> str:
+#: What report.md says where a residual map would be when it was left out.
+_NO_FIGURES = "(Figure left out: written with figures=False / --no-figures.)"
+
+
+def _report_text(cal: Calibration, angle_unit_name: str, title: str, figures: bool = True) -> str:
     parts = [f"# {title or 'Calibration report'}", "",
              "What the recorded data say about the model, without a reference instrument. Residual r = model "
              "point - recorded point at every recorded point (EDM at each recorded distance, eq. 11/74; camera at "
@@ -358,7 +363,7 @@ def _report_text(cal: Calibration, angle_unit_name: str, title: str) -> str:
               "Maps over Hz and V at the recorded positions (Figs. 10/11 from the recorded points): left the mean "
               "signed along-ray residual of each position's points, right the rms of their across-ray angles; "
               "each panel its own colour scale.", "",
-              f"![residual maps]({FIGURE})", ""]
+              f"![residual maps]({FIGURE})" if figures else _NO_FIGURES, ""]
     parts += ["## Variance factor", ""]
     parts += variance_factor_section(cal.result, cal.statistics) + (
         [resolution_note(cal), ""] if resolution_note(cal) else []) if cal.refined else [
@@ -378,7 +383,7 @@ def _report_text(cal: Calibration, angle_unit_name: str, title: str) -> str:
                   cross_validation_table(columns), "",
                   "Split along and across the ray:", "",
                   residual_table({"model": cal.grid_residuals}), "",
-                  f"![cross-validation residual maps]({GRID_FIGURE})", ""]
+                  f"![cross-validation residual maps]({GRID_FIGURE})" if figures else _NO_FIGURES, ""]
     parts += ["## Parameters", "", *_parameter_section(cal, angle_unit_name)]
     sigmas = instrument_error_sigmas(cal.result) if cal.refined else None
     parts += ["## Instrument errors in surveying terms", "",
@@ -407,20 +412,22 @@ def _report_text(cal: Calibration, angle_unit_name: str, title: str) -> str:
               *([f"- `{GEOMETRIC_FILE}`: the geometric extraction it started from"] if cal.geometric is not None
                 else []),
               f"- `{URDF_FILE}`: the model for robot simulators (joint values are phi and theta)",
-              f"- `{FIGURE}`: residual maps of the calibration recording",
+              *([f"- `{FIGURE}`: residual maps of the calibration recording"] if figures else []),
               *([f"- `{GRID_FIGURE}`: residual maps of the cross-validation recording"]
-                if cal.grid_residuals is not None else []), ""]
+                if cal.grid_residuals is not None and figures else []), ""]
     return "\n".join(parts)
 
 
 def write_calibration_report(calibration: Calibration, out_dir: str, *, overwrite: bool = False,
-                             angle_unit: str = "rad", title: str = "") -> str:
+                             angle_unit: str = "rad", title: str = "", figures: bool = True) -> str:
     """Writes report.md, the model files, the URDF and the figures to `out_dir` (see the module
     docstring) and returns the path of report.md. All of them or none; existing files are replaced
     only with `overwrite` (else FileExistsError before anything is written). angle_unit: the unit
-    of the parameter tables' angles; the maps' axes are in gon for "gon" / "mgon", else degrees."""
+    of the parameter tables' angles; the maps' axes are in gon for "gon" / "mgon", else degrees.
+    figures=False leaves the residual maps out (matplotlib takes seconds a figure; a batch of
+    calibrations may want only the numbers), and report.md says so where they would be."""
     cal = calibration
-    names = output_files(refined=cal.geometric is not None, grid=cal.grid_residuals is not None)
+    names = output_files(refined=cal.geometric is not None, grid=cal.grid_residuals is not None, figures=figures)
     axis_unit = "gon" if angle_unit in ("gon", "mgon") else "deg"
     with atomic_directory(out_dir, names, overwrite=overwrite, what="calibration report") as staging:
         path = lambda name: os.path.join(staging, name)  # noqa: E731
@@ -437,10 +444,11 @@ def write_calibration_report(calibration: Calibration, out_dir: str, *, overwrit
         save_model(cal.model, path(MODEL_FILE if cal.refined else ASSESSED_FILE), overwrite=True,
                    provenance=provenance)
         save_urdf(cal.model, path(URDF_FILE), overwrite=True)
-        plot_residual_maps(cal.residuals, path(FIGURE), overwrite=True, axis_unit=axis_unit,
-                           title=f"{cal.recording_name}: residuals per control position (model - recorded)")
-        if cal.grid_residuals is not None:
+        if figures:
+            plot_residual_maps(cal.residuals, path(FIGURE), overwrite=True, axis_unit=axis_unit,
+                               title=f"{cal.recording_name}: residuals per control position (model - recorded)")
+        if cal.grid_residuals is not None and figures:
             plot_residual_maps(cal.grid_residuals, path(GRID_FIGURE), overwrite=True, axis_unit=axis_unit,
                                title=f"{cal.grid_name}: cross-validation residuals per control position")
-        write_text(path("report.md"), _report_text(cal, angle_unit, title), overwrite=True)
+        write_text(path("report.md"), _report_text(cal, angle_unit, title, figures), overwrite=True)
     return os.path.join(out_dir, "report.md")
