@@ -196,7 +196,7 @@ def run(problem: str, rec, grid_rec, start, truth, repeats: int, quick: bool):
                                           ("manifold", "fixed", "automatic")):
         reps = many if derivatives == "analytic" else max(3, many // 4)
         seconds, r = median_run(lambda: optimize(start, rec, rotations=rotations, gauge=gauge,
-                                                  derivatives=derivatives, sensors="none"), reps)
+                                                 derivatives=derivatives, sensors="none"), reps)
         summarise(f"rtsceres {rotations}/{gauge}" + (" autodiff" if derivatives == "automatic" else ""), seconds,
                   model_to_vector(r.model), f"{r.iterations} it", f"{r.termination}, rank {r.rank}/{r.num_parameters}, "
                   f"cond {r.condition:.2g}")
@@ -205,15 +205,15 @@ def run(problem: str, rec, grid_rec, start, truth, repeats: int, quick: bool):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         seconds, ls = median_run(lambda: least_squares(fit.residuals, x0, bounds=(lb, ub), method="trf",
-                                                        x_scale="jac", ftol=1e-15, xtol=1e-15, gtol=1e-15,
-                                                        max_nfev=2000), reps)
+                                                       x_scale="jac", ftol=1e-15, xtol=1e-15, gtol=1e-15,
+                                                       max_nfev=2000), reps)
     summarise("scipy least_squares trf", seconds, ls.x, f"{ls.nfev} fev", f"status {ls.status}")
 
     if not (quick and problem == "grid"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             seconds, sq = median_run(lambda: minimize(fit.eq98, x0, method="SLSQP", bounds=list(zip(lb, ub)),
-                                                       options={"maxiter": 1000, "ftol": 1e-15}), 1)
+                                                      options={"maxiter": 1000, "ftol": 1e-15}), 1)
         summarise("scipy SLSQP eq. 98", seconds, sq.x, f"{sq.nit} it", sq.message[:40])
 
     base = rows[0][1]
@@ -292,7 +292,7 @@ def run_calibration(repeats: int):
             write_calibration_report(cal, out)  # the first one imports matplotlib
             cold = time.perf_counter() - t
             (report_wall, report_cpu), _ = median_run(lambda: write_calibration_report(cal, out, overwrite=True),
-                                                       max(3, repeats // 7))
+                                                      max(3, repeats // 7))
             rows.append((label, wall, cpu, cal, report_wall, report_cpu, cold))
     print(f"\n## calibration: survey preset with survey noise, extraction + refinement + report "
           f"(targets: calibration < {CALIBRATION_TARGET_S:g} s, report < {REPORT_TARGET_S:g} s)\n")
@@ -329,7 +329,7 @@ def run_sensors(phi, theta, repeats: int):
             ("with sensor terms, num_threads=2", "identified", 2))
     for label, sensors, threads in fits:
         seconds, r = median_run(lambda: optimize(start, rec, sensors=sensors, edm_cyclic_wavelength=1.5,
-                                                  num_threads=threads), repeats)
+                                                 num_threads=threads), repeats)
         rows.append((label, seconds, r, worst(r.model)))
     base = rows[0][1][0]
     print(f"\n## sensors: imaging preset, {rows[0][2].num_positions} positions, {rows[0][2].num_points} points\n")
