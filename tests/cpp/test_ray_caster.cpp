@@ -100,6 +100,88 @@ TEST(RayCaster, FirstOfTwoPlanesMissesAndRaysBehind) {
   EXPECT_DOUBLE_EQ(hits.distance[3], 5.0);
 }
 
+// The first hit of a ray by testing every triangle (Moller-Trumbore in double precision, with its
+// inside test): index and distance of the nearest and the distance of the next nearest, or -1.
+struct BruteHit {
+  int triangle = -1;
+  double distance = std::numeric_limits<double>::infinity(), next = std::numeric_limits<double>::infinity();
+};
+BruteHit brute_force_hit(const TriangleMesh& m, const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  BruteHit best;
+  for (Eigen::Index j = 0; j < m.triangles.cols(); ++j) {
+    const Eigen::Vector3d v0 = m.vertices.col(m.triangles(0, j)), e1 = m.vertices.col(m.triangles(1, j)) - v0,
+                          e2 = m.vertices.col(m.triangles(2, j)) - v0;
+    const Eigen::Vector3d p = d.cross(e2), s = o - v0, q = s.cross(e1);
+    const double det = e1.dot(p);
+    if (std::abs(det) < 1e-14) continue;
+    const double u = s.dot(p) / det, v = d.dot(q) / det, t = e2.dot(q) / det;
+    if (u < 0.0 || v < 0.0 || u + v > 1.0 || t <= 0.0) continue;
+    if (t < best.distance) {
+      best.next = best.distance;
+      best.distance = t;
+      best.triangle = static_cast<int>(j);
+    } else if (t < best.next) {
+      best.next = t;
+    }
+  }
+  return best;
+}
+
+// Rays go to Embree in streams of packets: a cast of any length (a stream's last packet short, a
+// stream of fewer packets) and of rays in every direction (a stream whose rays point into
+// different octants, which Embree traverses packet by packet) finds every ray's first hit.
+TEST(RayCaster, StreamsOfAnyLengthAndDirectionFindTheBruteForceHits) {
+  // Bumpy ground of 2 x 12 x 12 triangles around the origin, 2 m below it.
+  const int cells = 12;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> bump(-0.4, 0.4), unit(-1.0, 1.0), jitter(-0.3, 0.3);
+  TriangleMesh ground;
+  ground.vertices.resize(3, (cells + 1) * (cells + 1));
+  for (int r = 0; r <= cells; ++r)
+    for (int c = 0; c <= cells; ++c)
+      ground.vertices.col(r * (cells + 1) + c) = Eigen::Vector3d(2.0 * c - cells, 2.0 * r - cells, -2.0 + bump(rng));
+  ground.triangles.resize(3, 2 * cells * cells);
+  for (int r = 0, j = 0; r < cells; ++r)
+    for (int c = 0; c < cells; ++c) {
+      const int a = r * (cells + 1) + c, b = a + 1, e = a + cells + 2, f = a + cells + 1;
+      ground.triangles.col(j++) << a, b, e;
+      ground.triangles.col(j++) << a, e, f;
+    }
+  SceneGeometry scene({ground});
+
+  // Every third ray from a jittered origin, directions all round (up ones miss), lengths 0.5-2.
+  const std::size_t most = 101;
+  std::vector<double> origins(3 * most), directions(3 * most);
+  for (std::size_t i = 0; i < most; ++i) {
+    const Eigen::Vector3d o = i % 3 == 0 ? Eigen::Vector3d(jitter(rng), jitter(rng), jitter(rng)) : Eigen::Vector3d::Zero();
+    Eigen::Vector3d d(unit(rng), unit(rng), unit(rng) - 0.5);
+    d *= (0.5 + 1.5 * (unit(rng) + 1.0) / 2.0) / d.norm();
+    for (int k = 0; k < 3; ++k) origins[3 * i + k] = o(k), directions[3 * i + k] = d(k);
+  }
+  int hit = 0;
+  for (const std::size_t n : {1, 3, 7, 8, 9, 31, 32, 33, 40, 64, 65, 101}) {
+    Hits hits(n);
+    rtsceres::cast_rays(scene, origins.data(), directions.data(), n, hits.buffers(), n == most ? 2 : 1);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d o = Eigen::Map<const Eigen::Vector3d>(&origins[3 * i]);
+      const Eigen::Vector3d d = Eigen::Map<const Eigen::Vector3d>(&directions[3 * i]).normalized();
+      const BruteHit expected = brute_force_hit(ground, o, d);
+      if (expected.triangle < 0) {
+        EXPECT_EQ(hits.geometry[i], -1) << n << " rays, ray " << i;
+        continue;
+      }
+      ++hit;
+      ASSERT_EQ(hits.geometry[i], 0) << n << " rays, ray " << i;
+      EXPECT_NEAR(hits.distance[i], expected.distance, kOnSurfaceTolerance) << n << " rays, ray " << i;
+      // The same triangle unless the ray meets two at one distance (through their shared edge).
+      if (expected.next - expected.distance > 1e-9) {
+        EXPECT_EQ(hits.primitive[i], expected.triangle) << n << " rays, ray " << i;
+      }
+    }
+  }
+  EXPECT_GT(hit, 200);   // most rays point down onto the ground: the test tests hits, not misses
+}
+
 TEST(RayCaster, RejectsBadInput) {
   TriangleMesh bad = quad({0, 0, 10}, {1, 0, 0}, {0, 1, 0}, 1.0);
   bad.triangles(2, 1) = 4;

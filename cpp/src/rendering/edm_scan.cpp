@@ -74,7 +74,9 @@ template <int K>
 void scan_packets(const SceneGeometry& scene, const KinematicModel& model, const std::string& tool,
                   const ScanPointings& s, const PacketLayout& layout, const double* reflectivity,
                   std::size_t begin, std::size_t end, const ScanBuffers& out) {
-  detail::PacketCast<K> caster(scene);
+  detail::PacketStream<K> stream(scene);
+  constexpr std::size_t kStream = detail::PacketStream<K>::kPackets;
+  static_assert(kPacketsPerBlock % kStream == 0, "a block is whole streams");
   alignas(64) double phi[kPacketsPerBlock * K], theta[kPacketsPerBlock * K], poses[16 * kPacketsPerBlock * K];
   std::size_t index[kPacketsPerBlock * K], real[kPacketsPerBlock];
   double rows_o[3 * K], rows_d[3 * K];
@@ -83,16 +85,22 @@ void scan_packets(const SceneGeometry& scene, const KinematicModel& model, const
     for (std::size_t p = 0; p < packets; ++p) real[p] = layout.lanes(block + p, K, index + p * K);
     for (std::size_t j = 0; j < packets * K; ++j) phi[j] = s.phi[index[j]], theta[j] = s.theta[index[j]];
     model.tool_poses(tool, phi, theta, packets * K, poses, PoseStores::cached, 1);
-    for (std::size_t p = 0; p < packets; ++p) {
-      for (int k = 0; k < K; ++k) {
-        const double* pose = poses + 16 * (p * K + k);   // row-major: t = column 3, z = column 2
-        for (int c = 0; c < 3; ++c) rows_o[3 * k + c] = pose[4 * c + 3], rows_d[3 * k + c] = pose[4 * c + 2];
+    for (std::size_t first = 0; first < packets; first += kStream) {
+      const std::size_t in_stream = std::min(kStream, packets - first);
+      for (std::size_t m = 0; m < in_stream; ++m) {
+        const std::size_t p = first + m;
+        for (int k = 0; k < K; ++k) {
+          const double* pose = poses + 16 * (p * K + k);   // row-major: t = column 3, z = column 2
+          for (int c = 0; c < 3; ++c) rows_o[3 * k + c] = pose[4 * c + 3], rows_d[3 * k + c] = pose[4 * c + 2];
+        }
+        // A valid model's poses are finite with unit axes: nothing to check.
+        stream.prepare(m, rows_o, rows_d, K, [](const detail::RayLanes<K>&) {});
       }
-      // A valid model's poses are finite with unit axes: nothing to check.
-      caster.prepare(rows_o, rows_d, K, [](const detail::RayLanes<K>&) {});
-      caster.intersect(real[p]);
-      for (std::size_t k = 0; k < real[p]; ++k)
-        write_lane<K>(caster.r, caster.packet, caster.h, static_cast<int>(k), index[p * K + k], reflectivity, out);
+      stream.intersect(in_stream, real + first);
+      for (std::size_t m = 0; m < in_stream; ++m)
+        for (std::size_t k = 0; k < real[first + m]; ++k)
+          write_lane<K>(stream.r[m], stream.packet[m], stream.h[m], static_cast<int>(k), index[(first + m) * K + k],
+                        reflectivity, out);
     }
   }
 }

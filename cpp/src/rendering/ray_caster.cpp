@@ -102,28 +102,33 @@ void write_lanes(const detail::LaneKernels& kernels, const SceneGeometry& scene,
 }
 
 // Consecutive rays (e.g. neighbouring pixels, coherent) go to Embree in packets of K, the width it
-// traverses natively on this CPU (SceneGeometry::packet_width): a packet traverses the BVH
-// together, several times faster than one ray at a time. The rays are held in double precision
-// lane by lane (RayLanes), so that their checks, normalisation and the refinement of the hits
-// vectorise across the packet.
+// traverses natively on this CPU (SceneGeometry::packet_width), streams of them at a time
+// (PacketStream): the packets of a stream traverse the BVH together, several times faster than
+// one ray at a time. The rays are held in double precision lane by lane (RayLanes), so that their
+// checks, normalisation and the refinement of the hits vectorise across the packet.
 constexpr std::size_t kMaxPacket = 16;
 
-// Casts rays begin .. end - 1 in packets of K (validated if `check`).
+// Casts rays begin .. end - 1 in streams of packets of K (validated if `check`).
 template <int K, class Rays>
 void cast_range(const SceneGeometry& scene, const Rays& rays, bool check, std::size_t begin, std::size_t end,
                 const RayHitBuffers& out) {
   constexpr std::size_t kK = K;
-  detail::PacketCast<K> caster(scene);
+  detail::PacketStream<K> stream(scene);
   double rows_o[3 * K], rows_d[3 * K];
-  for (std::size_t first = begin; first < end; first += kK) {
-    const std::size_t n = std::min(kK, end - first);
-    const double *o, *d;
-    ray_rows(rays, first, n, rows_o, rows_d, o, d);
-    caster.prepare(o, d, n, [&](const detail::RayLanes<K>& r) {
-      if (check) require_valid_lanes<K>(caster.kernels, r, first, n);
-    });
-    caster.intersect(n);
-    write_lanes<K>(caster.kernels, scene, caster.packet, caster.h, first, n, out);
+  std::size_t real[detail::PacketStream<K>::kPackets];
+  for (std::size_t start = begin; start < end; start += detail::kStreamRays) {
+    const std::size_t packets = (std::min(detail::kStreamRays, end - start) + kK - 1) / kK;
+    for (std::size_t m = 0; m < packets; ++m) {
+      const std::size_t first = start + m * kK, n = real[m] = std::min(kK, end - first);
+      const double *o, *d;
+      ray_rows(rays, first, n, rows_o, rows_d, o, d);
+      stream.prepare(m, o, d, n, [&](const detail::RayLanes<K>& r) {
+        if (check) require_valid_lanes<K>(stream.kernels, r, first, n);
+      });
+    }
+    stream.intersect(packets, real);
+    for (std::size_t m = 0; m < packets; ++m)
+      write_lanes<K>(stream.kernels, scene, stream.packet[m], stream.h[m], start + m * kK, real[m], out);
   }
 }
 
@@ -138,7 +143,7 @@ void cast_range_native(const SceneGeometry& scene, const Rays& rays, bool check,
 }
 
 // Blocks of rays handed out to the threads as they finish (parts of an image differ in cost: sky
-// is cheap, terrain is not). A multiple of every packet width.
+// is cheap, terrain is not). A multiple of every packet width and of the stream.
 constexpr std::size_t kBlock = 256 * kMaxPacket;
 
 template <class Rays>

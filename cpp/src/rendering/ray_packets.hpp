@@ -251,55 +251,74 @@ inline void rows_to_lanes(const LaneKernels& kernels, const double* o, const dou
   }
 }
 
-/// One thread's packet of K rays cast against a scene, as the casters of rays given by rows
-/// (cast_rays, scan_edm) cast them: Embree's packet and its coherent-ray context, the rays in
-/// double precision lane by lane, and their hits refined in double precision.
+/// How many rays Embree traverses together as one stream (its internal stream size: a longer
+/// stream is cut into streams of this many).
+constexpr std::size_t kStreamRays = 32;
+
+/// One thread's stream of kStreamRays / K packets of K rays cast against a scene, as the casters of
+/// rays given by rows (cast_rays, scan_edm) cast them: Embree's packets traversed as one coherent
+/// stream (rtcIntersectNM: the packets go down the BVH together, bounded by one frustum, so each
+/// node is fetched and tested once for up to 32 neighbouring rays, not once a packet), the rays in
+/// double precision lane by lane, and their hits refined in double precision. The same hits as
+/// packet by packet (the same robust traversal and triangle test), at about four fifths of the time
+/// on coherent rays; rays in different octants are traversed packet by packet by Embree itself.
 template <int K>
-struct PacketCast {
-  explicit PacketCast(const SceneGeometry& s)
+struct PacketStream {
+  static constexpr std::size_t kPackets = kStreamRays / K;
+  using RayHit = typename Packet<K>::RayHit;
+  static_assert(sizeof(RayHit) % (K * sizeof(float)) == 0, "Embree traces a stream in place at such strides only");
+
+  explicit PacketStream(const SceneGeometry& s)
       : scene(s), rtc_scene(static_cast<RTCScene>(s.embree_scene())), kernels(selected_lane_kernels()) {
     rtcInitIntersectContext(&context);
     context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
     // What Embree only reads of a ray (near, time, mask, id, flags) is set once.
     const float zero[3] = {0.0f, 0.0f, 0.0f};
-    for (int k = 0; k < K; ++k) set_lane(packet, k, zero, zero);
+    for (RayHit& p : packet)
+      for (int k = 0; k < K; ++k) set_lane(p, k, zero, zero);
   }
 
-  /// n (<= K) rays given as rows (x, y, z) of `o` and `d` made ready to traverse. A whole packet
-  /// of valid rays of ordinary lengths (nearly every one) in one pass of the lane kernel; else the
-  /// same steps one by one, which name a bad ray and scale extreme lengths: the rays transposed
-  /// into `r` (the lanes beyond n repeat ray n - 1), `check(r)` (which throws for a bad ray),
-  /// normalised and rounded to single precision.
+  /// n (<= K) rays given as rows (x, y, z) of `o` and `d` made ready to traverse as packet m. A
+  /// whole packet of valid rays of ordinary lengths (nearly every one) in one pass of the lane
+  /// kernel; else the same steps one by one, which name a bad ray and scale extreme lengths: the
+  /// rays transposed into r[m] (the lanes beyond n repeat ray n - 1), `check(r[m])` (which throws
+  /// for a bad ray), normalised and rounded to single precision.
   template <class Check>
-  void prepare(const double* o, const double* d, std::size_t n, const Check& check) {
-    if (n == static_cast<std::size_t>(K) && kernels.prepare_rays(o, d, K, r.data, packet.ray.org_x, packet.ray.dir_x))
+  void prepare(std::size_t m, const double* o, const double* d, std::size_t n, const Check& check) {
+    RayHit& p = packet[m];
+    if (n == static_cast<std::size_t>(K) && kernels.prepare_rays(o, d, K, r[m].data, p.ray.org_x, p.ray.dir_x))
       return;
-    rows_to_lanes<K>(kernels, o, d, n, r);
-    check(r);
-    normalise_lanes<K>(kernels, r);
-    kernels.to_float(r.ox(), 3 * K, packet.ray.org_x);
-    kernels.to_float(r.dx(), 3 * K, packet.ray.dir_x);
+    rows_to_lanes<K>(kernels, o, d, n, r[m]);
+    check(r[m]);
+    normalise_lanes<K>(kernels, r[m]);
+    kernels.to_float(r[m].ox(), 3 * K, p.ray.org_x);
+    kernels.to_float(r[m].dx(), 3 * K, p.ray.dir_x);
   }
 
-  /// The first n lanes traversed and their hits refined into `h` (refine_lanes).
-  void intersect(std::size_t n) {
-    for (int k = 0; k < K; ++k) {
-      valid[k] = static_cast<std::size_t>(k) < n ? -1 : 0;
-      packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
-      packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-    }
-    Packet<K>::intersect(valid, rtc_scene, &context, &packet);
-    refine_lanes<K>(scene, r, packet, h);
+  /// Packets 0 .. packets - 1 traversed as one stream, the first real[m] lanes of packet m, and
+  /// their hits refined into h[m] (refine_lanes). A lane left out has an empty interval (far <
+  /// near), which Embree skips, and stays a miss.
+  void intersect(std::size_t packets, const std::size_t* real) {
+    for (std::size_t m = 0; m < packets; ++m)
+      for (int k = 0; k < K; ++k) {
+        packet[m].ray.tfar[k] = static_cast<std::size_t>(k) < real[m] ? std::numeric_limits<float>::infinity()
+                                                                      : -std::numeric_limits<float>::infinity();
+        packet[m].hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;   // what Embree writes: the hit
+      }
+    // Packets of Embree's native width at a stride that keeps each aligned to it: Embree traces
+    // them in place as one stream.
+    rtcIntersectNM(rtc_scene, &context, reinterpret_cast<RTCRayHitN*>(packet), K, static_cast<unsigned>(packets),
+                   sizeof(RayHit));
+    for (std::size_t m = 0; m < packets; ++m) refine_lanes<K>(scene, r[m], packet[m], h[m]);
   }
 
   const SceneGeometry& scene;
   RTCScene rtc_scene;
   const LaneKernels& kernels;
   RTCIntersectContext context;
-  alignas(64) typename Packet<K>::RayHit packet;
-  alignas(64) int valid[K];
-  RayLanes<K> r;
-  LaneHits<K> h{};   // determinate before the first hit (the writers read every lane)
+  alignas(64) RayHit packet[kPackets];
+  RayLanes<K> r[kPackets];
+  LaneHits<K> h[kPackets]{};   // determinate before the first hit (the writers read every lane)
 };
 
 /// |cos| of the angle between a unit ray direction and a triangle's unit normal from their dot
