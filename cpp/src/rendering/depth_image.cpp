@@ -1,4 +1,4 @@
-// Depth images in 4 x 4 pixel tiles (packets of the native width), single-precision hits, nothing but depth (and ids) written.
+// Depth images in 4 x 4 pixel tiles (packets of the native width, two tiles a stream), single-precision hits, nothing but depth (and ids) written.
 #include "rtsceres/rendering/depth_image.hpp"
 
 #include <algorithm>
@@ -44,16 +44,24 @@ struct DepthRays {
   }
 };
 
-// One thread's packet: what Embree only reads of a ray (origin, near, time, mask, id, flags) set
-// once, then per tile the directions and what Embree writes.
+// One thread's packets: what Embree only reads of a ray (origin, near, time, mask, id, flags) set
+// once, then per tile the directions and what Embree writes. As many packets as Embree traverses
+// as one stream (detail::kStreamRays rays: two tiles).
 template <int K>
 struct DepthPacket {
-  alignas(64) typename detail::Packet<K>::RayHit packet;
+  static constexpr int kStream = static_cast<int>(detail::kStreamRays) / K;
+  static constexpr int kPerTile = kTile * kTile / K;
+  static_assert(kStream % kPerTile == 0, "a stream is whole tiles");
+  static constexpr int kTilesPerStream = kStream / kPerTile;
+  using RayHit = typename detail::Packet<K>::RayHit;
+  alignas(64) RayHit stream[kStream];
+  RayHit& packet = stream[0];
   alignas(64) int valid[K];
   explicit DepthPacket(const CameraView& camera) {
     const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
                              static_cast<float>(camera.centre.z())};
-    for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
+    for (RayHit& p : stream)
+      for (int k = 0; k < K; ++k) detail::set_lane(p, k, origin, origin);
   }
 };
 
@@ -99,30 +107,43 @@ struct PinholeBand {
   }
 };
 
-// One tile inside the image of a camera without lens distortion: every lane valid, the rays from
-// the band's terms and the outputs written without a branch.
+// `tiles` (<= kTilesPerStream) consecutive tiles from (x0, y0), all inside the image of a camera
+// without lens distortion: every lane valid, the rays from the band's terms, the tiles' packets
+// traversed as one coherent stream (rtcIntersectNM, as the casters of rays given by rows) and the
+// outputs written without a branch. Packet q holds rows of tile q / kPerTile.
 template <int K>
-void trace_pinhole_tile(const Image& image, const PinholeBand& band, DepthPacket<K>& p, int x0, int y0,
-                        RTCScene rtc_scene, RTCIntersectContext& context) {
-  auto& packet = p.packet;
+void trace_pinhole_tiles(const Image& image, const PinholeBand& band, DepthPacket<K>& p, int x0, int y0, int tiles,
+                         RTCScene rtc_scene, RTCIntersectContext& context) {
+  constexpr int kPerTile = DepthPacket<K>::kPerTile;
   const detail::PinholeRays& r = band.p;
-  for (int k = 0; k < K; ++k) p.valid[k] = -1;
-  for (int q = 0; q < kTile * kTile / K; ++q) {
+  const int packets = tiles * kPerTile;
+  // Pixel (x, y) of lane k of packet q.
+  const auto pixel = [&](int q, int k, int& x, int& y) {
+    const int t = (q % kPerTile) * K + k;
+    x = x0 + (q / kPerTile) * kTile + t % kTile, y = y0 + t / kTile;
+  };
+  for (int q = 0; q < packets; ++q) {
+    auto& packet = p.stream[q];
     for (int k = 0; k < K; ++k) {
-      const int t = q * K + k;
-      const double* row = band.rows + 4 * (t / kTile);
-      const double xn = (band.columns[static_cast<std::size_t>(x0 + t % kTile)] - row[0]) * r.inv_fu;
+      int x, y;
+      pixel(q, k, x, y);
+      const double* row = band.rows + 4 * (y - y0);
+      const double xn = (band.columns[static_cast<std::size_t>(x)] - row[0]) * r.inv_fu;
       packet.ray.dir_x[k] = static_cast<float>(xn * r.r0.x() + row[1] + r.r2.x());
       packet.ray.dir_y[k] = static_cast<float>(xn * r.r0.y() + row[2] + r.r2.y());
       packet.ray.dir_z[k] = static_cast<float>(xn * r.r0.z() + row[3] + r.r2.z());
       packet.ray.tfar[k] = std::numeric_limits<float>::infinity();
       packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
     }
-    detail::Packet<K>::intersect(p.valid, rtc_scene, &context, &packet);
+  }
+  rtcIntersectNM(rtc_scene, &context, reinterpret_cast<RTCRayHitN*>(p.stream), K, static_cast<unsigned>(packets),
+                 sizeof(p.stream[0]));
+  for (int q = 0; q < packets; ++q) {
+    const auto& packet = p.stream[q];
     for (int k = 0; k < K; ++k) {
-      const int t = q * K + k;
-      const std::size_t i = static_cast<std::size_t>(y0 + t / kTile) * static_cast<std::size_t>(image.width) +
-                            static_cast<std::size_t>(x0 + t % kTile);
+      int x, y;
+      pixel(q, k, x, y);
+      const std::size_t i = static_cast<std::size_t>(y) * static_cast<std::size_t>(image.width) + static_cast<std::size_t>(x);
       const bool hit = packet.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
       image.out.depth[i] = hit ? static_cast<double>(packet.ray.tfar[k]) : std::numeric_limits<double>::infinity();
       if (image.out.geometry) image.out.geometry[i] = static_cast<std::int32_t>(packet.hit.geomID[k]);  // a miss: -1
@@ -148,7 +169,9 @@ void trace_bands_of(const Image& image, std::atomic<int>& next_band, const std::
     const int whole = rays.pinhole.pinhole && y0 + kTile <= image.height ? image.width / kTile * kTile : 0;
     if (whole > 0) {
       const PinholeBand terms(rays.pinhole, columns, y0, image.dv);
-      for (int x0 = 0; x0 < whole; x0 += kTile) trace_pinhole_tile<K>(image, terms, packet, x0, y0, rtc_scene, context);
+      constexpr int kRun = DepthPacket<K>::kTilesPerStream * kTile;   // pixels of a stream's tiles along the band
+      for (int x0 = 0; x0 < whole; x0 += kRun)
+        trace_pinhole_tiles<K>(image, terms, packet, x0, y0, std::min(kRun, whole - x0) / kTile, rtc_scene, context);
     }
     for (int x0 = whole; x0 < image.width; x0 += kTile) trace_tile<K>(image, rays, packet, x0, y0, rtc_scene, context);
   }
