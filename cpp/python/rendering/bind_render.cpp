@@ -85,17 +85,96 @@ void require_camera_call(const rtsceres::KinematicModel& model, int width, int h
                           std::to_string(width) + " x " + std::to_string(height));
 }
 
-/// `out` if it is a writeable C-contiguous array of `dtype` T and shape (h, w), else a new one.
+/// `out` if it is a writeable C-contiguous array of `dtype` T and shape `shape`, else a new one.
+template <typename T>
+py::array_t<T> given_or_new(py::handle out, const std::vector<py::ssize_t>& shape, const std::string& name) {
+  if (out.is_none()) return py::array_t<T>(shape);
+  if (!py::isinstance<py::array_t<T>>(out))
+    throw py::value_error(name + " must be a numpy array of " + py::str(py::dtype::of<T>()).cast<std::string>());
+  auto a = py::reinterpret_borrow<py::array_t<T>>(out);
+  std::string wanted = "(";
+  for (std::size_t i = 0; i < shape.size(); ++i) wanted += (i ? ", " : "") + std::to_string(shape[i]);
+  wanted += shape.size() == 1 ? ",)" : ")";
+  const bool same_shape = a.ndim() == static_cast<py::ssize_t>(shape.size()) &&
+                          std::equal(shape.begin(), shape.end(), a.shape());
+  if (!same_shape || !(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error(name + " must be a writeable, C-contiguous array of shape " + wanted + ", got " +
+                          shape_string(a));
+  return a;
+}
+
 template <typename T>
 py::array_t<T> image_buffer(py::object out, py::ssize_t h, py::ssize_t w, const char* name) {
-  if (out.is_none()) return py::array_t<T>({h, w});
-  if (!py::isinstance<py::array_t<T>>(out))
-    throw py::value_error(std::string(name) + " must be a numpy array of " + py::str(py::dtype::of<T>()).cast<std::string>());
-  auto a = py::reinterpret_borrow<py::array_t<T>>(out);
-  if (a.ndim() != 2 || a.shape(0) != h || a.shape(1) != w || !(a.flags() & py::array::c_style) || !a.writeable())
-    throw py::value_error(std::string(name) + " must be a writeable, C-contiguous array of shape (" + std::to_string(h) +
-                          ", " + std::to_string(w) + "), got " + shape_string(a));
+  return given_or_new<T>(out, {h, w}, name);
+}
+
+/// The bytes an array spans, [first, last) (C-contiguous arrays: one block).
+struct Span {
+  const char* first;
+  const char* last;
+  std::string name;
+};
+Span span_of(const py::array& a, std::string name) {
+  const char* p = static_cast<const char*>(a.data());
+  return {p, p + a.nbytes(), std::move(name)};
+}
+
+/// Throws if two of `spans` share memory: an output written while an input or another output is
+/// read there would give wrong values silently.
+void require_disjoint(const std::vector<Span>& spans) {
+  for (std::size_t i = 0; i < spans.size(); ++i)
+    for (std::size_t j = i + 1; j < spans.size(); ++j)
+      if (spans[i].first < spans[j].last && spans[j].first < spans[i].last && spans[i].first != spans[i].last &&
+          spans[j].first != spans[j].last)
+        throw py::value_error(spans[i].name + " and " + spans[j].name +
+                              " share memory; pass separate arrays (e.g. the arrays a previous cast returned)");
+}
+
+/// (N, 3) rows of `obj` as a float64 C-contiguous array (a copy only if `obj` is not one already).
+rtsceres::python::DoubleArray ray_rows(py::handle obj, const std::string& name) {
+  auto a = as_double_array(obj, name);
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    throw py::value_error(name + " must have shape (N, 3), got " + shape_string(a));
   return a;
+}
+
+/// RayScene.cast: the first hits of rays given as rows, into the caller's arrays if `out` is given.
+py::tuple cast_rows(const rtsceres::SceneGeometry& scene, py::object origins, py::object directions, int threads,
+                    py::object out) {
+  const rtsceres::python::DoubleArray o = ray_rows(origins, "origins"), d = ray_rows(directions, "directions");
+  const py::ssize_t n = o.shape(0);
+  if (n != d.shape(0))
+    throw py::value_error("origins and directions must hold the same number of rays, got " + std::to_string(n) +
+                          " and " + std::to_string(d.shape(0)));
+  py::object given[5] = {py::none(), py::none(), py::none(), py::none(), py::none()};
+  if (!out.is_none()) {
+    if (!py::isinstance<py::tuple>(out) || py::len(out) != 5)
+      throw py::type_error("out must be a tuple of five arrays (distance, geometry, primitive, barycentric, "
+                           "cosine), as cast returns them");
+    for (int i = 0; i < 5; ++i) given[i] = out.cast<py::tuple>()[i];
+  }
+  py::array_t<double> distance = given_or_new<double>(given[0], {n}, "out[0] (distance)");
+  py::array_t<std::int32_t> geometry = given_or_new<std::int32_t>(given[1], {n}, "out[1] (geometry)");
+  py::array_t<std::int32_t> primitive = given_or_new<std::int32_t>(given[2], {n}, "out[2] (primitive)");
+  py::array_t<double> barycentric = given_or_new<double>(given[3], {n, py::ssize_t{2}}, "out[3] (barycentric)");
+  py::array_t<double> cosine = given_or_new<double>(given[4], {n}, "out[4] (cosine)");
+  if (!out.is_none())
+    require_disjoint({span_of(o, "origins"), span_of(d, "directions"), span_of(distance, "out[0] (distance)"),
+                      span_of(geometry, "out[1] (geometry)"), span_of(primitive, "out[2] (primitive)"),
+                      span_of(barycentric, "out[3] (barycentric)"), span_of(cosine, "out[4] (cosine)")});
+  const rtsceres::RayHitBuffers buffers{distance.mutable_data(), geometry.mutable_data(), primitive.mutable_data(),
+                                        barycentric.mutable_data(), cosine.mutable_data()};
+  // The rays are read from the arrays themselves (held here, so they stay alive), each packet
+  // checked as it is copied into the caster's own packet: the ray checked is the ray cast, even if
+  // another thread writes to the arrays meanwhile. On a bad ray new output arrays are dropped, so
+  // no partial result reaches the caller (given ones are then partly written).
+  const double* op = o.data();
+  const double* dp = d.data();
+  {
+    py::gil_scoped_release release;
+    rtsceres::cast_rays_checked(scene, op, dp, static_cast<std::size_t>(n), buffers, threads);
+  }
+  return py::make_tuple(distance, geometry, primitive, barycentric, cosine);
 }
 
 /// RayScene.depth_image: depth (and mesh ids) only, into the caller's buffers if given.
@@ -150,13 +229,6 @@ py::tuple render_grey(const rtsceres::SceneGeometry& scene, const rtsceres::Kine
   return py::make_tuple(image, distance, depth, hit);
 }
 
-/// (N, 3) rows of `obj` as a float64 C-contiguous array (a copy only if `obj` is not one already).
-rtsceres::python::DoubleArray ray_rows(py::handle obj, const std::string& name) {
-  auto a = as_double_array(obj, name);
-  if (a.ndim() != 2 || a.shape(1) != 3)
-    throw py::value_error(name + " must have shape (N, 3), got " + shape_string(a));
-  return a;
-}
 
 }  // namespace
 
@@ -180,41 +252,18 @@ void bind_render(py::module_& m) {
            "slower BVH: a scene that changes every frame). The hits are the same whichever is chosen.")
       .def_property_readonly("mesh_count", &rtsceres::SceneGeometry::mesh_count)
       .def_property_readonly("triangle_count", &rtsceres::SceneGeometry::triangle_count)
-      .def(
-          "cast",
-          [](const rtsceres::SceneGeometry& scene, py::object origins, py::object directions, int threads) {
-            const rtsceres::python::DoubleArray o = ray_rows(origins, "origins"), d = ray_rows(directions, "directions");
-            const py::ssize_t n = o.shape(0);
-            if (n != d.shape(0))
-              throw py::value_error("origins and directions must hold the same number of rays, got " +
-                                    std::to_string(n) + " and " + std::to_string(d.shape(0)));
-            py::array_t<double> distance({n});
-            py::array_t<std::int32_t> geometry({n}), primitive({n});
-            py::array_t<double> barycentric({n, py::ssize_t{2}});
-            py::array_t<double> cosine({n});
-            const rtsceres::RayHitBuffers out{distance.mutable_data(), geometry.mutable_data(),
-                                              primitive.mutable_data(), barycentric.mutable_data(),
-                                              cosine.mutable_data()};
-            // The rays are read from the arrays themselves (held here, so they stay alive), each
-            // packet checked as it is copied into the caster's own packet: the ray checked is the ray
-            // cast, even if another thread writes to the arrays meanwhile. On a bad ray the new
-            // output arrays are dropped, so no partial result reaches the caller.
-            const double* op = o.data();
-            const double* dp = d.data();
-            {
-              py::gil_scoped_release release;
-              rtsceres::cast_rays_checked(scene, op, dp, static_cast<std::size_t>(n), out, threads);
-            }
-            return py::make_tuple(distance, geometry, primitive, barycentric, cosine);
-          },
-          "origins"_a, "directions"_a, "threads"_a = 0,
+      .def("cast", &cast_rows,
+          "origins"_a, "directions"_a, "threads"_a = 0, "out"_a = py::none(),
           "First hits of rays from `origins` along `directions` (both (N, 3); directions of any non-zero "
           "length). Returns (distance (N,) m along the unit direction, +inf for a miss; geometry (N,) int32 "
           "mesh index, -1 for a miss; primitive (N,) int32 triangle index, -1 for a miss; barycentric (N, 2) "
           "(b1, b2) with x = (1 - b1 - b2) v0 + b1 v1 + b2 v2; cosine (N,) |cos| of the incidence angle). "
           "Embree traverses in single precision; each hit is recomputed in double precision on its "
           "triangle (Moller-Trumbore), so origin + distance * unit direction lies on the surface to "
-          "round-off. `threads` <= 0: one per hardware thread. The GIL is released while casting.")
+          "round-off. `threads` <= 0: one per hardware thread. `out`: the five arrays to write into instead of "
+          "new ones (e.g. those a previous cast of as many rays returned: nothing allocated), each "
+          "writeable, C-contiguous, of the dtype and shape above, sharing no memory with the rays or each other; "
+          "they are returned. The GIL is released while casting.")
       .def(
           "cast_camera",
           [](const rtsceres::SceneGeometry& scene, const rtsceres::KinematicModel& model, double phi, double theta,
