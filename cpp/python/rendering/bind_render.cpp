@@ -139,8 +139,8 @@ rtsceres::python::DoubleArray ray_rows(py::handle obj, const std::string& name) 
 }
 
 /// RayScene.cast: the first hits of rays given as rows, into the caller's arrays if `out` is given.
-py::tuple cast_rows(const rtsceres::SceneGeometry& scene, py::object origins, py::object directions, int threads,
-                    py::object out) {
+auto cast_rows(const rtsceres::SceneGeometry& scene, py::object origins, py::object directions, int threads,
+               py::object out) {
   const rtsceres::python::DoubleArray o = ray_rows(origins, "origins"), d = ray_rows(directions, "directions");
   const py::ssize_t n = o.shape(0);
   if (n != d.shape(0))
