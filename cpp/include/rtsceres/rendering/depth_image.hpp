@@ -21,7 +21,8 @@ struct DepthBuffers {
 /// The depth of every pixel of a width x height image of `camera`, along the same view rays as
 /// cast_pixel_rays (through (column + du, row + dv), lens distortion removed). The rays are traced
 /// in tiles of 4 x 4 neighbouring pixels, in packets of the scene's native width (the whole tile
-/// with AVX-512, two rows of it with AVX2), which traverse the BVH together, and the depth is
+/// with AVX-512, two rows of it with AVX2), two whole tiles of a camera without lens distortion as
+/// one stream of 32 rays, which traverse the BVH together, and the depth is
 /// Embree's single-precision hit distance (relative error ~1e-6: an image, not a measurement;
 /// cast_pixel_rays refines every hit in double precision). `threads` <= 0: one per hardware
 /// thread. Throws std::invalid_argument for a bad size or offset, or a pixel where the lens

@@ -14,7 +14,8 @@ namespace rtsceres {
 /// The pointings of a scan: pointing (r, c) of a rows x cols grid is the pair of control readings
 /// (phi[i], theta[i]) (rad), i = r cols + c. The pointings are cast in packets of neighbours:
 /// along the rows (pointings (r .. r + K - 1, c)) if `packets_along_rows`, else consecutive i
-/// (along the columns, and on from one row to the next). A packet traverses fastest when its rays
+/// (along the columns, and on from one row to the next); neighbouring packets go to Embree as one
+/// stream of 32 rays, which traverses the BVH together. A packet traverses fastest when its rays
 /// meet the scene close together: on level ground neighbours in elevation land far apart near the
 /// horizon, neighbours in azimuth do not.
 struct ScanPointings {
