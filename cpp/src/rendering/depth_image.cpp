@@ -54,8 +54,7 @@ struct DepthPacket {
   static_assert(kStream % kPerTile == 0, "a stream is whole tiles");
   static constexpr int kTilesPerStream = kStream / kPerTile;
   using RayHit = typename detail::Packet<K>::RayHit;
-  alignas(64) RayHit stream[kStream];
-  RayHit& packet = stream[0];
+  alignas(64) RayHit stream[kStream];   // a tile's packets traced one by one use stream[0]
   alignas(64) int valid[K];
   explicit DepthPacket(const CameraView& camera) {
     const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
@@ -70,7 +69,7 @@ struct DepthPacket {
 template <int K>
 void trace_tile(const Image& image, const DepthRays& rays, DepthPacket<K>& p, int x0, int y0, RTCScene rtc_scene,
                 RTCIntersectContext& context) {
-  auto& packet = p.packet;
+  auto& packet = p.stream[0];
   for (int q = 0; q < kTile * kTile / K; ++q) {
     for (int k = 0; k < K; ++k) {
       const int t = q * K + k, x = x0 + t % kTile, y = y0 + t / kTile;
