@@ -1,6 +1,6 @@
-// Grey images: bands of 4 rows traced in 4 x 4 pixel tiles (packets of the native width), the
-// shading's inputs written into per-thread band buffers, shade_grey shading each band; the per-lane
-// work of a packet done by the lane kernels (rendering/ray_lanes.hpp).
+// Grey images: bands of 4 rows traced in 4 x 4 pixel tiles (packets of the native width, two
+// tiles a stream), the shading's inputs written into per-thread band buffers, shade_grey shading
+// each band; the per-lane work of a packet done by the lane kernels (rendering/ray_lanes.hpp).
 #include "rtsceres/rendering/image_render.hpp"
 
 #include <algorithm>
@@ -159,89 +159,133 @@ void store_packet(const Job& job, Band& band, const RayHit& packet, const detail
   }
 }
 
+// One thread's rays of a band pass: a stream's worth of packets (detail::kStreamRays rays, two
+// tiles), their rays in double precision (normalised, traversed, refined) and axial cosines; a
+// tile traced packet by packet uses slot 0.
+template <int K>
+struct BandPackets {
+  static constexpr int kPerTile = kTile * kTile / K;
+  static constexpr int kStream = static_cast<int>(detail::kStreamRays) / K;
+  static_assert(kStream % kPerTile == 0, "a stream is whole tiles");
+  static constexpr int kTilesPerStream = kStream / kPerTile;
+  alignas(64) typename detail::Packet<K>::RayHit packet[kStream];
+  detail::RayLanes<K> lanes[kStream];
+  detail::LaneHits<K> refined[kStream]{};
+  alignas(64) double axial[kStream][K];
+  alignas(64) int valid[K];
+  alignas(64) int every[K];   // the mask of a tile inside the image: every lane valid
+  explicit BandPackets(const CameraView& camera) {
+    const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
+                             static_cast<float>(camera.centre.z())};
+    for (int m = 0; m < kStream; ++m) {
+      for (int k = 0; k < K; ++k) {
+        lanes[m].ox()[k] = camera.centre.x();
+        lanes[m].oy()[k] = camera.centre.y();
+        lanes[m].oz()[k] = camera.centre.z();
+        // What Embree only reads of a ray (origin, near, time, mask, id, flags) is set once.
+        detail::set_lane(packet[m], k, origin, origin);
+      }
+    }
+    for (int k = 0; k < K; ++k) every[k] = -1;
+  }
+};
+
 // One pass over the band of rows y0 .. y1 - 1 at sub-pixel offset (du, dv): every pixel's first
 // hit into `band`; `centre`: the pixel-centre pass, hits refined in double precision and the
-// distance, depth and hit of out written too.
+// distance, depth and hit of out written too. Two whole tiles at a time go to Embree as one
+// stream (rtcIntersectNM, as the casters of rays given by rows): the same hits as packet by packet.
 template <int K>
 void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv, bool centre, RTCScene rtc_scene,
                 RTCIntersectContext& context) {
   using P = detail::Packet<K>;
+  using Slots = BandPackets<K>;
   static_assert(kTile * kTile % K == 0 && K % kTile == 0, "a tile is a whole number of packets of whole rows");
   const CameraView& camera = job.camera;
   const detail::PinholeRays rays(camera);
   const int w = job.width;
   const auto ws = static_cast<std::size_t>(w);
-  const float origin[3] = {static_cast<float>(camera.centre.x()), static_cast<float>(camera.centre.y()),
-                           static_cast<float>(camera.centre.z())};
   const PassOutputs out{centre ? job.out.distance : nullptr, centre ? job.out.depth : nullptr,
                         centre ? job.out.hit : nullptr};
-  alignas(64) typename P::RayHit packet;
-  alignas(64) int valid[K];
-  alignas(64) int every[K];   // the mask of a tile inside the image: every lane valid
-  for (int k = 0; k < K; ++k) every[k] = -1;
-  alignas(64) double axial[K];
-  detail::RayLanes<K> lanes;   // the rays in double precision: normalised, traversed, refined
-  detail::LaneHits<K> refined{};
+  Slots slots(camera);
   const detail::LaneKernels& kernels = detail::selected_lane_kernels();
-  for (int k = 0; k < K; ++k) {
-    lanes.ox()[k] = camera.centre.x();
-    lanes.oy()[k] = camera.centre.y();
-    lanes.oz()[k] = camera.centre.z();
-  }
-  // What Embree only reads of a ray (origin, near, time, mask, id, flags) is set once.
-  for (int k = 0; k < K; ++k) detail::set_lane(packet, k, origin, origin);
   detail::PinholeTile tile{band.columns.data(), band.rows, rays.inv_fu, {rays.r0.x(), rays.r0.y(), rays.r0.z()},
                            {rays.r2.x(), rays.r2.y(), rays.r2.z()}};
   if (rays.pinhole) band_ray_terms(band, rays, ws, y0, y1, du, dv);
-  for (int x0 = 0; x0 < w; x0 += kTile) {
-    // A tile inside the image (all but the last column and band of tiles) has every lane valid.
-    const bool whole = x0 + kTile <= w && y0 + kTile <= y1;
-    for (int q = 0; q < kTile * kTile / K; ++q) {
-      const int ry = q * K / kTile;   // the packet's first row in the band
-      if (!whole)
-        for (int k = 0; k < K; ++k) valid[k] = x0 + k % kTile < w && y0 + ry + k / kTile < y1 ? -1 : 0;
-      for (int k = 0; k < K; ++k) {
-        packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
-        packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-      }
-      tile.columns = band.columns.data() + x0;
-      tile.rows = band.rows + 4 * ry;
-      // The rays of cast_pixel_rays by its own operations (the same bits: the pixel centres agree
-      // with cast_camera's to the bit on the same triangle), normalised, all lanes at once; a
-      // pinhole ray's 1 / |d| is the z of (x, y, 1) normalised: its axial cosine.
-      if (!rays.pinhole || !kernels.pinhole_rays(tile, K, lanes.dx(), axial, packet.ray.dir_x)) {
-        if (!rays.pinhole) {
-          for (int k = 0; k < K; ++k) {
-            const double u = static_cast<double>(std::min(x0 + k % kTile, w - 1)) + du,
-                         v = static_cast<double>(std::min(y0 + ry + k / kTile, y1 - 1)) + dv;
-            const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
-            const Eigen::Vector3d d = camera.rotation * local;
-            axial[k] = local.z();
-            lanes.dx()[k] = d.x(), lanes.dy()[k] = d.y(), lanes.dz()[k] = d.z();
-          }
-        }
-        double inverse_lengths[K];
-        detail::normalise_lanes<K>(kernels, lanes, rays.pinhole ? inverse_lengths : nullptr);
-        if (rays.pinhole)
-          for (int k = 0; k < K; ++k) axial[k] = inverse_lengths[k];
-        kernels.to_float(lanes.dx(), 3 * K, packet.ray.dir_x);   // the origins, the camera's centre, are set once
-      }
-      P::intersect(whole ? every : valid, rtc_scene, &context, &packet);
-      // Whether any lane hit (the ids of misses alone and to all bits set), and whether every lane
-      // is on the same triangle.
-      bool any, one;
-      detail::lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
-      if (centre && any) {
-        detail::refine_lanes<K>(job.scene, lanes, packet, refined, any, one);
-      } else if (!centre && any) {
-        for (int k = 0; k < K; ++k) {
-          refined.t[k] = packet.ray.tfar[k], refined.b1[k] = packet.hit.u[k], refined.b2[k] = packet.hit.v[k];
-        }
-      }
-      const std::size_t b = static_cast<std::size_t>(ry) * ws + static_cast<std::size_t>(x0);   // lane 0's pixel
-      const std::size_t i = static_cast<std::size_t>(y0 + ry) * ws + static_cast<std::size_t>(x0);
-      store_packet<K>(job, band, packet, lanes, refined, axial, valid, whole, any, one, b, i, out);
+  // The rays of slot m: the packet of rows ry .. of the tile at column x0 (`whole`: inside the image).
+  const auto make_rays = [&](int m, int x0, int ry, bool whole) {
+    auto& packet = slots.packet[m];
+    detail::RayLanes<K>& lanes = slots.lanes[m];
+    double* axial = slots.axial[m];
+    if (!whole)
+      for (int k = 0; k < K; ++k) slots.valid[k] = x0 + k % kTile < w && y0 + ry + k / kTile < y1 ? -1 : 0;
+    for (int k = 0; k < K; ++k) {
+      packet.ray.tfar[k] = std::numeric_limits<float>::infinity();   // what Embree writes: the hit
+      packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
     }
+    tile.columns = band.columns.data() + x0;
+    tile.rows = band.rows + 4 * ry;
+    // The rays of cast_pixel_rays by its own operations (the same bits: the pixel centres agree
+    // with cast_camera's to the bit on the same triangle), normalised, all lanes at once; a
+    // pinhole ray's 1 / |d| is the z of (x, y, 1) normalised: its axial cosine.
+    if (!rays.pinhole || !kernels.pinhole_rays(tile, K, lanes.dx(), axial, packet.ray.dir_x)) {
+      if (!rays.pinhole) {
+        for (int k = 0; k < K; ++k) {
+          const double u = static_cast<double>(std::min(x0 + k % kTile, w - 1)) + du,
+                       v = static_cast<double>(std::min(y0 + ry + k / kTile, y1 - 1)) + dv;
+          const Eigen::Vector3d local = camera.intrinsics.ray(u, v);
+          const Eigen::Vector3d d = camera.rotation * local;
+          axial[k] = local.z();
+          lanes.dx()[k] = d.x(), lanes.dy()[k] = d.y(), lanes.dz()[k] = d.z();
+        }
+      }
+      double inverse_lengths[K];
+      detail::normalise_lanes<K>(kernels, lanes, rays.pinhole ? inverse_lengths : nullptr);
+      if (rays.pinhole)
+        for (int k = 0; k < K; ++k) axial[k] = inverse_lengths[k];
+      kernels.to_float(lanes.dx(), 3 * K, packet.ray.dir_x);   // the origins, the camera's centre, are set once
+    }
+  };
+  // Slot m's hits, traversed, refined (the centre pass) and stored.
+  const auto store = [&](int m, int x0, int ry, bool whole) {
+    auto& packet = slots.packet[m];
+    detail::LaneHits<K>& refined = slots.refined[m];
+    // Whether any lane hit (the ids of misses alone and to all bits set), and whether every lane
+    // is on the same triangle.
+    bool any, one;
+    detail::lane_classes<K>(packet.hit.geomID, packet.hit.primID, any, one);
+    if (centre && any) {
+      detail::refine_lanes<K>(job.scene, slots.lanes[m], packet, refined, any, one);
+    } else if (!centre && any) {
+      for (int k = 0; k < K; ++k) {
+        refined.t[k] = packet.ray.tfar[k], refined.b1[k] = packet.hit.u[k], refined.b2[k] = packet.hit.v[k];
+      }
+    }
+    const std::size_t b = static_cast<std::size_t>(ry) * ws + static_cast<std::size_t>(x0);   // lane 0's pixel
+    const std::size_t i = static_cast<std::size_t>(y0 + ry) * ws + static_cast<std::size_t>(x0);
+    store_packet<K>(job, band, packet, slots.lanes[m], refined, slots.axial[m], slots.valid, whole, any, one, b, i,
+                    out);
+  };
+  constexpr int kRun = Slots::kTilesPerStream * kTile;   // pixels of a stream's tiles along the band
+  for (int x0 = 0; x0 < w;) {
+    if (x0 + kRun <= w && y0 + kTile <= y1) {   // whole tiles: one stream
+      for (int m = 0; m < Slots::kStream; ++m)
+        make_rays(m, x0 + m / Slots::kPerTile * kTile, m % Slots::kPerTile * K / kTile, true);
+      rtcIntersectNM(rtc_scene, &context, reinterpret_cast<RTCRayHitN*>(slots.packet), K, Slots::kStream,
+                     sizeof(slots.packet[0]));
+      for (int m = 0; m < Slots::kStream; ++m)
+        store(m, x0 + m / Slots::kPerTile * kTile, m % Slots::kPerTile * K / kTile, true);
+      x0 += kRun;
+      continue;
+    }
+    // A tile of the last ones in the band, or at the image's edge: packet by packet, masked.
+    const bool whole = x0 + kTile <= w && y0 + kTile <= y1;
+    for (int q = 0; q < Slots::kPerTile; ++q) {
+      const int ry = q * K / kTile;   // the packet's first row in the band
+      make_rays(0, x0, ry, whole);
+      P::intersect(whole ? slots.every : slots.valid, rtc_scene, &context, &slots.packet[0]);
+      store(0, x0, ry, whole);
+    }
+    x0 += kTile;
   }
 }
 
