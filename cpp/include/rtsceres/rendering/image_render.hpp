@@ -37,7 +37,8 @@ struct GreyImageBuffers {
 /// The grey image of `camera` (mesh i of `scene` shown as surfaces[i]) with `samples` rays per pixel
 /// through (column + du_k, row + dv_k), offsets = [du_0, dv_0, du_1, dv_1, ...], lens distortion
 /// removed (the rays of cast_pixel_rays). Each band of 4 rows is traced in 4 x 4 pixel tiles, in
-/// packets of the scene's native width, and shaded by accumulate_grey from per-band buffers holding
+/// packets of the scene's native width (two whole tiles one stream of 32 rays, which traverse the
+/// BVH together), and shaded by accumulate_grey from per-band buffers holding
 /// only what the surfaces and the lighting need. A sample at offset (0, 0) is the pixel-centre cast
 /// (refined, like cast_pixel_rays); the other samples keep Embree's single-precision hits
 /// (kImageSampleRelativeError). `threads` <= 0: one per hardware thread. Throws
