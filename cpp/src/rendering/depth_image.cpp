@@ -135,8 +135,7 @@ void trace_pinhole_tiles(const Image& image, const PinholeBand& band, DepthPacke
       packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
     }
   }
-  rtcIntersectNM(rtc_scene, &context, reinterpret_cast<RTCRayHitN*>(p.stream), K, static_cast<unsigned>(packets),
-                 sizeof(p.stream[0]));
+  detail::intersect_stream<K>(rtc_scene, &context, p.stream, static_cast<std::size_t>(packets));
   for (int q = 0; q < packets; ++q) {
     const auto& packet = p.stream[q];
     for (int k = 0; k < K; ++k) {

@@ -270,8 +270,7 @@ void trace_band(const Job& job, Band& band, int y0, int y1, double du, double dv
     if (x0 + kRun <= w && y0 + kTile <= y1) {   // whole tiles: one stream
       for (int m = 0; m < Slots::kStream; ++m)
         make_rays(m, x0 + m / Slots::kPerTile * kTile, m % Slots::kPerTile * K / kTile, true);
-      rtcIntersectNM(rtc_scene, &context, reinterpret_cast<RTCRayHitN*>(slots.packet), K, Slots::kStream,
-                     sizeof(slots.packet[0]));
+      detail::intersect_stream<K>(rtc_scene, &context, slots.packet, Slots::kStream);
       for (int m = 0; m < Slots::kStream; ++m)
         store(m, x0 + m / Slots::kPerTile * kTile, m % Slots::kPerTile * K / kTile, true);
       x0 += kRun;

@@ -255,6 +255,18 @@ inline void rows_to_lanes(const LaneKernels& kernels, const double* o, const dou
 /// stream is cut into streams of this many).
 constexpr std::size_t kStreamRays = 32;
 
+/// Packets 0 .. count - 1 of the array `packets` (K rays each, K Embree's native width) traversed
+/// as one coherent stream (the context's flag): rtcIntersectNM traces packets of that width at a
+/// stride that keeps each aligned to it in place, the packets going down the BVH together.
+template <int K>
+inline void intersect_stream(RTCScene scene, RTCIntersectContext* context, typename Packet<K>::RayHit* packets,
+                             std::size_t count) {
+  using RayHit = typename Packet<K>::RayHit;
+  static_assert(sizeof(RayHit) % (K * sizeof(float)) == 0, "Embree traces a stream in place at such strides only");
+  rtcIntersectNM(scene, context, reinterpret_cast<RTCRayHitN*>(packets), K, static_cast<unsigned>(count),
+                 sizeof(RayHit));
+}
+
 /// One thread's stream of kStreamRays / K packets of K rays cast against a scene, as the casters of
 /// rays given by rows (cast_rays, scan_edm) cast them: Embree's packets traversed as one coherent
 /// stream (rtcIntersectNM: the packets go down the BVH together, bounded by one frustum, so each
@@ -266,7 +278,6 @@ template <int K>
 struct PacketStream {
   static constexpr std::size_t kPackets = kStreamRays / K;
   using RayHit = typename Packet<K>::RayHit;
-  static_assert(sizeof(RayHit) % (K * sizeof(float)) == 0, "Embree traces a stream in place at such strides only");
 
   explicit PacketStream(const SceneGeometry& s)
       : scene(s), rtc_scene(static_cast<RTCScene>(s.embree_scene())), kernels(selected_lane_kernels()) {
@@ -305,10 +316,7 @@ struct PacketStream {
                                                                       : -std::numeric_limits<float>::infinity();
         packet[m].hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;   // what Embree writes: the hit
       }
-    // Packets of Embree's native width at a stride that keeps each aligned to it: Embree traces
-    // them in place as one stream.
-    rtcIntersectNM(rtc_scene, &context, reinterpret_cast<RTCRayHitN*>(packet), K, static_cast<unsigned>(packets),
-                   sizeof(RayHit));
+    intersect_stream<K>(rtc_scene, &context, packet, packets);
     for (std::size_t m = 0; m < packets; ++m) refine_lanes<K>(scene, r[m], packet[m], h[m]);
   }
 
